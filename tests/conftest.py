@@ -1,0 +1,36 @@
+"""Shared fixtures: where the real test material lives."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def testdata_dir() -> Path:
+    """``$VDUB_TESTDATA``, else ``../shared/testdata`` beside the project."""
+    env = os.environ.get("VDUB_TESTDATA")
+    return Path(env) if env else ROOT.parent / "shared" / "testdata"
+
+
+@pytest.fixture(scope="session")
+def testdata() -> Path:
+    """The real clips; missing material fails under CI and skips elsewhere."""
+    d = testdata_dir()
+    if not (d / "video").is_dir():
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"test material not found at {d} (set VDUB_TESTDATA)")
+        pytest.skip(f"test material not found at {d}")
+    return d
+
+
+def require(path: Path) -> Path:
+    """Return ``path``, failing under CI (skipping elsewhere) when it does not exist."""
+    if not path.exists():
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"missing test clip {path}")
+        pytest.skip(f"missing test clip {path}")
+    return path

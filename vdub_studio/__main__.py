@@ -1,0 +1,3 @@
+from vdub_studio.cli.main import main
+
+raise SystemExit(main())

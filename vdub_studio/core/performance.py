@@ -1,0 +1,162 @@
+"""A captured facial performance: the data contract between capture and synthesis.
+
+A :class:`FaceTrack` holds, per frame of one clip, what the face tracker saw
+and what the capture stage derived from it. Arrays are read-only after
+construction so that threads may share them.
+
+Coordinate conventions
+----------------------
+- ``landmarks`` are in *pixels* of the decoded frame: x to the right, y down,
+  z is MediaPipe's relative depth scaled by the frame width (so x, y and z share
+  a unit; smaller z is nearer the camera).
+- ``canonical`` holds the first 468 landmarks mapped into the canonical face
+  frame of the FaceLandmarker bundle (centimetres, y up) by a per-frame
+  similarity transform. The inverse of that transform is the *pose*:
+  ``landmarks[:, :468] ~= scale * canonical @ rotation.T + translation``
+  (a scaled-orthographic camera in pixel units).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+#: The 52 blendshape names of the FaceLandmarker bundle, in its output order.
+ARKIT_NAMES: tuple[str, ...] = (
+    "_neutral",
+    "browDownLeft", "browDownRight", "browInnerUp", "browOuterUpLeft", "browOuterUpRight",
+    "cheekPuff", "cheekSquintLeft", "cheekSquintRight",
+    "eyeBlinkLeft", "eyeBlinkRight", "eyeLookDownLeft", "eyeLookDownRight",
+    "eyeLookInLeft", "eyeLookInRight", "eyeLookOutLeft", "eyeLookOutRight",
+    "eyeLookUpLeft", "eyeLookUpRight", "eyeSquintLeft", "eyeSquintRight",
+    "eyeWideLeft", "eyeWideRight",
+    "jawForward", "jawLeft", "jawOpen", "jawRight",
+    "mouthClose", "mouthDimpleLeft", "mouthDimpleRight", "mouthFrownLeft", "mouthFrownRight",
+    "mouthFunnel", "mouthLeft", "mouthLowerDownLeft", "mouthLowerDownRight",
+    "mouthPressLeft", "mouthPressRight", "mouthPucker", "mouthRight",
+    "mouthRollLower", "mouthRollUpper", "mouthShrugLower", "mouthShrugUpper",
+    "mouthSmileLeft", "mouthSmileRight", "mouthStretchLeft", "mouthStretchRight",
+    "mouthUpperUpLeft", "mouthUpperUpRight",
+    "noseSneerLeft", "noseSneerRight",
+)
+
+#: The mouth set M of DESIGN.md 1.2 (jaw, mouth and cheek shapes).
+MOUTH_NAMES: tuple[str, ...] = tuple(
+    n for n in ARKIT_NAMES if n.startswith(("jaw", "mouth")) or n == "cheekPuff"
+)
+
+FORMAT_VERSION = 1
+
+
+def _ro(a: np.ndarray, dtype) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class FaceTrack:
+    """Per-frame face capture of one clip.
+
+    Parameters
+    ----------
+    fps : float
+        Frame rate of the clip's (constant-rate) timeline.
+    width, height : int
+        Size of the decoded frames in pixels.
+    landmarks : ndarray, shape (f, 478, 3), float32
+        Landmarks in pixels (see module docstring), after temporal filtering
+        and gap interpolation. Undefined (NaN) where ``valid`` is False.
+    raw_landmarks : ndarray, shape (f, 478, 3), float32
+        The tracker's landmarks before filtering (NaN where no face).
+    blendshapes : ndarray, shape (f, 52), float32
+        Blendshape weights in [0, 1], in :data:`ARKIT_NAMES` order.
+    transforms : ndarray, shape (f, 4, 4), float32
+        The tracker's facial transformation matrices (its own camera model).
+    valid : ndarray, shape (f,), bool
+        Frames whose face is usable (tracked, or interpolated across a short gap).
+    interpolated : ndarray, shape (f,), bool
+        Frames filled by interpolation across a short gap.
+    confidence : ndarray, shape (f,), float32
+        A per-frame confidence in [0, 1] (0 where no face).
+    canonical : ndarray, shape (f, 468, 3), float32
+        Landmarks in the canonical face frame.
+    rotation : ndarray, shape (f, 3, 3), float32
+    scale : ndarray, shape (f,), float32
+    translation : ndarray, shape (f, 3), float32
+        The pose mapping canonical to pixel coordinates.
+    face_count : ndarray, shape (f,), int16
+        How many faces the tracker saw in each frame.
+    """
+
+    fps: float
+    width: int
+    height: int
+    landmarks: np.ndarray
+    raw_landmarks: np.ndarray
+    blendshapes: np.ndarray
+    transforms: np.ndarray
+    valid: np.ndarray
+    interpolated: np.ndarray
+    confidence: np.ndarray
+    canonical: np.ndarray
+    rotation: np.ndarray
+    scale: np.ndarray
+    translation: np.ndarray
+    face_count: np.ndarray
+    blendshape_names: tuple[str, ...] = field(default=ARKIT_NAMES)
+
+    _DTYPES = {
+        "landmarks": np.float32, "raw_landmarks": np.float32, "blendshapes": np.float32,
+        "transforms": np.float32, "valid": np.bool_, "interpolated": np.bool_,
+        "confidence": np.float32, "canonical": np.float32, "rotation": np.float32,
+        "scale": np.float32, "translation": np.float32, "face_count": np.int16,
+    }
+
+    def __post_init__(self) -> None:
+        f = len(self.valid)
+        for name, dt in self._DTYPES.items():
+            arr = _ro(getattr(self, name), dt)
+            if arr.shape[:1] != (f,):
+                raise ValueError(f"FaceTrack.{name} has {arr.shape[0]} frames, expected {f}")
+            object.__setattr__(self, name, arr)
+        if self.blendshapes.shape[1] != len(self.blendshape_names):
+            raise ValueError("blendshapes and blendshape_names disagree in length")
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return int(self.valid.shape[0])
+
+    @property
+    def valid_fraction(self) -> float:
+        """Fraction of frames with a usable face."""
+        return float(self.valid.mean()) if self.n_frames else 0.0
+
+    def weights(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
+        """Blendshape curves for ``names``, shape ``(f, len(names))``."""
+        idx = [self.blendshape_names.index(n) for n in names]
+        return self.blendshapes[:, idx]
+
+    def save(self, path: str | Path) -> None:
+        """Write the track to an ``.npz`` file (atomically)."""
+        from vdub_studio.core.atomic import atomic_path
+
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name in self._DTYPES}
+        meta = np.array([self.fps, self.width, self.height, FORMAT_VERSION], dtype=np.float64)
+        with atomic_path(Path(path)) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, _meta=meta, _names=np.array(self.blendshape_names), **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "FaceTrack":
+        """Read a track written by :meth:`save`."""
+        with np.load(Path(path), allow_pickle=False) as z:
+            meta = z["_meta"]
+            if int(meta[3]) != FORMAT_VERSION:
+                raise ValueError(f"{path}: face track format {int(meta[3])}, expected {FORMAT_VERSION}")
+            kw = {name: z[name] for name in cls._DTYPES}
+            names = tuple(str(n) for n in z["_names"])
+        return cls(fps=float(meta[0]), width=int(meta[1]), height=int(meta[2]), blendshape_names=names, **kw)
