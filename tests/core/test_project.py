@@ -1,0 +1,97 @@
+import json
+
+import pytest
+
+from vdub_studio.core.errors import ProjectError
+from vdub_studio.core.events import EventKind, LipEvent
+from vdub_studio.core.project import SCHEMA_VERSION, MethodParams, Project
+
+
+@pytest.fixture
+def media(tmp_path):
+    a = tmp_path / "media" / "actor.mp4"
+    b = tmp_path / "media" / "dubber.mp4"
+    a.parent.mkdir()
+    a.write_bytes(b"actor-bytes")
+    b.write_bytes(b"dubber-bytes")
+    return a, b
+
+
+def test_create_save_load_round_trip(tmp_path, media):
+    a, b = media
+    proj = Project.create(tmp_path / "shot.vdub", a, b, script="bin blue")
+    proj.events.append(LipEvent(0.5, 0.6, EventKind.BILABIAL, label="B"))
+    proj.params = MethodParams(w_f=500.0, dubber_offset_s=0.12)
+    proj.save()
+    data = json.loads((tmp_path / "shot.vdub" / "project.json").read_text())
+    assert data["schema_version"] == SCHEMA_VERSION
+    assert data["media"]["target"]["path"] == "../media/actor.mp4"
+    back = Project.load(tmp_path / "shot.vdub")
+    assert back.events == proj.events
+    assert back.params.w_f == 500.0 and back.params.dubber_offset_s == 0.12
+    assert back.target_path() == a.resolve()
+    assert back.dub_audio_path() == b.resolve()
+    assert back.name == "shot"
+
+
+def test_changed_and_missing_media_are_named(tmp_path, media):
+    a, b = media
+    Project.create(tmp_path / "p.vdub", a, b)
+    a.write_bytes(b"edited")
+    b.unlink()
+    with pytest.raises(ProjectError) as err:
+        Project.load(tmp_path / "p.vdub")
+    msg = str(err.value)
+    assert "actor.mp4 has changed" in msg and "dubber.mp4 is missing" in msg
+    proj = Project.load(tmp_path / "p.vdub", check_media=False)
+    assert len(proj.media_problems()) == 2
+
+
+def test_moved_project_folder_with_media_keeps_relative_paths(tmp_path, media):
+    a, b = media
+    Project.create(tmp_path / "p.vdub", a, b)
+    moved = tmp_path.parent / (tmp_path.name + "-moved")
+    tmp_path.rename(moved)
+    try:
+        assert Project.load(moved / "p.vdub").target_path() == (moved / "media" / "actor.mp4").resolve()
+    finally:
+        moved.rename(tmp_path)
+
+
+def test_bad_files_give_clear_errors(tmp_path, media):
+    with pytest.raises(ProjectError, match="not a VDub Studio project"):
+        Project.load(tmp_path)
+    (tmp_path / "project.json").write_text("{not json")
+    with pytest.raises(ProjectError, match="damaged"):
+        Project.load(tmp_path)
+    (tmp_path / "project.json").write_text(json.dumps({"schema_version": SCHEMA_VERSION + 1}))
+    with pytest.raises(ProjectError, match="schema version"):
+        Project.load(tmp_path)
+    with pytest.raises(ProjectError, match="not found"):
+        Project.create(tmp_path / "x.vdub", tmp_path / "nope.mp4", media[1])
+
+
+def test_autosave_and_recovery(tmp_path, media):
+    proj = Project.create(tmp_path / "p.vdub", *media)
+    assert not proj.has_recovery()
+    proj.events.append(LipEvent(1.0, 1.2))
+    proj.autosave()
+    assert proj.has_recovery()
+    assert Project.load(proj.folder).events == []
+    assert len(Project.load(proj.folder, recover=True).events) == 1
+    proj.save()
+    assert not proj.has_recovery()
+
+
+def test_save_as_rebases_media(tmp_path, media):
+    proj = Project.create(tmp_path / "p.vdub", *media)
+    (proj.arrays_dir / "x.npy").write_bytes(b"123")
+    other = proj.save_as(tmp_path / "deep" / "q.vdub")
+    back = Project.load(other.folder)
+    assert back.target_path() == media[0].resolve()
+    assert (other.arrays_dir / "x.npy").read_bytes() == b"123"
+
+
+def test_unknown_params_ignored():
+    p = MethodParams.from_dict({"w_b": 2.0, "future_knob": 3})
+    assert p.w_b == 2.0

@@ -1,0 +1,345 @@
+"""The project folder ``NAME.vdub/``: what an editor saves and reopens.
+
+Layout::
+
+    NAME.vdub/
+        project.json     schema_version, media references, parameters, events, curve edits
+        arrays/          captured tracks and other results worth keeping (.npz / .npy)
+        cache/           disposable stage results, keyed by content hash
+        autosave.json    written by the editor between saves; used for crash recovery
+
+Media paths are stored relative to the project folder, with the file's size and
+SHA-256, so that a moved or changed file is detected when the project is
+opened. Inputs are never modified. Every write is atomic.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from vdub_studio.core.atomic import atomic_write_text
+from vdub_studio.core.errors import ProjectError
+from vdub_studio.core.events import LipEvent
+
+#: Current version of ``project.json``. Bump it and add a step to ``_MIGRATIONS``.
+SCHEMA_VERSION = 1
+PROJECT_FILE = "project.json"
+AUTOSAVE_FILE = "autosave.json"
+SUFFIX = ".vdub"
+
+
+def file_sha256(path: str | Path, *, chunk: int = 1 << 20) -> str:
+    """SHA-256 of a file, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class MediaRef:
+    """A reference to an input file, relative to the project folder.
+
+    Parameters
+    ----------
+    path : str
+        Path relative to the project folder (POSIX separators), or absolute
+        when no relative path exists (another drive).
+    size : int
+        File size in bytes when referenced.
+    sha256 : str
+        Content hash when referenced.
+    """
+
+    path: str
+    size: int
+    sha256: str
+
+    @classmethod
+    def of(cls, file: str | Path, project_dir: str | Path) -> "MediaRef":
+        """Reference ``file`` from ``project_dir`` (hashing it)."""
+        file = Path(file).resolve()
+        if not file.is_file():
+            raise ProjectError(f"media file not found: {file}")
+        try:
+            rel = Path(os.path.relpath(file, Path(project_dir).resolve())).as_posix()
+        except ValueError:
+            rel = file.as_posix()
+        return cls(rel, file.stat().st_size, file_sha256(file))
+
+    def resolve(self, project_dir: str | Path) -> Path:
+        """Absolute path of the referenced file."""
+        p = Path(self.path)
+        return p if p.is_absolute() else (Path(project_dir) / p).resolve()
+
+    def problem(self, project_dir: str | Path) -> str | None:
+        """A sentence describing what is wrong with the file now, or None if it is intact."""
+        p = self.resolve(project_dir)
+        if not p.is_file():
+            return f"{p} is missing (was it moved or renamed?)"
+        if p.stat().st_size != self.size or file_sha256(p) != self.sha256:
+            return f"{p} has changed since it was added to the project"
+        return None
+
+
+@dataclass(frozen=True)
+class MethodParams:
+    """Parameters of the method that the editor can change in the inspector.
+
+    Every field has a default; unknown fields in a saved file are ignored and
+    missing ones take their defaults, so parameters can be added without a
+    schema bump.
+    """
+
+    w_b: float = 1.0                 #: weight of the retrieval data term (paper Eq. 5)
+    w_m: float = 10.0                #: weight of the retrieval motion term (paper Eq. 6)
+    w_f: float = 1000.0              #: weight of the retrieval frame-jump term (paper Eq. 7)
+    expressiveness: float = 1.0      #: global scale of the transferred mouth motion
+    match_distribution: bool = False #: map each dubber curve onto the actor's range
+    closure_window: int = 3          #: Gaussian ramp, in frames, into and out of each closure
+    detail_window: int = 5           #: temporal window, in frames, for detail smoothing
+    feather_radius: float = 6.0      #: composite feather, in pixels
+    dubber_offset_s: float | None = None  #: dubber delay against the target; None: estimate
+    length_policy: str = "pad_actor" #: unequal lengths: pad_actor | hold | trim
+    interior_mode: str = "retrieved" #: mouth interior: retrieved | proxies
+    interpolation: float = 1.0       #: global mix of synthesised (1) and original (0) mouth
+    english_dub: bool = True         #: the dub is in English (forced alignment can lead)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
+        """Build from a saved dictionary, ignoring unknown keys."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def _migrate(data: dict[str, Any]) -> dict[str, Any]:
+    version = data.get("schema_version")
+    if not isinstance(version, int):
+        raise ProjectError("project.json has no integer schema_version; it is not a VDub Studio project")
+    if version > SCHEMA_VERSION:
+        raise ProjectError(
+            f"project.json has schema version {version}; this VDub Studio reads up to {SCHEMA_VERSION}: update it"
+        )
+    while version < SCHEMA_VERSION:
+        data = _MIGRATIONS[version](data)
+        version = data["schema_version"]
+    return data
+
+
+#: ``_MIGRATIONS[n]`` turns a version-n dictionary into a version-(n+1) one.
+_MIGRATIONS: dict[int, Any] = {}
+
+
+@dataclass
+class Project:
+    """An open project.
+
+    Use :meth:`create` for a new one and :meth:`load` to open one. Mutating
+    methods only change memory; :meth:`save` writes ``project.json``.
+    """
+
+    folder: Path
+    target: MediaRef
+    dubber: MediaRef
+    dub_audio: MediaRef | None = None
+    script: str | None = None
+    params: MethodParams = field(default_factory=MethodParams)
+    events: list[LipEvent] = field(default_factory=list)
+    curve_overrides: list[dict[str, Any]] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    # ----------------------------------------------------------------- paths
+    @property
+    def arrays_dir(self) -> Path:
+        """Folder of the results worth keeping."""
+        return self.folder / "arrays"
+
+    @property
+    def cache_dir(self) -> Path:
+        """Folder of disposable stage results."""
+        return self.folder / "cache"
+
+    @property
+    def name(self) -> str:
+        """Project name shown to the user."""
+        return self.folder.name.removesuffix(SUFFIX)
+
+    def target_path(self) -> Path:
+        """Absolute path of the target (actor) clip."""
+        return self.target.resolve(self.folder)
+
+    def dubber_path(self) -> Path:
+        """Absolute path of the dubber clip."""
+        return self.dubber.resolve(self.folder)
+
+    def dub_audio_path(self) -> Path:
+        """The dubbed audio: its own file if given, otherwise the dubber clip's audio."""
+        return (self.dub_audio or self.dubber).resolve(self.folder)
+
+    # ------------------------------------------------------------- lifecycle
+    @classmethod
+    def create(
+        cls,
+        folder: str | Path,
+        target: str | Path,
+        dubber: str | Path,
+        *,
+        dub_audio: str | Path | None = None,
+        script: str | None = None,
+        params: MethodParams | None = None,
+    ) -> "Project":
+        """Create a new project folder and save it.
+
+        Raises
+        ------
+        ProjectError
+            If a media file is missing or ``folder`` holds another project.
+        """
+        folder = Path(folder)
+        if (folder / PROJECT_FILE).exists():
+            raise ProjectError(f"{folder} already holds a project; open it instead")
+        folder.mkdir(parents=True, exist_ok=True)
+        proj = cls(
+            folder=folder,
+            target=MediaRef.of(target, folder),
+            dubber=MediaRef.of(dubber, folder),
+            dub_audio=MediaRef.of(dub_audio, folder) if dub_audio else None,
+            script=script,
+            params=params or MethodParams(),
+        )
+        proj.save()
+        return proj
+
+    @classmethod
+    def load(cls, folder: str | Path, *, check_media: bool = True, recover: bool = False) -> "Project":
+        """Open a project folder.
+
+        Parameters
+        ----------
+        folder : path
+            The ``NAME.vdub`` folder (or its ``project.json``).
+        check_media : bool
+            Verify that every referenced media file exists and is unchanged.
+        recover : bool
+            Read ``autosave.json`` instead of ``project.json`` (after a crash).
+
+        Raises
+        ------
+        ProjectError
+            If the folder is not a project, the file is damaged, or (with
+            ``check_media``) media files moved or changed; the message names them.
+        """
+        folder = Path(folder)
+        if folder.name == PROJECT_FILE:
+            folder = folder.parent
+        file = folder / (AUTOSAVE_FILE if recover else PROJECT_FILE)
+        if not file.is_file():
+            raise ProjectError(f"{folder} is not a VDub Studio project (no {file.name})")
+        try:
+            data = json.loads(file.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ProjectError(f"{file} is damaged and cannot be read: {exc}") from None
+        data = _migrate(data)
+        try:
+            proj = cls._from_dict(folder, data)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ProjectError(f"{file} is damaged: {exc}") from None
+        if check_media:
+            problems = proj.media_problems()
+            if problems:
+                raise ProjectError("project media problem: " + "; ".join(problems))
+        return proj
+
+    def media_problems(self) -> list[str]:
+        """Sentences naming each missing or changed media file (empty when all are intact)."""
+        refs = [("target", self.target), ("dubber", self.dubber)]
+        if self.dub_audio is not None:
+            refs.append(("dub audio", self.dub_audio))
+        return [f"{role} {msg}" for role, ref in refs if (msg := ref.problem(self.folder))]
+
+    def relink(self, role: str, new_path: str | Path) -> None:
+        """Point ``role`` ("target", "dubber" or "dub_audio") at a moved file."""
+        if role not in ("target", "dubber", "dub_audio"):
+            raise ValueError(f"unknown media role {role!r}")
+        setattr(self, role, MediaRef.of(new_path, self.folder))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of the project."""
+        return {
+            "schema_version": SCHEMA_VERSION,
+            "media": {
+                "target": asdict(self.target),
+                "dubber": asdict(self.dubber),
+                "dub_audio": asdict(self.dub_audio) if self.dub_audio else None,
+            },
+            "script": self.script,
+            "params": asdict(self.params),
+            "events": [e.to_dict() for e in self.events],
+            "curve_overrides": list(self.curve_overrides),
+            "extra": dict(self.extra),
+        }
+
+    @classmethod
+    def _from_dict(cls, folder: Path, data: dict[str, Any]) -> "Project":
+        media = data["media"]
+        return cls(
+            folder=folder,
+            target=MediaRef(**media["target"]),
+            dubber=MediaRef(**media["dubber"]),
+            dub_audio=MediaRef(**media["dub_audio"]) if media.get("dub_audio") else None,
+            script=data.get("script"),
+            params=MethodParams.from_dict(data.get("params", {})),
+            events=[LipEvent.from_dict(e) for e in data.get("events", [])],
+            curve_overrides=list(data.get("curve_overrides", [])),
+            extra=dict(data.get("extra", {})),
+        )
+
+    def save(self) -> None:
+        """Write ``project.json`` atomically and drop any autosave."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.arrays_dir.mkdir(exist_ok=True)
+        atomic_write_text(self.folder / PROJECT_FILE, json.dumps(self.to_dict(), indent=2))
+        (self.folder / AUTOSAVE_FILE).unlink(missing_ok=True)
+
+    def autosave(self) -> None:
+        """Write ``autosave.json`` atomically (``project.json`` is untouched)."""
+        atomic_write_text(self.folder / AUTOSAVE_FILE, json.dumps(self.to_dict(), indent=2))
+
+    def has_recovery(self) -> bool:
+        """Whether an autosave newer than the last save exists (the editor crashed)."""
+        auto, main = self.folder / AUTOSAVE_FILE, self.folder / PROJECT_FILE
+        return auto.is_file() and (not main.is_file() or auto.stat().st_mtime >= main.stat().st_mtime)
+
+    def save_as(self, folder: str | Path) -> "Project":
+        """Save a copy under ``folder`` (media references are re-based) and return it."""
+        folder = Path(folder)
+        if (folder / PROJECT_FILE).exists():
+            raise ProjectError(f"{folder} already holds a project")
+        folder.mkdir(parents=True, exist_ok=True)
+
+        def rebase(ref: MediaRef | None) -> MediaRef | None:
+            if ref is None:
+                return None
+            p = ref.resolve(self.folder)
+            try:
+                rel = Path(os.path.relpath(p, folder.resolve())).as_posix()
+            except ValueError:
+                rel = p.as_posix()
+            return replace(ref, path=rel)
+
+        new = replace(self, folder=folder, target=rebase(self.target), dubber=rebase(self.dubber),
+                      dub_audio=rebase(self.dub_audio), events=list(self.events),
+                      curve_overrides=list(self.curve_overrides), extra=dict(self.extra))
+        if self.arrays_dir.is_dir():
+            new.arrays_dir.mkdir(parents=True, exist_ok=True)
+            for f in self.arrays_dir.iterdir():
+                if f.is_file():
+                    (new.arrays_dir / f.name).write_bytes(f.read_bytes())
+        new.save()
+        return new
