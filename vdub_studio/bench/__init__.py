@@ -1,1 +1,37 @@
+"""Benchmarks that ship with the project: ``vdub-studio bench NAME [--json]``.
 
+Each benchmark is a module with ``run(*, testdata: Path, progress: Progress) -> dict``
+returning JSON-ready figures. Speed figures are ratios against a baseline
+run side by side in the same process, because absolute times vary between
+machines. ``BENCHMARKS`` maps a name to its module path (imported lazily).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+from types import ModuleType
+
+BENCHMARKS: dict[str, str] = {}
+
+
+def testdata_dir() -> Path:
+    """``$VDUB_TESTDATA``, else ``shared/testdata`` beside the project checkout."""
+    env = os.environ.get("VDUB_TESTDATA")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        cand = parent.parent / "shared" / "testdata"
+        if cand.is_dir():
+            return cand
+    return Path.cwd().parent / "shared" / "testdata"
+
+
+def load(name: str) -> ModuleType:
+    """Import the module of benchmark ``name``."""
+    try:
+        return importlib.import_module(BENCHMARKS[name])
+    except KeyError:
+        raise KeyError(f"unknown benchmark {name!r}; known: {', '.join(sorted(BENCHMARKS))}") from None
