@@ -1,0 +1,174 @@
+"""Edit commands: do/undo round trips, merging and the affected frame ranges."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+
+from vdub_studio.core.commands import (
+    AddEventCommand,
+    CommandStack,
+    DeleteEventCommand,
+    Document,
+    FrameRange,
+    MergeEventsCommand,
+    MoveBoundaryCommand,
+    SetCurveKeyCommand,
+    SetEventKindCommand,
+    SetEventStatusCommand,
+    SetGainCommand,
+    SetParamCommand,
+    SplitEventCommand,
+    curve_keys,
+)
+from vdub_studio.core.events import EventKind, EventStatus, LipEvent
+from vdub_studio.core.project import MediaRef, Project
+from vdub_studio.core.timebase import Timebase
+
+
+@pytest.fixture
+def doc() -> Document:
+    ref = MediaRef("clip.mp4", 1, "0" * 64)
+    proj = Project(Path("t.vdub"), ref, ref)
+    proj.events = [LipEvent(1.0, 1.2, id="a"), LipEvent(2.0, 2.4, id="b", kind=EventKind.LABIODENTAL)]
+    return Document(proj, Timebase(Fraction(25), 100))
+
+
+def snapshot(doc: Document):
+    p = doc.project
+    return ([e.to_dict() for e in p.events], p.params, dict(p.extra.get("gains", {})), list(p.curve_overrides))
+
+
+def test_move_boundary_changes_one_edge_and_reports_frames(doc):
+    stack = CommandStack(doc)
+    frames = stack.push(MoveBoundaryCommand("a", "end", 1.4))
+    e = doc.event("a")
+    assert (e.start, e.end, e.status) == (1.0, 1.4, EventStatus.EDITED)
+    # old [25, 30) and new [25, 35) frames, padded by 3 closure windows of 3 frames
+    assert frames == FrameRange(25 - 9, 35 + 9)
+    stack.undo()
+    assert doc.event("a") == LipEvent(1.0, 1.2, id="a")
+
+
+def test_consecutive_moves_of_one_boundary_merge_into_one_step(doc):
+    stack = CommandStack(doc)
+    before = snapshot(doc)
+    for t in (1.25, 1.3, 1.35):
+        stack.push(MoveBoundaryCommand("a", "end", t))
+    stack.push(MoveBoundaryCommand("a", "start", 0.9))
+    assert len(stack.done) == 2
+    stack.undo()
+    assert doc.event("a").end == 1.35 and doc.event("a").start == 1.0
+    stack.undo()
+    assert snapshot(doc) == before
+    stack.redo()
+    assert doc.event("a").end == 1.35
+
+
+def test_move_rejects_bad_edge_and_inverted_interval(doc):
+    with pytest.raises(ValueError, match="edge"):
+        MoveBoundaryCommand("a", "middle", 1.0)
+    with pytest.raises(ValueError, match="after its start"):
+        MoveBoundaryCommand("a", "end", 0.5).do(doc)
+    assert doc.event("a").end == 1.2
+
+
+def test_add_and_delete_round_trip(doc):
+    stack = CommandStack(doc)
+    before = snapshot(doc)
+    new = LipEvent(0.2, 0.3, id="c")
+    assert stack.push(AddEventCommand(new)) == FrameRange(0, 8 + 9)
+    assert [e.id for e in doc.events] == ["c", "a", "b"]
+    with pytest.raises(ValueError, match="already exists"):
+        AddEventCommand(new).do(doc)
+    stack.push(DeleteEventCommand("a"))
+    assert [e.id for e in doc.events] == ["c", "b"]
+    stack.undo()
+    stack.undo()
+    assert snapshot(doc) == before
+
+
+def test_split_and_merge(doc):
+    stack = CommandStack(doc)
+    before = snapshot(doc)
+    stack.push(SplitEventCommand("b", 2.2, new_id="b2"))
+    left, right = doc.event("b"), doc.event("b2")
+    assert (left.start, left.end, right.start, right.end) == (2.0, 2.2, 2.2, 2.4)
+    assert right.kind is EventKind.LABIODENTAL
+    with pytest.raises(ValueError, match="not inside"):
+        SplitEventCommand("a", 3.0).do(doc)
+    stack.push(MergeEventsCommand("a", "b"))
+    merged = doc.event("a")
+    assert (merged.start, merged.end) == (1.0, 2.2)
+    assert [e.id for e in doc.events] == ["a", "b2"]
+    stack.undo()
+    stack.undo()
+    assert snapshot(doc) == before
+    stack.redo()
+    assert doc.event("b2").start == 2.2
+
+
+def test_kind_and_status(doc):
+    stack = CommandStack(doc)
+    assert len(stack.push(SetEventKindCommand("a", EventKind.ROUNDING))) > 0
+    assert doc.event("a").kind is EventKind.ROUNDING
+    # verifying changes no pixel
+    assert len(stack.push(SetEventStatusCommand("a", EventStatus.VERIFIED))) == 0
+    assert doc.event("a").status is EventStatus.VERIFIED
+    stack.undo()
+    stack.undo()
+    assert doc.event("a").kind is EventKind.BILABIAL and doc.event("a").status is EventStatus.AUTOMATIC
+
+
+def test_gain_merges_and_undoes_to_absent(doc):
+    stack = CommandStack(doc)
+    for g in (1.1, 1.2, 1.5):
+        assert stack.push(SetGainCommand("jawOpen", g)) == FrameRange(0, 100)
+    stack.push(SetGainCommand("mouthClose", 0.5))
+    assert len(stack.done) == 2
+    assert doc.gains == {"jawOpen": 1.5, "mouthClose": 0.5}
+    stack.undo()
+    stack.undo()
+    assert doc.gains == {}
+    with pytest.raises(ValueError, match="gain"):
+        SetGainCommand("jawOpen", -1.0)
+
+
+def test_set_param(doc):
+    stack = CommandStack(doc)
+    stack.push(SetParamCommand("w_f", 500.0))
+    stack.push(SetParamCommand("w_f", 400.0))
+    assert doc.project.params.w_f == 400.0 and len(stack.done) == 1
+    stack.undo()
+    assert doc.project.params.w_f == 1000.0
+    with pytest.raises(ValueError, match="unknown method parameter"):
+        SetParamCommand("nope", 1)
+
+
+def test_curve_keys_set_move_delete(doc):
+    stack = CommandStack(doc)
+    stack.push(SetCurveKeyCommand("jawOpen", 10, 0.2))
+    frames = stack.push(SetCurveKeyCommand("jawOpen", 50, 0.8))
+    # new key between key 10 and the end of the shot
+    assert frames == FrameRange(10, 100)
+    stack.push(SetCurveKeyCommand("jawOpen", 50, 0.7))  # merges
+    assert len(stack.done) == 2
+    assert curve_keys(doc.project, "jawOpen") == [(10, 0.2), (50, 0.7)]
+    frames = stack.push(SetCurveKeyCommand("jawOpen", 10, None))
+    assert curve_keys(doc.project, "jawOpen") == [(50, 0.7)]
+    assert frames == FrameRange(0, 51)
+    stack.undo()
+    stack.undo()
+    assert curve_keys(doc.project, "jawOpen") == [(10, 0.2)]
+    stack.undo()
+    assert doc.project.curve_overrides == []
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        SetCurveKeyCommand("jawOpen", 3, 2.0)
+
+
+def test_frame_range_is_clamped_to_shot(doc):
+    assert doc.frames_of(3.9, 4.5) == FrameRange(97 - 9, 100)
+    assert FrameRange(5, 2) == FrameRange(5, 5)
+    assert 5 not in FrameRange(5, 5) and 5 in FrameRange(5, 6)

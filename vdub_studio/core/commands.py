@@ -1,0 +1,545 @@
+"""Qt-free edit commands: every change an editor makes to a project.
+
+A command stores identifiers and values, never references to live objects, so
+it can be re-done after other edits. ``do`` and ``undo`` act on a
+:class:`Document` (the project plus the target timebase) and return the
+:class:`FrameRange` of target frames whose output changed, so the pipeline
+re-renders only those. The GUI wraps commands in a ``QUndoStack`` adapter;
+the command line and tests use :class:`CommandStack`.
+
+Where edits live in the project
+-------------------------------
+- events: ``project.events`` (kept sorted by start time);
+- parameters: ``project.params`` (a frozen :class:`~vdub_studio.core.project.MethodParams`);
+- per-curve gains: ``project.extra["gains"]``, a ``{blendshape name: gain}`` dict;
+- key-framed overrides: ``project.curve_overrides``, one dict per key,
+  ``{"curve": name, "frame": int, "value": float}``, sorted by curve then frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Protocol
+
+from vdub_studio.core.events import EventKind, EventStatus, LipEvent, new_event_id
+from vdub_studio.core.project import MethodParams, Project
+from vdub_studio.core.timebase import Timebase
+
+#: Frames of context added on each side of a changed event: the Gaussian ramp
+#: into and out of a closure reaches about three windows.
+RAMP_WINDOWS = 3
+
+
+@dataclass(frozen=True)
+class FrameRange:
+    """Half-open range ``[start, stop)`` of target frames affected by an edit.
+
+    Examples
+    --------
+    >>> FrameRange(2, 5).union(FrameRange(8, 9))
+    FrameRange(start=2, stop=9)
+    >>> len(FrameRange(3, 3))
+    0
+    """
+
+    start: int
+    stop: int
+
+    def __post_init__(self) -> None:
+        if self.stop < self.start:
+            object.__setattr__(self, "stop", self.start)
+
+    def __len__(self) -> int:
+        return self.stop - self.start
+
+    def __contains__(self, frame: object) -> bool:
+        return isinstance(frame, int) and self.start <= frame < self.stop
+
+    def union(self, other: "FrameRange") -> "FrameRange":
+        """Smallest range covering both (an empty range is ignored)."""
+        if not len(other):
+            return self
+        if not len(self):
+            return other
+        return FrameRange(min(self.start, other.start), max(self.stop, other.stop))
+
+    @classmethod
+    def empty(cls) -> "FrameRange":
+        """No frame changed."""
+        return cls(0, 0)
+
+
+@dataclass
+class Document:
+    """What commands edit: the project and the target timebase it lives on.
+
+    Parameters
+    ----------
+    project : Project
+        The open project; commands change its events, params, gains and overrides.
+    timebase : Timebase
+        The target clock, used to turn seconds into frame ranges.
+    """
+
+    project: Project
+    timebase: Timebase
+
+    @property
+    def events(self) -> list[LipEvent]:
+        """The project's events (sorted by start)."""
+        return self.project.events
+
+    def all_frames(self) -> FrameRange:
+        """Every frame of the shot."""
+        return FrameRange(0, self.timebase.n_frames)
+
+    def frames_of(self, start: float, end: float) -> FrameRange:
+        """Frames touched by an event spanning ``[start, end)`` seconds, with its ramps."""
+        fps = float(self.timebase.fps)
+        pad = RAMP_WINDOWS * max(int(self.project.params.closure_window), 1)
+        lo = max(int(math.floor(start * fps)) - pad, 0)
+        hi = min(int(math.ceil(end * fps)) + pad, self.timebase.n_frames)
+        return FrameRange(lo, hi)
+
+    def frames_of_event(self, event: LipEvent) -> FrameRange:
+        """Frames touched by ``event``."""
+        return self.frames_of(event.start, event.end)
+
+    def index_of(self, event_id: str) -> int:
+        """Position of the event with ``event_id``.
+
+        Raises
+        ------
+        KeyError
+            If no such event exists.
+        """
+        for i, e in enumerate(self.project.events):
+            if e.id == event_id:
+                return i
+        raise KeyError(f"no event with id {event_id!r}")
+
+    def event(self, event_id: str) -> LipEvent:
+        """The event with ``event_id``."""
+        return self.project.events[self.index_of(event_id)]
+
+    def put(self, event: LipEvent) -> None:
+        """Replace the event of the same id, or insert it keeping the list sorted."""
+        events = self.project.events
+        try:
+            events[self.index_of(event.id)] = event
+        except KeyError:
+            events.append(event)
+        events.sort(key=lambda e: (e.start, e.end))
+
+    def remove(self, event_id: str) -> LipEvent:
+        """Remove and return the event with ``event_id``."""
+        return self.project.events.pop(self.index_of(event_id))
+
+    @property
+    def gains(self) -> dict[str, float]:
+        """Per-curve gains (created on first use)."""
+        return self.project.extra.setdefault("gains", {})
+
+
+class Command(Protocol):
+    """The protocol of an edit command.
+
+    ``id`` is an integer shared by commands that may merge (``-1``: never);
+    ``merge_with(other)`` absorbs a later command of the same id and returns
+    True when it did.
+    """
+
+    id: int
+    text: str
+
+    def do(self, doc: Document) -> FrameRange: ...
+
+    def undo(self, doc: Document) -> FrameRange: ...
+
+    def merge_with(self, other: "Command") -> bool: ...
+
+
+class _Base:
+    """Defaults shared by the commands."""
+
+    id = -1
+    text = "Edit"
+
+    def merge_with(self, other: Any) -> bool:
+        return False
+
+
+# ------------------------------------------------------------------ events
+@dataclass
+class MoveBoundaryCommand(_Base):
+    """Move the start or end of one event to a new time (seconds).
+
+    Consecutive moves of the same boundary merge into one undo step. The
+    moved event becomes *edited*.
+
+    Parameters
+    ----------
+    event_id : str
+    edge : {"start", "end"}
+    new_time : float
+    """
+
+    event_id: str
+    edge: str
+    new_time: float
+    _old: LipEvent | None = field(default=None, repr=False)
+    id = 1
+
+    def __post_init__(self) -> None:
+        if self.edge not in ("start", "end"):
+            raise ValueError(f"edge must be 'start' or 'end', got {self.edge!r}")
+
+    @property
+    def text(self) -> str:  # type: ignore[override]
+        return f"Move event {self.edge}"
+
+    def do(self, doc: Document) -> FrameRange:
+        old = doc.event(self.event_id)
+        if self._old is None:
+            self._old = old
+        new = old.with_(**{self.edge: float(self.new_time)}, status=EventStatus.EDITED)
+        doc.put(new)
+        return doc.frames_of_event(old).union(doc.frames_of_event(new))
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        cur = doc.event(self.event_id)
+        doc.put(self._old)
+        return doc.frames_of_event(cur).union(doc.frames_of_event(self._old))
+
+    def merge_with(self, other: Any) -> bool:
+        if not isinstance(other, MoveBoundaryCommand):
+            return False
+        if (other.event_id, other.edge) != (self.event_id, self.edge):
+            return False
+        self.new_time = other.new_time
+        return True
+
+
+@dataclass
+class AddEventCommand(_Base):
+    """Add one event (its id must be new)."""
+
+    event: LipEvent
+    text = "Add event"
+
+    def do(self, doc: Document) -> FrameRange:
+        try:
+            doc.index_of(self.event.id)
+        except KeyError:
+            doc.put(self.event)
+            return doc.frames_of_event(self.event)
+        raise ValueError(f"an event with id {self.event.id!r} already exists")
+
+    def undo(self, doc: Document) -> FrameRange:
+        doc.remove(self.event.id)
+        return doc.frames_of_event(self.event)
+
+
+@dataclass
+class DeleteEventCommand(_Base):
+    """Delete one event by id."""
+
+    event_id: str
+    _old: LipEvent | None = field(default=None, repr=False)
+    text = "Delete event"
+
+    def do(self, doc: Document) -> FrameRange:
+        self._old = doc.remove(self.event_id)
+        return doc.frames_of_event(self._old)
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        doc.put(self._old)
+        return doc.frames_of_event(self._old)
+
+
+@dataclass
+class SplitEventCommand(_Base):
+    """Split one event at a time strictly inside it.
+
+    The left part keeps the id; the right part gets ``new_id`` (chosen when
+    the command is made, so redo recreates the same event).
+    """
+
+    event_id: str
+    at: float
+    new_id: str = field(default_factory=new_event_id)
+    _old: LipEvent | None = field(default=None, repr=False)
+    text = "Split event"
+
+    def do(self, doc: Document) -> FrameRange:
+        old = doc.event(self.event_id)
+        if not old.start < self.at < old.end:
+            raise ValueError(f"split time {self.at:.3f} s is not inside the event [{old.start:.3f}, {old.end:.3f}]")
+        self._old = old
+        doc.put(old.with_(end=float(self.at), status=EventStatus.EDITED))
+        doc.put(replace(old, start=float(self.at), status=EventStatus.EDITED, id=self.new_id))
+        return doc.frames_of_event(old)
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        doc.remove(self.new_id)
+        doc.put(self._old)
+        return doc.frames_of_event(self._old)
+
+
+@dataclass
+class MergeEventsCommand(_Base):
+    """Merge two events into one spanning both; the first id is kept."""
+
+    first_id: str
+    second_id: str
+    _old: tuple[LipEvent, LipEvent] | None = field(default=None, repr=False)
+    text = "Merge events"
+
+    def do(self, doc: Document) -> FrameRange:
+        a, b = doc.event(self.first_id), doc.event(self.second_id)
+        if a.id == b.id:
+            raise ValueError("cannot merge an event with itself")
+        self._old = (a, b)
+        doc.remove(b.id)
+        merged = a.with_(start=min(a.start, b.start), end=max(a.end, b.end), status=EventStatus.EDITED,
+                         strength=max(a.strength, b.strength))
+        doc.put(merged)
+        return doc.frames_of_event(merged)
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        a, b = self._old
+        doc.put(a)
+        doc.put(b)
+        return doc.frames_of(min(a.start, b.start), max(a.end, b.end))
+
+
+@dataclass
+class SetEventKindCommand(_Base):
+    """Change what kind of event (bilabial, labiodental, rounding) an interval is."""
+
+    event_id: str
+    kind: EventKind
+    _old: LipEvent | None = field(default=None, repr=False)
+    text = "Set event kind"
+
+    def do(self, doc: Document) -> FrameRange:
+        self._old = doc.event(self.event_id)
+        doc.put(self._old.with_(kind=EventKind(self.kind), status=EventStatus.EDITED))
+        return doc.frames_of_event(self._old)
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        doc.put(self._old)
+        return doc.frames_of_event(self._old)
+
+
+@dataclass
+class SetEventStatusCommand(_Base):
+    """Mark an event automatic, edited or verified (no frame changes)."""
+
+    event_id: str
+    status: EventStatus
+    _old: LipEvent | None = field(default=None, repr=False)
+    text = "Set event status"
+
+    def do(self, doc: Document) -> FrameRange:
+        self._old = doc.event(self.event_id)
+        doc.put(self._old.with_(status=EventStatus(self.status)))
+        return FrameRange.empty()
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        doc.put(self._old)
+        return FrameRange.empty()
+
+
+# ------------------------------------------------------- curves and params
+@dataclass
+class SetGainCommand(_Base):
+    """Set the gain of one blendshape curve; consecutive changes of one curve merge."""
+
+    curve: str
+    gain: float
+    _old: float | None = field(default=None, repr=False)
+    _captured: bool = field(default=False, repr=False)
+    id = 2
+    text = "Set gain"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gain) and self.gain >= 0):
+            raise ValueError(f"gain of {self.curve} must be a finite number >= 0, got {self.gain}")
+
+    def do(self, doc: Document) -> FrameRange:
+        if not self._captured:
+            self._old = doc.gains.get(self.curve)
+            self._captured = True
+        doc.gains[self.curve] = float(self.gain)
+        return doc.all_frames()
+
+    def undo(self, doc: Document) -> FrameRange:
+        if self._old is not None:
+            doc.gains[self.curve] = self._old
+        else:
+            doc.gains.pop(self.curve, None)
+        return doc.all_frames()
+
+    def merge_with(self, other: Any) -> bool:
+        if isinstance(other, SetGainCommand) and other.curve == self.curve:
+            self.gain = other.gain
+            return True
+        return False
+
+
+@dataclass
+class SetParamCommand(_Base):
+    """Set one field of :class:`MethodParams`; consecutive changes of one field merge."""
+
+    name: str
+    value: Any
+    _old: Any = field(default=None, repr=False)
+    id = 3
+
+    def __post_init__(self) -> None:
+        if self.name not in {f.name for f in fields(MethodParams)}:
+            raise ValueError(f"unknown method parameter {self.name!r}")
+
+    @property
+    def text(self) -> str:  # type: ignore[override]
+        return f"Set {self.name}"
+
+    def do(self, doc: Document) -> FrameRange:
+        self._old = getattr(doc.project.params, self.name)
+        doc.project.params = replace(doc.project.params, **{self.name: self.value})
+        return doc.all_frames()
+
+    def undo(self, doc: Document) -> FrameRange:
+        doc.project.params = replace(doc.project.params, **{self.name: self._old})
+        return doc.all_frames()
+
+    def merge_with(self, other: Any) -> bool:
+        if isinstance(other, SetParamCommand) and other.name == self.name:
+            self.value = other.value
+            return True
+        return False
+
+
+def curve_keys(project: Project, curve: str) -> list[tuple[int, float]]:
+    """The override keys ``(frame, value)`` of one curve, sorted by frame."""
+    return sorted((int(k["frame"]), float(k["value"])) for k in project.curve_overrides if k.get("curve") == curve)
+
+
+@dataclass
+class SetCurveKeyCommand(_Base):
+    """Set (or with ``value=None`` delete) the override key of ``curve`` at ``frame``.
+
+    Consecutive changes of the same key merge (dragging a key is one step).
+    The affected frames run from the previous key to the next one, where the
+    override is interpolated.
+    """
+
+    curve: str
+    frame: int
+    value: float | None
+    _old: float | None = field(default=None, repr=False)
+    _captured: bool = field(default=False, repr=False)
+    id = 4
+    text = "Set curve key"
+
+    def __post_init__(self) -> None:
+        if self.value is not None and not (math.isfinite(self.value) and 0.0 <= self.value <= 1.0):
+            raise ValueError(f"curve key value must be in [0, 1], got {self.value}")
+        if self.frame < 0:
+            raise ValueError(f"curve key frame must be >= 0, got {self.frame}")
+
+    def _span(self, doc: Document) -> FrameRange:
+        frames = [f for f, _ in curve_keys(doc.project, self.curve)]
+        before = [f for f in frames if f < self.frame]
+        after = [f for f in frames if f > self.frame]
+        lo = before[-1] if before else 0
+        hi = after[0] + 1 if after else doc.timebase.n_frames
+        return FrameRange(lo, hi)
+
+    def _write(self, doc: Document, value: float | None) -> None:
+        ov = [k for k in doc.project.curve_overrides
+              if not (k.get("curve") == self.curve and int(k.get("frame", -1)) == self.frame)]
+        if value is not None:
+            ov.append({"curve": self.curve, "frame": int(self.frame), "value": float(value)})
+        ov.sort(key=lambda k: (str(k.get("curve")), int(k.get("frame", 0))))
+        doc.project.curve_overrides[:] = ov
+
+    def do(self, doc: Document) -> FrameRange:
+        if not self._captured:
+            self._old = dict(curve_keys(doc.project, self.curve)).get(self.frame)
+            self._captured = True
+        before = self._span(doc)
+        self._write(doc, self.value)
+        return before.union(self._span(doc))
+
+    def undo(self, doc: Document) -> FrameRange:
+        before = self._span(doc)
+        self._write(doc, self._old)
+        return before.union(self._span(doc))
+
+    def merge_with(self, other: Any) -> bool:
+        if isinstance(other, SetCurveKeyCommand) and (other.curve, other.frame) == (self.curve, self.frame):
+            self.value = other.value
+            return True
+        return False
+
+
+# ------------------------------------------------------------------- stack
+class CommandStack:
+    """A minimal Qt-free undo stack (for the command line, scripts and tests).
+
+    Examples
+    --------
+    >>> from fractions import Fraction
+    >>> from pathlib import Path
+    >>> from vdub_studio.core.project import MediaRef
+    >>> ref = MediaRef("a.mp4", 0, "")
+    >>> doc = Document(Project(Path("x.vdub"), ref, ref), Timebase(Fraction(25), 100))
+    >>> stack = CommandStack(doc)
+    >>> _ = stack.push(AddEventCommand(LipEvent(1.0, 1.2, id="e1")))
+    >>> _ = stack.push(MoveBoundaryCommand("e1", "end", 1.3))
+    >>> _ = stack.push(MoveBoundaryCommand("e1", "end", 1.4))
+    >>> len(stack.done), doc.event("e1").end
+    (2, 1.4)
+    >>> _ = stack.undo(); doc.event("e1").end
+    1.2
+    """
+
+    def __init__(self, doc: Document) -> None:
+        self.doc = doc
+        self.done: list[Any] = []
+        self.undone: list[Any] = []
+
+    def push(self, cmd: Any) -> FrameRange:
+        """Do ``cmd``, merging it into the previous command when allowed."""
+        frames = cmd.do(self.doc)
+        self.undone.clear()
+        last = self.done[-1] if self.done else None
+        if last is not None and cmd.id >= 0 and last.id == cmd.id and last.merge_with(cmd):
+            return frames
+        self.done.append(cmd)
+        return frames
+
+    def undo(self) -> FrameRange:
+        """Undo the last command (no-op when there is none)."""
+        if not self.done:
+            return FrameRange.empty()
+        cmd = self.done.pop()
+        self.undone.append(cmd)
+        return cmd.undo(self.doc)
+
+    def redo(self) -> FrameRange:
+        """Redo the last undone command."""
+        if not self.undone:
+            return FrameRange.empty()
+        cmd = self.undone.pop()
+        self.done.append(cmd)
+        return cmd.do(self.doc)
