@@ -1,0 +1,59 @@
+"""Opening media files with PyAV, turning its failures into one-line :class:`MediaError` s."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import av
+
+from vdub_studio.core.errors import MediaError
+
+#: Codec threads used for decoding and encoding unless a caller asks otherwise.
+#: ``0`` lets FFmpeg pick (one per core); the ``io`` benchmark pins it for both sides.
+DEFAULT_THREADS = 0
+
+#: FFmpeg demuxers that accept plain text and would "decode" it as pictures.
+_TEXT_FORMATS = {"tty", "ansi", "bin", "xbin", "idf", "adf"}
+
+
+def check_input(path: str | os.PathLike) -> Path:
+    """Return ``path`` as a :class:`Path`, raising :class:`MediaError` if it is not a readable file."""
+    p = Path(path)
+    if not p.exists():
+        raise MediaError(f"Media file not found: {p}.")
+    if p.is_dir():
+        raise MediaError(f"{p} is a folder, not a media file.")
+    if not os.access(p, os.R_OK):
+        raise MediaError(f"Media file {p} is not readable (permission denied).")
+    return p
+
+
+def open_input(path: str | os.PathLike) -> av.container.InputContainer:
+    """Open ``path`` for reading; a missing or non-media file raises :class:`MediaError`."""
+    p = check_input(path)
+    try:
+        container = av.open(str(p), mode="r")
+    except (av.error.InvalidDataError, av.error.EOFError):
+        raise MediaError(f"{p} is not a media file FFmpeg can read.") from None
+    except av.FFmpegError as exc:
+        raise MediaError(f"Cannot open media file {p}: {exc.strerror or exc}.") from None
+    if set(container.format.name.split(",")) & _TEXT_FORMATS:
+        container.close()
+        raise MediaError(f"{p} is a text file, not a media file.")
+    return container
+
+
+def video_stream(container: av.container.InputContainer, path: str | os.PathLike) -> av.video.stream.VideoStream:
+    """The first video stream of ``container`` (cover art excluded), or :class:`MediaError`."""
+    for stream in container.streams.video:
+        if not stream.disposition & av.stream.Disposition.attached_pic:
+            return stream
+    raise MediaError(f"{Path(path)} has no video stream.")
+
+
+def set_threads(stream: av.stream.Stream, threads: int | None) -> None:
+    """Let FFmpeg decode ``stream`` with frame and slice threads, ``threads`` of them (0 = auto)."""
+    cc = stream.codec_context
+    cc.thread_type = "AUTO"
+    cc.thread_count = DEFAULT_THREADS if threads is None else int(threads)

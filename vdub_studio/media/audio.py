@@ -1,0 +1,273 @@
+"""Reading audio tracks (of videos or of plain audio files), resampled with PyAV.
+
+Samples are ``float32`` in ``[-1, 1]``. They start at the first decoded sample of the
+stream; :attr:`AudioStreamInfo.start_time` minus :attr:`MediaInfo.start_time` is where
+that sample lies relative to the first video frame (0 for ordinary files).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import av
+import numpy as np
+
+from vdub_studio.core.errors import MediaError
+from vdub_studio.media._container import open_input
+
+_LAYOUTS = {1: "mono", 2: "stereo"}
+
+
+@dataclass(frozen=True, eq=False)
+class AudioSource:
+    """Where the audio of an output comes from: a track of a file, or samples in memory.
+
+    Build one with :meth:`from_file` or :meth:`from_samples`; functions that take an
+    audio source also accept a path, a ``(path, stream)`` pair or a ``(samples, rate)``
+    pair (see :func:`as_audio_source`).
+
+    Attributes
+    ----------
+    path : Path or None
+        File holding the audio (a video or a plain audio file).
+    stream : int or None
+        Position among the file's audio streams (``None`` = the first).
+    samples : ndarray of float32, shape (n,) or (n, channels), or None
+        Samples in ``[-1, 1]``.
+    rate : int or None
+        Sample rate of ``samples``.
+    """
+
+    path: Path | None = None
+    stream: int | None = None
+    samples: np.ndarray | None = None
+    rate: int | None = None
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, stream: int | None = None) -> "AudioSource":
+        """The audio track ``stream`` (default: the first) of ``path``."""
+        return cls(path=Path(path), stream=stream)
+
+    @classmethod
+    def from_samples(cls, samples: np.ndarray, rate: int) -> "AudioSource":
+        """Samples in memory (copied, so later changes to ``samples`` do not leak in)."""
+        arr = np.array(samples, dtype=np.float32, copy=True)
+        if arr.ndim not in (1, 2) or arr.size == 0 or (arr.ndim == 2 and arr.shape[1] < 1):
+            raise ValueError(f"samples must be a non-empty (n,) or (n, channels) array, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("samples must be finite")
+        if int(rate) <= 0:
+            raise ValueError(f"rate must be positive, got {rate}")
+        arr = arr.reshape(arr.shape[0], -1)
+        arr.setflags(write=False)
+        return cls(samples=arr, rate=int(rate))
+
+    @property
+    def channels(self) -> int:
+        """Channel count of the source."""
+        if self.samples is not None:
+            return int(self.samples.shape[1])
+        with open_input(self.path) as container:
+            return int(_pick_stream(container, self.path, self.stream).channels or 1)
+
+    @property
+    def sample_rate(self) -> int:
+        """Sample rate of the source."""
+        if self.samples is not None:
+            return int(self.rate)
+        with open_input(self.path) as container:
+            return int(_pick_stream(container, self.path, self.stream).rate)
+
+    def check(self) -> "AudioSource":
+        """Raise :class:`MediaError` now if the source cannot be read; return itself."""
+        if self.samples is None:
+            with open_input(self.path) as container:
+                _pick_stream(container, self.path, self.stream)
+        return self
+
+    def chunks(self, *, rate: int | None = None, channels: int | None = None) -> Iterator[np.ndarray]:
+        """Stream the audio as ``float32`` chunks of shape ``(n, channels)``.
+
+        Samples in memory are converted with :func:`resample_samples`; file tracks are
+        decoded and resampled with PyAV's ``AudioResampler`` as they stream.
+        """
+        if self.samples is not None:
+            yield resample_samples(self.samples, self.rate, rate or self.rate, channels or self.channels)
+        else:
+            yield from iter_audio(self.path, rate=rate, channels=channels, stream=self.stream)
+
+
+AudioLike = AudioSource | str | os.PathLike | tuple
+
+
+def as_audio_source(audio: AudioLike) -> AudioSource:
+    """Turn a path, a ``(path, stream)`` or a ``(samples, rate)`` pair into an :class:`AudioSource`.
+
+    Examples
+    --------
+    >>> as_audio_source((np.zeros(160), 16000)).rate
+    16000
+    >>> as_audio_source("dub.wav").path.name
+    'dub.wav'
+    """
+    if isinstance(audio, AudioSource):
+        return audio
+    if isinstance(audio, (str, os.PathLike)):
+        return AudioSource.from_file(audio)
+    if isinstance(audio, tuple) and len(audio) == 2:
+        first, second = audio
+        if isinstance(first, (str, os.PathLike)):
+            return AudioSource.from_file(first, None if second is None else int(second))
+        if isinstance(first, np.ndarray):
+            return AudioSource.from_samples(first, int(second))
+    raise TypeError(
+        "audio must be an AudioSource, a path, a (path, stream index) pair or a (samples, rate) pair, "
+        f"got {type(audio).__name__}"
+    )
+
+
+def resample_samples(samples: np.ndarray, rate: int, out_rate: int, channels: int) -> np.ndarray:
+    """Samples ``(n, ch)`` at ``rate`` converted to ``channels`` channels at ``out_rate``.
+
+    Channels are averaged down to mono, a mono track is copied to every channel, other
+    counts keep the first channels (or repeat the last). The rate is changed by PyAV's
+    ``AudioResampler`` (FFmpeg's swresample).
+    """
+    arr = np.asarray(samples, dtype=np.float32).reshape(len(samples), -1)
+    if arr.shape[1] != channels:
+        if channels == 1:
+            arr = arr.mean(axis=1, keepdims=True)
+        elif arr.shape[1] == 1:
+            arr = np.repeat(arr, channels, axis=1)
+        else:
+            idx = np.minimum(np.arange(channels), arr.shape[1] - 1)
+            arr = arr[:, idx]
+    if rate == out_rate or arr.shape[0] == 0:
+        return np.ascontiguousarray(arr, dtype=np.float32)
+    layout = _LAYOUTS.get(channels)
+    if layout is None:
+        # swresample needs a named layout: resample each channel alone
+        return np.stack([resample_samples(arr[:, c], rate, out_rate, 1)[:, 0] for c in range(channels)], axis=1)
+    frame = av.AudioFrame.from_ndarray(np.ascontiguousarray(arr.reshape(1, -1)), format="flt", layout=layout)
+    frame.sample_rate = int(rate)
+    resampler = av.AudioResampler(format="flt", layout=layout, rate=int(out_rate))
+    out = [f.to_ndarray().reshape(-1, channels) for f in [*resampler.resample(frame), *resampler.resample(None)]]
+    return np.concatenate(out) if out else np.zeros((0, channels), np.float32)
+
+
+def _pick_stream(container, path, stream: int | None) -> av.audio.stream.AudioStream:
+    streams = container.streams.audio
+    if not streams:
+        raise MediaError(f"{Path(path)} has no audio track.")
+    i = 0 if stream is None else int(stream)
+    if not 0 <= i < len(streams):
+        raise MediaError(f"{Path(path)} has no audio track {i} (it has {len(streams)}).")
+    return streams[i]
+
+
+def iter_audio(
+    path: str | os.PathLike,
+    *,
+    rate: int | None = None,
+    channels: int | None = None,
+    stream: int | None = None,
+) -> Iterator[np.ndarray]:
+    """Decode an audio track as it streams, in ``float32`` chunks of shape ``(n, channels)``.
+
+    Parameters
+    ----------
+    path : path-like
+        A video or audio file.
+    rate : int, optional
+        Output sample rate; ``None`` keeps the track's.
+    channels : int, optional
+        Output channel count (1 = mono downmix); ``None`` keeps the track's.
+    stream : int, optional
+        Position among the audio streams; ``None`` = the first.
+
+    Raises
+    ------
+    MediaError
+        If the file is missing, not media, or has no such audio track.
+    """
+    container = open_input(path)
+    try:
+        st = _pick_stream(container, path, stream)
+        n_in = int(st.channels or 1)
+        out_ch = n_in if channels is None else int(channels)
+        if out_ch < 1:
+            raise ValueError(f"channels must be >= 1, got {channels}")
+        # resample in the track's own layout, then mix channels by plain averaging
+        # (swresample's downmix weights 1/sqrt(2) per channel and would exceed [-1, 1])
+        layout = st.layout.name if st.layout and st.layout.nb_channels == n_in else _LAYOUTS.get(n_in)
+        resampler = av.AudioResampler(format="flt", layout=layout, rate=int(rate) if rate else None)
+
+        def convert(frames: list[av.AudioFrame]) -> Iterator[np.ndarray]:
+            for out in frames:
+                arr = out.to_ndarray().reshape(-1, n_in)
+                yield arr if out_ch == n_in else resample_samples(arr, 1, 1, out_ch)
+
+        try:
+            for frame in container.decode(st):
+                yield from convert(resampler.resample(frame))
+            yield from convert(resampler.resample(None))
+        except av.FFmpegError as exc:
+            raise MediaError(f"Cannot decode the audio of {Path(path)}: {exc.strerror or exc}.") from None
+    finally:
+        container.close()
+
+
+def read_audio(
+    path: str | os.PathLike,
+    *,
+    rate: int | None = 16000,
+    mono: bool = True,
+    stream: int | None = None,
+) -> tuple[np.ndarray, int]:
+    """Read a whole audio track, resampled.
+
+    Parameters
+    ----------
+    path : path-like
+        A video, or a plain audio file (wav, flac, ...).
+    rate : int or None
+        Output sample rate; ``None`` keeps the track's own (for export).
+        The default, 16 kHz, suits speech analysis.
+    mono : bool
+        Mix down to one channel.
+    stream : int, optional
+        Position among the file's audio streams; ``None`` = the first.
+
+    Returns
+    -------
+    samples : ndarray of float32
+        Shape ``(n,)`` when ``mono``, else ``(n, channels)``; values in ``[-1, 1]``.
+    rate : int
+        Their sample rate.
+
+    Raises
+    ------
+    MediaError
+        If the file is missing, not media, or has no (such) audio track.
+
+    Examples
+    --------
+    >>> read_audio("missing.wav")
+    Traceback (most recent call last):
+    ...
+    vdub_studio.core.errors.MediaError: Media file not found: missing.wav.
+    """
+    if rate is not None and int(rate) <= 0:
+        raise ValueError(f"rate must be positive, got {rate}")
+    with open_input(path) as container:
+        st = _pick_stream(container, path, stream)
+        out_rate = int(rate) if rate else int(st.rate)
+        n_ch = 1 if mono else int(st.channels or 1)
+    chunks = list(iter_audio(path, rate=out_rate, channels=n_ch, stream=stream))
+    samples = np.concatenate(chunks) if chunks else np.zeros((0, n_ch), np.float32)
+    # clipped: resampling a track that was already at full scale overshoots a little
+    samples = np.clip(np.ascontiguousarray(samples, dtype=np.float32), -1.0, 1.0)
+    return (samples[:, 0].copy() if mono else samples), out_rate
