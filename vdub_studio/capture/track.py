@@ -1,0 +1,359 @@
+"""The face capture stage: frames in, a :class:`~vdub_studio.core.performance.FaceTrack` out.
+
+Per frame, MediaPipe's FaceLandmarker (VIDEO mode) gives every face's 478
+landmarks, 52 blendshape scores and a facial transformation matrix. The stage
+then
+
+1. keeps one face (:func:`~vdub_studio.capture.select.choose_face`);
+2. rates each frame's face with a confidence in [0, 1] and marks frames
+   below ``min_confidence`` (or without the face) invalid;
+3. interpolates gaps of at most ``max_gap_s`` and leaves longer ones invalid
+   (the renderer passes those frames through untouched);
+4. smooths landmarks and blendshapes with a zero-lag filter over each run of
+   valid frames (``raw_landmarks`` keeps the tracker's output);
+5. normalises the pose: a weighted similarity Procrustes on the bundle's rigid
+   landmarks maps each frame onto the canonical mesh.
+
+Confidence
+----------
+MediaPipe drops faces whose presence score is below its threshold but does not
+report the score itself, so the stage derives one from geometry, as the
+product of three factors, each 1 for a clean frame:
+
+- *shape*: the weighted RMS residual ``r`` (cm) of the rigid-point Procrustes
+  fit, ``exp(-(r / FIT_SCALE_CM)^2 / 2)`` -- a misfit face is not a rigid copy
+  of the canonical one;
+- *jump*: the median distance ``d`` (cm) of the rigid points from the mean of
+  the two neighbouring frames (a second difference, so smooth motion of any
+  speed costs nothing), ``exp(-(d / JUMP_SCALE_CM)^2 / 2)``;
+- *inside*: the fraction ``q`` of the 468 mesh landmarks inside the frame,
+  ``clip((q - 0.5) / 0.4, 0, 1)``.
+
+Interpolated frames keep the confidence of what the tracker saw there (0 when
+it saw no face).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from vdub_studio.capture.canonical import N_VERTICES, CanonicalMesh, canonical_mesh
+from vdub_studio.capture.landmarker import N_BLENDSHAPES, N_LANDMARKS, Detections, VideoLandmarker
+from vdub_studio.capture.models import face_landmarker_path
+from vdub_studio.capture.procrustes import Similarity, fit_similarity
+from vdub_studio.capture.select import FaceChoice, boxes_of, choose_face
+from vdub_studio.capture.temporal import TemporalFilter, interpolate_gaps, short_gaps
+from vdub_studio.core.errors import NoFaceError
+from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
+from vdub_studio.core.progress import Progress, null_progress
+
+FIT_SCALE_CM = 1.0
+JUMP_SCALE_CM = 0.8
+DEFAULT_FILTER = TemporalFilter()
+
+
+def _pose(mesh: CanonicalMesh, pixels: np.ndarray) -> Similarity:
+    """Canonical -> pixel similarity per frame, fitted on the rigid points."""
+    ids = mesh.procrustes_ids
+    return fit_similarity(mesh.vertices[ids], pixels[:, ids], mesh.procrustes_weights)
+
+
+def frame_confidence(mesh: CanonicalMesh, pixels: np.ndarray, present: np.ndarray, width: int,
+                     height: int) -> np.ndarray:
+    """Per-frame confidence in [0, 1] of the tracked face (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : CanonicalMesh
+    pixels : ndarray, shape (f, >=468, 3)
+        Pixel landmarks (NaN where no face).
+    present : ndarray, shape (f,), bool
+        Frames with a face.
+    width, height : int
+        Frame size.
+
+    Returns
+    -------
+    ndarray, shape (f,), float32
+        0 where no face.
+    """
+    f = len(present)
+    conf = np.zeros(f, np.float32)
+    if not present.any():
+        return conf
+    pts = pixels[:, :N_VERTICES]
+    sim = _pose(mesh, pts)
+    fit = np.exp(-0.5 * (np.nan_to_num(sim.residual, nan=np.inf) / FIT_SCALE_CM) ** 2)
+    rigid = pts[:, mesh.procrustes_ids, :2]
+    jump = np.zeros(f)
+    if f >= 3:
+        mid = rigid[1:-1] - 0.5 * (rigid[:-2] + rigid[2:])
+        d = np.median(np.linalg.norm(mid, axis=-1), axis=-1) / sim.scale[1:-1]
+        jump[1:-1] = np.where(np.isfinite(d), d, 0.0)
+    jumpc = np.exp(-0.5 * (jump / JUMP_SCALE_CM) ** 2)
+    x, y = pts[..., 0], pts[..., 1]
+    with np.errstate(invalid="ignore"):
+        q = ((x >= 0) & (x <= width) & (y >= 0) & (y <= height)).mean(axis=1)
+    inside = np.clip((q - 0.5) / 0.4, 0.0, 1.0)
+    conf[present] = (fit * jumpc * inside)[present]
+    return np.clip(conf, 0.0, 1.0)
+
+
+def _orthonormalise(m: np.ndarray) -> np.ndarray:
+    """Nearest rotations (times the mean singular value) of the 3x3 blocks of 4x4 matrices."""
+    out = m.copy()
+    u, s, vt = np.linalg.svd(m[:, :3, :3])
+    out[:, :3, :3] = (u @ vt) * s.mean(axis=1)[:, None, None]
+    return out
+
+
+def _collect(frames: Iterable[tuple[int, np.ndarray]], lm: VideoLandmarker, fps: float, width: int,
+             height: int, n_frames: int | None, progress: Progress) -> tuple[list[int], list[Detections]]:
+    indices: list[int] = []
+    dets: list[Detections] = []
+    last_index, last_ts = -1, -1
+    scale = np.array([width, height, width], np.float32)
+    for n, item in enumerate(frames):
+        try:
+            index, rgb = item
+        except (TypeError, ValueError):
+            raise ValueError("frames must yield (index, rgb) pairs") from None
+        index = int(index)
+        if index <= last_index:
+            raise ValueError(f"frame indices must increase, got {index} after {last_index}")
+        rgb = np.asarray(rgb)
+        if rgb.shape != (height, width, 3) or rgb.dtype != np.uint8:
+            raise ValueError(
+                f"frame {index} is {rgb.dtype} {rgb.shape}, expected uint8 ({height}, {width}, 3)"
+            )
+        ts = max(int(round(index * 1000.0 / fps)), last_ts + 1)
+        det = lm.detect(rgb, ts)
+        if det.count:
+            det = Detections(det.landmarks * scale, det.blendshapes, det.transforms)
+        indices.append(index)
+        dets.append(det)
+        last_index, last_ts = index, ts
+        if n_frames:
+            progress.update(min(n + 1, n_frames), n_frames, "tracking faces")
+        else:
+            progress.check()
+    return indices, dets
+
+
+def track_faces(
+    frames: Iterable[tuple[int, np.ndarray]],
+    *,
+    fps: float,
+    width: int,
+    height: int,
+    model_path: str | os.PathLike | None = None,
+    face: FaceChoice = None,
+    max_faces: int = 3,
+    max_gap_s: float = 0.25,
+    filter: TemporalFilter | None = DEFAULT_FILTER,
+    min_confidence: float = 0.5,
+    n_frames: int | None = None,
+    source: str = "the frames",
+    progress: Progress | None = None,
+) -> FaceTrack:
+    """Capture one face through a clip.
+
+    Parameters
+    ----------
+    frames : iterable of (int, ndarray)
+        ``(index, rgb)`` pairs with increasing timeline indices and RGB uint8
+        frames of shape ``(height, width, 3)`` (as yielded by
+        ``vdub_studio.media.iter_frames``). Frames are consumed one at a time.
+    fps : float
+        Timeline frame rate (for timestamps and the time-based options).
+    width, height : int
+        Frame size in pixels.
+    model_path : path, optional
+        The FaceLandmarker bundle; resolved by
+        :func:`~vdub_studio.capture.models.face_landmarker_path` by default.
+    face : None, int, (x, y) or (frame, x, y)
+        Which face to capture when several are visible (see
+        :data:`~vdub_studio.capture.select.FaceChoice`); default the largest.
+    max_faces : int
+        How many faces the tracker looks for per frame (``face_count`` counts up to it).
+    max_gap_s : float
+        Gaps of invalid frames up to this long (seconds) are interpolated.
+    filter : TemporalFilter or None
+        Zero-lag smoothing of landmarks and blendshapes; None to keep them raw.
+    min_confidence : float
+        Frames whose confidence (see the module docstring) is lower are invalid.
+    n_frames : int, optional
+        Expected number of frames: used for progress, and the track is padded
+        with invalid frames to this length.
+    source : str
+        Name of the input in error messages.
+    progress : Progress, optional
+        Updated once per frame.
+
+    Returns
+    -------
+    FaceTrack
+        Every field filled; per-frame values are NaN on invalid frames
+        (``raw_landmarks`` on frames without a face). ``rotation`` includes the
+        axis change from the canonical frame (y up, z towards the viewer) to
+        pixels (y down, z away), so a frontal face has ``rotation ~= diag(1, -1, -1)``.
+
+    Raises
+    ------
+    NoFaceError
+        If no frame shows a face.
+    ValueError
+        If the frames or options are malformed.
+    """
+    progress = progress or null_progress()
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    if width <= 0 or height <= 0:
+        raise ValueError(f"frame size must be positive, got {width}x{height}")
+    if max_gap_s < 0:
+        raise ValueError(f"max_gap_s must be >= 0, got {max_gap_s}")
+    if not 0.0 <= min_confidence <= 1.0:
+        raise ValueError(f"min_confidence must be in [0, 1], got {min_confidence}")
+    model = face_landmarker_path(explicit=model_path)
+    mesh = canonical_mesh(model)
+    with VideoLandmarker(model, max_faces=max_faces) as lm:
+        indices, dets = _collect(frames, lm, float(fps), int(width), int(height), n_frames, progress)
+    f = max((indices[-1] + 1) if indices else 0, int(n_frames or 0))
+    return assemble_track(indices, dets, n_frames=f, fps=float(fps), width=int(width), height=int(height),
+                          mesh=mesh, face=face, max_gap_s=max_gap_s, filter=filter,
+                          min_confidence=min_confidence, source=source)
+
+
+def assemble_track(
+    indices: list[int], dets: list[Detections], *, n_frames: int, fps: float, width: int, height: int,
+    mesh: CanonicalMesh, face: FaceChoice = None, max_gap_s: float = 0.25,
+    filter: TemporalFilter | None = DEFAULT_FILTER, min_confidence: float = 0.5, source: str = "the frames",
+) -> FaceTrack:
+    """Build the :class:`FaceTrack` from per-frame detections (pixel landmarks).
+
+    The part of :func:`track_faces` after the tracker; exposed so that it can
+    be tested on synthetic detections.
+    """
+    f = n_frames
+    per_frame: list[Detections | None] = [None] * f
+    for i, d in zip(indices, dets):
+        per_frame[i] = d
+    face_count = np.array([d.count if d is not None else 0 for d in per_frame], np.int16)
+    if not face_count.any():
+        raise NoFaceError(f"no face found in {source}")
+    empty = np.zeros((0, 4))
+    boxes = [boxes_of(d.landmarks[:, :N_VERTICES]) if d is not None and d.count else empty for d in per_frame]
+    chosen = choose_face(boxes, face=face)
+
+    raw = np.full((f, N_LANDMARKS, 3), np.nan, np.float32)
+    blend = np.full((f, N_BLENDSHAPES), np.nan, np.float32)
+    mats = np.full((f, 4, 4), np.nan, np.float32)
+    present = chosen >= 0
+    for t in np.flatnonzero(present):
+        d, j = per_frame[t], chosen[t]
+        raw[t], blend[t], mats[t] = d.landmarks[j], d.blendshapes[j], d.transforms[j]
+
+    confidence = frame_confidence(mesh, raw, present, width, height)
+    tracked = present & (confidence >= min_confidence)
+    gaps = short_gaps(tracked, int(np.floor(max_gap_s * fps + 1e-9)))
+    interpolated = np.zeros(f, bool)
+    for a, b in gaps:
+        interpolated[a:b] = True
+    valid = tracked | interpolated
+
+    keep = tracked[:, None, None]
+    lms = interpolate_gaps(np.where(keep, raw, np.nan), gaps)
+    bs = interpolate_gaps(np.where(tracked[:, None], blend, np.nan), gaps)
+    tr = interpolate_gaps(np.where(keep, mats, np.nan), gaps)
+    if interpolated.any():
+        tr[interpolated] = _orthonormalise(tr[interpolated])
+    if filter is not None:
+        lms = filter.apply(lms, valid, fps)
+        bs = filter.apply(bs, valid, fps)
+    bs = np.clip(bs, 0.0, 1.0)
+
+    sim = _pose(mesh, lms[:, :N_VERTICES])
+    canon = sim.invert(lms[:, :N_VERTICES])
+    inv = ~valid
+    for arr in (lms, bs, tr, canon, sim.rotation, sim.scale, sim.translation):
+        arr[inv] = np.nan
+    return FaceTrack(
+        fps=fps, width=width, height=height,
+        landmarks=lms, raw_landmarks=raw, blendshapes=bs, transforms=tr,
+        valid=valid, interpolated=interpolated, confidence=confidence,
+        canonical=canon, rotation=sim.rotation, scale=sim.scale, translation=sim.translation,
+        face_count=face_count, blendshape_names=ARKIT_NAMES,
+    )
+
+
+def _pyav_frames(path: Path) -> tuple[float, int, int, int, Iterable[tuple[int, np.ndarray]]]:
+    """Fallback decoder: (fps, width, height, n_frames, frames) straight from PyAV."""
+    import av
+
+    from vdub_studio.core.errors import MediaError
+
+    try:
+        container = av.open(str(path))
+    except (av.FFmpegError, OSError) as exc:
+        raise MediaError(f"cannot open {path}: {exc}") from None
+    if not container.streams.video:
+        container.close()
+        raise MediaError(f"{path} has no video stream")
+    stream = container.streams.video[0]
+    stream.thread_type = "AUTO"
+    rate = stream.average_rate or stream.guessed_rate or 25
+    n = int(stream.frames or 0)
+
+    def gen():
+        with container:
+            for i, frame in enumerate(container.decode(stream)):
+                yield i, np.ascontiguousarray(frame.to_ndarray(format="rgb24"))
+
+    return float(rate), stream.codec_context.width, stream.codec_context.height, n, gen()
+
+
+def track_clip(path: str | os.PathLike, *, progress: Progress | None = None, **kw) -> FaceTrack:
+    """Decode a video file and capture its face.
+
+    Decodes with ``vdub_studio.media.iter_frames`` (the clip's constant-rate
+    timeline) when available, else directly with PyAV.
+
+    Parameters
+    ----------
+    path : path-like
+        A video file.
+    progress : Progress, optional
+    **kw
+        Options of :func:`track_faces` (``model_path``, ``face``, ``max_gap_s``, ...).
+
+    Returns
+    -------
+    FaceTrack
+
+    Raises
+    ------
+    NoFaceError
+        ``"no face found in <file>"`` when no frame shows a face.
+    MediaError
+        When the file cannot be decoded.
+    """
+    path = Path(path)
+    progress = progress or null_progress()
+    try:
+        from vdub_studio.media import iter_frames, probe
+    except ImportError:
+        iter_frames = probe = None
+    if iter_frames is not None:
+        info = probe(path)
+        width, height = info.display_size
+        fps, n = float(info.fps), info.timeline_frames
+        frames = iter_frames(path)
+    else:
+        fps, width, height, n, frames = _pyav_frames(path)
+    kw.setdefault("source", path.name)
+    return track_faces(frames, fps=fps, width=width, height=height, n_frames=n or None,
+                       progress=progress, **kw)
