@@ -1,0 +1,135 @@
+"""GUI test set-up: offscreen Qt, no leaked threads, and a session built on in-memory media."""
+
+from __future__ import annotations
+
+import os
+import threading
+from fractions import Fraction
+from pathlib import Path
+
+# Only the real-window test (run in its own process) uses xcb.
+os.environ["QT_QPA_PLATFORM"] = "offscreen"
+os.environ.pop("QT_QPA_PLATFORM_PLUGIN_PATH", None)
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from vdub_studio.core.events import EventKind, LipEvent  # noqa: E402
+from vdub_studio.core.project import MediaRef, Project  # noqa: E402
+from vdub_studio.core.timebase import Timebase  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def no_dangling_threads(request):
+    """Fail a test that leaves a worker or Python thread running (napari pattern)."""
+    before = set(threading.enumerate())
+    yield
+    from PySide6.QtCore import QThreadPool
+    from PySide6.QtWidgets import QApplication
+
+    pool = QThreadPool.globalInstance()
+    pool.waitForDone(5000)
+    app = QApplication.instance()
+    if app is not None:
+        app.processEvents()
+    leaked = [t for t in threading.enumerate() if t not in before and t.is_alive() and not t.daemon]
+    for t in leaked:
+        t.join(2.0)
+    leaked = [t for t in leaked if t.is_alive()]
+    if pool.activeThreadCount() or leaked:
+        pytest.fail(f"test left threads running: pool={pool.activeThreadCount()} python={leaked}")
+
+
+@pytest.fixture(autouse=True)
+def drag_rate_limit_off():
+    """Scene drags arrive at once (pyqtgraph's own tests do the same)."""
+    import pyqtgraph as pg
+
+    old = pg.getConfigOption("mouseRateLimit")
+    pg.setConfigOption("mouseRateLimit", -1)
+    yield
+    pg.setConfigOption("mouseRateLimit", old)
+
+
+class ArrayReader:
+    """Random access to frames synthesised on demand (like media.VideoReader.frame)."""
+
+    def __init__(self, n: int, h: int = 48, w: int = 64, seed: int = 0) -> None:
+        self.n, self.h, self.w, self.seed = n, h, w, seed
+        self.calls: list[int] = []
+
+    def frame(self, t: int) -> np.ndarray:
+        self.calls.append(int(t))
+        img = np.zeros((self.h, self.w, 3), np.uint8)
+        img[..., 0] = (t * 3 + self.seed * 40) % 256
+        img[..., 1] = np.linspace(0, 255, self.w, dtype=np.uint8)[None, :]
+        img[..., 2] = 90
+        return img
+
+
+class FakeSession:
+    """The Session seam on in-memory arrays: composite darkens the mouth box inside closures."""
+
+    def __init__(self, project: Project, n_frames: int = 75, fps: int = 25) -> None:
+        self.project = project
+        self.timebase = Timebase(Fraction(fps), n_frames)
+        self.target_reader = ArrayReader(n_frames, seed=0)
+        self.dubber_reader = ArrayReader(n_frames, seed=1)
+        rate = 16000
+        rng = np.random.default_rng(0)
+        t = np.arange(int(rate * n_frames / fps)) / rate
+        env = (np.sin(2 * np.pi * 1.5 * t) > 0).astype(np.float32)
+        self.dub_audio = ((rng.standard_normal(t.size) * 0.2 + np.sin(2 * np.pi * 220 * t)) * env * 0.3).astype(np.float32)
+        self.dub_rate = rate
+        self.words = [(0.2, 0.8, "bin"), (0.9, 1.6, "blue")]
+        self.phones = [(0.2, 0.35, "B"), (0.35, 0.6, "IH"), (0.6, 0.8, "N")]
+        names = 52
+        f = np.linspace(0, 1, n_frames, dtype=np.float32)
+        self.curves = {"raw": np.tile(f[:, None], (1, names)) * 0.5,
+                       "transferred": np.tile(f[:, None], (1, names)) * 0.6,
+                       "final": np.tile(f[:, None], (1, names)) * 0.7,
+                       "index": np.arange(n_frames),
+                       "energy": {"d_b": f, "d_m": f * 0.5, "d_f": f * 0.1}}
+        self.tracks: dict = {}
+        self.rendered: list[int] = []
+        self.invalidated: list[tuple[int, int]] = []
+        self.exported: list[tuple[Path, str]] = []
+        self.analysed = 0
+
+    def composite_frame(self, t: int, *, cancel=None) -> np.ndarray:
+        self.rendered.append(int(t))
+        img = self.target_reader.frame(t).copy()
+        s = self.timebase.time_of(t)
+        if any(e.start <= s < e.end and e.kind is EventKind.BILABIAL for e in self.project.events):
+            img[20:30, 20:44] = 0
+        return img
+
+    def invalidate(self, start: int, stop: int) -> None:
+        self.invalidated.append((start, stop))
+
+    def analyse(self, progress) -> None:
+        import time
+
+        for i in range(200):
+            progress.update(i, 200, "analysing")
+            time.sleep(0.01)
+        self.analysed += 1
+
+    def export(self, out, fmt, progress) -> Path:
+        for i in range(5):
+            progress.update(i, 5, "exporting")
+        Path(out).write_bytes(b"ok")
+        self.exported.append((Path(out), fmt))
+        return Path(out)
+
+
+def make_project(folder: Path) -> Project:
+    ref = MediaRef("clip.mp4", 1, "0" * 64)
+    proj = Project(folder, ref, ref)
+    proj.events = [LipEvent(0.6, 0.8, id="a"), LipEvent(1.6, 1.8, id="b", kind=EventKind.LABIODENTAL)]
+    return proj
+
+
+@pytest.fixture
+def session(tmp_path) -> FakeSession:
+    return FakeSession(make_project(tmp_path / "t.vdub"))

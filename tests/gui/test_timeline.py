@@ -1,0 +1,134 @@
+"""The timeline as an editor uses it: drags, clicks and keys become undoable commands."""
+
+from __future__ import annotations
+
+import pytest
+from PySide6.QtCore import Qt
+
+from vdub_studio.core.commands import Document
+from vdub_studio.core.events import EventKind, EventSource, EventStatus
+from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
+from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, compute_spectrogram
+from vdub_studio.gui.undo import EditController
+
+from helpers import click, drag, view_point
+
+
+@pytest.fixture
+def timeline(qtbot, session):
+    doc = Document(session.project, session.timebase)
+    model = TimeSelectionModel(session.timebase)
+    ctl = EditController(doc)
+    view = TimelineView(model, doc, audio=session.dub_audio, rate=session.dub_rate,
+                        words=session.words, phones=session.phones, synchronous=True)
+    connect_timeline_edits(view, ctl)
+    qtbot.addWidget(view)
+    view.resize(900, 400)
+    view.show()
+    qtbot.waitExposed(view)
+    return view, model, ctl, doc
+
+
+def test_drag_boundary_is_one_snapped_undo_step(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    previews = []
+    view.boundary_previewed.connect(lambda *a: previews.append(a))
+    frames = []
+    ctl.frames_changed.connect(lambda a, b: frames.append((a, b)))
+    plot = view.plots["events"]
+    g = view.graphics
+    drag(g, view_point(g, plot, 0.8, 0.5), view_point(g, plot, 0.913, 0.5), steps=6)
+    e = doc.event("a")
+    assert e.end == pytest.approx(0.92)  # snapped to frame 23 at 25 fps
+    assert e.status is EventStatus.EDITED
+    assert len(previews) >= 6
+    assert ctl.stack.count() == 1
+    assert frames and frames[0][0] <= 15 and frames[0][1] >= 23
+    ctl.stack.undo()
+    assert doc.event("a").end == pytest.approx(0.8)
+    assert view.boundary("a", "end").value() == pytest.approx(0.8)
+
+
+def test_drag_is_clamped_by_the_next_event(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    g, plot = view.graphics, view.plots["events"]
+    drag(g, view_point(g, plot, 0.8, 0.5), view_point(g, plot, 2.5, 0.5))
+    assert doc.event("a").end == pytest.approx(1.6)  # next event starts at 1.6
+    drag(g, view_point(g, plot, 0.6, 0.5), view_point(g, plot, 1.7, 0.5))
+    assert doc.event("a").start == pytest.approx(1.6 - 0.04)  # one frame before its end
+    assert ctl.stack.count() == 2
+
+
+def test_double_click_adds_and_keys_edit(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    g, plot = view.graphics, view.plots["events"]
+    click(g, view_point(g, plot, 2.4, 0.5), double=True)
+    added = [e for e in doc.events if e.source is EventSource.MANUAL]
+    assert len(added) == 1 and added[0].start < 2.4 < added[0].end
+    assert ctl.stack.count() == 1
+    # click the event to select it, then edit with keys
+    click(g, view_point(g, plot, 0.7, 0.3))
+    assert model.selected_event == "a"
+    view.setFocus()
+    qtbot.keyClick(view, Qt.Key.Key_K)
+    assert doc.event("a").kind is EventKind.LABIODENTAL
+    qtbot.keyClick(view, Qt.Key.Key_V)
+    assert doc.event("a").status is EventStatus.VERIFIED
+    model.set_playhead(0.7)
+    qtbot.keyClick(view, Qt.Key.Key_S)
+    assert len(doc.events) == 4
+    qtbot.keyClick(view, Qt.Key.Key_M)
+    assert len(doc.events) == 3 and doc.event("a").end == pytest.approx(0.8)
+    qtbot.keyClick(view, Qt.Key.Key_Delete)
+    assert "a" not in [e.id for e in doc.events]
+    assert ctl.stack.count() == 6
+    while ctl.stack.canUndo():
+        ctl.stack.undo()
+    assert [e.id for e in doc.events] == ["a", "b"] and doc.event("a").kind is EventKind.BILABIAL
+    assert set(view.event_items) == {"a", "b"}
+
+
+def test_next_unverified_and_play_requests(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    assert view.next_unverified() == "a"
+    assert model.playhead == pytest.approx(0.6)
+    assert view.next_unverified() == "b"
+    played = []
+    view.play_range_requested.connect(lambda a, b: played.append((a, b)))
+    view.setFocus()
+    qtbot.keyClick(view, Qt.Key.Key_P)
+    assert played == [(1.6, 1.8)]
+    g, plot = view.graphics, view.plots["events"]
+    click(g, view_point(g, plot, 0.8, 0.5))  # a boundary
+    qtbot.keyClick(view, Qt.Key.Key_B)
+    assert played[-1] == pytest.approx((0.55, 1.05))
+
+
+def test_window_follows_model_and_zoom(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    model.set_window(1.0, 2.0)
+    rng = view.plots["phones"].getViewBox().viewRange()[0]
+    assert rng == pytest.approx([1.0, 2.0], abs=1e-6)
+    view.plots["events"].getViewBox().setXRange(0.5, 1.0, padding=0)
+    assert model.window == pytest.approx((0.5, 1.0), abs=1e-6)
+    model.zoom(0.5, centre=0.75)
+    assert model.window == pytest.approx((0.625, 0.875), abs=1e-6)
+    # the spectrogram of the visible window was computed
+    assert view.spec_item.image is not None
+
+
+def test_spectrogram_stale_results_are_dropped(qtbot, session):
+    loader = SpectrogramLoader(session.dub_audio, session.dub_rate, synchronous=False)
+    got = []
+    loader.spectrogram_ready.connect(got.append)
+    loader.request(0.0, 3.0)
+    last = loader.request(1.0, 2.0)
+    qtbot.waitUntil(lambda: bool(got or loader.dropped), timeout=10000)
+    from PySide6.QtCore import QThreadPool
+
+    QThreadPool.globalInstance().waitForDone(10000)
+    qtbot.wait(50)
+    assert [r.request_id for r in got] == [last]
+    assert got[0].t0 == pytest.approx(1.0)
+    r = compute_spectrogram(session.dub_audio, session.dub_rate, 0.0, 1.0)
+    assert r.db.ndim == 2 and r.db.shape[0] > 100

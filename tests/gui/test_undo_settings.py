@@ -1,0 +1,51 @@
+"""The QUndoStack adapter and the typed settings object."""
+
+from __future__ import annotations
+
+from vdub_studio.core.commands import Document, MoveBoundaryCommand, SetGainCommand
+from vdub_studio.gui.app import qt_plugin_hygiene
+from vdub_studio.gui.settings import AppSettings
+from vdub_studio.gui.undo import EditController
+
+
+def test_adapter_merges_and_refuses_bad_edits(qtbot, session):
+    doc = Document(session.project, session.timebase)
+    ctl = EditController(doc)
+    failed = []
+    ctl.edit_failed.connect(failed.append)
+    for t in (0.84, 0.88, 0.92):
+        assert ctl.push(MoveBoundaryCommand("a", "end", t))
+    assert ctl.stack.count() == 1 and doc.event("a").end == 0.92
+    assert not ctl.push(MoveBoundaryCommand("a", "end", 0.1))
+    assert failed and "after its start" in failed[0] and ctl.stack.count() == 1
+    assert not ctl.push(MoveBoundaryCommand("zzz", "end", 1.0))
+    ctl.push(SetGainCommand("jawOpen", 1.3))
+    assert ctl.stack.count() == 2
+    ctl.stack.undo()
+    ctl.stack.undo()
+    assert doc.event("a").end == 0.8 and doc.gains == {}
+    ctl.stack.redo()
+    assert doc.event("a").end == 0.92
+
+
+def test_settings_round_trip(qtbot, tmp_path, monkeypatch):
+    from PySide6.QtCore import QSettings
+
+    QSettings.setPath(QSettings.Format.NativeFormat, QSettings.Scope.UserScope, str(tmp_path))
+    s = AppSettings.load("VDubTest", "settings-test")
+    assert s.autosave_s == 60 and s.recent_projects == []
+    s.autosave_s = 5
+    s.add_recent("/a.vdub")
+    s.add_recent("/b.vdub")
+    s.add_recent("/a.vdub")
+    s.window_state = b"\x00\x01state"
+    s.save()
+    t = AppSettings.load("VDubTest", "settings-test")
+    assert t.autosave_s == 5 and t.recent_projects == ["/a.vdub", "/b.vdub"] and t.window_state == b"\x00\x01state"
+
+
+def test_cv2_plugin_path_is_removed():
+    env = {"QT_QPA_PLATFORM_PLUGIN_PATH": "/venv/lib/python3.11/site-packages/cv2/qt/plugins"}
+    assert qt_plugin_hygiene(env).endswith("plugins") and "QT_QPA_PLATFORM_PLUGIN_PATH" not in env
+    env = {"QT_QPA_PLATFORM_PLUGIN_PATH": "/opt/qt6/plugins"}
+    assert qt_plugin_hygiene(env) is None and env

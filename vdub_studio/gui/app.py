@@ -1,0 +1,55 @@
+"""Start the editing application.
+
+``cv2`` from opencv-contrib-python (pulled in by mediapipe) points
+``QT_QPA_PLATFORM_PLUGIN_PATH`` at its own Qt 5 plugins when imported; Qt 6
+then fails to load ``xcb`` in a real window. :func:`qt_plugin_hygiene` removes
+that value before the QApplication exists (DESIGN.md section 5).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+_CV2_MARKERS = ("cv2", "opencv")
+
+
+def qt_plugin_hygiene(environ: dict[str, str] | None = None) -> str | None:
+    """Drop a plugin path that belongs to OpenCV's Qt 5; return what was removed."""
+    env = os.environ if environ is None else environ
+    value = env.get("QT_QPA_PLATFORM_PLUGIN_PATH")
+    if value and any(m in value.lower() for m in _CV2_MARKERS):
+        del env["QT_QPA_PLATFORM_PLUGIN_PATH"]
+        return value
+    return None
+
+
+def ensure_app(argv: list[str] | None = None):
+    """The QApplication, created once with clean plugin paths."""
+    qt_plugin_hygiene()
+    from PySide6.QtWidgets import QApplication
+
+    app = QApplication.instance()
+    if app is None:
+        app = QApplication(list(argv if argv is not None else sys.argv[:1]))
+        app.setOrganizationName("VDub Studio")
+        app.setApplicationName("VDub Studio")
+    return app
+
+
+def main(project: str | Path | None = None, *, argv: list[str] | None = None) -> int:
+    """Run the editor, optionally opening ``project``; return the exit code."""
+    app = ensure_app(argv)
+    # cv2 may be imported by the pipeline after start-up; keep the path clean for child processes too.
+    from vdub_studio.gui.main_window import MainWindow
+    from vdub_studio.gui.settings import AppSettings
+
+    settings = AppSettings.load()
+    win = MainWindow(settings)
+    win.show()
+    if project is not None:
+        win.open_project(Path(project))
+    code = app.exec()
+    settings.save()
+    return int(code)

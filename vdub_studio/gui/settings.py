@@ -1,0 +1,69 @@
+"""Application preferences: one typed object, created at start-up and passed down.
+
+Preferences belong to the user, not to a project; they live in QSettings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+from PySide6.QtCore import QByteArray, QSettings
+
+
+@dataclass
+class AppSettings:
+    """What the editor remembers between sessions."""
+
+    autosave_s: int = 60                 #: seconds between autosaves of a dirty project
+    recent_projects: list[str] = field(default_factory=list)
+    max_recent: int = 8
+    audio_enabled: bool = True           #: play the dub through sounddevice when a device exists
+    preview_neighbours: int = 2          #: frames rendered ahead after the current one
+    spectrogram_max_hz: float = 5000.0
+    boundary_context_s: float = 0.5      #: "play around boundary" span
+    window_geometry: bytes = b""
+    window_state: bytes = b""
+    organisation: str = field(default="VDub Studio", repr=False)
+    application: str = field(default="VDub Studio", repr=False)
+
+    def add_recent(self, path: str) -> None:
+        """Put ``path`` first in the recent list."""
+        self.recent_projects = [path] + [p for p in self.recent_projects if p != path]
+        del self.recent_projects[self.max_recent:]
+
+    def _qsettings(self) -> QSettings:
+        return QSettings(self.organisation, self.application)
+
+    @classmethod
+    def load(cls, organisation: str = "VDub Studio", application: str = "VDub Studio") -> "AppSettings":
+        """Read the stored preferences (defaults for anything missing or malformed)."""
+        s = cls(organisation=organisation, application=application)
+        q = s._qsettings()
+        for f in fields(cls):
+            if f.name in ("organisation", "application") or not q.contains(f.name):
+                continue
+            raw = q.value(f.name)
+            default = getattr(s, f.name)
+            try:
+                if isinstance(default, bool):
+                    val = raw in (True, "true", "1", 1)
+                elif isinstance(default, bytes):
+                    val = bytes(raw.data()) if isinstance(raw, QByteArray) else bytes(raw or b"")
+                elif isinstance(default, list):
+                    val = [str(x) for x in (raw if isinstance(raw, list) else [raw] if raw else [])]
+                else:
+                    val = type(default)(raw)
+            except (TypeError, ValueError):
+                continue
+            setattr(s, f.name, val)
+        return s
+
+    def save(self) -> None:
+        """Write the preferences."""
+        q = self._qsettings()
+        for f in fields(self):
+            if f.name in ("organisation", "application"):
+                continue
+            v = getattr(self, f.name)
+            q.setValue(f.name, QByteArray(v) if isinstance(v, bytes) else v)
+        q.sync()

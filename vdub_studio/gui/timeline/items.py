@@ -1,0 +1,159 @@
+"""Graphics items of the timeline tiers.
+
+Items never change the model: a boundary previews its position while it is
+dragged and asks for the move once, when the drag finishes (pyqtgraph's
+``mouseDragEvent`` with ``isStart``/``isFinish``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pyqtgraph as pg
+from PySide6.QtCore import QObject, QPointF, QRectF, Qt, Signal
+from PySide6.QtGui import QBrush, QColor, QPainter, QPen
+
+from vdub_studio.core.events import EventKind, EventStatus, LipEvent
+
+KIND_COLOURS = {
+    EventKind.BILABIAL: QColor(220, 80, 60, 110),
+    EventKind.LABIODENTAL: QColor(70, 140, 220, 110),
+    EventKind.ROUNDING: QColor(150, 90, 200, 110),
+}
+STATUS_PENS = {
+    EventStatus.AUTOMATIC: (QColor(200, 200, 200), Qt.PenStyle.DashLine, 1),
+    EventStatus.EDITED: (QColor(250, 210, 90), Qt.PenStyle.SolidLine, 2),
+    EventStatus.VERIFIED: (QColor(90, 220, 120), Qt.PenStyle.SolidLine, 3),
+}
+
+
+class TierViewBox(pg.ViewBox):
+    """A tier's view box: x zooms and pans, y is a fixed band; clicks become signals."""
+
+    clicked = Signal(float)
+    double_clicked = Signal(float)
+
+    def __init__(self, **kw) -> None:
+        super().__init__(enableMenu=False, **kw)
+        self.setMouseEnabled(x=True, y=False)
+
+    def mouseClickEvent(self, ev) -> None:
+        if ev.button() != Qt.MouseButton.LeftButton:
+            return super().mouseClickEvent(ev)
+        x = self.mapSceneToView(ev.scenePos()).x()
+        ev.accept()
+        (self.double_clicked if ev.double() else self.clicked).emit(float(x))
+
+
+class BoundaryItem(pg.InfiniteLine):
+    """One draggable edge of a lip event, clamped between its neighbours and snapped to frames."""
+
+    def __init__(self, event_id: str, edge: str, pos: float, *, bounds: tuple[float, float],
+                 snap: Callable[[float], float], emitter: "BoundarySignals") -> None:
+        super().__init__(pos=pos, angle=90, movable=True,
+                         pen=pg.mkPen(QColor(255, 255, 255), width=2),
+                         hoverPen=pg.mkPen(QColor(255, 230, 0), width=3))
+        self.event_id, self.edge = event_id, edge
+        self.bounds = bounds
+        self._snap = snap
+        self._emitter = emitter
+        self._origin = pos
+        self._offset = 0.0
+        self.setZValue(10)
+
+    def target(self, x: float) -> float:
+        """Where a drag to ``x`` lands: snapped, then clamped."""
+        lo, hi = self.bounds
+        return min(max(self._snap(x), lo), hi)
+
+    def mouseDragEvent(self, ev) -> None:
+        if ev.button() != Qt.MouseButton.LeftButton:
+            ev.ignore()
+            return
+        ev.accept()
+        x = self.mapToParent(ev.pos()).x()
+        if ev.isStart():
+            self.moving = True
+            self._origin = self.value()
+            self._offset = self._origin - self.mapToParent(ev.buttonDownPos()).x()
+        if not self.moving:
+            return
+        t = self.target(x + self._offset)
+        self.setValue(t)
+        self._emitter.boundary_previewed.emit(self.event_id, self.edge, t)
+        if ev.isFinish():
+            self.moving = False
+            if abs(t - self._origin) > 1e-9:
+                self._emitter.boundary_move_requested.emit(self.event_id, self.edge, t)
+
+    def mouseClickEvent(self, ev) -> None:
+        if ev.button() == Qt.MouseButton.LeftButton:
+            ev.accept()
+            self._emitter.boundary_clicked.emit(self.event_id, self.edge, float(self.value()))
+        else:
+            super().mouseClickEvent(ev)
+
+
+class BoundarySignals(QObject):
+    """Signals shared by all boundaries of a tier (items themselves stay light)."""
+
+    boundary_previewed = Signal(str, str, float)
+    boundary_move_requested = Signal(str, str, float)
+    boundary_clicked = Signal(str, str, float)
+
+
+class IntervalItem(pg.GraphicsObject):
+    """A filled interval with a label, in data coordinates of a band ``[0, 1]`` in y."""
+
+    def __init__(self, start: float, end: float, label: str, brush: QColor, pen: QPen | None = None) -> None:
+        super().__init__()
+        self.start, self.end = start, end
+        self._brush = QBrush(brush)
+        self._pen = pen or pg.mkPen(QColor(160, 160, 160))
+        self._pen.setCosmetic(True)
+        self.text = pg.TextItem(label, color=(235, 235, 235), anchor=(0.5, 0.5))
+        self.text.setParentItem(self)
+        self.text.setPos((start + end) / 2, 0.5)
+
+    def boundingRect(self) -> QRectF:
+        return QRectF(self.start, 0.05, self.end - self.start, 0.9)
+
+    def paint(self, p: QPainter, *args) -> None:
+        p.setPen(self._pen)
+        p.setBrush(self._brush)
+        p.drawRect(self.boundingRect())
+
+
+class EventItem(IntervalItem):
+    """A lip event: colour by kind, outline by status; a click selects it."""
+
+    def __init__(self, event: LipEvent, on_click: Callable[[str], None]) -> None:
+        colour, style, width = STATUS_PENS[event.status]
+        pen = pg.mkPen(colour, width=width, style=style)
+        label = event.label or event.kind.value[:3]
+        super().__init__(event.start, event.end, f"{label}\n{event.source.value[:3]}", KIND_COLOURS[event.kind], pen)
+        self.event_id = event.id
+        self._base = KIND_COLOURS[event.kind]
+        self._on_click = on_click
+        self.selected = False
+
+    def set_selected(self, on: bool) -> None:
+        """Highlight the selected event."""
+        self.selected = on
+        c = QColor(self._base)
+        if on:
+            c.setAlpha(200)
+        self._brush.setColor(c)
+        self.update()
+
+    def mouseClickEvent(self, ev) -> None:
+        if ev.button() == Qt.MouseButton.LeftButton and not ev.double():
+            ev.accept()
+            self._on_click(self.event_id)
+        else:
+            ev.ignore()
+
+
+def point(x: float, y: float) -> QPointF:
+    """A QPointF (for tests and items)."""
+    return QPointF(x, y)

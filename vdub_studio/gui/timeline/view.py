@@ -1,0 +1,357 @@
+"""The timeline widget: waveform, spectrogram, word, phone and lip-event tiers.
+
+Time is x, tiers are y bands, and every tier follows one
+:class:`TimeSelectionModel`. The view reads the project's events but never
+changes them: each edit leaves as a ``*_requested`` signal, which
+:func:`connect_timeline_edits` turns into a command on the undo stack.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import QRectF, Qt, Signal
+from PySide6.QtGui import QColor, QKeyEvent
+from PySide6.QtWidgets import QVBoxLayout, QWidget
+from superqt.utils import qdebounced
+
+from vdub_studio.core.commands import (
+    AddEventCommand,
+    DeleteEventCommand,
+    Document,
+    MergeEventsCommand,
+    MoveBoundaryCommand,
+    SetEventKindCommand,
+    SetEventStatusCommand,
+    SplitEventCommand,
+)
+from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
+from vdub_studio.gui.timeline.items import BoundaryItem, BoundarySignals, EventItem, IntervalItem, TierViewBox
+from vdub_studio.gui.timeline.model import TimeSelectionModel
+from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, SpectrogramResult
+
+#: Default length of an event created by double-click, in seconds.
+NEW_EVENT_S = 0.08
+_KINDS = list(EventKind)
+
+
+def _segments(items: Sequence[Any]) -> list[tuple[float, float, str]]:
+    """Normalise alignment segments (objects with start/end/label, or tuples) to tuples."""
+    out = []
+    for s in items or ():
+        if isinstance(s, (tuple, list)):
+            a, b, lab = s[0], s[1], s[2] if len(s) > 2 else ""
+        else:
+            a, b = s.start, s.end
+            lab = next((getattr(s, k) for k in ("label", "word", "phone", "text") if hasattr(s, k)), "")
+        out.append((float(a), float(b), str(lab)))
+    return out
+
+
+class TimelineView(QWidget):
+    """Praat-like tiers of the dubbed audio and the lip events."""
+
+    boundary_move_requested = Signal(str, str, float)
+    boundary_previewed = Signal(str, str, float)
+    event_add_requested = Signal(float, float)
+    event_delete_requested = Signal(str)
+    event_split_requested = Signal(str, float)
+    event_merge_requested = Signal(str, str)
+    event_kind_requested = Signal(str, str)
+    event_status_requested = Signal(str, str)
+    play_range_requested = Signal(float, float)
+
+    def __init__(self, model: TimeSelectionModel, doc: Document, *, audio: np.ndarray | None = None,
+                 rate: int = 16000, words: Sequence[Any] = (), phones: Sequence[Any] = (),
+                 max_hz: float = 5000.0, context_s: float = 0.5, synchronous: bool = False,
+                 parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.model, self.doc = model, doc
+        self.context_s = context_s
+        self.synchronous = synchronous
+        self.last_boundary: tuple[str, str, float] | None = None
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self.graphics = pg.GraphicsLayoutWidget()
+        self.graphics.setBackground((30, 30, 34))
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.addWidget(self.graphics)
+
+        self.plots: dict[str, pg.PlotItem] = {}
+        for row, (name, height) in enumerate((("waveform", 70), ("spectrogram", 90), ("words", 32),
+                                              ("phones", 32), ("events", 48))):
+            vb = TierViewBox()
+            plot = self.graphics.addPlot(row=row, col=0, viewBox=vb)
+            plot.setPreferredHeight(height)
+            plot.hideButtons()
+            plot.setMenuEnabled(False)
+            plot.getAxis("left").setWidth(70)
+            plot.getAxis("left").setLabel(name)
+            plot.getAxis("left").setStyle(showValues=name in ("waveform", "spectrogram"))
+            plot.showAxis("bottom", name == "events")
+            if name not in ("waveform", "spectrogram"):
+                plot.setYRange(0, 1, padding=0)
+            vb.setLimits(xMin=0.0, xMax=model.duration, minXRange=model.MIN_SPAN)
+            if self.plots:
+                plot.setXLink(self.plots["waveform"])
+            vb.clicked.connect(lambda x, n=name: self._tier_clicked(n, x))
+            vb.double_clicked.connect(lambda x, n=name: self._tier_double_clicked(n, x))
+            self.plots[name] = plot
+        self.graphics.ci.layout.setSpacing(0)
+        self._master = self.plots["waveform"]
+
+        self.playheads = []
+        for plot in self.plots.values():
+            line = pg.InfiniteLine(model.playhead, angle=90, movable=False, pen=pg.mkPen((255, 80, 80), width=1))
+            line.setZValue(20)
+            plot.addItem(line, ignoreBounds=True)
+            self.playheads.append(line)
+        self.selection_region = pg.LinearRegionItem((0, 0), movable=False,
+                                                    brush=pg.mkBrush(QColor(255, 255, 255, 30)))
+        self.plots["waveform"].addItem(self.selection_region, ignoreBounds=True)
+
+        self.wave_item = pg.PlotDataItem(pen=pg.mkPen((120, 200, 255)))
+        self.wave_item.setDownsampling(auto=True, method="peak")
+        self.wave_item.setClipToView(True)
+        self.plots["waveform"].addItem(self.wave_item)
+        self.spec_item = pg.ImageItem()
+        lut = np.repeat(np.linspace(255, 0, 256)[:, None], 3, axis=1).astype(np.uint8)
+        self.spec_item.setLookupTable(lut)
+        self.plots["spectrogram"].addItem(self.spec_item)
+        self.plots["spectrogram"].setYRange(0, max_hz, padding=0)
+
+        self.signals = BoundarySignals(self)
+        self.signals.boundary_move_requested.connect(self.boundary_move_requested)
+        self.signals.boundary_previewed.connect(self.boundary_previewed)
+        self.signals.boundary_clicked.connect(self._boundary_clicked)
+        self.event_items: dict[str, EventItem] = {}
+        self.boundary_items: list[BoundaryItem] = []
+        self._label_items: dict[str, list[IntervalItem]] = {"words": [], "phones": []}
+        self.words: list[tuple[float, float, str]] = []
+        self.phones: list[tuple[float, float, str]] = []
+
+        self.spectrogram: SpectrogramLoader | None = None
+        self.set_audio(audio, rate, max_hz=max_hz)
+        self.set_alignment(words, phones)
+        self.refresh_events()
+
+        self._syncing = False
+        self._master.getViewBox().sigXRangeChanged.connect(self._view_range_changed)
+        model.window_changed.connect(self._model_window_changed)
+        model.playhead_moved.connect(self._playhead_moved)
+        model.selection_changed.connect(lambda a, b: self.selection_region.setRegion((a, b)))
+        model.event_selected.connect(self._event_selected)
+        self._model_window_changed(*model.window)
+        self._request_spectrogram_later = qdebounced(self._request_spectrogram, 120)
+
+    # ---------------------------------------------------------------- data
+    def set_audio(self, audio: np.ndarray | None, rate: int, *, max_hz: float = 5000.0) -> None:
+        """Show a mono waveform (float samples) and prepare its spectrogram."""
+        if audio is None or len(audio) == 0:
+            self.wave_item.setData([], [])
+            self.spectrogram = None
+            return
+        audio = np.asarray(audio, dtype=np.float32)
+        if audio.ndim > 1:
+            audio = audio.mean(axis=1)
+        self.audio, self.rate = audio, int(rate)
+        self.wave_item.setData(np.arange(len(audio), dtype=np.float64) / rate, audio)
+        peak = float(np.max(np.abs(audio))) or 1.0
+        self.plots["waveform"].setYRange(-peak, peak, padding=0.05)
+        self.spectrogram = SpectrogramLoader(audio, rate, max_hz=max_hz, synchronous=self.synchronous, parent=self)
+        self.spectrogram.spectrogram_ready.connect(self._show_spectrogram)
+
+    def set_alignment(self, words: Sequence[Any], phones: Sequence[Any]) -> None:
+        """Show the word and phone tiers (read-only here; TextGrid import replaces them)."""
+        self.words, self.phones = _segments(words), _segments(phones)
+        for tier, segs in (("words", self.words), ("phones", self.phones)):
+            plot = self.plots[tier]
+            for item in self._label_items[tier]:
+                plot.removeItem(item)
+            colour = QColor(90, 110, 90, 120) if tier == "words" else QColor(90, 90, 120, 120)
+            self._label_items[tier] = [IntervalItem(a, b, lab, colour) for a, b, lab in segs if lab]
+            for item in self._label_items[tier]:
+                plot.addItem(item)
+
+    def refresh_events(self) -> None:
+        """Rebuild the lip-event tier from the project (after any command)."""
+        plot = self.plots["events"]
+        for item in list(self.event_items.values()) + self.boundary_items:
+            plot.removeItem(item)
+        self.event_items.clear()
+        self.boundary_items.clear()
+        events = sorted(self.doc.events, key=lambda e: e.start)
+        frame = 1.0 / self.model.fps
+        for i, e in enumerate(events):
+            item = EventItem(e, self._event_clicked)
+            item.set_selected(e.id == self.model.selected_event)
+            plot.addItem(item)
+            self.event_items[e.id] = item
+            prev_end = events[i - 1].end if i else 0.0
+            next_start = events[i + 1].start if i + 1 < len(events) else self.model.duration
+            for edge, pos, bounds in (("start", e.start, (prev_end, e.end - frame)),
+                                      ("end", e.end, (e.start + frame, next_start))):
+                b = BoundaryItem(e.id, edge, pos, bounds=bounds, snap=self.model.snap, emitter=self.signals)
+                plot.addItem(b, ignoreBounds=True)
+                self.boundary_items.append(b)
+        if self.model.selected_event and self.model.selected_event not in self.event_items:
+            self.model.select_event("")
+
+    def boundary(self, event_id: str, edge: str) -> BoundaryItem:
+        """The boundary item of one event edge."""
+        return next(b for b in self.boundary_items if (b.event_id, b.edge) == (event_id, edge))
+
+    # ------------------------------------------------------------ syncing
+    def _view_range_changed(self, _vb, rng) -> None:
+        if self._syncing:
+            return
+        self._syncing = True
+        try:
+            self.model.set_window(float(rng[0]), float(rng[1]))
+        finally:
+            self._syncing = False
+        self._request_spectrogram_later()
+
+    def _model_window_changed(self, a: float, b: float) -> None:
+        if not self._syncing:
+            self._syncing = True
+            try:
+                self._master.setXRange(a, b, padding=0)
+            finally:
+                self._syncing = False
+        if self.synchronous:
+            self._request_spectrogram()
+        else:
+            getattr(self, "_request_spectrogram_later", self._request_spectrogram)()
+
+    def _request_spectrogram(self) -> None:
+        if self.spectrogram is not None:
+            self.spectrogram.request(*self.model.window)
+
+    def _show_spectrogram(self, r: SpectrogramResult) -> None:
+        hi = float(np.max(r.db))
+        self.spec_item.setImage(r.db, levels=(hi - 60.0, hi), autoLevels=False)
+        self.spec_item.setRect(QRectF(r.t0, 0.0, r.t1 - r.t0, r.max_hz))
+
+    def _playhead_moved(self, t: float) -> None:
+        for line in self.playheads:
+            line.setValue(t)
+
+    def _event_selected(self, event_id: str) -> None:
+        for eid, item in self.event_items.items():
+            item.set_selected(eid == event_id)
+
+    # ------------------------------------------------------------- clicks
+    def _tier_clicked(self, tier: str, x: float) -> None:
+        self.model.set_playhead(x)
+        segs = self.words if tier == "words" else self.phones if tier == "phones" else []
+        for a, b, _ in segs:
+            if a <= x < b:
+                self.model.set_selection(a, b)
+        if tier == "events":
+            self.model.select_event("")
+
+    def _tier_double_clicked(self, tier: str, x: float) -> None:
+        if tier != "events":
+            return
+        span = self.free_span_at(x)
+        if span is not None:
+            self.event_add_requested.emit(*span)
+
+    def free_span_at(self, x: float) -> tuple[float, float] | None:
+        """A frame-snapped new event around ``x`` that overlaps no event (None if no room)."""
+        frame = 1.0 / self.model.fps
+        lo, hi = 0.0, self.model.duration
+        for e in self.doc.events:
+            if e.start <= x < e.end:
+                return None
+            if e.end <= x:
+                lo = max(lo, e.end)
+            if e.start > x:
+                hi = min(hi, e.start)
+        a = max(self.model.snap(x - NEW_EVENT_S / 2), lo)
+        b = min(max(self.model.snap(x + NEW_EVENT_S / 2), a + frame), hi)
+        return (a, b) if b - a >= frame - 1e-9 else None
+
+    def _event_clicked(self, event_id: str) -> None:
+        e = self.doc.event(event_id)
+        self.model.select_event(event_id, e.start, e.end)
+        self.setFocus()
+
+    def _boundary_clicked(self, event_id: str, edge: str, t: float) -> None:
+        self.last_boundary = (event_id, edge, t)
+        self.model.set_playhead(t)
+
+    # --------------------------------------------------------------- keys
+    def selected(self) -> LipEvent | None:
+        """The selected event, if any."""
+        try:
+            return self.doc.event(self.model.selected_event) if self.model.selected_event else None
+        except KeyError:
+            return None
+
+    def next_unverified(self) -> str:
+        """Select the first unverified event after the playhead (wrapping); returns its id."""
+        events = sorted(self.doc.events, key=lambda e: e.start)
+        pending = [e for e in events if e.status is not EventStatus.VERIFIED]
+        if not pending:
+            return ""
+        after = [e for e in pending if e.start > self.model.playhead + 1e-6]
+        e = (after or pending)[0]
+        self.model.set_playhead(e.start)
+        self.model.select_event(e.id, e.start, e.end)
+        a, b = self.model.window
+        if not (a <= e.start and e.end <= b):
+            self.model.set_window(e.start - (b - a) / 2, e.start + (b - a) / 2)
+        return e.id
+
+    def keyPressEvent(self, ev: QKeyEvent) -> None:
+        key, e = ev.key(), self.selected()
+        if key == Qt.Key.Key_N:
+            self.next_unverified()
+        elif key in (Qt.Key.Key_Delete, Qt.Key.Key_Backspace) and e:
+            self.event_delete_requested.emit(e.id)
+        elif key == Qt.Key.Key_S and e:
+            self.event_split_requested.emit(e.id, self.model.snap(self.model.playhead))
+        elif key == Qt.Key.Key_M and e:
+            later = sorted((x for x in self.doc.events if x.start >= e.end - 1e-9 and x.id != e.id),
+                           key=lambda x: x.start)
+            if later:
+                self.event_merge_requested.emit(e.id, later[0].id)
+        elif key == Qt.Key.Key_K and e:
+            self.event_kind_requested.emit(e.id, _KINDS[(_KINDS.index(e.kind) + 1) % len(_KINDS)].value)
+        elif key == Qt.Key.Key_V and e:
+            self.event_status_requested.emit(e.id, EventStatus.VERIFIED.value)
+        elif key == Qt.Key.Key_P:
+            a, b = self.model.selection
+            if b > a:
+                self.play_range_requested.emit(a, b)
+        elif key == Qt.Key.Key_B and self.last_boundary:
+            t = self.last_boundary[2]
+            self.play_range_requested.emit(max(t - self.context_s / 2, 0.0), t + self.context_s / 2)
+        elif key in (Qt.Key.Key_Plus, Qt.Key.Key_Equal):
+            self.model.zoom(0.5)
+        elif key == Qt.Key.Key_Minus:
+            self.model.zoom(2.0)
+        else:
+            super().keyPressEvent(ev)
+            return
+        ev.accept()
+
+
+def connect_timeline_edits(view: TimelineView, controller) -> None:
+    """Turn the timeline's requests into commands on ``controller`` (an EditController)."""
+    push = controller.push
+    view.boundary_move_requested.connect(lambda eid, edge, t: push(MoveBoundaryCommand(eid, edge, t)))
+    view.event_add_requested.connect(
+        lambda a, b: push(AddEventCommand(LipEvent(a, b, EventKind.BILABIAL, EventStatus.EDITED,
+                                                   source=EventSource.MANUAL))))
+    view.event_delete_requested.connect(lambda eid: push(DeleteEventCommand(eid)))
+    view.event_split_requested.connect(lambda eid, t: push(SplitEventCommand(eid, t)))
+    view.event_merge_requested.connect(lambda a, b: push(MergeEventsCommand(a, b)))
+    view.event_kind_requested.connect(lambda eid, k: push(SetEventKindCommand(eid, EventKind(k))))
+    view.event_status_requested.connect(lambda eid, s: push(SetEventStatusCommand(eid, EventStatus(s))))
+    controller.events_changed.connect(view.refresh_events)
