@@ -1,0 +1,70 @@
+"""Cached pipeline stages over a project.
+
+Each function here runs one stage of the method for an open
+:class:`~vdub_studio.core.project.Project`, looking its result up in the
+project's stage cache first. Keys combine the stage version, the content
+hashes of the inputs and the parameters (see :mod:`vdub_studio.pipeline.cache`),
+so a result is recomputed only when something it depends on changed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vdub_studio.core.performance import FaceTrack
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.project import Project
+from vdub_studio.pipeline.cache import stage_key
+
+#: Bump when the capture stage's output changes for the same input.
+CAPTURE_VERSION = 1
+
+
+def capture_key(project: Project, role: str) -> str:
+    """Cache key of the face capture of ``role`` ("target" or "dubber")."""
+    ref = project.target if role == "target" else project.dubber
+    return stage_key("track_faces", CAPTURE_VERSION, inputs=[ref.sha256], params={})
+
+
+def track_path(project: Project, role: str) -> Path:
+    """Where the captured track of ``role`` is kept (``arrays/``, not the disposable cache)."""
+    return project.arrays_dir / f"{role}_track.{capture_key(project, role)}.npz"
+
+
+def capture(project: Project, role: str, *, progress: Progress | None = None) -> FaceTrack:
+    """The face track of the target or the dubber clip, captured once and kept.
+
+    Parameters
+    ----------
+    project : Project
+    role : {"target", "dubber"}
+    progress : Progress, optional
+
+    Returns
+    -------
+    FaceTrack
+
+    Raises
+    ------
+    NoFaceError
+        If the clip shows no face at all.
+    """
+    from vdub_studio.capture import track_clip
+
+    if role not in ("target", "dubber"):
+        raise ValueError(f"role must be 'target' or 'dubber', got {role!r}")
+    progress = progress or null_progress()
+    path = track_path(project, role)
+    if path.is_file():
+        try:
+            track = FaceTrack.load(path)
+            progress.update(1.0, message=f"{role}: cached")
+            return track
+        except (OSError, ValueError, KeyError):
+            path.unlink(missing_ok=True)
+    media = project.target_path() if role == "target" else project.dubber_path()
+    track = track_clip(media, progress=progress)
+    for old in project.arrays_dir.glob(f"{role}_track.*.npz"):
+        old.unlink(missing_ok=True)
+    track.save(path)
+    return track
