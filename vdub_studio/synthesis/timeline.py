@@ -1,0 +1,299 @@
+"""Mapping the dubber's clip onto the target timeline (DESIGN.md 1.3).
+
+Convention: ``offset_s`` is where the dubber's time 0 falls on the target
+timeline, ``target_time = dubber_time + offset_s``. A positive offset delays the
+dubber. Frame ``t`` of a clip at ``fps`` starts at ``t / fps`` (as in
+:class:`~vdub_studio.core.timebase.Timebase`); curves are sampled at frame start
+times and linearly interpolated in time when the frame rates differ.
+
+Length policies where the dubber does not cover a target frame:
+
+``"pad_actor"``
+    coverage is False there, so the transfer keeps the actor's own motion.
+``"hold"``
+    the dubber's first/last value is held and coverage is True everywhere.
+``"trim"``
+    as ``"pad_actor"``, and the caller restricts the shot to
+    :func:`usable_range` of the coverage mask.
+
+The offset is estimated from the two voice-activity envelopes
+(:func:`estimate_offset`): frame energy in dB, mapped between each track's own
+noise floor and speech level to a soft activity in [0, 1], smoothed, and
+cross-correlated (normalised over the overlap) within ``+- max_offset_s``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from vdub_studio.core.errors import SpeechError
+from vdub_studio.core.events import LipEvent
+
+POLICIES = ("pad_actor", "trim", "hold")
+
+
+@dataclass(frozen=True)
+class OffsetEstimate:
+    """An estimated dubber offset.
+
+    Attributes
+    ----------
+    seconds : float
+        ``target_time = dubber_time + seconds``.
+    confidence : float
+        Normalised correlation of the aligned envelopes, in [0, 1], times the
+        margin over the best correlation away from the peak (0 = no evidence).
+    """
+
+    seconds: float
+    confidence: float
+
+
+def _mono(x: np.ndarray, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim == 2:
+        a = a.mean(axis=1) if a.shape[1] <= 8 else a.mean(axis=0)
+    if a.ndim != 1:
+        raise ValueError(f"{what} must be 1-D (samples) or 2-D (samples, channels), got shape {np.shape(x)}")
+    return a
+
+
+def voice_activity(audio: np.ndarray, rate: float, *, hop_s: float = 0.01, window_s: float = 0.025,
+                   smooth_s: float = 0.03) -> np.ndarray:
+    """Soft voice-activity envelope in [0, 1], one value per ``hop_s``.
+
+    Frame energy in dB is mapped linearly from the track's noise floor (10th
+    percentile) to its speech level (95th percentile), clipped, and smoothed
+    with a Gaussian of ``smooth_s``.
+
+    Parameters
+    ----------
+    audio : ndarray, shape (samples,) or (samples, channels)
+    rate : float
+        Sample rate in Hz.
+
+    Returns
+    -------
+    ndarray, shape (frames,)
+
+    Raises
+    ------
+    SpeechError
+        If the audio is empty or silent.
+    """
+    a = _mono(audio, "audio")
+    hop = max(int(round(hop_s * rate)), 1)
+    win = max(int(round(window_s * rate)), hop)
+    if len(a) < win:
+        raise SpeechError(f"the audio is too short ({len(a)} samples) to find voice activity")
+    n = 1 + (len(a) - win) // hop
+    c = np.concatenate([[0.0], np.cumsum(a * a)])
+    starts = np.arange(n) * hop
+    energy = (c[starts + win] - c[starts]) / win
+    if not np.any(energy > 1e-12):
+        raise SpeechError("the audio is silent, so no voice activity can be found in it")
+    db = 10.0 * np.log10(energy + 1e-12)
+    floor, level = np.percentile(db, 10), np.percentile(db, 95)
+    if level - floor < 3.0:
+        env = np.zeros(n)
+    else:
+        env = np.clip((db - floor) / (level - floor), 0.0, 1.0)
+    sig = smooth_s / hop_s
+    if sig > 0:
+        r = int(np.ceil(3 * sig))
+        k = np.exp(-0.5 * (np.arange(-r, r + 1) / sig) ** 2)
+        env = np.convolve(np.pad(env, r, mode="edge"), k / k.sum(), mode="valid")
+    return env
+
+
+def _normalised_xcorr(x: np.ndarray, y: np.ndarray, max_lag: int, min_overlap: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pearson correlation of ``x[t]`` with ``y[t - lag]`` over their overlap, for each lag."""
+    lags = np.arange(-max_lag, max_lag + 1)
+    r = np.full(len(lags), -1.0)
+    for i, lag in enumerate(lags):
+        # x index t pairs with y index t - lag.
+        t0 = max(0, lag)
+        t1 = min(len(x), len(y) + lag)
+        if t1 - t0 < min_overlap:
+            continue
+        xs = x[t0:t1]
+        ys = y[t0 - lag:t1 - lag]
+        xs = xs - xs.mean()
+        ys = ys - ys.mean()
+        den = np.sqrt((xs * xs).sum() * (ys * ys).sum())
+        if den > 1e-12:
+            r[i] = float((xs * ys).sum() / den)
+    return lags, r
+
+
+def estimate_offset(
+    target_audio: np.ndarray,
+    dubber_audio: np.ndarray,
+    rate: float,
+    *,
+    max_offset_s: float = 2.0,
+    hop_s: float = 0.01,
+) -> OffsetEstimate:
+    """Estimate where the dubber's audio falls on the target timeline.
+
+    Parameters
+    ----------
+    target_audio, dubber_audio : ndarray, shape (samples,) or (samples, channels)
+        The target shot's audio and the dubber clip's (or the dubbed) audio, at
+        the same sample rate.
+    rate : float
+        Sample rate in Hz.
+    max_offset_s : float
+        Largest offset searched, in seconds (either sign).
+    hop_s : float
+        Envelope resolution; the peak is refined to a fraction of it.
+
+    Returns
+    -------
+    OffsetEstimate
+        ``target_time = dubber_time + seconds``.
+
+    Raises
+    ------
+    SpeechError
+        If either track is empty or silent.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> bursts = np.repeat(rng.random(40) > 0.5, 1600) * rng.standard_normal(64000)
+    >>> est = estimate_offset(bursts, bursts[3200:], 16000)
+    >>> round(est.seconds, 2)
+    0.2
+    """
+    if rate <= 0:
+        raise ValueError(f"rate must be positive, got {rate}")
+    x = voice_activity(target_audio, rate, hop_s=hop_s)
+    y = voice_activity(dubber_audio, rate, hop_s=hop_s)
+    if x.std() < 1e-6 or y.std() < 1e-6:
+        return OffsetEstimate(0.0, 0.0)
+    max_lag = int(round(max_offset_s / hop_s))
+    min_overlap = max(int(0.5 / hop_s), min(len(x), len(y)) // 3)
+    lags, r = _normalised_xcorr(x, y, max_lag, min_overlap)
+    i = int(np.argmax(r))
+    peak = r[i]
+    if peak <= 0:
+        return OffsetEstimate(0.0, 0.0)
+    frac = 0.0
+    if 0 < i < len(r) - 1 and r[i - 1] > -1 and r[i + 1] > -1:
+        den = r[i - 1] - 2 * peak + r[i + 1]
+        if den < 0:
+            frac = float(np.clip(0.5 * (r[i - 1] - r[i + 1]) / den, -0.5, 0.5))
+    away = np.abs(lags - lags[i]) > int(round(0.15 / hop_s))
+    second = float(r[away].max()) if away.any() else -1.0
+    margin = np.clip((peak - max(second, 0.0)) / peak * 2.0, 0.0, 1.0)
+    conf = float(np.clip(peak, 0.0, 1.0) * margin)
+    return OffsetEstimate(seconds=float((lags[i] + frac) * hop_s), confidence=conf)
+
+
+def map_to_target(
+    dubber_curves: np.ndarray,
+    *,
+    dubber_fps: float,
+    target_fps: float,
+    n_target: int,
+    offset_s: float = 0.0,
+    policy: str = "pad_actor",
+    dubber_valid: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample dubber curves onto the target frames.
+
+    Parameters
+    ----------
+    dubber_curves : ndarray, shape (n_dubber, k) or (n_dubber,)
+    dubber_fps, target_fps : float
+        Frame rates of the two clips.
+    n_target : int
+        Number of target frames.
+    offset_s : float
+        ``target_time = dubber_time + offset_s``.
+    policy : {"pad_actor", "trim", "hold"}
+        What the coverage mask says where the dubber does not reach (module
+        docstring).
+    dubber_valid : ndarray of bool, shape (n_dubber,), optional
+        The dubber's usable frames; target frames interpolated from an unusable
+        one are not covered (under every policy).
+
+    Returns
+    -------
+    curves : ndarray, shape (n_target, k) (or (n_target,))
+        Linearly interpolated in time; outside the dubber's range the nearest
+        end value.
+    coverage : ndarray of bool, shape (n_target,)
+        Frames driven by the dubber.
+
+    Examples
+    --------
+    >>> c, m = map_to_target(np.arange(4.0), dubber_fps=25, target_fps=50, n_target=8)
+    >>> c.tolist()
+    [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.0]
+    >>> m.tolist()
+    [True, True, True, True, True, True, True, False]
+    """
+    if policy not in POLICIES:
+        raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+    if dubber_fps <= 0 or target_fps <= 0:
+        raise ValueError(f"frame rates must be positive, got {dubber_fps} and {target_fps}")
+    if n_target < 0:
+        raise ValueError(f"n_target must be >= 0, got {n_target}")
+    c = np.asarray(dubber_curves, dtype=np.float64)
+    one_d = c.ndim == 1
+    if one_d:
+        c = c[:, None]
+    if c.ndim != 2 or len(c) == 0:
+        raise ValueError(f"dubber_curves must have shape (n_dubber, k) with n_dubber > 0, got {np.shape(dubber_curves)}")
+    nd = len(c)
+    valid = np.ones(nd, bool) if dubber_valid is None else np.asarray(dubber_valid, bool)
+    if valid.shape != (nd,):
+        raise ValueError(f"dubber_valid must have shape ({nd},), got {valid.shape}")
+    pos = (np.arange(n_target) / float(target_fps) - offset_s) * float(dubber_fps)
+    eps = 1e-6
+    inside = (pos >= -eps) & (pos <= nd - 1 + eps)
+    p = np.clip(pos, 0.0, nd - 1)
+    i0 = np.floor(p + eps).astype(np.intp).clip(0, nd - 1)
+    i1 = np.minimum(i0 + 1, nd - 1)
+    w = np.clip(p - i0, 0.0, 1.0)[:, None]
+    out = (1.0 - w) * c[i0] + w * c[i1]
+    ok = valid[i0] & (valid[i1] | (w[:, 0] < eps))
+    coverage = ok & (np.ones(n_target, bool) if policy == "hold" else inside)
+    return (out[:, 0] if one_d else out), coverage
+
+
+def usable_range(coverage: np.ndarray) -> tuple[int, int]:
+    """``(first, stop)`` of the longest run of covered frames (``(0, 0)`` if none)."""
+    cov = np.asarray(coverage, bool)
+    best = (0, 0)
+    start = None
+    for t, c in enumerate(np.append(cov, False)):
+        if c and start is None:
+            start = t
+        elif not c and start is not None:
+            if t - start > best[1] - best[0]:
+                best = (start, t)
+            start = None
+    return best
+
+
+def shift_events(events: Iterable[LipEvent], offset_s: float, *, duration: float | None = None) -> list[LipEvent]:
+    """Move events from the dubber's clock onto the target timeline.
+
+    Events are shifted by ``offset_s``; with ``duration`` (the target's length in
+    seconds) they are clipped to ``[0, duration]`` and dropped when nothing is
+    left. Ids are kept.
+    """
+    out = []
+    for e in events:
+        s, t = e.start + offset_s, e.end + offset_s
+        if duration is not None:
+            s, t = max(s, 0.0), min(t, duration)
+        if t > s:
+            out.append(e.with_(start=s, end=t))
+    return out
