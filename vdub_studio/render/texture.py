@@ -1,0 +1,309 @@
+"""Texture space of the face mesh: unwrap a frame into UV space, and render it back.
+
+The canonical mesh's UVs define a square texture of ``size x size`` texels. Texel
+``(row, col)`` has its centre at ``u = (col + 0.5) / size, v = (row + 0.5) / size``
+(``v`` grows downwards, as in the FaceLandmarker bundle's UVs, so the face
+appears upright). Which triangle covers each texel, and with which barycentric
+weights, never changes: it is computed once in :meth:`TextureSpace.build`.
+Unwrapping a frame is then a single ``cv2.remap`` whose maps are the texels'
+positions in the frame, and rendering a texture into a frame is a single
+``cv2.remap`` whose maps are the rasterised texel coordinates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vdub_studio.render.raster import RasterBuffers, rasterise
+
+__all__ = ["TextureSpace", "unwrap", "render_texture", "facing_triangles"]
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class TextureSpace:
+    """Fixed texel -> surface assignment of a mesh's UV layout.
+
+    Attributes
+    ----------
+    size : int
+        Texture side in texels.
+    uv : ndarray, shape (v, 2), float32
+        Per-vertex UVs in [0, 1].
+    triangles : ndarray, shape (t, 3), int32
+        The mesh triangles.
+    triangle : ndarray, shape (size, size), int32
+        Triangle covering each texel, -1 outside the layout.
+    barycentric : ndarray, shape (size, size, 3), float32
+        Barycentric weights of each texel centre in its triangle.
+    mask : ndarray, shape (size, size), bool
+        Texels inside the layout.
+    texel_index : ndarray, shape (n,), int64
+        Flat indices of the covered texels (row-major).
+    corners : ndarray, shape (3, n), int32
+        Vertex ids of each covered texel's triangle.
+    weights : ndarray, shape (3, n), float32
+        Barycentric weights of each covered texel.
+    """
+
+    size: int
+    uv: np.ndarray
+    triangles: np.ndarray
+    triangle: np.ndarray
+    barycentric: np.ndarray
+    mask: np.ndarray
+    texel_index: np.ndarray
+    corners: np.ndarray
+    weights: np.ndarray
+
+    @classmethod
+    def build(cls, mesh_uv: np.ndarray, triangles: np.ndarray, *, size: int = 256) -> "TextureSpace":
+        """Rasterise the UV layout once.
+
+        Parameters
+        ----------
+        mesh_uv : ndarray, shape (v, 2)
+            Per-vertex texture coordinates in [0, 1] (``v`` downwards).
+        triangles : ndarray, shape (t, 3), int
+            Vertex indices per triangle.
+        size : int, default 256
+            Side of the square texture.
+
+        Returns
+        -------
+        TextureSpace
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> uv = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+        >>> ts = TextureSpace.build(uv, np.array([[0, 1, 2], [1, 3, 2]]), size=8)
+        >>> bool(ts.mask.all())
+        True
+        """
+        uv = np.asarray(mesh_uv, dtype=np.float32)
+        if uv.ndim != 2 or uv.shape[1] != 2:
+            raise ValueError(f"mesh_uv must have shape (v, 2), got {uv.shape}")
+        if not np.all(np.isfinite(uv)):
+            raise ValueError("mesh_uv holds NaN or infinite values")
+        size = int(size)
+        if size < 2:
+            raise ValueError(f"texture size must be at least 2 texels, got {size}")
+        tris = np.asarray(triangles)
+        r = rasterise(texel_coords(uv, size), tris, width=size, height=size)
+        idx = np.flatnonzero(r.mask)
+        tri = r.triangle.ravel()[idx]
+        t32 = tris.astype(np.int32)
+        corners = t32[tri].T
+        weights = r.barycentric.reshape(-1, 3)[idx].T
+        return cls(
+            size=size,
+            uv=_ro(uv),
+            triangles=_ro(t32),
+            triangle=_ro(r.triangle),
+            barycentric=_ro(r.barycentric),
+            mask=_ro(r.mask),
+            texel_index=_ro(idx),
+            corners=_ro(corners),
+            weights=_ro(np.ascontiguousarray(weights, dtype=np.float32)),
+        )
+
+    @property
+    def texel_coords(self) -> np.ndarray:
+        """Per-vertex positions in texel pixel coordinates, shape (v, 2)."""
+        return texel_coords(self.uv, self.size)
+
+    def sample(self, per_vertex: np.ndarray, *, fill: float = 0.0) -> np.ndarray:
+        """Interpolate per-vertex values at every texel.
+
+        Parameters
+        ----------
+        per_vertex : ndarray, shape (v,) or (v, k)
+            Values at the mesh vertices (positions, normals, ...).
+        fill : float, default 0
+            Value of texels outside the layout.
+
+        Returns
+        -------
+        ndarray, shape (size, size, k) float32 (or (size, size) for 1-D input)
+        """
+        a = np.asarray(per_vertex, dtype=np.float32)
+        squeeze = a.ndim == 1
+        if squeeze:
+            a = a[:, None]
+        if a.ndim != 2 or a.shape[0] != len(self.uv):
+            raise ValueError(f"per_vertex must have {len(self.uv)} rows, got shape {np.shape(per_vertex)}")
+        out = np.full((self.size * self.size, a.shape[1]), fill, dtype=np.float32)
+        c, w = self.corners, self.weights
+        for k in range(a.shape[1]):
+            col = np.ascontiguousarray(a[:, k])
+            out[self.texel_index, k] = col[c[0]] * w[0] + col[c[1]] * w[1] + col[c[2]] * w[2]
+        out = out.reshape(self.size, self.size, a.shape[1])
+        return out[..., 0] if squeeze else out
+
+
+def texel_coords(uv: np.ndarray, size: int) -> np.ndarray:
+    """UVs in [0, 1] -> texel pixel coordinates (centre convention of ``cv2.remap``)."""
+    return (np.asarray(uv, dtype=np.float64) * size - 0.5).astype(np.float32)
+
+
+def facing_triangles(vertices_px: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Triangles that face the camera in a projected mesh.
+
+    The front side is the winding of the larger part of the projected area, which
+    holds for any face seen from the front to a three-quarter view.
+
+    Parameters
+    ----------
+    vertices_px : ndarray, shape (v, 2+)
+        Projected vertex positions in pixels.
+    triangles : ndarray, shape (t, 3), int
+
+    Returns
+    -------
+    ndarray, shape (t,), bool
+    """
+    p = np.asarray(vertices_px, dtype=np.float64)[:, :2]
+    t = np.asarray(triangles)
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+    area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    front = 1.0 if area2.sum() >= 0 else -1.0
+    return area2 * front > 0
+
+
+def _check_frame(frame: np.ndarray) -> np.ndarray:
+    f = np.asarray(frame)
+    if f.ndim not in (2, 3) or f.shape[0] < 1 or f.shape[1] < 1:
+        raise ValueError(f"frame must be an (h, w) or (h, w, c) image, got shape {f.shape}")
+    return f
+
+
+def unwrap(
+    frame: np.ndarray,
+    vertices_px: np.ndarray,
+    texture_space: TextureSpace,
+    *,
+    raster: RasterBuffers | None = None,
+    depth_tolerance: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a frame into texture space (one ``cv2.remap``).
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, c) or (h, w)
+        The decoded frame (uint8 or float).
+    vertices_px : ndarray, shape (v, 3) or (v, 2)
+        The mesh projected into this frame, in pixels (depth: smaller is nearer).
+    texture_space : TextureSpace
+        Built from the same mesh topology.
+    raster : RasterBuffers, optional
+        The same projected mesh rasterised into the frame; when given, texels
+        hidden behind nearer parts of the mesh are marked invalid.
+    depth_tolerance : float, default 2.0
+        Depth slack (pixel units) of that visibility test.
+
+    Returns
+    -------
+    texture : ndarray, shape (size, size, c) float32
+        The frame's colours per texel; uint8 frames are scaled to [0, 1].
+    valid : ndarray, shape (size, size), bool
+        Texels in the layout, inside the frame, on a triangle facing the camera
+        (and visible, when ``raster`` is given).
+    """
+    f = _check_frame(frame)
+    ts = texture_space
+    v = np.asarray(vertices_px, dtype=np.float32)
+    if v.ndim != 2 or v.shape[0] != len(ts.uv) or v.shape[1] < 2:
+        raise ValueError(f"vertices_px must have shape ({len(ts.uv)}, 3), got {v.shape}")
+    h, w = f.shape[:2]
+    n = ts.size * ts.size
+    c, wt = ts.corners, ts.weights
+    x, y = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
+    tx = x[c[0]] * wt[0] + x[c[1]] * wt[1] + x[c[2]] * wt[2]
+    ty = y[c[0]] * wt[0] + y[c[1]] * wt[1] + y[c[2]] * wt[2]
+    map_x = np.full(n, -1e4, dtype=np.float32)
+    map_y = np.full(n, -1e4, dtype=np.float32)
+    map_x[ts.texel_index] = tx
+    map_y[ts.texel_index] = ty
+    shape = (ts.size, ts.size)
+    tex = cv2.remap(f, map_x.reshape(shape), map_y.reshape(shape), cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    tex = tex.astype(np.float32)
+    if f.dtype == np.uint8:
+        tex *= 1.0 / 255.0
+    if tex.ndim == 2:
+        tex = tex[..., None]
+
+    ok = (tx >= 0) & (tx <= w - 1) & (ty >= 0) & (ty <= h - 1)
+    tri = ts.triangle.ravel()[ts.texel_index]
+    ok &= facing_triangles(v, ts.triangles)[tri]
+    if raster is not None:
+        if raster.shape != (h, w):
+            raise ValueError(f"raster is {raster.shape}, frame is {(h, w)}")
+        if v.shape[1] < 3:
+            raise ValueError("vertices_px needs a depth column for the visibility test")
+        z = np.ascontiguousarray(v[:, 2])
+        tz = z[c[0]] * wt[0] + z[c[1]] * wt[1] + z[c[2]] * wt[2]
+        col = np.clip(np.rint(tx), 0, w - 1).astype(np.int64)
+        row = np.clip(np.rint(ty), 0, h - 1).astype(np.int64)
+        ok &= tz <= raster.depth[row, col] + depth_tolerance
+    valid = np.zeros(n, dtype=bool)
+    valid[ts.texel_index] = ok
+    valid = valid.reshape(shape)
+    tex[~valid] = 0.0
+    return tex, valid
+
+
+def render_texture(
+    texture: np.ndarray,
+    raster: RasterBuffers,
+    *,
+    uv_channels: tuple[int, int] = (0, 1),
+) -> np.ndarray:
+    """Render a UV texture into the frame through a raster's texel-coordinate buffer.
+
+    Parameters
+    ----------
+    texture : ndarray, shape (size, size, c) or (size, size)
+        A texture in the layout of a :class:`TextureSpace`.
+    raster : RasterBuffers
+        The mesh rasterised with ``attributes`` whose channels ``uv_channels``
+        are :attr:`TextureSpace.texel_coords` (per vertex).
+    uv_channels : (int, int), default (0, 1)
+        Which attribute channels hold the texel x and y coordinates.
+
+    Returns
+    -------
+    ndarray, shape (h, w, c) float32
+        The texture seen through the mesh; 0 where no triangle covers the pixel.
+    """
+    tex = np.asarray(texture)
+    if tex.ndim == 2:
+        tex = tex[..., None]
+    if tex.ndim != 3:
+        raise ValueError(f"texture must be (size, size, c), got shape {np.shape(texture)}")
+    if raster.attributes is None or raster.attributes.shape[2] <= max(uv_channels):
+        raise ValueError("raster has no texel-coordinate attributes; rasterise with attributes=texel_coords")
+    h, w = raster.shape
+    out = np.zeros((h, w, tex.shape[2]), dtype=np.float32)
+    x0, y0, x1, y1 = raster.bbox
+    if x1 <= x0:
+        return out
+    box = np.s_[y0:y1, x0:x1]
+    mx = np.ascontiguousarray(raster.attributes[box + (uv_channels[0],)])
+    my = np.ascontiguousarray(raster.attributes[box + (uv_channels[1],)])
+    src = tex.astype(np.float32, copy=False)
+    patch = cv2.remap(src, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    if patch.ndim == 2:
+        patch = patch[..., None]
+    patch[~raster.mask[box]] = 0.0
+    out[box] = patch
+    return out
