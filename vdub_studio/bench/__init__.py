@@ -14,6 +14,7 @@ from pathlib import Path
 from types import ModuleType
 
 BENCHMARKS: dict[str, str] = {}
+BENCHMARKS["align"] = "vdub_studio.bench.align"
 
 
 def testdata_dir() -> Path:

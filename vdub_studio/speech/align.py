@@ -146,10 +146,17 @@ def to_model_rate(samples: np.ndarray, rate: int) -> np.ndarray:
     return resample_poly(samples, MODEL_RATE // g, rate // g).astype(np.float32)
 
 
+#: Level of the dither added before decoding (of full scale): digital silence (exact
+#: zeros, as from a synthesiser or a gated studio track) otherwise breaks the decoder's
+#: noise and mean normalisation, and alignment fails.
+DITHER = 3e-4
+
+
 def _pcm16(x: np.ndarray) -> bytes:
     peak = float(np.max(np.abs(x)))
     gain = 0.9 / peak if (peak > 1.0 or peak < 0.1) else 1.0
-    return (np.clip(x * gain, -1.0, 1.0) * 32767.0).astype("<i2").tobytes()
+    y = x * gain + np.random.default_rng(12345).normal(0.0, DITHER, x.size).astype(np.float32)
+    return (np.clip(y, -1.0, 1.0) * 32767.0).astype("<i2").tobytes()
 
 
 def _decoder(**kwargs):
