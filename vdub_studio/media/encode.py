@@ -1,0 +1,422 @@
+"""Writing video: H.264 MP4, ProRes MOV or a PNG sequence, with a chosen audio track.
+
+Frame exactness
+    Frame ``i`` gets timestamp ``i / fps``; the output holds exactly the frames written, at
+    exactly ``fps``. H.264 uses B-frames, whose negative decode timestamps the MP4 muxer
+    absorbs with an edit list, so the first frame is still shown at 0.
+
+Audio
+    The audio is cut to the video: samples ``[0, n_frames / fps)`` of the source are
+    written; a longer source is trimmed, a shorter one is padded with silence. It is
+    streamed in step with the video frames (interleaved), never read whole.
+    AAC encoders prepend 1024 samples of "priming"; FFmpeg's AAC encoder stamps the first
+    packet at ``-1024`` and the MP4 muxer writes an edit list that skips them, so decoded
+    audio starts at 0 in sync with the first frame (the tests check the output with ffprobe).
+
+Atomic output
+    Everything is written to a temporary name beside the target and renamed onto it only
+    once complete; an error or :class:`~vdub_studio.core.errors.Cancelled` leaves no
+    partial output. An output path that cannot be written raises :class:`MediaError`
+    when the writer is created, before any frame is encoded.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import numpy as np
+
+from vdub_studio.core.atomic import atomic_path
+from vdub_studio.core.errors import MediaError
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.media._container import DEFAULT_THREADS
+from vdub_studio.media.audio import AudioLike, AudioSource, as_audio_source
+from vdub_studio.media.decode import iter_frames
+from vdub_studio.media.probe import probe
+
+FORMATS = ("mp4", "prores", "png")
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow", "placebo")
+#: Sample rates the AAC encoder accepts; other rates are resampled to 48 kHz.
+AAC_RATES = (96000, 88200, 64000, 48000, 44100, 32000, 24000, 22050, 16000, 12000, 11025, 8000, 7350)
+#: File name pattern of the frames of a PNG sequence, and of its audio.
+PNG_PATTERN = "frame_{:06d}.png"
+PNG_AUDIO = "audio.wav"
+
+
+def _umask_mode(mode: int) -> int:
+    """``mode`` with the process umask applied (temporary files are created private)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mode & ~mask
+
+
+def format_for(path: str | os.PathLike) -> str:
+    """Output format implied by a file name: ``.mov`` -> prores, no suffix -> png, else mp4.
+
+    Examples
+    --------
+    >>> format_for("out.mov"), format_for("frames"), format_for("out.mp4")
+    ('prores', 'png', 'mp4')
+    """
+    suffix = Path(path).suffix.lower()
+    return {".mov": "prores", "": "png"}.get(suffix, "mp4")
+
+
+class _AudioTrack:
+    """Encodes the samples of an audio source in step with the video frames."""
+
+    def __init__(self, source: AudioSource, container, codec: str, fmt: str, rate: int, channels: int) -> None:
+        self._container = container
+        self._stream = container.add_stream(codec, rate=rate)
+        self._stream.layout = "mono" if channels == 1 else "stereo"
+        if codec == "aac":
+            self._stream.bit_rate = 96000 * channels
+        self._format, self._rate, self._channels = fmt, rate, channels
+        self._chunks = source.chunks(rate=rate, channels=channels)
+        self._buffer = np.zeros((0, channels), np.float32)
+        self._exhausted = False
+        self.written = 0
+
+    def _take(self, n: int) -> np.ndarray:
+        parts, have = [self._buffer], len(self._buffer)
+        while have < n and not self._exhausted:
+            chunk = next(self._chunks, None)
+            if chunk is None:
+                self._exhausted = True
+            else:
+                parts.append(chunk)
+                have += len(chunk)
+        data = np.concatenate(parts) if len(parts) > 1 else self._buffer
+        out, self._buffer = data[:n], data[n:]
+        if len(out) < n:  # the source ended: silence up to the video's end
+            out = np.concatenate([out, np.zeros((n - len(out), self._channels), np.float32)])
+        return out
+
+    def feed_until(self, n_samples: int) -> None:
+        """Encode samples up to (not including) ``n_samples``."""
+        n = n_samples - self.written
+        if n <= 0:
+            return
+        data = np.clip(self._take(n), -1.0, 1.0)
+        layout = "mono" if self._channels == 1 else "stereo"
+        if self._format == "s16":
+            arr = np.round(data * 32767.0).astype(np.int16).reshape(1, -1)
+        else:  # fltp: one plane per channel
+            arr = np.ascontiguousarray(data.T)
+        frame = av.AudioFrame.from_ndarray(arr, format=self._format, layout=layout)
+        frame.sample_rate = self._rate
+        frame.pts = self.written
+        frame.time_base = Fraction(1, self._rate)
+        self.written = n_samples
+        self._mux(frame)
+
+    def _mux(self, frame: av.AudioFrame | None) -> None:
+        for packet in self._stream.encode(frame):
+            self._container.mux(packet)
+
+    def flush(self) -> None:
+        self._mux(None)
+
+
+class VideoWriter:
+    """Write RGB frames to a video file (or PNG sequence), muxing an audio track.
+
+    Parameters
+    ----------
+    path : path-like
+        Output file (``.mp4``, ``.mov``) or folder (PNG sequence).
+    fps : Fraction or int
+        Frame rate, exact (``Fraction(30000, 1001)`` for 29.97).
+    width, height : int
+        Frame size of the arrays passed to :meth:`write`. H.264 and ProRes need even
+        sizes: an odd width or height is padded by repeating the last column or row.
+    format : {"mp4", "prores", "png"}, optional
+        ``"mp4"``: H.264 (libx264, yuv420p) + AAC. ``"prores"``: ProRes 422 HQ
+        (prores_ks, yuv422p10le) + PCM s16le in a ``.mov``. ``"png"``: a folder of
+        ``frame_000000.png`` ... plus ``audio.wav`` (PCM s16le) inside it. Default: from
+        the suffix of ``path`` (see :func:`format_for`).
+    crf : int
+        x264 constant rate factor (0-51, lower is better); mp4 only.
+    preset : str
+        x264 preset; mp4 only.
+    audio : AudioSource, path, (path, stream) or (samples, rate), optional
+        The audio track to mux, cut or padded with silence to the video's length. Its
+        sample rate and channel count (mono or stereo; more are mixed to stereo) are
+        kept, except that AAC resamples rates it does not support to 48 kHz.
+    threads : int, optional
+        Encoder threads (``0`` = FFmpeg's choice).
+
+    Raises
+    ------
+    MediaError
+        If the output cannot be written, or the audio source cannot be read.
+    ValueError
+        If a parameter is out of range.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "grey.mp4"
+    >>> with VideoWriter(out, fps=25, width=64, height=48) as writer:
+    ...     for _ in range(5):
+    ...         writer.write(np.full((48, 64, 3), 128, np.uint8))
+    >>> probe(out).n_frames
+    5
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        fps: Fraction | int,
+        width: int,
+        height: int,
+        format: str | None = None,
+        crf: int = 18,
+        preset: str = "medium",
+        audio: AudioLike | None = None,
+        threads: int | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self.format = format_for(self.path) if format is None else format
+        if self.format not in FORMATS:
+            raise ValueError(f"format must be one of {FORMATS}, got {format!r}")
+        self.fps = Fraction(fps)
+        if self.fps <= 0:
+            raise ValueError(f"fps must be positive, got {fps}")
+        if int(width) < 1 or int(height) < 1:
+            raise ValueError(f"width and height must be positive, got {width}x{height}")
+        if not 0 <= int(crf) <= 51:
+            raise ValueError(f"crf must be in 0..51, got {crf}")
+        if preset not in X264_PRESETS:
+            raise ValueError(f"preset must be one of {X264_PRESETS}, got {preset!r}")
+        self.width, self.height = int(width), int(height)
+        self.n_frames = 0
+        source = None if audio is None else as_audio_source(audio).check()
+        threads = DEFAULT_THREADS if threads is None else int(threads)
+        self._stack = contextlib.ExitStack()
+        self._closed = False
+        self._audio: _AudioTrack | None = None
+        self._wav = None
+        try:
+            self._open(source, int(crf), preset, threads)
+        except BaseException as exc:
+            self._stack.__exit__(type(exc), exc, exc.__traceback__)
+            if isinstance(exc, OSError):
+                raise MediaError(f"Cannot write {self.path}: {exc.strerror or exc}.") from None
+            if isinstance(exc, av.FFmpegError):
+                raise MediaError(f"Cannot write {self.path}: {exc.strerror or exc}.") from None
+            raise
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _check_target(self) -> None:
+        parent = self.path.parent
+        for anc in (parent, *parent.parents):
+            if anc.exists():
+                if not anc.is_dir():
+                    raise MediaError(f"Cannot write {self.path}: {anc} is not a folder.")
+                if not os.access(anc, os.W_OK | os.X_OK):
+                    raise MediaError(f"Cannot write {self.path}: folder {anc} is not writable.")
+                break
+        if self.format == "png":
+            if self.path.exists() and not self.path.is_dir():
+                raise MediaError(f"Cannot write a PNG sequence to {self.path}: it is a file, not a folder.")
+        elif self.path.is_dir():
+            raise MediaError(f"Cannot write {self.path}: it is a folder.")
+
+    def _open(self, source: AudioSource | None, crf: int, preset: str, threads: int) -> None:
+        self._check_target()
+        if self.format == "png":
+            self._open_png(source)
+            return
+        tmp = self._stack.enter_context(atomic_path(self.path, suffix=".mp4" if self.format == "mp4" else ".mov"))
+        os.chmod(tmp, _umask_mode(0o666))
+        muxer = "mp4" if self.format == "mp4" else "mov"
+        options = {"movflags": "+faststart"} if muxer == "mp4" else {}
+        self._container = av.open(str(tmp), mode="w", format=muxer, container_options=options)
+        self._stack.callback(self._container.close)
+        w, h = self.width + self.width % 2, self.height + self.height % 2
+        if self.format == "mp4":
+            vs = self._container.add_stream("libx264", rate=self.fps)
+            vs.pix_fmt = "yuv420p"
+            vs.options = {"crf": str(crf), "preset": preset}
+        else:
+            vs = self._container.add_stream("prores_ks", rate=self.fps)
+            vs.pix_fmt = "yuv422p10le"
+            vs.options = {"profile": "3", "vendor": "apl0"}  # 422 HQ
+        vs.width, vs.height = w, h
+        vs.time_base = 1 / self.fps
+        vs.codec_context.time_base = 1 / self.fps
+        vs.codec_context.thread_count = threads
+        self._video = vs
+        if source is not None:
+            rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
+            if self.format == "mp4":
+                rate = rate if rate in AAC_RATES else 48000
+                self._audio = _AudioTrack(source, self._container, "aac", "fltp", rate, channels)
+            else:
+                self._audio = _AudioTrack(source, self._container, "pcm_s16le", "s16", rate, channels)
+
+    def _open_png(self, source: AudioSource | None) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent))
+        os.chmod(tmp, _umask_mode(0o777))
+        self._tmpdir = tmp
+        self._stack.callback(self._discard_tmpdir)  # popped on success
+        self._png = av.CodecContext.create("png", "w")
+        self._png.width, self._png.height, self._png.pix_fmt = self.width, self.height, "rgb24"
+        self._png.time_base = 1 / self.fps
+        if source is not None:
+            self._wav = av.open(str(tmp / PNG_AUDIO), mode="w", format="wav")
+            self._stack.callback(self._wav.close)
+            rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
+            self._audio = _AudioTrack(source, self._wav, "pcm_s16le", "s16", rate, channels)
+
+    def _discard_tmpdir(self) -> None:
+        shutil.rmtree(self._tmpdir, ignore_errors=True)
+
+    # -- writing --------------------------------------------------------------------------
+    def write(self, rgb: np.ndarray) -> None:
+        """Append one frame: a ``uint8`` array of shape ``(height, width, 3)``, RGB."""
+        if self._closed:
+            raise ValueError("VideoWriter is closed")
+        rgb = np.asarray(rgb)
+        if rgb.dtype != np.uint8 or rgb.shape != (self.height, self.width, 3):
+            raise ValueError(
+                f"frame must be uint8 of shape {(self.height, self.width, 3)}, got {rgb.dtype} {rgb.shape}"
+            )
+        i = self.n_frames
+        if self.format == "png":
+            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+            frame.pts = i
+            data = b"".join(bytes(p) for p in self._png.encode(frame))
+            (self._tmpdir / PNG_PATTERN.format(i)).write_bytes(data)
+        else:
+            if self.width % 2 or self.height % 2:
+                rgb = np.pad(rgb, ((0, self.height % 2), (0, self.width % 2), (0, 0)), mode="edge")
+            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+            frame.pts = i
+            frame.time_base = self._video.codec_context.time_base
+            for packet in self._video.encode(frame):
+                self._container.mux(packet)
+        self.n_frames = i + 1
+        if self._audio is not None:
+            self._audio.feed_until(self._audio_end(self.n_frames))
+
+    def _audio_end(self, n_frames: int) -> int:
+        return round(Fraction(n_frames) / self.fps * self._audio._rate)
+
+    def close(self) -> None:
+        """Finish the file and move it onto :attr:`path` (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self.n_frames == 0:
+                raise MediaError(f"No frame was written to {self.path}.")
+            if self.format != "png":
+                for packet in self._video.encode(None):
+                    self._container.mux(packet)
+            if self._audio is not None:
+                self._audio.feed_until(self._audio_end(self.n_frames))
+                self._audio.flush()
+            if self.format == "png":
+                if self._wav is not None:
+                    self._wav.close()
+                self._publish_dir()
+        except BaseException as exc:
+            self._stack.__exit__(type(exc), exc, exc.__traceback__)
+            if isinstance(exc, av.FFmpegError):
+                raise MediaError(f"Cannot write {self.path}: {exc.strerror or exc}.") from None
+            raise
+        self._stack.close()
+
+    def _publish_dir(self) -> None:
+        old = None
+        if self.path.exists():
+            old = self.path.with_name(f".{self.path.name}.old-{os.getpid()}")
+            os.replace(self.path, old)
+        os.replace(self._tmpdir, self.path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        self._stack.pop_all()  # nothing left to discard
+        self._stack = contextlib.ExitStack()
+
+    def abort(self) -> None:
+        """Stop and delete everything written so far (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        exc = MediaError("aborted")
+        self._stack.__exit__(type(exc), exc, None)
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def transcode_passthrough(
+    src: str | os.PathLike,
+    dst: str | os.PathLike,
+    *,
+    audio: AudioLike | None | bool = None,
+    format: str | None = None,
+    fps: Fraction | int | None = None,
+    crf: int = 18,
+    preset: str = "medium",
+    threads: int | None = None,
+    progress: Progress | None = None,
+) -> Path:
+    """Re-encode a video untouched: every timeline frame of ``src`` into ``dst``.
+
+    Parameters
+    ----------
+    src : path-like
+        The video (a variable-rate one is put on its constant-rate timeline).
+    dst : path-like
+        Output file or folder (see :class:`VideoWriter`).
+    audio : AudioSource, path, (path, stream), (samples, rate), None or False
+        Track to mux. ``None`` (default) keeps the first audio track of ``src`` when it
+        has one; ``False`` writes no audio.
+    format, crf, preset, threads
+        As for :class:`VideoWriter`.
+    fps : Fraction or int, optional
+        Timeline rate; defaults to the rate of ``src``.
+    progress : Progress, optional
+        Updated once per frame; cancelling deletes the partial output.
+
+    Returns
+    -------
+    Path
+        ``dst``.
+
+    Raises
+    ------
+    MediaError
+        If ``src`` or the audio cannot be read or ``dst`` cannot be written.
+    """
+    progress = progress or null_progress()
+    info = probe(src)
+    if audio is None:
+        audio = AudioSource.from_file(src) if info.has_audio else None
+    elif audio is False:
+        audio = None
+    rate = info.fps if fps is None else Fraction(fps)
+    width, height = info.display_size
+    with VideoWriter(
+        dst, fps=rate, width=width, height=height, format=format, crf=crf, preset=preset, audio=audio, threads=threads
+    ) as writer:
+        for _, rgb in iter_frames(src, fps=rate, progress=progress, threads=threads):
+            writer.write(rgb)
+    return Path(dst)
