@@ -1,0 +1,186 @@
+"""Latest-wins previews of the target, dubber and composite frames (napari's layer slicer).
+
+The main thread builds an immutable :class:`PreviewRequest` with an id; one
+superqt worker renders it; a newer request cancels the pending one (its
+cancel event is set, so a renderer that checks it stops early) and a response
+whose id is not the latest is dropped. The current frame comes first, then its
+neighbours are rendered ahead into a small cache. ``synchronous=True`` renders
+inline, for tests.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+from PySide6.QtCore import QObject, Signal
+from superqt.utils import create_worker
+
+from vdub_studio.core.errors import Cancelled, VdubError
+
+
+@dataclass(frozen=True)
+class PreviewRequest:
+    """One frame to show: its id, the frame, and the neighbours to prefetch afterwards."""
+
+    request_id: int
+    frame: int
+    neighbours: tuple[int, ...] = ()
+    cancel: threading.Event = field(default_factory=threading.Event, compare=False)
+
+
+@dataclass(frozen=True)
+class PreviewResult:
+    """The three images of one frame (any may be None when unavailable)."""
+
+    request_id: int
+    frame: int
+    target: np.ndarray | None
+    dubber: np.ndarray | None
+    composite: np.ndarray | None
+
+
+def _ro(a):
+    if a is None:
+        return None
+    a = np.ascontiguousarray(a, dtype=np.uint8)
+    a.setflags(write=False)
+    return a
+
+
+def render_frame(session, frame: int, cancel: threading.Event | None = None) -> tuple:
+    """Read and composite one frame from a session (runs in the worker)."""
+    target = session.target_reader.frame(frame) if getattr(session, "target_reader", None) else None
+    dub = getattr(session, "dubber_frame", None)
+    if dub is not None:
+        dubber = dub(frame)
+    else:
+        reader = getattr(session, "dubber_reader", None)
+        n = getattr(reader, "n_frames", None) or getattr(reader, "n", None)
+        dubber = reader.frame(min(frame, n - 1) if n else frame) if reader is not None else None
+    if cancel is not None and cancel.is_set():
+        raise Cancelled()
+    composite = session.composite_frame(frame, cancel=cancel)
+    return _ro(target), _ro(dubber), _ro(composite)
+
+
+class PreviewService(QObject):
+    """Owns the preview worker and a frame cache; emits ``frame_ready`` for the latest request."""
+
+    frame_ready = Signal(PreviewResult)
+    render_failed = Signal(str)
+
+    def __init__(self, session, *, neighbours: int = 2, cache_size: int = 48, synchronous: bool = False,
+                 parent: QObject | None = None) -> None:
+        super().__init__(parent)
+        self.session = session
+        self.neighbours = neighbours
+        self.synchronous = synchronous
+        self.cache: OrderedDict[int, PreviewResult] = OrderedDict()
+        self.cache_size = cache_size
+        self.latest: PreviewRequest | None = None
+        self.pending: PreviewRequest | None = None
+        self.dropped = 0
+        self._next_id = 0
+        self._generation = 0
+        self._worker = None
+
+    # --------------------------------------------------------------- API
+    def request(self, frame: int) -> int:
+        """Show ``frame`` as soon as possible; returns the request id."""
+        self._next_id += 1
+        n = self.session.timebase.n_frames
+        ahead = tuple(f for f in range(frame + 1, frame + 1 + self.neighbours) if f < n)
+        req = PreviewRequest(self._next_id, int(frame), ahead)
+        if self.latest is not None:
+            self.latest.cancel.set()
+        self.latest = req
+        hit = self.cache.get(req.frame)
+        if hit is not None:
+            self.cache.move_to_end(req.frame)
+            self.frame_ready.emit(PreviewResult(req.request_id, hit.frame, hit.target, hit.dubber, hit.composite))
+            self._prefetch(req)
+            return req.request_id
+        if self.synchronous:
+            self._run_sync(req)
+        elif self._worker is None:
+            self._start(req)
+        else:
+            self.pending = req
+        return req.request_id
+
+    def invalidate(self, start: int, stop: int) -> None:
+        """Forget cached frames in ``[start, stop)`` and re-render the current one if it is inside."""
+        self._generation += 1
+        for f in [f for f in self.cache if start <= f < stop]:
+            del self.cache[f]
+        if self.latest is not None and start <= self.latest.frame < stop:
+            self.request(self.latest.frame)
+
+    def wait(self, timeout_ms: int = 5000) -> None:
+        """Block until the worker is idle (tests and shutdown)."""
+        from PySide6.QtCore import QCoreApplication, QDeadlineTimer, QThread
+
+        deadline = QDeadlineTimer(timeout_ms)
+        while (self._worker is not None or self.pending is not None) and not deadline.hasExpired():
+            QCoreApplication.processEvents()
+            QThread.msleep(2)
+
+    # ------------------------------------------------------------ worker
+    def _job(self, req: PreviewRequest, generation: int):
+        """Render the current frame, then (unless cancelled) the neighbours; yields each."""
+        for f in (req.frame,) + req.neighbours:
+            if f != req.frame and (req.cancel.is_set() or f in self.cache):
+                continue
+            try:
+                images = render_frame(self.session, f, req.cancel)
+            except Cancelled:
+                return
+            yield req, generation, f, images
+
+    def _run_sync(self, req: PreviewRequest) -> None:
+        try:
+            for item in self._job(req, self._generation):
+                self._done(item)
+        except VdubError as exc:
+            self.render_failed.emit(str(exc))
+
+    def _start(self, req: PreviewRequest) -> None:
+        worker = create_worker(self._job, req, self._generation, _ignore_errors=True)
+        worker.yielded.connect(self._done)
+        worker.errored.connect(lambda exc: self.render_failed.emit(str(exc)))
+        worker.finished.connect(self._finished)
+        self._worker = worker
+        worker.start()
+
+    def _finished(self) -> None:
+        self._worker = None
+        req, self.pending = self.pending, None
+        if req is not None and req is self.latest:
+            if req.frame in self.cache:
+                self.request(req.frame)
+            else:
+                self._start(req)
+
+    def _done(self, payload) -> None:
+        req, generation, f, (t, d, c) = payload
+        if generation != self._generation:
+            self.dropped += 1          # rendered before an edit: worthless now
+            return
+        self.cache[f] = PreviewResult(req.request_id, f, t, d, c)
+        self.cache.move_to_end(f)
+        while len(self.cache) > self.cache_size:
+            self.cache.popitem(last=False)
+        if self.latest is None or req.request_id != self.latest.request_id:
+            if f == req.frame:
+                self.dropped += 1
+            return
+        if f == req.frame == self.latest.frame:
+            self.frame_ready.emit(self.cache[f])
+
+    def _prefetch(self, req: PreviewRequest) -> None:
+        missing = tuple(f for f in req.neighbours if f not in self.cache)
+        if missing and not self.synchronous and self._worker is None:
+            self._start(PreviewRequest(req.request_id, missing[0], missing[1:], req.cancel))

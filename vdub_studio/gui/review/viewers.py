@@ -1,0 +1,178 @@
+"""The review area: target, dubber and composite side by side, or one comparison view.
+
+Images arrive from :class:`PreviewService` as read-only uint8 arrays and are
+shown by ``pg.ImageItem`` (no copy through QImage on the hot path). The
+comparison modes are computed in NumPy from the same arrays, so the A/B flip,
+wipe and difference views always show exactly the frames being compared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtWidgets import QHBoxLayout, QWidget
+
+from vdub_studio.core.events import EventKind
+from vdub_studio.gui.review.preview import PreviewResult
+
+MODES = ("side_by_side", "composite", "ab", "wipe", "difference")
+
+
+def wipe(a: np.ndarray, b: np.ndarray, position: float) -> np.ndarray:
+    """``a`` left of ``position`` (fraction of the width), ``b`` right of it, with a white seam."""
+    out = np.array(b, copy=True)
+    x = int(round(np.clip(position, 0.0, 1.0) * out.shape[1]))
+    out[:, :x] = a[:, :x]
+    if 0 < x < out.shape[1]:
+        out[:, x] = 255
+    return out
+
+
+def difference(a: np.ndarray, b: np.ndarray, gain: float = 4.0) -> np.ndarray:
+    """Amplified absolute difference of two frames (black where identical)."""
+    d = np.abs(a.astype(np.int16) - b.astype(np.int16)).astype(np.float32) * gain
+    return np.clip(d, 0, 255).astype(np.uint8)
+
+
+class FrameView(pg.GraphicsLayoutWidget):
+    """One image panel with a title, a landmark overlay and a closure badge."""
+
+    def __init__(self, title: str, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setBackground((20, 20, 22))
+        self.title = self.addLabel(title, row=0, col=0, color="#ddd")
+        self.vb = self.addViewBox(row=1, col=0, lockAspect=True, invertY=True, enableMouse=False)
+        self.image = pg.ImageItem(axisOrder="row-major")
+        self.vb.addItem(self.image)
+        self.landmarks = pg.ScatterPlotItem(size=2, pen=None, brush=pg.mkBrush(0, 255, 120, 200))
+        self.vb.addItem(self.landmarks)
+        self.badge = pg.TextItem("", color=(255, 255, 255), fill=pg.mkBrush(200, 40, 40, 180), anchor=(0, 0))
+        self.vb.addItem(self.badge)
+        self._shape: tuple[int, ...] | None = None
+
+    def set_image(self, img: np.ndarray | None) -> None:
+        if img is None:
+            self.image.clear()
+            return
+        self.image.setImage(img, autoLevels=False, levels=(0, 255))
+        if img.shape != self._shape:
+            self._shape = img.shape
+            self.vb.autoRange(padding=0)
+
+    def set_title(self, text: str) -> None:
+        self.title.setText(text, color="#ddd")
+
+
+class ReviewView(QWidget):
+    """Target, dubber and composite viewers following the playhead, in five layouts."""
+
+    mode_changed = Signal(str)
+
+    def __init__(self, session, preview, model, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.session, self.preview, self.model = session, preview, model
+        self.mode = "side_by_side"
+        self.show_b = True          # A/B flip: True shows the composite (B)
+        self.wipe_position = 0.5
+        self.show_landmarks = False
+        self.last: PreviewResult | None = None
+        self.panels = {name: FrameView(name) for name in ("target", "dubber", "composite")}
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.setSpacing(2)
+        for p in self.panels.values():
+            lay.addWidget(p)
+        preview.frame_ready.connect(self.show_result)
+        model.playhead_moved.connect(lambda _t: self.preview.request(self.model.frame))
+        self.set_mode("side_by_side")
+
+    # ------------------------------------------------------------- modes
+    def set_mode(self, mode: str) -> None:
+        """One of :data:`MODES`."""
+        if mode not in MODES:
+            raise ValueError(f"unknown review layout {mode!r}; choose one of {', '.join(MODES)}")
+        self.mode = mode
+        side = mode == "side_by_side"
+        self.panels["target"].setVisible(side)
+        self.panels["dubber"].setVisible(side)
+        self.panels["composite"].setVisible(True)
+        self._refresh()
+        self.mode_changed.emit(mode)
+
+    def flip(self) -> None:
+        """A/B: swap between the original (A) and the composite (B)."""
+        self.show_b = not self.show_b
+        self._refresh()
+
+    def set_wipe(self, position: float) -> None:
+        self.wipe_position = float(np.clip(position, 0.0, 1.0))
+        self._refresh()
+
+    def set_landmarks_visible(self, on: bool) -> None:
+        self.show_landmarks = on
+        self._refresh()
+
+    # ----------------------------------------------------------- display
+    def show_result(self, r: PreviewResult) -> None:
+        """Show the frames of a (latest) preview result."""
+        self.last = r
+        self._refresh()
+
+    def main_image(self) -> np.ndarray | None:
+        """What the big panel shows in the current mode."""
+        r = self.last
+        if r is None:
+            return None
+        t, c = r.target, r.composite
+        if self.mode in ("side_by_side", "composite") or t is None or c is None:
+            return c if c is not None else t
+        if self.mode == "ab":
+            return c if self.show_b else t
+        if self.mode == "wipe":
+            return wipe(t, c, self.wipe_position)
+        return difference(t, c)
+
+    def _refresh(self) -> None:
+        r = self.last
+        if r is None:
+            return
+        comp = self.panels["composite"]
+        titles = {"side_by_side": "composite", "composite": "composite",
+                  "ab": "B: composite" if self.show_b else "A: original",
+                  "wipe": "wipe: original | composite", "difference": "difference x4"}
+        comp.set_title(f"{titles[self.mode]}  -  frame {r.frame}")
+        comp.set_image(self.main_image())
+        if self.mode == "side_by_side":
+            self.panels["target"].set_image(r.target)
+            self.panels["dubber"].set_image(r.dubber)
+        self._overlays(r.frame)
+
+    def closure_state(self, frame: int) -> str:
+        """The kind of event the frame lies in ("" outside every event)."""
+        s = self.session.timebase.time_of(frame)
+        for e in self.session.project.events:
+            if e.start <= s < e.end:
+                return e.kind.value
+        return ""
+
+    def _overlays(self, frame: int) -> None:
+        state = self.closure_state(frame)
+        comp = self.panels["composite"]
+        comp.badge.setText({"": "", EventKind.BILABIAL.value: "CLOSED"}.get(state, state.upper()))
+        pts = None
+        track = (getattr(self.session, "tracks", None) or {}).get("target")
+        if self.show_landmarks and track is not None and frame < track.n_frames and track.valid[frame]:
+            pts = np.asarray(track.landmarks[frame, :, :2])
+        for name in ("target", "composite"):
+            item = self.panels[name].landmarks
+            if pts is None:
+                item.clear()
+            else:
+                item.setData(pts[:, 0] + 0.5, pts[:, 1] + 0.5)
+
+    def keyPressEvent(self, ev) -> None:
+        if ev.key() == Qt.Key.Key_F:
+            self.flip()
+        else:
+            super().keyPressEvent(ev)
