@@ -104,10 +104,14 @@ def frame_confidence(mesh: CanonicalMesh, pixels: np.ndarray, present: np.ndarra
 
 
 def _orthonormalise(m: np.ndarray) -> np.ndarray:
-    """Nearest rotations (times the mean singular value) of the 3x3 blocks of 4x4 matrices."""
+    """Replace the 3x3 blocks of 4x4 matrices by their nearest rotations.
+
+    MediaPipe's facial transformation matrices are rigid; linear interpolation
+    across a gap shrinks their rotation block slightly, which this undoes.
+    """
     out = m.copy()
-    u, s, vt = np.linalg.svd(m[:, :3, :3])
-    out[:, :3, :3] = (u @ vt) * s.mean(axis=1)[:, None, None]
+    u, _, vt = np.linalg.svd(m[:, :3, :3])
+    out[:, :3, :3] = u @ vt
     return out
 
 
