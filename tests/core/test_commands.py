@@ -156,6 +156,10 @@ def test_curve_keys_set_move_delete(doc):
     stack.push(SetCurveKeyCommand("jawOpen", 50, 0.7))  # merges
     assert len(stack.done) == 2
     assert curve_keys(doc.project, "jawOpen") == [(10, 0.2), (50, 0.7)]
+    # stored in the layout the synthesis stage reads
+    from vdub_studio.synthesis.transfer import CurveOverride
+
+    assert CurveOverride.from_dict(doc.project.curve_overrides[0]).keys == ((10, 0.2), (50, 0.7))
     frames = stack.push(SetCurveKeyCommand("jawOpen", 10, None))
     assert curve_keys(doc.project, "jawOpen") == [(50, 0.7)]
     assert frames == FrameRange(0, 51)

@@ -12,8 +12,9 @@ Where edits live in the project
 - events: ``project.events`` (kept sorted by start time);
 - parameters: ``project.params`` (a frozen :class:`~vdub_studio.core.project.MethodParams`);
 - per-curve gains: ``project.extra["gains"]``, a ``{blendshape name: gain}`` dict;
-- key-framed overrides: ``project.curve_overrides``, one dict per key,
-  ``{"curve": name, "frame": int, "value": float}``, sorted by curve then frame.
+- key-framed overrides: ``project.curve_overrides``, one dict per curve in the
+  layout of ``synthesis.transfer.CurveOverride.to_dict``:
+  ``{"name": str, "keys": [[frame, value], ...], "interpolation": "linear"}``.
 """
 
 from __future__ import annotations
@@ -430,7 +431,11 @@ class SetParamCommand(_Base):
 
 def curve_keys(project: Project, curve: str) -> list[tuple[int, float]]:
     """The override keys ``(frame, value)`` of one curve, sorted by frame."""
-    return sorted((int(k["frame"]), float(k["value"])) for k in project.curve_overrides if k.get("curve") == curve)
+    out: list[tuple[int, float]] = []
+    for d in project.curve_overrides:
+        if d.get("name") == curve:
+            out.extend((int(f), float(v)) for f, v in d.get("keys", ()))
+    return sorted(out)
 
 
 @dataclass
@@ -465,12 +470,17 @@ class SetCurveKeyCommand(_Base):
         return FrameRange(lo, hi)
 
     def _write(self, doc: Document, value: float | None) -> None:
-        ov = [k for k in doc.project.curve_overrides
-              if not (k.get("curve") == self.curve and int(k.get("frame", -1)) == self.frame)]
+        keys = dict(curve_keys(doc.project, self.curve))
+        keys.pop(self.frame, None)
         if value is not None:
-            ov.append({"curve": self.curve, "frame": int(self.frame), "value": float(value)})
-        ov.sort(key=lambda k: (str(k.get("curve")), int(k.get("frame", 0))))
-        doc.project.curve_overrides[:] = ov
+            keys[self.frame] = float(value)
+        old = next((d for d in doc.project.curve_overrides if d.get("name") == self.curve), None)
+        others = [d for d in doc.project.curve_overrides if d.get("name") != self.curve]
+        if keys:
+            others.append({"name": self.curve, "keys": [[f, v] for f, v in sorted(keys.items())],
+                           "interpolation": (old or {}).get("interpolation", "linear")})
+        others.sort(key=lambda d: str(d.get("name")))
+        doc.project.curve_overrides[:] = others
 
     def do(self, doc: Document) -> FrameRange:
         if not self._captured:
