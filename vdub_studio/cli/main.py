@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
+
+os.environ.setdefault("GLOG_minloglevel", "2")  # silence MediaPipe's C++ log on stderr
+os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 
 from vdub_studio import __version__
 from vdub_studio.core.errors import Cancelled, VdubError
@@ -104,6 +108,7 @@ def _parse_range(text: str | None) -> tuple[int, int | None] | None:
 
 
 def _cmd_dub(args) -> int:
+    from vdub_studio.cli.progress import progress_bar
     from vdub_studio.pipeline.dub import dub
 
     fmt = _format_for(args.output, args.format)
@@ -113,17 +118,24 @@ def _cmd_dub(args) -> int:
             raise VdubError(f"script file not found: {args.script}")
         script = args.script.read_text(encoding="utf-8").strip()
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
-                 project_dir=args.project, fmt=fmt, quiet=args.quiet)
+                 project_dir=args.project, fmt=fmt,
+                 step=lambda label: progress_bar(label, quiet=args.quiet))
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     return 0
 
 
 def _cmd_render(args) -> int:
-    from vdub_studio.pipeline.dub import render_project_cli
+    from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.dub import check_output_writable, render_project
 
-    out = render_project_cli(args.project, args.output, fmt=_format_for(args.output, args.format),
-                             frame_range=_parse_range(args.range), quiet=args.quiet)
-    print(f"wrote {out}")
+    fmt = _format_for(args.output, args.format)
+    frame_range = _parse_range(args.range)
+    proj = Project.load(args.project)
+    check_output_writable(args.output, fmt)
+    with progress_bar("rendering", quiet=args.quiet) as prog:
+        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, progress=prog)
+    print(f"wrote {args.output} ({n} frames)")
     return 0
 
 

@@ -204,7 +204,10 @@ class Project:
         folder = Path(folder)
         if (folder / PROJECT_FILE).exists():
             raise ProjectError(f"{folder} already holds a project; open it instead")
-        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ProjectError(f"cannot create the project folder {folder}: {exc.strerror}") from None
         proj = cls(
             folder=folder,
             target=MediaRef.of(target, folder),

@@ -1,0 +1,73 @@
+"""`vdub-studio dub`, `render` and `info` on the real GRID pair."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import require
+from vdub_studio.cli.main import main
+from vdub_studio.media import probe, read_audio
+
+pytestmark = pytest.mark.integration
+
+
+def _best_corr(a: np.ndarray, b: np.ndarray, max_lag: int = 2000) -> float:
+    n = min(len(a), len(b)) - max_lag
+    a = a[:n] - a[:n].mean()
+    best = 0.0
+    for lag in range(0, max_lag, 8):
+        bb = b[lag:lag + n] - b[lag:lag + n].mean()
+        best = max(best, float(a @ bb / (np.linalg.norm(a) * np.linalg.norm(bb) + 1e-12)))
+    return best
+
+
+@pytest.fixture(scope="module")
+def dubbed(testdata, tmp_path_factory):
+    target = require(testdata / "video" / "grid_bbaf2n.mpg")
+    dubber = require(testdata / "video" / "grid_pwij3p.mpg")
+    out = tmp_path_factory.mktemp("dub") / "dub.mp4"
+    assert main(["dub", str(target), str(dubber), "-o", str(out), "--quiet"]) == 0
+    return target, dubber, out
+
+
+def test_dub_keeps_frames_and_carries_the_dubbed_audio(dubbed):
+    target, dubber, out = dubbed
+    src, res = probe(target), probe(out)
+    assert res.n_frames == src.timeline_frames == 75
+    assert res.fps == src.fps
+    assert abs(res.duration - src.duration) <= 1 / float(src.fps)
+    assert res.audio and res.audio[0].start_time == pytest.approx(0.0, abs=1e-3)
+    dub_audio, _ = read_audio(dubber, rate=16000)
+    out_audio, _ = read_audio(out, rate=16000)
+    tgt_audio, _ = read_audio(target, rate=16000)
+    assert _best_corr(dub_audio, out_audio) > 0.9
+    assert _best_corr(tgt_audio, out_audio) < 0.5
+
+
+def test_info_reports_tracks(dubbed, capsys):
+    _, _, out = dubbed
+    capsys.readouterr()
+    assert main(["info", str(out.with_suffix(".vdub")), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["target"]["tracked_frames"] == 75 and info["target"]["valid_fraction"] >= 0.99
+    assert info["dubber"]["tracked_frames"] == 75 and info["dubber"]["valid_fraction"] >= 0.99
+
+
+def test_second_run_reuses_the_capture(dubbed):
+    target, dubber, out = dubbed
+    tracks = sorted(out.with_suffix(".vdub").glob("arrays/*_track.*.npz"))
+    assert len(tracks) == 2
+    before = [t.stat().st_mtime_ns for t in tracks]
+    assert main(["dub", str(target), str(dubber), "-o", str(out), "--quiet"]) == 0
+    assert [t.stat().st_mtime_ns for t in tracks] == before
+
+
+def test_render_range_as_png(dubbed, tmp_path):
+    _, _, out = dubbed
+    seq = tmp_path / "seq"
+    assert main(["render", str(out.with_suffix(".vdub")), "-o", str(seq), "--format", "png",
+                 "--range", "5:15", "--quiet"]) == 0
+    assert len(list(seq.glob("*.png"))) == 10

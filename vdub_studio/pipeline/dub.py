@@ -1,0 +1,214 @@
+"""The whole pipeline, as the command line runs it: dub, render, info.
+
+``dub`` checks every input before any work, creates (or reuses) a project,
+runs the stages and renders the shot with the dubbed audio. On any error it
+removes what it created, so a failed run leaves no partial output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from vdub_studio.core.errors import MediaError, VdubError
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
+from vdub_studio.pipeline import stages
+
+
+@dataclass(frozen=True)
+class DubResult:
+    """What :func:`dub` produced."""
+
+    project: Project
+    output: Path
+    frames: int
+
+
+def check_output_writable(output: Path, fmt: str) -> None:
+    """Raise :class:`MediaError` unless ``output`` can be written (checked before any work)."""
+    output = Path(output)
+    for anc in (output.parent, *output.parent.parents):
+        if anc.exists():
+            if not anc.is_dir():
+                raise MediaError(f"cannot write {output}: {anc} is not a folder")
+            try:  # os.access says yes to root everywhere; a real file tells the truth
+                with tempfile.TemporaryFile(dir=anc):
+                    pass
+            except OSError as exc:
+                raise MediaError(f"cannot write {output}: folder {anc} is not writable ({exc.strerror})") from None
+            break
+    if fmt == "png":
+        if output.exists() and not output.is_dir():
+            raise MediaError(f"cannot write a PNG sequence to {output}: it is a file, not a folder")
+    elif output.is_dir():
+        raise MediaError(f"cannot write {output}: it is a folder")
+
+
+def check_inputs(target: Path, dubber: Path, dub_audio: Path | None) -> None:
+    """Probe every input and raise a clear :class:`MediaError` for the first unusable one."""
+    from vdub_studio.media import probe
+
+    probe(target)
+    dub_info = probe(dubber)
+    if dub_audio is not None:
+        from vdub_studio.media import read_audio
+
+        samples, _ = read_audio(dub_audio, rate=16000)
+        if samples.size == 0:
+            raise MediaError(f"the dub audio {dub_audio} is empty")
+    elif not dub_info.has_audio:
+        raise MediaError(f"the dubber clip {dubber} has no audio track; give the dubbed audio with --dub-audio")
+
+
+def open_or_create(project_dir: Path, target: Path, dubber: Path, *, dub_audio: Path | None,
+                   script: str | None) -> tuple[Project, bool]:
+    """Open ``project_dir`` if it holds a project for the same media, else create it.
+
+    Returns the project and whether it was created now.
+    """
+    if (project_dir / PROJECT_FILE).is_file():
+        proj = Project.load(project_dir)
+        if proj.target_path() != Path(target).resolve() or proj.dubber_path() != Path(dubber).resolve():
+            raise VdubError(f"{project_dir} is a project for other media; choose another --project folder")
+        changed = False
+        if script is not None and script != proj.script:
+            proj.script, changed = script, True
+        if dub_audio is not None and proj.dub_audio_path() != Path(dub_audio).resolve():
+            proj.relink("dub_audio", dub_audio)
+            changed = True
+        if changed:
+            proj.save()
+        return proj, False
+    return Project.create(project_dir, target, dubber, dub_audio=dub_audio, script=script), True
+
+
+def analyse(project: Project, *, progress: Progress | None = None) -> dict:
+    """Run every analysis stage of the project (cached) and return their results by name."""
+    progress = progress or null_progress()
+    target = stages.capture(project, "target", progress=progress.sub(0.0, 0.5, "tracking the actor"))
+    dubber = stages.capture(project, "dubber", progress=progress.sub(0.5, 1.0, "tracking the dubber"))
+    return {"target_track": target, "dubber_track": dubber}
+
+
+def render_project(project: Project, output: Path, *, fmt: str = "mp4",
+                   frame_range: tuple[int, int | None] | None = None,
+                   progress: Progress | None = None) -> int:
+    """Render the project's shot with the dubbed audio; return the number of frames written.
+
+    The output is written under a temporary name and renamed when complete.
+    """
+    from vdub_studio.media import AudioSource, VideoWriter, iter_frames, probe
+
+    progress = progress or null_progress()
+    info = probe(project.target_path())
+    start, stop = frame_range or (0, None)
+    n_total = info.timeline_frames
+    stop = n_total if stop is None else min(stop, n_total)
+    if start >= stop:
+        raise VdubError(f"frame range {start}:{stop} is outside the shot (0:{n_total})")
+    width, height = info.display_size
+    audio = AudioSource.from_file(project.dub_audio_path())
+    if start > 0:
+        from vdub_studio.media import read_audio
+
+        samples, rate = read_audio(project.dub_audio_path(), rate=None, mono=False)
+        skip = int(round(start / float(info.fps) * rate))
+        audio = AudioSource.from_samples(samples[skip:], rate) if skip < len(samples) else None
+    n = 0
+    with VideoWriter(output, fps=info.fps, width=width, height=height, format=fmt, audio=audio) as writer:
+        for t, rgb in iter_frames(project.target_path(), start=start, stop=stop):
+            writer.write(rgb)
+            n += 1
+            progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
+    return n
+
+
+@contextlib.contextmanager
+def _silent_step(label: str):
+    yield null_progress()
+
+
+def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
+        project_dir: Path | None = None, fmt: str = "mp4", step=None) -> DubResult:
+    """Run the whole pipeline: check inputs, create the project, analyse, render.
+
+    Parameters
+    ----------
+    target, dubber : Path
+        The actor's shot and the dubber's clip.
+    output : Path
+        The rendered shot.
+    script : str, optional
+        The dubbed script.
+    dub_audio : Path, optional
+        Dubbed audio replacing the dubber clip's own.
+    project_dir : Path, optional
+        Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output.
+    fmt : {"mp4", "prores", "png"}
+    step : callable, optional
+        ``step(label)`` returns a context manager yielding a :class:`Progress`
+        for one step (the command line draws a bar per step).
+
+    Returns
+    -------
+    DubResult
+    """
+    step = step or _silent_step
+    target, dubber, output = Path(target), Path(dubber), Path(output)
+    check_inputs(target, dubber, Path(dub_audio) if dub_audio else None)
+    check_output_writable(output, fmt)
+    if project_dir is None:
+        project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
+    project_dir = Path(project_dir)
+    proj, created = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
+    try:
+        with step("tracking the actor") as p:
+            stages.capture(proj, "target", progress=p)
+        with step("tracking the dubber") as p:
+            stages.capture(proj, "dubber", progress=p)
+        with step("rendering") as p:
+            frames = render_project(proj, output, fmt=fmt, progress=p)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                shutil.rmtree(proj.folder)
+        raise
+    return DubResult(proj, output, frames)
+
+
+def project_info(folder: Path) -> dict:
+    """A summary of what a project holds, for ``vdub-studio info``."""
+    from vdub_studio.core.performance import FaceTrack
+    from vdub_studio.media import probe
+
+    proj = Project.load(folder, check_media=False)
+    out: dict = {"project": str(proj.folder), "target": str(proj.target_path()), "dubber": str(proj.dubber_path()),
+                 "dub_audio": str(proj.dub_audio_path()), "script": proj.script or ""}
+    problems = proj.media_problems()
+    if problems:
+        out["media_problems"] = problems
+    for role in ("target", "dubber"):
+        sec: dict = {}
+        path = proj.target_path() if role == "target" else proj.dubber_path()
+        if path.is_file():
+            info = probe(path)
+            sec.update(fps=float(info.fps), frames=info.timeline_frames, size=f"{info.width}x{info.height}",
+                       duration_s=round(info.duration, 3), variable_frame_rate=info.is_vfr)
+        tp = stages.track_path(proj, role) if not problems else None
+        if tp is not None and tp.is_file():
+            tr = FaceTrack.load(tp)
+            sec.update(tracked_frames=tr.n_frames, valid_fraction=round(tr.valid_fraction, 4),
+                       interpolated_frames=int(tr.interpolated.sum()), max_faces=int(tr.face_count.max(initial=0)))
+        else:
+            sec["tracked"] = False
+        out[role] = sec
+    p = proj.params
+    out["offsets"] = {"dubber_offset_s": "auto" if p.dubber_offset_s is None else p.dubber_offset_s}
+    out["events"] = {}
+    for e in proj.events:
+        out["events"][e.kind.value] = out["events"].get(e.kind.value, 0) + 1
+    return out
