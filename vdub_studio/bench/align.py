@@ -125,20 +125,10 @@ def read_grid_align(path: Path) -> list[tuple[float, float, str]]:
 
 
 def read_audio(path: Path) -> tuple[np.ndarray, int]:
-    """Mono float32 samples and rate of any audio or video file (PyAV)."""
-    import av
+    """Mono float32 samples and the native rate of any audio or video file."""
+    from vdub_studio.media import read_audio as media_read_audio
 
-    with av.open(str(path)) as c:
-        stream = c.streams.audio[0]
-        rate = stream.rate
-        res = av.AudioResampler(format="flt", layout="mono", rate=rate)
-        chunks = []
-        for frame in c.decode(stream):
-            for f in res.resample(frame):
-                chunks.append(f.to_ndarray().reshape(-1))
-        for f in res.resample(None):
-            chunks.append(f.to_ndarray().reshape(-1))
-    return np.concatenate(chunks).astype(np.float32), int(rate)
+    return media_read_audio(path, rate=None, mono=True)
 
 
 def _match(ref: list[str], hyp: list[str]) -> list[tuple[int, int]]:
