@@ -11,6 +11,11 @@ from vdub_studio.render.raster import rasterise
 from vdub_studio.render.texture import TextureSpace, facing_triangles, render_texture, unwrap
 
 
+@pytest.fixture
+def mesh():
+    return grid_mesh()
+
+
 def project(uv, w, h):
     """A non-affine placement of the grid in a w x h frame (bulge + shear), depth a dome."""
     x = 20 + uv[:, 0] * (w - 40) + 6 * np.sin(3 * uv[:, 1])
