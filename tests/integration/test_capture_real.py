@@ -1,0 +1,129 @@
+"""Face capture on the real clips (DESIGN.md 1.1, issue 2 part 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.conftest import require
+from vdub_studio.capture import canonical_mesh, face_landmarker_path
+
+pytestmark = pytest.mark.integration
+
+CLIPS = {
+    "grid_bbaf2n.mpg": (75, 360, 288),
+    "grid_pwij3p.mpg": (75, 360, 288),
+    "sadtalker_WDA_KatieHill_000.mp4": (200, 512, 512),
+    "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4": (200, 512, 512),
+}
+
+
+def decode_frames(path, n=None):
+    import av
+
+    out = []
+    with av.open(str(path)) as c:
+        for i, f in enumerate(c.decode(video=0)):
+            if n is not None and i >= n:
+                break
+            out.append(np.ascontiguousarray(f.to_ndarray(format="rgb24")))
+    return out
+
+
+@pytest.mark.parametrize("name", list(CLIPS))
+def test_every_frame_tracks(tracked, name):
+    track = tracked(name)
+    frames, width, height = CLIPS[name]
+    assert (track.n_frames, track.width, track.height) == (frames, width, height)
+    assert track.fps == pytest.approx(25.0)
+    assert track.valid_fraction >= 0.99
+    v = track.valid
+    for arr in (track.landmarks, track.blendshapes, track.canonical, track.rotation, track.scale,
+                track.translation, track.transforms):
+        assert np.isfinite(arr[v]).all()
+    assert (track.blendshapes[v] >= 0).all() and (track.blendshapes[v] <= 1).all()
+    assert (track.face_count[v] >= 1).all() and (track.confidence[v & ~track.interpolated] >= 0.5).all()
+    # the landmarks lie on the frame, and the face is a plausible size
+    xy = track.landmarks[v, :468, :2]
+    assert xy[..., 0].min() > -5 and xy[..., 0].max() < width + 5
+    assert xy[..., 1].min() > -5 and xy[..., 1].max() < height + 5
+    face_width_px = np.ptp(xy[..., 0], axis=1)
+    assert 0.15 * width < np.median(face_width_px) < 0.9 * width
+    # the pose reproduces the pixel landmarks (FaceTrack contract)
+    back = track.scale[v, None, None] * np.einsum("fni,fji->fnj", track.canonical[v], track.rotation[v]) \
+        + track.translation[v, None]
+    np.testing.assert_allclose(back, track.landmarks[v, :468], atol=0.05 * np.nanmedian(track.scale))
+
+
+@pytest.mark.parametrize("name", ["grid_bbaf2n.mpg", "sadtalker_WDA_KatieHill_000.mp4"])
+def test_frontal_frame_is_close_to_the_canonical_mesh(tracked, name):
+    track = tracked(name)
+    mesh = canonical_mesh(face_landmarker_path())
+    frontal = np.diag([1.0, -1.0, -1.0])
+    dev = np.where(track.valid, np.linalg.norm(track.rotation - frontal, axis=(1, 2)), np.inf)
+    t = int(np.argmin(dev))
+    assert dev[t] < 0.2  # a near-frontal frame exists (angles of a few degrees)
+    rms = np.sqrt(((track.canonical[t] - mesh.vertices) ** 2).sum(-1).mean())
+    rigid = mesh.procrustes_ids
+    rms_rigid = np.sqrt(((track.canonical[t, rigid] - mesh.vertices[rigid]) ** 2).sum(-1).mean())
+    assert rms < 0.7 and rms_rigid < 0.5  # centimetres: identity differences only
+
+
+@pytest.mark.parametrize("name", list(CLIPS))
+def test_mouth_opening_varies_during_speech(tracked, name):
+    track = tracked(name)
+    gap = np.linalg.norm(track.canonical[:, 13] - track.canonical[:, 14], axis=1)  # inner lips, cm
+    gap = gap[track.valid]
+    assert np.nanmin(gap) < 0.3      # closures (bilabials, pauses)
+    assert np.nanmax(gap) > 0.8      # open vowels
+    assert np.nanstd(gap) > 0.15
+    jaw = track.weights(["jawOpen"])[track.valid, 0]
+    assert np.corrcoef(gap, jaw)[0, 1] > 0.5  # blendshapes agree with the geometry
+
+
+def test_filter_keeps_raw_and_changes_little(tracked):
+    track = tracked("grid_pwij3p.mpg")
+    v = track.valid & ~track.interpolated
+    diff = np.linalg.norm(track.landmarks[v] - track.raw_landmarks[v], axis=-1)
+    assert 0 < np.median(diff) < 1.0  # pixels: smoothing, not distortion
+
+
+def test_fast_result_path_equals_mediapipe_public_api(testdata):
+    from vdub_studio.capture.landmarker import VideoLandmarker
+
+    frames = decode_frames(require(testdata / "video" / "grid_bbaf2n.mpg"), 8)
+    model = face_landmarker_path()
+    with VideoLandmarker(model, fast=True) as fast, VideoLandmarker(model, fast=False) as slow:
+        assert fast.uses_fast_path and not slow.uses_fast_path
+        for i, rgb in enumerate(frames):
+            a, b = fast.detect(rgb, 40 * i), slow.detect(rgb, 40 * i)
+            assert a.count == b.count == 1
+            np.testing.assert_array_equal(a.landmarks, b.landmarks)
+            np.testing.assert_array_equal(a.blendshapes, b.blendshapes)
+            np.testing.assert_array_equal(a.transforms, b.transforms)
+
+
+def test_row_padded_frames_still_track(testdata):
+    """A 360-px frame viewed out of a padded buffer (as PyAV may hand out) must not lose the face."""
+    from vdub_studio.capture.landmarker import VideoLandmarker
+
+    frames = decode_frames(require(testdata / "video" / "grid_bbaf2n.mpg"), 5)
+    model = face_landmarker_path()
+    with VideoLandmarker(model) as a, VideoLandmarker(model) as b:
+        for i, rgb in enumerate(frames):
+            padded = np.zeros((rgb.shape[0], 384, 3), np.uint8)
+            padded[:, :360] = rgb
+            view = padded[:, :360]
+            assert not view.flags["C_CONTIGUOUS"]
+            da, db = a.detect(rgb, 40 * i), b.detect(view, 40 * i)
+            assert da.count == db.count == 1
+            np.testing.assert_array_equal(da.landmarks, db.landmarks)
+
+
+def test_choosing_the_face_by_point_gives_the_same_track(testdata, tracked):
+    from vdub_studio.capture import track_clip
+
+    ref = tracked("grid_bbaf2n.mpg")
+    centre = np.nanmean(ref.landmarks[0, :468, :2], axis=0)
+    again = track_clip(require(testdata / "video" / "grid_bbaf2n.mpg"), face=(0, *centre))
+    np.testing.assert_allclose(again.landmarks, ref.landmarks, atol=1e-3)
