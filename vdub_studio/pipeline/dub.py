@@ -13,6 +13,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from vdub_studio.core.errors import MediaError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
@@ -92,6 +94,15 @@ def analyse(project: Project, *, progress: Progress | None = None) -> dict:
     target = stages.capture(project, "target", progress=progress.sub(0.0, 0.5, "tracking the actor"))
     dubber = stages.capture(project, "dubber", progress=progress.sub(0.5, 1.0, "tracking the dubber"))
     return {"target_track": target, "dubber_track": dubber}
+
+
+def composite_frame(session, t: int) -> np.ndarray:
+    """The result frame ``t`` of a session's shot.
+
+    Until the appearance stages run, the result is the target frame itself
+    (the shot passes through untouched).
+    """
+    return np.array(session.source_frame("target", t), copy=True)
 
 
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",

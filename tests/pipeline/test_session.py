@@ -1,0 +1,80 @@
+"""The Qt-free editing session on small clips made here."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+import threading
+
+import numpy as np
+import pytest
+
+from vdub_studio.core.commands import AddEventCommand, MoveBoundaryCommand
+from vdub_studio.core.errors import Cancelled
+from vdub_studio.core.events import LipEvent
+from vdub_studio.core.project import Project
+from vdub_studio.media import VideoWriter, probe
+from vdub_studio.pipeline.session import Session
+
+
+def _clip(path, frames=30, audio=True):
+    snd = (0.2 * np.sin(np.arange(16000 * frames // 25) * 0.03)).astype(np.float32)
+    with VideoWriter(path, fps=Fraction(25), width=64, height=48, audio=(snd, 16000) if audio else None) as w:
+        for i in range(frames):
+            w.write(np.full((48, 64, 3), 8 * i % 256, np.uint8))
+    return path
+
+
+@pytest.fixture
+def session(tmp_path):
+    a, b = _clip(tmp_path / "a.mp4"), _clip(tmp_path / "b.mp4")
+    proj = Project.create(tmp_path / "s.vdub", a, b)
+    s = Session(proj)
+    yield s
+    s.close()
+
+
+def test_session_exposes_media(session):
+    assert session.timebase.n_frames == 30 and session.timebase.fps == 25
+    assert not session.analysed
+    f = session.source_frame("target", 10)
+    assert f.shape == (48, 64, 3) and abs(int(f.mean()) - 80) <= 3
+    audio, rate = session.dub_audio(16000)
+    assert rate == 16000 and abs(len(audio) - 16000 * 30 // 25) < 400
+
+
+def test_edits_invalidate_only_touched_previews(session):
+    for t in (0, 5, 25, 29):
+        session.composite_frame(t)
+    ev = LipEvent(0.2, 0.3)  # frames 5..7 plus the ramps
+    changed = session.apply(AddEventCommand(ev))
+    assert 5 in changed and 29 not in changed
+    cached = set(session._previews)
+    assert 29 in cached and 25 in cached and 5 not in cached
+    assert session.project.events == [ev]
+    session.revert(AddEventCommand(ev))
+    assert session.project.events == []
+
+
+def test_cancel_before_render(session):
+    ev = threading.Event()
+    ev.set()
+    with pytest.raises(Cancelled):
+        session.composite_frame(3, cancel=ev)
+
+
+def test_merged_boundary_drag_is_one_edit(session):
+    ev = LipEvent(0.2, 0.4)
+    session.apply(AddEventCommand(ev))
+    cmd = MoveBoundaryCommand(ev.id, "end", 0.5)
+    session.apply(cmd)
+    assert cmd.merge_with(MoveBoundaryCommand(ev.id, "end", 0.6))
+    session.apply(cmd)
+    assert session.project.events[0].end == pytest.approx(0.6)
+    session.revert(cmd)
+    assert session.project.events[0].end == pytest.approx(0.4)
+
+
+def test_export_writes_whole_shot(session, tmp_path):
+    out = tmp_path / "out.mp4"
+    assert session.export(out) == 30
+    assert probe(out).n_frames == 30

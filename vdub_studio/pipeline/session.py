@@ -1,0 +1,190 @@
+"""The editing session: everything the editor shows and changes, without Qt.
+
+A :class:`Session` owns an open project and what has been computed for it:
+the face tracks, the dubbed audio, and the cache of composited preview frames.
+The GUI drives it from worker threads; its methods are safe to call from one
+worker at a time per method family (previews from the preview worker, jobs
+from the job worker). Edits go through :meth:`apply` / :meth:`revert` with the
+Qt-free commands of :mod:`vdub_studio.core.commands`, which report the frames
+they touched; only those previews are invalidated.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+
+from vdub_studio.core.commands import Command, Document, FrameRange
+from vdub_studio.core.errors import Cancelled
+from vdub_studio.core.performance import FaceTrack
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.project import Project
+from vdub_studio.core.timebase import Timebase
+from vdub_studio.pipeline import stages
+
+#: Composited preview frames kept in memory (about 60 MB at 512x512).
+PREVIEW_CACHE_FRAMES = 80
+
+
+class Session:
+    """An open project with its computed state.
+
+    Parameters
+    ----------
+    project : Project
+        The project to edit.
+    """
+
+    def __init__(self, project: Project) -> None:
+        from vdub_studio.media import probe
+
+        self.project = project
+        self.target_info = probe(project.target_path())
+        self.dubber_info = probe(project.dubber_path())
+        self.timebase: Timebase = self.target_info.timebase
+        self.document = Document(project, self.timebase)
+        self.target_track: FaceTrack | None = self._load_track("target")
+        self.dubber_track: FaceTrack | None = self._load_track("dubber")
+        self._readers: dict[str, object] = {}
+        self._reader_lock = threading.Lock()
+        self._audio: dict[int | None, tuple[np.ndarray, int]] = {}
+        self._previews: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._preview_lock = threading.Lock()
+        self.revision = 0
+
+    # ------------------------------------------------------------ opening
+    @classmethod
+    def open(cls, folder: str | Path, *, recover: bool = False) -> "Session":
+        """Open the project in ``folder`` (see :meth:`Project.load`)."""
+        return cls(Project.load(folder, recover=recover))
+
+    def _load_track(self, role: str) -> FaceTrack | None:
+        path = stages.track_path(self.project, role)
+        if path.is_file():
+            try:
+                return FaceTrack.load(path)
+            except (OSError, ValueError, KeyError):
+                return None
+        return None
+
+    @property
+    def analysed(self) -> bool:
+        """Whether both faces have been captured."""
+        return self.target_track is not None and self.dubber_track is not None
+
+    # ------------------------------------------------------------ media
+    def reader(self, role: str):
+        """A random-access :class:`~vdub_studio.media.VideoReader` of "target" or "dubber"."""
+        from vdub_studio.media import VideoReader
+
+        with self._reader_lock:
+            if role not in self._readers:
+                path = self.project.target_path() if role == "target" else self.project.dubber_path()
+                self._readers[role] = VideoReader(path)
+            return self._readers[role]
+
+    def source_frame(self, role: str, t: int) -> np.ndarray:
+        """Frame ``t`` of the target, or the dubber frame shown at target frame ``t``."""
+        reader = self.reader(role)
+        if role == "dubber":
+            offset = self.project.params.dubber_offset_s or 0.0
+            tt = (t / float(self.timebase.fps)) - offset
+            t = int(np.clip(round(tt * float(self.dubber_info.fps)), 0, len(reader) - 1))
+        with self._reader_lock:
+            return reader.frame(int(np.clip(t, 0, len(reader) - 1)))
+
+    def dub_audio(self, rate: int | None = None) -> tuple[np.ndarray, int]:
+        """The dubbed audio as mono float32 (``rate=None``: its own rate, for playback)."""
+        from vdub_studio.media import read_audio
+
+        if rate not in self._audio:
+            self._audio[rate] = read_audio(self.project.dub_audio_path(), rate=rate, mono=True)
+        return self._audio[rate]
+
+    # ------------------------------------------------------------ edits
+    def apply(self, command: Command) -> FrameRange:
+        """Do ``command`` on the project and drop the previews it touched."""
+        changed = command.do(self.document)
+        self.invalidate(changed)
+        return changed
+
+    def revert(self, command: Command) -> FrameRange:
+        """Undo ``command`` and drop the previews it touched."""
+        changed = command.undo(self.document)
+        self.invalidate(changed)
+        return changed
+
+    def invalidate(self, frames: FrameRange | None = None) -> None:
+        """Forget cached previews in ``frames`` (all when None)."""
+        with self._preview_lock:
+            self.revision += 1
+            if frames is None:
+                self._previews.clear()
+                return
+            for t in [t for t in self._previews if frames.start <= t < frames.stop]:
+                del self._previews[t]
+
+    # ------------------------------------------------------------ preview
+    def composite_frame(self, t: int, *, cancel: threading.Event | None = None) -> np.ndarray:
+        """The result frame ``t`` as the export would write it (cached until an edit touches it).
+
+        Raises
+        ------
+        Cancelled
+            If ``cancel`` is set before the frame is done.
+        """
+        t = int(np.clip(t, 0, self.timebase.n_frames - 1))
+        with self._preview_lock:
+            hit = self._previews.get(t)
+            if hit is not None:
+                self._previews.move_to_end(t)
+                return hit
+            rev = self.revision
+        if cancel is not None and cancel.is_set():
+            raise Cancelled()
+        frame = self._render(t)
+        frame.setflags(write=False)
+        with self._preview_lock:
+            if rev == self.revision:
+                self._previews[t] = frame
+                while len(self._previews) > PREVIEW_CACHE_FRAMES:
+                    self._previews.popitem(last=False)
+        return frame
+
+    def _render(self, t: int) -> np.ndarray:
+        from vdub_studio.pipeline.dub import composite_frame
+
+        return composite_frame(self, t)
+
+    # ------------------------------------------------------------ jobs
+    def analyse(self, progress: Progress | None = None) -> None:
+        """Run the analysis stages (cached) and keep their results."""
+        from vdub_studio.pipeline.dub import analyse
+
+        results = analyse(self.project, progress=progress or null_progress())
+        self.target_track = results["target_track"]
+        self.dubber_track = results["dubber_track"]
+        self.invalidate()
+
+    def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
+               frame_range: tuple[int, int | None] | None = None) -> int:
+        """Render the shot to ``output`` (written under a temporary name, renamed when complete)."""
+        from vdub_studio.pipeline.dub import check_output_writable, render_project
+
+        check_output_writable(Path(output), fmt)
+        return render_project(self.project, Path(output), fmt=fmt, frame_range=frame_range,
+                              progress=progress or null_progress())
+
+    def save(self) -> None:
+        """Save the project."""
+        self.project.save()
+
+    def close(self) -> None:
+        """Release the open media files."""
+        with self._reader_lock:
+            for r in self._readers.values():
+                r.close()
+            self._readers.clear()
