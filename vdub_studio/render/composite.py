@@ -1,0 +1,210 @@
+"""Feathered compositing of the rendered mouth into the original frame.
+
+The guarantee of this module: every pixel outside the *change region* (the
+support of the blend mask plus the support of the jaw warp) of the frame that
+:func:`composite` returns is bit-identical to the original decoded frame. It
+holds by construction: the output starts as a copy of the original, and only
+pixels inside the region are ever written.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["feather_mask", "change_region", "composite", "COLOR_MATCH_MODES"]
+
+#: Accepted values of ``composite(color_match=...)``.
+COLOR_MATCH_MODES = (None, "mean_std", "poisson")
+
+
+def _box(mask: np.ndarray, margin: int = 0) -> tuple[int, int, int, int] | None:
+    """Half-open ``(x0, y0, x1, y1)`` of a boolean mask, grown by ``margin``, or None."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not rows.size:
+        return None
+    cols = np.flatnonzero(mask[rows[0]:rows[-1] + 1].any(axis=0))
+    h, w = mask.shape
+    return (max(int(cols[0]) - margin, 0), max(int(rows[0]) - margin, 0),
+            min(int(cols[-1]) + 1 + margin, w), min(int(rows[-1]) + 1 + margin, h))
+
+
+def feather_mask(mask: np.ndarray, *, radius_px: float) -> np.ndarray:
+    """Soft blend weights that fall from 1 inside a mask to 0 at its edge.
+
+    The ramp runs *inwards* (a smoothstep of the distance to the mask's
+    outside), so the weights are non-zero only inside ``mask``.
+
+    Parameters
+    ----------
+    mask : ndarray, shape (h, w), bool
+        The projected mouth region.
+    radius_px : float
+        Width of the ramp in pixels (0: a hard mask).
+
+    Returns
+    -------
+    ndarray, shape (h, w), float32 in [0, 1]
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = np.zeros((9, 9), bool); m[1:8, 1:8] = True
+    >>> a = feather_mask(m, radius_px=3)
+    >>> float(a[4, 4]), float(a[1, 4]) < 0.5, float(a[0, 4])
+    (1.0, True, 0.0)
+    """
+    m = np.asarray(mask, dtype=bool)
+    if m.ndim != 2:
+        raise ValueError(f"mask must be a 2-D boolean image, got shape {m.shape}")
+    if not radius_px >= 0:
+        raise ValueError(f"radius_px must be non-negative, got {radius_px}")
+    out = np.zeros(m.shape, dtype=np.float32)
+    box = _box(m, margin=1)
+    if box is None:
+        return out
+    x0, y0, x1, y1 = box
+    sub = np.pad(m[y0:y1, x0:x1], 1).astype(np.uint8)  # outside the frame counts as outside
+    if radius_px == 0:
+        out[y0:y1, x0:x1] = sub[1:-1, 1:-1]
+        return out
+    d = cv2.distanceTransform(sub, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    t = np.clip(d / float(radius_px), 0.0, 1.0)
+    out[y0:y1, x0:x1] = t * t * (3.0 - 2.0 * t)
+    return out
+
+
+def change_region(mask_soft: np.ndarray, warp_support: np.ndarray | None = None) -> np.ndarray:
+    """The pixels a composite may change: blend support plus jaw-warp support.
+
+    Parameters
+    ----------
+    mask_soft : ndarray, shape (h, w), float
+    warp_support : ndarray, shape (h, w), bool, optional
+
+    Returns
+    -------
+    ndarray, shape (h, w), bool
+    """
+    region = np.asarray(mask_soft) > 0
+    if warp_support is not None:
+        ws = np.asarray(warp_support, dtype=bool)
+        if ws.shape != region.shape:
+            raise ValueError(f"warp_support is {ws.shape}, mask_soft is {region.shape}")
+        region = region | ws
+    return region
+
+
+def _as_float(img: np.ndarray) -> np.ndarray:
+    """uint8 -> [0, 1] float32; float stays (expected in [0, 1])."""
+    if img.dtype == np.uint8:
+        return img.astype(np.float32) * (1.0 / 255.0)
+    return img.astype(np.float32, copy=False)
+
+
+def _match_mean_std(rendered: np.ndarray, base: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    if ring.sum() < 8:
+        return rendered
+    r, b = rendered[ring], base[ring]
+    mr, sr = r.mean(axis=0), r.std(axis=0)
+    mb, sb = b.mean(axis=0), b.std(axis=0)
+    gain = np.where(sr > 1e-6, sb / np.maximum(sr, 1e-6), 1.0)
+    gain = np.clip(gain, 0.5, 2.0)
+    return (rendered - mr) * gain + mb
+
+
+def composite(
+    original_frame: np.ndarray,
+    rendered_face: np.ndarray,
+    mask_soft: np.ndarray,
+    *,
+    change_region: np.ndarray,
+    background: np.ndarray | None = None,
+    strength: float = 1.0,
+    color_match: str | None = None,
+) -> np.ndarray:
+    """Blend the rendered face into the frame, touching only ``change_region``.
+
+    Parameters
+    ----------
+    original_frame : ndarray, shape (h, w, 3), uint8
+        The decoded frame. Never modified.
+    rendered_face : ndarray, shape (h, w, 3), float in [0, 1] or uint8
+        The rendered mouth (only its values where ``mask_soft > 0`` matter).
+    mask_soft : ndarray, shape (h, w), float in [0, 1]
+        Blend weight of the rendered face (see :func:`feather_mask`).
+    change_region : ndarray, shape (h, w), bool
+        Pixels that may change (see :func:`change_region`). Weights outside it
+        are ignored.
+    background : ndarray, shape (h, w, 3), uint8, optional
+        What the face is drawn over inside the region (the jaw-warped frame);
+        the original frame when omitted.
+    strength : float in [0, 1], default 1
+        Interpolation between the original mouth (0) and the synthesised one (1).
+    color_match : {None, "mean_std", "poisson"}, default None
+        Match the rendered face's colours to the background at the seam: by the
+        mean and standard deviation over the feather band, or by Poisson
+        blending (``cv2.seamlessClone``) inside the mask.
+
+    Returns
+    -------
+    ndarray, shape (h, w, 3), uint8
+        Equal to ``original_frame``, bit for bit, outside ``change_region``.
+    """
+    orig = np.asarray(original_frame)
+    if orig.dtype != np.uint8 or orig.ndim != 3:
+        raise ValueError(f"original_frame must be an (h, w, c) uint8 image, got {orig.dtype} {orig.shape}")
+    h, w = orig.shape[:2]
+    rend = np.asarray(rendered_face)
+    alpha = np.asarray(mask_soft, dtype=np.float32)
+    region = np.asarray(change_region, dtype=bool)
+    for name, arr, shape in (("rendered_face", rend, orig.shape), ("mask_soft", alpha, (h, w)),
+                             ("change_region", region, (h, w))):
+        if arr.shape != shape:
+            raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
+    base = orig if background is None else np.asarray(background)
+    if base.shape != orig.shape or base.dtype != np.uint8:
+        raise ValueError(f"background must be a uint8 image of shape {orig.shape}, got {base.dtype} {base.shape}")
+    if not 0.0 <= float(strength) <= 1.0:
+        raise ValueError(f"strength must be within [0, 1], got {strength}")
+    if color_match not in COLOR_MATCH_MODES:
+        raise ValueError(f"color_match must be one of {COLOR_MATCH_MODES}, got {color_match!r}")
+
+    out = orig.copy()
+    box = _box(region)
+    if box is None:
+        return out
+    x0, y0, x1, y1 = box
+    s = np.s_[y0:y1, x0:x1]
+    reg = region[s]
+    a = np.clip(alpha[s], 0.0, 1.0) * float(strength) * reg
+    b = base[s].astype(np.float32) * (1.0 / 255.0)
+    r = _as_float(rend[s])
+    if color_match == "mean_std":
+        r = _match_mean_std(r, b, (a > 0) & (a < 1))
+    elif color_match == "poisson":
+        r = _poisson(r, base[s], a > 0)
+    blended = a[..., None] * r + (1.0 - a[..., None]) * b
+    patch = np.clip(np.rint(blended * 255.0), 0, 255).astype(np.uint8)
+    # inside the region but outside the blend, the background shows (the warped frame)
+    dst = out[s]
+    dst[reg] = patch[reg]
+    return out
+
+
+def _poisson(rendered: np.ndarray, base_u8: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Poisson-blend the rendered patch into the base inside ``support``."""
+    sub = support.astype(np.uint8) * 255
+    # seamlessClone needs the mask away from the patch border
+    sub[0, :] = sub[-1, :] = 0
+    sub[:, 0] = sub[:, -1] = 0
+    if sub.sum() == 0:
+        return rendered
+    src = np.clip(np.rint(rendered * 255.0), 0, 255).astype(np.uint8)
+    x, y, bw, bh = cv2.boundingRect(sub)
+    centre = (x + bw // 2, y + bh // 2)
+    try:
+        cloned = cv2.seamlessClone(src, np.ascontiguousarray(base_u8), sub, centre, cv2.NORMAL_CLONE)
+    except cv2.error:
+        return rendered
+    return cloned.astype(np.float32) * (1.0 / 255.0)
