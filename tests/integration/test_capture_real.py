@@ -127,3 +127,16 @@ def test_choosing_the_face_by_point_gives_the_same_track(testdata, tracked):
     centre = np.nanmean(ref.landmarks[0, :468, :2], axis=0)
     again = track_clip(require(testdata / "video" / "grid_bbaf2n.mpg"), face=(0, *centre))
     np.testing.assert_allclose(again.landmarks, ref.landmarks, atol=1e-3)
+
+
+def test_capture_bench_reports_its_figures(testdata):
+    from vdub_studio.bench import BENCHMARKS, load
+
+    assert BENCHMARKS["capture"] == "vdub_studio.bench.capture"
+    require(testdata / "video" / "grid_bbaf2n.mpg")
+    out = load("capture").run(testdata=testdata, repeats=1, clips=("grid_bbaf2n.mpg", "absent.mp4"))
+    clip = out["clips"]["grid_bbaf2n.mpg"]
+    assert out["missing"] == ["absent.mp4"] and clip["frames"] == 75
+    assert out["tracking_fps_min"] == clip["tracking_fps"] > 0
+    assert out["valid_fraction_min"] == clip["valid_fraction"] >= 0.99
+    assert clip["ratio_vs_decode"] == pytest.approx(clip["tracking_fps"] / clip["decode_fps"], rel=0.01)

@@ -15,6 +15,7 @@ from types import ModuleType
 
 BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["align"] = "vdub_studio.bench.align"
+BENCHMARKS["capture"] = "vdub_studio.bench.capture"
 BENCHMARKS["io"] = "vdub_studio.bench.io"
 
 
