@@ -1,0 +1,154 @@
+"""Jaw silhouette: warp the original frame so that chin and neck follow the new jaw.
+
+When the synthesised jaw sits higher or lower than the original, the frame is
+warped (before the new face is drawn over it) by a smooth displacement field
+that carries the original chin/jaw contour onto the synthesised one and
+vanishes away from the face. The field is a radial-basis interpolant with a
+compactly supported Wendland C2 kernel, so:
+
+- it is exact at the contour points (each original contour point lands on its
+  synthesised position);
+- it is exactly zero farther than the kernel radius from the new contour, which
+  bounds the pixels the warp may change (its *support*, part of the region the
+  composite may change).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["JAW_CONTOUR", "jaw_warp_field", "apply_warp"]
+
+#: MediaPipe face-oval landmarks of the lower face, ear to ear through the chin (152).
+JAW_CONTOUR: tuple[int, ...] = (172, 136, 150, 149, 176, 148, 152, 377, 400, 378, 379, 365, 397)
+
+#: Displacements below this (pixels) cannot change a pixel under ``cv2.remap``'s
+#: 1/32-pixel interpolation grid; they are left out of the support.
+_NEGLIGIBLE_PX = 1.0 / 64.0
+
+
+def _wendland(r: np.ndarray, radius: float) -> np.ndarray:
+    q = np.clip(r / radius, 0.0, 1.0)
+    return (1.0 - q) ** 4 * (4.0 * q + 1.0)
+
+
+def jaw_warp_field(
+    original_contour_px: np.ndarray,
+    new_contour_px: np.ndarray,
+    *,
+    width: int,
+    height: int,
+    falloff_px: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A backward-warp field moving the original jaw contour onto the new one.
+
+    Parameters
+    ----------
+    original_contour_px : ndarray, shape (k, 2)
+        Contour points (x, y) in the original frame, e.g. landmarks :data:`JAW_CONTOUR`.
+    new_contour_px : ndarray, shape (k, 2)
+        The same points on the synthesised face.
+    width, height : int
+        Frame size.
+    falloff_px : float
+        Kernel radius: the displacement decays to exactly zero at this distance
+        from the new contour. It is raised to three times the largest
+        displacement, so that the warp stays free of fold-overs.
+
+    Returns
+    -------
+    map_x, map_y : ndarray, shape (height, width), float32
+        For ``cv2.remap``: output pixel ``(row, col)`` samples the original
+        frame at ``(map_x, map_y)``; the identity outside the support.
+    support : ndarray, shape (height, width), bool
+        Pixels the warp may change.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mx, my, sup = jaw_warp_field([[20.0, 30.0]], [[20.0, 26.0]], width=40, height=40, falloff_px=10)
+    >>> float(my[26, 20]), bool(sup[5, 5])
+    (30.0, False)
+    """
+    o = np.asarray(original_contour_px, dtype=np.float64)
+    n = np.asarray(new_contour_px, dtype=np.float64)
+    if o.ndim != 2 or o.shape[1] != 2 or o.shape != n.shape or len(o) == 0:
+        raise ValueError(f"contours must both have shape (k, 2), got {o.shape} and {n.shape}")
+    if not (np.all(np.isfinite(o)) and np.all(np.isfinite(n))):
+        raise ValueError("contour points hold NaN or infinite coordinates")
+    width, height = int(width), int(height)
+    if width <= 0 or height <= 0:
+        raise ValueError(f"width and height must be positive, got {width}x{height}")
+    if not falloff_px > 0:
+        raise ValueError(f"falloff_px must be positive, got {falloff_px}")
+
+    gy, gx = np.mgrid[0:height, 0:width].astype(np.float32)
+    map_x, map_y = gx, gy
+    support = np.zeros((height, width), dtype=bool)
+    d = o - n  # backward displacement, defined at the new positions
+    dmax = float(np.abs(d).max())
+    if dmax < _NEGLIGIBLE_PX:
+        return map_x, map_y, support
+    radius = max(float(falloff_px), 3.0 * float(np.linalg.norm(d, axis=1).max()))
+
+    # merge coincident centres (a singular system otherwise)
+    _, first = np.unique(np.round(n, 3), axis=0, return_index=True)
+    first = np.sort(first)
+    c, dc = n[first], d[first]
+    phi = _wendland(np.linalg.norm(c[:, None] - c[None], axis=2), radius)
+    wts = np.linalg.solve(phi + 1e-9 * np.eye(len(c)), dc)
+
+    x0 = max(int(np.floor(c[:, 0].min() - radius)), 0)
+    x1 = min(int(np.ceil(c[:, 0].max() + radius)) + 1, width)
+    y0 = max(int(np.floor(c[:, 1].min() - radius)), 0)
+    y1 = min(int(np.ceil(c[:, 1].max() + radius)) + 1, height)
+    if x1 <= x0 or y1 <= y0:
+        return map_x, map_y, support
+    px = gx[y0:y1, x0:x1].astype(np.float64)
+    py = gy[y0:y1, x0:x1].astype(np.float64)
+    disp_x = np.zeros_like(px)
+    disp_y = np.zeros_like(px)
+    for (cx, cy), (wx, wy) in zip(c, wts):
+        k = _wendland(np.hypot(px - cx, py - cy), radius)
+        disp_x += wx * k
+        disp_y += wy * k
+    moved = np.hypot(disp_x, disp_y) >= _NEGLIGIBLE_PX
+    box = np.s_[y0:y1, x0:x1]
+    map_x[box] = np.where(moved, px + disp_x, px).astype(np.float32)
+    map_y[box] = np.where(moved, py + disp_y, py).astype(np.float32)
+    support[box] = moved
+    return map_x, map_y, support
+
+
+def apply_warp(frame: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Warp ``frame`` with a field from :func:`jaw_warp_field`, changing only ``support``.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, c) or (h, w)
+    map_x, map_y : ndarray, shape (h, w), float32
+    support : ndarray, shape (h, w), bool
+
+    Returns
+    -------
+    ndarray
+        A new frame, bit-identical to ``frame`` outside ``support``.
+    """
+    f = np.asarray(frame)
+    h, w = f.shape[:2]
+    for name, a in (("map_x", map_x), ("map_y", map_y), ("support", support)):
+        if np.shape(a) != (h, w):
+            raise ValueError(f"{name} has shape {np.shape(a)}, the frame is {(h, w)}")
+    out = f.copy()
+    rows = np.flatnonzero(np.any(support, axis=1))
+    if not rows.size:
+        return out
+    cols = np.flatnonzero(np.any(support[rows[0]:rows[-1] + 1], axis=0))
+    box = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    patch = cv2.remap(f, np.ascontiguousarray(map_x[box], dtype=np.float32),
+                      np.ascontiguousarray(map_y[box], dtype=np.float32),
+                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    sup = support[box]
+    out[box][sup] = patch[sup]
+    return out
