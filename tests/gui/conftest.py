@@ -68,46 +68,70 @@ class ArrayReader:
 
 
 class FakeSession:
-    """The Session seam on in-memory arrays: composite darkens the mouth box inside closures."""
+    """The pipeline Session's seam on in-memory arrays: the composite darkens a mouth box inside closures."""
 
     def __init__(self, project: Project, n_frames: int = 75, fps: int = 25) -> None:
+        from types import SimpleNamespace
+
+        from vdub_studio.core.commands import Document
+
         self.project = project
         self.timebase = Timebase(Fraction(fps), n_frames)
-        self.target_reader = ArrayReader(n_frames, seed=0)
-        self.dubber_reader = ArrayReader(n_frames, seed=1)
+        self.document = Document(project, self.timebase)
+        self.readers = {"target": ArrayReader(n_frames, seed=0), "dubber": ArrayReader(n_frames, seed=1)}
+        self.dubber_info = SimpleNamespace(fps=Fraction(fps), duration=n_frames / fps + 0.3)
         rate = 16000
         rng = np.random.default_rng(0)
         t = np.arange(int(rate * n_frames / fps)) / rate
         env = (np.sin(2 * np.pi * 1.5 * t) > 0).astype(np.float32)
-        self.dub_audio = ((rng.standard_normal(t.size) * 0.2 + np.sin(2 * np.pi * 220 * t)) * env * 0.3).astype(np.float32)
+        self._audio = ((rng.standard_normal(t.size) * 0.2 + np.sin(2 * np.pi * 220 * t)) * env * 0.3).astype(np.float32)
         self.dub_rate = rate
         self.words = [(0.2, 0.8, "bin"), (0.9, 1.6, "blue")]
         self.phones = [(0.2, 0.35, "B"), (0.35, 0.6, "IH"), (0.6, 0.8, "N")]
-        names = 52
+        self.alignment = SimpleNamespace(words=self.words, phones=self.phones)
         f = np.linspace(0, 1, n_frames, dtype=np.float32)
-        self.curves = {"raw": np.tile(f[:, None], (1, names)) * 0.5,
-                       "transferred": np.tile(f[:, None], (1, names)) * 0.6,
-                       "final": np.tile(f[:, None], (1, names)) * 0.7,
+        self.curves = {"raw": np.tile(f[:, None], (1, 52)) * 0.5,
+                       "corrected": np.tile(f[:, None], (1, 52)) * 0.6,
+                       "final": np.tile(f[:, None], (1, 52)) * 0.7,
                        "index": np.arange(n_frames),
                        "energy": {"d_b": f, "d_m": f * 0.5, "d_f": f * 0.1}}
-        self.tracks: dict = {}
+        self.target_track = None
+        self.dubber_track = None
         self.rendered: list[int] = []
-        self.invalidated: list[tuple[int, int]] = []
+        self.invalidated: list = []
         self.exported: list[tuple[Path, str]] = []
         self.analysed = 0
+        self.closed = False
+
+    @property
+    def dub_audio_samples(self) -> np.ndarray:
+        return self._audio
+
+    def dub_audio(self, rate=None):
+        return self._audio, self.dub_rate
+
+    def source_frame(self, role: str, t: int) -> np.ndarray:
+        return self.readers[role].frame(t)
+
+    def apply(self, command):
+        changed = command.do(self.document)
+        self.invalidated.append(changed)
+        return changed
+
+    def revert(self, command):
+        changed = command.undo(self.document)
+        self.invalidated.append(changed)
+        return changed
 
     def composite_frame(self, t: int, *, cancel=None) -> np.ndarray:
         self.rendered.append(int(t))
-        img = self.target_reader.frame(t).copy()
+        img = self.readers["target"].frame(t).copy()
         s = self.timebase.time_of(t)
         if any(e.start <= s < e.end and e.kind is EventKind.BILABIAL for e in self.project.events):
             img[20:30, 20:44] = 0
         return img
 
-    def invalidate(self, start: int, stop: int) -> None:
-        self.invalidated.append((start, stop))
-
-    def analyse(self, progress) -> None:
+    def analyse(self, progress=None) -> None:
         import time
 
         for i in range(200):
@@ -115,12 +139,18 @@ class FakeSession:
             time.sleep(0.01)
         self.analysed += 1
 
-    def export(self, out, fmt, progress) -> Path:
+    def export(self, output, fmt="mp4", progress=None) -> int:
         for i in range(5):
             progress.update(i, 5, "exporting")
-        Path(out).write_bytes(b"ok")
-        self.exported.append((Path(out), fmt))
-        return Path(out)
+        Path(output).write_bytes(b"ok")
+        self.exported.append((Path(output), fmt))
+        return 5
+
+    def save(self) -> None:
+        self.project.save()
+
+    def close(self) -> None:
+        self.closed = True
 
 
 def make_project(folder: Path) -> Project:

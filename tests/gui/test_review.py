@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vdub_studio.core.commands import Document, MoveBoundaryCommand
+from vdub_studio.core.commands import MoveBoundaryCommand
 from vdub_studio.gui.review import PlaybackClock, PreviewService, ReviewView, Transport
 from vdub_studio.gui.review.viewers import difference, wipe
 from vdub_studio.gui.timeline import TimeSelectionModel
@@ -17,7 +17,7 @@ def test_preview_sync_and_invalidation_rerenders_affected_frame(qtbot, session):
     svc = PreviewService(session, synchronous=True)
     view = ReviewView(session, svc, model)
     qtbot.addWidget(view)
-    ctl = EditController(Document(session.project, session.timebase))
+    ctl = EditController(session.document, session=session)
     ctl.frames_changed.connect(svc.invalidate)
     model.set_frame(21)  # 0.84 s: after event a (0.6-0.8)
     assert view.last is not None and view.last.frame == 21
@@ -25,6 +25,7 @@ def test_preview_sync_and_invalidation_rerenders_affected_frame(qtbot, session):
     assert (before[20:30, 20:44] != 0).any()
     ctl.push(MoveBoundaryCommand("a", "end", 0.88))
     assert view.last.frame == 21 and (view.last.composite[20:30, 20:44] == 0).all()
+    assert session.invalidated and 21 in session.invalidated[-1]
     ctl.stack.undo()
     assert np.array_equal(view.last.composite, before)
     assert not view.last.composite.flags.writeable
@@ -89,7 +90,7 @@ class FakeTime:
 def test_transport_clock_steps_loops_and_speeds(qtbot, session):
     model = TimeSelectionModel(session.timebase)
     now = FakeTime()
-    tr = Transport(model, audio=session.dub_audio, rate=session.dub_rate, audio_enabled=False,
+    tr = Transport(model, audio=session.dub_audio_samples, rate=session.dub_rate, audio_enabled=False,
                    clock=PlaybackClock(now))
     assert not tr.audio.available
     tr.step(10)

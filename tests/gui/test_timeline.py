@@ -19,7 +19,7 @@ def timeline(qtbot, session):
     doc = Document(session.project, session.timebase)
     model = TimeSelectionModel(session.timebase)
     ctl = EditController(doc)
-    view = TimelineView(model, doc, audio=session.dub_audio, rate=session.dub_rate,
+    view = TimelineView(model, doc, audio=session.dub_audio_samples, rate=session.dub_rate,
                         words=session.words, phones=session.phones, synchronous=True)
     connect_timeline_edits(view, ctl)
     qtbot.addWidget(view)
@@ -118,7 +118,7 @@ def test_window_follows_model_and_zoom(qtbot, timeline):
 
 
 def test_spectrogram_stale_results_are_dropped(qtbot, session):
-    loader = SpectrogramLoader(session.dub_audio, session.dub_rate, synchronous=False)
+    loader = SpectrogramLoader(session.dub_audio_samples, session.dub_rate, synchronous=False)
     got = []
     loader.spectrogram_ready.connect(got.append)
     loader.request(0.0, 3.0)
@@ -130,5 +130,5 @@ def test_spectrogram_stale_results_are_dropped(qtbot, session):
     qtbot.wait(50)
     assert [r.request_id for r in got] == [last]
     assert got[0].t0 == pytest.approx(1.0)
-    r = compute_spectrogram(session.dub_audio, session.dub_rate, 0.0, 1.0)
+    r = compute_spectrogram(session.dub_audio_samples, session.dub_rate, 0.0, 1.0)
     assert r.db.ndim == 2 and r.db.shape[0] > 100

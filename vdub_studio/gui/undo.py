@@ -29,10 +29,10 @@ class UndoCommandAdapter(QUndoCommand):
         if self._skip_first_redo:
             self._skip_first_redo = False
             return
-        self._controller._changed(self.cmd, self.cmd.do(self._controller.doc))
+        self._controller._changed(self.cmd, self._controller._do(self.cmd))
 
     def undo(self) -> None:
-        self._controller._changed(self.cmd, self.cmd.undo(self._controller.doc))
+        self._controller._changed(self.cmd, self._controller._undo(self.cmd))
 
     def mergeWith(self, other: QUndoCommand) -> bool:
         return isinstance(other, UndoCommandAdapter) and bool(self.cmd.merge_with(other.cmd))
@@ -47,15 +47,23 @@ class EditController(QObject):
     curves_changed = Signal()
     edit_failed = Signal(str)
 
-    def __init__(self, doc: Document, parent: QObject | None = None) -> None:
+    def __init__(self, doc: Document, parent: QObject | None = None, *, session=None) -> None:
         super().__init__(parent)
         self.doc = doc
+        self.session = session
         self.stack = QUndoStack(self)
+
+    def _do(self, cmd) -> FrameRange:
+        # The session applies commands itself so that it drops exactly the previews they touch.
+        return self.session.apply(cmd) if self.session is not None else cmd.do(self.doc)
+
+    def _undo(self, cmd) -> FrameRange:
+        return self.session.revert(cmd) if self.session is not None else cmd.undo(self.doc)
 
     def push(self, cmd) -> bool:
         """Do ``cmd`` and record it; False (and ``edit_failed``) when it is refused."""
         try:
-            frames = cmd.do(self.doc)
+            frames = self._do(cmd)
         except (ValueError, KeyError) as exc:
             self.edit_failed.emit(str(exc).strip("'\""))
             return False

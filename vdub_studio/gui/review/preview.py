@@ -19,6 +19,7 @@ from PySide6.QtCore import QObject, Signal
 from superqt.utils import create_worker
 
 from vdub_studio.core.errors import Cancelled, VdubError
+from vdub_studio.gui.session_access import source_frame
 
 
 @dataclass(frozen=True)
@@ -52,14 +53,8 @@ def _ro(a):
 
 def render_frame(session, frame: int, cancel: threading.Event | None = None) -> tuple:
     """Read and composite one frame from a session (runs in the worker)."""
-    target = session.target_reader.frame(frame) if getattr(session, "target_reader", None) else None
-    dub = getattr(session, "dubber_frame", None)
-    if dub is not None:
-        dubber = dub(frame)
-    else:
-        reader = getattr(session, "dubber_reader", None)
-        n = getattr(reader, "n_frames", None) or getattr(reader, "n", None)
-        dubber = reader.frame(min(frame, n - 1) if n else frame) if reader is not None else None
+    target = source_frame(session, "target", frame)
+    dubber = source_frame(session, "dubber", frame)
     if cancel is not None and cancel.is_set():
         raise Cancelled()
     composite = session.composite_frame(frame, cancel=cancel)

@@ -15,6 +15,7 @@ from PySide6.QtWidgets import QHBoxLayout, QWidget
 
 from vdub_studio.core.events import EventKind
 from vdub_studio.gui.review.preview import PreviewResult
+from vdub_studio.gui.session_access import session_tracks
 
 MODES = ("side_by_side", "composite", "ab", "wipe", "difference")
 
@@ -161,7 +162,7 @@ class ReviewView(QWidget):
         comp = self.panels["composite"]
         comp.badge.setText({"": "", EventKind.BILABIAL.value: "CLOSED"}.get(state, state.upper()))
         pts = None
-        track = (getattr(self.session, "tracks", None) or {}).get("target")
+        track = session_tracks(self.session)["target"]
         if self.show_landmarks and track is not None and frame < track.n_frames and track.valid[frame]:
             pts = np.asarray(track.landmarks[frame, :, :2])
         for name in ("target", "composite"):

@@ -1,0 +1,74 @@
+"""The export dialog: what to write, and where; the Session writes it as a job.
+
+The Session writes under a temporary name and renames when complete, so a
+cancelled export leaves no half file behind.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
+                               QLineEdit, QPushButton, QWidget)
+
+#: (format id passed to ``Session.export``, label, file suffix; "" for a folder)
+FORMATS = (
+    ("mp4", "MP4 (H.264 + dubbed audio)", ".mp4"),
+    ("prores", "ProRes 422 HQ (.mov)", ".mov"),
+    ("png", "PNG sequence (folder)", ""),
+    ("review", "Side-by-side review (.mp4)", ".mp4"),
+    ("curves_csv", "Curves (CSV)", ".csv"),
+    ("livelink_csv", "Curves (Live Link Face CSV)", ".csv"),
+    ("textgrid", "Events and alignment (TextGrid)", ".TextGrid"),
+)
+
+
+class ExportDialog(QDialog):
+    """Pick a format and an output path."""
+
+    def __init__(self, default_dir: Path, name: str, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setWindowTitle("Export")
+        self.default_dir, self.name = Path(default_dir), name
+        self.format = QComboBox()
+        for fid, label, _ in FORMATS:
+            self.format.addItem(label, fid)
+        self.path = QLineEdit()
+        browse = QPushButton("Browse...")
+        browse.clicked.connect(self._browse)
+        row = QHBoxLayout()
+        row.addWidget(self.path, 1)
+        row.addWidget(browse)
+        form = QFormLayout(self)
+        form.addRow("format", self.format)
+        form.addRow("output", row)
+        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
+        buttons.accepted.connect(self.accept)
+        buttons.rejected.connect(self.reject)
+        form.addRow(buttons)
+        self.format.currentIndexChanged.connect(self._suggest)
+        self._suggest()
+
+    def chosen(self) -> tuple[Path, str]:
+        """(output path, format id)."""
+        return Path(self.path.text()), str(self.format.currentData())
+
+    def select(self, fmt: str, path: Path | None = None) -> None:
+        """Preselect a format (and a path), as a user would."""
+        self.format.setCurrentIndex([f for f, _, _ in FORMATS].index(fmt))
+        if path is not None:
+            self.path.setText(str(path))
+
+    def _suggest(self) -> None:
+        fid, _, suffix = FORMATS[self.format.currentIndex()]
+        tag = {"review": "_review", "curves_csv": "_curves", "livelink_csv": "_livelink", "png": "_frames"}.get(fid, "")
+        self.path.setText(str(self.default_dir / f"{self.name}{tag}{suffix}"))
+
+    def _browse(self) -> None:
+        fid, _, suffix = FORMATS[self.format.currentIndex()]
+        if not suffix:
+            p = QFileDialog.getExistingDirectory(self, "Export folder", str(self.default_dir))
+        else:
+            p, _ = QFileDialog.getSaveFileName(self, "Export to", self.path.text(), f"*{suffix}")
+        if p:
+            self.path.setText(p)

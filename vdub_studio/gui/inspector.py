@@ -1,0 +1,108 @@
+"""The inspector: the method parameters, each with a tooltip saying what it does.
+
+Tooltips are the ``#:`` comments of :class:`~vdub_studio.core.project.MethodParams`,
+so the documentation lives in one place. Every change is a command.
+"""
+
+from __future__ import annotations
+
+import inspect
+import re
+from dataclasses import fields
+
+from PySide6.QtWidgets import QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QSpinBox, QWidget
+
+from vdub_studio.core.commands import SetParamCommand
+from vdub_studio.core.project import MethodParams
+
+RANGES = {"w_b": (0.0, 1e4), "w_m": (0.0, 1e4), "w_f": (0.0, 1e5), "expressiveness": (0.0, 3.0),
+          "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0), "interpolation": (0.0, 1.0),
+          "closure_window": (0, 25), "detail_window": (1, 25)}
+
+
+def param_docs() -> dict[str, str]:
+    """``{field: comment}`` read from the ``#:`` comments of MethodParams."""
+    src = inspect.getsource(MethodParams)
+    return {m.group(1): m.group(2).strip() for m in re.finditer(r"^\s+(\w+):[^\n]*?#:\s*(.+)$", src, re.M)}
+
+
+def _choices(doc: str) -> list[str]:
+    m = re.search(r":\s*([\w]+(?:\s*\|\s*[\w]+)+)\s*$", doc)
+    return [c.strip() for c in m.group(1).split("|")] if m else []
+
+
+class InspectorPanel(QWidget):
+    """Form of the method parameters; edits go through the controller."""
+
+    def __init__(self, controller, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.controller = controller
+        self.widgets: dict[str, QWidget] = {}
+        self._updating = False
+        docs = param_docs()
+        form = QFormLayout(self)
+        for f in fields(MethodParams):
+            value = getattr(controller.doc.project.params, f.name)
+            tip = docs.get(f.name, "")
+            w = self._make(f.name, value, tip)
+            w.setToolTip(tip)
+            form.addRow(f.name, w)
+            form.labelForField(w).setToolTip(tip)
+        controller.params_changed.connect(self.refresh)
+        self.refresh()
+
+    def _make(self, name: str, value, tip: str) -> QWidget:
+        choices = _choices(tip)
+        if isinstance(value, bool):
+            w = QCheckBox()
+            w.toggled.connect(lambda v, n=name: self._edit(n, bool(v)))
+        elif choices:
+            w = QComboBox()
+            w.addItems(choices)
+            w.currentTextChanged.connect(lambda v, n=name: self._edit(n, v))
+        elif isinstance(value, int):
+            lo, hi = RANGES.get(name, (0, 1000))
+            w = QSpinBox(minimum=int(lo), maximum=int(hi))
+            w.valueChanged.connect(lambda v, n=name: self._edit(n, int(v)))
+        elif name == "dubber_offset_s":
+            w = QWidget()
+            auto = QCheckBox("estimate")
+            spin = QDoubleSpinBox(minimum=-30.0, maximum=30.0, decimals=3, singleStep=0.01)
+            lay = QHBoxLayout(w)
+            lay.setContentsMargins(0, 0, 0, 0)
+            lay.addWidget(auto)
+            lay.addWidget(spin)
+            w.auto, w.spin = auto, spin
+            auto.toggled.connect(lambda on: self._edit(name, None if on else float(spin.value())))
+            spin.valueChanged.connect(lambda v: None if auto.isChecked() else self._edit(name, float(v)))
+        else:
+            lo, hi = RANGES.get(name, (0.0, 1e4))
+            w = QDoubleSpinBox(minimum=lo, maximum=hi, decimals=3, singleStep=max((hi - lo) / 100, 0.01))
+            w.valueChanged.connect(lambda v, n=name: self._edit(n, float(v)))
+        self.widgets[name] = w
+        return w
+
+    def _edit(self, name: str, value) -> None:
+        if not self._updating and getattr(self.controller.doc.project.params, name) != value:
+            self.controller.push(SetParamCommand(name, value))
+
+    def refresh(self) -> None:
+        """Show the project's current parameters."""
+        self._updating = True
+        try:
+            p = self.controller.doc.project.params
+            for name, w in self.widgets.items():
+                v = getattr(p, name)
+                if isinstance(w, QCheckBox):
+                    w.setChecked(bool(v))
+                elif isinstance(w, QComboBox):
+                    w.setCurrentText(str(v))
+                elif name == "dubber_offset_s":
+                    w.auto.setChecked(v is None)
+                    w.spin.setEnabled(v is not None)
+                    if v is not None:
+                        w.spin.setValue(float(v))
+                else:
+                    w.setValue(v)
+        finally:
+            self._updating = False

@@ -1,0 +1,116 @@
+"""The pre-flight panel: what to check about a shot before trusting the pipeline.
+
+:func:`preflight_checks` is plain NumPy over the face tracks, so it is tested
+without a window; the panel only shows its rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from PySide6.QtGui import QColor
+from PySide6.QtWidgets import QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+
+from vdub_studio.gui.session_access import session_tracks
+
+#: Head yaw beyond which the frontal face model degrades (DESIGN.md section 3).
+YAW_WARN_DEG = 45.0
+MOUTH_CORNERS = (61, 291)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One row: what, the value as text, and ``ok`` / ``warn`` / ``bad``."""
+
+    name: str
+    value: str
+    level: str = "ok"
+
+
+def head_angles(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw and pitch in degrees from per-frame rotations (f, 3, 3) of the canonical face."""
+    fwd = rotation[:, :, 2]  # where the canonical face's forward axis points
+    depth = np.abs(fwd[:, 2]) + 1e-9
+    yaw = np.degrees(np.arctan2(fwd[:, 0], depth))
+    pitch = np.degrees(np.arctan2(fwd[:, 1], depth))
+    return yaw, pitch
+
+
+def _track_checks(role: str, tr) -> list[Check]:
+    out = []
+    n = tr.n_frames
+    faces = int(np.max(tr.face_count)) if n else 0
+    out.append(Check(f"{role}: faces seen", str(faces), "warn" if faces > 1 else "bad" if faces == 0 else "ok"))
+    missing = int(np.count_nonzero(~tr.valid))
+    out.append(Check(f"{role}: frames without a face", f"{missing} of {n}",
+                     "bad" if missing == n else "warn" if missing else "ok"))
+    v = tr.valid
+    if v.any():
+        yaw, pitch = head_angles(np.asarray(tr.rotation)[v])
+        out.append(Check(f"{role}: yaw range", f"{yaw.min():.0f}..{yaw.max():.0f} deg",
+                         "warn" if np.abs(yaw).max() > YAW_WARN_DEG else "ok"))
+        out.append(Check(f"{role}: pitch range", f"{pitch.min():.0f}..{pitch.max():.0f} deg",
+                         "warn" if np.abs(pitch).max() > YAW_WARN_DEG else "ok"))
+        lm = np.asarray(tr.landmarks)[v][:, MOUTH_CORNERS, :2]
+        width = float(np.median(np.linalg.norm(lm[:, 0] - lm[:, 1], axis=1)))
+        out.append(Check(f"{role}: mouth width", f"{width:.0f} px", "warn" if width < 40 else "ok"))
+    return out
+
+
+def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
+                     dubber_fps: float | None = None, target_s: float | None = None,
+                     dubber_s: float | None = None) -> list[Check]:
+    """Rows of the pre-flight panel from two FaceTracks (either may be None) and clip facts."""
+    rows: list[Check] = []
+    if target_fps:
+        rows.append(Check("target fps", f"{target_fps:.3f}"))
+    if dubber_fps:
+        same = target_fps is None or abs(dubber_fps - target_fps) < 1e-3
+        rows.append(Check("dubber fps", f"{dubber_fps:.3f}" + ("" if same else " (resampled)"), "ok" if same else "warn"))
+    if target_s and dubber_s:
+        d = dubber_s - target_s
+        rows.append(Check("length mismatch", f"{d:+.2f} s", "warn" if abs(d) > 0.5 else "ok"))
+    for role, tr in (("target", target), ("dubber", dubber)):
+        if tr is None:
+            rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
+        else:
+            rows.extend(_track_checks(role, tr))
+    return rows
+
+
+LEVEL_COLOURS = {"ok": QColor(90, 200, 110), "warn": QColor(240, 190, 60), "bad": QColor(230, 80, 70)}
+
+
+class PreflightPanel(QWidget):
+    """Table of pre-flight checks, coloured by severity."""
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.table = QTableWidget(0, 2)
+        self.table.setHorizontalHeaderLabels(["check", "value"])
+        self.table.horizontalHeader().setStretchLastSection(True)
+        self.table.verticalHeader().hide()
+        QVBoxLayout(self).addWidget(self.table)
+        self.checks: list[Check] = []
+
+    def show_checks(self, checks: list[Check]) -> None:
+        self.checks = list(checks)
+        self.table.setRowCount(len(checks))
+        for i, c in enumerate(checks):
+            a, b = QTableWidgetItem(c.name), QTableWidgetItem(c.value)
+            b.setForeground(LEVEL_COLOURS[c.level])
+            self.table.setItem(i, 0, a)
+            self.table.setItem(i, 1, b)
+        self.table.resizeColumnToContents(0)
+
+    def update_from(self, session) -> None:
+        """Recompute from what the session knows now."""
+        tracks = session_tracks(session)
+        tb = session.timebase
+        info = getattr(session, "dubber_info", None)
+        dubber_fps = float(info.fps) if info is not None and getattr(info, "fps", None) else None
+        dubber_s = float(info.duration) if info is not None and getattr(info, "duration", None) else None
+        self.show_checks(preflight_checks(target=tracks["target"], dubber=tracks["dubber"],
+                                          target_fps=float(tb.fps), dubber_fps=dubber_fps,
+                                          target_s=tb.duration, dubber_s=dubber_s))
