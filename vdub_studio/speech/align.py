@@ -263,6 +263,20 @@ def _recognise_phones(x16: np.ndarray, progress: Progress):
     return tuple(phones)
 
 
+def _words_follow_phones(words, phones, phone_word):
+    """Move word edges with the first and last phone of each word (after refinement)."""
+    if not words or len(phone_word) != len(phones):
+        return words
+    starts = {}
+    ends = {}
+    for p, w in zip(phones, phone_word):
+        starts.setdefault(w, p.start)
+        ends[w] = p.end
+    return tuple(
+        Segment(starts.get(k, w.start), ends.get(k, w.end), w.label) for k, w in enumerate(words)
+    )
+
+
 def align_speech(
     samples: np.ndarray,
     rate: int,
@@ -331,6 +345,7 @@ def align_speech(
 
         progress.update(0.9, message="refining boundaries")
         p_segs = refine_phones(p_segs, x16, MODEL_RATE)
+        w_segs = _words_follow_phones(w_segs, p_segs, p_word)
         refined = True
     progress.update(1.0, message="speech analysed")
     return SpeechAlignment(
