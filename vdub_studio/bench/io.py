@@ -95,7 +95,7 @@ def run(
     testdata: Path,
     progress: Progress | None = None,
     threads: int = 2,
-    repeats: int = 3,
+    repeats: int = 5,
     encode_repeats: int = 2,
     clips: tuple[str, ...] = CLIPS,
 ) -> dict:
