@@ -140,3 +140,26 @@ def test_capture_bench_reports_its_figures(testdata):
     assert out["tracking_fps_min"] == clip["tracking_fps"] > 0
     assert out["valid_fraction_min"] == clip["valid_fraction"] >= 0.99
     assert clip["ratio_vs_decode"] == pytest.approx(clip["tracking_fps"] / clip["decode_fps"], rel=0.01)
+
+
+def test_two_real_faces_side_by_side_the_chosen_one_is_captured(testdata, tracked):
+    """Two speakers in one frame: each choice captures its own speaker throughout."""
+    from vdub_studio.capture import track_faces
+
+    left = decode_frames(require(testdata / "video" / "grid_bbaf2n.mpg"))
+    right = decode_frames(require(testdata / "video" / "grid_pwij3p.mpg"))
+    frames = [np.ascontiguousarray(np.hstack([a, b])) for a, b in zip(left, right)]
+
+    def run(face):
+        return track_faces(enumerate(frames), fps=25, width=720, height=288, face=face)
+
+    lt, rt = run(0), run((540.0, 150.0))
+    for track in (lt, rt):
+        assert track.valid_fraction >= 0.99 and (track.face_count == 2).mean() >= 0.99
+    assert np.nanmax(lt.landmarks[..., 0]) < 360 < np.nanmin(rt.landmarks[..., 0])
+    ref = tracked("grid_pwij3p.mpg")
+    dy = np.abs(rt.landmarks[..., 1] - ref.landmarks[..., 1])
+    assert np.nanmedian(dy) < 1.0 and np.nanmax(dy) < 10.0  # same face, pixels apart at most
+    gap = np.linalg.norm(rt.canonical[:, 13] - rt.canonical[:, 14], axis=1)
+    gap_ref = np.linalg.norm(ref.canonical[:, 13] - ref.canonical[:, 14], axis=1)
+    assert np.corrcoef(gap, gap_ref)[0, 1] > 0.95
