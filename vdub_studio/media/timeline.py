@@ -44,7 +44,7 @@ def map_times(times: np.ndarray, fps: Fraction, n_frames: int, *, jitter: float 
 
     Examples
     --------
-    >>> map_times(np.array([0.0, 0.1, 0.15, 0.3]), Fraction(10), 4).tolist()
+    >>> map_times(np.array([0.0, 0.1, 0.25, 0.3]), Fraction(10), 4).tolist()  # 1 shown twice, 2 dropped
     [0, 1, 1, 3]
     """
     times = np.asarray(times, dtype=np.float64)
