@@ -1,0 +1,85 @@
+"""The render-mouth stage on a synthetic face-like mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from render_synth import grid_mesh, smooth_image
+
+from vdub_studio.render.lighting import estimate_albedo_lighting, normalize
+from vdub_studio.render.mouth import detail_ratio, project, render_mouth
+from vdub_studio.render.raster import rasterise
+from vdub_studio.render.texture import TextureSpace, unwrap
+
+N = 22  # 484 vertices: every index of JAW_CONTOUR exists
+
+
+@pytest.fixture(scope="module")
+def scene():
+    uv, tris = grid_mesh(N)
+    canon = np.column_stack([(uv[:, 0] - 0.5) * 14, (0.5 - uv[:, 1]) * 16,
+                             4 * (1 - 2 * (uv[:, 0] - 0.5) ** 2 - 2 * (uv[:, 1] - 0.5) ** 2)])
+    rot = np.diag([1.0, -1.0, -1.0])  # canonical (y up, z to viewer) -> pixels (y down, z away)
+    v_px = project(canon, rot, 6.0, np.array([80.0, 70.0, 0.0]))
+    h, w = 140, 160
+    frame = smooth_image(h, w, seed=5)
+    ts = TextureSpace.build(uv, tris, size=128)
+    normals = np.tile([0.0, 0.0, -1.0], (len(uv), 1)).astype(np.float32)
+    raster = rasterise(v_px, tris, width=w, height=h)
+    tex, valid = unwrap(frame, v_px, ts, raster=raster)
+    nrm_uv = normalize(ts.sample(normals))
+    res = estimate_albedo_lighting([(tex, valid, nrm_uv)])
+    weight = ((uv[:, 1] > 0.45) & (np.abs(uv[:, 0] - 0.5) < 0.35)).astype(np.float32)
+    return dict(uv=uv, tris=tris, canon=canon, rot=rot, v_px=v_px, frame=frame, ts=ts, normals=normals,
+                tex=tex, valid=valid, nrm_uv=nrm_uv, res=res, weight=weight)
+
+
+def run(scene, synth=None, **kw):
+    return render_mouth(
+        scene["frame"], original_vertices_px=scene["v_px"],
+        synth_vertices_px=scene["v_px"] if synth is None else synth,
+        synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
+        sh=scene["res"].sh, mouth_weight=scene["weight"], **kw)
+
+
+def test_own_geometry_with_own_detail_reproduces_the_frame(scene):
+    detail = detail_ratio(scene["tex"], scene["valid"], scene["res"].albedo, scene["nrm_uv"], scene["res"].sh)
+    out = run(scene, detail=detail, feather_px=3)
+    f = scene["frame"]
+    inside = out.alpha > 0
+    assert inside.sum() > 1000
+    err = out.frame[inside].astype(float) - f[inside]
+    psnr = 10 * np.log10(255.0 ** 2 / np.mean(err ** 2))
+    assert psnr > 35
+    np.testing.assert_array_equal(out.frame[~out.change_region], f[~out.change_region])
+    assert not out.change_region[:40].any()  # the upper face is never touched
+
+
+def test_zero_strength_returns_the_frame_unchanged(scene):
+    synth = scene["v_px"].copy()
+    synth[:, 1] += 4 * scene["weight"]
+    out = run(scene, synth=synth, strength=0.0)
+    np.testing.assert_array_equal(out.frame, scene["frame"])
+
+
+def test_lowered_jaw_warps_the_chin_and_stays_inside_the_region(scene):
+    synth = scene["v_px"].copy()
+    drop = 5.0 * scene["weight"] * (scene["uv"][:, 1] - 0.45) / 0.55
+    synth[:, 1] += drop
+    out = run(scene, synth=synth)
+    f = scene["frame"]
+    np.testing.assert_array_equal(out.frame[~out.change_region], f[~out.change_region])
+    changed = np.any(out.frame != f, axis=2)
+    assert changed.sum() > 500
+    assert not (changed & ~out.change_region).any()
+    # the warp reaches below the mesh (the neck follows the chin)
+    below = np.zeros_like(changed)
+    below[int(scene["v_px"][:, 1].max()) + 2:] = True
+    assert (out.change_region & below).any()
+
+
+def test_render_mouth_rejects_bad_input(scene):
+    with pytest.raises(ValueError, match="mouth_weight"):
+        render_mouth(scene["frame"], original_vertices_px=scene["v_px"], synth_vertices_px=scene["v_px"],
+                     synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
+                     sh=scene["res"].sh, mouth_weight=np.ones(3))

@@ -1,0 +1,324 @@
+"""The render-mouth stage: draw the synthesised lower face into a frame.
+
+Per frame (:func:`render_mouth`):
+
+1. the original frame is warped so that the chin and neck follow the new jaw
+   (:mod:`vdub_studio.render.jaw`);
+2. the synthesised mesh (mouth-weighted triangles only) is rasterised inside a
+   region of interest around the lower face, with texel-coordinate, normal and
+   mouth-weight buffers (:mod:`vdub_studio.render.raster`);
+3. its colour is ``albedo x SH shading x detail`` (:mod:`vdub_studio.render.lighting`),
+   the albedo (times the detail ratio) fetched by one remap through the texel buffer;
+4. it is blended in with a feathered mask, writing only inside the change region
+   (:mod:`vdub_studio.render.composite`).
+
+Before that, once per shot, the appearance is estimated from the target frames
+(:func:`track_observations` feeds :func:`~vdub_studio.render.lighting.estimate_albedo_lighting`).
+
+The mouth interior (teeth, cavity) is not drawn yet: inside the synthesised
+inner-lip opening the (jaw-warped) original frame shows through.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from vdub_studio.core.performance import FaceTrack
+from vdub_studio.render.composite import change_region as _change_region
+from vdub_studio.render.composite import composite, feather_mask
+from vdub_studio.render.jaw import JAW_CONTOUR, apply_warp, jaw_warp_field
+from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
+from vdub_studio.render.raster import rasterise
+from vdub_studio.render.texture import TextureSpace, unwrap
+
+__all__ = [
+    "MOUTH_CENTRE",
+    "project",
+    "camera_normals",
+    "default_mouth_weight",
+    "track_observations",
+    "detail_ratio",
+    "MouthRender",
+    "render_mouth",
+]
+
+#: Inner-lip midpoints (upper 13, lower 14) of the MediaPipe mesh.
+MOUTH_CENTRE = (13, 14)
+#: Face width of the canonical mesh in cm (for default sizes relative to the face).
+_FACE_WIDTH_CM = 15.5
+
+
+def project(canonical_vertices: np.ndarray, rotation: np.ndarray, scale: float,
+            translation: np.ndarray) -> np.ndarray:
+    """Canonical-frame vertices -> pixels: ``scale * X @ rotation.T + translation``.
+
+    Parameters
+    ----------
+    canonical_vertices : ndarray, shape (v, 3)
+    rotation : ndarray, shape (3, 3)
+    scale : float
+    translation : ndarray, shape (3,)
+
+    Returns
+    -------
+    ndarray, shape (v, 3), float32
+        x, y in pixels and depth (smaller is nearer).
+    """
+    x = np.asarray(canonical_vertices, dtype=np.float64)
+    r = np.asarray(rotation, dtype=np.float64)
+    return (float(scale) * x @ r.T + np.asarray(translation, dtype=np.float64)).astype(np.float32)
+
+
+def camera_normals(canonical_vertices: np.ndarray, triangles: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """Outward vertex normals of a canonical-frame mesh, rotated into camera coordinates.
+
+    Returns
+    -------
+    ndarray, shape (v, 3), float32
+        Unit normals (x right, y down, z away from the camera).
+    """
+    n = vertex_normals(canonical_vertices, triangles)
+    return normalize(n @ np.asarray(rotation, dtype=np.float32).T)
+
+
+def default_mouth_weight(canonical_vertices: np.ndarray, *, inner_cm: float = 3.5,
+                         outer_cm: float = 5.5) -> np.ndarray:
+    """A lower-face weight per vertex: 1 near the mouth, 0 far from it.
+
+    A stand-in for the face model's mouth mask
+    (:func:`vdub_studio.synthesis.face_model.mouth_mask`) when none is at hand:
+    a smoothstep of the distance to the mouth centre, shifted down to take in
+    the chin.
+
+    Parameters
+    ----------
+    canonical_vertices : ndarray, shape (468, 3)
+        The rest shape (cm, y up).
+    inner_cm, outer_cm : float
+        Full weight within ``inner_cm``, none beyond ``outer_cm``.
+
+    Returns
+    -------
+    ndarray, shape (468,), float32
+    """
+    v = np.asarray(canonical_vertices, dtype=np.float64)
+    centre = v[list(MOUTH_CENTRE)].mean(axis=0) - np.array([0.0, 1.0, 0.0])
+    d = np.linalg.norm((v - centre)[:, :2], axis=1)
+    t = np.clip((outer_cm - d) / (outer_cm - inner_cm), 0.0, 1.0)
+    return (t * t * (3 - 2 * t)).astype(np.float32)
+
+
+def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrack,
+                       texture_space: TextureSpace) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Stream ``(texture, valid, normals)`` per valid tracked frame, for the ALS.
+
+    Parameters
+    ----------
+    frames : iterable of (index, rgb uint8)
+        The decoded target frames (as :func:`vdub_studio.media.iter_frames` yields them).
+    track : FaceTrack
+        Its capture.
+    texture_space : TextureSpace
+        Of the canonical mesh.
+
+    Yields
+    ------
+    texture : ndarray, shape (s, s, 3), float32 in [0, 1]
+    valid : ndarray, shape (s, s), bool
+    normals : ndarray, shape (s, s, 3), float32
+        Unit texel normals in camera coordinates.
+    """
+    tris = texture_space.triangles
+    for t, rgb in frames:
+        if t >= track.n_frames or not track.valid[t] or track.interpolated[t]:
+            continue
+        v_px = track.landmarks[t, : len(texture_space.uv)]
+        raster = rasterise(v_px, tris, width=rgb.shape[1], height=rgb.shape[0])
+        tex, valid = unwrap(rgb, v_px, texture_space, raster=raster)
+        nrm = normalize(texture_space.sample(camera_normals(track.canonical[t], tris, track.rotation[t])))
+        yield tex, valid, nrm
+
+
+def detail_ratio(texture: np.ndarray, valid: np.ndarray, albedo: np.ndarray, normals: np.ndarray,
+                 sh: np.ndarray, *, limits: tuple[float, float] = (0.2, 5.0)) -> np.ndarray:
+    """What the Lambertian model does not explain: ``T / (albedo x shading)`` per texel.
+
+    Parameters
+    ----------
+    texture, valid, normals
+        One unwrapped frame (as :func:`track_observations` yields).
+    albedo : ndarray, shape (s, s, 3)
+    sh : ndarray, shape (9, 3)
+    limits : (float, float)
+        The ratio is clipped to this range.
+
+    Returns
+    -------
+    ndarray, shape (s, s, 3), float32
+        1 where the texel is invalid or unexplained (zero model colour).
+    """
+    model = np.asarray(albedo, np.float32) * (sh_basis(normals) @ np.asarray(sh, np.float32))
+    ok = np.asarray(valid, bool)[..., None] & (model > 1e-4)
+    ratio = np.where(ok, np.asarray(texture, np.float32) / np.where(ok, model, 1.0), 1.0)
+    return np.clip(ratio, *limits).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class MouthRender:
+    """Result of :func:`render_mouth`.
+
+    Attributes
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+        The composited frame; bit-identical to the input outside ``change_region``.
+    change_region : ndarray, shape (h, w), bool
+        Blend support plus jaw-warp support.
+    alpha : ndarray, shape (h, w), float32
+        Blend weight of the rendered face.
+    roi : tuple of int
+        ``(x0, y0, x1, y1)`` of the region that was processed.
+    """
+
+    frame: np.ndarray
+    change_region: np.ndarray
+    alpha: np.ndarray
+    roi: tuple[int, int, int, int]
+
+
+def _roi(points: np.ndarray, margin: float, w: int, h: int) -> tuple[int, int, int, int]:
+    p = points[np.all(np.isfinite(points), axis=1)]
+    x0 = max(int(np.floor(p[:, 0].min() - margin)), 0)
+    y0 = max(int(np.floor(p[:, 1].min() - margin)), 0)
+    x1 = min(int(np.ceil(p[:, 0].max() + margin)) + 1, w)
+    y1 = min(int(np.ceil(p[:, 1].max() + margin)) + 1, h)
+    return x0, y0, x1, y1
+
+
+def render_mouth(
+    frame: np.ndarray,
+    *,
+    original_vertices_px: np.ndarray,
+    synth_vertices_px: np.ndarray,
+    synth_normals: np.ndarray,
+    texture_space: TextureSpace,
+    albedo: np.ndarray,
+    sh: np.ndarray,
+    mouth_weight: np.ndarray,
+    detail: np.ndarray | None = None,
+    feather_px: float | None = None,
+    jaw_falloff_px: float | None = None,
+    strength: float = 1.0,
+    color_match: str | None = None,
+) -> MouthRender:
+    """Render the synthesised lower face into one frame.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+        The decoded target frame (never modified).
+    original_vertices_px : ndarray, shape (468, 3)
+        The tracked mesh of this frame in pixels (the track's landmarks).
+    synth_vertices_px : ndarray, shape (468, 3)
+        The synthesised mesh projected with this frame's pose (:func:`project`).
+    synth_normals : ndarray, shape (468, 3)
+        Its unit normals in camera coordinates (:func:`camera_normals`).
+    texture_space : TextureSpace
+    albedo : ndarray, shape (s, s, 3)
+        Per-texel albedo (``estimate_albedo_lighting``).
+    sh : ndarray, shape (9, 3)
+        The lighting of this frame.
+    mouth_weight : ndarray, shape (468,)
+        Per-vertex weight of the region to replace (the face model's mouth mask).
+    detail : ndarray, shape (s, s, 3), optional
+        Detail ratio texture (:func:`detail_ratio` of the retrieved frame); 1 when omitted.
+    feather_px : float, optional
+        Feather width; by default 4 % of the face width.
+    jaw_falloff_px : float, optional
+        Reach of the jaw warp around the new jaw line; by default 25 % of the face width.
+    strength : float in [0, 1], default 1
+        Interpolation between the original mouth (0: the frame is returned
+        unchanged) and the synthesised one (1): the geometry (hence the jaw
+        warp) moves that fraction of the way, and the rendered face is
+        cross-faded in with that weight.
+    color_match : {None, "mean_std", "poisson"}
+        Seam colour matching (see :func:`~vdub_studio.render.composite.composite`).
+
+    Returns
+    -------
+    MouthRender
+    """
+    f = np.asarray(frame)
+    if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3:
+        raise ValueError(f"frame must be an (h, w, 3) uint8 image, got {f.dtype} {f.shape}")
+    h, w = f.shape[:2]
+    ts = texture_space
+    nv = len(ts.uv)
+    ov = np.asarray(original_vertices_px, np.float32)[:nv]
+    sv = np.asarray(synth_vertices_px, np.float32)
+    sn = np.asarray(synth_normals, np.float32)
+    wt = np.asarray(mouth_weight, np.float32)
+    for name, a, shape in (("original_vertices_px", ov, (nv, 3)), ("synth_vertices_px", sv, (nv, 3)),
+                           ("synth_normals", sn, (nv, 3)), ("mouth_weight", wt, (nv,))):
+        if a.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not (np.all(np.isfinite(ov)) and np.all(np.isfinite(sv))):
+        raise ValueError("vertex positions hold NaN: render only frames with a valid face")
+    alb = np.asarray(albedo, np.float32)
+    if alb.shape != (ts.size, ts.size, 3):
+        raise ValueError(f"albedo must have shape {(ts.size, ts.size, 3)}, got {alb.shape}")
+    if not 0.0 <= float(strength) <= 1.0:
+        raise ValueError(f"strength must be within [0, 1], got {strength}")
+
+    face_w = float(np.ptp(ov[:, 0]))
+    feather = 0.04 * face_w if feather_px is None else float(feather_px)
+    falloff = 0.25 * face_w if jaw_falloff_px is None else float(jaw_falloff_px)
+    s = float(strength)
+    # with strength < 1 the geometry moves only part of the way
+    sv = ov + s * (sv - ov) if s < 1.0 else sv
+
+    tris = ts.triangles
+    tri_w = wt[tris].max(axis=1)
+    mouth_tris = tris[tri_w > 0]
+    used = np.unique(mouth_tris)
+    contour = list(JAW_CONTOUR)
+    disp = float(np.linalg.norm(sv[contour, :2] - ov[contour, :2], axis=1).max())
+    reach = max(falloff, 3.0 * disp) + disp + 2.0
+    pts = np.concatenate([sv[used, :2], ov[used, :2], sv[contour, :2]])
+    x0, y0, x1, y1 = _roi(pts, max(reach, feather + 2.0), w, h)
+    rw, rh = x1 - x0, y1 - y0
+    off = np.array([x0, y0, 0.0], np.float32)
+
+    crop = f[y0:y1, x0:x1]
+    mx, my, warp_support = jaw_warp_field(ov[contour, :2] - off[:2], sv[contour, :2] - off[:2],
+                                          width=rw, height=rh, falloff_px=falloff)
+    background = apply_warp(crop, mx, my, warp_support)
+
+    attrs = np.concatenate([ts.texel_coords, sn, wt[:, None]], axis=1)
+    r = rasterise(sv - off, mouth_tris, width=rw, height=rh, attributes=attrs)
+    rendered = np.zeros((rh, rw, 3), np.float32)
+    alpha = np.zeros((rh, rw), np.float32)
+    if r.mask.any():
+        bx0, by0, bx1, by1 = r.bbox
+        box = np.s_[by0:by1, bx0:bx1]
+        a = r.attributes[box]
+        tex = alb if detail is None else alb * np.asarray(detail, np.float32)
+        colour = cv2.remap(tex, np.ascontiguousarray(a[..., 0]), np.ascontiguousarray(a[..., 1]),
+                           cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        shading = sh_basis(normalize(a[..., 2:5])) @ np.asarray(sh, np.float32)
+        rendered[box] = np.clip(colour * shading, 0.0, 1.0)
+        inside = r.mask & (r.attributes[..., 5] >= 0.5)
+        alpha = feather_mask(inside, radius_px=feather)
+    region = _change_region(alpha, warp_support)
+    patch = composite(crop, rendered, alpha, change_region=region, background=background,
+                      strength=s, color_match=color_match)
+    out = f.copy()
+    out[y0:y1, x0:x1] = patch
+    full_region = np.zeros((h, w), bool)
+    full_region[y0:y1, x0:x1] = region
+    full_alpha = np.zeros((h, w), np.float32)
+    full_alpha[y0:y1, x0:x1] = alpha * s
+    return MouthRender(frame=out, change_region=full_region, alpha=full_alpha, roi=(x0, y0, x1, y1))
