@@ -1,0 +1,211 @@
+"""The main window as an editor uses it, on a real project folder with an in-memory session."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QThreadPool, Qt
+
+from vdub_studio.core.project import Project
+from vdub_studio.gui.main_window import MainWindow
+from vdub_studio.gui.preflight import head_angles, preflight_checks
+from vdub_studio.gui.settings import AppSettings
+
+from conftest import FakeSession
+from helpers import click, drag, view_point
+
+
+@pytest.fixture
+def project_dir(tmp_path):
+    (tmp_path / "target.mp4").write_bytes(b"target")
+    (tmp_path / "dubber.mp4").write_bytes(b"dubber")
+    folder = tmp_path / "shot.vdub"
+    proj = Project.create(folder, tmp_path / "target.mp4", tmp_path / "dubber.mp4", script="bin blue")
+    from vdub_studio.core.events import EventKind, LipEvent
+
+    proj.events = [LipEvent(0.6, 0.8, id="a"), LipEvent(1.6, 1.8, id="b", kind=EventKind.LABIODENTAL)]
+    proj.save()
+    return folder
+
+
+@pytest.fixture
+def window(qtbot, project_dir):
+    sessions = []
+
+    def factory(project):
+        sessions.append(FakeSession(project))
+        return sessions[-1]
+
+    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False),
+                     session_factory=factory, synchronous=True)
+    win.confirm_discard = lambda: True
+    win.sessions = sessions
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitExposed(win)
+    assert win.open_project(project_dir, recover=False)
+    return win
+
+
+def test_drag_boundary_updates_preview_and_dirty_flag(qtbot, window):
+    win = window
+    session = win.sessions[-1]
+    assert win.windowTitle().startswith("shot[*]") and not win.isWindowModified()
+    win.model.set_frame(21)
+    before = win.review.last.composite.copy()
+    tl = win.timeline
+    g, plot = tl.graphics, tl.plots["events"]
+    drag(g, view_point(g, plot, 0.8, 0.5), view_point(g, plot, 0.88, 0.5))
+    assert session.project.events[0].end == pytest.approx(0.88)
+    assert win.controller.stack.count() == 1 and win.isWindowModified()
+    assert (win.review.last.composite[20:30, 20:44] == 0).all()   # frame 21 re-rendered, now closed
+    assert 21 in session.invalidated[-1]
+    win.undo_action.trigger()
+    assert session.project.events[0].end == pytest.approx(0.8)
+    assert np.array_equal(win.review.last.composite, before)
+    assert not win.isWindowModified()
+
+
+def test_save_autosave_and_recovery(qtbot, window, project_dir):
+    win = window
+    win.timeline.event_delete_requested.emit("b")
+    assert win.dirty and win.autosave()
+    assert (project_dir / "autosave.json").is_file()
+    # reopen as after a crash: the recovery prompt restores the autosave
+    asked = []
+    win.ask_recover = lambda p: asked.append(p.name) or True
+    assert win.open_project(project_dir)
+    assert asked == ["shot"] and [e.id for e in win.session.project.events] == ["a"]
+    assert win.isWindowModified()
+    assert win.save() and not win.isWindowModified()
+    saved = json.loads((project_dir / "project.json").read_text())
+    assert [e["id"] for e in saved["events"]] == ["a"] and not (project_dir / "autosave.json").exists()
+    assert win.settings.recent_projects[0].endswith("shot.vdub")
+    assert win.recent_menu.actions()
+
+
+def test_save_as_and_errors(qtbot, window, tmp_path):
+    win = window
+    assert win.save_as(tmp_path / "copy.vdub")
+    assert win.session.project.folder == tmp_path / "copy.vdub" and (tmp_path / "copy.vdub" / "project.json").is_file()
+    assert not win.open_project(tmp_path / "nothing.vdub")
+    assert "not a VDub Studio project" in win.errors[-1]
+
+
+def test_layout_is_remembered(qtbot, project_dir):
+    s = AppSettings(organisation="VDubTest", application="gui-tests")
+    a = MainWindow(s, session_factory=FakeSession, synchronous=True)
+    qtbot.addWidget(a)
+    a.show()
+    a.docks["Curves"].hide()
+    a.close()
+    assert s.window_state
+    b = MainWindow(s, session_factory=FakeSession, synchronous=True)
+    qtbot.addWidget(b)
+    b.show()
+    assert b.docks["Curves"].isHidden() and not b.docks["Timeline"].isHidden()
+
+
+def test_analysis_job_can_be_cancelled_and_export_runs(qtbot, window, tmp_path):
+    win = window
+    session = win.sessions[-1]
+    job = win.analyse()
+    qtbot.waitUntil(lambda: job.fraction > 0, timeout=5000)
+    job.cancel()
+    qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
+    assert job.state == "cancelled" and session.analysed == 0
+    row = win.jobs.rows[-1]
+    assert not row.cancel_button.isEnabled()
+    out = tmp_path / "out.mp4"
+    job = win.start_export(out, "mp4")
+    qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
+    assert job.state == "done" and out.read_bytes() == b"ok" and session.exported == [(out, "mp4")]
+    QThreadPool.globalInstance().waitForDone(5000)
+
+
+def test_textgrid_export_import_is_one_undo_step(qtbot, window, tmp_path):
+    win = window
+    tg = tmp_path / "ev.TextGrid"
+    job = win.start_export(tg, "textgrid")
+    qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
+    assert job.state == "done", job.error
+    win.timeline.event_delete_requested.emit("a")
+    assert len(win.session.project.events) == 1
+    count = win.controller.stack.count()
+    assert win.import_textgrid(tg)
+    assert win.controller.stack.count() == count + 1
+    assert sorted((round(e.start, 3), round(e.end, 3)) for e in win.session.project.events) == [(0.6, 0.8), (1.6, 1.8)]
+    assert [w[2] if isinstance(w, tuple) else w.label for w in win.timeline.words] == ["bin", "blue"]
+    win.controller.stack.undo()
+    assert len(win.session.project.events) == 1
+
+
+def test_inspector_and_curves_edit_through_commands(qtbot, window):
+    win = window
+    doc = win.controller.doc
+    w = win.inspector.widgets["w_f"]
+    w.setValue(500.0)
+    assert doc.project.params.w_f == 500.0
+    assert "frame-jump" in w.toolTip()
+    win.inspector.widgets["length_policy"].setCurrentText("trim")
+    assert doc.project.params.length_policy == "trim"
+    win.inspector.widgets["dubber_offset_s"].auto.setChecked(False)
+    assert doc.project.params.dubber_offset_s == 0.0
+    curves = win.curves
+    curves.names.setCurrentItem(curves.names.findItems("jawOpen", Qt.MatchFlag.MatchExactly)[0])
+    curves.gain.setValue(1.5)
+    curves.gain.setValue(1.6)
+    assert doc.gains == {"jawOpen": 1.6}
+    n = win.controller.stack.count()
+    curves.expressiveness.setValue(1.2)
+    assert doc.project.params.expressiveness == 1.2 and win.controller.stack.count() == n + 1
+    assert len(curves.lines["final"].getData()[0]) == 75
+    win.docks["Curves"].raise_()
+    qtbot.waitUntil(lambda: curves.isVisible() and curves.graphics.width() > 100)
+    qtbot.wait(20)
+    g = curves.graphics
+    click(g, view_point(g, curves.plot, 1.0, 0.5), double=True)
+    assert doc.project.curve_overrides and doc.project.curve_overrides[0]["keys"][0][0] == 25
+    assert len(curves.key_items) == 1
+    key = curves.key_items[0]
+    drag(g, view_point(g, curves.plot, 1.0, float(key.pos().y())), view_point(g, curves.plot, 1.0, 0.9))
+    assert doc.project.curve_overrides[0]["keys"][0][1] == pytest.approx(0.9, abs=0.03)
+    win.controller.stack.undo()
+    win.controller.stack.undo()
+    assert doc.project.curve_overrides == []
+
+
+def test_review_modes_and_transport_keys(qtbot, window):
+    win = window
+    win.layout_actions["difference"].trigger()
+    assert win.review.mode == "difference"
+    win.layout_actions["side_by_side"].trigger()
+    assert win.review.panels["target"].isVisible()
+    win.model.set_frame(5)
+    win.transport.step(10)
+    assert win.model.frame == 15
+    assert "frame 15" in win.frame_label.text() and "silent" in win.audio_label.text()
+
+
+def test_preflight_checks():
+    n = 10
+    rot = np.repeat(np.eye(3)[None], n, axis=0)
+    c, s = np.cos(np.radians(50)), np.sin(np.radians(50))
+    rot[3] = [[c, 0, s], [0, 1, 0], [-s, 0, c]]
+    yaw, pitch = head_angles(rot)
+    assert yaw[3] == pytest.approx(50, abs=0.5) and abs(pitch).max() < 1e-6
+    lm = np.zeros((n, 478, 3), np.float32)
+    lm[:, 291, 0] = 60.0
+    valid = np.ones(n, bool)
+    valid[7:] = False
+    tr = SimpleNamespace(n_frames=n, face_count=np.array([1] * 9 + [2]), valid=valid, rotation=rot, landmarks=lm)
+    rows = {c.name: c for c in preflight_checks(target=tr, target_fps=25.0, dubber_fps=30.0, target_s=3.0, dubber_s=4.0)}
+    assert rows["target: yaw range"].level == "warn"
+    assert rows["target: frames without a face"].value == "3 of 10"
+    assert rows["target: faces seen"].level == "warn"
+    assert rows["target: mouth width"].value == "60 px"
+    assert rows["length mismatch"].value == "+1.00 s" and rows["length mismatch"].level == "warn"
+    assert rows["dubber fps"].level == "warn" and rows["dubber: face track"].value == "not analysed yet"

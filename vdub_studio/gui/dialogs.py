@@ -1,0 +1,59 @@
+"""The new-project dialog: target, dubber, optional dub audio and script, and where to keep it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout, QLineEdit,
+                               QPlainTextEdit, QPushButton, QWidget)
+
+VIDEO_FILTER = "Video (*.mp4 *.mov *.mkv *.avi *.mpg *.webm);;All files (*)"
+AUDIO_FILTER = "Audio or video (*.wav *.flac *.mp3 *.m4a *.aac *.mp4 *.mov);;All files (*)"
+
+
+class NewProjectDialog(QDialog):
+    """Collects what ``Project.create`` needs."""
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setWindowTitle("New project")
+        self.fields: dict[str, QLineEdit] = {}
+        form = QFormLayout(self)
+        for key, label, flt in (("target", "target (actor) video", VIDEO_FILTER),
+                                ("dubber", "dubber video", VIDEO_FILTER),
+                                ("audio", "dub audio (optional)", AUDIO_FILTER),
+                                ("folder", "project folder (.vdub)", None)):
+            edit = QLineEdit()
+            button = QPushButton("Browse...")
+            button.clicked.connect(lambda _=False, k=key, f=flt: self._browse(k, f))
+            row = QHBoxLayout()
+            row.addWidget(edit, 1)
+            row.addWidget(button)
+            form.addRow(label, row)
+            self.fields[key] = edit
+        self.script = QPlainTextEdit()
+        self.script.setPlaceholderText("The dubbed script (optional; English scripts give the most precise closures)")
+        self.script.setMaximumHeight(90)
+        form.addRow("script", self.script)
+        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
+        buttons.accepted.connect(self.accept)
+        buttons.rejected.connect(self.reject)
+        form.addRow(buttons)
+
+    def _browse(self, key: str, flt: str | None) -> None:
+        if flt is None:
+            p, _ = QFileDialog.getSaveFileName(self, "Project folder", "", "VDub project (*.vdub)")
+            if p and not p.endswith(".vdub"):
+                p += ".vdub"
+        else:
+            p, _ = QFileDialog.getOpenFileName(self, "Choose file", "", flt)
+        if p:
+            self.fields[key].setText(p)
+            if key == "target" and not self.fields["folder"].text():
+                self.fields["folder"].setText(str(Path(p).with_suffix(".vdub")))
+
+    def values(self) -> tuple[Path, Path, Path, Path | None, str | None]:
+        """(folder, target, dubber, dub audio or None, script or None)."""
+        f = {k: e.text().strip() for k, e in self.fields.items()}
+        script = self.script.toPlainText().strip() or None
+        return Path(f["folder"]), Path(f["target"]), Path(f["dubber"]), (Path(f["audio"]) if f["audio"] else None), script

@@ -1,0 +1,458 @@
+"""The main window: menus, toolbar, dock panels, project lifecycle and autosave.
+
+The window owns no editing logic: it builds the views for an open Session,
+connects their requests to the :class:`EditController`, and keeps the title's
+dirty flag in step with the undo stack's clean state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from PySide6.QtCore import QByteArray, Qt, QTimer, Signal
+from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
+
+from vdub_studio.core.errors import VdubError
+from vdub_studio.core.project import AUTOSAVE_FILE, Project
+from vdub_studio.gui.curves import CurvesPanel
+from vdub_studio.gui.dialogs import NewProjectDialog
+from vdub_studio.gui.export_dialog import ExportDialog
+from vdub_studio.gui.inspector import InspectorPanel
+from vdub_studio.gui.jobs import JobsPanel
+from vdub_studio.gui.preflight import PreflightPanel
+from vdub_studio.gui.review import PreviewService, ReviewView, Transport
+from vdub_studio.gui.review.viewers import MODES
+from vdub_studio.gui.session_access import session_alignment, session_audio
+from vdub_studio.gui.settings import AppSettings
+from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
+from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
+from vdub_studio.gui.undo import EditController
+
+APP_NAME = "VDub Studio"
+
+
+def default_session_factory(project: Project):
+    """The pipeline's Session for ``project`` (imported late: it pulls in the media stack)."""
+    from vdub_studio.pipeline.session import Session
+
+    return Session(project)
+
+
+class MainWindow(QMainWindow):
+    """The editor's window."""
+
+    project_opened = Signal(str)
+    project_saved = Signal(str)
+
+    def __init__(self, settings: AppSettings, *, session_factory: Callable | None = None,
+                 synchronous: bool = False, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.settings = settings
+        self.session_factory = session_factory or default_session_factory
+        self.synchronous = synchronous
+        self.session = None
+        self.controller: EditController | None = None
+        self.errors: list[str] = []
+        self._recovered = False
+        self.resize(1400, 900)
+        self.setDockOptions(QMainWindow.DockOption.AllowTabbedDocks | QMainWindow.DockOption.AnimatedDocks)
+
+        self.placeholder = QLabel("Open a project (Ctrl+O) or create one (Ctrl+N).")
+        self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.setCentralWidget(self.placeholder)
+        self.jobs = JobsPanel()
+        self.docks: dict[str, QDockWidget] = {}
+        for name, area in (("Timeline", Qt.DockWidgetArea.BottomDockWidgetArea),
+                           ("Curves", Qt.DockWidgetArea.BottomDockWidgetArea),
+                           ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea)):
+            dock = QDockWidget(name, self)
+            dock.setObjectName(f"dock_{name.lower().replace('-', '')}")
+            dock.setWidget(self.jobs if name == "Jobs" else QLabel("no project"))
+            self.addDockWidget(area, dock)
+            self.docks[name] = dock
+        self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
+        self.docks["Timeline"].raise_()
+        self.tabifyDockWidget(self.docks["Inspector"], self.docks["Pre-flight"])
+        self.docks["Inspector"].raise_()
+        self.resizeDocks([self.docks["Timeline"]], [330], Qt.Orientation.Vertical)
+        self.resizeDocks([self.docks["Inspector"]], [340], Qt.Orientation.Horizontal)
+
+        self.frame_label = QLabel("")
+        self.audio_label = QLabel("")
+        self.statusBar().addPermanentWidget(self.audio_label)
+        self.statusBar().addPermanentWidget(self.frame_label)
+        self.jobs.job_progressed.connect(
+            lambda name, f, m: self.statusBar().showMessage(f"{name}: {m} {f * 100:.0f} %", 2000))
+        self.jobs.job_ended.connect(lambda name, st: self.statusBar().showMessage(f"{name}: {st}", 5000))
+
+        self._build_actions()
+        self.autosave_timer = QTimer(self)
+        self.autosave_timer.setInterval(max(int(settings.autosave_s), 1) * 1000)
+        self.autosave_timer.timeout.connect(self.autosave)
+        self.autosave_timer.start()
+        if settings.window_geometry:
+            self.restoreGeometry(QByteArray(settings.window_geometry))
+        if settings.window_state:
+            self.restoreState(QByteArray(settings.window_state))
+        self._update_title()
+
+    # ------------------------------------------------------------ actions
+    def _action(self, menu, text: str, slot, shortcut=None, *, checkable: bool = False) -> QAction:
+        act = QAction(text, self)
+        if shortcut is not None:
+            act.setShortcut(QKeySequence(shortcut))
+            act.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
+        act.setCheckable(checkable)
+        act.triggered.connect(slot)
+        menu.addAction(act)
+        self.addAction(act)
+        return act
+
+    def _build_actions(self) -> None:
+        mb = self.menuBar()
+        f = mb.addMenu("&File")
+        self.act_new = self._action(f, "&New project...", self.new_project_dialog, QKeySequence.StandardKey.New)
+        self.act_open = self._action(f, "&Open project...", self.open_dialog, QKeySequence.StandardKey.Open)
+        self.recent_menu = f.addMenu("Open &recent")
+        self.act_save = self._action(f, "&Save", self.save, QKeySequence.StandardKey.Save)
+        self.act_save_as = self._action(f, "Save &as...", self.save_as_dialog, QKeySequence.StandardKey.SaveAs)
+        f.addSeparator()
+        self.act_analyse = self._action(f, "&Analyse", self.analyse, "Ctrl+R")
+        self.act_export = self._action(f, "&Export...", self.export_dialog, "Ctrl+E")
+        self.act_tg_import = self._action(f, "Import TextGrid...", self.import_textgrid_dialog)
+        self.act_tg_export = self._action(f, "Export TextGrid...", self.export_textgrid_dialog)
+        f.addSeparator()
+        self._action(f, "&Quit", self.close, QKeySequence.StandardKey.Quit)
+        self.edit_menu = mb.addMenu("&Edit")
+        self.undo_placeholder = self.edit_menu.addAction("Undo")
+        self.undo_placeholder.setEnabled(False)
+
+        v = mb.addMenu("&View")
+        self.layout_actions = {}
+        for i, mode in enumerate(MODES, start=1):
+            self.layout_actions[mode] = self._action(v, mode.replace("_", " ").capitalize(),
+                                                     lambda _=False, m=mode: self.set_review_mode(m), f"Ctrl+{i}")
+        self._action(v, "A/B flip", lambda: self.review and self.review.flip(), "F")
+        self.act_landmarks = self._action(v, "Landmarks overlay",
+                                          lambda on: self.review and self.review.set_landmarks_visible(on),
+                                          checkable=True)
+        v.addSeparator()
+        for dock in self.docks.values():
+            v.addAction(dock.toggleViewAction())
+
+        p = mb.addMenu("&Playback")
+        self._action(p, "Play / pause", lambda: self.transport and self.transport.toggle(), Qt.Key.Key_Space)
+        self._action(p, "Next frame", lambda: self.transport and self.transport.step(1), Qt.Key.Key_Right)
+        self._action(p, "Previous frame", lambda: self.transport and self.transport.step(-1), Qt.Key.Key_Left)
+        self._action(p, "Forward 10 frames", lambda: self.transport and self.transport.step(10), "Shift+Right")
+        self._action(p, "Back 10 frames", lambda: self.transport and self.transport.step(-10), "Shift+Left")
+        self.act_loop = self._action(p, "Loop selection", self._toggle_loop, "L", checkable=True)
+        for speed in (1.0, 0.5, 0.25):
+            self._action(p, f"Speed {speed:g}x", lambda _=False, s=speed: self.transport and self.transport.set_speed(s))
+
+        t = mb.addMenu("&Timeline")
+        self._action(t, "Next unverified event\tN", lambda: self.timeline and self.timeline.next_unverified())
+        self._action(t, "Zoom to whole shot", lambda: self.model and self.model.set_window(0, self.model.duration))
+
+        tb = self.addToolBar("Main")
+        tb.setObjectName("toolbar_main")
+        for act in (self.act_open, self.act_save, self.act_analyse, self.act_export):
+            tb.addAction(act)
+        tb.addSeparator()
+        for mode in ("side_by_side", "composite", "ab", "wipe", "difference"):
+            tb.addAction(self.layout_actions[mode])
+        self._rebuild_recent()
+        self._set_enabled(False)
+
+    def _set_enabled(self, on: bool) -> None:
+        for act in (self.act_save, self.act_save_as, self.act_analyse, self.act_export, self.act_tg_import,
+                    self.act_tg_export):
+            act.setEnabled(on)
+
+    def _rebuild_recent(self) -> None:
+        self.recent_menu.clear()
+        for p in self.settings.recent_projects:
+            act = self.recent_menu.addAction(p)
+            act.triggered.connect(lambda _=False, path=p: self.open_project(Path(path)))
+        self.recent_menu.setEnabled(bool(self.settings.recent_projects))
+
+    # ----------------------------------------------------------- projects
+    review: ReviewView | None = None
+    timeline: TimelineView | None = None
+    transport: Transport | None = None
+    model: TimeSelectionModel | None = None
+
+    def ask_recover(self, project: Project) -> bool:
+        """Ask whether to restore the autosave of a project that was not closed cleanly."""
+        answer = QMessageBox.question(
+            self, "Recover unsaved work",
+            f"{project.name} has unsaved changes from a session that did not end cleanly. Restore them?")
+        return answer == QMessageBox.StandardButton.Yes
+
+    def report_error(self, message: str) -> None:
+        """Show a one-line problem without blocking the event loop."""
+        self.errors.append(message)
+        self.statusBar().showMessage(message, 10000)
+        box = QMessageBox(QMessageBox.Icon.Warning, APP_NAME, message, parent=self)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        box.open()
+
+    def open_project(self, folder: Path, *, recover: bool | None = None) -> bool:
+        """Open ``folder``; offers recovery when an autosave is newer than the last save."""
+        try:
+            project = Project.load(folder)
+            if project.has_recovery() and (recover if recover is not None else self.ask_recover(project)):
+                project = Project.load(folder, recover=True)
+                self._recovered = True
+            else:
+                self._recovered = False
+            session = self.session_factory(project)
+        except VdubError as exc:
+            self.report_error(str(exc))
+            return False
+        self.set_session(session)
+        self.settings.add_recent(str(Path(folder).resolve()))
+        self._rebuild_recent()
+        self.project_opened.emit(str(folder))
+        return True
+
+    def create_project(self, folder: Path, target: Path, dubber: Path, *, dub_audio: Path | None = None,
+                       script: str | None = None) -> bool:
+        """Create a new project folder and open it."""
+        try:
+            Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
+        except VdubError as exc:
+            self.report_error(str(exc))
+            return False
+        return self.open_project(folder, recover=False)
+
+    def set_session(self, session) -> None:
+        """Build every view for ``session`` (replacing the previous one)."""
+        self._teardown()
+        self.session = session
+        self.model = TimeSelectionModel(session.timebase, self)
+        self.controller = EditController(session.document, self, session=session)
+        self.controller.stack.cleanChanged.connect(self._clean_changed)
+        self.controller.edit_failed.connect(lambda m: self.statusBar().showMessage(m, 6000))
+        self.preview = PreviewService(session, neighbours=self.settings.preview_neighbours,
+                                      synchronous=self.synchronous, parent=self)
+        self.preview.render_failed.connect(lambda m: self.statusBar().showMessage(m, 6000))
+        self.controller.frames_changed.connect(self.preview.invalidate)
+        self.review = ReviewView(session, self.preview, self.model)
+        self.setCentralWidget(self.review)
+        audio, rate = session_audio(session)
+        words, phones = session_alignment(session)
+        self.timeline = TimelineView(self.model, session.document, audio=audio, rate=rate, words=words,
+                                     phones=phones, max_hz=self.settings.spectrogram_max_hz,
+                                     context_s=self.settings.boundary_context_s, synchronous=self.synchronous)
+        connect_timeline_edits(self.timeline, self.controller)
+        self.transport = Transport(self.model, audio=audio, rate=rate, audio_enabled=self.settings.audio_enabled,
+                                   parent=self)
+        self.timeline.play_range_requested.connect(self.transport.play_range)
+        self.audio_label.setText("audio: " + ("device" if self.transport.audio.available else "silent clock"))
+        self.curves = CurvesPanel(session, self.controller, self.model)
+        self.inspector = InspectorPanel(self.controller)
+        self.preflight = PreflightPanel()
+        self.preflight.update_from(session)
+        for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
+                             ("Inspector", self.inspector), ("Pre-flight", self.preflight)):
+            old = self.docks[name].widget()
+            self.docks[name].setWidget(widget)
+            if old is not None:
+                old.deleteLater()
+        self.edit_menu.clear()
+        undo = self.controller.stack.createUndoAction(self, "&Undo")
+        undo.setShortcut(QKeySequence.StandardKey.Undo)
+        redo = self.controller.stack.createRedoAction(self, "&Redo")
+        redo.setShortcut(QKeySequence.StandardKey.Redo)
+        self.undo_action, self.redo_action = undo, redo
+        self.edit_menu.addAction(undo)
+        self.edit_menu.addAction(redo)
+        self.model.playhead_moved.connect(self._show_frame)
+        self._set_enabled(True)
+        self._update_title()
+        self._show_frame(0.0)
+        self.preview.request(0)
+        self.timeline.setFocus()
+
+    def _teardown(self) -> None:
+        if self.session is None:
+            return
+        if self.transport is not None:
+            self.transport.pause()
+        self.preview.wait()
+        close = getattr(self.session, "close", None)
+        if close is not None:
+            close()
+        self.session = None
+
+    def _show_frame(self, t: float) -> None:
+        if self.model is not None:
+            self.frame_label.setText(f"frame {self.model.frame} / {self.model.timebase.n_frames}   {t:7.3f} s")
+
+    def _toggle_loop(self, on: bool) -> None:
+        if self.transport is not None:
+            self.transport.loop = bool(on)
+
+    def set_review_mode(self, mode: str) -> None:
+        if self.review is not None:
+            self.review.set_mode(mode)
+
+    # -------------------------------------------------------------- state
+    @property
+    def dirty(self) -> bool:
+        """Unsaved edits exist (or recovered work has not been saved yet)."""
+        return self.controller is not None and (self._recovered or not self.controller.stack.isClean())
+
+    def _clean_changed(self, _clean: bool) -> None:
+        self._update_title()
+
+    def _update_title(self) -> None:
+        name = self.session.project.name if self.session is not None else "no project"
+        self.setWindowTitle(f"{name}[*] - {APP_NAME}")
+        self.setWindowModified(self.dirty)
+
+    def save(self) -> bool:
+        """Write the project (atomically) and mark the stack clean."""
+        if self.session is None:
+            return False
+        try:
+            self.session.project.save()
+        except (OSError, VdubError) as exc:
+            self.report_error(f"could not save {self.session.project.folder}: {exc}")
+            return False
+        self._recovered = False
+        self.controller.stack.setClean()
+        self._update_title()
+        self.project_saved.emit(str(self.session.project.folder))
+        return True
+
+    def save_as(self, folder: Path) -> bool:
+        """Save a copy under ``folder`` and continue editing it."""
+        if self.session is None:
+            return False
+        try:
+            self.session.project.save_as(folder)
+        except (OSError, VdubError) as exc:
+            self.report_error(str(exc))
+            return False
+        self.controller.stack.setClean()
+        return self.open_project(folder, recover=False)
+
+    def autosave(self) -> bool:
+        """Write ``autosave.json`` when there are unsaved edits."""
+        if self.session is None or not self.dirty:
+            return False
+        try:
+            self.session.project.autosave()
+        except OSError as exc:
+            self.statusBar().showMessage(f"autosave failed: {exc}", 6000)
+            return False
+        return True
+
+    # --------------------------------------------------------------- jobs
+    def analyse(self):
+        """Run the analysis as a job; refresh the views when it ends."""
+        if self.session is None:
+            return None
+        session = self.session
+
+        def done(job) -> None:
+            if job.state == "failed":
+                self.report_error(job.error)
+            if self.session is session:
+                self.preflight.update_from(session)
+                words, phones = session_alignment(session)
+                self.timeline.set_alignment(words, phones)
+                self.timeline.refresh_events()
+                self.curves.show_curve(self.curves.current)
+                self.curves.show_extras()
+                self.preview.invalidate(0, session.timebase.n_frames)
+
+        return self.jobs.start("analysis", session.analyse, on_done=done)
+
+    def start_export(self, out: Path, fmt: str):
+        """Export as a job (TextGrid is written here, every video format by the Session)."""
+        if self.session is None:
+            return None
+        session = self.session
+        if fmt == "textgrid":
+            words, phones = session_alignment(session)
+            return self.jobs.start("export TextGrid", lambda p: export_textgrid(
+                out, session.project.events, words, phones, session.timebase.duration, p))
+        return self.jobs.start(f"export {fmt}", lambda p: session.export(out, fmt, p),
+                               on_done=lambda j: j.state == "failed" and self.report_error(j.error))
+
+    # ------------------------------------------------------------ dialogs
+    def new_project_dialog(self) -> None:
+        dlg = NewProjectDialog(self)
+        if dlg.exec():
+            folder, target, dubber, audio, script = dlg.values()
+            self.create_project(folder, target, dubber, dub_audio=audio, script=script)
+
+    def open_dialog(self) -> None:
+        path = QFileDialog.getExistingDirectory(self, "Open project (a NAME.vdub folder)")
+        if path:
+            self.open_project(Path(path))
+
+    def save_as_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Save project as", "", "VDub project (*.vdub)")
+        if path:
+            self.save_as(Path(path if path.endswith(".vdub") else path + ".vdub"))
+
+    def export_dialog(self) -> None:
+        if self.session is None:
+            return
+        dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self)
+        if dlg.exec():
+            self.start_export(*dlg.chosen())
+
+    def import_textgrid_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Import TextGrid", "", "TextGrid (*.TextGrid *.textgrid)")
+        if path:
+            self.import_textgrid(Path(path))
+
+    def import_textgrid(self, path: Path) -> bool:
+        """Replace the events (one undo step) and show the TextGrid's word and phone tiers."""
+        try:
+            words, phones = import_textgrid(path, self.controller)
+        except VdubError as exc:
+            self.report_error(str(exc))
+            return False
+        if words or phones:
+            self.timeline.set_alignment(words, phones)
+        return True
+
+    def export_textgrid_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self, "Export TextGrid", f"{self.session.project.name}.TextGrid",
+                                              "TextGrid (*.TextGrid)")
+        if path:
+            self.start_export(Path(path), "textgrid")
+
+    # ------------------------------------------------------------ closing
+    def closeEvent(self, ev) -> None:
+        if self.dirty and not self.confirm_discard():
+            ev.ignore()
+            return
+        self.jobs.cancel_all()
+        self.settings.window_geometry = bytes(self.saveGeometry().data())
+        self.settings.window_state = bytes(self.saveState().data())
+        self._teardown()
+        ev.accept()
+
+    def confirm_discard(self) -> bool:
+        """Ask before closing with unsaved edits (they stay in the autosave)."""
+        self.autosave()
+        answer = QMessageBox.question(self, APP_NAME, "Save changes before closing?",
+                                      QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard
+                                      | QMessageBox.StandardButton.Cancel)
+        if answer == QMessageBox.StandardButton.Save:
+            return self.save()
+        if answer == QMessageBox.StandardButton.Discard:
+            (self.session.project.folder / AUTOSAVE_FILE).unlink(missing_ok=True)
+            return True
+        return False

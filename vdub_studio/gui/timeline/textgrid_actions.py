@@ -1,0 +1,52 @@
+"""TextGrid import and export for the editor, using the speech layer's reader and writer.
+
+Import replaces every event in ONE undo step (a macro of delete and add
+commands), so an unwanted import is a single Ctrl+Z away.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vdub_studio.core.commands import AddEventCommand, DeleteEventCommand
+from vdub_studio.core.progress import Progress, null_progress
+
+
+def import_textgrid(path: Path, controller) -> tuple[list, list]:
+    """Read ``path``; replace the project's events through ``controller``; return (words, phones)."""
+    from vdub_studio.speech.textgrid import read_textgrid
+
+    words, phones, events = read_textgrid(path)
+    stack = controller.stack
+    stack.beginMacro(f"Import {Path(path).name}")
+    try:
+        for e in list(controller.doc.events):
+            controller.push(DeleteEventCommand(e.id))
+        for e in events:
+            controller.push(AddEventCommand(e))
+    finally:
+        stack.endMacro()
+    return list(words), list(phones)
+
+
+def export_textgrid(path: Path, events, words, phones, duration: float, progress: Progress | None = None) -> Path:
+    """Write events, words and phones to ``path`` (atomically, by the speech layer)."""
+    from vdub_studio.speech.align import Segment
+    from vdub_studio.speech.textgrid import write_textgrid
+
+    progress = progress or null_progress()
+    progress.update(0, 1, "writing TextGrid")
+
+    def segs(items):
+        out = []
+        for s in items:
+            if isinstance(s, (tuple, list)):
+                out.append(Segment(float(s[0]), float(s[1]), str(s[2])))
+            else:
+                out.append(s)
+        return out
+
+    write_textgrid(path, words=segs(words), phones=segs(phones), events=list(events),
+                   duration=max(float(duration), max((e.end for e in events), default=0.0)))
+    progress.update(1, 1, "TextGrid written")
+    return Path(path)
