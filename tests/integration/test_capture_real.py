@@ -142,7 +142,7 @@ def test_capture_bench_reports_its_figures(testdata):
     assert clip["ratio_vs_decode"] == pytest.approx(clip["tracking_fps"] / clip["decode_fps"], rel=0.01)
 
 
-def test_two_real_faces_side_by_side_the_chosen_one_is_captured(testdata, tracked):
+def test_two_real_faces_side_by_side_the_chosen_one_is_captured(testdata):
     """Two speakers in one frame: each choice captures its own speaker throughout."""
     from vdub_studio.capture import track_faces
 
@@ -157,9 +157,22 @@ def test_two_real_faces_side_by_side_the_chosen_one_is_captured(testdata, tracke
     for track in (lt, rt):
         assert track.valid_fraction >= 0.99 and (track.face_count == 2).mean() >= 0.99
     assert np.nanmax(lt.landmarks[..., 0]) < 360 < np.nanmin(rt.landmarks[..., 0])
-    ref = tracked("grid_pwij3p.mpg")
+    ref = track_faces(enumerate(right), fps=25, width=360, height=288)  # the right speaker alone
     dy = np.abs(rt.landmarks[..., 1] - ref.landmarks[..., 1])
     assert np.nanmedian(dy) < 1.0 and np.nanmax(dy) < 10.0  # same face, pixels apart at most
     gap = np.linalg.norm(rt.canonical[:, 13] - rt.canonical[:, 14], axis=1)
     gap_ref = np.linalg.norm(ref.canonical[:, 13] - ref.canonical[:, 14], axis=1)
     assert np.corrcoef(gap, gap_ref)[0, 1] > 0.95
+
+
+@pytest.mark.parametrize("name", ["grid_bbaf2n.mpg", "sadtalker_WDA_KatieHill_000.mp4"])
+def test_track_clip_sees_every_decoded_frame(testdata, tracked, name):
+    """``track_clip`` (decoding through vdub_studio.media) equals tracking a plain PyAV decode."""
+    from vdub_studio.capture import track_faces
+
+    frames = decode_frames(require(testdata / "video" / name))
+    h, w = frames[0].shape[:2]
+    plain = track_faces(enumerate(frames), fps=25, width=w, height=h)
+    clip = tracked(name)
+    assert clip.n_frames == plain.n_frames
+    np.testing.assert_allclose(clip.raw_landmarks, plain.raw_landmarks, atol=1e-3)
