@@ -99,3 +99,28 @@ def test_unscripted_dub_is_recognised_and_flagged(testdata):
     ev = lip_events(al, samples=samples, rate=rate)
     assert ev and all(e.source is EventSource.RECOGNITION for e in ev)
     assert all(0 <= e.start < e.end <= al.duration + 0.05 for e in ev)
+
+
+@pytest.mark.parametrize(
+    "clip, script",
+    [("grid_bbaf2n.mpg", "bin blue at f two now"), ("grid_pwij3p.mpg", "place white in j three please")],
+)
+def test_visual_closures_confirm_the_alignment(testdata, tracked, clip, script):
+    from vdub_studio.speech import lip_events_from_track, merge_event_sources
+    from vdub_studio.speech.events import DISAGREE_NOTE
+
+    track = tracked(clip)
+    samples, rate = read_audio(require(testdata / "video" / clip))
+    al = align_speech(samples, rate, script=script)
+    audio = [e for e in lip_events(al, samples=samples, rate=rate) if e.kind is EventKind.BILABIAL]
+    visual = lip_events_from_track(track, samples=samples, rate=rate)
+    assert len(audio) == 2 and visual
+    assert all(e.source is EventSource.VISUAL for e in visual)
+    merged = merge_event_sources(audio, visual, language_is_english=True)
+    bil = [e for e in merged if e.kind is EventKind.BILABIAL]
+    assert len(bil) == 2
+    for before, after in zip(audio, bil):
+        assert DISAGREE_NOTE not in after.label and after.confidence > before.confidence
+    # Every aligned closure ends within 60 ms of the end of a closed-lip run.
+    for e in audio:
+        assert min(abs(v.end - e.end) for v in visual) <= 0.06

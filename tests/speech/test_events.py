@@ -167,3 +167,20 @@ def test_merge_other_language_visual_leads():
     assert [(e.start, e.source) for e in out] == [(0.12, EventSource.VISUAL), (0.7, EventSource.RECOGNITION),
                                                    (1.5, EventSource.VISUAL)]
     assert out[0].confidence > 0.6 and out[2].confidence == 0.6
+
+
+def test_phrase_initial_closure_from_a_rest():
+    rate = 16000
+    g = _gaps(closures=((0, 12),))
+    track = make_track(g, fps=25.0)
+    assert lip_events_from_track(track) == []  # a rest alone is not an event
+    x = np.zeros(4 * rate, np.float32)
+    x[int(0.48 * rate):int(2.0 * rate)] = np.random.default_rng(0).normal(0, 0.2, int(1.52 * rate))
+    ev = lip_events_from_track(track, samples=x, rate=rate)
+    assert len(ev) == 1
+    assert abs(ev[0].end - 0.48) <= 0.01 and ev[0].duration == pytest.approx(0.1, abs=0.011)
+    assert "onset" in ev[0].label
+    # Speech that starts long after the lips opened: no bilabial.
+    late = np.zeros(4 * rate, np.float32)
+    late[int(0.8 * rate):int(2.0 * rate)] = np.random.default_rng(0).normal(0, 0.2, int(1.2 * rate))
+    assert lip_events_from_track(track, samples=late, rate=rate) == []

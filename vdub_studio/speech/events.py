@@ -229,6 +229,26 @@ def _snap(feat, t: float, window: float, sign: int) -> float:
     return float(feat.times[a + k + 1]) if d[k] >= 6.0 else t
 
 
+#: Length of the closure kept before a phrase-initial release (seconds).
+ONSET_CLOSURE = 0.1
+
+
+def _onset_release(feat, t_open: float, window: float, *, min_rise_db: float = 10.0) -> float | None:
+    """The speech onset within ``window`` of ``t_open`` after a quiet stretch, or None."""
+    a, b = feat.index(t_open - window), feat.index(t_open + window)
+    before = feat.total[feat.index(t_open - 0.15):max(a, feat.index(t_open - 0.15) + 1)]
+    if b - a < 3 or before.size == 0:
+        return None
+    seg = feat.total[a:b + 1]
+    d = seg[2:] - seg[:-2]
+    k = int(np.argmax(d))
+    quiet = float(np.median(before))
+    loud = float(np.max(feat.total[a + k:min(feat.total.size, b + 10)]))
+    if d[k] < min_rise_db / 2 or loud - quiet < min_rise_db:
+        return None
+    return float(feat.times[a + k + 1])
+
+
 def lip_events_from_track(
     track: FaceTrack,
     *,
@@ -246,7 +266,10 @@ def lip_events_from_track(
     sides, no longer than ``max_duration`` (longer runs are rests), and, when audio is
     given, inside speech. With audio, its start snaps to the steepest energy fall (the
     closure) and its end to the steepest rise (the burst or the end of the murmur)
-    within one frame.
+    within one frame. Also with audio, a rest (closed from the clip start, or longer
+    than ``max_duration``) whose opening coincides with the speech onset (within one
+    frame) ends in a phrase-initial bilabial: its last :data:`ONSET_CLOSURE` seconds
+    become an event ending at the onset.
 
     Parameters
     ----------
@@ -289,14 +312,20 @@ def lip_events_from_track(
     duration = track.n_frames / fps
     events: list[LipEvent] = []
     for a, b in _runs(closed):
-        if a == 0 or b == track.n_frames:
-            continue  # not seen opening on both sides
-        if not (np.isfinite(gap[a - 1]) and np.isfinite(gap[b])):
-            continue
+        if b == track.n_frames or not np.isfinite(gap[b]):
+            continue  # not seen opening
         start, end = a / fps, b / fps
-        if end - start > max_duration or not in_speech[a:b].any():
+        label = "closed lips"
+        if a == 0 or end - start > max_duration or not np.isfinite(gap[a - 1]):
+            # A rest. With audio, lips that open exactly when the speech starts held a
+            # phrase-initial bilabial: keep the last part of the rest as its closure.
+            onset = _onset_release(feat, end, 1.0 / fps) if feat is not None else None
+            if onset is None:
+                continue
+            start, end, label = max(start, onset - ONSET_CLOSURE), onset, "closed lips (speech onset)"
+        elif not in_speech[a:b].any():
             continue
-        if feat is not None:
+        if feat is not None and label == "closed lips":
             start = _snap(feat, start, 1.0 / fps, -1)
             end = _snap(feat, end, 1.0 / fps, +1)
             if end <= start:
@@ -309,7 +338,7 @@ def lip_events_from_track(
         events.append(LipEvent(
             start=round(start, 4), end=round(end, 4), kind=EventKind.BILABIAL,
             status=EventStatus.AUTOMATIC, strength=1.0, source=EventSource.VISUAL,
-            label="closed lips", confidence=round(conf, 3),
+            label=label, confidence=round(conf, 3),
         ))
     progress.update(1.0, message="visual lip events found")
     return events
