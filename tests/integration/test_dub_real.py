@@ -29,7 +29,9 @@ def dubbed(testdata, tmp_path_factory):
     target = require(testdata / "video" / "grid_bbaf2n.mpg")
     dubber = require(testdata / "video" / "grid_pwij3p.mpg")
     out = tmp_path_factory.mktemp("dub") / "dub.mp4"
-    assert main(["dub", str(target), str(dubber), "-o", str(out), "--quiet"]) == 0
+    script = out.parent / "script.txt"
+    script.write_text("place white in j three please\n")
+    assert main(["dub", str(target), str(dubber), "--script", str(script), "-o", str(out), "--quiet"]) == 0
     return target, dubber, out
 
 
@@ -54,6 +56,14 @@ def test_info_reports_tracks(dubbed, capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["target"]["tracked_frames"] == 75 and info["target"]["valid_fraction"] >= 0.99
     assert info["dubber"]["tracked_frames"] == 75 and info["dubber"]["valid_fraction"] >= 0.99
+    analysis = info["analysis"]
+    # "place ... please": the two /p/ of the dub are found by forced alignment and enforced
+    assert analysis["speech_source"] == "alignment"
+    assert info["events"].get("bilabial", 0) >= 2
+    assert analysis["enforced_frames"] >= 2 and analysis["max_gap_in_closures"] <= 0.02
+    assert analysis["retrieval_certificate"] == "global-optimum"
+    assert 0.0 < analysis["r2_lips_target"] <= 1.0 and 0.0 < analysis["r2_lips_dubber"] <= 1.0
+    assert analysis["retrieval_repeat_fraction"] < 0.95  # not frozen on one frame
 
 
 def test_second_run_reuses_the_capture(dubbed):

@@ -91,9 +91,22 @@ def open_or_create(project_dir: Path, target: Path, dubber: Path, *, dub_audio: 
 def analyse(project: Project, *, progress: Progress | None = None) -> dict:
     """Run every analysis stage of the project (cached) and return their results by name."""
     progress = progress or null_progress()
-    target = stages.capture(project, "target", progress=progress.sub(0.0, 0.5, "tracking the actor"))
-    dubber = stages.capture(project, "dubber", progress=progress.sub(0.5, 1.0, "tracking the dubber"))
-    return {"target_track": target, "dubber_track": dubber}
+    target = stages.capture(project, "target", progress=progress.sub(0.0, 0.35, "tracking the actor"))
+    dubber = stages.capture(project, "dubber", progress=progress.sub(0.35, 0.7, "tracking the dubber"))
+    motion = synthesise_motion_stage(project, target, dubber, progress=progress.sub(0.7, 1.0, "motion"))
+    return {"target_track": target, "dubber_track": dubber, "motion": motion}
+
+
+def synthesise_motion_stage(project: Project, target, dubber, *, progress: Progress | None = None):
+    """Run the motion stages, store the detected events and a summary in the project, and save it."""
+    from vdub_studio.media import probe
+    from vdub_studio.pipeline.motion import summary, synthesise_motion
+
+    motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
+                               dubber_info=probe(project.dubber_path()), progress=progress)
+    project.extra["analysis"] = summary(motion)
+    project.save()
+    return motion
 
 
 def composite_frame(session, t: int) -> np.ndarray:
@@ -178,9 +191,11 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     proj, created = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
     try:
         with step("tracking the actor") as p:
-            stages.capture(proj, "target", progress=p)
+            target_track = stages.capture(proj, "target", progress=p)
         with step("tracking the dubber") as p:
-            stages.capture(proj, "dubber", progress=p)
+            dubber_track = stages.capture(proj, "dubber", progress=p)
+        with step("synthesising the motion") as p:
+            synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
         with step("rendering") as p:
             frames = render_project(proj, output, fmt=fmt, progress=p)
     except BaseException:
@@ -217,8 +232,15 @@ def project_info(folder: Path) -> dict:
         else:
             sec["tracked"] = False
         out[role] = sec
+    if "analysis" in proj.extra:
+        out["analysis"] = dict(proj.extra["analysis"])
     p = proj.params
-    out["offsets"] = {"dubber_offset_s": "auto" if p.dubber_offset_s is None else p.dubber_offset_s}
+    if p.dubber_offset_s is not None:
+        out["offsets"] = {"dubber_offset_s": p.dubber_offset_s, "source": "set by the editor"}
+    else:
+        est = out.get("analysis", {}).get("dubber_offset_s")
+        out["offsets"] = {"dubber_offset_s": "not estimated yet" if est is None else est,
+                          "source": "estimated from the voice activity"}
     out["events"] = {}
     for e in proj.events:
         out["events"][e.kind.value] = out["events"].get(e.kind.value, 0) + 1

@@ -1,0 +1,307 @@
+"""The motion half of the method over a project: models, transfer, events, enforcement, retrieval.
+
+:func:`synthesise_motion` turns the two captured performances and the dubbed
+audio into the actor's new mouth motion (DESIGN.md 1.2-1.5), reading the
+editor's choices (parameters, gains, curve overrides, edited events) from the
+project. The slow pieces (face models, speech alignment, retrieval) are cached
+by content; the rest is recomputed in well under a second.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vdub_studio.core.errors import SpeechError
+from vdub_studio.core.events import EventStatus, LipEvent
+from vdub_studio.core.performance import FaceTrack
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.project import Project
+from vdub_studio.pipeline.cache import StageCache, stage_key
+
+MODEL_VERSION = 1
+ALIGN_VERSION = 1
+RETRIEVAL_VERSION = 1
+
+
+@dataclass(frozen=True)
+class MotionResult:
+    """Everything the motion stages computed for a project.
+
+    Attributes
+    ----------
+    target_model, dubber_model : FaceModel
+        The personalised blendshape models (with their held-out R^2).
+    offset_s : float
+        Where the dubber clip starts on the target timeline (seconds).
+    offset_estimated : bool
+        Whether ``offset_s`` was estimated from the audio (else set by the editor).
+    offset_confidence : float
+    transfer : TransferResult
+        The dubber's raw, corrected and final curves on the target timeline.
+    alignment : SpeechAlignment or None
+        Words and phones of the dubbed audio (on the dubber's clock), or None when
+        the speech analysis could not run (``speech_message`` says why).
+    speech_message : str
+    events : list of LipEvent
+        The events on the target timeline that were enforced.
+    enforcement : EnforcementResult
+        Final weights, corrective displacements and the measured inner-lip gap.
+    retrieval : RetrievalResult
+        Retrieved target frame per target frame, ``i(t)``, and its energy terms.
+    """
+
+    target_model: object
+    dubber_model: object
+    offset_s: float
+    offset_estimated: bool
+    offset_confidence: float
+    transfer: object
+    alignment: object
+    speech_message: str
+    events: list
+    enforcement: object
+    retrieval: object
+
+    @property
+    def final_weights(self) -> np.ndarray:
+        """Weights after enforcement, shape (f, 52)."""
+        return self.enforcement.beta
+
+    def synthesised_geometry(self) -> np.ndarray:
+        """The actor's synthesised canonical mesh per frame, shape (f, 468, 3)."""
+        from vdub_studio.synthesis.face_model import synthesise_geometry
+
+        geo = synthesise_geometry(self.target_model, self.enforcement.beta)
+        corr = self.enforcement.corrective_shape
+        if corr is not None:
+            geo = geo + self.enforcement.corrective_amount[:, None, None] * corr[None]
+        return geo
+
+
+def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progress):
+    from vdub_studio.synthesis.face_model import FaceModel, fit_face_model
+
+    key = stage_key("fit_face_model", MODEL_VERSION, inputs=[key_input])
+    path = cache.path(key)
+    if path.is_file():
+        try:
+            return FaceModel.load(path)
+        except (OSError, ValueError, KeyError):
+            path.unlink(missing_ok=True)
+    model = fit_face_model(track, progress=progress)
+    cache.folder.mkdir(parents=True, exist_ok=True)
+    model.save(path)
+    return model
+
+
+def _audio_offset(project: Project, target_info, progress: Progress) -> tuple[float, bool, float]:
+    from vdub_studio.media import read_audio
+    from vdub_studio.synthesis.timeline import estimate_offset
+
+    if project.params.dubber_offset_s is not None:
+        return float(project.params.dubber_offset_s), False, 1.0
+    if not target_info.has_audio:
+        return 0.0, True, 0.0
+    tgt, rate = read_audio(project.target_path(), rate=16000)
+    dub, _ = read_audio(project.dub_audio_path(), rate=16000)
+    max_offset = 2.0
+    est = estimate_offset(tgt, dub, rate, max_offset_s=max_offset)
+    if abs(est.seconds) >= 0.95 * max_offset:
+        # the best lag sits on the search bound: the envelopes do not pin the offset down
+        return 0.0, True, 0.0
+    progress.update(1.0, message=f"dubber offset {est.seconds:+.2f} s")
+    return float(est.seconds), True, float(est.confidence)
+
+
+def _alignment(cache: StageCache, project: Project, progress: Progress):
+    """Speech alignment of the dubbed audio, cached by audio content and script."""
+    import json
+
+    from vdub_studio.media import read_audio
+    from vdub_studio.speech.align import Segment, SpeechAlignment, align_speech
+
+    ref = project.dub_audio or project.dubber
+    key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256], params={"script": project.script or ""})
+    path = cache.folder / f"{key}.json"
+    if path.is_file():
+        try:
+            d = json.loads(path.read_text())
+            return SpeechAlignment(
+                words=tuple(Segment(*w) for w in d["words"]), phones=tuple(Segment(*p) for p in d["phones"]),
+                source=d["source"], reliable=d["reliable"], unknown_words=tuple(map(tuple, d["unknown_words"])),
+                duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            path.unlink(missing_ok=True)
+    samples, rate = read_audio(project.dub_audio_path(), rate=16000)
+    al = align_speech(samples, rate, script=project.script, progress=progress)
+    from vdub_studio.core.atomic import atomic_write_text
+
+    atomic_write_text(path, json.dumps({
+        "words": [[s.start, s.end, s.label] for s in al.words],
+        "phones": [[s.start, s.end, s.label] for s in al.phones],
+        "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
+        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word)}))
+    return al
+
+
+def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s: float,
+                  duration: float) -> list[LipEvent]:
+    """Automatic lip events on the target timeline from the audio and the dubber's lips."""
+    from vdub_studio.media import read_audio
+    from vdub_studio.speech.events import lip_events, lip_events_from_track, merge_event_sources
+    from vdub_studio.synthesis.timeline import shift_events
+
+    samples, rate = read_audio(project.dub_audio_path(), rate=16000)
+    audio_events = lip_events(alignment, samples=samples, rate=rate) if alignment is not None else []
+    visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
+                                   rate=rate if project.dub_audio is None else None)
+    english = bool(project.params.english_dub and project.script)
+    merged = merge_event_sources(audio_events, visual, language_is_english=english) if audio_events else visual
+    return shift_events(merged, offset_s, duration=duration)
+
+
+def merge_with_edits(existing: list[LipEvent], automatic: list[LipEvent]) -> list[LipEvent]:
+    """Keep the editor's edited and verified events; add automatic ones that do not overlap them.
+
+    Examples
+    --------
+    >>> from vdub_studio.core.events import LipEvent, EventStatus
+    >>> kept = LipEvent(1.0, 1.2, status=EventStatus.VERIFIED)
+    >>> auto = [LipEvent(1.1, 1.3), LipEvent(2.0, 2.1)]
+    >>> [(e.start, e.status.value) for e in merge_with_edits([kept, LipEvent(5, 6)], auto)]
+    [(1.0, 'verified'), (2.0, 'automatic')]
+    """
+    kept = [e for e in existing if e.status != EventStatus.AUTOMATIC]
+    out = list(kept)
+    for e in automatic:
+        if not any(e.start < k.end and k.start < e.end for k in kept):
+            out.append(e)
+    return sorted(out, key=lambda e: (e.start, e.end))
+
+
+def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.ndarray, params, progress: Progress):
+    from vdub_studio.capture import canonical_mesh
+    from vdub_studio.synthesis.retrieval.energy import RetrievalResult
+    from vdub_studio.synthesis.retrieval.exact import solve_retrieval
+    from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
+
+    idx = mouth_region_indices(canonical_mesh().vertices)
+    target_geo = np.asarray(target_track.canonical[:, idx], dtype=np.float64)
+    valid = np.asarray(target_track.valid)
+    if not valid.all():
+        # invalid frames are never candidates: give them the nearest valid frame's geometry
+        good = np.flatnonzero(valid)
+        near = good[np.clip(np.searchsorted(good, np.arange(len(valid))), 0, len(good) - 1)]
+        target_geo = target_geo[near]
+    pca = mouth_features(target_geo)
+    synth = mouth_features(synth_geometry[:, idx], basis=pca)
+    w = (float(params.w_b), float(params.w_m), float(params.w_f))
+    key = stage_key("retrieve_frames", RETRIEVAL_VERSION, inputs=[pca.features, synth.features], params=w)
+    hit = cache.get(key)
+    if hit is not None:
+        from vdub_studio.synthesis.retrieval.energy import make_result
+
+        return make_result(pca.features, synth.features, np.asarray(hit["indices"]), w, seconds=0.0,
+                           method="exact", certificate="global-optimum", gap=0.0)
+    res: RetrievalResult = solve_retrieval(pca.features, synth.features, w_b=w[0], w_m=w[1], w_f=w[2],
+                                           progress=progress)
+    cache.put(key, {"indices": np.asarray(res.indices)})
+    return res
+
+
+def summary(motion: MotionResult) -> dict:
+    """JSON-ready figures of a motion result, kept in the project for ``vdub-studio info``."""
+    counts: dict[str, int] = {}
+    for e in motion.events:
+        counts[e.kind.value] = counts.get(e.kind.value, 0) + 1
+    enf = motion.enforcement
+    inside = np.asarray(enf.enforced, dtype=bool)
+    r = motion.retrieval
+    idx = np.asarray(r.indices)
+    return {
+        "r2_lips_target": round(float(motion.target_model.r2_lips), 4),
+        "r2_lips_dubber": round(float(motion.dubber_model.r2_lips), 4),
+        "r2_all_target": round(float(motion.target_model.r2_all), 4),
+        "r2_all_dubber": round(float(motion.dubber_model.r2_all), 4),
+        "dubber_offset_s": round(motion.offset_s, 4),
+        "offset_estimated": motion.offset_estimated,
+        "offset_confidence": round(motion.offset_confidence, 3),
+        "speech_source": getattr(motion.alignment, "source", "none"),
+        "speech_message": motion.speech_message,
+        "events_by_kind": counts,
+        "enforced_frames": int(inside.sum()),
+        "max_gap_in_closures": round(float(np.max(np.asarray(enf.gap)[inside], initial=0.0)), 4),
+        "retrieval_energy": round(float(r.energy), 3),
+        "retrieval_certificate": r.certificate,
+        "retrieval_repeat_fraction": round(float(np.mean(idx[1:] == idx[:-1])) if idx.size > 1 else 0.0, 4),
+    }
+
+
+def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *,
+                      target_info, dubber_info, detect: bool = True,
+                      progress: Progress | None = None) -> MotionResult:
+    """Run the motion stages of the method for ``project``.
+
+    Parameters
+    ----------
+    project : Project
+        Supplies the parameters, gains, curve overrides and events. With
+        ``detect``, its automatic events are replaced by freshly detected ones
+        (the editor's edited and verified events are kept).
+    target_track, dubber_track : FaceTrack
+    target_info, dubber_info : MediaInfo
+        Probes of the two clips (frame rates, lengths, audio).
+    detect : bool
+        Detect lip events from the audio and the dubber's lips.
+    progress : Progress, optional
+
+    Returns
+    -------
+    MotionResult
+    """
+    from vdub_studio.synthesis.enforce import enforce_events
+    from vdub_studio.synthesis.timeline import map_to_target
+    from vdub_studio.synthesis.transfer import CurveOverride, transfer_weights
+
+    progress = progress or null_progress()
+    cache = StageCache(project.cache_dir)
+    p = project.params
+    n = target_track.n_frames
+    fps_t = float(target_info.fps)
+    target_model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
+    dubber_model = _model(cache, dubber_track, project.dubber.sha256, progress.sub(0.1, 0.2, "dubber model"))
+    offset, estimated, conf = _audio_offset(project, target_info, progress.sub(0.2, 0.25, "dubber offset"))
+
+    mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=float(dubber_info.fps),
+                                     target_fps=fps_t, n_target=n, offset_s=offset, policy=p.length_policy,
+                                     dubber_valid=np.asarray(dubber_track.valid))
+    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
+    transfer = transfer_weights(np.asarray(target_track.blendshapes), mapped, names=target_track.blendshape_names,
+                                expressiveness=p.expressiveness, gains=project.extra.get("gains") or None,
+                                match_distribution=p.match_distribution, overrides=overrides,
+                                coverage=coverage, actor_valid=np.asarray(target_track.valid))
+    progress.update(0.3, message="curves transferred")
+
+    alignment, message = None, ""
+    if detect:
+        try:
+            alignment = _alignment(cache, project, progress.sub(0.3, 0.5, "aligning the dub"))
+            if not alignment.reliable:
+                message = "no script: phones were recognised, which is less reliable"
+        except SpeechError as exc:
+            message = str(exc)
+        auto = detect_events(project, dubber_track, alignment, offset, n / fps_t)
+        project.events = merge_with_edits(project.events, auto)
+    events = list(project.events)
+    progress.update(0.55, message=f"{len(events)} lip events")
+
+    enforcement = enforce_events(target_model, transfer.final, events, fps=fps_t, window_frames=p.closure_window,
+                                 progress=progress.sub(0.55, 0.7, "enforcing closures"))
+    partial = MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
+                           events, enforcement, None)
+    retrieval = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
+                           progress.sub(0.7, 1.0, "retrieving target frames"))
+    return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
+                        events, enforcement, retrieval)
