@@ -176,3 +176,18 @@ def test_track_clip_sees_every_decoded_frame(testdata, tracked, name):
     clip = tracked(name)
     assert clip.n_frames == plain.n_frames
     np.testing.assert_allclose(clip.raw_landmarks, plain.raw_landmarks, atol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["grid_bbaf2n.mpg", "sadtalker_WDA_KatieHill_000.mp4"])
+def test_both_camera_models_reproject_the_canonical_mesh(tracked, name):
+    from vdub_studio.capture.camera import project_pose, project_tracker
+
+    track = tracked(name)
+    mesh = canonical_mesh(face_landmarker_path())
+    v = track.valid
+    face_px = np.median(np.ptp(track.landmarks[v, :468, 0], axis=1))
+    persp = project_tracker(mesh.vertices, track.transforms[v], track.width, track.height)
+    ortho = project_pose(mesh.vertices, track.rotation[v], track.scale[v], track.translation[v])[..., :2]
+    for proj in (persp, ortho):
+        err = np.linalg.norm(proj - track.landmarks[v, :468, :2], axis=-1).mean()
+        assert err < 0.05 * face_px  # the neutral mesh lands on the face (expression aside)

@@ -6,6 +6,7 @@ Public API
 - :func:`canonical_mesh` -> :class:`CanonicalMesh`: topology, UVs and Procrustes basis.
 - :func:`track_faces`, :func:`track_clip` -> :class:`~vdub_studio.core.performance.FaceTrack`.
 - :class:`TemporalFilter`: the zero-lag smoother used by the stage.
+- :mod:`vdub_studio.capture.camera`: the pose (scaled orthographic) and tracker (perspective) cameras.
 """
 
 from vdub_studio.capture.canonical import CanonicalMesh, canonical_mesh
