@@ -44,12 +44,13 @@ def write_clip(
     crf: int = 12,
     gop: int | None = None,
     preset: str = "ultrafast",
+    audio_offset: float = 0.0,
 ) -> Path:
     """Encode a clip with PyAV.
 
     ``pts_ms`` gives frame timestamps in milliseconds (a variable frame rate); otherwise
     ``n`` frames at ``fps``. ``audio = (rate, channels, seconds)`` adds a 440 Hz tone
-    (a 660 Hz one on a second track).
+    (a 660 Hz one on a second track), starting ``audio_offset`` seconds after the video.
     """
     frame_fn = frame_fn or (lambda k: gradient(width, height, k))
     with av.open(str(path), "w") as c:
@@ -85,7 +86,8 @@ def write_clip(
             tone = (0.5 * np.sin(2 * np.pi * (440 + 220 * j) * t)).astype(np.float32)
             data = np.repeat(tone[None, :], ch, axis=0)
             frame = av.AudioFrame.from_ndarray(np.ascontiguousarray(data), format="fltp", layout=a.layout.name)
-            frame.sample_rate, frame.pts = rate, 0
+            frame.sample_rate, frame.pts = rate, round(audio_offset * rate)
+            frame.time_base = Fraction(1, rate)
             for p in a.encode(frame):
                 c.mux(p)
             for p in a.encode():

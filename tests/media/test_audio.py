@@ -7,7 +7,7 @@ import pytest
 
 from tests.media.conftest import write_wav
 from vdub_studio.core.errors import MediaError
-from vdub_studio.media import AudioSource, as_audio_source, read_audio, resample_samples
+from vdub_studio.media import AudioSource, as_audio_source, probe, read_audio, resample_samples
 
 
 def _peak_hz(x: np.ndarray, rate: int) -> float:
@@ -101,3 +101,17 @@ def test_audio_source_forms(clips, tmp_path):
     src = AudioSource.from_samples(data, 100)
     data[:] = 0
     assert src.samples.sum() == 4  # copied
+
+
+@pytest.mark.parametrize("ext", ["mkv", "mp4"])
+def test_audio_aligned_to_first_video_frame(tmp_path, ext):
+    from tests.media.conftest import write_clip
+
+    clip = write_clip(tmp_path / f"late.{ext}", n=25, audio=(16000, 1, 0.5), audio_offset=0.2)
+    info = probe(clip)
+    assert info.audio[0].start_time > info.start_time + 0.1
+    samples, rate = read_audio(clip)
+    onset = int(np.flatnonzero(np.abs(samples) > 0.05)[0])
+    assert onset == pytest.approx(0.2 * rate, abs=rate // 500)  # within 2 ms
+    raw, _ = read_audio(clip, align=False)
+    assert int(np.flatnonzero(np.abs(raw) > 0.05)[0]) < onset - rate // 20

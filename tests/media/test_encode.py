@@ -248,3 +248,27 @@ def test_audio_source_samples_stereo(tmp_path, need_ffmpeg):
     samples, rate = read_audio(out, rate=None, mono=False)
     assert samples.shape == (16000, 2)
     np.testing.assert_allclose(samples, stereo, atol=1e-4)
+
+
+def test_passthrough_keeps_a_late_audio_start(tmp_path):
+    clip = write_clip(tmp_path / "late.mkv", n=25, audio=(16000, 1, 0.5), audio_offset=0.2)
+    out = transcode_passthrough(clip, tmp_path / "out.mp4")
+    samples, rate = read_audio(out)
+    assert int(np.flatnonzero(np.abs(samples) > 0.05)[0]) == pytest.approx(0.2 * rate, abs=rate // 500)
+
+
+@pytest.mark.parametrize("name", ["col.mp4", "col.mov"])
+def test_saturated_colours_round_trip(tmp_path, name, need_ffmpeg):
+    colours = [(255, 0, 0), (0, 255, 0), (0, 0, 255), (255, 255, 0), (128, 128, 128), (20, 200, 90)]
+    img = np.zeros((64, 96, 3), np.uint8)
+    for i, c in enumerate(colours):
+        img[:, 16 * i : 16 * i + 16] = c
+    out = tmp_path / name
+    with VideoWriter(out, fps=25, width=96, height=64, crf=0) as w:
+        for _ in range(2):
+            w.write(img)
+    v = _video_stream(ffprobe(out))
+    assert v.get("color_space") == "bt709" and v.get("color_range") == "tv"
+    (_, rgb), *_ = iter_frames(out)
+    centres = rgb[32, 8::16].astype(int)
+    np.testing.assert_allclose(centres, np.array(colours), atol=3)

@@ -1,8 +1,9 @@
 """Reading audio tracks (of videos or of plain audio files), resampled with PyAV.
 
-Samples are ``float32`` in ``[-1, 1]``. They start at the first decoded sample of the
-stream; :attr:`AudioStreamInfo.start_time` minus :attr:`MediaInfo.start_time` is where
-that sample lies relative to the first video frame (0 for ordinary files).
+Samples are ``float32`` in ``[-1, 1]``. By default the audio of a video is aligned to
+its first video frame (sample 0 is shown with frame 0), whatever the two streams' start
+times in the container; plain audio files start at their first sample. AAC tracks may end
+with up to 1024 samples of encoder padding that decoders do not trim.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from vdub_studio.core.errors import MediaError
 from vdub_studio.media._container import open_input
+from vdub_studio.media.probe import probe
 
 _LAYOUTS = {1: "mono", 2: "stereo"}
 
@@ -39,17 +41,24 @@ class AudioSource:
         Samples in ``[-1, 1]``.
     rate : int or None
         Sample rate of ``samples``.
+    align : bool
+        For a file: start at its first video frame (see :func:`read_audio`).
     """
 
     path: Path | None = None
     stream: int | None = None
     samples: np.ndarray | None = None
     rate: int | None = None
+    align: bool = True
 
     @classmethod
-    def from_file(cls, path: str | os.PathLike, stream: int | None = None) -> "AudioSource":
-        """The audio track ``stream`` (default: the first) of ``path``."""
-        return cls(path=Path(path), stream=stream)
+    def from_file(cls, path: str | os.PathLike, stream: int | None = None, *, align: bool = True) -> "AudioSource":
+        """The audio track ``stream`` (default: the first) of ``path``.
+
+        With ``align`` the audio starts at the file's first video frame, as in
+        :func:`read_audio`.
+        """
+        return cls(path=Path(path), stream=stream, align=align)
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, rate: int) -> "AudioSource":
@@ -97,7 +106,8 @@ class AudioSource:
         if self.samples is not None:
             yield resample_samples(self.samples, self.rate, rate or self.rate, channels or self.channels)
         else:
-            yield from iter_audio(self.path, rate=rate, channels=channels, stream=self.stream)
+            start = video_start(self.path) if self.align else None
+            yield from iter_audio(self.path, rate=rate, channels=channels, stream=self.stream, start=start)
 
 
 AudioLike = AudioSource | str | os.PathLike | tuple
@@ -158,6 +168,16 @@ def resample_samples(samples: np.ndarray, rate: int, out_rate: int, channels: in
     return np.concatenate(out) if out else np.zeros((0, channels), np.float32)
 
 
+def video_start(path: str | os.PathLike) -> float | None:
+    """Time of the first video frame of ``path`` on its clock, or ``None`` if it has no video."""
+    try:
+        return probe(path).start_time
+    except MediaError as exc:
+        if "no video stream" in str(exc):
+            return None
+        raise
+
+
 def _pick_stream(container, path, stream: int | None) -> av.audio.stream.AudioStream:
     streams = container.streams.audio
     if not streams:
@@ -174,6 +194,7 @@ def iter_audio(
     rate: int | None = None,
     channels: int | None = None,
     stream: int | None = None,
+    start: float | None = None,
 ) -> Iterator[np.ndarray]:
     """Decode an audio track as it streams, in ``float32`` chunks of shape ``(n, channels)``.
 
@@ -187,6 +208,10 @@ def iter_audio(
         Output channel count (1 = mono downmix); ``None`` keeps the track's.
     stream : int, optional
         Position among the audio streams; ``None`` = the first.
+    start : float, optional
+        Time on the file's clock (seconds) that the first output sample stands for:
+        audio that starts later is preceded by silence, audio before it is dropped.
+        ``None``: the first decoded sample comes first.
 
     Raises
     ------
@@ -210,10 +235,29 @@ def iter_audio(
                 arr = out.to_ndarray().reshape(-1, n_in)
                 yield arr if out_ch == n_in else resample_samples(arr, 1, 1, out_ch)
 
+        out_rate = int(rate) if rate else int(st.rate)
+        skip = None  # samples to drop (> 0) or silence to insert (< 0), fixed at the first frame
+
+        def aligned(chunks: Iterator[np.ndarray]) -> Iterator[np.ndarray]:
+            nonlocal skip
+            for arr in chunks:
+                if skip and skip > 0:
+                    cut = min(skip, len(arr))
+                    arr, skip = arr[cut:], skip - cut
+                if len(arr):
+                    yield arr
+
         try:
             for frame in container.decode(st):
-                yield from convert(resampler.resample(frame))
-            yield from convert(resampler.resample(None))
+                if skip is None:
+                    skip = 0
+                    if start is not None:
+                        first = frame.time if frame.time is not None else float(st.start_time or 0) * float(st.time_base)
+                        skip = round((start - first) * out_rate)
+                        if skip < 0:
+                            yield np.zeros((-skip, out_ch), np.float32)
+                yield from aligned(convert(resampler.resample(frame)))
+            yield from aligned(convert(resampler.resample(None)))
         except av.FFmpegError as exc:
             raise MediaError(f"Cannot decode the audio of {Path(path)}: {exc.strerror or exc}.") from None
     finally:
@@ -226,6 +270,7 @@ def read_audio(
     rate: int | None = 16000,
     mono: bool = True,
     stream: int | None = None,
+    align: bool = True,
 ) -> tuple[np.ndarray, int]:
     """Read a whole audio track, resampled.
 
@@ -240,6 +285,11 @@ def read_audio(
         Mix down to one channel.
     stream : int, optional
         Position among the file's audio streams; ``None`` = the first.
+    align : bool
+        Put sample 0 at the first video frame of the file (silence is inserted when the
+        audio starts later, audio before the first frame is dropped), so that audio
+        time ``i / rate`` and video time ``t / fps`` share one origin. Files without
+        video, and ``align=False``, start at the track's first sample.
 
     Returns
     -------
@@ -266,7 +316,8 @@ def read_audio(
         st = _pick_stream(container, path, stream)
         out_rate = int(rate) if rate else int(st.rate)
         n_ch = 1 if mono else int(st.channels or 1)
-    chunks = list(iter_audio(path, rate=out_rate, channels=n_ch, stream=stream))
+    start = video_start(path) if align else None
+    chunks = list(iter_audio(path, rate=out_rate, channels=n_ch, stream=stream, start=start))
     samples = np.concatenate(chunks) if chunks else np.zeros((0, n_ch), np.float32)
     # clipped: resampling a track that was already at full scale overshoots a little
     samples = np.clip(np.ascontiguousarray(samples, dtype=np.float32), -1.0, 1.0)

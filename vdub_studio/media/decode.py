@@ -45,7 +45,13 @@ def frame_to_rgb(frame: av.VideoFrame, rotation: int = 0) -> np.ndarray:
     ndarray of uint8, shape (height, width, 3)
         A new array that owns its rows (never a padded view).
     """
-    arr = frame.to_ndarray(format="rgb24")
+    if frame.format.components[0].bits > 8:
+        # high bit depth (ProRes, 10-bit H.264/HEVC): swscale's direct path to rgb24 is
+        # biased by about -2 levels; going through rgb48 and rounding is not
+        wide = frame.to_ndarray(format="rgb48le").astype(np.uint32)
+        arr = ((wide * 255 + 32767) // 65535).astype(np.uint8)
+    else:
+        arr = frame.to_ndarray(format="rgb24")
     if rotation % 360:
         arr = np.rot90(arr, k=(rotation // 90) % 4)
     return np.ascontiguousarray(arr) if not arr.flags.c_contiguous else arr

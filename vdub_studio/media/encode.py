@@ -31,6 +31,7 @@ from pathlib import Path
 
 import av
 import numpy as np
+from av.video.reformatter import ColorRange, Colorspace
 
 from vdub_studio.core.atomic import atomic_path
 from vdub_studio.core.errors import MediaError
@@ -251,6 +252,10 @@ class VideoWriter:
             vs.pix_fmt = "yuv422p10le"
             vs.options = {"profile": "3", "vendor": "apl0"}  # 422 HQ
         vs.width, vs.height = w, h
+        # RGB is converted with the BT.709 matrix to limited range, and tagged so
+        cc = vs.codec_context
+        cc.colorspace, cc.color_primaries, cc.color_trc, cc.color_range = 1, 1, 1, ColorRange.MPEG
+        self._pix_fmt = vs.pix_fmt
         vs.time_base = 1 / self.fps
         vs.codec_context.time_base = 1 / self.fps
         vs.codec_context.thread_count = threads
@@ -300,7 +305,9 @@ class VideoWriter:
         else:
             if self.width % 2 or self.height % 2:
                 rgb = np.pad(rgb, ((0, self.height % 2), (0, self.width % 2), (0, 0)), mode="edge")
-            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24").reformat(
+                format=self._pix_fmt, dst_colorspace=Colorspace.ITU709, dst_color_range=ColorRange.MPEG
+            )
             frame.pts = i
             frame.time_base = self._video.codec_context.time_base
             for packet in self._video.encode(frame):
