@@ -7,7 +7,9 @@ with the boundary of the matching aligned phone (sequences matched by edit
 distance). Figures are absolute errors in milliseconds: the median and 95th
 percentile over the boundaries of /p b m/ (the lip closures), over /f v/, and over
 all phones; per-file figures; and the same before the acoustic refinement step
-(``raw_*``), so that its effect is measured.
+(``raw_*``), so that its effect is measured. ``recognition_bilabial_recall`` and
+``_precision`` say how often phone recognition *without* the script finds the
+reference /p b m/ (within 50 ms), beside the same figures for the alignment.
 """
 
 from __future__ import annotations
@@ -223,6 +225,19 @@ def _evaluate(al_phones, al_words, case) -> dict:
     return res
 
 
+def _detection(ref_units: list[RefPhone], hyp, tolerance: float = 0.05) -> tuple[int, int, int]:
+    """(reference bilabials found, reference bilabials, hypothesised bilabials that match one)."""
+    ref = [(u.start, u.end) for u in ref_units if BILABIALS & set(u.labels)]
+    got = [(p.start, p.end) for p in hyp if p.label in BILABIALS]
+
+    def near(a, b):
+        return a[0] - tolerance < b[1] and b[0] - tolerance < a[1]
+
+    found = sum(1 for r in ref if any(near(r, g) for g in got))
+    correct = sum(1 for g in got if any(near(g, r) for r in ref))
+    return found, len(ref), correct
+
+
 def run(*, testdata: Path, progress: Progress | None = None) -> dict:
     """Measure boundary errors on all reference files; returns JSON-ready figures."""
     progress = progress or null_progress()
@@ -231,6 +246,7 @@ def run(*, testdata: Path, progress: Progress | None = None) -> dict:
     all_cases = cases(testdata)
     seconds = 0.0
     audio_seconds = 0.0
+    det = {"alignment": [0, 0, 0, 0], "recognition": [0, 0, 0, 0]}
     for k, case in enumerate(all_cases):
         progress.update(k, len(all_cases), f"aligning {case['name']}")
         samples, rate = read_audio(case["audio"])
@@ -252,6 +268,15 @@ def run(*, testdata: Path, progress: Progress | None = None) -> dict:
                 if key in ("bilabial", "phone", "word"):
                     entry[f"{prefix}{key}_n"] = st["n"]
         entry["unknown_words"] = dict(raw.unknown_words)
+        if case["phones"] is not None:
+            units = _units(case["phones"])
+            recognised = align_speech(samples, rate, script=None)
+            for tag, phones in (("alignment", refined), ("recognition", recognised.phones)):
+                f, n, c = _detection(units, phones)
+                det[tag][0] += f
+                det[tag][1] += n
+                det[tag][2] += c
+                det[tag][3] += sum(1 for p in phones if p.label in BILABIALS)
         per_file[case["name"]] = entry
     progress.update(1, 1, "done")
     out: dict = {}
@@ -262,6 +287,11 @@ def run(*, testdata: Path, progress: Progress | None = None) -> dict:
             out[f"{prefix}{key}_median_ms"] = st["median_ms"]
             out[f"{prefix}{key}_p95_ms"] = st["p95_ms"]
             out[f"{prefix}{key}_count"] = st["n"]
+    for tag, (found, n_ref, correct, n_hyp) in det.items():
+        out[f"{tag}_bilabial_recall"] = round(found / n_ref, 3) if n_ref else None
+        out[f"{tag}_bilabial_precision"] = round(correct / n_hyp, 3) if n_hyp else None
+    file_medians = [e["bilabial_median_ms"] for e in per_file.values() if e.get("bilabial_median_ms") is not None]
+    out["bilabial_median_of_file_medians_ms"] = round(float(np.median(file_medians)), 1) if file_medians else None
     out["files"] = per_file
     out["align_realtime_factor"] = round(seconds / audio_seconds, 4) if audio_seconds else None
     out["aim_bilabial_median_ms"] = 30.0
