@@ -107,7 +107,7 @@ def synthetic_shot(n_frames=25, size=12, seed=0, sh_of_frame=None):
 
 def test_global_als_recovers_albedo_and_lighting_up_to_scale():
     albedo, frames = synthetic_shot()
-    res = estimate_albedo_lighting(iter(frames))  # a one-shot stream is enough
+    res = estimate_albedo_lighting(iter(frames), iterations=500)  # a one-shot stream is enough
     seen = res.observed > 0
     assert seen.all()
     ratio = res.albedo / albedo

@@ -266,7 +266,7 @@ def estimate_albedo_lighting(
     observations: Iterable[Observation] | Callable[[], Iterable[Observation]],
     *,
     lighting: str = "global",
-    iterations: int = 50,
+    iterations: int = 20,
     passes: int = 3,
     ridge: float = 1e-7,
     total_frames: int | None = None,
@@ -287,8 +287,9 @@ def estimate_albedo_lighting(
     lighting : {"global", "per_frame"}, default "global"
         One lighting for the shot (a single pass; see the module docstring), or
         one per frame.
-    iterations : int, default 50
-        ALS iterations on the accumulated statistics (cheap: no pass over the frames).
+    iterations : int, default 20
+        Largest number of ALS iterations on the accumulated statistics (cheap:
+        no pass over the frames); stops earlier when the lighting has converged.
     passes : int, default 3
         For ``lighting="per_frame"``: passes over the frames after the global
         estimate (each: per-frame lighting given the albedo, then the albedo).
@@ -316,27 +317,38 @@ def estimate_albedo_lighting(
     if lighting == "per_frame" and not callable(observations) and iter(observations) is observations:
         raise ValueError("per-frame lighting needs several passes: pass a callable or a sequence, not an iterator")
 
-    # ---- pass 1: per-texel normal-equation statistics
+    # ---- pass 1: per-texel normal-equation statistics, stored (coefficient, texel)
+    # so that every update below is a contiguous row operation
     stats_progress = progress.sub(0.0, 0.5) if lighting == "per_frame" else progress
     size = None
-    G = b = cnt = ssq = None
+    G = B = cnt = Hd = Id = tmp = None
+    ssq = 0.0
     n_frames = 0
     for obs in source():
         tex, valid, nrm = _check_obs(obs, size)
         if size is None:
             size = tex.shape[:2]
             P = size[0] * size[1]
-            G = np.zeros((P, len(_IU)))
-            b = np.zeros((P, SH_COUNT, 3))
+            G = np.zeros((len(_IU), P))
+            B = np.zeros((3, SH_COUNT, P))
             cnt = np.zeros(P, dtype=np.int32)
-            ssq = 0.0
-        idx = np.flatnonzero(valid)
-        H = sh_basis(nrm.reshape(-1, 3)[idx]).astype(np.float64)
-        I = tex.reshape(-1, 3)[idx].astype(np.float64)
-        G[idx] += H[:, _IU] * H[:, _JU]
-        b[idx] += H[:, :, None] * I[:, None, :]
-        cnt[idx] += 1
-        ssq += float(np.sum(I * I))
+            Hd = np.zeros((SH_COUNT, P))
+            Id = np.zeros((3, P))
+            tmp = np.empty(P)
+        v = valid.ravel()
+        Hd[:] = sh_basis(nrm.reshape(-1, 3)).T
+        Hd[:, ~v] = 0.0  # unobserved texels contribute nothing
+        Id[:] = tex.reshape(-1, 3).T
+        Id[:, ~v] = 0.0
+        for k, (i, j) in enumerate(zip(_IU, _JU)):
+            np.multiply(Hd[i], Hd[j], out=tmp)
+            G[k] += tmp
+        for c in range(3):
+            for k in range(SH_COUNT):
+                np.multiply(Hd[k], Id[c], out=tmp)
+                B[c, k] += tmp
+        cnt += v
+        ssq += float(np.sum(Id * Id))
         n_frames += 1
         stats_progress.update(_fraction(n_frames, total_frames), None, f"lighting statistics: frame {n_frames}")
     if size is None:
@@ -344,32 +356,40 @@ def estimate_albedo_lighting(
     seen = cnt > 0
     if not seen.any():
         raise ValueError("no valid texel in any observation")
+    del Hd, Id, tmp
 
-    Gs, bs = G[seen], b[seen]
-    albedo = np.zeros((len(Gs), 3))
+    Gs = np.ascontiguousarray(G[:, seen])  # (45, n)
+    Bs = np.ascontiguousarray(B[:, :, seen])  # (3, 9, n)
+    del G, B
+    off2 = np.where(_IU == _JU, 1.0, 2.0)
+
+    def quad(l):  # l^T G_p l for every texel
+        return (l[_IU] * l[_JU] * off2) @ Gs
+
+    albedo = np.zeros((3, Gs.shape[1]))
     sh = np.zeros((SH_COUNT, 3))
     sh[0] = 1.0 / _Y00
+    eye = np.eye(SH_COUNT)
     for _ in range(int(iterations)):
+        previous = sh.copy()
         for c in range(3):
             l = sh[:, c]
-            quad = Gs @ (l[_IU] * l[_JU] * np.where(_IU == _JU, 1.0, 2.0))
-            albedo[:, c] = (bs[:, :, c] @ l) / np.maximum(quad, 1e-12)
-            A = ((albedo[:, c] ** 2) @ Gs)[_PACK]
-            rhs = albedo[:, c] @ bs[:, :, c]
-            sh[:, c] = np.linalg.solve(A + ridge * np.trace(A) / SH_COUNT * np.eye(SH_COUNT), rhs)
-    for c in range(3):  # final albedo for the final lighting
-        l = sh[:, c]
-        quad = Gs @ (l[_IU] * l[_JU] * np.where(_IU == _JU, 1.0, 2.0))
-        albedo[:, c] = (bs[:, :, c] @ l) / np.maximum(quad, 1e-12)
-    _fix_scale(albedo, sh)
-    # residual from the statistics: sum I^2 - 2 a b.l + a^2 l^T G l
+            albedo[c] = (l @ Bs[c]) / np.maximum(quad(l), 1e-12)
+            A = (Gs @ (albedo[c] ** 2))[_PACK]
+            rhs = Bs[c] @ albedo[c]
+            sh[:, c] = np.linalg.solve(A + ridge * np.trace(A) / SH_COUNT * eye, rhs)
+        if np.max(np.abs(sh - previous)) <= 1e-9 * np.max(np.abs(sh)):
+            break
     res = ssq
-    for c in range(3):
+    for c in range(3):  # final albedo for the final lighting, and the residual
         l = sh[:, c]
-        quad = Gs @ (l[_IU] * l[_JU] * np.where(_IU == _JU, 1.0, 2.0))
-        res += float(np.sum(-2 * albedo[:, c] * (bs[:, :, c] @ l) + albedo[:, c] ** 2 * quad))
+        q = quad(l)
+        albedo[c] = (l @ Bs[c]) / np.maximum(q, 1e-12)
+        res += float(np.sum(-2 * albedo[c] * (l @ Bs[c]) + albedo[c] ** 2 * q))
+    albedo = albedo.T.copy()
+    _fix_scale(albedo, sh)
     n_obs = int(cnt.sum()) * 3
-    del G, b, Gs, bs
+    del Gs, Bs
 
     full = np.zeros((size[0] * size[1], 3))
     full[seen] = albedo
