@@ -1,0 +1,180 @@
+"""Quality figures of a dub (DESIGN.md section 4), computed on the composite.
+
+The composite is re-tracked with the same tracker as the input, and its
+mouth is measured the same way as the synthesised mesh: the inner-lip gap as a
+fraction of the mouth width (:func:`vdub_studio.synthesis.lips.inner_lip_gap`).
+Every figure is also computed for the untouched target under the same dubbed
+audio, so that each number has its baseline beside it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from vdub_studio.core.events import EventKind, LipEvent
+from vdub_studio.core.performance import FaceTrack
+
+#: A closure "hits" when the re-tracked gap falls to this fraction of the mouth width.
+#: MediaPipe rarely reports an exact zero for closed lips; 5 % of the mouth width is
+#: about 2.5 px on a 50 px mouth and separates closed from speaking mouths on the test clips.
+HIT_GAP = 0.05
+
+
+def mouth_opening(track: FaceTrack) -> np.ndarray:
+    """Inner-lip gap per frame over mouth width, NaN where the track is invalid.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vdub_studio.synthesis.lips import GAP_PAIRS
+    >>> v = np.zeros((1, 468, 3)); v[0, 291, 0] = 5.0
+    >>> for up, lo in GAP_PAIRS: v[0, up, 1] = 1.0
+    >>> float(np.round(opening_of_vertices(v)[0], 3))
+    0.2
+    """
+    gap = opening_of_vertices(np.asarray(track.canonical, dtype=np.float64))
+    gap[~np.asarray(track.valid, dtype=bool)] = np.nan
+    return gap
+
+
+def opening_of_vertices(vertices: np.ndarray) -> np.ndarray:
+    """Inner-lip gap over mouth width of canonical vertices, shape (f,)."""
+    from vdub_studio.synthesis.lips import inner_lip_gap
+
+    return np.asarray(inner_lip_gap(vertices), dtype=np.float64).reshape(-1)
+
+
+def event_frames(event: LipEvent, fps: float, n_frames: int) -> np.ndarray:
+    """Frames whose centre lies inside ``event`` (at least the frame nearest its middle)."""
+    centres = (np.arange(n_frames) + 0.5) / fps
+    inside = np.flatnonzero((centres >= event.start) & (centres < event.end))
+    if inside.size == 0:
+        inside = np.array([min(max(int((event.start + event.end) / 2 * fps), 0), n_frames - 1)])
+    return inside
+
+
+def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float, *,
+                     threshold: float = HIT_GAP, tolerance: int = 1) -> tuple[float, list[bool]]:
+    """Fraction of bilabial events in which the mouth closes.
+
+    Parameters
+    ----------
+    opening : ndarray, shape (f,)
+        Gap over mouth width per frame (NaN: unknown).
+    events : iterable of LipEvent
+        Only bilabial events count.
+    fps : float
+    threshold : float
+        Gap below which the lips count as closed.
+    tolerance : int
+        Frames of slack on each side of an event.
+
+    Returns
+    -------
+    rate : float
+        NaN when there is no bilabial event.
+    hits : list of bool
+
+    Examples
+    --------
+    >>> from vdub_studio.core.events import LipEvent
+    >>> gap = np.array([0.3, 0.3, 0.01, 0.3, 0.3, 0.3, 0.3, 0.3])
+    >>> closure_hit_rate(gap, [LipEvent(0.08, 0.12), LipEvent(0.22, 0.26)], fps=25.0, tolerance=0)
+    (0.5, [True, False])
+    """
+    n = len(opening)
+    hits = []
+    for e in events:
+        if e.kind != EventKind.BILABIAL:
+            continue
+        fr = event_frames(e, fps, n)
+        lo, hi = max(fr[0] - tolerance, 0), min(fr[-1] + tolerance + 1, n)
+        seg = opening[lo:hi]
+        hits.append(bool(np.any(np.isfinite(seg)) and np.nanmin(seg) <= threshold))
+    return (float(np.mean(hits)) if hits else float("nan")), hits
+
+
+def correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson correlation over the frames where both curves are known (NaN if undefined)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    m = min(len(a), len(b))
+    a, b = a[:m], b[:m]
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3 or np.std(a[ok]) == 0 or np.std(b[ok]) == 0:
+        return float("nan")
+    return float(np.corrcoef(a[ok], b[ok])[0, 1])
+
+
+def silences(samples: np.ndarray, rate: int, *, min_s: float = 0.3, level: float = 0.15) -> list[tuple[float, float]]:
+    """Stretches of at least ``min_s`` seconds where the voice-activity envelope stays below ``level``."""
+    from vdub_studio.synthesis.timeline import voice_activity
+
+    hop = 0.01
+    env = voice_activity(samples, rate, hop_s=hop)
+    quiet = env < level
+    out, start = [], None
+    for i, q in enumerate(np.append(quiet, False)):
+        if q and start is None:
+            start = i
+        elif not q and start is not None:
+            if (i - start) * hop >= min_s:
+                out.append((start * hop, i * hop))
+            start = None
+    return out
+
+
+def silence_motion(opening: np.ndarray, intervals: Sequence[tuple[float, float]], fps: float) -> float:
+    """Mean frame-to-frame change of the mouth opening inside silences (lower is stiller)."""
+    steps = []
+    for s, e in intervals:
+        a, b = int(np.ceil(s * fps)), int(np.floor(e * fps))
+        seg = opening[a:b]
+        d = np.abs(np.diff(seg))
+        steps.extend(d[np.isfinite(d)].tolist())
+    return float(np.mean(steps)) if steps else float("nan")
+
+
+def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Peak signal-to-noise ratio in dB of two uint8 images, inside ``mask`` if given.
+
+    Examples
+    --------
+    >>> x = np.zeros((4, 4, 3), np.uint8); y = x.copy(); y[0, 0, 0] = 255
+    >>> round(psnr(x, y), 2)
+    16.81
+    """
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    if mask is not None:
+        m = np.asarray(mask, bool)
+        a, b = a[m], b[m]
+    mse = float(np.mean((a - b) ** 2)) if a.size else 0.0
+    return float("inf") if mse == 0 else float(10 * np.log10(255.0 ** 2 / mse))
+
+
+class FlickerMeter:
+    """Mean absolute frame-to-frame change inside a box, accumulated frame by frame."""
+
+    def __init__(self) -> None:
+        self._prev: np.ndarray | None = None
+        self.total = 0.0
+        self.count = 0
+
+    def add(self, frame: np.ndarray, box: tuple[int, int, int, int] | None) -> None:
+        """Add ``frame``; ``box`` is ``(x0, y0, x1, y1)`` of the mouth region (None: skip)."""
+        if box is None:
+            self._prev = None
+            return
+        x0, y0, x1, y1 = box
+        crop = np.asarray(frame[y0:y1, x0:x1], np.float32)
+        if self._prev is not None and self._prev.shape == crop.shape:
+            self.total += float(np.mean(np.abs(crop - self._prev)))
+            self.count += 1
+        self._prev = crop
+
+    @property
+    def value(self) -> float:
+        """Mean absolute change per pixel and frame (NaN before two frames)."""
+        return self.total / self.count if self.count else float("nan")
