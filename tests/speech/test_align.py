@@ -9,7 +9,16 @@ from vdub_studio.speech.align import SpeechAlignment
 
 
 def _noise(seconds=1.0, rate=16000):
-    return (np.random.default_rng(1).normal(0, 0.1, int(seconds * rate))).astype(np.float32)
+    """Noise modulated at a syllable rate (4 Hz): speech-like in its level."""
+    t = np.arange(int(seconds * rate)) / rate
+    env = 0.5 * (1 - np.cos(2 * np.pi * 4 * t))
+    return (np.random.default_rng(1).normal(0, 0.1, t.size) * env).astype(np.float32)
+
+
+def test_steady_noise_is_not_speech():
+    x = np.random.default_rng(1).normal(0, 0.1, 32000).astype(np.float32)
+    with pytest.raises(SpeechError, match="no speech"):
+        align_speech(x, 16000, script="hello")
 
 
 def test_empty_track():

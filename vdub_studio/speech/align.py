@@ -30,6 +30,8 @@ FRAME = 0.01
 MIN_DURATION = 0.2
 #: Peak amplitude (of full scale) below which a track counts as silent.
 SILENCE_PEAK = 1e-3
+#: Smallest spread of frame levels (dB) that speech shows; steady noise stays below it.
+MIN_LEVEL_RANGE_DB = 4.0
 
 _SILENCE_LABELS = frozenset({"SIL", "<sil>", "<s>", "</s>", "+NSN+", "+SPN+", "[NOISE]"})
 
@@ -131,7 +133,19 @@ def _check_samples(samples, rate) -> tuple[np.ndarray, int]:
         )
     if float(np.max(np.abs(x))) < SILENCE_PEAK:
         raise SpeechError("the audio track is silent: no speech was found to analyse")
+    if _level_range_db(x, rate_i) < MIN_LEVEL_RANGE_DB:
+        raise SpeechError(
+            "the audio track holds no speech: its level is steady, as of noise or hum, with no syllables"
+        )
     return x, rate_i
+
+
+def _level_range_db(x: np.ndarray, rate: int) -> float:
+    """Spread (95th minus 10th percentile, dB) of the 20 ms frame levels."""
+    n = max(1, int(0.02 * rate))
+    frames = x[: (x.size // n) * n].reshape(-1, n) if x.size >= n else x.reshape(1, -1)
+    level = 10.0 * np.log10(np.mean(frames.astype(np.float64) ** 2, axis=1) + 1e-12)
+    return float(np.percentile(level, 95) - np.percentile(level, 10))
 
 
 def to_model_rate(samples: np.ndarray, rate: int) -> np.ndarray:
@@ -309,8 +323,8 @@ def align_speech(
     Raises
     ------
     SpeechError
-        If the audio is empty, silent or too short, if the script is empty, or if a word
-        has no pronunciation (the message names it).
+        If the audio is empty, silent, steady noise or too short, if the script is empty,
+        or if a word has no pronunciation (the message names it).
 
     Examples
     --------
