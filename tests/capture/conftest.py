@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from capture_synth import make_mesh
+from tests.capture.capture_synth import make_mesh
 
 from vdub_studio.capture.canonical import CanonicalMesh
 

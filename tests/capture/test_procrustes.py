@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from capture_synth import rotation
+from tests.capture.capture_synth import rotation
 from vdub_studio.capture.procrustes import fit_similarity
 
 

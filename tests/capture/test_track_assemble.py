@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from capture_synth import FLIP, pose_face, rotation
+from tests.capture.capture_synth import FLIP, pose_face, rotation
 
 from vdub_studio.capture.landmarker import Detections
 from vdub_studio.capture.temporal import TemporalFilter
