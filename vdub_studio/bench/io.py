@@ -39,7 +39,7 @@ import av
 from vdub_studio.core.errors import MediaError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.media import iter_frames, probe, transcode_passthrough
-from vdub_studio.media.probe import _probe_cached
+from vdub_studio.media.probe import clear_probe_cache
 
 CLIPS = (
     "grid_bbaf2n.mpg",
@@ -65,7 +65,7 @@ def _ffmpeg_seconds(args: list[str]) -> float:
 
 
 def _ours_decode(clip: Path, threads: int) -> float:
-    _probe_cached.cache_clear()
+    clear_probe_cache()
     t0 = time.perf_counter()
     for _ in iter_frames(clip, threads=threads):
         pass
@@ -73,7 +73,7 @@ def _ours_decode(clip: Path, threads: int) -> float:
 
 
 def _ours_encode(clip: Path, out: Path, threads: int) -> float:
-    _probe_cached.cache_clear()
+    clear_probe_cache()
     t0 = time.perf_counter()
     transcode_passthrough(clip, out, crf=18, preset="medium", threads=threads)
     return time.perf_counter() - t0

@@ -226,14 +226,19 @@ def iter_audio(
         if out_ch < 1:
             raise ValueError(f"channels must be >= 1, got {channels}")
         # resample in the track's own layout, then mix channels by plain averaging
-        # (swresample's downmix weights 1/sqrt(2) per channel and would exceed [-1, 1])
-        layout = st.layout.name if st.layout and st.layout.nb_channels == n_in else _LAYOUTS.get(n_in)
+        # (swresample's downmix weights 1/sqrt(2) per channel and would exceed [-1, 1]);
+        # surround to stereo uses swresample's standard downmix, which keeps the centre
+        if out_ch == 2 and n_in > 2:
+            layout, n_res = "stereo", 2
+        else:
+            layout = st.layout.name if st.layout and st.layout.nb_channels == n_in else _LAYOUTS.get(n_in)
+            n_res = n_in
         resampler = av.AudioResampler(format="flt", layout=layout, rate=int(rate) if rate else None)
 
         def convert(frames: list[av.AudioFrame]) -> Iterator[np.ndarray]:
             for out in frames:
-                arr = out.to_ndarray().reshape(-1, n_in)
-                yield arr if out_ch == n_in else resample_samples(arr, 1, 1, out_ch)
+                arr = out.to_ndarray().reshape(-1, n_res)
+                yield arr if out_ch == n_res else resample_samples(arr, 1, 1, out_ch)
 
         out_rate = int(rate) if rate else int(st.rate)
         skip = None  # samples to drop (> 0) or silence to insert (< 0), fixed at the first frame

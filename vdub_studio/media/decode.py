@@ -66,6 +66,7 @@ class _SourceDecoder:
         self._container = open_input(path)
         self._stream = video_stream(self._container, path)
         set_threads(self._stream, threads)
+        self._keys = np.flatnonzero(index.keyframe)  # keyframe indices, sorted
         self._frames: Iterator[av.VideoFrame] | None = None
         self._last = -1  # index of the last frame returned by the current pass, -1 before any
 
@@ -73,10 +74,13 @@ class _SourceDecoder:
         self._frames = None
         self._container.close()
 
+    def _key_at_or_before(self, k: int) -> int:
+        i = int(np.searchsorted(self._keys, k, side="right")) - 1
+        return int(self._keys[i]) if i >= 0 else 0
+
     def _restart(self, k: int) -> int:
         """Position the demuxer at the keyframe at or before source frame ``k``; return its index."""
-        keys = np.flatnonzero(self._index.keyframe[: k + 1])
-        j = int(keys[-1]) if keys.size else 0
+        j = self._key_at_or_before(k)
         if j == 0:
             self._container.seek(0)  # the very start: no timestamp arithmetic involved
         else:
@@ -118,8 +122,7 @@ class _SourceDecoder:
         n = self._index.pts.size
         if not 0 <= k < n:
             raise IndexError(f"source frame {k} out of range 0..{n - 1}")
-        keys = np.flatnonzero(self._index.keyframe[: k + 1])
-        key_before = int(keys[-1]) if keys.size else 0
+        key_before = self._key_at_or_before(k)
         if self._frames is None or k <= self._last or (key_before > self._last + 1 and k - self._last > FORWARD_LIMIT):
             return self._seek_and_get(k)
         while (got := self._advance()) is not None:

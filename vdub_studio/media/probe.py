@@ -209,6 +209,11 @@ def video_index(path: str | os.PathLike) -> VideoIndex:
     return _probe_cached(*_file_key(path))[1]
 
 
+def clear_probe_cache() -> None:
+    """Forget every probed file (results are otherwise cached by path, size and mtime)."""
+    _probe_cached.cache_clear()
+
+
 def _file_key(path: str | os.PathLike) -> tuple[str, int, int]:
     p = Path(path)
     try:
