@@ -108,6 +108,7 @@ def test_visual_closures_on_synthetic_track():
     ev = lip_events_from_track(make_track(_gaps(), fps=25.0))
     assert [(round(e.start, 3), round(e.end, 3)) for e in ev] == [(0.8, 0.92), (2.0, 2.08), (2.8, 2.84)]
     for e in ev:
+        assert type(e.start) is float and type(e.end) is float
         assert e.kind is EventKind.BILABIAL and e.source is EventSource.VISUAL
         assert e.status is EventStatus.AUTOMATIC and 0 < e.confidence <= 1
 

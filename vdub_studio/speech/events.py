@@ -160,7 +160,7 @@ def lip_events(
     for kind, start, end, label, conf in merged:
         start, end = _widen(start, end, min_duration, 0.0, max(end_of_audio, end))
         events.append(LipEvent(
-            start=round(start, 4), end=round(end, 4), kind=kind, status=EventStatus.AUTOMATIC,
+            start=round(float(start), 4), end=round(float(end), 4), kind=kind, status=EventStatus.AUTOMATIC,
             strength=_STRENGTH[kind], source=source, label=label, confidence=round(conf, 3),
         ))
     progress.update(1, 1, "lip events found")
@@ -336,7 +336,7 @@ def lip_events_from_track(
         if b - a == 1:
             conf *= 0.8
         events.append(LipEvent(
-            start=round(start, 4), end=round(end, 4), kind=EventKind.BILABIAL,
+            start=round(float(start), 4), end=round(float(end), 4), kind=EventKind.BILABIAL,
             status=EventStatus.AUTOMATIC, strength=1.0, source=EventSource.VISUAL,
             label=label, confidence=round(conf, 3),
         ))
