@@ -7,6 +7,8 @@ import threading
 from fractions import Fraction
 from pathlib import Path
 
+ROOT_DIR = Path(__file__).resolve().parents[2]
+
 # Only the real-window test (run in its own process) uses xcb.
 os.environ["QT_QPA_PLATFORM"] = "offscreen"
 os.environ.pop("QT_QPA_PLATFORM_PLUGIN_PATH", None)

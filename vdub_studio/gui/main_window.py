@@ -68,18 +68,13 @@ class MainWindow(QMainWindow):
                            ("Curves", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
-                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea)):
+                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea)):  # tabbed below
             dock = QDockWidget(name, self)
             dock.setObjectName(f"dock_{name.lower().replace('-', '')}")
             dock.setWidget(self.jobs if name == "Jobs" else QLabel("no project"))
             self.addDockWidget(area, dock)
             self.docks[name] = dock
-        self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
-        self.docks["Timeline"].raise_()
-        self.tabifyDockWidget(self.docks["Inspector"], self.docks["Pre-flight"])
-        self.docks["Inspector"].raise_()
-        self.resizeDocks([self.docks["Timeline"]], [330], Qt.Orientation.Vertical)
-        self.resizeDocks([self.docks["Inspector"]], [340], Qt.Orientation.Horizontal)
+        self._sized = bool(settings.window_state)
 
         self.frame_label = QLabel("")
         self.audio_label = QLabel("")
@@ -99,6 +94,22 @@ class MainWindow(QMainWindow):
         if settings.window_state:
             self.restoreState(QByteArray(settings.window_state))
         self._update_title()
+
+    def showEvent(self, ev) -> None:
+        super().showEvent(ev)
+        if not self._sized:
+            self._sized = True
+            QTimer.singleShot(0, self._default_layout)
+
+    def _default_layout(self) -> None:
+        """First-run layout (tabbed once shown: tabbing a hidden window leaves a stray tab bar)."""
+        self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
+        self.tabifyDockWidget(self.docks["Inspector"], self.docks["Pre-flight"])
+        self.tabifyDockWidget(self.docks["Pre-flight"], self.docks["Jobs"])
+        self.docks["Timeline"].raise_()
+        self.docks["Inspector"].raise_()
+        self.resizeDocks([self.docks["Timeline"]], [max(int(self.height() * 0.4), 300)], Qt.Orientation.Vertical)
+        self.resizeDocks([self.docks["Inspector"]], [min(360, self.width() // 4)], Qt.Orientation.Horizontal)
 
     # ------------------------------------------------------------ actions
     def _action(self, menu, text: str, slot, shortcut=None, *, checkable: bool = False) -> QAction:

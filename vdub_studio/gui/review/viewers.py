@@ -50,6 +50,7 @@ class FrameView(pg.GraphicsLayoutWidget):
         self.vb.addItem(self.landmarks)
         self.badge = pg.TextItem("", color=(255, 255, 255), fill=pg.mkBrush(200, 40, 40, 180), anchor=(0, 0))
         self.vb.addItem(self.badge)
+        self.badge.hide()
         self._shape: tuple[int, ...] | None = None
 
     def set_image(self, img: np.ndarray | None) -> None:
@@ -161,6 +162,7 @@ class ReviewView(QWidget):
         state = self.closure_state(frame)
         comp = self.panels["composite"]
         comp.badge.setText({"": "", EventKind.BILABIAL.value: "CLOSED"}.get(state, state.upper()))
+        comp.badge.setVisible(bool(state))
         pts = None
         track = session_tracks(self.session)["target"]
         if self.show_landmarks and track is not None and frame < track.n_frames and track.valid[frame]:

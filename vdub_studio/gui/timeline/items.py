@@ -130,8 +130,10 @@ class EventItem(IntervalItem):
     def __init__(self, event: LipEvent, on_click: Callable[[str], None]) -> None:
         colour, style, width = STATUS_PENS[event.status]
         pen = pg.mkPen(colour, width=width, style=style)
-        label = event.label or event.kind.value[:3]
-        super().__init__(event.start, event.end, f"{label}\n{event.source.value[:3]}", KIND_COLOURS[event.kind], pen)
+        label = event.label.split(" ")[0] if event.label else event.kind.value[:3]
+        super().__init__(event.start, event.end, f"{label} [{event.source.value[:3]}]", KIND_COLOURS[event.kind], pen)
+        self.setToolTip(f"{event.kind.value}, {event.status.value}, from {event.source.value}"
+                        + (f": {event.label}" if event.label else ""))
         self.event_id = event.id
         self._base = KIND_COLOURS[event.kind]
         self._on_click = on_click

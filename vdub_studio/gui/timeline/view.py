@@ -82,15 +82,17 @@ class TimelineView(QWidget):
 
         self.plots: dict[str, pg.PlotItem] = {}
         for row, (name, height) in enumerate((("waveform", 70), ("spectrogram", 90), ("words", 32),
-                                              ("phones", 32), ("events", 48))):
+                                              ("phones", 32), ("events", 56))):
             vb = TierViewBox()
-            plot = self.graphics.addPlot(row=row, col=0, viewBox=vb)
+            self.graphics.addLabel(name, row=row, col=0, color="#bbb", size="8pt")
+            plot = self.graphics.addPlot(row=row, col=1, viewBox=vb)
             plot.setPreferredHeight(height)
             plot.hideButtons()
             plot.setMenuEnabled(False)
-            plot.getAxis("left").setWidth(70)
-            plot.getAxis("left").setLabel(name)
+            plot.getAxis("left").setWidth(42)
             plot.getAxis("left").setStyle(showValues=name in ("waveform", "spectrogram"))
+            if name not in ("waveform", "spectrogram"):
+                plot.getAxis("left").setTicks([[]])
             plot.showAxis("bottom", name == "events")
             if name not in ("waveform", "spectrogram"):
                 plot.setYRange(0, 1, padding=0)

@@ -1,0 +1,50 @@
+"""The application in a real X window (Xvfb, platform xcb) on the GRID project, with a screenshot."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT_DIR
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_main_window_in_real_x_window(testdata, tmp_path):
+    """Own Xvfb screen (pytest-xvfb's session screen is 800x600 at 16 bits: too small to judge a window)."""
+    from pyvirtualdisplay import Display
+
+    from vdub_studio.core.project import Project
+
+    video = testdata / "video"
+    target, dubber = video / "grid_bbaf2n.mpg", video / "grid_pwij3p.mpg"
+    if not (target.is_file() and dubber.is_file()):
+        pytest.skip("GRID clips missing")
+    if shutil.which("import") is None:
+        pytest.skip("imagemagick's import is not installed")
+    folder = tmp_path / "grid.vdub"
+    Project.create(folder, target, dubber, script="place white in j three please")
+    shot, root = tmp_path / "window.png", tmp_path / "root.png"
+    with Display(backend="xvfb", size=(1600, 1000), color_depth=24, manage_global_env=False) as disp:
+        env = dict(os.environ, QT_QPA_PLATFORM="xcb", DISPLAY=disp.new_display_var)
+        env.pop("QT_QPA_PLATFORM_PLUGIN_PATH", None)
+        res = subprocess.run([sys.executable, "-m", "vdub_studio.gui.screenshot", str(folder), str(shot),
+                              "--root", str(root)], env=env, cwd=ROOT_DIR, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    facts = dict(kv.split("=", 1) for kv in res.stdout.strip().splitlines()[-1].split(" ") if "=" in kv)
+    assert facts["platform"] == "xcb"            # a real window, not offscreen
+    assert facts["frame_shown"] == "True"        # the preview worker delivered the frame
+    assert int(facts["events"]) >= 1             # the closure events of "place ... please"
+    from PySide6.QtGui import QImage
+
+    for png in (shot, root):
+        img = QImage(str(png))
+        assert not img.isNull() and img.width() >= 1000
+        # not a blank screen: many distinct colours
+        arr = np.frombuffer(img.convertToFormat(QImage.Format.Format_RGB32).constBits(), np.uint8)
+        assert len(np.unique(arr[::97])) > 50

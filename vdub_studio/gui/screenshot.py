@@ -1,0 +1,105 @@
+"""Open a project in a real window and save screenshots (for the docs and the Xvfb test).
+
+Usage::
+
+    python -m vdub_studio.gui.screenshot PROJECT.vdub OUT.png [--root ROOT.png] [--frame N]
+
+``cv2`` is imported first on purpose: it is what sets the Qt 5 plugin path
+that broke real windows (DESIGN.md section 5). When the project has a script
+but no events yet, the script is aligned with the speech layer so that the
+tiers show something worth looking at.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def _wait(app, cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        app.processEvents()
+        if cond():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def _alignment(project):
+    from vdub_studio.media import read_audio
+    from vdub_studio.speech import align_speech, lip_events
+
+    samples, rate = read_audio(project.dub_audio_path(), rate=16000, mono=True)
+    al = align_speech(samples, rate, script=project.script)
+    if not project.events:
+        project.events = lip_events(al, samples=samples, rate=rate)
+    return al
+
+
+def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None = None,
+        mode: str = "side_by_side", size: tuple[int, int] = (1500, 950)) -> dict:
+    """Save ``out`` (the window) and optionally ``root`` (the X screen); returns facts for the caller."""
+    try:
+        import cv2  # noqa: F401  (see the module docstring)
+    except ImportError:
+        pass
+    from vdub_studio.gui.app import ensure_app
+
+    app = ensure_app(["vdub-studio"])
+    from PySide6.QtGui import QGuiApplication
+
+    from vdub_studio.core.project import Project
+    from vdub_studio.gui.main_window import MainWindow, default_session_factory
+    from vdub_studio.gui.settings import AppSettings
+
+    proj = Project.load(project)
+    al = _alignment(proj) if proj.script else None
+    win = MainWindow(AppSettings(organisation="VDub Studio", application="screenshot", audio_enabled=False),
+                     session_factory=lambda _p: default_session_factory(proj))
+    win.resize(*size)
+    win.move(0, 0)
+    win.show()
+    if not win.open_project(project, recover=False):
+        raise SystemExit(f"could not open {project}: {win.errors}")
+    if al is not None:
+        win.timeline.set_alignment(al.words, al.phones)
+        win.timeline.refresh_events()
+    win.review.set_mode(mode)
+    events = sorted(win.session.project.events, key=lambda e: e.start)
+    if frame is None:
+        frame = win.session.timebase.frame_at((events[0].start + events[0].end) / 2) if events else 0
+    if events:
+        win.model.select_event(events[0].id, events[0].start, events[0].end)
+    win.model.set_frame(frame)
+    ok_frame = _wait(app, lambda: win.review.last is not None and win.review.last.frame == frame, 20)
+    _wait(app, lambda: win.timeline.spec_item.image is not None, 10)
+    _wait(app, lambda: False, 0.5)
+    win.grab().save(str(out))
+    if root is not None:
+        subprocess.run(["import", "-window", "root", str(root)], check=True, timeout=60)
+    facts = {"platform": QGuiApplication.platformName(), "frame_shown": ok_frame, "events": len(events),
+             "title": win.windowTitle()}
+    win.confirm_discard = lambda: True
+    win.close()
+    return facts
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("project", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--root", type=Path)
+    ap.add_argument("--frame", type=int)
+    ap.add_argument("--mode", default="side_by_side")
+    a = ap.parse_args(argv)
+    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode)
+    print(" ".join(f"{k}={v}" for k, v in facts.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
