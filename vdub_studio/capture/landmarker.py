@@ -13,8 +13,12 @@ Both give the same numbers (a test checks it).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,6 +52,36 @@ class Detections:
     def count(self) -> int:
         """Number of faces."""
         return int(self.landmarks.shape[0])
+
+
+@contextlib.contextmanager
+def _native_stderr_captured() -> Iterator[list[str]]:
+    """Capture what native code writes to file descriptor 2 (MediaPipe's start-up log).
+
+    MediaPipe prints several lines of informational logging when a graph is
+    created, which would litter the command line's progress bars. The text is
+    handed back (for an error message) instead of printed; set
+    ``VDUB_MEDIAPIPE_LOG=1`` to let it through.
+    """
+    out: list[str] = []
+    if os.environ.get("VDUB_MEDIAPIPE_LOG"):
+        yield out
+        return
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # pragma: no cover - no usable fd 2
+        yield out
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace"))
 
 
 def _struct_dtype(struct, names: tuple[str, ...], fmt: str) -> np.dtype:
@@ -96,7 +130,6 @@ class VideoLandmarker:
 
     def __init__(self, model_path: str | Path, *, max_faces: int = 1, min_confidence: float = 0.5,
                  fast: bool = True) -> None:
-        os.environ.setdefault("GLOG_minloglevel", "2")
         import mediapipe as mp
         from mediapipe.tasks.python import BaseOptions, vision
 
@@ -114,9 +147,11 @@ class VideoLandmarker:
             output_facial_transformation_matrixes=True,
         )
         try:
-            self._lm = vision.FaceLandmarker.create_from_options(opts)
+            with _native_stderr_captured() as log:
+                self._lm = vision.FaceLandmarker.create_from_options(opts)
         except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"MediaPipe could not load the face model {model_path}: {exc}") from None
+            detail = " ".join("".join(log).split())[-300:]
+            raise ModelError(f"MediaPipe could not load the face model {model_path}: {exc} {detail}".rstrip()) from None
         self._last_ts = -1
         self._fast = None
         if fast:
