@@ -65,6 +65,7 @@ class _SourceDecoder:
         self._index = index
         self._container = open_input(path)
         self._stream = video_stream(self._container, path)
+        self._threads = threads
         set_threads(self._stream, threads)
         self._keys = np.flatnonzero(index.keyframe)  # keyframe indices, sorted
         self._frames: Iterator[av.VideoFrame] | None = None
@@ -82,7 +83,13 @@ class _SourceDecoder:
         """Position the demuxer at the keyframe at or before source frame ``k``; return its index."""
         j = self._key_at_or_before(k)
         if j == 0:
-            self._container.seek(0)  # the very start: no timestamp arithmetic involved
+            # The very start: reopen rather than seek. Seeking to 0 in an MPEG program
+            # stream lands on the *second* keyframe, which repeated it for frames 0-11.
+            self._frames = None
+            self._container.close()
+            self._container = open_input(self._path)
+            self._stream = video_stream(self._container, self._path)
+            set_threads(self._stream, self._threads)
         else:
             self._container.seek(int(self._index.pts[j]), stream=self._stream, backward=True, any_frame=False)
         self._frames = self._decode_all()
