@@ -152,7 +152,7 @@ class ReviewView(QWidget):
 
     def closure_state(self, frame: int) -> str:
         """The kind of event the frame lies in ("" outside every event)."""
-        s = self.session.timebase.time_of(frame)
+        s = self.session.timebase.time_of(frame + 0.5)  # the frame's centre
         for e in self.session.project.events:
             if e.start <= s < e.end:
                 return e.kind.value
