@@ -112,3 +112,23 @@ def test_map_times_duplicates_and_drops():
     assert map_times(np.array([0.0, 0.0405, 0.0801]), Fraction(25), 3).tolist() == [0, 1, 2]
     with pytest.raises(ValueError):
         map_times(np.array([0.1, 0.0]), Fraction(25), 2)
+
+
+def test_ffmpeg_made_vfr_clip(tmp_path, need_ffmpeg):
+    """1 s at 30 fps then 1 s at 15 fps, in Matroska (millisecond time base)."""
+    import subprocess
+
+    clip = tmp_path / "vfr.mkv"
+    subprocess.run([
+        "ffmpeg", "-v", "error", "-f", "lavfi", "-i", "testsrc2=size=64x48:rate=30:duration=1",
+        "-f", "lavfi", "-i", "testsrc2=size=64x48:rate=15:duration=1",
+        "-filter_complex", "[0:v][1:v]concat=n=2:v=1[v]", "-map", "[v]", "-fps_mode", "vfr",
+        "-c:v", "libx264", "-preset", "ultrafast", str(clip),
+    ], check=True)
+    info = probe(clip)
+    assert info.is_vfr and info.n_frames == 45
+    assert info.fps == Fraction(30)  # the rate it mostly runs at
+    assert info.duration == pytest.approx(2.0, abs=0.01) and info.timeline_frames == 60
+    mapping = timeline_mapping(clip)
+    assert mapping[:30].tolist() == list(range(30))
+    assert mapping[30:].tolist() == [30 + i // 2 for i in range(30)]  # each 15 fps frame shown twice

@@ -93,7 +93,8 @@ class MediaInfo:
     fps : Fraction
         Rate of the constant-rate timeline the clip is decoded onto. For a constant
         frame rate it is the stream's exact rate; for a variable one, the rate of the
-        median frame interval, snapped to a standard rate when within 0.5 %.
+        typical frame interval (the mean of those near the median), snapped to a
+        standard rate when within 2 %.
     average_rate : Fraction
         Source frames per second over the whole clip.
     is_vfr : bool
@@ -284,7 +285,8 @@ def _finish_index(tb: Fraction, pts: list[int], key: list[bool], durations: list
     pts_a, key_a, dur_a = pts_a[uniq], key_a[uniq], dur_a[uniq]
     key_a[0] = True  # a decoder always starts somewhere: the first frame is where seeking to 0 lands
     deltas = np.diff(pts_a)
-    last = int(dur_a[-1]) if dur_a[-1] > 0 else (int(np.median(deltas)) if len(deltas) else 0)
+    # the last frame lasts as its container says, else as long as the one before it
+    last = int(dur_a[-1]) if dur_a[-1] > 0 else (int(deltas[-1]) if len(deltas) else 0)
     if last <= 0:
         last = max(1, round(1 / (25 * tb)))
     for arr in (pts_a, key_a):
@@ -371,7 +373,10 @@ def _rates(index: VideoIndex, stream_rates: list[Fraction]) -> tuple[Fraction, F
     span = int(index.pts[-1] - index.pts[0])
     average = Fraction(n - 1) / (span * tb)
     if vfr:
-        fps = snap_rate(1 / (Fraction(median).limit_denominator(1000) * tb), tolerance=0.02)
+        # the rate the clip mostly runs at: mean of the intervals near the median one
+        # (a mean, because a millisecond time base rounds 33.3 ms to 33 or 34)
+        typical = float(np.mean(deltas[np.abs(deltas - median) <= tol]))
+        fps = snap_rate(1 / (Fraction(typical).limit_denominator(100000) * tb), tolerance=0.02)
     else:
         candidates = [Fraction(r) for r in stream_rates] + list(STANDARD_RATES)
         best = min(candidates, key=lambda r: abs(r - average))
