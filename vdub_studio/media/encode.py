@@ -80,6 +80,7 @@ class _AudioTrack:
             self._stream.bit_rate = 96000 * channels
         self._format, self._rate, self._channels = fmt, rate, channels
         self._chunks = source.chunks(rate=rate, channels=channels)
+
         self._buffer = np.zeros((0, channels), np.float32)
         self._exhausted = False
         self.written = 0
@@ -123,6 +124,13 @@ class _AudioTrack:
 
     def flush(self) -> None:
         self._mux(None)
+        self.close()
+
+    def close(self) -> None:
+        """Stop reading the source (closes its file)."""
+        close = getattr(self._chunks, "close", None)
+        if close is not None:
+            close()
 
 
 class VideoWriter:
@@ -267,6 +275,7 @@ class VideoWriter:
                 self._audio = _AudioTrack(source, self._container, "aac", "fltp", rate, channels)
             else:
                 self._audio = _AudioTrack(source, self._container, "pcm_s16le", "s16", rate, channels)
+            self._stack.callback(self._audio.close)
 
     def _open_png(self, source: AudioSource | None) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -282,6 +291,7 @@ class VideoWriter:
             self._stack.callback(self._wav.close)
             rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
             self._audio = _AudioTrack(source, self._wav, "pcm_s16le", "s16", rate, channels)
+            self._stack.callback(self._audio.close)
 
     def _discard_tmpdir(self) -> None:
         shutil.rmtree(self._tmpdir, ignore_errors=True)
