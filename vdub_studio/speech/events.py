@@ -25,7 +25,7 @@ from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEven
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.speech.align import SpeechAlignment
-from vdub_studio.speech.refine import acoustic_features, find_burst
+from vdub_studio.speech.refine import HOP, acoustic_features, find_burst
 
 #: Phones that produce each kind of event.
 PHONES_BY_KIND: dict[EventKind, frozenset[str]] = {
@@ -219,11 +219,15 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _snap(feat, t: float, window: float, sign: int) -> float:
-    """Steepest fall (sign -1, closure) or rise (+1, release) of the total energy near ``t``."""
+    """Steepest fall (sign -1, closure) or rise (+1, release) of the mid-band energy near ``t``.
+
+    The mid band (400-4000 Hz) falls both into a stop's silence and into a nasal murmur,
+    and rises at a burst and at the end of a murmur.
+    """
     a, b = feat.index(t - window), feat.index(t + window)
     if b - a < 3:
         return t
-    seg = feat.total[a:b + 1]
+    seg = feat.mid[a:b + 1]
     d = sign * (seg[2:] - seg[:-2])
     k = int(np.argmax(d))
     return float(feat.times[a + k + 1]) if d[k] >= 6.0 else t
@@ -234,7 +238,11 @@ ONSET_CLOSURE = 0.1
 
 
 def _onset_release(feat, t_open: float, window: float, *, min_rise_db: float = 10.0) -> float | None:
-    """The speech onset within ``window`` of ``t_open`` after a quiet stretch, or None."""
+    """The speech onset within ``window`` of ``t_open`` after a quiet stretch, or None.
+
+    The onset is the steepest rise of the total energy there; it counts when the
+    100 ms after it are at least ``min_rise_db`` louder than the 150 ms before.
+    """
     a, b = feat.index(t_open - window), feat.index(t_open + window)
     before = feat.total[feat.index(t_open - 0.15):max(a, feat.index(t_open - 0.15) + 1)]
     if b - a < 3 or before.size == 0:
@@ -243,10 +251,12 @@ def _onset_release(feat, t_open: float, window: float, *, min_rise_db: float = 1
     d = seg[2:] - seg[:-2]
     k = int(np.argmax(d))
     quiet = float(np.median(before))
-    loud = float(np.max(feat.total[a + k:min(feat.total.size, b + 10)]))
-    if d[k] < min_rise_db / 2 or loud - quiet < min_rise_db:
+    onset = a + k + 1
+    # Sustained: the 100 ms after the onset are louder (a click of the opening lips is not).
+    after = feat.total[onset:min(feat.total.size, onset + int(round(0.1 / HOP)))]
+    if d[k] < min_rise_db / 2 or after.size == 0 or float(np.median(after)) - quiet < min_rise_db:
         return None
-    return float(feat.times[a + k + 1])
+    return float(feat.times[onset])
 
 
 def lip_events_from_track(
