@@ -71,7 +71,10 @@ def test_short_gap_is_interpolated_and_long_gap_passes_through(synthetic_mesh):
     assert track.valid[10:13].all() and not track.valid[30:45].any()
     assert track.valid_fraction == pytest.approx(45 / 60)
     assert np.isnan(track.landmarks[30:45]).all() and np.isnan(track.canonical[30:45]).all()
-    assert np.isnan(track.rotation[30:45]).all() and np.isnan(track.blendshapes[30:45]).all()
+    assert np.isnan(track.rotation[30:45]).all()
+    # blendshapes stay finite: the nearest valid frame's weights (29 for 30-37, 45 for 38-44)
+    np.testing.assert_allclose(track.blendshapes[30:38, 0], 0.29, atol=1e-6)
+    np.testing.assert_allclose(track.blendshapes[38:45, 0], 0.45, atol=1e-6)
     assert np.isnan(track.raw_landmarks[10:13]).all()  # raw keeps what the tracker saw
     assert (track.confidence[10:13] == 0).all() and (track.face_count[10:13] == 0).all()
     # linear interpolation of the blendshapes between frames 9 and 13
@@ -83,8 +86,9 @@ def test_short_gap_is_interpolated_and_long_gap_passes_through(synthetic_mesh):
 
 
 def test_gap_at_the_start_is_never_interpolated(synthetic_mesh):
-    track = assemble(synthetic_mesh, *detections(synthetic_mesh, 20, missing={0, 1}))
+    track = assemble(synthetic_mesh, *detections(synthetic_mesh, 20, missing={0, 1}, blend_fn=lambda k: k / 100))
     assert not track.valid[:2].any() and track.valid[2:].all() and not track.interpolated.any()
+    np.testing.assert_allclose(track.blendshapes[:3, 0], 0.02, atol=1e-6)
 
 
 def test_glitch_frame_gets_low_confidence_and_is_repaired(synthetic_mesh):

@@ -115,6 +115,20 @@ def _orthonormalise(m: np.ndarray) -> np.ndarray:
     return out
 
 
+def _hold_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Give every invalid frame the values of the nearest valid frame (earlier on ties)."""
+    out = np.array(values, copy=True)
+    idx = np.flatnonzero(valid)
+    if idx.size == 0 or idx.size == len(valid):
+        return out
+    t = np.arange(len(valid))
+    pos = np.clip(np.searchsorted(idx, t), 1, idx.size - 1) if idx.size > 1 else np.zeros(len(t), int)
+    left, right = idx[np.maximum(pos - 1, 0)], idx[pos]
+    nearest = np.where(np.abs(t - left) <= np.abs(right - t), left, right)
+    out[~valid] = out[nearest[~valid]]
+    return out
+
+
 def _collect(frames: Iterable[tuple[int, np.ndarray]], lm: VideoLandmarker, fps: float, width: int,
              height: int, n_frames: int | None, progress: Progress) -> tuple[list[int], list[Detections]]:
     indices: list[int] = []
@@ -201,8 +215,10 @@ def track_faces(
     Returns
     -------
     FaceTrack
-        Every field filled; per-frame values are NaN on invalid frames
-        (``raw_landmarks`` on frames without a face). ``rotation`` includes the
+        Every field filled. Geometry (``landmarks``, ``canonical``, the pose
+        and ``transforms``) is NaN on invalid frames, ``raw_landmarks`` on
+        frames without the face; ``blendshapes`` stay finite in [0, 1] and hold
+        the nearest valid frame's weights across invalid frames. ``rotation`` includes the
         axis change from the canonical frame (y up, z towards the viewer) to
         pixels (y down, z away), so a frontal face has ``rotation ~= diag(1, -1, -1)``.
 
@@ -283,8 +299,9 @@ def assemble_track(
     sim = _pose(mesh, lms[:, :N_VERTICES])
     canon = sim.invert(lms[:, :N_VERTICES])
     inv = ~valid
-    for arr in (lms, bs, tr, canon, sim.rotation, sim.scale, sim.translation):
+    for arr in (lms, tr, canon, sim.rotation, sim.scale, sim.translation):
         arr[inv] = np.nan
+    bs = _hold_nearest(bs, valid)
     return FaceTrack(
         fps=fps, width=width, height=height,
         landmarks=lms, raw_landmarks=raw, blendshapes=bs, transforms=tr,
