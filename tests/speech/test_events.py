@@ -185,3 +185,12 @@ def test_phrase_initial_closure_from_a_rest():
     late = np.zeros(4 * rate, np.float32)
     late[int(0.8 * rate):int(2.0 * rate)] = np.random.default_rng(0).normal(0, 0.2, int(1.2 * rate))
     assert lip_events_from_track(track, samples=late, rate=rate) == []
+
+
+def test_a_lip_click_is_not_a_speech_onset():
+    rate = 16000
+    track = make_track(_gaps(closures=((0, 12),)), fps=25.0)
+    x = np.zeros(4 * rate, np.float32)
+    x[int(0.48 * rate):int(0.49 * rate)] = 0.5  # click as the lips part
+    x[int(0.9 * rate):int(2.0 * rate)] = np.random.default_rng(0).normal(0, 0.2, int(1.1 * rate))
+    assert lip_events_from_track(track, samples=x, rate=rate) == []
