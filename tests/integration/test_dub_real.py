@@ -81,3 +81,16 @@ def test_render_range_as_png(dubbed, tmp_path):
     assert main(["render", str(out.with_suffix(".vdub")), "-o", str(seq), "--format", "png",
                  "--range", "5:15", "--quiet"]) == 0
     assert len(list(seq.glob("*.png"))) == 10
+
+
+def test_contact_sheet_has_a_block_per_closure(dubbed, tmp_path):
+    import cv2
+
+    _, _, out = dubbed
+    sheet = tmp_path / "sheet.png"
+    assert main(["contact-sheet", str(out.with_suffix(".vdub")), "-o", str(sheet), "--columns", "4", "--quiet"]) == 0
+    img = cv2.imread(str(sheet))
+    from vdub_studio.core.project import Project
+
+    n_closures = sum(e.kind.value == "bilabial" for e in Project.load(out.with_suffix(".vdub")).events)
+    assert img.shape[1] == 4 * 160 and img.shape[0] == n_closures * (20 + 3 * 160)

@@ -51,6 +51,12 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("project", type=Path)
     i.add_argument("--json", action="store_true", help="print one JSON object")
 
+    c = sub.add_parser("contact-sheet", help="write a PNG of original/dubber/composite frames around every closure")
+    c.add_argument("project", type=Path)
+    c.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
+    c.add_argument("--columns", type=int, default=5, help="frames per closure")
+    c.add_argument("--quiet", action="store_true")
+
     b = sub.add_parser("bench", help="run a named benchmark and print its figures")
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
@@ -156,6 +162,21 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _cmd_contact_sheet(args) -> int:
+    from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.pipeline.contact import contact_sheet
+    from vdub_studio.pipeline.session import Session
+
+    session = Session.open(args.project)
+    try:
+        with progress_bar("contact sheet", quiet=args.quiet) as prog:
+            out = contact_sheet(session, args.output, columns=args.columns, progress=prog)
+    finally:
+        session.close()
+    print(f"wrote {out}")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from vdub_studio import bench
     from vdub_studio.cli.progress import progress_bar
@@ -203,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
-                "models": _cmd_models, "gui": _cmd_gui, None: _cmd_gui}
+                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "gui": _cmd_gui, None: _cmd_gui}
     try:
         return handlers[args.command](args)
     except VdubError as exc:

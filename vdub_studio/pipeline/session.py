@@ -90,11 +90,20 @@ class Session:
         """Frame ``t`` of the target, or the dubber frame shown at target frame ``t``."""
         reader = self.reader(role)
         if role == "dubber":
-            offset = self.project.params.dubber_offset_s or 0.0
-            tt = (t / float(self.timebase.fps)) - offset
-            t = int(np.clip(round(tt * float(self.dubber_info.fps)), 0, len(reader) - 1))
+            t = self.dubber_index(t)
         with self._reader_lock:
             return reader.frame(int(np.clip(t, 0, len(reader) - 1)))
+
+    def dubber_offset(self) -> float:
+        """Where the dubber clip starts on the target timeline, in seconds (set or estimated)."""
+        if self.project.params.dubber_offset_s is not None:
+            return float(self.project.params.dubber_offset_s)
+        return float(self.project.extra.get("analysis", {}).get("dubber_offset_s", 0.0))
+
+    def dubber_index(self, t: int) -> int:
+        """The dubber frame shown at target frame ``t`` (clamped to the dubber clip)."""
+        tt = t / float(self.timebase.fps) - self.dubber_offset()
+        return int(np.clip(round(tt * float(self.dubber_info.fps)), 0, self.dubber_info.timeline_frames - 1))
 
     def dub_audio(self, rate: int | None = None) -> tuple[np.ndarray, int]:
         """The dubbed audio as mono float32 (``rate=None``: its own rate, for playback)."""
