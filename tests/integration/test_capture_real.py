@@ -191,3 +191,23 @@ def test_both_camera_models_reproject_the_canonical_mesh(tracked, name):
     for proj in (persp, ortho):
         err = np.linalg.norm(proj - track.landmarks[v, :468, :2], axis=-1).mean()
         assert err < 0.05 * face_px  # the neutral mesh lands on the face (expression aside)
+
+
+def test_blanked_frames_short_gap_filled_long_gap_passed_through(testdata):
+    from vdub_studio.capture import track_faces
+
+    frames = decode_frames(require(testdata / "video" / "sadtalker_WDA_KatieHill_000.mp4"), 100)
+    blank_short, blank_long = range(10, 13), range(40, 60)
+    for t in (*blank_short, *blank_long):
+        frames[t] = np.zeros_like(frames[t])
+    track = track_faces(enumerate(frames), fps=25, width=512, height=512)
+    assert track.interpolated[10:13].all() and track.valid[10:13].all()
+    assert (track.face_count[10:13] == 0).all() and (track.face_count[40:60] == 0).all()
+    assert not track.valid[40:60].any() and np.isnan(track.landmarks[40:60]).all()
+    others = np.ones(100, bool)
+    others[10:13] = others[40:60] = False
+    assert track.valid[others].mean() >= 0.99
+    # the filled frames lie between their neighbours
+    nose = track.landmarks[:, 4, :2]
+    lo, hi = np.minimum(nose[9], nose[13]) - 1, np.maximum(nose[9], nose[13]) + 1
+    assert ((nose[10:13] >= lo) & (nose[10:13] <= hi)).all()
