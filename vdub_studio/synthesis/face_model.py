@@ -12,9 +12,11 @@ zero shape: their mean effect is absorbed into ``n``. :attr:`FaceModel.support`
 says how much each curve varied, i.e. how well its shape is determined.
 
 The fit quality is the held-out R^2 of blocked cross-validation: the valid
-frames are cut into contiguous folds in time (not random frames, which would
-leak neighbouring near-duplicates into training), each fold is predicted by a
-model fitted on the others, and ``R^2 = 1 - SSE / SST`` is pooled over folds and
+frames are cut into contiguous folds in time (10 by default: 0.3 s blocks on a
+3 s clip; not random frames, which would leak neighbouring near-duplicates into
+training), each fold is predicted by a model fitted on the others (optionally
+also leaving out ``guard`` frames on each side of the block), and
+``R^2 = 1 - SSE / SST`` is pooled over folds and
 coordinates (SST about the clip mean), separately for the 40 lip landmarks and
 for all 468.
 """
@@ -150,7 +152,8 @@ def fit_face_model(
     track: FaceTrack,
     *,
     ridge: float = 1e-4,
-    holdout: int = 5,
+    holdout: int = 10,
+    guard: int = 0,
     progress: Progress | None = None,
 ) -> FaceModel:
     """Fit a person's blendshape model to their captured frames.
@@ -168,6 +171,9 @@ def fit_face_model(
         Number of contiguous temporal folds for the held-out R^2 (0 or 1 skips
         it, and the R^2 fields are NaN). The returned model is fitted on all
         valid frames.
+    guard : int
+        Frames on each side of a test block also left out of its training set,
+        so that temporally smoothed neighbours do not leak into the test.
     progress : Progress, optional
 
     Returns
@@ -187,6 +193,8 @@ def fit_face_model(
     progress = progress or null_progress()
     if ridge < 0:
         raise ValueError(f"ridge must be >= 0, got {ridge}")
+    if guard < 0:
+        raise ValueError(f"guard must be >= 0, got {guard}")
     if track.canonical.shape[1:] != (N_VERTICES, 3):
         raise ValueError(f"track.canonical must be (f, 468, 3), got {track.canonical.shape}")
     valid = np.asarray(track.valid, bool) & np.isfinite(track.canonical).all(axis=(1, 2)) \
@@ -208,7 +216,10 @@ def fit_face_model(
         pred = np.empty_like(x)
         for i, test in enumerate(folds):
             progress.update(i, len(folds) + 1, "fitting face model (hold-out)")
-            train = np.setdiff1d(np.arange(len(idx)), test)
+            # Guard band: frames next to the test block are near-duplicates of it
+            # (temporal filtering), so they are left out of training too.
+            far = (np.arange(len(idx)) < test[0] - guard) | (np.arange(len(idx)) > test[-1] + guard)
+            train = np.flatnonzero(far)
             act = active & (beta[train].std(axis=0) >= MIN_SUPPORT)
             icpt, coef = _ridge_fit(beta[train], x[train], ridge, act)
             pred[test] = icpt + beta[test] @ coef
