@@ -211,3 +211,17 @@ def test_blanked_frames_short_gap_filled_long_gap_passed_through(testdata):
     nose = track.landmarks[:, 4, :2]
     lo, hi = np.minimum(nose[9], nose[13]) - 1, np.maximum(nose[9], nose[13]) + 1
     assert ((nose[10:13] >= lo) & (nose[10:13] <= hi)).all()
+
+
+def test_find_faces_orders_left_to_right_and_matches_the_choice(testdata):
+    from vdub_studio.capture import find_faces, track_faces
+
+    left = decode_frames(require(testdata / "video" / "grid_bbaf2n.mpg"), 3)
+    right = decode_frames(require(testdata / "video" / "grid_pwij3p.mpg"), 3)
+    frames = [np.ascontiguousarray(np.hstack([a, b])) for a, b in zip(left, right)]
+    boxes = find_faces(frames[0])
+    assert boxes.shape == (2, 4) and boxes[0, 2] < 360 < boxes[1, 0]
+    centre = (boxes[1, :2] + boxes[1, 2:]) / 2
+    track = track_faces(enumerate(frames), fps=25, width=720, height=288, face=(0, *centre))
+    assert np.nanmin(track.landmarks[..., 0]) > 360
+    assert find_faces(np.zeros((64, 64, 3), np.uint8)).shape == (0, 4)

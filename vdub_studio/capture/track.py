@@ -51,6 +51,9 @@ from vdub_studio.core.errors import NoFaceError
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 
+#: Version of the capture stage's output; bump when the same input gives a different track.
+STAGE_VERSION = 1
+
 FIT_SCALE_CM = 1.0
 JUMP_SCALE_CM = 0.8
 DEFAULT_FILTER = TemporalFilter()
@@ -309,6 +312,40 @@ def assemble_track(
         canonical=canon, rotation=sim.rotation, scale=sim.scale, translation=sim.translation,
         face_count=face_count, blendshape_names=ARKIT_NAMES,
     )
+
+
+def find_faces(rgb: np.ndarray, *, model_path: str | os.PathLike | None = None, max_faces: int = 5) -> np.ndarray:
+    """Boxes of the faces in one frame, left to right, for letting the user pick one.
+
+    The order is the one ``track_faces(face=i)`` counts in, and the centre of a
+    box, with its frame index, makes a ``face=(frame, x, y)`` choice.
+
+    Parameters
+    ----------
+    rgb : ndarray, shape (h, w, 3), uint8
+        The frame.
+    model_path : path, optional
+        The FaceLandmarker bundle (resolved by default).
+    max_faces : int
+        The most faces to look for.
+
+    Returns
+    -------
+    ndarray, shape (k, 4), float32
+        ``(x0, y0, x1, y1)`` in pixels of the 468 mesh landmarks of each face.
+    """
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"expected an RGB uint8 frame of shape (h, w, 3), got {rgb.dtype} {rgb.shape}")
+    h, w = rgb.shape[:2]
+    model = face_landmarker_path(explicit=model_path)
+    with VideoLandmarker(model, max_faces=max_faces) as lm:
+        det = lm.detect(rgb, 0)
+    if not det.count:
+        return np.zeros((0, 4), np.float32)
+    boxes = boxes_of(det.landmarks[:, :N_VERTICES] * np.float32([w, h, w]))
+    order = np.argsort((boxes[:, 0] + boxes[:, 2]) / 2, kind="stable")
+    return boxes[order].astype(np.float32)
 
 
 def _pyav_frames(path: Path) -> tuple[float, int, int, int, Iterable[tuple[int, np.ndarray]]]:
