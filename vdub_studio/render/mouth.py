@@ -37,6 +37,8 @@ from vdub_studio.render.texture import TextureSpace, unwrap
 
 __all__ = [
     "MOUTH_CENTRE",
+    "INNER_LIPS",
+    "mouth_opening",
     "project",
     "camera_normals",
     "default_mouth_weight",
@@ -48,8 +50,30 @@ __all__ = [
 
 #: Inner-lip midpoints (upper 13, lower 14) of the MediaPipe mesh.
 MOUTH_CENTRE = (13, 14)
+#: The inner-lip loop of the MediaPipe mesh (upper lip left to right, then lower lip back).
+INNER_LIPS: tuple[int, ...] = (78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308,
+                               324, 318, 402, 317, 14, 87, 178, 88, 95)
 #: Face width of the canonical mesh in cm (for default sizes relative to the face).
 _FACE_WIDTH_CM = 15.5
+
+
+def mouth_opening(triangles: np.ndarray) -> np.ndarray:
+    """Triangles that span the mouth opening (all three corners on the inner lips).
+
+    The canonical mesh closes the mouth with a strip of such triangles; they
+    have almost no area in UV space and must be neither unwrapped nor drawn:
+    the mouth interior is rendered separately.
+
+    Parameters
+    ----------
+    triangles : ndarray, shape (t, 3), int
+
+    Returns
+    -------
+    ndarray, shape (t,), bool
+    """
+    t = np.asarray(triangles)
+    return np.isin(t, INNER_LIPS).all(axis=1)
 
 
 def project(canonical_vertices: np.ndarray, rotation: np.ndarray, scale: float,
@@ -133,12 +157,20 @@ def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrac
         Unit texel normals in camera coordinates.
     """
     tris = texture_space.triangles
+    opening = mouth_opening(tris)
+    if opening.any():
+        hole_texels = np.isin(texture_space.triangle, np.flatnonzero(opening))
+    else:
+        hole_texels = None
     for t, rgb in frames:
         if t >= track.n_frames or not track.valid[t] or track.interpolated[t]:
             continue
         v_px = track.landmarks[t, : len(texture_space.uv)]
         raster = rasterise(v_px, tris, width=rgb.shape[1], height=rgb.shape[0])
         tex, valid = unwrap(rgb, v_px, texture_space, raster=raster)
+        if hole_texels is not None:
+            valid &= ~hole_texels
+            tex[hole_texels] = 0.0
         nrm = normalize(texture_space.sample(camera_normals(track.canonical[t], tris, track.rotation[t])))
         yield tex, valid, nrm
 
@@ -282,7 +314,7 @@ def render_mouth(
 
     tris = ts.triangles
     tri_w = wt[tris].max(axis=1)
-    mouth_tris = tris[tri_w > 0]
+    mouth_tris = tris[(tri_w > 0) & ~mouth_opening(tris)]
     used = np.unique(mouth_tris)
     contour = list(JAW_CONTOUR)
     disp = float(np.linalg.norm(sv[contour, :2] - ov[contour, :2], axis=1).max())

@@ -1,0 +1,66 @@
+"""Rendering on the real clips: self-reenactment and the bit-identity guarantee (DESIGN.md 1.6)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from vdub_studio.capture import canonical_mesh
+from vdub_studio.media import iter_frames
+from vdub_studio.render.lighting import estimate_albedo_lighting
+from vdub_studio.render.mouth import (
+    camera_normals,
+    default_mouth_weight,
+    detail_ratio,
+    project,
+    render_mouth,
+    track_observations,
+)
+from vdub_studio.render.texture import TextureSpace
+
+pytestmark = pytest.mark.integration
+
+
+def psnr(a, b):
+    err = np.asarray(a, float) - np.asarray(b, float)
+    return 10 * np.log10(255.0 ** 2 / np.mean(err ** 2))
+
+
+@pytest.mark.parametrize("name", ["grid_bbaf2n.mpg", "sadtalker_WDA_KatieHill_000.mp4"])
+def test_self_reenactment_reproduces_the_mouth_region(testdata, tracked, name):
+    clip = testdata / "video" / name
+    track = tracked(name)
+    mesh = canonical_mesh()
+    ts = TextureSpace.build(mesh.uv, mesh.triangles, size=256)
+    # appearance from every second frame, streamed
+    res = estimate_albedo_lighting(lambda: track_observations(itertools.islice(iter_frames(clip), 0, None, 2),
+                                                              track, ts))
+    assert res.rms < 0.1  # Lambertian + SH fits the whole face to ~5-6 % of full scale
+    weight = default_mouth_weight(mesh.vertices)
+    scores_model, scores_detail = [], []
+    for t, rgb in itertools.islice(iter_frames(clip), 1, None, 10):
+        if not track.valid[t]:
+            continue
+        sv = project(track.canonical[t], track.rotation[t], track.scale[t], track.translation[t])
+        sn = camera_normals(track.canonical[t], mesh.triangles, track.rotation[t])
+        tex, valid, nrm = next(track_observations([(t, rgb)], track, ts))
+        detail = detail_ratio(tex, valid, res.albedo, nrm, res.sh)
+        for d, scores in ((None, scores_model), (detail, scores_detail)):
+            out = render_mouth(rgb, original_vertices_px=track.landmarks[t, :468], synth_vertices_px=sv,
+                               synth_normals=sn, texture_space=ts, albedo=res.albedo, sh=res.sh,
+                               mouth_weight=weight, detail=d)
+            outside = ~out.change_region
+            assert np.array_equal(out.frame[outside], rgb[outside])
+            # the region covers the lower face only: nothing above the eyes changes
+            eyes_y = track.landmarks[t, [33, 263], 1].min()
+            assert not out.change_region[: int(eyes_y)].any()
+            inside = out.alpha > 0
+            assert inside.sum() > 500
+            scores.append(psnr(out.frame[inside], rgb[inside]))
+    assert len(scores_detail) >= 5
+    # the actor's own geometry and own detail reproduce the frame (only resampling differs)
+    assert np.mean(scores_detail) >= 30
+    # albedo x SH shading alone already explains most of the mouth region
+    assert np.mean(scores_model) >= 25
