@@ -14,14 +14,16 @@ from vdub_studio.media import probe, read_audio
 pytestmark = pytest.mark.integration
 
 
-def _best_corr(a: np.ndarray, b: np.ndarray, max_lag: int = 2000) -> float:
-    n = min(len(a), len(b)) - max_lag
-    a = a[:n] - a[:n].mean()
-    best = 0.0
-    for lag in range(0, max_lag, 8):
-        bb = b[lag:lag + n] - b[lag:lag + n].mean()
-        best = max(best, float(a @ bb / (np.linalg.norm(a) * np.linalg.norm(bb) + 1e-12)))
-    return best
+def _best_corr(a: np.ndarray, b: np.ndarray, max_lag: int = 16000) -> float:
+    """Largest normalised cross-correlation of two signals over lags up to ``max_lag`` samples."""
+    from scipy.signal import correlate
+
+    n = min(len(a), len(b))
+    a, b = a[:n] - a[:n].mean(), b[:n] - b[:n].mean()
+    xc = correlate(b, a, mode="full", method="fft")
+    mid = n - 1
+    window = xc[mid - max_lag:mid + max_lag + 1]
+    return float(window.max() / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-12))
 
 
 @pytest.fixture(scope="module")
@@ -94,3 +96,18 @@ def test_contact_sheet_has_a_block_per_closure(dubbed, tmp_path):
 
     n_closures = sum(e.kind.value == "bilabial" for e in Project.load(out.with_suffix(".vdub")).events)
     assert img.shape[1] == 4 * 160 and img.shape[0] == n_closures * (20 + 3 * 160)
+
+
+def test_dubbed_audio_follows_the_dubber_offset(dubbed):
+    """The mouth motion is taken from the dubber shifted by the offset; so is the sound."""
+    from vdub_studio.core.project import Project
+
+    _, dubber, out = dubbed
+    offset = Project.load(out.with_suffix(".vdub")).extra["analysis"]["dubber_offset_s"]
+    dub_audio, rate = read_audio(dubber, rate=16000)
+    out_audio, _ = read_audio(out, rate=16000)
+    k = int(round(offset * rate))
+    n = min(len(dub_audio), len(out_audio)) - abs(k) - 100
+    a = out_audio[max(k, 0):max(k, 0) + n]
+    b = dub_audio[max(-k, 0):max(-k, 0) + n]
+    assert float(np.corrcoef(a, b)[0, 1]) > 0.9

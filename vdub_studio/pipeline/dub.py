@@ -118,6 +118,37 @@ def composite_frame(session, t: int) -> np.ndarray:
     return np.array(session.source_frame("target", t), copy=True)
 
 
+def dubber_offset(project: Project) -> float:
+    """Where the dubber clip (and the dubbed audio) starts on the target timeline, in seconds."""
+    if project.params.dubber_offset_s is not None:
+        return float(project.params.dubber_offset_s)
+    return float(project.extra.get("analysis", {}).get("dubber_offset_s", 0.0))
+
+
+def dub_audio_source(project: Project, start_s: float = 0.0):
+    """The dubbed audio as it sounds in the output from ``start_s`` on the target timeline.
+
+    The dub is delayed by the dubber offset (silence before it) or, for a
+    negative offset, its beginning is cut, so that it stays in sync with the
+    mouth motion taken from the dubber.
+    """
+    from vdub_studio.media import AudioSource, read_audio
+
+    shift = dubber_offset(project) - start_s
+    if abs(shift) < 1e-6:
+        return AudioSource.from_file(project.dub_audio_path())
+    samples, rate = read_audio(project.dub_audio_path(), rate=None, mono=False)
+    k = int(round(abs(shift) * rate))
+    if shift > 0:
+        pad = np.zeros((k,) + samples.shape[1:], samples.dtype)
+        samples = np.concatenate([pad, samples])
+    else:
+        samples = samples[k:]
+    if len(samples) == 0:
+        return None
+    return AudioSource.from_samples(samples, rate)
+
+
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    progress: Progress | None = None) -> int:
@@ -125,7 +156,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
 
     The output is written under a temporary name and renamed when complete.
     """
-    from vdub_studio.media import AudioSource, VideoWriter, iter_frames, probe
+    from vdub_studio.media import VideoWriter, iter_frames, probe
 
     progress = progress or null_progress()
     info = probe(project.target_path())
@@ -135,13 +166,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     if start >= stop:
         raise VdubError(f"frame range {start}:{stop} is outside the shot (0:{n_total})")
     width, height = info.display_size
-    audio = AudioSource.from_file(project.dub_audio_path())
-    if start > 0:
-        from vdub_studio.media import read_audio
-
-        samples, rate = read_audio(project.dub_audio_path(), rate=None, mono=False)
-        skip = int(round(start / float(info.fps) * rate))
-        audio = AudioSource.from_samples(samples[skip:], rate) if skip < len(samples) else None
+    audio = dub_audio_source(project, start / float(info.fps))
     n = 0
     with VideoWriter(output, fps=info.fps, width=width, height=height, format=fmt, audio=audio) as writer:
         for t, rgb in iter_frames(project.target_path(), start=start, stop=stop):

@@ -96,9 +96,9 @@ class Session:
 
     def dubber_offset(self) -> float:
         """Where the dubber clip starts on the target timeline, in seconds (set or estimated)."""
-        if self.project.params.dubber_offset_s is not None:
-            return float(self.project.params.dubber_offset_s)
-        return float(self.project.extra.get("analysis", {}).get("dubber_offset_s", 0.0))
+        from vdub_studio.pipeline.dub import dubber_offset
+
+        return dubber_offset(self.project)
 
     def dubber_index(self, t: int) -> int:
         """The dubber frame shown at target frame ``t`` (clamped to the dubber clip)."""
