@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["align"] = "vdub_studio.bench.align"
 BENCHMARKS["capture"] = "vdub_studio.bench.capture"
 BENCHMARKS["io"] = "vdub_studio.bench.io"
+BENCHMARKS["motion"] = "vdub_studio.bench.motion"
 
 
 def testdata_dir() -> Path:
