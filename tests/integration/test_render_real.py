@@ -64,3 +64,32 @@ def test_self_reenactment_reproduces_the_mouth_region(testdata, tracked, name):
     assert np.mean(scores_detail) >= 30
     # albedo x SH shading alone already explains most of the mouth region
     assert np.mean(scores_model) >= 25
+
+
+def test_render_shot_streams_and_passes_untouched_frames_through(testdata, tracked):
+    from vdub_studio.render.shot import estimate_appearance, render_shot
+
+    name = "grid_bbaf2n.mpg"
+    clip = testdata / "video" / name
+    track = tracked(name)
+    mesh = canonical_mesh()
+    app = estimate_appearance(lambda: iter_frames(clip, stop=40), track, uv=mesh.uv, triangles=mesh.triangles,
+                              rest_vertices=mesh.vertices, frame_step=4)
+    # the jaw drops by 0.6 cm in the odd frames; even frames keep strength 0
+    synth = track.canonical.copy()
+    below = synth[:, :, 1] < synth[:, 14:15, 1]
+    synth[:, :, 1] -= 0.6 * below
+    strength = np.where(np.arange(track.n_frames) % 2 == 1, 1.0, 0.0)
+    n = 0
+    for (t, out), (_, rgb) in zip(render_shot(iter_frames(clip, stop=12), track, synth, app, strength=strength),
+                                  iter_frames(clip, stop=12)):
+        n += 1
+        if t % 2 == 0:
+            assert np.array_equal(out, rgb)
+        else:
+            changed = np.any(out != rgb, axis=2)
+            assert changed.sum() > 300
+            rows = np.flatnonzero(changed.any(axis=1))
+            # lower face and neck only
+            assert rows.min() > track.landmarks[t, [33, 263], 1].min()
+    assert n == 12
