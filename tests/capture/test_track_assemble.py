@@ -91,13 +91,14 @@ def test_gap_at_the_start_is_never_interpolated(synthetic_mesh):
     np.testing.assert_allclose(track.blendshapes[:3, 0], 0.02, atol=1e-6)
 
 
-def test_glitch_frame_gets_low_confidence_and_is_repaired(synthetic_mesh):
-    track = assemble(synthetic_mesh, *detections(synthetic_mesh, 20, glitch={8}))
-    assert track.confidence[8] < 0.5 and np.median(track.confidence) > 0.9
-    assert track.interpolated[8] and track.valid.all()
-    assert not np.isnan(track.raw_landmarks[8]).any()
+@pytest.mark.parametrize("at", [1, 8, 18])
+def test_glitch_frame_gets_low_confidence_and_is_repaired(synthetic_mesh, at):
+    track = assemble(synthetic_mesh, *detections(synthetic_mesh, 20, glitch={at}))
+    assert track.confidence[at] < 0.5 and np.delete(track.confidence, at).min() > 0.9
+    assert track.interpolated.tolist() == [k == at for k in range(20)] and track.valid.all()
+    assert not np.isnan(track.raw_landmarks[at]).any()
     rots, scales, trans = poses(20)
-    np.testing.assert_allclose(track.translation[8], trans[8], atol=1.0)
+    np.testing.assert_allclose(track.translation[at], trans[at], atol=1.0)
 
 
 def test_filter_smooths_landmarks_but_raw_is_kept(synthetic_mesh):

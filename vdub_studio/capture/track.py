@@ -23,9 +23,10 @@ product of three factors, each 1 for a clean frame:
 - *shape*: the weighted RMS residual ``r`` (cm) of the rigid-point Procrustes
   fit, ``exp(-(r / FIT_SCALE_CM)^2 / 2)`` -- a misfit face is not a rigid copy
   of the canonical one;
-- *jump*: the median distance ``d`` (cm) of the rigid points from the mean of
-  the two neighbouring frames (a second difference, so smooth motion of any
-  speed costs nothing), ``exp(-(d / JUMP_SCALE_CM)^2 / 2)``;
+- *jump*: the median distance ``d`` (cm) of the rigid points from the median
+  of the four neighbouring frames (so uniform motion of any speed costs
+  nothing, and a single wild frame does not taint its neighbours),
+  ``exp(-(d / JUMP_SCALE_CM)^2 / 2)``;
 - *inside*: the fraction ``q`` of the 468 mesh landmarks inside the frame,
   ``clip((q - 0.5) / 0.4, 0, 1)``.
 
@@ -65,6 +66,25 @@ def _pose(mesh: CanonicalMesh, pixels: np.ndarray) -> Similarity:
     return fit_similarity(mesh.vertices[ids], pixels[:, ids], mesh.procrustes_weights)
 
 
+def _jump_cm(rigid: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """How far (cm) each frame's rigid points lie from what their neighbours predict.
+
+    The prediction is the median of frames t-2, t-1, t+1 and t+2 (the mean of
+    t-1 and t+1 next to the ends): it equals frame t under uniform motion of
+    any speed, and one wild frame spoils neither its neighbours' predictions
+    nor, therefore, their confidence. Frames without the needed neighbours
+    score 0.
+    """
+    f = len(rigid)
+    pred = np.full_like(rigid, np.nan)
+    if f >= 3:
+        pred[1:-1] = 0.5 * (rigid[:-2] + rigid[2:])
+    if f >= 5:
+        pred[2:-2] = np.median(np.stack([rigid[:-4], rigid[1:-3], rigid[3:-1], rigid[4:]]), axis=0)
+    d = np.median(np.linalg.norm(rigid - pred, axis=-1), axis=-1) / scale
+    return np.where(np.isfinite(d), d, 0.0)
+
+
 def frame_confidence(mesh: CanonicalMesh, pixels: np.ndarray, present: np.ndarray, width: int,
                      height: int) -> np.ndarray:
     """Per-frame confidence in [0, 1] of the tracked face (see the module docstring).
@@ -91,12 +111,7 @@ def frame_confidence(mesh: CanonicalMesh, pixels: np.ndarray, present: np.ndarra
     pts = pixels[:, :N_VERTICES]
     sim = _pose(mesh, pts)
     fit = np.exp(-0.5 * (np.nan_to_num(sim.residual, nan=np.inf) / FIT_SCALE_CM) ** 2)
-    rigid = pts[:, mesh.procrustes_ids, :2]
-    jump = np.zeros(f)
-    if f >= 3:
-        mid = rigid[1:-1] - 0.5 * (rigid[:-2] + rigid[2:])
-        d = np.median(np.linalg.norm(mid, axis=-1), axis=-1) / sim.scale[1:-1]
-        jump[1:-1] = np.where(np.isfinite(d), d, 0.0)
+    jump = _jump_cm(pts[:, mesh.procrustes_ids, :2], sim.scale)
     jumpc = np.exp(-0.5 * (jump / JUMP_SCALE_CM) ** 2)
     x, y = pts[..., 0], pts[..., 1]
     with np.errstate(invalid="ignore"):
