@@ -148,3 +148,16 @@ def test_inputs_are_not_modified_and_results_are_read_only(synth, talking):
         res.beta[0, 0] = 0.0
     with pytest.raises(ValueError, match="columns|shape"):
         enforce_events(model, beta[:, :5], [], fps=FPS)
+
+
+def test_a_window_re_solved_alone_equals_the_full_run(synth, talking):
+    rest, shapes, beta = talking
+    model = synth.model(rest, shapes)
+    events = [LipEvent(0.8, 1.0), LipEvent(1.3, 1.4, kind=EventKind.LABIODENTAL), LipEvent(3.0, 3.3)]
+    full = enforce_events(model, beta, events, fps=FPS)
+    for a, b in ((18, 40), (22, 23), (0, 100), (60, 90)):
+        part = enforce_events(model, beta[a:b], events, fps=FPS, first_frame=a)
+        np.testing.assert_array_equal(part.beta, full.beta[a:b])
+        np.testing.assert_array_equal(part.enforced, full.enforced[a:b])
+        np.testing.assert_array_equal(part.weight, full.weight[a:b])
+        np.testing.assert_allclose(part.gap, full.gap[a:b], atol=1e-12)

@@ -156,18 +156,19 @@ def closure_corrective(model: FaceModel) -> np.ndarray:
     return c / -float((G * c).sum())
 
 
-def _ramp(n: int, frames: np.ndarray, strength: float, window: int) -> np.ndarray:
+def _ramp(n: int, frames: np.ndarray, strength: float, window: int, first: int = 0) -> np.ndarray:
+    """Blend weights of one event over the frames ``first .. first + n - 1``."""
     w = np.zeros(n)
     if len(frames) == 0:
         return w
-    w[frames] = strength
+    lo, hi = int(frames[0]), int(frames[-1])
+    t = np.arange(first, first + n)
+    d = np.maximum(lo - t, t - hi)
+    w[d <= 0] = strength
     if window > 0:
         sigma = window / 3.0
-        for d in range(1, window + 1):
-            v = strength * np.exp(-0.5 * (d / sigma) ** 2)
-            for t in (frames[0] - d, frames[-1] + d):
-                if 0 <= t < n:
-                    w[t] = max(w[t], v)
+        ramp = (d > 0) & (d <= window)
+        w[ramp] = strength * np.exp(-0.5 * (d[ramp] / sigma) ** 2)
     return w
 
 
@@ -180,6 +181,7 @@ def enforce_events(
     window_frames: int = 3,
     closure_target: float = 0.0,
     labiodental_ratio: float = LABIODENTAL_RATIO,
+    first_frame: int = 0,
     progress: Progress | None = None,
 ) -> EnforcementResult:
     """Close the synthesised mouth inside bilabial events and place the lower lip for labiodentals.
@@ -201,6 +203,11 @@ def enforce_events(
         :data:`~vdub_studio.synthesis.lips.CLOSED_RATIO`).
     labiodental_ratio : float
         Gap / mouth width for labiodental frames.
+    first_frame : int
+        Target frame of ``beta[0]``. A frame's result depends only on its own
+        weights and the events within ``window_frames`` of it, so after an edit
+        a window ``beta[a:b]`` can be re-solved alone with ``first_frame=a``
+        and gives the same frames as a full run.
     progress : Progress, optional
 
     Returns
@@ -217,6 +224,8 @@ def enforce_events(
         raise ValueError(f"fps must be positive, got {fps}")
     if window_frames < 0:
         raise ValueError(f"window_frames must be >= 0, got {window_frames}")
+    if first_frame < 0:
+        raise ValueError(f"first_frame must be >= 0, got {first_frame}")
     if not closure_target < CLOSED_RATIO:
         raise ValueError(f"closure_target must be below {CLOSED_RATIO}, got {closure_target}")
     f = len(b0)
@@ -228,15 +237,17 @@ def enforce_events(
     for e in events:
         if e.kind not in _ENFORCED or e.strength <= 0:
             continue
-        fr = event_frames(e, fps, f)
+        fr = event_frames(e, fps, first_frame + f + window_frames)
+        fr = fr[fr >= first_frame - window_frames]
         if len(fr) == 0:
             continue
-        w = _ramp(f, fr, e.strength, window_frames)
+        w = _ramp(f, fr, e.strength, window_frames, first_frame)
         p = _ENFORCED[e.kind]
         take = (w > weight) | ((w == weight) & (w > 0) & (p > prio))
         weight = np.where(take, w, weight)
         prio = np.where(take, p, prio)
-        enforced[fr] = True
+        local = fr - first_frame
+        enforced[local[(local >= 0) & (local < f)]] = True
 
     G = gap_operator(model.neutral.shape[0])
     g_n = float((G * model.neutral).sum())
