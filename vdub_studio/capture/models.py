@@ -130,6 +130,7 @@ def _adopt(tmp: Path, dest: Path) -> Path:
         got = sha256_file(tmp) if tmp.is_file() else "nothing"
         tmp.unlink(missing_ok=True)
         raise ModelError(f"the fetched face model has SHA-256 {got[:12]}..., expected {MODEL_SHA256[:12]}....")
+    os.chmod(tmp, 0o644)  # mkstemp made it private; the cache is an ordinary file
     os.replace(tmp, dest)
     if not is_valid_model(dest):  # pragma: no cover - a racing writer replaced it with junk
         raise ModelError(f"the cached face model {dest} changed while it was being written.")
