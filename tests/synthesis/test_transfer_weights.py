@@ -156,3 +156,17 @@ def test_input_validation(pair):
         transfer_weights(actor, dubber, mouth=("mouthOpen",))
     with pytest.raises(ValueError, match="override"):
         transfer_weights(actor, dubber, overrides=[CurveOverride("jaw", [(0, 0.1)])])
+
+
+def test_dubber_rest_from_the_whole_clip(pair, rng):
+    from vdub_studio.synthesis.transfer import rest_weights
+
+    actor, dubber = pair
+    whole = np.vstack([dubber, np.full((5, 52), 0.01)])       # most neutral frame not mapped
+    rest = rest_weights(whole)
+    np.testing.assert_array_equal(rest, np.full(52, 0.01))
+    r = transfer_weights(actor, dubber, dubber_rest=rest)
+    assert r.dubber_rest_frame == -1
+    np.testing.assert_allclose(r.corrected[:, M], dubber[:, M] - 0.01 + actor[17, M], atol=1e-15)
+    with pytest.raises(ValueError, match="dubber_rest"):
+        transfer_weights(actor, dubber, dubber_rest=rest[:10])

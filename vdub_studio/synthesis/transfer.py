@@ -149,7 +149,8 @@ class TransferResult:
     mouth : tuple of str
         The mouth set taken from the dubber.
     actor_rest_frame, dubber_rest_frame : int
-        The most neutral frames (minimum norm over the mouth set).
+        The most neutral frames (minimum norm over the mouth set);
+        ``dubber_rest_frame`` is -1 when ``dubber_rest`` was given.
     coverage : ndarray of bool, shape (n,)
         Frames driven by the dubber (elsewhere the actor's weights are kept).
     """
@@ -182,6 +183,22 @@ def rest_frame(beta: np.ndarray, columns: np.ndarray, usable: np.ndarray | None 
     if usable is not None:
         norms = np.where(usable, norms, np.inf)
     return int(np.argmin(norms))
+
+
+def rest_weights(beta: np.ndarray, *, mouth: Iterable[str] = MOUTH_NAMES, names: tuple[str, ...] = ARKIT_NAMES,
+                 valid: np.ndarray | None = None) -> np.ndarray:
+    """``beta^min`` of Eq. 3: the weight vector (all curves) of the frame whose
+    mouth-set weights have minimum Euclidean norm (the most neutral mouth).
+
+    Examples
+    --------
+    >>> b = np.full((3, 52), 0.5); b[1, :] = 0.1
+    >>> float(rest_weights(b)[0])
+    0.1
+    """
+    b = np.asarray(beta, dtype=np.float64)
+    cols = np.array([tuple(names).index(m) for m in mouth], dtype=np.intp)
+    return b[rest_frame(b, cols, None if valid is None else np.asarray(valid, bool))].copy()
 
 
 def match_quantiles(source: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -218,6 +235,7 @@ def transfer_weights(
     overrides: Iterable[CurveOverride] | None = None,
     coverage: np.ndarray | None = None,
     actor_valid: np.ndarray | None = None,
+    dubber_rest: np.ndarray | None = None,
 ) -> TransferResult:
     """Transfer the dubber's mouth motion onto the actor (paper Eq. 2, Eq. 3).
 
@@ -245,6 +263,12 @@ def transfer_weights(
     actor_valid : ndarray of bool, shape (n,), optional
         Frames where the actor's weights are usable, for choosing its rest
         frame and its distribution (default: all).
+    dubber_rest : ndarray, shape (k,), optional
+        The dubber's ``beta_D^min`` taken from the whole dubber clip (see
+        :func:`rest_weights`), for when its most neutral frame falls outside the
+        part mapped onto the target. By default it is the most neutral covered
+        frame of ``dubber_beta`` (and ``dubber_rest_frame`` says which). Ignored
+        with ``match_distribution`` (the matched curves have their own rest).
 
     Returns
     -------
@@ -298,10 +322,17 @@ def transfer_weights(
     t_rest = rest_frame(a, cols, av)
     d_rest = rest_frame(dub, cols, cov) if cov.any() else t_rest
     rest = a[t_rest]
+    d_min = dub[d_rest, cols]
+    if dubber_rest is not None and not match_distribution:
+        dr = np.asarray(dubber_rest, dtype=np.float64)
+        if dr.shape != (len(names),):
+            raise ValueError(f"dubber_rest must have shape ({len(names)},), got {dr.shape}")
+        d_min = dr[cols]
+        d_rest = -1
 
     corrected = a.copy()
     if cov.any():
-        corrected[np.ix_(cov, cols)] = dub[np.ix_(cov, cols)] - dub[d_rest, cols] + rest[cols]
+        corrected[np.ix_(cov, cols)] = dub[np.ix_(cov, cols)] - d_min + rest[cols]
 
     scale = np.ones((n, len(names)))
     scale[np.ix_(cov, cols)] = expressiveness
