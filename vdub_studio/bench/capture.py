@@ -55,7 +55,7 @@ def _track(path: Path, model: Path):
     return track, total, steady, (stamps[0] - t0) if stamps else 0.0, len(stamps)
 
 
-def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 2,
+def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 3,
         clips: tuple[str, ...] = CLIPS) -> dict:
     """Measure capture throughput; see the module docstring for the figures.
 
