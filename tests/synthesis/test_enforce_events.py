@@ -161,3 +161,13 @@ def test_a_window_re_solved_alone_equals_the_full_run(synth, talking):
         np.testing.assert_array_equal(part.enforced, full.enforced[a:b])
         np.testing.assert_array_equal(part.weight, full.weight[a:b])
         np.testing.assert_allclose(part.gap, full.gap[a:b], atol=1e-12)
+
+
+def test_frames_without_a_face_pass_through(synth, talking):
+    rest, shapes, beta = talking
+    model = synth.model(rest, shapes)
+    beta = beta.copy()
+    beta[21] = np.nan
+    res = enforce_events(model, beta, [LipEvent(0.8, 1.0)], fps=FPS)
+    assert np.isnan(res.beta[21]).all() and np.isnan(res.gap[21])
+    assert np.all(res.gap[[20, 22, 23, 24]] <= CLOSED_RATIO)

@@ -170,3 +170,15 @@ def test_dubber_rest_from_the_whole_clip(pair, rng):
     np.testing.assert_allclose(r.corrected[:, M], dubber[:, M] - 0.01 + actor[17, M], atol=1e-15)
     with pytest.raises(ValueError, match="dubber_rest"):
         transfer_weights(actor, dubber, dubber_rest=rest[:10])
+
+
+def test_frames_without_a_face(pair):
+    actor, dubber = pair
+    actor, dubber = actor.copy(), dubber.copy()
+    actor[3] = np.nan           # the actor's face was lost
+    dubber[50] = np.nan         # the dubber's face was lost
+    r = transfer_weights(actor, dubber)
+    assert np.isnan(r.final[3]).all()
+    np.testing.assert_array_equal(r.final[50], actor[50])   # not covered: the actor's own motion
+    assert not r.coverage[50] and r.coverage[3]
+    assert np.isfinite(np.delete(r.final, 3, axis=0)).all()

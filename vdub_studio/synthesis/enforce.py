@@ -191,7 +191,8 @@ def enforce_events(
     model : FaceModel
         The actor's model; ``beta`` columns follow ``model.names``.
     beta : ndarray, shape (f, k)
-        Weights to enforce (the transfer's final curves).
+        Weights to enforce (the transfer's final curves). Rows holding NaN
+        (frames without a face) are passed through, with a NaN gap.
     events : iterable of LipEvent
         Events on the target timeline (seconds).
     fps : float
@@ -218,8 +219,6 @@ def enforce_events(
     b0 = np.asarray(beta, dtype=np.float64)
     if b0.ndim != 2 or b0.shape[1] != len(model.names):
         raise ValueError(f"beta must have shape (f, {len(model.names)}), got {np.shape(beta)}")
-    if not np.isfinite(b0).all():
-        raise ValueError("beta must be finite")
     if fps <= 0:
         raise ValueError(f"fps must be positive, got {fps}")
     if window_frames < 0:
@@ -271,7 +270,7 @@ def enforce_events(
     corner_c = None
     out = b0.copy()
     amount = np.zeros(f)
-    todo = np.flatnonzero(weight > 0)
+    todo = np.flatnonzero((weight > 0) & np.isfinite(b0).all(axis=1))
     m = len(mi)
     for done, t in enumerate(todo):
         if done % 50 == 0:

@@ -262,7 +262,9 @@ def transfer_weights(
         Frames where the dubber's curves are usable (default: all).
     actor_valid : ndarray of bool, shape (n,), optional
         Frames where the actor's weights are usable, for choosing its rest
-        frame and its distribution (default: all).
+        frame and its distribution (default: all). Rows of ``actor_beta``
+        holding NaN (frames without a face) are never usable and stay NaN in
+        ``final``; rows of ``dubber_beta`` holding NaN are not covered.
     dubber_rest : ndarray, shape (k,), optional
         The dubber's ``beta_D^min`` taken from the whole dubber clip (see
         :func:`rest_weights`), for when its most neutral frame falls outside the
@@ -288,8 +290,6 @@ def transfer_weights(
         raise ValueError(f"actor_beta must have shape (n, {len(names)}), got {a.shape}")
     if d.shape != a.shape:
         raise ValueError(f"dubber_beta must have the actor's shape {a.shape}, got {d.shape}")
-    if not np.isfinite(a).all() or not np.isfinite(d).all():
-        raise ValueError("blendshape weights must be finite")
     if expressiveness < 0:
         raise ValueError(f"expressiveness must be >= 0, got {expressiveness}")
     n = len(a)
@@ -311,6 +311,9 @@ def transfer_weights(
     av = np.ones(n, bool) if actor_valid is None else np.asarray(actor_valid, bool)
     if cov.shape != (n,) or av.shape != (n,):
         raise ValueError(f"coverage and actor_valid must have shape ({n},)")
+    a_ok = np.isfinite(a).all(axis=1)
+    av = av & a_ok
+    cov = cov & np.isfinite(d).all(axis=1)
     if not av.any():
         raise ValueError("the actor has no valid frame to transfer onto")
 
@@ -347,5 +350,6 @@ def transfer_weights(
         j = names.index(o.name)
         final[:, j] = o.apply(final[:, j])
     final = np.clip(final, 0.0, 1.0)
+    final[~a_ok] = np.nan
     return TransferResult(names=names, raw=d, corrected=corrected, final=final, mouth=mouth,
                           actor_rest_frame=t_rest, dubber_rest_frame=d_rest, coverage=cov, overrides=overrides)
