@@ -13,19 +13,21 @@ import pytest
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 
 
-def make_track(gaps: np.ndarray, *, fps: float = 25.0, width: float = 5.0, valid=None) -> FaceTrack:
-    """A FaceTrack whose inner-lip gap (cm) follows ``gaps``, mouth width ``width`` cm."""
+def make_track(gaps: np.ndarray, *, fps: float = 25.0, width=5.0, valid=None) -> FaceTrack:
+    """A FaceTrack whose inner-lip gap (cm) follows ``gaps``, mouth width ``width`` cm
+    (a scalar or one value per frame)."""
     gaps = np.asarray(gaps, dtype=np.float32)
     f = gaps.size
+    width = np.broadcast_to(np.asarray(width, dtype=np.float32), (f,))
     rng = np.random.default_rng(0)
     base = rng.normal(0.0, 3.0, size=(468, 3)).astype(np.float32)
-    base[78] = (-width / 2, 0.0, 0.0)
-    base[308] = (width / 2, 0.0, 0.0)
     canonical = np.repeat(base[None], f, axis=0)
+    canonical[:, 78] = np.stack([-width / 2, np.zeros(f), np.zeros(f)], axis=1)
+    canonical[:, 308] = np.stack([width / 2, np.zeros(f), np.zeros(f)], axis=1)
     for k, (up, lo) in enumerate(((13, 14), (82, 87), (312, 317))):
         x = (k - 1) * width / 4
-        canonical[:, up] = np.stack([np.full(f, x), gaps / 2, np.zeros(f)], axis=1)
-        canonical[:, lo] = np.stack([np.full(f, x), -gaps / 2, np.zeros(f)], axis=1)
+        canonical[:, up] = np.stack([x, gaps / 2, np.zeros(f)], axis=1)
+        canonical[:, lo] = np.stack([x, -gaps / 2, np.zeros(f)], axis=1)
     valid = np.ones(f, bool) if valid is None else np.asarray(valid, bool)
     lm = np.zeros((f, 478, 3), np.float32)
     lm[:, :468] = canonical * 10 + 100

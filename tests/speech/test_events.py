@@ -194,3 +194,13 @@ def test_a_lip_click_is_not_a_speech_onset():
     x[int(0.48 * rate):int(0.49 * rate)] = 0.5  # click as the lips part
     x[int(0.9 * rate):int(2.0 * rate)] = np.random.default_rng(0).normal(0, 0.2, int(1.1 * rate))
     assert lip_events_from_track(track, samples=x, rate=rate) == []
+
+
+def test_puckered_near_closure_is_rounding_not_bilabial():
+    g = _gaps()
+    width = np.full(100, 5.0, np.float32)
+    width[50:52] = 4.0  # the second run is narrow: a /w/
+    ev = lip_events_from_track(make_track(g * width / 5.0, width=width))
+    assert [round(e.start, 3) for e in ev] == [0.8, 2.8]
+    ev_all = lip_events_from_track(make_track(g * width / 5.0, width=width), min_width_ratio=0.0)
+    assert [round(e.start, 3) for e in ev_all] == [0.8, 2.0, 2.8]

@@ -10,6 +10,8 @@ all phones; per-file figures; and the same before the acoustic refinement step
 (``raw_*``), so that its effect is measured. ``recognition_bilabial_recall`` and
 ``_precision`` say how often phone recognition *without* the script finds the
 reference /p b m/ (within 50 ms), beside the same figures for the alignment.
+``visual`` checks the language-independent source: on the GRID clips, the share of
+aligned closures that a closed-lip run of the tracked speaker confirms.
 """
 
 from __future__ import annotations
@@ -238,6 +240,67 @@ def _detection(ref_units: list[RefPhone], hyp, tolerance: float = 0.05) -> tuple
     return found, len(ref), correct
 
 
+#: GRID clips with their scripts, for the check of the visual source against the alignment.
+VISUAL_CLIPS = {
+    "grid_bbaf2n.mpg": "bin blue at f two now",
+    "grid_pwij3p.mpg": "place white in j three please",
+    "grid_id2_vcd_swwp2s.mpg": "set white with p two soon",
+}
+
+
+def visual_agreement(testdata: Path, progress: Progress | None = None) -> dict:
+    """How well closed-lip runs on the tracked speaker agree with the aligned bilabials.
+
+    For each GRID clip: the aligned /p b m/ closures, the fraction of them that a
+    visual event overlaps (within 40 ms), the visual events that match no aligned
+    bilabial, and the median distance between the release (end) times of matched
+    pairs. Needs the face tracker model; returns ``{"skipped": reason}`` without it.
+    """
+    from vdub_studio.capture import track_clip
+    from vdub_studio.core.errors import VdubError
+    from vdub_studio.core.events import EventKind
+    from vdub_studio.speech import lip_events, lip_events_from_track
+
+    progress = progress or null_progress()
+    n_audio = n_confirmed = n_visual = n_unmatched = 0
+    release = []
+    per_clip = {}
+    for k, (clip, script) in enumerate(VISUAL_CLIPS.items()):
+        progress.update(k, len(VISUAL_CLIPS), f"tracking {clip}")
+        path = Path(testdata) / "video" / clip
+        if not path.is_file():
+            continue
+        try:
+            track = track_clip(path)
+        except VdubError as exc:
+            return {"skipped": str(exc)}
+        samples, rate = read_audio(path)
+        al = align_speech(samples, rate, script=script)
+        audio = [e for e in lip_events(al, samples=samples, rate=rate) if e.kind is EventKind.BILABIAL]
+        visual = lip_events_from_track(track, samples=samples, rate=rate)
+        confirmed = 0
+        for e in audio:
+            near = [v for v in visual if v.start - 0.04 < e.end and e.start - 0.04 < v.end]
+            if near:
+                confirmed += 1
+                release.append(min(abs(v.end - e.end) for v in near))
+        unmatched = sum(1 for v in visual
+                        if not any(v.start - 0.04 < e.end and e.start - 0.04 < v.end for e in audio))
+        per_clip[clip] = {"aligned": len(audio), "confirmed": confirmed, "visual": len(visual),
+                          "visual_unmatched": unmatched}
+        n_audio += len(audio)
+        n_confirmed += confirmed
+        n_visual += len(visual)
+        n_unmatched += unmatched
+    return {
+        "visual_confirm_rate": round(n_confirmed / n_audio, 3) if n_audio else None,
+        "visual_unmatched": n_unmatched,
+        "visual_events": n_visual,
+        "visual_release_median_ms": round(float(np.median(release)) * 1000, 1) if release else None,
+        "clips": per_clip,
+    }
+
+
 def run(*, testdata: Path, progress: Progress | None = None) -> dict:
     """Measure boundary errors on all reference files; returns JSON-ready figures."""
     progress = progress or null_progress()
@@ -247,8 +310,9 @@ def run(*, testdata: Path, progress: Progress | None = None) -> dict:
     seconds = 0.0
     audio_seconds = 0.0
     det = {"alignment": [0, 0, 0, 0], "recognition": [0, 0, 0, 0]}
+    align_progress = progress.sub(0.0, 0.7)
     for k, case in enumerate(all_cases):
-        progress.update(k, len(all_cases), f"aligning {case['name']}")
+        align_progress.update(k, len(all_cases), f"aligning {case['name']}")
         samples, rate = read_audio(case["audio"])
         t0 = time.perf_counter()
         raw: SpeechAlignment = align_speech(samples, rate, script=case["script"], refine=False)
@@ -278,7 +342,6 @@ def run(*, testdata: Path, progress: Progress | None = None) -> dict:
                 det[tag][2] += c
                 det[tag][3] += sum(1 for p in phones if p.label in BILABIALS)
         per_file[case["name"]] = entry
-    progress.update(1, 1, "done")
     out: dict = {}
     for tag in ("refined", "raw"):
         prefix = "" if tag == "refined" else "raw_"
@@ -295,6 +358,8 @@ def run(*, testdata: Path, progress: Progress | None = None) -> dict:
     grid = per_file.get("grid_swwp2s", {})
     out["grid_word_median_ms"] = grid.get("word_median_ms")
     out["files"] = per_file
+    out["visual"] = visual_agreement(testdata, progress.sub(0.7, 1.0))
+    progress.update(1, 1, "done")
     out["align_realtime_factor"] = round(seconds / audio_seconds, 4) if audio_seconds else None
     out["aim_bilabial_median_ms"] = 30.0
     return out

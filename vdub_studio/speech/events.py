@@ -189,6 +189,14 @@ def lip_gap(track: FaceTrack) -> np.ndarray:
     return g
 
 
+def mouth_width(track: FaceTrack) -> np.ndarray:
+    """Inner mouth-corner distance per frame in canonical units (NaN where invalid)."""
+    c = np.asarray(track.canonical, dtype=np.float64)
+    w = np.linalg.norm(c[:, MOUTH_CORNERS[0], :] - c[:, MOUTH_CORNERS[1], :], axis=1)
+    w[~np.asarray(track.valid, dtype=bool) | ~np.isfinite(w)] = np.nan
+    return w
+
+
 def closed_threshold(gap: np.ndarray, *, ceiling: float = 0.08) -> float:
     """A closed-lip threshold adapted to the person: 20 % of the way from the
     5th to the 90th percentile of their gap, never above ``ceiling``."""
@@ -243,6 +251,8 @@ def _onset_release(feat, t_open: float, window: float, *, min_rise_db: float = 1
     The onset is the steepest rise of the total energy there; it counts when the
     100 ms after it are at least ``min_rise_db`` louder than the 150 ms before.
     """
+    if t_open - window - 0.15 < feat.times[0]:
+        return None  # too near the start of the audio to see a quiet stretch before it
     a, b = feat.index(t_open - window), feat.index(t_open + window)
     before = feat.total[feat.index(t_open - 0.15):max(a, feat.index(t_open - 0.15) + 1)]
     if b - a < 3 or before.size == 0:
@@ -267,6 +277,7 @@ def lip_events_from_track(
     threshold: float | None = None,
     min_duration: float = 0.04,
     max_duration: float = 0.35,
+    min_width_ratio: float = 0.86,
     progress: Progress | None = None,
 ) -> list[LipEvent]:
     """Bilabial closures seen on the dubber's tracked lips.
@@ -292,6 +303,10 @@ def lip_events_from_track(
     min_duration, max_duration : float
         Shorter runs are widened to ``min_duration``; longer runs than ``max_duration``
         are not events.
+    min_width_ratio : float
+        Runs whose mouth is narrower than this fraction of the person's median mouth
+        width are rounding (the near-closed, puckered lips of /w/), not closures. On the
+        GRID clips /w/ measured 0.80-0.83, bilabials 0.91-1.0.
     progress : Progress, optional
 
     Returns
@@ -308,6 +323,8 @@ def lip_events_from_track(
         raise ValueError("rate is required with samples")
     progress.update(0.0, message="measuring the lip gap")
     gap = lip_gap(track)
+    width = mouth_width(track)
+    width_ratio = width / np.nanmedian(width) if np.isfinite(width).any() else np.ones_like(width)
     thr = closed_threshold(gap) if threshold is None else float(threshold)
     closed = np.isfinite(gap) & (gap <= thr)
     fps = float(track.fps)
@@ -335,6 +352,8 @@ def lip_events_from_track(
             start, end, label = max(start, onset - ONSET_CLOSURE), onset, "closed lips (speech onset)"
         elif not in_speech[a:b].any():
             continue
+        if float(np.nanmedian(width_ratio[a:b])) < min_width_ratio:
+            continue  # puckered, not pressed: rounding
         if feat is not None and label == "closed lips":
             start = _snap(feat, start, 1.0 / fps, -1)
             end = _snap(feat, end, 1.0 / fps, +1)
