@@ -132,3 +132,24 @@ def test_events_move_by_the_offset_in_seconds():
     assert out[0].id == evs[0].id and out[0].label == "b"
     early = shift_events(evs, -0.15, duration=3.2)
     assert (round(early[0].start, 6), round(early[0].end, 6)) == (0.0, 0.05)
+
+
+def test_unusable_dubber_frames_give_finite_curves():
+    d = np.arange(10.0)
+    d[3:5] = np.nan
+    valid = np.isfinite(d)
+    c, cov = map_to_target(d, dubber_fps=25, target_fps=25, n_target=10, dubber_valid=valid)
+    assert np.isfinite(c).all()
+    assert c[3] == 2.0 and c[4] == 5.0
+    assert cov.tolist() == [True, True, True, False, False, True, True, True, True, True]
+
+
+def test_offset_on_the_search_bound_has_no_confidence(rng):
+    def burst(total, a, b):
+        t = np.arange(int(total * RATE)) / RATE
+        return np.where((t >= a) & (t < b), 1.0, 0.0) * rng.standard_normal(len(t)) + 1e-3 * rng.standard_normal(len(t))
+    target, dubber = burst(8.0, 2.0, 5.0), burst(8.0, 0.5, 3.5)      # true offset +1.5 s
+    assert estimate_offset(target, dubber, RATE, max_offset_s=2.0).seconds == pytest.approx(1.5, abs=0.011)
+    bounded = estimate_offset(target, dubber, RATE, max_offset_s=1.0)
+    assert bounded.seconds == pytest.approx(1.0, abs=0.011)
+    assert bounded.confidence == 0.0

@@ -45,7 +45,8 @@ class OffsetEstimate:
         ``target_time = dubber_time + seconds``.
     confidence : float
         Normalised correlation of the aligned envelopes, in [0, 1], times the
-        margin over the best correlation away from the peak (0 = no evidence).
+        margin over the best correlation away from the peak (0 = no evidence,
+        also when the best lag sits on the search bound ``max_offset_s``).
     """
 
     seconds: float
@@ -191,6 +192,8 @@ def estimate_offset(
     second = float(r[away].max()) if away.any() else -1.0
     margin = np.clip((peak - max(second, 0.0)) / peak * 2.0, 0.0, 1.0)
     conf = float(np.clip(peak, 0.0, 1.0) * margin)
+    if i in (0, len(r) - 1):
+        conf = 0.0    # the best lag sits on the search bound: not a real peak
     return OffsetEstimate(seconds=float((lags[i] + frac) * hop_s), confidence=conf)
 
 
@@ -226,7 +229,8 @@ def map_to_target(
     -------
     curves : ndarray, shape (n_target, k) (or (n_target,))
         Linearly interpolated in time; outside the dubber's range the nearest
-        end value.
+        end value; unusable dubber frames (``dubber_valid`` False, e.g. NaN
+        rows of a track without a face there) take the nearest usable value.
     coverage : ndarray of bool, shape (n_target,)
         Frames driven by the dubber.
 
@@ -254,6 +258,16 @@ def map_to_target(
     valid = np.ones(nd, bool) if dubber_valid is None else np.asarray(dubber_valid, bool)
     if valid.shape != (nd,):
         raise ValueError(f"dubber_valid must have shape ({nd},), got {valid.shape}")
+    if not valid.all() and valid.any():
+        # Unusable frames take their nearest usable neighbour's value (they are not covered).
+        good = np.flatnonzero(valid)
+        j = np.clip(np.searchsorted(good, np.arange(nd)), 1, len(good) - 1) if len(good) > 1 else np.zeros(nd, int)
+        if len(good) > 1:
+            left, right = good[j - 1], good[j]
+            j = np.where(np.abs(np.arange(nd) - left) <= np.abs(right - np.arange(nd)), left, right)
+        else:
+            j = np.full(nd, good[0])
+        c = c[j]
     pos = (np.arange(n_target) / float(target_fps) - offset_s) * float(dubber_fps)
     eps = 1e-6
     inside = (pos >= -eps) & (pos <= nd - 1 + eps)
