@@ -171,3 +171,14 @@ def test_frames_without_a_face_pass_through(synth, talking):
     res = enforce_events(model, beta, [LipEvent(0.8, 1.0)], fps=FPS)
     assert np.isnan(res.beta[21]).all() and np.isnan(res.gap[21])
     assert np.all(res.gap[[20, 22, 23, 24]] <= CLOSED_RATIO)
+
+
+def test_cancelling_stops_the_enforcement(synth, talking):
+    from vdub_studio.core.errors import Cancelled
+    from vdub_studio.core.progress import Progress
+
+    rest, shapes, beta = talking
+    p = Progress()
+    p.cancel()
+    with pytest.raises(Cancelled):
+        enforce_events(synth.model(rest, shapes), beta, [LipEvent(0.8, 1.0)], fps=FPS, progress=p)

@@ -121,3 +121,22 @@ def test_model_arrays_are_read_only(rng, synth):
     with pytest.raises(ValueError):
         model.neutral[0, 0] = 1.0
     assert len(INNER_UPPER) == len(INNER_LOWER)
+
+
+def test_mouth_set_is_the_designs(rng, synth):
+    rest = synth.rest(rng)
+    model = synth.model(rest, synth.shapes(rng, rest))
+    assert len(model.mouth_names) == 28
+    assert {"jawOpen", "mouthClose", "cheekPuff", "mouthUpperUpLeft"} <= set(model.mouth_names)
+    assert not {"eyeBlinkLeft", "browInnerUp", "noseSneerLeft", "_neutral"} & set(model.mouth_names)
+
+
+def test_cancelling_stops_the_fit(rng, synth):
+    from vdub_studio.core.errors import Cancelled
+    from vdub_studio.core.progress import Progress
+
+    _, _, beta, x = _data(rng, synth, f=60)
+    p = Progress()
+    p.cancel()
+    with pytest.raises(Cancelled):
+        fit_face_model(synth.track(x, beta), progress=p)

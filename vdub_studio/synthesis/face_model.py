@@ -103,9 +103,14 @@ class FaceModel:
         return np.asarray(out, dtype=np.intp)
 
     @property
+    def mouth_names(self) -> tuple[str, ...]:
+        """The mouth set :data:`MOUTH_NAMES` (DESIGN.md 1.2) as present in the model."""
+        return tuple(n for n in MOUTH_NAMES if n in self.names)
+
+    @property
     def mouth_index(self) -> np.ndarray:
         """Column indices of the mouth set :data:`MOUTH_NAMES` present in the model."""
-        return self.index([n for n in MOUTH_NAMES if n in self.names])
+        return self.index(self.mouth_names)
 
     def save(self, path: str | Path) -> None:
         """Write the model to an ``.npz`` file (atomically)."""
