@@ -86,3 +86,9 @@ def test_bad_range_and_project(tmp_path, capsys):
 def test_unknown_benchmark(capsys):
     code, err = _run(capsys, "bench", "no-such-bench")
     assert code == 2 and "unknown benchmark" in err[0]
+
+
+def test_face_choice_is_checked(tmp_path, capsys, clips):
+    code, err = _run(capsys, "dub", clips["noface"], clips["noface"], "--target-face", "left",
+                     "-o", tmp_path / "o.mp4", "--quiet")
+    assert code == 2 and "face is chosen by N or X,Y" in err[0]

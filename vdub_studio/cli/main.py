@@ -38,6 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("-o", "--output", type=Path, required=True, help="output video (.mp4, .mov, or a folder for png)")
     d.add_argument("--project", type=Path, help="project folder to create or reuse (default: OUTPUT.vdub beside it)")
     d.add_argument("--format", choices=("mp4", "prores", "png"), help="output format (default: from the extension)")
+    d.add_argument("--target-face", metavar="N|X,Y",
+                   help="which face to dub when the shot shows several: N counts from the left, X,Y is a pixel on it")
+    d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
     r = sub.add_parser("render", help="render a project to a video")
@@ -113,6 +116,20 @@ def _parse_range(text: str | None) -> tuple[int, int | None] | None:
     return start, stop
 
 
+def _parse_face(text: str | None):
+    if text is None:
+        return None
+    try:
+        parts = [float(p) for p in text.split(",")]
+    except ValueError:
+        raise VdubError(f"a face is chosen by N or X,Y (pixels), got {text!r}") from None
+    if len(parts) == 1 and parts[0] >= 0 and parts[0].is_integer():
+        return int(parts[0])
+    if len(parts) == 2:
+        return (parts[0], parts[1])
+    raise VdubError(f"a face is chosen by N or X,Y (pixels), got {text!r}")
+
+
 def _cmd_dub(args) -> int:
     from vdub_studio.cli.progress import progress_bar
     from vdub_studio.pipeline.dub import dub
@@ -123,8 +140,9 @@ def _cmd_dub(args) -> int:
         if not args.script.is_file():
             raise VdubError(f"script file not found: {args.script}")
         script = args.script.read_text(encoding="utf-8").strip()
+    faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
-                 project_dir=args.project, fmt=fmt,
+                 project_dir=args.project, fmt=fmt, faces=faces,
                  step=lambda label: progress_bar(label, quiet=args.quiet))
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     return 0

@@ -182,7 +182,7 @@ def _silent_step(label: str):
 
 
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
-        project_dir: Path | None = None, fmt: str = "mp4", step=None) -> DubResult:
+        project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, step=None) -> DubResult:
     """Run the whole pipeline: check inputs, create the project, analyse, render.
 
     Parameters
@@ -198,6 +198,9 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     project_dir : Path, optional
         Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output.
     fmt : {"mp4", "prores", "png"}
+    faces : dict, optional
+        ``{"target_face": choice, "dubber_face": choice}``: which face to follow
+        in a clip with several (an index from the left, or an ``(x, y)`` pixel).
     step : callable, optional
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
@@ -214,6 +217,10 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
     project_dir = Path(project_dir)
     proj, created = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
+    for key, choice in (faces or {}).items():
+        if choice is not None and proj.extra.get(key) != (list(choice) if isinstance(choice, tuple) else choice):
+            proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
+            proj.save()
     try:
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)

@@ -21,7 +21,7 @@ from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 MODEL_VERSION = 1
-ALIGN_VERSION = 1
+ALIGN_VERSION = 2
 RETRIEVAL_VERSION = 1
 
 

@@ -22,8 +22,11 @@ CAPTURE_VERSION = 1
 
 def capture_key(project: Project, role: str) -> str:
     """Cache key of the face capture of ``role`` ("target" or "dubber")."""
+    from vdub_studio.capture import track as capture_track
+
     ref = project.target if role == "target" else project.dubber
-    return stage_key("track_faces", CAPTURE_VERSION, inputs=[ref.sha256], params={})
+    params = {"capture_stage": capture_track.STAGE_VERSION, "face": project.extra.get(f"{role}_face")}
+    return stage_key("track_faces", CAPTURE_VERSION, inputs=[ref.sha256], params=params)
 
 
 def track_path(project: Project, role: str) -> Path:
@@ -63,7 +66,8 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
         except (OSError, ValueError, KeyError):
             path.unlink(missing_ok=True)
     media = project.target_path() if role == "target" else project.dubber_path()
-    track = track_clip(media, progress=progress)
+    face = project.extra.get(f"{role}_face")
+    track = track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress)
     for old in project.arrays_dir.glob(f"{role}_track.*.npz"):
         old.unlink(missing_ok=True)
     track.save(path)
