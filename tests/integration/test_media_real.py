@@ -70,3 +70,26 @@ def test_passthrough_carries_the_dubber_audio(testdata, tmp_path):
     corr_own = np.corrcoef(ours[:n], own[:n])[0, 1]
     assert corr_dub > 0.95, corr_dub  # sample-aligned: no leftover encoder offset
     assert abs(corr_own) < 0.3, corr_own
+
+
+def test_io_benchmark_reports_ratios(testdata, need_ffmpeg_cli):
+    from vdub_studio.bench import BENCHMARKS
+    from vdub_studio.bench.io import run
+
+    assert BENCHMARKS["io"] == "vdub_studio.bench.io"
+    require(testdata / "video" / "grid_bbaf2n.mpg")
+    out = run(testdata=testdata, clips=("grid_bbaf2n.mpg",), repeats=1, encode_repeats=1)
+    json.dumps(out)  # JSON-ready
+    for key in ("decode_ratio", "encode_ratio", "decode_ratio_cpu", "encode_ratio_cpu"):
+        assert 0 < out[key] < 100, key
+    clip = out["clips"]["grid_bbaf2n.mpg"]
+    assert clip["frames"] == 75 and clip["decode_fps"] > 0 and clip["ffmpeg_encode_fps"] > 0
+    assert out["ffmpeg_version"] and out["threads"] == 2
+
+
+@pytest.fixture
+def need_ffmpeg_cli():
+    import shutil
+
+    if shutil.which("ffmpeg") is None:
+        pytest.skip("ffmpeg CLI not installed")

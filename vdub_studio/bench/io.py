@@ -19,7 +19,9 @@ PyAV's ``codec_context.thread_count`` on our side). ffmpeg's time is the ``rtime
 ``-benchmark`` flag prints, which leaves out process start-up and the opening and probing
 of the input; our time includes all of that (probe cache cleared), so the ratios lean
 against us. A ratio is our throughput divided by ffmpeg's (> 1: faster than ffmpeg); the
-overall ``decode_ratio`` / ``encode_ratio`` are geometric means over the clips. Note that
+overall ``decode_ratio`` / ``encode_ratio`` are geometric means over the clips. On a busy
+machine wall times are noisy; ``*_ratio_cpu`` compare CPU seconds (all threads) instead,
+which other processes disturb much less. Note that
 PyAV bundles its own FFmpeg libraries, which may be another version than the ``ffmpeg``
 command (both versions are reported).
 """
@@ -48,35 +50,36 @@ CLIPS = (
     "sadtalker_WDA_KatieHill_000.mp4",
     "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4",
 )
-_RTIME = re.compile(r"bench: utime=[\d.]+s stime=[\d.]+s rtime=([\d.]+)s")
+_BENCH = re.compile(r"bench: utime=([\d.]+)s stime=([\d.]+)s rtime=([\d.]+)s")
 
 
-def _ffmpeg_seconds(args: list[str]) -> float:
-    """Run ffmpeg with ``-benchmark`` and return its transcode time (``rtime``)."""
+def _ffmpeg_seconds(args: list[str]) -> tuple[float, float]:
+    """Run ffmpeg with ``-benchmark``; return its transcode ``(wall, cpu)`` seconds."""
     cmd = ["ffmpeg", "-nostdin", "-hide_banner", "-loglevel", "info", "-benchmark", *args]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tail = proc.stderr.strip().splitlines()[-1:] or ["?"]
         raise MediaError(f"ffmpeg failed on the io benchmark: {tail[0]}")
-    found = _RTIME.findall(proc.stderr)
+    found = _BENCH.findall(proc.stderr)
     if not found:
         raise MediaError("ffmpeg printed no -benchmark timing; cannot compare against it.")
-    return float(found[-1])
+    user, system, real = (float(x) for x in found[-1])
+    return real, user + system
 
 
-def _ours_decode(clip: Path, threads: int) -> float:
+def _ours_decode(clip: Path, threads: int) -> tuple[float, float]:
     clear_probe_cache()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in iter_frames(clip, threads=threads):
         pass
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
-def _ours_encode(clip: Path, out: Path, threads: int) -> float:
+def _ours_encode(clip: Path, out: Path, threads: int) -> tuple[float, float]:
     clear_probe_cache()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     transcode_passthrough(clip, out, crf=18, preset="medium", threads=threads)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _ffmpeg_version() -> str:
@@ -96,7 +99,7 @@ def run(
     progress: Progress | None = None,
     threads: int = 2,
     repeats: int = 5,
-    encode_repeats: int = 2,
+    encode_repeats: int = 3,
     clips: tuple[str, ...] = CLIPS,
 ) -> dict:
     """Measure decode and encode throughput against ffmpeg on the test clips.
@@ -118,7 +121,8 @@ def run(
     -------
     dict
         ``decode_ratio``, ``decode_ratio_rgb``, ``encode_ratio`` (ours / ffmpeg
-        throughput, geometric mean over clips), ``clips`` (per-clip frames/s of both
+        throughput, geometric mean over clips), ``decode_ratio_cpu`` and
+        ``encode_ratio_cpu`` (the same by CPU time), ``clips`` (per-clip frames/s of both
         sides and ratios), ``threads``, ``repeats``, ``ffmpeg_version``,
         ``pyav_version``, ``pyav_ffmpeg_version`` and ``method``.
 
@@ -162,27 +166,38 @@ def run(
                 )
                 done += 2
                 progress.update(done, steps, f"encode {clip.name}")
-            fps = {f"decode_{k}": n / min(v) for k, v in dec.items()} | {f"encode_{k}": n / min(v) for k, v in enc.items()}
+            # fastest run per side, by wall time and (separately) by CPU time
+            wall = {f"decode_{k}": n / min(w for w, _ in v) for k, v in dec.items()}
+            wall |= {f"encode_{k}": n / min(w for w, _ in v) for k, v in enc.items()}
+            cpu = {f"decode_{k}": n / max(min(c for _, c in v), 1e-6) for k, v in dec.items()}
+            cpu |= {f"encode_{k}": n / max(min(c for _, c in v), 1e-6) for k, v in enc.items()}
             per_clip[clip.name] = {
                 "frames": n,
-                "decode_fps": round(fps["decode_ours"], 1),
-                "ffmpeg_decode_fps": round(fps["decode_ffmpeg"], 1),
-                "ffmpeg_decode_rgb_fps": round(fps["decode_ffmpeg_rgb"], 1),
-                "decode_ratio": round(fps["decode_ours"] / fps["decode_ffmpeg"], 3),
-                "decode_ratio_rgb": round(fps["decode_ours"] / fps["decode_ffmpeg_rgb"], 3),
-                "encode_fps": round(fps["encode_ours"], 1),
-                "ffmpeg_encode_fps": round(fps["encode_ffmpeg"], 1),
-                "encode_ratio": round(fps["encode_ours"] / fps["encode_ffmpeg"], 3),
+                "decode_fps": round(wall["decode_ours"], 1),
+                "ffmpeg_decode_fps": round(wall["decode_ffmpeg"], 1),
+                "ffmpeg_decode_rgb_fps": round(wall["decode_ffmpeg_rgb"], 1),
+                "decode_ratio": round(wall["decode_ours"] / wall["decode_ffmpeg"], 3),
+                "decode_ratio_rgb": round(wall["decode_ours"] / wall["decode_ffmpeg_rgb"], 3),
+                "decode_ratio_cpu": round(cpu["decode_ours"] / cpu["decode_ffmpeg"], 3),
+                "encode_fps": round(wall["encode_ours"], 1),
+                "ffmpeg_encode_fps": round(wall["encode_ffmpeg"], 1),
+                "encode_ratio": round(wall["encode_ours"] / wall["encode_ffmpeg"], 3),
+                "encode_ratio_cpu": round(cpu["encode_ours"] / cpu["encode_ffmpeg"], 3),
             }
     return {
         "decode_ratio": round(_gmean([c["decode_ratio"] for c in per_clip.values()]), 3),
         "decode_ratio_rgb": round(_gmean([c["decode_ratio_rgb"] for c in per_clip.values()]), 3),
         "encode_ratio": round(_gmean([c["encode_ratio"] for c in per_clip.values()]), 3),
+        "decode_ratio_cpu": round(_gmean([c["decode_ratio_cpu"] for c in per_clip.values()]), 3),
+        "encode_ratio_cpu": round(_gmean([c["encode_ratio_cpu"] for c in per_clip.values()]), 3),
         "clips": per_clip,
         "threads": int(threads),
         "repeats": {"decode": int(repeats), "encode": int(encode_repeats)},
         "ffmpeg_version": _ffmpeg_version(),
         "pyav_version": av.__version__,
         "pyav_ffmpeg_version": str(getattr(av, "ffmpeg_version_info", "")),
-        "method": "best of N, sides alternating; ffmpeg time = -benchmark rtime, ours = wall time incl. open/probe",
+        "method": (
+            "best of N, sides alternating; ffmpeg time = its -benchmark rtime (cpu: utime+stime), "
+            "ours = wall (cpu: process time) including open and probe; same codec thread count both sides"
+        ),
     }
