@@ -177,18 +177,27 @@ def composite(
     x0, y0, x1, y1 = box
     s = np.s_[y0:y1, x0:x1]
     reg = region[s]
-    a = np.clip(alpha[s], 0.0, 1.0) * float(strength) * reg
-    b = base[s].astype(np.float32) * (1.0 / 255.0)
-    r = _as_float(rend[s])
+    # inside the region the background shows (the warped frame) ...
+    dst = out[s]
+    dst[reg] = base[s][reg]
+    a_full = np.clip(alpha[s], 0.0, 1.0) * float(strength) * reg
+    abox = _box(a_full > 0)
+    if abox is None:
+        return out
+    # ... and the face is blended over it where its weight is positive
+    ax0, ay0, ax1, ay1 = abox
+    sa = np.s_[y0 + ay0:y0 + ay1, x0 + ax0:x0 + ax1]
+    a = a_full[ay0:ay1, ax0:ax1]
+    b = base[sa].astype(np.float32) * (1.0 / 255.0)
+    r = _as_float(rend[sa])
     if color_match == "mean_std":
         r = _match_mean_std(r, b, (a > 0) & (a < 1))
     elif color_match == "poisson":
-        r = _poisson(r, base[s], a > 0)
-    blended = a[..., None] * r + (1.0 - a[..., None]) * b
+        r = _poisson(r, base[sa], a > 0)
+    blended = b + a[..., None] * (r - b)
     patch = np.clip(np.rint(blended * 255.0), 0, 255).astype(np.uint8)
-    # inside the region but outside the blend, the background shows (the warped frame)
-    dst = out[s]
-    dst[reg] = patch[reg]
+    on = a > 0
+    out[sa][on] = patch[on]
     return out
 
 

@@ -105,14 +105,22 @@ def jaw_warp_field(
     y1 = min(int(np.ceil(c[:, 1].max() + radius)) + 1, height)
     if x1 <= x0 or y1 <= y0:
         return map_x, map_y, support
-    px = gx[y0:y1, x0:x1].astype(np.float64)
-    py = gy[y0:y1, x0:x1].astype(np.float64)
-    disp_x = np.zeros_like(px)
-    disp_y = np.zeros_like(px)
+    # The field is smooth at the scale of the radius: evaluate it on a coarse
+    # lattice and interpolate bilinearly (exact on the lattice, and very close elsewhere).
+    step = max(1, min(8, int(radius // 16)))
+    lx = x0 + step * np.arange((x1 - 1 - x0) // step + 2, dtype=np.float64)
+    ly = y0 + step * np.arange((y1 - 1 - y0) // step + 2, dtype=np.float64)
+    cx_, cy_ = np.meshgrid(lx, ly)
+    coarse = np.zeros(cx_.shape + (2,), dtype=np.float64)
     for (cx, cy), (wx, wy) in zip(c, wts):
-        k = _wendland(np.hypot(px - cx, py - cy), radius)
-        disp_x += wx * k
-        disp_y += wy * k
+        k = _wendland(np.hypot(cx_ - cx, cy_ - cy), radius)
+        coarse[..., 0] += wx * k
+        coarse[..., 1] += wy * k
+    px = gx[y0:y1, x0:x1]
+    py = gy[y0:y1, x0:x1]
+    fine = cv2.remap(coarse.astype(np.float32), (px - x0) / step, (py - y0) / step, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+    disp_x, disp_y = fine[..., 0], fine[..., 1]
     moved = np.hypot(disp_x, disp_y) >= _NEGLIGIBLE_PX
     box = np.s_[y0:y1, x0:x1]
     map_x[box] = np.where(moved, px + disp_x, px).astype(np.float32)
