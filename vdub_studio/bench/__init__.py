@@ -18,6 +18,7 @@ BENCHMARKS["align"] = "vdub_studio.bench.align"
 BENCHMARKS["capture"] = "vdub_studio.bench.capture"
 BENCHMARKS["io"] = "vdub_studio.bench.io"
 BENCHMARKS["motion"] = "vdub_studio.bench.motion"
+BENCHMARKS["render"] = "vdub_studio.bench.render"
 
 
 def testdata_dir() -> Path:
