@@ -143,3 +143,25 @@ def test_missing_input():
 def test_fps_must_be_positive(clips):
     with pytest.raises(ValueError):
         VideoReader(clips["odd"], fps=Fraction(0))
+
+
+def test_edit_list_cut_clip_matches_ffmpeg(tmp_path, need_ffmpeg):
+    """A stream copy cut mid-GOP keeps leading frames that an edit list hides."""
+    src, cut = tmp_path / "src.mp4", tmp_path / "cut.mp4"
+    subprocess.run(["ffmpeg", "-v", "error", "-f", "lavfi", "-i", "testsrc2=size=64x48:rate=25:duration=4",
+                    "-c:v", "libx264", "-g", "50", "-preset", "ultrafast", str(src)], check=True)
+    subprocess.run(["ffmpeg", "-v", "error", "-ss", "1.0", "-i", str(src), "-c", "copy", str(cut)], check=True)
+    from vdub_studio.media import probe
+
+    info = probe(cut)
+    assert info.n_frames == 75 and info.duration == pytest.approx(3.0)
+    raw = subprocess.run(["ffmpeg", "-v", "error", "-i", str(cut), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+                         check=True, capture_output=True).stdout
+    theirs = np.frombuffer(raw, np.uint8).reshape(-1, 48, 64, 3)
+    assert len(theirs) == 75
+    ours = [rgb for _, rgb in iter_frames(cut)]
+    assert len(ours) == 75
+    assert max(np.abs(a.astype(int) - b.astype(int)).mean() for a, b in zip(ours, theirs)) < 1.0
+    with VideoReader(cut) as reader:
+        for t in (60, 0, 30, 74):
+            assert np.abs(reader.frame(t).astype(int) - theirs[t].astype(int)).mean() < 1.0

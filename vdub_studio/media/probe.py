@@ -298,8 +298,8 @@ def _scan_packets(container, vs) -> VideoIndex | None:
     """Index by demuxing; ``None`` when too many packets lack a timestamp."""
     pts, key, durations, missing = [], [], [], 0
     for packet in container.demux(vs):
-        if packet.size == 0:
-            continue  # the flush packet at the end
+        if packet.size == 0 or packet.is_discard:
+            continue  # the flush packet at the end; frames an edit list cuts (decoded, never shown)
         if packet.pts is None:
             missing += 1
             continue
