@@ -39,7 +39,7 @@ def window(qtbot, project_dir):
         sessions.append(FakeSession(project))
         return sessions[-1]
 
-    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False),
+    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False, jobs_in_process=False),
                      session_factory=factory, synchronous=True)
     win.confirm_discard = lambda: True
     win.sessions = sessions
@@ -96,7 +96,7 @@ def test_save_as_and_errors(qtbot, window, tmp_path):
 
 
 def test_layout_is_remembered(qtbot, project_dir):
-    s = AppSettings(organisation="VDubTest", application="gui-tests")
+    s = AppSettings(organisation="VDubTest", application="gui-tests", jobs_in_process=False)
     a = MainWindow(s, session_factory=FakeSession, synchronous=True)
     qtbot.addWidget(a)
     a.show()

@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["align"] = "vdub_studio.bench.align"
 BENCHMARKS["capture"] = "vdub_studio.bench.capture"
 BENCHMARKS["io"] = "vdub_studio.bench.io"
+BENCHMARKS["ui"] = "vdub_studio.gui.bench_ui"  # drives Qt, so it lives in the gui layer
 BENCHMARKS["motion"] = "vdub_studio.bench.motion"
 BENCHMARKS["render"] = "vdub_studio.bench.render"
 

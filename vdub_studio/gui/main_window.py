@@ -22,6 +22,7 @@ from vdub_studio.gui.export_dialog import ExportDialog
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.preflight import PreflightPanel
+from vdub_studio.gui.process_jobs import run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
 from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.session_access import session_alignment, session_audio
@@ -384,7 +385,15 @@ class MainWindow(QMainWindow):
                 self.curves.show_extras()
                 self.preview.invalidate(0, session.timebase.n_frames)
 
-        return self.jobs.start("analysis", session.analyse, on_done=done)
+        if self.settings.jobs_in_process:
+            project, unsaved = session.project, self.dirty
+
+            def fn(p):
+                run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
+                return session.analyse(p.sub(0.9, 1.0, "loading results"))  # from the stage cache
+        else:
+            fn = session.analyse
+        return self.jobs.start("analysis", fn, on_done=done)
 
     def start_export(self, out: Path, fmt: str):
         """Export as a job (TextGrid is written here, every video format by the Session)."""
@@ -395,7 +404,15 @@ class MainWindow(QMainWindow):
             words, phones = session_alignment(session)
             return self.jobs.start("export TextGrid", lambda p: export_textgrid(
                 out, session.project.events, words, phones, session.timebase.duration, p))
-        return self.jobs.start(f"export {fmt}", lambda p: session.export(out, fmt, p),
+        if self.settings.jobs_in_process:
+            project, unsaved = session.project, self.dirty
+
+            def fn(p):
+                return run_in_process("export", project, (str(out), fmt), p, unsaved=unsaved)
+        else:
+            def fn(p):
+                return session.export(out, fmt, p)
+        return self.jobs.start(f"export {fmt}", fn,
                                on_done=lambda j: j.state == "failed" and self.report_error(j.error))
 
     # ------------------------------------------------------------ dialogs

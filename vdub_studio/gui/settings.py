@@ -21,6 +21,7 @@ class AppSettings:
     preview_neighbours: int = 2          #: frames rendered ahead after the current one
     spectrogram_max_hz: float = 5000.0
     boundary_context_s: float = 0.5      #: "play around boundary" span
+    jobs_in_process: bool = True         #: run analysis/export in a child process (no GIL stalls)
     window_geometry: bytes = b""
     window_state: bytes = b""
     organisation: str = field(default="VDub Studio", repr=False)

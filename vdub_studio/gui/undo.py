@@ -72,6 +72,9 @@ class EditController(QObject):
         return True
 
     def _changed(self, cmd, frames: FrameRange) -> None:
+        # Frames first: the preview worker starts rendering while the views redraw.
+        if len(frames):
+            self.frames_changed.emit(frames.start, frames.stop)
         name = type(cmd).__name__
         if "Event" in name or "Boundary" in name:
             self.events_changed.emit()
@@ -79,5 +82,3 @@ class EditController(QObject):
             self.params_changed.emit()
         else:
             self.curves_changed.emit()
-        if len(frames):
-            self.frames_changed.emit(frames.start, frames.stop)

@@ -131,6 +131,8 @@ class TimelineView(QWidget):
         self.signals.boundary_clicked.connect(self._boundary_clicked)
         self.event_items: dict[str, EventItem] = {}
         self.boundary_items: list[BoundaryItem] = []
+        self._shown: dict[str, LipEvent] = {}
+        self._edges: dict[str, list[BoundaryItem]] = {}
         self._label_items: dict[str, list[IntervalItem]] = {"words": [], "phones": []}
         self.words: list[tuple[float, float, str]] = []
         self.phones: list[tuple[float, float, str]] = []
@@ -179,26 +181,41 @@ class TimelineView(QWidget):
                 plot.addItem(item)
 
     def refresh_events(self) -> None:
-        """Rebuild the lip-event tier from the project (after any command)."""
+        """Bring the lip-event tier up to date with the project (after any command).
+
+        Only events that changed are rebuilt; the neighbours' drag bounds are
+        recomputed for all (cheap), so an edit costs the same on a long shot.
+        """
         plot = self.plots["events"]
-        for item in list(self.event_items.values()) + self.boundary_items:
-            plot.removeItem(item)
-        self.event_items.clear()
-        self.boundary_items.clear()
         events = sorted(self.doc.events, key=lambda e: e.start)
+        current = {e.id: e for e in events}
+        for eid in [eid for eid in self._shown if current.get(eid) != self._shown[eid]]:
+            plot.removeItem(self.event_items.pop(eid))
+            for b in self._edges.pop(eid):
+                plot.removeItem(b)
+            del self._shown[eid]
         frame = 1.0 / self.model.fps
         for i, e in enumerate(events):
-            item = EventItem(e, self._event_clicked)
-            item.set_selected(e.id == self.model.selected_event)
-            plot.addItem(item)
-            self.event_items[e.id] = item
             prev_end = events[i - 1].end if i else 0.0
             next_start = events[i + 1].start if i + 1 < len(events) else self.model.duration
-            for edge, pos, bounds in (("start", e.start, (prev_end, e.end - frame)),
-                                      ("end", e.end, (e.start + frame, next_start))):
-                b = BoundaryItem(e.id, edge, pos, bounds=bounds, snap=self.model.snap, emitter=self.signals)
-                plot.addItem(b, ignoreBounds=True)
-                self.boundary_items.append(b)
+            bounds = {"start": (prev_end, e.end - frame), "end": (e.start + frame, next_start)}
+            if e.id not in self._shown:
+                item = EventItem(e, self._event_clicked)
+                item.set_selected(e.id == self.model.selected_event)
+                plot.addItem(item)
+                self.event_items[e.id] = item
+                edges = []
+                for edge, pos in (("start", e.start), ("end", e.end)):
+                    b = BoundaryItem(e.id, edge, pos, bounds=bounds[edge], snap=self.model.snap, emitter=self.signals)
+                    plot.addItem(b, ignoreBounds=True)
+                    edges.append(b)
+                self._edges[e.id] = edges
+                self._shown[e.id] = e
+            for b in self._edges[e.id]:
+                b.bounds = bounds[b.edge]
+                if not b.moving:
+                    b.setValue(getattr(e, b.edge))
+        self.boundary_items = [b for e in events for b in self._edges[e.id]]
         if self.model.selected_event and self.model.selected_event not in self.event_items:
             self.model.select_event("")
 

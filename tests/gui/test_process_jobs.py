@@ -1,0 +1,44 @@
+"""Analysis and export in a child process: progress arrives, cancel stops the child quickly."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+from vdub_studio.core.errors import Cancelled, VdubError
+from vdub_studio.core.progress import Progress
+from vdub_studio.gui.process_jobs import run_in_process
+
+
+@pytest.mark.integration
+def test_cancel_stops_the_child(testdata, tmp_path):
+    from vdub_studio.core.project import Project
+
+    v = testdata / "video"
+    proj = Project.create(tmp_path / "p.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg")
+    seen = []
+    prog = Progress(lambda f, m: seen.append((f, m)))
+
+    def cancel_on_first_progress(f, m):
+        seen.append((f, m))
+        prog.cancel()
+
+    prog.callback = cancel_on_first_progress
+    with pytest.raises(Cancelled):
+        run_in_process("analyse", proj, (), prog, unsaved=False)
+    assert seen, "no progress came back from the child"
+    assert not (proj.folder / "autosave.json").exists()   # a clean project is not autosaved
+    assert not [t for t in threading.enumerate() if t.name.startswith("QueueFeeder")]
+
+
+@pytest.mark.integration
+def test_child_errors_become_vdub_errors(testdata, tmp_path):
+    from vdub_studio.core.project import Project
+
+    v = testdata / "video"
+    proj = Project.create(tmp_path / "p.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg")
+    with pytest.raises(VdubError):
+        run_in_process("export", proj, (str(tmp_path / "missing_dir" / "x" / "out.mp4"), "nonsense-format"),
+                       Progress(), unsaved=True)
+    assert (proj.folder / "autosave.json").exists()        # unsaved edits reach the child this way

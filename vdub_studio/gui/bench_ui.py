@@ -1,0 +1,170 @@
+"""``vdub-studio bench ui``: responsiveness of the editor on a real project.
+
+Figures:
+
+- ``preview_latency_ms``: from pushing an edit that touches the current frame
+  to the re-rendered frame arriving in the review view (median of repeats), at
+  512x512 when the HDTF-style clips exist; ``direct_render_ms`` is the same
+  frame rendered by a plain ``Session.composite_frame`` call, side by side, and
+  ``preview_overhead_ratio`` their ratio;
+- ``max_stall_ms_analysis`` / ``max_stall_ms_export``: the longest gap of a
+  5 ms heartbeat timer on the GUI thread beyond its interval while the job runs;
+- ``cancel_ms``: from pressing cancel on an export to the job reporting its end.
+
+It lives under ``gui`` (not ``bench``) because it drives Qt; the registry in
+``vdub_studio.bench`` names it by module path only.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from vdub_studio.core.progress import Progress, null_progress
+
+HEARTBEAT_MS = 5
+
+
+class _Heartbeat:
+    """Measures the longest event-loop stall while it runs."""
+
+    def __init__(self) -> None:
+        from PySide6.QtCore import QTimer
+
+        self.timer = QTimer()
+        self.timer.setInterval(HEARTBEAT_MS)
+        self.timer.timeout.connect(self._tick)
+        self.last = 0.0
+        self.worst = 0.0
+
+    def _tick(self) -> None:
+        now = time.perf_counter()
+        if self.last:
+            self.worst = max(self.worst, (now - self.last) * 1000 - HEARTBEAT_MS)
+        self.last = now
+
+    def __enter__(self) -> "_Heartbeat":
+        self.last, self.worst = 0.0, 0.0
+        self.timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.timer.stop()
+
+
+def _spin(app, cond, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        app.processEvents()
+        if cond():
+            return True
+        time.sleep(0.001)
+    return False
+
+
+def _clips(testdata: Path) -> tuple[Path, Path, str | None]:
+    v = testdata / "video"
+    hi = (v / "sadtalker_WDA_KatieHill_000.mp4", v / "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4", None)
+    if hi[0].is_file() and hi[1].is_file():
+        return hi
+    return v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg", "place white in j three please"
+
+
+def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -> dict:
+    """Measure the editor's responsiveness; returns JSON-ready figures."""
+    progress = progress or null_progress()
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    from vdub_studio.gui.app import ensure_app
+
+    app = ensure_app(["vdub-studio-bench"])
+    from vdub_studio.core.commands import AddEventCommand, DeleteEventCommand
+    from vdub_studio.core.events import LipEvent
+    from vdub_studio.core.project import Project
+    from vdub_studio.gui.main_window import MainWindow
+    from vdub_studio.gui.settings import AppSettings
+
+    target, dubber, script = _clips(Path(testdata))
+    with tempfile.TemporaryDirectory(prefix="vdub-bench-ui-") as tmp:
+        folder = Path(tmp) / "bench.vdub"
+        Project.create(folder, target, dubber, script=script)
+        win = MainWindow(AppSettings(organisation="VDub Studio", application="bench-ui", audio_enabled=False))
+        win.confirm_discard = lambda: True
+        win.resize(1400, 900)
+        win.show()
+        if not win.open_project(folder, recover=False):
+            raise RuntimeError(f"could not open the bench project: {win.errors}")
+        session = win.session
+        heart = _Heartbeat()
+        _spin(app, lambda: False, 1.5)  # let the first layout and paints happen before measuring
+
+        progress.update(0.05, message="analysis")
+        with heart:
+            job = win.analyse()
+            _spin(app, lambda: job.state != "running", 900)
+        stall_analysis = heart.worst
+        analysis_state = job.state
+
+        # edit-to-preview latency, against a plain render of the same frame
+        tb = session.timebase
+        frame = tb.n_frames // 2
+        win.model.set_frame(frame)
+        _spin(app, lambda: win.review.last is not None and win.review.last.frame == frame, 60)
+        latencies, direct = [], []
+        t0 = tb.time_of(frame)
+        for i in range(repeats):
+            progress.update(0.4 + 0.3 * i / repeats, message="edit-to-preview latency")
+            ev = LipEvent(t0, t0 + 2.0 / float(tb.fps))
+            last_id = win.preview.latest.request_id if win.preview.latest else 0
+            start = time.perf_counter()
+            win.controller.push(AddEventCommand(ev))
+            ok = _spin(app, lambda: win.review.last is not None and win.review.last.request_id > last_id
+                       and win.review.last.frame == frame, 60)
+            if ok:
+                latencies.append((time.perf_counter() - start) * 1000)
+            win.controller.push(DeleteEventCommand(ev.id))
+            _spin(app, lambda: win.preview._worker is None, 60)
+            session.invalidate(None)
+            s = time.perf_counter()
+            session.composite_frame(frame)
+            direct.append((time.perf_counter() - s) * 1000)
+            session.invalidate(None)
+
+        progress.update(0.7, message="export")
+        out = Path(tmp) / "out.mp4"
+        with heart:
+            job = win.start_export(out, "mp4")
+            _spin(app, lambda: job.state != "running", 900)
+        stall_export = heart.worst
+        export_state = job.state
+
+        progress.update(0.85, message="cancel")
+        job = win.start_export(Path(tmp) / "cancelled.mp4", "mp4")
+        _spin(app, lambda: job.fraction > 0.05 or job.state != "running", 120)
+        job.cancel()
+        _spin(app, lambda: job.state != "running", 60)
+        cancel_ms = ((job.ended_at or time.perf_counter()) - job.cancel_requested_at) * 1000 \
+            if job.cancel_requested_at else None
+        cancel_state = job.state
+        win.close()
+        app.processEvents()
+
+    lat = statistics.median(latencies) if latencies else None
+    d = statistics.median(direct) if direct else None
+    progress.update(1.0, message="done")
+    return {
+        "clip": target.name,
+        "frame_size": [int(session.target_info.width), int(session.target_info.height)]
+        if hasattr(session.target_info, "width") else None,
+        "preview_latency_ms": round(lat, 1) if lat is not None else None,
+        "direct_render_ms": round(d, 1) if d is not None else None,
+        "preview_overhead_ratio": round(lat / d, 2) if lat and d else None,
+        "max_stall_ms_analysis": round(stall_analysis, 1),
+        "max_stall_ms_export": round(stall_export, 1),
+        "cancel_ms": round(cancel_ms, 1) if cancel_ms is not None else None,
+        "states": {"analysis": analysis_state, "export": export_state, "cancel": cancel_state},
+        "repeats": len(latencies),
+    }
