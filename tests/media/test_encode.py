@@ -291,3 +291,17 @@ def test_surround_audio_is_downmixed_keeping_the_centre(tmp_path, need_ffmpeg):
     centre_rms = float(np.sqrt(np.mean(six[:, 2] ** 2)))
     # the centre goes to both sides at -3 dB (it would be lost by keeping the first two channels)
     assert np.sqrt(np.mean(stereo[1000:-1000] ** 2, axis=0)) == pytest.approx([centre_rms * 0.7071] * 2, rel=0.1)
+
+
+def test_vfr_passthrough_is_constant_rate(clips, tmp_path, need_ffmpeg):
+    from tests.media.conftest import level
+
+    out = transcode_passthrough(clips["vfr"], tmp_path / "cfr.mp4")
+    v = _video_stream(ffprobe(out))
+    assert int(v["nb_frames"]) == 20 and Fraction(v["r_frame_rate"]) == 25
+    info = probe(out)
+    assert not info.is_vfr and info.n_frames == 20
+    pts = np.array(clips["vfr_pts"])
+    expected = [int(np.flatnonzero(pts <= 40 * t + 10)[-1]) for t in range(20)]
+    got = [int(round((float(rgb.mean()) - level(0)) / (level(1) - level(0)))) for _, rgb in iter_frames(out)]
+    assert got == expected
