@@ -85,6 +85,8 @@ def test_gains_per_curve(pair):
     np.testing.assert_array_equal(r.final[:, other], base.final[:, other])
     with pytest.raises(ValueError, match="jawopen"):
         transfer_weights(actor, dubber, gains={"jawopen": 2.0})
+    with pytest.raises(ValueError, match=">= 0"):
+        transfer_weights(actor, dubber, gains={"jawOpen": -1.0})
 
 
 def test_overrides_linear_and_hold(pair):

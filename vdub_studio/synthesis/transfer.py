@@ -303,6 +303,8 @@ def transfer_weights(
     for g in gains:
         if g not in names:
             raise ValueError(f"unknown blendshape name {g!r} in the gains")
+        if not float(gains[g]) >= 0.0:
+            raise ValueError(f"the gain of {g!r} must be >= 0, got {gains[g]}")
     overrides = tuple(overrides or ())
     for o in overrides:
         if o.name not in names:
