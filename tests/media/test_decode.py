@@ -165,3 +165,24 @@ def test_edit_list_cut_clip_matches_ffmpeg(tmp_path, need_ffmpeg):
     with VideoReader(cut) as reader:
         for t in (60, 0, 30, 74):
             assert np.abs(reader.frame(t).astype(int) - theirs[t].astype(int)).mean() < 1.0
+
+
+def test_reader_serves_several_threads(tmp_path):
+    import threading
+
+    clip = write_clip(tmp_path / "t.mp4", n=40, gop=5, frame_fn=lambda k: np.full((48, 64, 3), 5 * k, np.uint8))
+    ref = {t: float(rgb.mean()) for t, rgb in iter_frames(clip)}
+    errors = []
+    with VideoReader(clip, cache_size=2) as reader:
+        def worker(order):
+            try:
+                for t in order:
+                    assert float(reader.frame(t).mean()) == ref[t]
+            except Exception as exc:  # noqa: BLE001 - reported below
+                errors.append(exc)
+        threads = [threading.Thread(target=worker, args=(list(range(40))[::step],)) for step in (1, -1, 3, -7)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    assert errors == []

@@ -13,6 +13,7 @@ The display matrix is honoured: a clip recorded with a rotation flag comes out u
 from __future__ import annotations
 
 import os
+import threading
 from collections import OrderedDict
 from collections.abc import Iterator
 from fractions import Fraction
@@ -160,7 +161,8 @@ class VideoReader:
 
     Sequential reads decode forward without seeking; a jump seeks to the nearest keyframe
     before the wanted frame. The last ``cache_size`` decoded frames are kept, so stepping
-    back and forth around the playhead is cheap.
+    back and forth around the playhead is cheap. Calls from several threads are
+    serialised (one decoder per reader).
 
     Parameters
     ----------
@@ -213,6 +215,7 @@ class VideoReader:
         self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
         self._cache_size = cache_size
         self._decoder: _SourceDecoder | None = _SourceDecoder(path, self._index, threads)
+        self._lock = threading.Lock()
 
     @property
     def n_frames(self) -> int:
@@ -243,19 +246,20 @@ class VideoReader:
 
     def source_frame(self, k: int) -> np.ndarray:
         """Source frame ``k`` (presentation order), read-only."""
-        if self._decoder is None:
-            raise ValueError("VideoReader is closed")
         k = int(k)
-        cached = self._cache.get(k)
-        if cached is not None:
-            self._cache.move_to_end(k)
-            return cached
-        rgb = frame_to_rgb(self._decoder.get(k), self._rotation)
-        rgb.setflags(write=False)
-        self._cache[k] = rgb
-        while len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return rgb
+        with self._lock:
+            if self._decoder is None:
+                raise ValueError("VideoReader is closed")
+            cached = self._cache.get(k)
+            if cached is not None:
+                self._cache.move_to_end(k)
+                return cached
+            rgb = frame_to_rgb(self._decoder.get(k), self._rotation)
+            rgb.setflags(write=False)
+            self._cache[k] = rgb
+            while len(self._cache) > self._cache_size:
+                self._cache.popitem(last=False)
+            return rgb
 
     def __iter__(self) -> Iterator[np.ndarray]:
         for t in range(self.n_frames):
@@ -263,10 +267,11 @@ class VideoReader:
 
     def close(self) -> None:
         """Release the file and the cache (idempotent)."""
-        if self._decoder is not None:
-            self._decoder.close()
-            self._decoder = None
-        self._cache.clear()
+        with self._lock:
+            if self._decoder is not None:
+                self._decoder.close()
+                self._decoder = None
+            self._cache.clear()
 
     def __enter__(self) -> "VideoReader":
         return self
