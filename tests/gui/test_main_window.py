@@ -209,3 +209,38 @@ def test_preflight_checks():
     assert rows["target: mouth width"].value == "60 px"
     assert rows["length mismatch"].value == "+1.00 s" and rows["length mismatch"].level == "warn"
     assert rows["dubber fps"].level == "warn" and rows["dubber: face track"].value == "not analysed yet"
+
+
+def test_window_shortcuts_drive_the_transport(qtbot, window):
+    win = window
+    win.model.set_frame(5)
+    win.review.setFocus()
+    qtbot.keyClick(win, Qt.Key.Key_Right)
+    assert win.model.frame == 6
+    qtbot.keyClick(win, Qt.Key.Key_Right, Qt.KeyboardModifier.ShiftModifier)
+    assert win.model.frame == 16
+    qtbot.keyClick(win, Qt.Key.Key_Left)
+    assert win.model.frame == 15
+    qtbot.keyClick(win, Qt.Key.Key_Space)
+    assert win.transport.playing
+    qtbot.keyClick(win, Qt.Key.Key_Space)
+    assert not win.transport.playing
+
+
+def test_wheel_zooms_the_timeline(qtbot, window):
+    from PySide6.QtCore import QPoint, QPointF
+    from PySide6.QtGui import QWheelEvent
+    from PySide6.QtWidgets import QApplication
+
+    win = window
+    tl = win.timeline
+    g, plot = tl.graphics, tl.plots["events"]
+    before = win.model.window
+    pos = view_point(g, plot, 1.0, 0.5)
+    vp = g.viewport()
+    ev = QWheelEvent(pos, QPointF(vp.mapToGlobal(QPoint(int(pos.x()), int(pos.y())))), QPoint(0, 0), QPoint(0, 240),
+                     Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier, Qt.ScrollPhase.NoScrollPhase, False)
+    QApplication.sendEvent(vp, ev)
+    a, b = win.model.window
+    assert b - a < (before[1] - before[0]) * 0.9 and a <= 1.0 <= b
+    assert tl.plots["words"].getViewBox().viewRange()[0] == pytest.approx([a, b], abs=1e-6)

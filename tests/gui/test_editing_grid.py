@@ -1,0 +1,73 @@
+"""An editor's session on the GRID project with the real pipeline Session (issue 5's acceptance path)."""
+
+from __future__ import annotations
+
+import pytest
+from PySide6.QtCore import QThreadPool
+
+from vdub_studio.core.events import EventKind, LipEvent
+from vdub_studio.gui.main_window import MainWindow
+from vdub_studio.gui.settings import AppSettings
+
+from helpers import drag, view_point
+
+
+@pytest.fixture
+def grid_window(qtbot, testdata, tmp_path):
+    from vdub_studio.core.project import Project
+
+    v = testdata / "video"
+    proj = Project.create(tmp_path / "grid.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg",
+                          script="place white in j three please")
+    proj.events = [LipEvent(0.44, 0.52, EventKind.BILABIAL, id="p1"), LipEvent(1.68, 1.76, id="p2")]
+    proj.save()
+    win = MainWindow(AppSettings(organisation="VDubTest", application="grid-tests", audio_enabled=False),
+                     synchronous=True)
+    win.confirm_discard = lambda: True
+    qtbot.addWidget(win)
+    win.resize(1400, 900)
+    win.show()
+    qtbot.waitExposed(win)
+    assert win.open_project(proj.folder, recover=False), win.errors
+    qtbot.wait(50)
+    yield win
+    win.close()
+    QThreadPool.globalInstance().waitForDone(10000)
+
+
+@pytest.mark.integration
+def test_edit_grid_project_and_export(qtbot, grid_window, tmp_path):
+    win = grid_window
+    session = win.session
+    tl = win.timeline
+    win.model.set_frame(13)                                  # 0.52-0.56 s: just after the closure
+    first = win.review.last
+    assert first is not None and first.frame == 13 and first.composite.shape == (288, 360, 3)
+    rev = session.revision
+    g, plot = tl.graphics, tl.plots["events"]
+    drag(g, view_point(g, plot, 0.52, 0.5), view_point(g, plot, 0.575, 0.5))
+    ev = session.project.events[0]
+    assert ev.end == pytest.approx(0.56) and win.controller.stack.count() == 1      # snapped, one step
+    assert session.revision > rev                                                   # previews dropped
+    assert win.review.last.frame == 13 and win.review.last.request_id > first.request_id  # re-rendered
+    assert win.isWindowModified()
+    win.undo_action.trigger()
+    assert session.project.events[0].end == pytest.approx(0.52)
+    # add and delete an event, change a gain
+    tl.event_add_requested.emit(2.4, 2.48)
+    assert len(session.project.events) == 3
+    added = [e for e in session.project.events if e.start == pytest.approx(2.4)][0]
+    tl.event_delete_requested.emit(added.id)
+    assert len(session.project.events) == 2
+    win.curves.gain.setValue(1.4)
+    assert session.project.extra["gains"]["jawOpen"] == 1.4
+    # export through the job system: a playable file
+    out = tmp_path / "dub.mp4"
+    job = win.start_export(out, "mp4")
+    qtbot.waitUntil(lambda: job.state != "running", timeout=300000)
+    assert job.state == "done", job.error
+    from vdub_studio.media import probe
+
+    info = probe(out)
+    assert info.timebase.n_frames == session.timebase.n_frames
+    assert info.audio, "the export has no audio stream"
