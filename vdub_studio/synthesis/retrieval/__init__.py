@@ -1,0 +1,33 @@
+"""Detail synthesis by space-time retrieval (paper section 5, DESIGN.md 1.5).
+
+Public API
+----------
+- :func:`mouth_features` -> :class:`MouthPCA`: PCA features of mouth geometry in
+  retrieval units; :func:`mouth_region_indices`.
+- :func:`solve_retrieval` (exact, the default), :func:`resolve_window` (local
+  re-solve after an edit), :func:`solve_dense` (brute-force reference),
+  :func:`solve_hyperheuristic` (the paper's baseline) -> :class:`RetrievalResult`.
+- :func:`retrieval_energy`, :func:`energy_terms`: the energy of given indices.
+"""
+
+from vdub_studio.synthesis.retrieval.energy import (
+    DEFAULT_WEIGHTS,
+    RetrievalResult,
+    energy_terms,
+    retrieval_energy,
+)
+from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_dense, solve_retrieval
+from vdub_studio.synthesis.retrieval.features import (
+    LIP_LANDMARKS,
+    MOTION_UNIT,
+    MouthPCA,
+    mouth_features,
+    mouth_region_indices,
+)
+from vdub_studio.synthesis.retrieval.heuristic import solve_hyperheuristic
+
+__all__ = [
+    "DEFAULT_WEIGHTS", "LIP_LANDMARKS", "MOTION_UNIT", "MouthPCA", "RetrievalResult",
+    "energy_terms", "mouth_features", "mouth_region_indices", "resolve_window",
+    "retrieval_energy", "solve_dense", "solve_hyperheuristic", "solve_retrieval",
+]

@@ -1,0 +1,417 @@
+"""Dynamic programming over synthesised frames: the shared driver and its step kernels.
+
+The energy is a chain, so Viterbi over ``t`` is exact. With
+``C_t(j)`` the cheapest energy of frames ``0..t`` ending in target frame ``j``::
+
+    C_t(j) = w_b ||T_j - S_t|| + min_i  C_{t-1}(i) + w_m ||T_i - q_j|| + w_f phi(|i - j|)
+
+where ``q_j = T_j + (S_{t-1} - S_t)`` and ``phi(d) = 1 - exp(-d)``. A *step kernel*
+computes the inner minimum (and its argmin) for every ``j``.
+
+Pruned step (``_step_numba`` and ``_step_numpy``), exact:
+
+* *Near band* ``|i - j| < K``: evaluated exactly (``2K - 1`` candidates).
+* *Far* ``|i - j| >= K``: the frame term lies in ``[w_f phi(K), w_f)``, so a far
+  candidate costs at least ``C(i) + w_f phi(K)``. Candidates are visited in
+  increasing ``C(i)``; the scan stops at the first ``i`` with
+  ``C(i) + w_f phi(K) >= best_j``, as no later one can win.
+* Each far candidate that survives that test is bounded again with the triangle
+  inequality ``||T_i - q_j|| >= | ||T_i - T_j|| - ||S_{t-1} - S_t|| |`` on the
+  precomputed pairwise target distances, and its feature distance is computed
+  only when that bound does not already exceed ``best_j``.
+
+None of these bounds drops a candidate that could be strictly better, so the
+result equals dense dynamic programming (up to ties).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections import OrderedDict
+
+import numpy as np
+
+from vdub_studio.core.progress import Progress
+
+try:  # numba compiles the pruned step; NumPy runs it (slower) when numba is absent.
+    if os.environ.get("VDUB_NO_NUMBA"):
+        raise ImportError("numba disabled by VDUB_NO_NUMBA")
+    import numba as _numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    _numba = None
+
+HAVE_NUMBA = _numba is not None
+
+#: Half-width of the exactly evaluated near band; 1 - exp(-7) is within 1e-3 of 1.
+NEAR_BAND = 7
+
+#: Relative slack on the triangle bound, far above float64 rounding of the distances.
+_SLACK = 1e-9
+
+_PAIRWISE_CACHE: OrderedDict[bytes, np.ndarray] = OrderedDict()
+
+
+def phi_table(n: int) -> np.ndarray:
+    """``phi(d) = 1 - exp(-d)`` for ``d = 0..n``."""
+    return -np.expm1(-np.arange(n + 1, dtype=np.float64))
+
+
+def pairwise_distances(T: np.ndarray) -> np.ndarray:
+    """Euclidean distances between all rows of ``T`` (n, n), cached by content.
+
+    Computed coordinate by coordinate (no ``|a|^2 + |b|^2 - 2ab`` cancellation),
+    so they are exact to rounding. The returned array is read-only.
+    """
+    key = hashlib.blake2b(T.tobytes(), digest_size=16, person=str(T.shape).encode()[:16]).digest()
+    hit = _PAIRWISE_CACHE.get(key)
+    if hit is not None:
+        _PAIRWISE_CACHE.move_to_end(key)
+        return hit
+    n = T.shape[0]
+    sq = np.zeros((n, n))
+    for c in range(T.shape[1]):
+        diff = T[:, c, None] - T[None, :, c]
+        diff *= diff
+        sq += diff
+    np.sqrt(sq, out=sq)
+    sq.setflags(write=False)
+    _PAIRWISE_CACHE[key] = sq
+    while len(_PAIRWISE_CACHE) > 2:
+        _PAIRWISE_CACHE.popitem(last=False)
+    return sq
+
+
+def transition_from(T, i0: int, D, w_m: float, w_f: float, phi) -> np.ndarray:
+    """Cost of the transition from the fixed target frame ``i0`` to every ``j``."""
+    n = T.shape[0]
+    return w_m * np.linalg.norm(T[i0] - T - D, axis=1) + w_f * phi[np.abs(np.arange(n) - i0)]
+
+
+def transition_to(T, j0: int, D, w_m: float, w_f: float, phi) -> np.ndarray:
+    """Cost of the transition from every ``i`` to the fixed target frame ``j0``."""
+    n = T.shape[0]
+    return w_m * np.linalg.norm(T - T[j0] - D, axis=1) + w_f * phi[np.abs(np.arange(n) - j0)]
+
+
+# --------------------------------------------------------------------------- step kernels
+def _step_numpy(T, D, normD, M, C, phi, w_m, w_f, K):
+    """Pruned step in NumPy: near band, then far candidates in blocks of rising ``C``."""
+    n = T.shape[0]
+    best = np.full(n, np.inf)
+    arg = np.zeros(n, dtype=np.int64)
+    jj = np.arange(n)
+    for delta in range(-(K - 1), K):
+        j = jj[max(0, -delta): min(n, n - delta)]
+        i = j + delta
+        v = C[i] + w_f * phi[abs(delta)] + w_m * np.linalg.norm(T[i] - T[j] - D, axis=1)
+        better = v < best[j]
+        best[j[better]] = v[better]
+        arg[j[better]] = i[better]
+    order = np.argsort(C, kind="stable")
+    thr = w_f * phi[K]
+    active = jj
+    pos, block = 0, 32
+    while pos < n:
+        blk = order[pos: pos + block]
+        active = active[C[blk[0]] + thr < best[active]]
+        if active.size == 0:
+            break
+        q = T[active] + D
+        diff = T[blk][:, None, :] - q[None, :, :]
+        v = np.sqrt(np.einsum("abk,abk->ab", diff, diff))
+        v *= w_m
+        v += C[blk][:, None]
+        v += w_f * phi[np.abs(blk[:, None] - active[None, :])]
+        r = np.argmin(v, axis=0)
+        vmin = v[r, np.arange(active.size)]
+        better = vmin < best[active]
+        best[active[better]] = vmin[better]
+        arg[active[better]] = blk[r[better]]
+        pos += block
+        block = min(block * 2, 512)
+    return best, arg
+
+
+class BallTree:
+    """A static ball tree over the target features (nodes in pre-order, arrays only).
+
+    Node ``v`` covers ``perm[start[v]:end[v]]``; every point of it lies within
+    ``radius[v]`` of ``centre[v]``, point ``perm[start[v] + r]`` at distance
+    ``pdist[v, r]``; ``left[v] == -1`` marks a leaf.
+    """
+
+    LEAF = 16
+
+    def __init__(self, T: np.ndarray):
+        n, k = T.shape
+        perm = np.arange(n, dtype=np.int64)
+        start, end, left, right, centre = [], [], [], [], []
+
+        def build(lo: int, hi: int) -> int:
+            v = len(start)
+            pts = T[perm[lo:hi]]
+            start.append(lo)
+            end.append(hi)
+            centre.append(pts.mean(axis=0))
+            left.append(-1)
+            right.append(-1)
+            if hi - lo > self.LEAF:
+                axis = int(np.argmax(pts.max(axis=0) - pts.min(axis=0)))
+                sub = np.argsort(pts[:, axis], kind="stable")
+                perm[lo:hi] = perm[lo:hi][sub]
+                mid = (lo + hi) // 2
+                left[v] = build(lo, mid)
+                right[v] = build(mid, hi)
+            return v
+
+        build(0, n)
+        self.perm = perm
+        self.start = np.array(start, dtype=np.int64)
+        self.end = np.array(end, dtype=np.int64)
+        self.left = np.array(left, dtype=np.int64)
+        self.right = np.array(right, dtype=np.int64)
+        self.centre = np.ascontiguousarray(centre, dtype=np.float64)
+        V = len(start)
+        self.pdist = np.zeros((V, int((self.end - self.start).max())))
+        for v in range(V):
+            idx = perm[self.start[v]: self.end[v]]
+            self.pdist[v, : len(idx)] = np.sqrt(np.sum((T[idx] - self.centre[v]) ** 2, axis=1))
+        # widen by rounding slack so that the triangle bounds stay true bounds
+        tol = 1e-9 * (1.0 + float(np.abs(T).max(initial=0.0)))
+        self.radius = self.pdist.max(axis=1) + tol
+        self.tol = tol
+
+
+_TREE_CACHE: OrderedDict[bytes, BallTree] = OrderedDict()
+
+
+def cached_tree(T: np.ndarray) -> BallTree:
+    """:class:`BallTree` of ``T``, cached by content."""
+    key = hashlib.blake2b(T.tobytes(), digest_size=16, person=str(T.shape).encode()[:16]).digest()
+    hit = _TREE_CACHE.get(key)
+    if hit is None:
+        hit = BallTree(T)
+        _TREE_CACHE[key] = hit
+        while len(_TREE_CACHE) > 2:
+            _TREE_CACHE.popitem(last=False)
+    else:
+        _TREE_CACHE.move_to_end(key)
+    return hit
+
+
+if HAVE_NUMBA:
+
+    @_numba.njit(cache=True, nogil=True)
+    def _node_bounds(C, w_m, perm, start, end, pdist, tol, nmin, g):  # pragma: no cover
+        """Per node: min C, and min of C(i) - w_m ||T_i - centre|| (minus slack)."""
+        for v in range(start.shape[0]):
+            m = np.inf
+            gg = np.inf
+            for r in range(start[v], end[v]):
+                c = C[perm[r]]
+                if c < m:
+                    m = c
+                x = c - w_m * (pdist[v, r - start[v]] + tol)
+                if x < gg:
+                    gg = x
+            nmin[v] = m
+            g[v] = gg
+
+    @_numba.njit(cache=True, nogil=True)
+    def _step_tree_impl(T, D, C, phi, w_m, w_f, K, perm, start, end, left, right, centre, radius,
+                        nmin, g, tol, out_best, out_arg):  # pragma: no cover
+        n, k = T.shape
+        V = start.shape[0]
+        thr = w_f * phi[K]
+        stack = np.empty(2 * V + 2, dtype=np.int64)
+        sbound = np.empty(2 * V + 2)
+        q = np.empty(k)
+        for j in range(n):
+            for c in range(k):
+                q[c] = T[j, c] + D[c]
+            best = np.inf
+            arg = -1
+            lo = max(0, j - K + 1)
+            hi = min(n, j + K)
+            for i in range(lo, hi):
+                v = C[i] + w_f * phi[abs(i - j)]
+                if v >= best:
+                    continue
+                s = 0.0
+                for c in range(k):
+                    x = T[i, c] - q[c]
+                    s += x * x
+                v += w_m * np.sqrt(s)
+                if v < best:
+                    best = v
+                    arg = i
+            # far candidates: depth-first branch and bound over the tree
+            top = 0
+            stack[0] = 0
+            sbound[0] = nmin[0] + thr
+            while top >= 0:
+                node = stack[top]
+                bnd = sbound[top]
+                top -= 1
+                if bnd >= best:
+                    continue
+                if left[node] < 0:
+                    for r in range(start[node], end[node]):
+                        i = perm[r]
+                        d = abs(i - j)
+                        if d < K:
+                            continue
+                        v = C[i] + w_f * phi[d]
+                        if v >= best:
+                            continue
+                        s = 0.0
+                        for c in range(k):
+                            x = T[i, c] - q[c]
+                            s += x * x
+                        v += w_m * np.sqrt(s)
+                        if v < best:
+                            best = v
+                            arg = i
+                    continue
+                a = left[node]
+                b = right[node]
+                sa = 0.0
+                sb = 0.0
+                for c in range(k):
+                    x = centre[a, c] - q[c]
+                    sa += x * x
+                    y = centre[b, c] - q[c]
+                    sb += y * y
+                da = np.sqrt(sa) * (1.0 - 1e-12) - tol
+                db = np.sqrt(sb) * (1.0 - 1e-12) - tol
+                # ||T_i - q|| >= ||q - c|| - ||T_i - c||: per node, with min C and with min(C - w_m d_i)
+                ga = da - radius[a]
+                gb = db - radius[b]
+                ba = max(nmin[a] + w_m * (ga if ga > 0.0 else 0.0), g[a] + w_m * da) + thr
+                bb = max(nmin[b] + w_m * (gb if gb > 0.0 else 0.0), g[b] + w_m * db) + thr
+                if ba <= bb:
+                    if bb < best:
+                        top += 1
+                        stack[top] = b
+                        sbound[top] = bb
+                    if ba < best:
+                        top += 1
+                        stack[top] = a
+                        sbound[top] = ba
+                else:
+                    if ba < best:
+                        top += 1
+                        stack[top] = a
+                        sbound[top] = ba
+                    if bb < best:
+                        top += 1
+                        stack[top] = b
+                        sbound[top] = bb
+            out_best[j] = best
+            out_arg[j] = arg
+
+
+def _step_numba(T, D, normD, M, C, phi, w_m, w_f, K):
+    n = T.shape[0]
+    tr = cached_tree(T)
+    V = tr.start.shape[0]
+    nmin = np.empty(V)
+    g = np.empty(V)
+    _node_bounds(C, float(w_m), tr.perm, tr.start, tr.end, tr.pdist, tr.tol, nmin, g)
+    best = np.empty(n)
+    arg = np.empty(n, dtype=np.int64)
+    _step_tree_impl(T, D, C, phi, float(w_m), float(w_f), int(K), tr.perm, tr.start, tr.end,
+                    tr.left, tr.right, tr.centre, tr.radius, nmin, g, tr.tol, best, arg)
+    return best, arg
+
+
+class DenseStep:
+    """Dense step: all ``n^2`` transitions, vectorised (the reference and the baseline).
+
+    Uses ``||T_i - T_j - D||^2 = ||T_i - T_j||^2 - 2 (T_i - T_j).D + ||D||^2`` with the
+    exact squared pairwise distances, so one step is a few ``n x n`` array passes.
+    """
+
+    def __init__(self, T, phi):
+        n = T.shape[0]
+        self.M2 = pairwise_distances(T) ** 2
+        self.F = phi[np.abs(np.arange(n)[:, None] - np.arange(n)[None, :])]
+
+    def __call__(self, T, D, normD, M, C, phi, w_m, w_f, K):
+        a = T @ D
+        V = self.M2 - 2.0 * a[:, None]
+        V += 2.0 * a[None, :] + normD * normD
+        np.maximum(V, 0.0, out=V)
+        np.sqrt(V, out=V)
+        V *= w_m
+        V += C[:, None]
+        V += w_f * self.F
+        arg = np.argmin(V, axis=0)
+        return V[arg, np.arange(T.shape[0])], arg
+
+
+def get_step(backend: str):
+    """The step kernel for ``backend`` in {"numba", "numpy"}."""
+    if backend == "numba":
+        if not HAVE_NUMBA:
+            raise ImportError("numba is not installed")
+        return _step_numba
+    return _step_numpy
+
+
+# --------------------------------------------------------------------------- driver
+def viterbi(T, S, w, step, *, t0: int, t1: int, before: int | None, after: int | None,
+            progress: Progress) -> tuple[np.ndarray, float]:
+    """Optimal ``i(t)`` for ``t in [t0, t1)``, with optional fixed neighbours.
+
+    Parameters
+    ----------
+    T, S : ndarray
+        Target (n, k) and synthesised (f, k) features, float64.
+    w : tuple
+        ``(w_b, w_m, w_f)``.
+    step : callable
+        Step kernel ``step(T, D, normD, M, C, phi, w_m, w_f, K) -> (best, arg)``.
+    t0, t1 : int
+        The frames to solve.
+    before, after : int or None
+        Fixed target index at ``t0 - 1`` and at ``t1`` (None: free end).
+    progress : Progress
+        Updated every few frames; raises ``Cancelled``.
+
+    Returns
+    -------
+    indices : ndarray, shape (t1 - t0,), int64
+    cost : float
+        The optimal energy of the window's own terms (unaries of ``[t0, t1)``,
+        pair terms touching them), as accumulated by the DP.
+    """
+    w_b, w_m, w_f = w
+    n = T.shape[0]
+    K = min(NEAR_BAND, n)
+    phi = phi_table(n)
+    L = t1 - t0
+    bp = np.zeros((L, n), dtype=np.int32 if n < 2**31 else np.int64)
+    C = w_b * np.linalg.norm(T - S[t0], axis=1)
+    if before is not None:
+        C = C + transition_from(T, before, S[t0 - 1] - S[t0], w_m, w_f, phi)
+    every = max(1, L // 50)
+    for s in range(1, L):
+        t = t0 + s
+        D = S[t - 1] - S[t]
+        best, arg = step(T, D, float(np.linalg.norm(D)), None, C, phi, w_m, w_f, K)
+        bp[s] = arg
+        C = best + w_b * np.linalg.norm(T - S[t], axis=1)
+        if s % every == 0:
+            progress.update(s, L, "retrieving target frames")
+    if after is not None:
+        C = C + transition_to(T, after, S[t1 - 1] - S[t1], w_m, w_f, phi)
+    j = int(np.argmin(C))
+    cost = float(C[j])
+    out = np.empty(L, dtype=np.int64)
+    for s in range(L - 1, -1, -1):
+        out[s] = j
+        j = int(bp[s, j])
+    progress.update(L, L, "retrieving target frames")
+    return out, cost
