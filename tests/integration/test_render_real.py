@@ -93,3 +93,30 @@ def test_render_shot_streams_and_passes_untouched_frames_through(testdata, track
             # lower face and neck only
             assert rows.min() > track.landmarks[t, [33, 263], 1].min()
     assert n == 12
+
+
+def test_opening_a_closed_mouth_shows_a_dark_cavity_not_the_old_lips(testdata, tracked):
+    from vdub_studio.render.mouth import INNER_LIPS, _polygon_mask
+
+    name = "sadtalker_WDA_KatieHill_000.mp4"
+    clip = testdata / "video" / name
+    track = tracked(name)
+    mesh = canonical_mesh()
+    ts = TextureSpace.build(mesh.uv, mesh.triangles, size=256)
+    res = estimate_albedo_lighting(lambda: track_observations(itertools.islice(iter_frames(clip), 0, None, 8),
+                                                              track, ts))
+    gap = np.linalg.norm(track.canonical[:, 13] - track.canonical[:, 14], axis=1)
+    closed, opened = int(np.argmin(gap)), int(np.argmax(gap))
+    rgb = next(f for t, f in iter_frames(clip, start=closed, stop=closed + 1))
+    x = track.canonical[opened]
+    sv = project(x, track.rotation[closed], track.scale[closed], track.translation[closed])
+    out = render_mouth(rgb, original_vertices_px=track.landmarks[closed, :468], synth_vertices_px=sv,
+                       synth_normals=camera_normals(x, mesh.triangles, track.rotation[closed]), texture_space=ts,
+                       albedo=res.albedo, sh=res.sh, mouth_weight=default_mouth_weight(mesh.vertices))
+    h, w = rgb.shape[:2]
+    hole = _polygon_mask(sv[list(INNER_LIPS), :2], w, h)
+    core = hole & (out.alpha > 0.99)
+    assert core.sum() > 200
+    # the old (closed) lips were red and bright there; now it is a dark opening
+    assert out.frame[core].mean() < 0.5 * rgb[core].mean()
+    np.testing.assert_array_equal(out.frame[~out.change_region], rgb[~out.change_region])

@@ -39,7 +39,7 @@ def run(scene, synth=None, **kw):
         scene["frame"], original_vertices_px=scene["v_px"],
         synth_vertices_px=scene["v_px"] if synth is None else synth,
         synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
-        sh=scene["res"].sh, mouth_weight=scene["weight"], **kw)
+        sh=scene["res"].sh, mouth_weight=scene["weight"], interior="none", **kw)
 
 
 def test_own_geometry_with_own_detail_reproduces_the_frame(scene):

@@ -15,8 +15,9 @@ Per frame (:func:`render_mouth`):
 Before that, once per shot, the appearance is estimated from the target frames
 (:func:`track_observations` feeds :func:`~vdub_studio.render.lighting.estimate_albedo_lighting`).
 
-The mouth interior (teeth, cavity) is not drawn yet: inside the synthesised
-inner-lip opening the (jaw-warped) original frame shows through.
+The mouth interior (teeth proxies, cavity image) is not rendered yet: inside
+the synthesised inner-lip opening the (jaw-warped) original frame shows where
+the original mouth was open too, and a dark cavity colour where it was closed.
 """
 
 from __future__ import annotations
@@ -221,6 +222,14 @@ class MouthRender:
     roi: tuple[int, int, int, int]
 
 
+def _polygon_mask(points: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Filled polygon (sub-pixel vertices) as a boolean (h, w) mask."""
+    m = np.zeros((h, w), np.uint8)
+    pts = np.round(np.asarray(points, np.float64) * 16).astype(np.int32)
+    cv2.fillPoly(m, [pts], 1, lineType=cv2.LINE_8, shift=4)
+    return m.astype(bool)
+
+
 def _roi(points: np.ndarray, margin: float, w: int, h: int) -> tuple[int, int, int, int]:
     p = points[np.all(np.isfinite(points), axis=1)]
     x0 = max(int(np.floor(p[:, 0].min() - margin)), 0)
@@ -245,6 +254,8 @@ def render_mouth(
     jaw_falloff_px: float | None = None,
     strength: float = 1.0,
     color_match: str | None = None,
+    interior: str = "auto",
+    cavity_rgb: tuple[float, float, float] = (0.12, 0.05, 0.05),
 ) -> MouthRender:
     """Render the synthesised lower face into one frame.
 
@@ -278,6 +289,15 @@ def render_mouth(
         cross-faded in with that weight.
     color_match : {None, "mean_std", "poisson"}
         Seam colour matching (see :func:`~vdub_studio.render.composite.composite`).
+    interior : {"auto", "original", "none"}, default "auto"
+        Inside the synthesised mouth opening (the inner-lip polygon), show the
+        (jaw-warped) original frame; with ``"auto"``, paint a dark cavity
+        instead where the original mouth was closed, or everywhere when the new
+        opening is much smaller than the original one (a stand-in until teeth
+        and cavity are rendered). ``"none"`` leaves the opening out of the
+        blend (for meshes without the MediaPipe lip topology).
+    cavity_rgb : (float, float, float)
+        Colour of that cavity, in [0, 1].
 
     Returns
     -------
@@ -304,6 +324,8 @@ def render_mouth(
         raise ValueError(f"albedo must have shape {(ts.size, ts.size, 3)}, got {alb.shape}")
     if not 0.0 <= float(strength) <= 1.0:
         raise ValueError(f"strength must be within [0, 1], got {strength}")
+    if interior not in ("auto", "original", "none"):
+        raise ValueError(f"interior must be 'auto', 'original' or 'none', got {interior!r}")
 
     face_w = float(np.ptp(ov[:, 0]))
     feather = 0.04 * face_w if feather_px is None else float(feather_px)
@@ -343,6 +365,22 @@ def render_mouth(
         shading = sh_basis(normalize(a[..., 2:5])) @ np.asarray(sh, np.float32)
         rendered[box] = np.clip(colour * shading, 0.0, 1.0)
         inside = r.mask & (r.attributes[..., 5] >= 0.5)
+        # the mouth opening: the (warped) original where the original mouth was open
+        # too, a dark cavity where the new mouth opens wider (no ghost of the old lips)
+        hole = np.zeros_like(inside)
+        if interior != "none":
+            hole = _polygon_mask(sv[list(INNER_LIPS), :2] - off[:2], rw, rh) & ~r.mask
+        if hole.any():
+            rendered[hole] = background[hole].astype(np.float32) * (1.0 / 255.0)
+            if interior == "auto":
+                was_open = _polygon_mask(ov[list(INNER_LIPS), :2] - off[:2], rw, rh)
+                if hole.sum() < 0.6 * was_open.sum():
+                    cavity = hole  # a much smaller opening: the old teeth would be a ghost
+                else:
+                    was_open = cv2.dilate(was_open.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+                    cavity = hole & ~was_open
+                rendered[cavity] = np.asarray(cavity_rgb, np.float32)
+            inside = inside | hole
         alpha = feather_mask(inside, radius_px=feather)
     region = _change_region(alpha, warp_support)
     patch = composite(crop, rendered, alpha, change_region=region, background=background,
