@@ -20,6 +20,7 @@ BENCHMARKS["io"] = "vdub_studio.bench.io"
 BENCHMARKS["ui"] = "vdub_studio.gui.bench_ui"  # drives Qt, so it lives in the gui layer
 BENCHMARKS["motion"] = "vdub_studio.bench.motion"
 BENCHMARKS["render"] = "vdub_studio.bench.render"
+BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
 
 
 def testdata_dir() -> Path:
