@@ -244,3 +244,31 @@ def test_wheel_zooms_the_timeline(qtbot, window):
     a, b = win.model.window
     assert b - a < (before[1] - before[0]) * 0.9 and a <= 1.0 <= b
     assert tl.plots["words"].getViewBox().viewRange()[0] == pytest.approx([a, b], abs=1e-6)
+
+
+def test_mesh_view_and_metrics_panel(qtbot, window):
+    from vdub_studio.gui.mesh_view import mesh_edges, project
+
+    tri = np.array([[0, 1, 2], [1, 2, 3]])
+    assert mesh_edges(tri).tolist() == [[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]
+    v = np.array([[1.0, 2.0, 0.0]])
+    assert project(v, 90.0)[0] == pytest.approx([0.0, 2.0], abs=1e-9)
+    win = window
+    session = win.sessions[-1]
+    n = 75
+    canon = np.random.default_rng(0).normal(size=(n, 468, 3)).astype(np.float32)
+    session.target_track = SimpleNamespace(n_frames=n, valid=np.ones(n, bool), canonical=canon)
+    session.synthesised_mesh = lambda t: canon[t] * 1.1
+    view = win.mesh_view
+    if view.edges is None:
+        view.edges = mesh_edges(np.array([[0, 1, 2], [2, 3, 4]]))
+    win.model.set_frame(3)
+    x, _ = view.wires["captured"].getData()
+    assert x is not None and len(x) == 2 * len(view.edges)
+    assert view.status.text() == ""
+    # metrics: unavailable on this session, then a session that has them
+    assert not win.metrics.button.isEnabled()
+    session.metrics = lambda progress=None: {"closure_hit_rate": 0.9, "psnr_db": 31.5}
+    job = win.compute_metrics()
+    qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
+    assert win.metrics.table.rowCount() == 2 and win.metrics.table.item(0, 0).text() == "closure_hit_rate"

@@ -21,6 +21,8 @@ from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.export_dialog import ExportDialog
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
+from vdub_studio.gui.mesh_view import MeshView
+from vdub_studio.gui.metrics import MetricsPanel
 from vdub_studio.gui.preflight import PreflightPanel
 from vdub_studio.gui.process_jobs import run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
@@ -69,7 +71,9 @@ class MainWindow(QMainWindow):
                            ("Curves", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
-                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea)):  # tabbed below
+                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("Metrics", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("3D", Qt.DockWidgetArea.RightDockWidgetArea)):  # tabbed once shown
             dock = QDockWidget(name, self)
             dock.setObjectName(f"dock_{name.lower().replace('-', '')}")
             dock.setWidget(self.jobs if name == "Jobs" else QLabel("no project"))
@@ -107,6 +111,8 @@ class MainWindow(QMainWindow):
         self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
         self.tabifyDockWidget(self.docks["Inspector"], self.docks["Pre-flight"])
         self.tabifyDockWidget(self.docks["Pre-flight"], self.docks["Jobs"])
+        self.tabifyDockWidget(self.docks["Jobs"], self.docks["Metrics"])
+        self.tabifyDockWidget(self.docks["Metrics"], self.docks["3D"])
         self.docks["Timeline"].raise_()
         self.docks["Inspector"].raise_()
         self.resizeDocks([self.docks["Timeline"]], [max(int(self.height() * 0.4), 300)], Qt.Orientation.Vertical)
@@ -270,8 +276,13 @@ class MainWindow(QMainWindow):
         self.inspector = InspectorPanel(self.controller)
         self.preflight = PreflightPanel()
         self.preflight.update_from(session)
+        self.metrics = MetricsPanel()
+        self.metrics.set_available(callable(getattr(session, "metrics", None)))
+        self.metrics.compute_requested.connect(self.compute_metrics)
+        self.mesh_view = MeshView(session, self.model)
         for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
-                             ("Inspector", self.inspector), ("Pre-flight", self.preflight)):
+                             ("Inspector", self.inspector), ("Pre-flight", self.preflight),
+                             ("Metrics", self.metrics), ("3D", self.mesh_view)):
             old = self.docks[name].widget()
             self.docks[name].setWidget(widget)
             if old is not None:
@@ -383,6 +394,7 @@ class MainWindow(QMainWindow):
                 self.timeline.refresh_events()
                 self.curves.show_curve(self.curves.current)
                 self.curves.show_extras()
+                self.mesh_view.refresh()
                 self.preview.invalidate(0, session.timebase.n_frames)
 
         if self.settings.jobs_in_process:
@@ -394,6 +406,15 @@ class MainWindow(QMainWindow):
         else:
             fn = session.analyse
         return self.jobs.start("analysis", fn, on_done=done)
+
+    def compute_metrics(self):
+        """Compute the quality figures of the current state as a job."""
+        session = self.session
+        if session is None or not callable(getattr(session, "metrics", None)):
+            return None
+        return self.jobs.start("metrics", lambda p: session.metrics(progress=p),
+                               on_done=lambda j: self.metrics.show_metrics(j.result or {}) if j.state == "done"
+                               else self.report_error(j.error or j.state))
 
     def start_export(self, out: Path, fmt: str):
         """Export as a job (TextGrid is written here, every video format by the Session)."""

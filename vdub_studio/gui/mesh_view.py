@@ -1,0 +1,109 @@
+"""The 3D view: the captured and synthesised face meshes of the current frame, side by side.
+
+Drawn as wireframes with pyqtgraph (an orthographic projection turned by the
+yaw slider), because no OpenGL stack is installed on the target machines; it
+answers the editor's question "is the synthesised mouth shaped like the
+capture?" without a GPU. Meshes are in the canonical face frame (cm, y up).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6.QtCore import Qt
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QVBoxLayout, QWidget
+
+from vdub_studio.gui.session_access import session_tracks
+
+
+def mesh_edges(triangles: np.ndarray) -> np.ndarray:
+    """Unique undirected edges (m, 2) of a triangle list (t, 3)."""
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    e.sort(axis=1)
+    return np.unique(e, axis=0)
+
+
+def project(vertices: np.ndarray, yaw_deg: float) -> np.ndarray:
+    """Orthographic view of (n, 3) vertices turned by ``yaw_deg`` about the vertical axis -> (n, 2)."""
+    a = np.radians(yaw_deg)
+    c, s = np.cos(a), np.sin(a)
+    x = c * vertices[:, 0] + s * vertices[:, 2]
+    return np.stack([x, vertices[:, 1]], axis=1)
+
+
+def _pairs(points: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    seg = points[edges.ravel()]
+    return seg[:, 0], seg[:, 1]
+
+
+class MeshView(QWidget):
+    """Captured (target) and synthesised meshes at the playhead."""
+
+    def __init__(self, session, model, *, triangles: np.ndarray | None = None, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.session, self.model = session, model
+        if triangles is None:
+            triangles = self._canonical_triangles()
+        self.edges = mesh_edges(np.asarray(triangles)) if triangles is not None else None
+        self.graphics = pg.GraphicsLayoutWidget()
+        self.graphics.setBackground((25, 25, 28))
+        self.plots = {}
+        self.wires = {}
+        for col, name in enumerate(("captured", "synthesised")):
+            p = self.graphics.addPlot(row=0, col=col, title=name)
+            p.setAspectLocked(True)
+            p.hideAxis("left")
+            p.hideAxis("bottom")
+            self.wires[name] = p.plot([], [], pen=pg.mkPen((120, 200, 255) if col == 0 else (255, 200, 90), width=1),
+                                      connect="pairs")
+            self.plots[name] = p
+        self.yaw = QSlider(Qt.Orientation.Horizontal, minimum=-90, maximum=90, value=0)
+        self.yaw.setToolTip("Turn both meshes about the vertical axis (degrees)")
+        self.status = QLabel("")
+        row = QHBoxLayout()
+        row.addWidget(QLabel("yaw"))
+        row.addWidget(self.yaw, 1)
+        row.addWidget(self.status)
+        lay = QVBoxLayout(self)
+        lay.addWidget(self.graphics, 1)
+        lay.addLayout(row)
+        self.yaw.valueChanged.connect(lambda _v: self.refresh())
+        model.playhead_moved.connect(lambda _t: self.refresh())
+        self.refresh()
+
+    @staticmethod
+    def _canonical_triangles() -> np.ndarray | None:
+        try:
+            from vdub_studio.capture.canonical import canonical_mesh
+
+            return canonical_mesh().triangles
+        except Exception:  # no model bundle yet: the view says so instead of failing
+            return None
+
+    def meshes(self, frame: int) -> dict[str, np.ndarray | None]:
+        """Captured and synthesised vertices (468, 3) of ``frame`` (None when unavailable)."""
+        tr = session_tracks(self.session)["target"]
+        captured = None
+        if tr is not None and frame < tr.n_frames and tr.valid[frame]:
+            captured = np.asarray(tr.canonical[frame], dtype=np.float64)
+        synth = getattr(self.session, "synthesised_mesh", None)
+        try:
+            synthesised = np.asarray(synth(frame), dtype=np.float64) if callable(synth) else None
+        except Exception:  # the synthesis stage has not run for this frame
+            synthesised = None
+        return {"captured": captured, "synthesised": synthesised}
+
+    def refresh(self) -> None:
+        if self.edges is None:
+            self.status.setText("no face mesh (model bundle missing)")
+            return
+        meshes = self.meshes(self.model.frame)
+        missing = []
+        for name, verts in meshes.items():
+            if verts is None:
+                self.wires[name].setData([], [])
+                missing.append(name)
+                continue
+            x, y = _pairs(project(verts, self.yaw.value()), self.edges)
+            self.wires[name].setData(x, y)
+        self.status.setText(("not available: " + ", ".join(missing)) if missing else "")
