@@ -110,12 +110,33 @@ def synthesise_motion_stage(project: Project, target, dubber, *, progress: Progr
 
 
 def composite_frame(session, t: int) -> np.ndarray:
-    """The result frame ``t`` of a session's shot.
+    """The result frame ``t`` of a session's shot (the target frame until it is analysed)."""
+    rgb = np.array(session.source_frame("target", t), copy=True)
+    renderer = session.renderer()
+    return rgb if renderer is None else renderer.render(t, rgb).frame
 
-    Until the appearance stages run, the result is the target frame itself
-    (the shot passes through untouched).
+
+def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
+                   progress: Progress | None = None):
+    """A :class:`~vdub_studio.pipeline.appearance.ShotRenderer` for the project (stages cached).
+
+    Missing pieces (tracks, motion) are computed; the motion is recomputed from
+    the project's stored events without detecting new ones.
     """
-    return np.array(session.source_frame("target", t), copy=True)
+    from vdub_studio.media import probe
+    from vdub_studio.pipeline.appearance import ShotRenderer, appearance_stage
+    from vdub_studio.pipeline.motion import synthesise_motion
+
+    progress = progress or null_progress()
+    target = target or stages.capture(project, "target", progress=progress.sub(0.0, 0.2, "tracking the actor"))
+    if motion is None:
+        dubber = dubber or stages.capture(project, "dubber", progress=progress.sub(0.2, 0.4, "tracking the dubber"))
+        motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
+                                   dubber_info=probe(project.dubber_path()), detect=False,
+                                   progress=progress.sub(0.4, 0.6, "motion"))
+    app = appearance_stage(project, target, motion.target_model, track_key=stages.capture_key(project, "target"),
+                           progress=progress.sub(0.6, 1.0, "appearance"))
+    return ShotRenderer(project, target, motion, app)
 
 
 def dubber_offset(project: Project) -> float:
@@ -151,10 +172,25 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
+                   renderer=None, passthrough: bool = False,
                    progress: Progress | None = None) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
-    The output is written under a temporary name and renamed when complete.
+    Frames are streamed: decoded, rendered and encoded one at a time. The
+    output is written under a temporary name and renamed when complete.
+
+    Parameters
+    ----------
+    project : Project
+    output : Path
+    fmt : {"mp4", "prores", "png"}
+    frame_range : (start, stop), optional
+        Target frames to render (``stop`` exclusive, None: to the end).
+    renderer : ShotRenderer, optional
+        Built with :func:`build_renderer` when omitted.
+    passthrough : bool
+        Write the original frames (only the audio is replaced).
+    progress : Progress, optional
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
 
@@ -167,12 +203,20 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         raise VdubError(f"frame range {start}:{stop} is outside the shot (0:{n_total})")
     width, height = info.display_size
     audio = dub_audio_source(project, start / float(info.fps))
+    own = False
+    if renderer is None and not passthrough:
+        renderer, own = build_renderer(project, progress=progress.sub(0.0, 0.3, "preparing")), True
+        progress = progress.sub(0.3, 1.0, "rendering")
     n = 0
-    with VideoWriter(output, fps=info.fps, width=width, height=height, format=fmt, audio=audio) as writer:
-        for t, rgb in iter_frames(project.target_path(), start=start, stop=stop):
-            writer.write(rgb)
-            n += 1
-            progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
+    try:
+        with VideoWriter(output, fps=info.fps, width=width, height=height, format=fmt, audio=audio) as writer:
+            for t, rgb in iter_frames(project.target_path(), start=start, stop=stop):
+                writer.write(rgb if renderer is None else renderer.render(t, rgb).frame)
+                n += 1
+                progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
+    finally:
+        if own:
+            renderer.close()
     return n
 
 
@@ -227,9 +271,14 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         with step("tracking the dubber") as p:
             dubber_track = stages.capture(proj, "dubber", progress=p)
         with step("synthesising the motion") as p:
-            synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
-        with step("rendering") as p:
-            frames = render_project(proj, output, fmt=fmt, progress=p)
+            motion = synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
+        with step("estimating the appearance") as p:
+            renderer = build_renderer(proj, target=target_track, motion=motion, progress=p)
+        try:
+            with step("rendering") as p:
+                frames = render_project(proj, output, fmt=fmt, renderer=renderer, progress=p)
+        finally:
+            renderer.close()
     except BaseException:
         if created:
             with contextlib.suppress(OSError):

@@ -20,7 +20,7 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
-MODEL_VERSION = 1
+MODEL_VERSION = 2
 ALIGN_VERSION = 2
 RETRIEVAL_VERSION = 1
 

@@ -53,6 +53,8 @@ class Session:
         self._audio: dict[int | None, tuple[np.ndarray, int]] = {}
         self._previews: OrderedDict[int, np.ndarray] = OrderedDict()
         self._preview_lock = threading.Lock()
+        self._renderer = None
+        self._renderer_lock = threading.Lock()
         self.revision = 0
 
     # ------------------------------------------------------------ opening
@@ -163,6 +165,23 @@ class Session:
                     self._previews.popitem(last=False)
         return frame
 
+    def renderer(self):
+        """The shot renderer, built on first use once both faces are captured (else None)."""
+        if not self.analysed:
+            return None
+        with self._renderer_lock:
+            if self._renderer is None:
+                from vdub_studio.pipeline.dub import build_renderer
+
+                self._renderer = build_renderer(self.project, target=self.target_track, dubber=self.dubber_track)
+            return self._renderer
+
+    def _drop_renderer(self) -> None:
+        with self._renderer_lock:
+            if self._renderer is not None:
+                self._renderer.close()
+            self._renderer = None
+
     def _render(self, t: int) -> np.ndarray:
         from vdub_studio.pipeline.dub import composite_frame
 
@@ -176,6 +195,7 @@ class Session:
         results = analyse(self.project, progress=progress or null_progress())
         self.target_track = results["target_track"]
         self.dubber_track = results["dubber_track"]
+        self._drop_renderer()
         self.invalidate()
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
@@ -185,6 +205,7 @@ class Session:
 
         check_output_writable(Path(output), fmt)
         return render_project(self.project, Path(output), fmt=fmt, frame_range=frame_range,
+                              renderer=self.renderer(), passthrough=not self.analysed,
                               progress=progress or null_progress())
 
     def save(self) -> None:
@@ -193,6 +214,7 @@ class Session:
 
     def close(self) -> None:
         """Release the open media files."""
+        self._drop_renderer()
         with self._reader_lock:
             for r in self._readers.values():
                 r.close()

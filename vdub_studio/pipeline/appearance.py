@@ -1,0 +1,231 @@
+"""The appearance half of the method over a project: appearance model and per-frame rendering.
+
+:func:`appearance_stage` estimates the actor's albedo and lighting once per
+shot (cached by content). A :class:`ShotRenderer` then draws any target frame
+with the synthesised mouth: the synthesised mesh of that frame, posed like the
+original, textured with ``albedo x shading x detail`` where the detail ratio
+comes from the retrieved target frames ``i(t)`` smoothed over a short Gaussian
+window (DESIGN.md 1.5 detail transfer, 1.6). Export and preview both render
+through it, so the preview is exactly what the export writes.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from vdub_studio.core.performance import FaceTrack
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.project import Project
+from vdub_studio.pipeline.cache import StageCache, stage_key
+
+APPEARANCE_VERSION = 1
+#: Detail-ratio textures kept in memory (about 0.8 MB each at 256 x 256).
+DETAIL_CACHE = 48
+
+
+def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
+    """Per-vertex blend weight: the face model's mouth mask within the lower face.
+
+    The mouth mask (DESIGN.md 1.2) is large wherever the mouth shapes move a
+    vertex, which on a video-fitted model includes some motion far from the
+    mouth; multiplying it by a smooth lower-face prior keeps the changed region
+    on the mouth, chin and cheeks.
+    """
+    from vdub_studio.render.mouth import default_mouth_weight
+    from vdub_studio.synthesis.face_model import mouth_mask
+
+    return (np.clip(mouth_mask(model), 0.0, 1.0) * default_mouth_weight(rest_vertices)).astype(np.float32)
+
+
+def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: str,
+                     progress: Progress | None = None):
+    """The actor's appearance for the shot (albedo, lighting, blend weight), cached.
+
+    Parameters
+    ----------
+    project : Project
+    track : FaceTrack
+        The target's capture.
+    model : FaceModel
+        The target's face model (for the mouth mask).
+    track_key : str
+        Content key of ``track`` (the capture stage key).
+    progress : Progress, optional
+
+    Returns
+    -------
+    Appearance
+    """
+    from vdub_studio.capture import canonical_mesh
+    from vdub_studio.media import iter_frames
+    from vdub_studio.render.shot import Appearance, estimate_appearance
+    from vdub_studio.render.texture import TextureSpace
+
+    progress = progress or null_progress()
+    mesh = canonical_mesh()
+    weight = lower_face_weight(model, mesh.vertices)
+    cache = StageCache(project.cache_dir)
+    key = stage_key("estimate_appearance", APPEARANCE_VERSION, inputs=[track_key, weight])
+    hit = cache.get(key)
+    if hit is not None:
+        ts = TextureSpace.build(mesh.uv, mesh.triangles, size=int(hit["albedo"].shape[0]))
+        progress.update(1.0, message="appearance: cached")
+        return Appearance(texture_space=ts, albedo=hit["albedo"], sh=hit["sh"], mouth_weight=hit["mouth_weight"],
+                          rms=float(hit["rms"]))
+    app = estimate_appearance(lambda: iter_frames(project.target_path()), track, uv=mesh.uv,
+                              triangles=mesh.triangles, rest_vertices=mesh.vertices, mouth_weight=weight,
+                              progress=progress)
+    cache.put(key, {"albedo": app.albedo, "sh": app.sh, "mouth_weight": app.mouth_weight,
+                    "rms": np.array(app.rms)})
+    return app
+
+
+@dataclass(frozen=True)
+class RenderedFrame:
+    """One rendered target frame.
+
+    Attributes
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+    change_region : ndarray, shape (h, w), bool, or None
+        Where the frame may differ from the original (None: it is the original).
+    """
+
+    frame: np.ndarray
+    change_region: np.ndarray | None
+
+
+class ShotRenderer:
+    """Renders target frames with the synthesised mouth.
+
+    Parameters
+    ----------
+    project : Project
+    track : FaceTrack
+        The target's capture.
+    motion : MotionResult
+        Synthesised weights, geometry and retrieved indices.
+    appearance : Appearance
+    """
+
+    def __init__(self, project: Project, track: FaceTrack, motion, appearance) -> None:
+        from vdub_studio.media import VideoReader
+
+        self.project = project
+        self.track = track
+        self.motion = motion
+        self.appearance = appearance
+        self._reader = VideoReader(project.target_path())
+        self._lock = threading.Lock()
+        self._details: OrderedDict[int, np.ndarray] = OrderedDict()
+        p = project.params
+        self.strength = float(np.clip(p.interpolation, 0.0, 1.0))
+        w = max(int(p.detail_window), 1)
+        half = w // 2
+        sigma = max(w / 4.0, 0.5)
+        k = np.arange(-half, half + 1)
+        self._taps = k
+        self._weights = np.exp(-0.5 * (k / sigma) ** 2)
+        self._weights /= self._weights.sum()
+        cov = np.asarray(getattr(motion.transfer, "coverage", np.ones(track.n_frames, bool)), bool)
+        enforced = np.asarray(motion.enforcement.enforced, bool)
+        #: frames whose mouth comes from the dubber or an event; elsewhere the actor's own motion stays
+        self.driven = cov | enforced
+
+    def close(self) -> None:
+        """Release the random-access reader."""
+        self._reader.close()
+
+    # --------------------------------------------------------------- pieces
+    def synth(self, t: int) -> np.ndarray | None:
+        """The synthesised canonical mesh of frame ``t`` (None where the face is unusable)."""
+        from vdub_studio.synthesis.face_model import synthesise_geometry
+
+        if not (0 <= t < self.track.n_frames) or not self.track.valid[t]:
+            return None
+        enf = self.motion.enforcement
+        beta = np.asarray(enf.beta[t:t + 1])
+        if not np.all(np.isfinite(beta)):
+            return None
+        geo = synthesise_geometry(self.motion.target_model, beta)[0]
+        if enf.corrective_shape is not None and enf.corrective_amount[t] != 0:
+            geo = geo + float(enf.corrective_amount[t]) * np.asarray(enf.corrective_shape)
+        return geo
+
+    def _detail_of(self, j: int) -> np.ndarray | None:
+        """Detail ratio texture of target frame ``j`` (what albedo x shading does not explain)."""
+        from vdub_studio.render.lighting import normalize
+        from vdub_studio.render.mouth import camera_normals, detail_ratio, mouth_opening
+        from vdub_studio.render.raster import rasterise
+        from vdub_studio.render.texture import unwrap
+
+        with self._lock:
+            hit = self._details.get(j)
+            if hit is not None:
+                self._details.move_to_end(j)
+                return hit
+        tr = self.track
+        if not tr.valid[j] or tr.interpolated[j]:
+            return None
+        ts = self.appearance.texture_space
+        with self._lock:
+            rgb = self._reader.frame(j)
+        v_px = tr.landmarks[j, :len(ts.uv)]
+        raster = rasterise(v_px, ts.triangles, width=rgb.shape[1], height=rgb.shape[0])
+        tex, valid = unwrap(rgb, v_px, ts, raster=raster)
+        hole = np.isin(ts.triangle, np.flatnonzero(mouth_opening(ts.triangles)))
+        valid &= ~hole
+        nrm = normalize(ts.sample(camera_normals(tr.canonical[j], ts.triangles, tr.rotation[j])))
+        d = detail_ratio(tex, valid, self.appearance.albedo, nrm, self.appearance.lighting(j))
+        with self._lock:
+            self._details[j] = d
+            while len(self._details) > DETAIL_CACHE:
+                self._details.popitem(last=False)
+        return d
+
+    def detail(self, t: int) -> np.ndarray | None:
+        """Detail of the retrieved frames around ``t``, Gaussian-weighted over the detail window."""
+        idx = np.asarray(self.motion.retrieval.indices)
+        n = len(idx)
+        acc, wsum = None, 0.0
+        for k, w in zip(self._taps, self._weights):
+            tt = t + int(k)
+            if not 0 <= tt < n:
+                continue
+            d = self._detail_of(int(idx[tt]))
+            if d is None:
+                continue
+            acc = w * d if acc is None else acc + w * d
+            wsum += w
+        return None if acc is None else (acc / wsum).astype(np.float32)
+
+    # --------------------------------------------------------------- frame
+    def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:
+        """Frame ``t`` with the synthesised mouth (the original where nothing changes)."""
+        from vdub_studio.render.mouth import camera_normals, project, render_mouth
+
+        if self.strength <= 0 or not (0 <= t < len(self.driven)) or not self.driven[t]:
+            return RenderedFrame(rgb, None)
+        x = self.synth(t)
+        if x is None:
+            return RenderedFrame(rgb, None)
+        tr = self.track
+        tris = self.appearance.texture_space.triangles
+        out = render_mouth(
+            rgb,
+            original_vertices_px=tr.landmarks[t, :len(x)],
+            synth_vertices_px=project(x, tr.rotation[t], tr.scale[t], tr.translation[t]),
+            synth_normals=camera_normals(x, tris, tr.rotation[t]),
+            texture_space=self.appearance.texture_space,
+            albedo=self.appearance.albedo,
+            sh=self.appearance.lighting(t),
+            mouth_weight=self.appearance.mouth_weight,
+            detail=self.detail(t),
+            feather_px=float(self.project.params.feather_radius),
+            strength=self.strength,
+        )
+        return RenderedFrame(out.frame, out.change_region)
