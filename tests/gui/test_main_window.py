@@ -100,6 +100,8 @@ def test_layout_is_remembered(qtbot, project_dir):
     a = MainWindow(s, session_factory=FakeSession, synchronous=True)
     qtbot.addWidget(a)
     a.show()
+    qtbot.waitUntil(lambda: a.docks["Jobs"].isVisible() or not a.docks["Jobs"].isHidden())
+    assert not a.docks["Curves"].isHidden()      # the first-run layout shows every panel
     a.docks["Curves"].hide()
     a.close()
     assert s.window_state

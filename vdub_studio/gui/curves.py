@@ -102,6 +102,7 @@ class CurvesPanel(QWidget):
         self.expressiveness.setToolTip("Global scale of the transferred mouth motion (all curves).")
         self.graphics = pg.GraphicsLayoutWidget()
         self.graphics.setBackground((30, 30, 34))
+        self.graphics.setMinimumHeight(120)
         self.vb = TierViewBox()
         self.plot = self.graphics.addPlot(row=0, col=0, viewBox=self.vb)
         self.plot.setYRange(0, 1, padding=0.02)

@@ -80,6 +80,11 @@ class MainWindow(QMainWindow):
             self.addDockWidget(area, dock)
             self.docks[name] = dock
         self._sized = bool(settings.window_state)
+        if not self._sized:
+            # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
+            # then the docks that will be tabs stay hidden so they do not stretch the window.
+            for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
+                self.docks[name].hide()
 
         self.frame_label = QLabel("")
         self.audio_label = QLabel("")
@@ -107,12 +112,12 @@ class MainWindow(QMainWindow):
             QTimer.singleShot(0, self._default_layout)
 
     def _default_layout(self) -> None:
-        """First-run layout (tabbed once shown: tabbing a hidden window leaves a stray tab bar)."""
+        """First-run layout: tabbed docks, review area large."""
         self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
-        self.tabifyDockWidget(self.docks["Inspector"], self.docks["Pre-flight"])
-        self.tabifyDockWidget(self.docks["Pre-flight"], self.docks["Jobs"])
-        self.tabifyDockWidget(self.docks["Jobs"], self.docks["Metrics"])
-        self.tabifyDockWidget(self.docks["Metrics"], self.docks["3D"])
+        for name in ("Pre-flight", "Jobs", "Metrics", "3D"):
+            self.tabifyDockWidget(self.docks["Inspector"], self.docks[name])
+        for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
+            self.docks[name].show()
         self.docks["Timeline"].raise_()
         self.docks["Inspector"].raise_()
         self.resizeDocks([self.docks["Timeline"]], [max(int(self.height() * 0.4), 300)], Qt.Orientation.Vertical)

@@ -87,6 +87,7 @@ class TimelineView(QWidget):
             self.graphics.addLabel(name, row=row, col=0, color="#bbb", size="8pt")
             plot = self.graphics.addPlot(row=row, col=1, viewBox=vb)
             plot.setPreferredHeight(height)
+            plot.setMinimumHeight(18)
             plot.hideButtons()
             plot.setMenuEnabled(False)
             plot.getAxis("left").setWidth(42)
