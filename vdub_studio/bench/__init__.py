@@ -20,7 +20,9 @@ BENCHMARKS["io"] = "vdub_studio.bench.io"
 BENCHMARKS["ui"] = "vdub_studio.gui.bench_ui"  # drives Qt, so it lives in the gui layer
 BENCHMARKS["motion"] = "vdub_studio.bench.motion"
 BENCHMARKS["render"] = "vdub_studio.bench.render"
+BENCHMARKS["retrieval-validation"] = "vdub_studio.bench.retrieval_validation"
 BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
+BENCHMARKS["quality"] = "vdub_studio.bench.quality"
 
 
 def testdata_dir() -> Path:
