@@ -120,3 +120,27 @@ def test_opening_a_closed_mouth_shows_a_dark_cavity_not_the_old_lips(testdata, t
     # the old (closed) lips were red and bright there; now it is a dark opening
     assert out.frame[core].mean() < 0.5 * rgb[core].mean()
     np.testing.assert_array_equal(out.frame[~out.change_region], rgb[~out.change_region])
+
+
+@pytest.mark.parametrize("name", ["grid_bbaf2n.mpg", "sadtalker_WDA_KatieHill_000.mp4"])
+def test_self_reenactment_with_smoothed_retrieved_detail(testdata, tracked, name):
+    """Identity retrieval i(t) = t through the detail bank and its 5-frame Gaussian window."""
+    from vdub_studio.render.detail import retrieved_detail, track_detail_bank
+    from vdub_studio.render.shot import estimate_appearance, render_shot
+
+    clip = testdata / "video" / name
+    track = tracked(name)
+    mesh = canonical_mesh()
+    stop = 60
+    app = estimate_appearance(lambda: iter_frames(clip, stop=stop), track, uv=mesh.uv, triangles=mesh.triangles,
+                              rest_vertices=mesh.vertices)
+    with track_detail_bank(iter_frames(clip, stop=stop), track, app) as bank:
+        assert bank.present[:stop].all()
+        detail = retrieved_detail(bank, np.arange(track.n_frames))
+        scores = []
+        for (t, out), (_, rgb) in zip(render_shot(iter_frames(clip, stop=stop), track, track.canonical, app,
+                                                  detail=detail), iter_frames(clip, stop=stop)):
+            changed = np.any(out != rgb, axis=2)
+            assert changed.any()
+            scores.append(psnr(out[changed], rgb[changed]))
+    assert np.mean(scores) >= 30

@@ -138,7 +138,7 @@ def default_mouth_weight(canonical_vertices: np.ndarray, *, inner_cm: float = 3.
 
 
 def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrack,
-                       texture_space: TextureSpace) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                       texture_space: TextureSpace, *, with_index: bool = False) -> Iterator[tuple]:
     """Stream ``(texture, valid, normals)`` per valid tracked frame, for the ALS.
 
     Parameters
@@ -149,6 +149,8 @@ def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrac
         Its capture.
     texture_space : TextureSpace
         Of the canonical mesh.
+    with_index : bool, default False
+        Yield ``(index, texture, valid, normals)`` instead.
 
     Yields
     ------
@@ -173,7 +175,7 @@ def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrac
             valid &= ~hole_texels
             tex[hole_texels] = 0.0
         nrm = normalize(texture_space.sample(camera_normals(track.canonical[t], tris, track.rotation[t])))
-        yield tex, valid, nrm
+        yield (t, tex, valid, nrm) if with_index else (tex, valid, nrm)
 
 
 def detail_ratio(texture: np.ndarray, valid: np.ndarray, albedo: np.ndarray, normals: np.ndarray,
