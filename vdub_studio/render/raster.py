@@ -6,8 +6,8 @@ surface barycentrics and attributes interpolate linearly in the image. No GL
 context is needed: all triangles are scan-converted at once (one exact pixel
 span per triangle and row, expanded to pixels with NumPy), and a z-buffer
 (``np.minimum.at``) keeps the nearest candidate per pixel. The work is
-proportional to the covered area, not to the frame size: about 4 ms for the
-898-triangle face mesh covering a 512x512 frame's face on one core.
+proportional to the covered area, not to the frame size (callers crop to a
+region of interest by offsetting the vertices and passing its size).
 
 Conventions
 -----------
