@@ -95,3 +95,12 @@ def test_save_as_rebases_media(tmp_path, media):
 def test_unknown_params_ignored():
     p = MethodParams.from_dict({"w_b": 2.0, "future_knob": 3})
     assert p.w_b == 2.0
+
+
+def test_saved_files_get_the_usual_permissions(tmp_path, media):
+    import os
+    import stat
+
+    proj = Project.create(tmp_path / "p.vdub", *media)
+    mode = stat.S_IMODE(os.stat(proj.folder / "project.json").st_mode)
+    assert mode & 0o044 == 0o044  # readable by group and others under the default umask

@@ -22,6 +22,7 @@ BENCHMARKS["motion"] = "vdub_studio.bench.motion"
 BENCHMARKS["render"] = "vdub_studio.bench.render"
 BENCHMARKS["retrieval-validation"] = "vdub_studio.bench.retrieval_validation"
 BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
+BENCHMARKS["quality"] = "vdub_studio.bench.quality"
 
 
 def testdata_dir() -> Path:
