@@ -83,3 +83,34 @@ def test_render_mouth_rejects_bad_input(scene):
         render_mouth(scene["frame"], original_vertices_px=scene["v_px"], synth_vertices_px=scene["v_px"],
                      synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
                      sh=scene["res"].sh, mouth_weight=np.ones(3))
+
+
+def test_per_frame_lighting_is_spread_over_the_shot_frames(scene):
+    from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
+    from vdub_studio.render.shot import estimate_appearance
+
+    f = 5
+    nv = len(scene["uv"])
+    lm = np.zeros((f, nv, 3), np.float32)
+    lm[:] = scene["v_px"]
+    valid = np.array([True, False, True, True, False])
+    track = FaceTrack(fps=25.0, width=160, height=140, landmarks=lm, raw_landmarks=lm,
+                      blendshapes=np.zeros((f, len(ARKIT_NAMES))), transforms=np.tile(np.eye(4), (f, 1, 1)),
+                      valid=valid, interpolated=np.zeros(f, bool), confidence=valid.astype(float),
+                      canonical=np.tile(scene["canon"], (f, 1, 1)), rotation=np.tile(scene["rot"], (f, 1, 1)),
+                      scale=np.full(f, 6.0), translation=np.tile([80.0, 70.0, 0.0], (f, 1)),
+                      face_count=valid.astype(np.int16))
+    frames = [(t, np.clip(scene["frame"].astype(int) + 20 * t, 0, 255).astype(np.uint8)) for t in range(f)]
+    app = estimate_appearance(lambda: iter(frames), track, uv=scene["uv"], triangles=scene["tris"],
+                              rest_vertices=scene["canon"], size=64, lighting="per_frame")
+    assert app.sh.shape == (f, 9, 3)
+    # invalid frames take the lighting of the nearest usable frame
+    assert np.array_equal(app.sh[1], app.sh[0]) and np.array_equal(app.sh[4], app.sh[3])
+    # frames brighten over time, and so does the estimated shading
+    from vdub_studio.render.mouth import camera_normals
+    from vdub_studio.render.lighting import sh_basis
+
+    ts = app.texture_space
+    nrm = normalize(ts.sample(camera_normals(scene["canon"], scene["tris"], scene["rot"])))[ts.mask]
+    mean_shading = [float((sh_basis(nrm) @ app.sh[t])[:, 0].mean()) for t in (0, 2, 3)]
+    assert mean_shading[0] < mean_shading[1] < mean_shading[2]

@@ -103,15 +103,29 @@ def estimate_appearance(
     ts = TextureSpace.build(uv, triangles, size=size)
     step = int(frame_step) if lighting == "global" else 1
 
+    seen: list[int] = []
+
     def observations():
-        return track_observations(itertools.islice(frames(), 0, None, step), track, ts)
+        seen.clear()
+        for t, tex, valid, nrm in track_observations(itertools.islice(frames(), 0, None, step), track, ts,
+                                                     with_index=True):
+            seen.append(t)
+            yield tex, valid, nrm
 
     n = max(int(np.count_nonzero(track.valid[::step])), 1)
     res = estimate_albedo_lighting(observations, lighting=lighting, total_frames=n, progress=progress)
+    sh = res.sh
+    if lighting == "per_frame":
+        # one lighting per observed frame -> one per shot frame (the nearest observed one)
+        used = np.asarray(seen)
+        t_all = np.arange(track.n_frames)
+        right = np.clip(np.searchsorted(used, t_all), 0, len(used) - 1)
+        left = np.clip(right - 1, 0, len(used) - 1)
+        sh = sh[np.where(np.abs(used[left] - t_all) <= np.abs(used[right] - t_all), left, right)]
     weight = default_mouth_weight(rest_vertices) if mouth_weight is None else np.asarray(mouth_weight, np.float32)
     if weight.shape != (len(ts.uv),):
         raise ValueError(f"mouth_weight must have shape ({len(ts.uv)},), got {weight.shape}")
-    return Appearance(texture_space=ts, albedo=res.albedo, sh=res.sh, mouth_weight=weight, rms=res.rms)
+    return Appearance(texture_space=ts, albedo=res.albedo, sh=sh, mouth_weight=weight, rms=res.rms)
 
 
 def render_shot(
