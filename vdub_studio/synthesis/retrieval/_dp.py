@@ -167,6 +167,7 @@ class BallTree:
 
         build(0, n)
         self.perm = perm
+        self.Tp = np.ascontiguousarray(T[perm])
         self.start = np.array(start, dtype=np.int64)
         self.end = np.array(end, dtype=np.int64)
         self.left = np.array(left, dtype=np.int64)
@@ -219,19 +220,23 @@ if HAVE_NUMBA:
             g[v] = gg
 
     @_numba.njit(cache=True, nogil=True)
-    def _step_tree_impl(T, D, C, phi, w_m, w_f, K, perm, start, end, left, right, centre, radius,
-                        nmin, g, tol, out_best, out_arg):  # pragma: no cover
+    def _step_tree_impl(T, Tp, D, C, Cp, phi, w_m, w_f, K, perm, start, end, left, right, centre,
+                        radius, pdist, nmin, g, tol, j0, j1, out_best, out_arg):  # pragma: no cover
+        """Inner minimum for ``j in [j0, j1)``; ``Tp``, ``Cp`` are ``T``, ``C`` in tree order."""
         n, k = T.shape
         V = start.shape[0]
         thr = w_f * phi[K]
         stack = np.empty(2 * V + 2, dtype=np.int64)
         sbound = np.empty(2 * V + 2)
+        sdist = np.empty(2 * V + 2)
         q = np.empty(k)
-        for j in range(n):
+        prev_far = -1
+        for j in range(j0, j1):
             for c in range(k):
                 q[c] = T[j, c] + D[c]
             best = np.inf
             arg = -1
+            # near band, exact
             lo = max(0, j - K + 1)
             hi = min(n, j + K)
             for i in range(lo, hi):
@@ -246,30 +251,49 @@ if HAVE_NUMBA:
                 if v < best:
                     best = v
                     arg = i
+            # warm start: the far predecessor that won for j - 1
+            if prev_far >= 0 and abs(prev_far - j) >= K:
+                s = 0.0
+                for c in range(k):
+                    x = T[prev_far, c] - q[c]
+                    s += x * x
+                v = C[prev_far] + w_f * phi[abs(prev_far - j)] + w_m * np.sqrt(s)
+                if v < best:
+                    best = v
+                    arg = prev_far
             # far candidates: depth-first branch and bound over the tree
             top = 0
             stack[0] = 0
             sbound[0] = nmin[0] + thr
+            sdist[0] = 0.0
             while top >= 0:
                 node = stack[top]
                 bnd = sbound[top]
+                dq = sdist[top]
                 top -= 1
                 if bnd >= best:
                     continue
                 if left[node] < 0:
-                    for r in range(start[node], end[node]):
+                    off = start[node]
+                    for r in range(off, end[node]):
+                        ci = Cp[r]
+                        if ci + thr >= best:
+                            continue
+                        # ||T_i - q|| >= | ||q - c|| - ||T_i - c|| |
+                        lb = dq - pdist[node, r - off]
+                        if lb < 0.0:
+                            lb = -lb
+                        if ci + thr + w_m * (lb - 2.0 * tol) >= best:
+                            continue
                         i = perm[r]
                         d = abs(i - j)
                         if d < K:
                             continue
-                        v = C[i] + w_f * phi[d]
-                        if v >= best:
-                            continue
                         s = 0.0
                         for c in range(k):
-                            x = T[i, c] - q[c]
+                            x = Tp[r, c] - q[c]
                             s += x * x
-                        v += w_m * np.sqrt(s)
+                        v = ci + w_f * phi[d] + w_m * np.sqrt(s)
                         if v < best:
                             best = v
                             arg = i
@@ -283,33 +307,50 @@ if HAVE_NUMBA:
                     sa += x * x
                     y = centre[b, c] - q[c]
                     sb += y * y
-                da = np.sqrt(sa) * (1.0 - 1e-12) - tol
-                db = np.sqrt(sb) * (1.0 - 1e-12) - tol
-                # ||T_i - q|| >= ||q - c|| - ||T_i - c||: per node, with min C and with min(C - w_m d_i)
+                sa = np.sqrt(sa)
+                sb = np.sqrt(sb)
+                da = sa * (1.0 - 1e-12) - tol
+                db = sb * (1.0 - 1e-12) - tol
+                # ||T_i - q|| >= ||q - c|| - ||T_i - c||: with the node's min C, and with
+                # the node's min of C(i) - w_m ||T_i - c|| (a cone bound)
                 ga = da - radius[a]
                 gb = db - radius[b]
                 ba = max(nmin[a] + w_m * (ga if ga > 0.0 else 0.0), g[a] + w_m * da) + thr
                 bb = max(nmin[b] + w_m * (gb if gb > 0.0 else 0.0), g[b] + w_m * db) + thr
-                if ba <= bb:
-                    if bb < best:
-                        top += 1
-                        stack[top] = b
-                        sbound[top] = bb
-                    if ba < best:
-                        top += 1
-                        stack[top] = a
-                        sbound[top] = ba
+                if ba <= bb:  # push the farther child first, so the nearer is searched first
+                    first, fb, fd, second, sb2, sd = b, bb, sb, a, ba, sa
                 else:
-                    if ba < best:
-                        top += 1
-                        stack[top] = a
-                        sbound[top] = ba
-                    if bb < best:
-                        top += 1
-                        stack[top] = b
-                        sbound[top] = bb
+                    first, fb, fd, second, sb2, sd = a, ba, sa, b, bb, sb
+                if fb < best:
+                    top += 1
+                    stack[top] = first
+                    sbound[top] = fb
+                    sdist[top] = fd
+                if sb2 < best:
+                    top += 1
+                    stack[top] = second
+                    sbound[top] = sb2
+                    sdist[top] = sd
             out_best[j] = best
             out_arg[j] = arg
+            if arg >= 0 and abs(arg - j) >= K:
+                prev_far = arg
+
+
+_POOL = None
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="vdub-retrieval")
+    return _POOL
+
+
+#: Threads of the compiled step (the kernel releases the GIL); 1 disables threading.
+THREADS = min(2, os.cpu_count() or 1)
 
 
 def _step_numba(T, D, normD, M, C, phi, w_m, w_f, K):
@@ -319,10 +360,18 @@ def _step_numba(T, D, normD, M, C, phi, w_m, w_f, K):
     nmin = np.empty(V)
     g = np.empty(V)
     _node_bounds(C, float(w_m), tr.perm, tr.start, tr.end, tr.pdist, tr.tol, nmin, g)
+    Cp = C[tr.perm]
     best = np.empty(n)
     arg = np.empty(n, dtype=np.int64)
-    _step_tree_impl(T, D, C, phi, float(w_m), float(w_f), int(K), tr.perm, tr.start, tr.end,
-                    tr.left, tr.right, tr.centre, tr.radius, nmin, g, tr.tol, best, arg)
+    args = (T, tr.Tp, D, C, Cp, phi, float(w_m), float(w_f), int(K), tr.perm, tr.start, tr.end,
+            tr.left, tr.right, tr.centre, tr.radius, tr.pdist, nmin, g, tr.tol)
+    if THREADS > 1 and n >= 512:
+        mid = n // 2
+        fut = _pool().submit(_step_tree_impl, *args, mid, n, best, arg)
+        _step_tree_impl(*args, 0, mid, best, arg)
+        fut.result()
+    else:
+        _step_tree_impl(*args, 0, n, best, arg)
     return best, arg
 
 

@@ -4,7 +4,8 @@ Starting from the closest target frame per synthesised frame, each iteration pic
 one of four operators, applies it to a random place and keeps the change when it
 lowers the energy. The operator is chosen by a reinforcement-learning rule: a
 softmax over each operator's running mean reward (energy decrease per call),
-mixed with an epsilon of uniform exploration. This is the baseline the exact
+mixed with an epsilon of uniform exploration. The reward is the energy decrease
+per second spent in the operator, so a costly operator must earn more. This is the baseline the exact
 solver is measured against; it certifies nothing.
 
 Operators
@@ -89,7 +90,8 @@ def _window_dp(E: _Energy, idx: np.ndarray, a: int, b: int, cands: np.ndarray) -
     bp = np.zeros((L, len(cands)), dtype=np.int64)
     for s in range(1, L):
         t = a + s
-        V = cost[:, None] + E.w_m * np.linalg.norm(dT - (S[t - 1] - S[t]), axis=2) + F
+        X = dT - (S[t - 1] - S[t])
+        V = cost[:, None] + E.w_m * np.sqrt(np.einsum("abk,abk->ab", X, X)) + F
         bp[s] = np.argmin(V, axis=0)
         cost = V[bp[s], np.arange(len(cands))] + E.w_b * np.linalg.norm(Tc - S[t], axis=1)
     if b < E.f:
@@ -134,7 +136,7 @@ def solve_hyperheuristic(
     epsilon : float
         Probability of picking an operator uniformly at random.
     temperature : float
-        Softmax temperature on the operators' normalised mean rewards.
+        Softmax temperature on the operators' normalised mean rewards (decrease per second).
     progress : Progress, optional
 
     Returns
@@ -164,7 +166,7 @@ def solve_hyperheuristic(
     near = _closest(T, S, 8)
     idx = near[:, 0].copy()
     reward = np.ones(len(OPERATORS))
-    calls = np.ones(len(OPERATORS))
+    calls = np.full(len(OPERATORS), 1e-4)
     every = max(1, iters // 50)
     for it in range(iters):
         mean = reward / calls
@@ -174,6 +176,7 @@ def solve_hyperheuristic(
             z = mean / (mean.max() + 1e-12) / temperature
             p = np.exp(z - z.max())
             op = int(rng.choice(len(OPERATORS), p=p / p.sum()))
+        t_op = time.perf_counter()
         a, b, seg = _propose(op, idx, near, rng, E, n, f)
         gain = 0.0
         if seg is not None:
@@ -182,9 +185,10 @@ def solve_hyperheuristic(
             if new < old - 1e-9 * max(1.0, abs(old)):
                 idx[a:b] = seg
                 gain = old - new
-        # running mean with a slow decay so the choice can adapt over the run
+        # reward: energy decrease per second of the operator (a costly operator must earn
+        # more); running means with a slow decay so the choice adapts over the run
         reward[op] = 0.98 * reward[op] + gain
-        calls[op] = 0.98 * calls[op] + 1.0
+        calls[op] = 0.98 * calls[op] + (time.perf_counter() - t_op)
         if it % every == 0:
             progress.update(it, iters, "retrieval: hyper-heuristic")
     progress.update(1.0, None)
