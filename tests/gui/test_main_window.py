@@ -274,3 +274,29 @@ def test_mesh_view_and_metrics_panel(qtbot, window):
     job = win.compute_metrics()
     qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
     assert win.metrics.table.rowCount() == 2 and win.metrics.table.item(0, 0).text() == "closure_hit_rate"
+
+
+def test_dub_sits_on_the_target_timeline_at_the_dubber_offset(qtbot, window):
+    win = window
+    n0 = len(win.timeline.audio)
+    words0 = [w[0] for w in win.timeline.words]
+    win.inspector.widgets["dubber_offset_s"].auto.setChecked(False)
+    win.inspector.widgets["dubber_offset_s"].spin.setValue(0.5)
+    assert win.session.project.params.dubber_offset_s == 0.5
+    assert len(win.timeline.audio) == n0 + 8000                       # 0.5 s of silence at 16 kHz first
+    assert [w[0] for w in win.timeline.words] == pytest.approx([t + 0.5 for t in words0])
+    win.controller.stack.undo()
+    assert len(win.timeline.audio) == n0
+
+
+def test_export_dialog_offers_what_the_session_can_write(qtbot, tmp_path):
+    from vdub_studio.gui.export_dialog import FORMATS, ExportDialog
+
+    dlg = ExportDialog(tmp_path, "shot", available={"mp4", "png", "textgrid"})
+    qtbot.addWidget(dlg)
+    enabled = {fid for i, (fid, _, _) in enumerate(FORMATS) if dlg.format.model().item(i).isEnabled()}
+    assert enabled == {"mp4", "png", "textgrid"}
+    dlg.select("png")
+    assert dlg.chosen() == (tmp_path / "shot_frames", "png")
+    dlg.select("mp4", tmp_path / "x.mp4")
+    assert dlg.chosen() == (tmp_path / "x.mp4", "mp4")

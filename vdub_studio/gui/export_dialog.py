@@ -26,13 +26,18 @@ FORMATS = (
 class ExportDialog(QDialog):
     """Pick a format and an output path."""
 
-    def __init__(self, default_dir: Path, name: str, parent: QWidget | None = None) -> None:
+    def __init__(self, default_dir: Path, name: str, parent: QWidget | None = None, *,
+                 available: set[str] | None = None) -> None:
         super().__init__(parent)
         self.setWindowTitle("Export")
         self.default_dir, self.name = Path(default_dir), name
         self.format = QComboBox()
-        for fid, label, _ in FORMATS:
+        for i, (fid, label, _) in enumerate(FORMATS):
             self.format.addItem(label, fid)
+            if available is not None and fid not in available:
+                item = self.format.model().item(i)
+                item.setEnabled(False)
+                item.setToolTip("the pipeline of this version cannot write this format yet")
         self.path = QLineEdit()
         browse = QPushButton("Browse...")
         browse.clicked.connect(self._browse)

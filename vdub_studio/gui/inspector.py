@@ -100,8 +100,9 @@ class InspectorPanel(QWidget):
                 elif name == "dubber_offset_s":
                     w.auto.setChecked(v is None)
                     w.spin.setEnabled(v is not None)
-                    if v is not None:
-                        w.spin.setValue(float(v))
+                    est = self.controller.doc.project.extra.get("analysis", {}).get("dubber_offset_s")
+                    if v is not None or est is not None:
+                        w.spin.setValue(float(v if v is not None else est))
                 else:
                     w.setValue(v)
         finally:

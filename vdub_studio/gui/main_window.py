@@ -301,6 +301,8 @@ class MainWindow(QMainWindow):
         self.edit_menu.addAction(undo)
         self.edit_menu.addAction(redo)
         self.model.playhead_moved.connect(self._show_frame)
+        self._last_offset = session.project.params.dubber_offset_s
+        self.controller.params_changed.connect(self._params_changed)
         self._set_enabled(True)
         self._update_title()
         self._show_frame(0.0)
@@ -317,6 +319,22 @@ class MainWindow(QMainWindow):
         if close is not None:
             close()
         self.session = None
+
+    def reload_audio(self) -> None:
+        """Re-place the dub on the target timeline (after analysis or an offset edit)."""
+        audio, rate = session_audio(self.session)
+        self.timeline.set_audio(audio, rate, max_hz=self.settings.spectrogram_max_hz)
+        self.timeline._request_spectrogram()
+        self.transport.audio = type(self.transport.audio)(audio, rate, enabled=self.settings.audio_enabled)
+        words, phones = session_alignment(self.session)
+        if words or phones:
+            self.timeline.set_alignment(words, phones)
+
+    def _params_changed(self) -> None:
+        offset = self.session.project.params.dubber_offset_s
+        if offset != self._last_offset:
+            self._last_offset = offset
+            self.reload_audio()
 
     def _show_frame(self, t: float) -> None:
         if self.model is not None:
@@ -393,9 +411,8 @@ class MainWindow(QMainWindow):
             if job.state == "failed":
                 self.report_error(job.error)
             if self.session is session:
+                self.reload_audio()
                 self.preflight.update_from(session)
-                words, phones = session_alignment(session)
-                self.timeline.set_alignment(words, phones)
                 self.timeline.refresh_events()
                 self.curves.show_curve(self.curves.current)
                 self.curves.show_extras()
@@ -420,6 +437,11 @@ class MainWindow(QMainWindow):
         return self.jobs.start("metrics", lambda p: session.metrics(progress=p),
                                on_done=lambda j: self.metrics.show_metrics(j.result or {}) if j.state == "done"
                                else self.report_error(j.error or j.state))
+
+    def export_formats(self) -> set[str]:
+        """Formats the open session can write (TextGrid is written by the editor itself)."""
+        fmts = getattr(self.session, "export_formats", ("mp4", "prores", "png"))
+        return set(fmts() if callable(fmts) else fmts) | {"textgrid"}
 
     def start_export(self, out: Path, fmt: str):
         """Export as a job (TextGrid is written here, every video format by the Session)."""
@@ -461,7 +483,8 @@ class MainWindow(QMainWindow):
     def export_dialog(self) -> None:
         if self.session is None:
             return
-        dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self)
+        dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self,
+                           available=self.export_formats())
         if dlg.exec():
             self.start_export(*dlg.chosen())
 

@@ -41,7 +41,7 @@ def _alignment(project):
 
 
 def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None = None,
-        mode: str = "side_by_side", size: tuple[int, int] = (1500, 950)) -> dict:
+        mode: str = "side_by_side", dock: str | None = None, size: tuple[int, int] = (1500, 950)) -> dict:
     """Save ``out`` (the window) and optionally ``root`` (the X screen); returns facts for the caller."""
     try:
         import cv2  # noqa: F401  (see the module docstring)
@@ -66,7 +66,10 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
     if not win.open_project(project, recover=False):
         raise SystemExit(f"could not open {project}: {win.errors}")
     if al is not None:
-        win.timeline.set_alignment(al.words, al.phones)
+        from vdub_studio.gui.session_access import dub_offset, shift_segments
+
+        off = dub_offset(win.session)
+        win.timeline.set_alignment(shift_segments(al.words, off), shift_segments(al.phones, off))
         win.timeline.refresh_events()
     win.review.set_mode(mode)
     events = sorted(win.session.project.events, key=lambda e: e.start)
@@ -76,6 +79,9 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
         win.model.select_event(events[0].id, events[0].start, events[0].end)
     win.model.set_frame(frame)
     ok_frame = _wait(app, lambda: win.review.last is not None and win.review.last.frame == frame, 20)
+    if dock:
+        _wait(app, lambda: False, 0.3)
+        win.docks[dock].raise_()
     _wait(app, lambda: win.timeline.spec_item.image is not None, 10)
     _wait(app, lambda: False, 0.5)
     win.grab().save(str(out))
@@ -95,8 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--root", type=Path)
     ap.add_argument("--frame", type=int)
     ap.add_argument("--mode", default="side_by_side")
+    ap.add_argument("--dock", help="raise this panel (for example Curves or Pre-flight)")
     a = ap.parse_args(argv)
-    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode)
+    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode, dock=a.dock)
     print(" ".join(f"{k}={v}" for k, v in facts.items()))
     return 0
 

@@ -10,8 +10,34 @@ from __future__ import annotations
 import numpy as np
 
 
-def session_audio(session) -> tuple[np.ndarray | None, int]:
-    """The dubbed audio as mono float32 and its rate, or (None, 16000)."""
+def dub_offset(session) -> float:
+    """Where the dub starts on the target timeline (seconds): the editor's value or the estimate."""
+    project = session.project
+    try:
+        from vdub_studio.pipeline.dub import dubber_offset
+
+        return float(dubber_offset(project))
+    except ImportError:
+        return float(project.params.dubber_offset_s or 0.0)
+
+
+def shift_samples(samples: np.ndarray, rate: int, offset_s: float) -> np.ndarray:
+    """Delay (``offset_s`` > 0, silence first) or advance (< 0, start cut) mono samples."""
+    k = int(round(abs(offset_s) * rate))
+    if k == 0:
+        return samples
+    if offset_s > 0:
+        return np.concatenate([np.zeros(k, samples.dtype), samples])
+    return samples[k:]
+
+
+def session_audio(session, *, on_target: bool = True) -> tuple[np.ndarray | None, int]:
+    """The dubbed audio as mono float32 and its rate, or (None, 16000).
+
+    With ``on_target`` the samples are placed on the target timeline (shifted
+    by the dubber offset), as the export plays them; every tier and the
+    transport use that clock.
+    """
     a = getattr(session, "dub_audio", None)
     try:
         value = a() if callable(a) else a
@@ -28,6 +54,8 @@ def session_audio(session) -> tuple[np.ndarray | None, int]:
     samples = np.asarray(samples, dtype=np.float32)
     if samples.ndim > 1:
         samples = samples.mean(axis=1)
+    if on_target:
+        samples = shift_samples(samples, int(rate), dub_offset(session))
     return samples, int(rate)
 
 
@@ -36,12 +64,22 @@ def session_tracks(session) -> dict:
     return {"target": getattr(session, "target_track", None), "dubber": getattr(session, "dubber_track", None)}
 
 
+def shift_segments(segments, offset_s: float) -> list[tuple[float, float, str]]:
+    """Segments (objects with start/end/label or tuples) moved by ``offset_s``, as tuples."""
+    out = []
+    for s in segments or ():
+        a, b, lab = (s[0], s[1], s[2]) if isinstance(s, (tuple, list)) else (s.start, s.end, s.label)
+        out.append((float(a) + offset_s, float(b) + offset_s, str(lab)))
+    return out
+
+
 def session_alignment(session) -> tuple[list, list]:
-    """Word and phone segments of the dub (empty until speech analysis ran)."""
+    """Word and phone segments of the dub on the target timeline (empty until speech analysis ran)."""
     al = getattr(session, "alignment", None)
     if al is None:
         return [], []
-    return list(getattr(al, "words", ()) or ()), list(getattr(al, "phones", ()) or ())
+    off = dub_offset(session)
+    return (shift_segments(getattr(al, "words", ()), off), shift_segments(getattr(al, "phones", ()), off))
 
 
 def source_frame(session, role: str, t: int) -> np.ndarray | None:
