@@ -111,3 +111,30 @@ def test_dubbed_audio_follows_the_dubber_offset(dubbed):
     a = out_audio[max(k, 0):max(k, 0) + n]
     b = dub_audio[max(-k, 0):max(-k, 0) + n]
     assert float(np.corrcoef(a, b)[0, 1]) > 0.9
+
+
+def test_edit_updates_only_nearby_frames_and_undo_restores(dubbed):
+    """Adding a closure where the dub's mouth is open closes the synthesised mesh there,
+    re-renders only frames around it, and undo gives back the very same composite."""
+    from vdub_studio.core.commands import AddEventCommand
+    from vdub_studio.core.events import LipEvent
+    from vdub_studio.pipeline.session import Session
+    from vdub_studio.synthesis.lips import inner_lip_gap
+
+    _, _, out = dubbed
+    s = Session.open(out.with_suffix(".vdub"))
+    try:
+        before = {t: s.composite_frame(t).copy() for t in (5, 40, 70)}
+        gap0 = inner_lip_gap(s.motion.synthesised_geometry()[40])
+        ev = LipEvent(1.56, 1.68)
+        cmd = AddEventCommand(ev)
+        changed = s.apply(cmd)
+        assert 40 in changed and 70 not in changed and 5 not in changed
+        assert gap0 > 0.05 and inner_lip_gap(s.motion.synthesised_geometry()[40]) <= 0.02
+        assert not np.array_equal(s.composite_frame(40), before[40])
+        assert np.array_equal(s.composite_frame(70), before[70])
+        s.revert(cmd)
+        for t, img in before.items():
+            assert np.array_equal(s.composite_frame(t), img)
+    finally:
+        s.close()

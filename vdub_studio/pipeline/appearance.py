@@ -122,19 +122,29 @@ class ShotRenderer:
         self._reader = VideoReader(project.target_path())
         self._lock = threading.Lock()
         self._details: OrderedDict[int, np.ndarray] = OrderedDict()
-        p = project.params
-        self.strength = float(np.clip(p.interpolation, 0.0, 1.0))
-        w = max(int(p.detail_window), 1)
+
+    @property
+    def strength(self) -> float:
+        """Global mix of the synthesised mouth (the inspector's interpolation), in [0, 1]."""
+        return float(np.clip(self.project.params.interpolation, 0.0, 1.0))
+
+    @property
+    def driven(self) -> np.ndarray:
+        """Frames whose mouth comes from the dubber or an event; elsewhere the actor's own motion stays."""
+        m = self.motion
+        cov = np.asarray(getattr(m.transfer, "coverage", np.ones(self.track.n_frames, bool)), bool)
+        return cov | np.asarray(m.enforcement.enforced, bool)
+
+    def set_motion(self, motion) -> None:
+        """Render with an updated motion result from now on."""
+        self.motion = motion
+
+    def _taps(self) -> tuple[np.ndarray, np.ndarray]:
+        w = max(int(self.project.params.detail_window), 1)
         half = w // 2
-        sigma = max(w / 4.0, 0.5)
         k = np.arange(-half, half + 1)
-        self._taps = k
-        self._weights = np.exp(-0.5 * (k / sigma) ** 2)
-        self._weights /= self._weights.sum()
-        cov = np.asarray(getattr(motion.transfer, "coverage", np.ones(track.n_frames, bool)), bool)
-        enforced = np.asarray(motion.enforcement.enforced, bool)
-        #: frames whose mouth comes from the dubber or an event; elsewhere the actor's own motion stays
-        self.driven = cov | enforced
+        wt = np.exp(-0.5 * (k / max(w / 4.0, 0.5)) ** 2)
+        return k, wt / wt.sum()
 
     def close(self) -> None:
         """Release the random-access reader."""
@@ -192,7 +202,7 @@ class ShotRenderer:
         idx = np.asarray(self.motion.retrieval.indices)
         n = len(idx)
         acc, wsum = None, 0.0
-        for k, w in zip(self._taps, self._weights):
+        for k, w in zip(*self._taps()):
             tt = t + int(k)
             if not 0 <= tt < n:
                 continue
@@ -208,7 +218,8 @@ class ShotRenderer:
         """Frame ``t`` with the synthesised mouth (the original where nothing changes)."""
         from vdub_studio.render.mouth import camera_normals, project, render_mouth
 
-        if self.strength <= 0 or not (0 <= t < len(self.driven)) or not self.driven[t]:
+        driven = self.driven
+        if self.strength <= 0 or not (0 <= t < len(driven)) or not driven[t]:
             return RenderedFrame(rgb, None)
         x = self.synth(t)
         if x is None:

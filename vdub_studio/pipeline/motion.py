@@ -63,6 +63,8 @@ class MotionResult:
     events: list
     enforcement: object
     retrieval: object
+    pca: object = None
+    target_features: np.ndarray | None = None
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -196,6 +198,7 @@ def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.nd
         near = good[np.clip(np.searchsorted(good, np.arange(len(valid))), 0, len(good) - 1)]
         target_geo = target_geo[near]
     pca = mouth_features(target_geo)
+    pca_target = pca
     synth = mouth_features(synth_geometry[:, idx], basis=pca)
     w = (float(params.w_b), float(params.w_m), float(params.w_f))
     key = stage_key("retrieve_frames", RETRIEVAL_VERSION, inputs=[pca.features, synth.features], params=w)
@@ -204,11 +207,11 @@ def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.nd
         from vdub_studio.synthesis.retrieval.energy import make_result
 
         return make_result(pca.features, synth.features, np.asarray(hit["indices"]), w, seconds=0.0,
-                           method="exact", certificate="global-optimum", gap=0.0)
+                           method="exact", certificate="global-optimum", gap=0.0), pca_target
     res: RetrievalResult = solve_retrieval(pca.features, synth.features, w_b=w[0], w_m=w[1], w_f=w[2],
                                            progress=progress)
     cache.put(key, {"indices": np.asarray(res.indices)})
-    return res
+    return res, pca_target
 
 
 def summary(motion: MotionResult) -> dict:
@@ -262,8 +265,6 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     MotionResult
     """
     from vdub_studio.synthesis.enforce import enforce_events
-    from vdub_studio.synthesis.timeline import map_to_target
-    from vdub_studio.synthesis.transfer import CurveOverride, transfer_weights
 
     progress = progress or null_progress()
     cache = StageCache(project.cache_dir)
@@ -274,14 +275,8 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     dubber_model = _model(cache, dubber_track, project.dubber.sha256, progress.sub(0.1, 0.2, "dubber model"))
     offset, estimated, conf = _audio_offset(project, target_info, progress.sub(0.2, 0.25, "dubber offset"))
 
-    mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=float(dubber_info.fps),
-                                     target_fps=fps_t, n_target=n, offset_s=offset, policy=p.length_policy,
-                                     dubber_valid=np.asarray(dubber_track.valid))
-    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
-    transfer = transfer_weights(np.asarray(target_track.blendshapes), mapped, names=target_track.blendshape_names,
-                                expressiveness=p.expressiveness, gains=project.extra.get("gains") or None,
-                                match_distribution=p.match_distribution, overrides=overrides,
-                                coverage=coverage, actor_valid=np.asarray(target_track.valid))
+    transfer = _transfer(project, target_track, dubber_track, offset=offset, target_fps=fps_t,
+                         dubber_fps=float(dubber_info.fps))
     progress.update(0.3, message="curves transferred")
 
     alignment, message = None, ""
@@ -301,7 +296,85 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                                  progress=progress.sub(0.55, 0.7, "enforcing closures"))
     partial = MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
                            events, enforcement, None)
-    retrieval = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
-                           progress.sub(0.7, 1.0, "retrieving target frames"))
+    retrieval, pca = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
+                                progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                        events, enforcement, retrieval)
+                        events, enforcement, retrieval, pca, np.asarray(pca.features))
+
+
+def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
+              target_fps: float, dubber_fps: float):
+    from vdub_studio.synthesis.timeline import map_to_target
+    from vdub_studio.synthesis.transfer import CurveOverride, transfer_weights
+
+    p = project.params
+    mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=dubber_fps,
+                                     target_fps=target_fps, n_target=target_track.n_frames, offset_s=offset,
+                                     policy=p.length_policy, dubber_valid=np.asarray(dubber_track.valid))
+    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
+    return transfer_weights(np.asarray(target_track.blendshapes), mapped, names=target_track.blendshape_names,
+                            expressiveness=p.expressiveness, gains=project.extra.get("gains") or None,
+                            match_distribution=p.match_distribution, overrides=overrides,
+                            coverage=coverage, actor_valid=np.asarray(target_track.valid))
+
+
+def update_motion(previous: MotionResult, project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *,
+                  target_fps: float, dubber_fps: float, frames: tuple[int, int] | None = None) -> tuple[MotionResult, tuple[int, int]]:
+    """Bring a motion result up to date after an edit of the project.
+
+    The curves are transferred again (cheap), the closures are re-enforced only
+    in ``frames`` (with their ramps), and the retrieval is re-solved only in a
+    window around them with its ends held (:func:`~vdub_studio.synthesis.retrieval.exact.resolve_window`).
+    With ``frames=None`` everything is recomputed from the cached models.
+
+    Returns
+    -------
+    motion : MotionResult
+    changed : (int, int)
+        The target frames whose result may differ (the retrieval window included).
+    """
+    from dataclasses import replace
+
+    from vdub_studio.synthesis.enforce import enforce_events
+    from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_retrieval
+    from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
+
+    p = project.params
+    n = target_track.n_frames
+    transfer = _transfer(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
+                         dubber_fps=dubber_fps)
+    events = list(project.events)
+    a, b = (0, n) if frames is None else (max(int(frames[0]), 0), min(int(frames[1]), n))
+    if b <= a:
+        return previous, (a, a)
+    window = enforce_events(previous.target_model, transfer.final[a:b], events, fps=target_fps,
+                            window_frames=p.closure_window, first_frame=a)
+    old = previous.enforcement
+
+    def splice(full, part):
+        out = np.array(full, copy=True)
+        out[a:b] = part
+        return out
+
+    kind = list(old.kind)
+    kind[a:b] = list(window.kind)
+    enforcement = replace(old, beta=splice(old.beta, window.beta), gap=splice(old.gap, window.gap),
+                          enforced=splice(old.enforced, window.enforced), kind=tuple(kind),
+                          weight=splice(old.weight, window.weight),
+                          corrective_shape=old.corrective_shape if old.corrective_shape is not None
+                          else window.corrective_shape,
+                          corrective_amount=splice(old.corrective_amount, window.corrective_amount))
+    partial = replace(previous, transfer=transfer, events=events, enforcement=enforcement)
+    from vdub_studio.capture import canonical_mesh
+
+    idx = mouth_region_indices(canonical_mesh().vertices)
+    synth = mouth_features(partial.synthesised_geometry()[:, idx], basis=previous.pca).features
+    w = dict(w_b=float(p.w_b), w_m=float(p.w_m), w_f=float(p.w_f))
+    prev_w = tuple(previous.retrieval.weights)
+    if frames is None or tuple(w.values()) != prev_w:
+        retrieval = solve_retrieval(previous.target_features, synth, **w)
+        ra, rb = 0, n
+    else:
+        retrieval = resolve_window(previous.target_features, synth, previous.retrieval, a, b)
+        ra, rb = retrieval.window
+    return replace(partial, retrieval=retrieval), (min(a, ra), max(b, rb))

@@ -117,16 +117,46 @@ class Session:
 
     # ------------------------------------------------------------ edits
     def apply(self, command: Command) -> FrameRange:
-        """Do ``command`` on the project and drop the previews it touched."""
+        """Do ``command`` on the project, update the motion where it changed, drop those previews."""
+        before = self.project.params
         changed = command.do(self.document)
+        return self._after_edit(before, changed)
+
+    def revert(self, command: Command) -> FrameRange:
+        """Undo ``command``, update the motion where it changed, drop those previews."""
+        before = self.project.params
+        changed = command.undo(self.document)
+        return self._after_edit(before, changed)
+
+    #: Parameters whose change needs the whole motion recomputed (not a local update).
+    GLOBAL_PARAMS = ("dubber_offset_s", "length_policy", "w_b", "w_m", "w_f", "closure_window")
+
+    def _after_edit(self, before, changed: FrameRange) -> FrameRange:
+        renderer = self._renderer
+        if renderer is not None and len(changed):
+            from vdub_studio.pipeline.motion import update_motion
+
+            after = self.project.params
+            whole = any(getattr(before, k) != getattr(after, k) for k in self.GLOBAL_PARAMS)
+            if whole and before.dubber_offset_s != after.dubber_offset_s:
+                self._drop_renderer()  # the offset moves every curve: rebuild from the cached stages
+                changed = FrameRange(0, self.timebase.n_frames)
+            else:
+                motion, (a, b) = update_motion(renderer.motion, self.project, self.target_track, self.dubber_track,
+                                               target_fps=float(self.timebase.fps),
+                                               dubber_fps=float(self.dubber_info.fps),
+                                               frames=None if whole else (changed.start, changed.stop))
+                renderer.set_motion(motion)
+                half = max(int(after.detail_window), 1) // 2
+                changed = changed.union(FrameRange(max(a - half, 0), min(b + half, self.timebase.n_frames)))
         self.invalidate(changed)
         return changed
 
-    def revert(self, command: Command) -> FrameRange:
-        """Undo ``command`` and drop the previews it touched."""
-        changed = command.undo(self.document)
-        self.invalidate(changed)
-        return changed
+    @property
+    def motion(self):
+        """The current motion result (None before the analysis)."""
+        r = self.renderer()
+        return None if r is None else r.motion
 
     def invalidate(self, frames: FrameRange | None = None) -> None:
         """Forget cached previews in ``frames`` (all when None)."""
