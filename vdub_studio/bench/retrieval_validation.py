@@ -74,8 +74,9 @@ class Layout:
     ----------
     region : ndarray of int
         Mouth-region vertex ids (features and UV mask).
-    anchor_ids : ndarray of int
-        Vertices whose posed rest positions define each frame's similarity.
+    anchor_rest : ndarray, shape (a, 3)
+        Rest positions (cm) of the vertices whose posed positions define each
+        frame's similarity (the mouth region of the canonical mesh).
     anchor_ref : ndarray, shape (a, 2)
         Their positions in the crop (pixels).
     crop_size : (int, int)
@@ -88,7 +89,7 @@ class Layout:
     """
 
     region: np.ndarray
-    anchor_ids: np.ndarray
+    anchor_rest: np.ndarray
     anchor_ref: np.ndarray
     crop_size: tuple[int, int]
     texture_space: object
@@ -139,7 +140,7 @@ def make_layout(rest_vertices: np.ndarray, uv: np.ndarray, triangles: np.ndarray
     if rows.size == 0:
         raise VdubError("the mouth region covers no texels of the texture space.")
     box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
-    return Layout(region=region, anchor_ids=region, anchor_ref=anchor_ref, crop_size=(width, height),
+    return Layout(region=region, anchor_rest=rest[region], anchor_ref=anchor_ref, crop_size=(width, height),
                   texture_space=ts, uv_box=box, uv_mask=texels[box[1]:box[3], box[0]:box[2]].copy())
 
 
@@ -163,12 +164,17 @@ class MouthViews:
 
 
 def frame_similarity(track: FaceTrack, t: int, layout: Layout) -> np.ndarray:
-    """The 2x3 similarity taking frame ``t`` of ``track`` to the crop (pose only)."""
-    from vdub_studio.capture import canonical_mesh
+    """The 2x3 similarity taking frame ``t`` of ``track`` to the crop.
+
+    It depends on the frame's pose only (``track.rotation``, ``scale``,
+    ``translation``), not on the shape of its mouth: the rest mouth region is
+    placed by the pose, and the similarity maps those points onto the layout.
+    """
     from vdub_studio.synthesis.retrieval.validation import fit_similarity_2d
 
-    rest = np.asarray(canonical_mesh().vertices, dtype=np.float64)[layout.anchor_ids]
-    posed = float(track.scale[t]) * rest @ np.asarray(track.rotation[t], np.float64).T + track.translation[t]
+    rest = np.asarray(layout.anchor_rest, dtype=np.float64)
+    rot = np.asarray(track.rotation[t], np.float64)
+    posed = float(track.scale[t]) * rest @ rot.T + np.asarray(track.translation[t], np.float64)
     return fit_similarity_2d(posed[:, :2], layout.anchor_ref)
 
 
