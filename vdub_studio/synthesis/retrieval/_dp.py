@@ -262,10 +262,14 @@ if HAVE_NUMBA:
                     best = v
                     arg = prev_far
             # far candidates: depth-first branch and bound over the tree
+            s = 0.0
+            for c in range(k):
+                x = centre[0, c] - q[c]
+                s += x * x
             top = 0
             stack[0] = 0
             sbound[0] = nmin[0] + thr
-            sdist[0] = 0.0
+            sdist[0] = np.sqrt(s)
             while top >= 0:
                 node = stack[top]
                 bnd = sbound[top]
