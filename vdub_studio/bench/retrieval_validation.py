@@ -34,11 +34,18 @@ control clip, never per frame (which would hide errors). ``oracle`` is the best
 target frame per control frame under the same measure (an upper bound no
 retrieval can beat).
 
-Both directions run (each clip once as target); the top-level figures are the
-mean of the two for the primary measure, colour-normalised. Per direction also:
-the number of frames and candidates, the PCA components, the energy of each
-strategy's indices under the full energy, and the repeat / advance / jump
-fractions of each strategy.
+Both directions run (each clip once as target); the top-level figures
+``psnr_closest_in_time``, ``psnr_pca``, ``psnr_pca_motion``, ``psnr_full`` and
+``psnr_oracle`` are the mean of the two for the primary measure,
+colour-normalised; ``secondary`` holds the same for ``uv``,
+``without_colour_normalisation`` the raw primary measure, ``summaries`` all four
+combinations, and ``repeat_fraction`` / ``jump_fraction`` the step statistics of
+each strategy. ``w_f_sweep`` re-solves with other frame-term weights (scaling
+the feature unit by ``c`` equals dividing ``w_f`` by ``c``: a check of the unit
+calibration, see ``docs/retrieval.md``). Per direction (``directions``): the
+number of frames and candidates, the PCA components, the energy of each
+strategy's indices under the full energy, the repeat / advance / jump
+fractions, the sweep and the retrieved frames.
 """
 
 from __future__ import annotations
@@ -64,6 +71,9 @@ CROP_MARGIN_CM = (0.6, 0.5, 1.3)
 #: Mouth-region radius (cm) around the lip landmarks, for features and the UV mask.
 REGION_RADIUS_CM = 1.2
 UV_SIZE = 256
+#: Frame-term weights of the sweep (w_b = 1, w_m = 10): scaling the feature unit by ``c``
+#: is the same as dividing ``w_f`` by ``c``, so this is also a sweep of the unit.
+W_F_SWEEP = (0.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)
 
 
 @dataclass(frozen=True)
@@ -257,7 +267,7 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
         ``steps[strategy]`` (:func:`~vdub_studio.synthesis.retrieval.validation.step_fractions`),
         ``energy[strategy]``, ``frames``, ``candidates``, ``pca_components``, ``indices``.
     """
-    from vdub_studio.synthesis.retrieval import mouth_features, retrieval_energy
+    from vdub_studio.synthesis.retrieval import mouth_features, retrieval_energy, solve_retrieval
     from vdub_studio.synthesis.retrieval.validation import (
         STRATEGIES,
         colour_stats,
@@ -277,6 +287,7 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
 
     psnr: dict = {}
     oracle: dict = {}
+    primary_table = None
     for measure in MEASURES:
         T = getattr(tv, measure)
         C = getattr(cv, measure)
@@ -293,8 +304,17 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
             rows = np.arange(table.shape[0])
             psnr[measure][variant] = {s: _mean(table[rows, picks[s]]) for s in STRATEGIES}
             oracle[measure][variant] = _mean(table.max(axis=1))
-    progress.update(1.0, 1.0, "retrieval validation: scored")
+            if (measure, variant) == (PRIMARY, "colour_matched"):
+                primary_table = table
     w_b, w_m, w_f = weights
+    sweep = []
+    rows = np.arange(primary_table.shape[0])
+    for wf in W_F_SWEEP:
+        idx = solve_retrieval(pca.features, P_S, w_b=w_b, w_m=w_m, w_f=wf).indices
+        st = step_fractions(idx)
+        sweep.append({"w_f": wf, "psnr": _mean(primary_table[rows, idx]),
+                      "repeat": st["repeat"], "jump": st["jump"]})
+    progress.update(1.0, 1.0, "retrieval validation: scored")
     return {
         "target": target.name,
         "control": control.name,
@@ -304,6 +324,7 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
         "psnr": psnr,
         "oracle": oracle,
         "steps": {s: step_fractions(picks[s]) for s in STRATEGIES},
+        "w_f_sweep": sweep,
         "energy": {s: round(retrieval_energy(pca.features, P_S, picks[s], w_b=w_b, w_m=w_m, w_f=w_f), 1)
                    for s in STRATEGIES},
         "indices": {s: [int(tv.frames[i]) for i in picks[s]] for s in STRATEGIES},
@@ -355,7 +376,14 @@ def validate_pair(clip_a: tuple[str, Path, FaceTrack], clip_b: tuple[str, Path, 
     result: dict = {"primary": f"{PRIMARY}, colour_matched", "weights": [1.0, 10.0, 1000.0]}
     result.update(summary(PRIMARY, "colour_matched"))
     result["frames"] = int(sum(r["frames"] for r in runs))
+    result["secondary"] = {"measure": "uv, colour_matched", **summary("uv", "colour_matched")}
+    result["without_colour_normalisation"] = {"measure": f"{PRIMARY}, raw", **summary(PRIMARY, "raw")}
     result["summaries"] = {f"{m}, {v}": summary(m, v) for m in MEASURES for v in VARIANTS}
+    result["w_f_sweep"] = [
+        {"w_f": row[0]["w_f"], "psnr": round(float(np.mean([r["psnr"] for r in row])), 3),
+         "repeat": round(float(np.mean([r["repeat"] for r in row])), 4)}
+        for row in zip(*(r["w_f_sweep"] for r in runs))
+    ]
     result["repeat_fraction"] = {s: round(float(np.mean([r["steps"][s]["repeat"] for r in runs])), 4)
                                  for s in STRATEGIES}
     result["jump_fraction"] = {s: round(float(np.mean([r["steps"][s]["jump"] for r in runs])), 4)
