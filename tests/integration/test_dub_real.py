@@ -138,3 +138,12 @@ def test_edit_updates_only_nearby_frames_and_undo_restores(dubbed):
             assert np.array_equal(s.composite_frame(t), img)
     finally:
         s.close()
+
+
+def test_review_render_is_side_by_side(dubbed, tmp_path):
+    _, _, out = dubbed
+    review = tmp_path / "review.mp4"
+    assert main(["render", str(out.with_suffix(".vdub")), "-o", str(review), "--review", "--range", "0:20",
+                 "--quiet"]) == 0
+    info = probe(review)
+    assert (info.width, info.height) == (3 * 360, 288) and info.n_frames == 20

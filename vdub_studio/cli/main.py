@@ -41,6 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--target-face", metavar="N|X,Y",
                    help="which face to dub when the shot shows several: N counts from the left, X,Y is a pixel on it")
     d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow")
+    d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
     r = sub.add_parser("render", help="render a project to a video")
@@ -48,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", type=Path, required=True)
     r.add_argument("--format", choices=("mp4", "prores", "png"))
     r.add_argument("--range", help="frames START:STOP of the target to render (STOP exclusive)")
+    r.add_argument("--review", action="store_true", help="side-by-side review render: original | dubber | result")
     r.add_argument("--quiet", action="store_true")
 
     i = sub.add_parser("info", help="print what a project holds")
@@ -145,6 +147,13 @@ def _cmd_dub(args) -> int:
                  project_dir=args.project, fmt=fmt, faces=faces,
                  step=lambda label: progress_bar(label, quiet=args.quiet))
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
+    if args.review is not None:
+        from vdub_studio.cli.progress import progress_bar
+        from vdub_studio.pipeline.dub import render_project
+
+        with progress_bar("review render", quiet=args.quiet) as prog:
+            render_project(result.project, args.review, fmt=_format_for(args.review, None), review=True, progress=prog)
+        print(f"wrote {args.review}")
     return 0
 
 
@@ -158,7 +167,7 @@ def _cmd_render(args) -> int:
     proj = Project.load(args.project)
     check_output_writable(args.output, fmt)
     with progress_bar("rendering", quiet=args.quiet) as prog:
-        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, progress=prog)
+        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog)
     print(f"wrote {args.output} ({n} frames)")
     return 0
 

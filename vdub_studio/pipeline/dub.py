@@ -172,7 +172,7 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
-                   renderer=None, passthrough: bool = False,
+                   renderer=None, passthrough: bool = False, review: bool = False,
                    progress: Progress | None = None) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
@@ -190,6 +190,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         Built with :func:`build_renderer` when omitted.
     passthrough : bool
         Write the original frames (only the audio is replaced).
+    review : bool
+        Write a side-by-side review render instead: original | dubber | result,
+        each labelled, the dubber scaled to the target's height.
     progress : Progress, optional
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
@@ -202,22 +205,78 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     if start >= stop:
         raise VdubError(f"frame range {start}:{stop} is outside the shot (0:{n_total})")
     width, height = info.display_size
+    out_width = review_width(project, width, height) if review else width
     audio = dub_audio_source(project, start / float(info.fps))
     own = False
     if renderer is None and not passthrough:
         renderer, own = build_renderer(project, progress=progress.sub(0.0, 0.3, "preparing")), True
         progress = progress.sub(0.3, 1.0, "rendering")
     n = 0
+    dubber_frames = _DubberFrames(project, info) if review else None
     try:
-        with VideoWriter(output, fps=info.fps, width=width, height=height, format=fmt, audio=audio) as writer:
+        with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio) as writer:
             for t, rgb in iter_frames(project.target_path(), start=start, stop=stop):
-                writer.write(rgb if renderer is None else renderer.render(t, rgb).frame)
+                result = rgb if renderer is None else renderer.render(t, rgb).frame
+                if review:
+                    result = review_frame(rgb, dubber_frames.at(t), result, out_width - 2 * width)
+                writer.write(result)
                 n += 1
                 progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
     finally:
         if own:
             renderer.close()
+        if dubber_frames is not None:
+            dubber_frames.close()
     return n
+
+
+class _DubberFrames:
+    """Dubber frames as shown at each target frame (through the offset), read in order."""
+
+    def __init__(self, project: Project, target_info) -> None:
+        from vdub_studio.media import VideoReader, probe
+
+        self._reader = VideoReader(project.dubber_path())
+        self._info = probe(project.dubber_path())
+        self._fps_t = float(target_info.fps)
+        self._offset = dubber_offset(project)
+
+    def at(self, t: int) -> np.ndarray | None:
+        k = int(round((t / self._fps_t - self._offset) * float(self._info.fps)))
+        if not 0 <= k < len(self._reader):
+            return None
+        return self._reader.frame(k)
+
+    def close(self) -> None:
+        self._reader.close()
+
+
+def review_width(project: Project, width: int, height: int) -> int:
+    """Width of a side-by-side review frame: target | dubber scaled to the target height | result."""
+    from vdub_studio.media import probe
+
+    d = probe(project.dubber_path())
+    dw, dh = d.display_size
+    return 2 * width + int(round(dw * height / dh))
+
+
+def review_frame(original: np.ndarray, dubber: np.ndarray | None, result: np.ndarray,
+                 dubber_width: int | None = None) -> np.ndarray:
+    """One side-by-side review frame, each panel labelled (a black panel where the dubber is absent)."""
+    import cv2
+
+    h, w = original.shape[:2]
+    if dubber is None:
+        dw = dubber_width or w
+        panel = np.zeros((h, dw, 3), np.uint8)
+    else:
+        dw = dubber_width or int(round(dubber.shape[1] * h / dubber.shape[0]))
+        panel = cv2.resize(np.ascontiguousarray(dubber), (dw, h), interpolation=cv2.INTER_AREA)
+    out = np.concatenate([original, panel, result], axis=1)
+    for x, text in ((0, "original"), (w, "dubber"), (w + dw, "result")):
+        cv2.putText(out, text, (x + 6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(out, text, (x + 6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
 
 
 @contextlib.contextmanager
