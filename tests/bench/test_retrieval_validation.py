@@ -10,7 +10,14 @@ import pytest
 
 from tests.integration.conftest import tracked  # noqa: F401  (the shared capture fixture)
 from vdub_studio.bench import BENCHMARKS, load
-from vdub_studio.bench.retrieval_validation import Clip, Layout, MouthViews, compare, frame_similarity
+from vdub_studio.bench.retrieval_validation import (
+    Clip,
+    Layout,
+    MouthViews,
+    compare,
+    frame_similarity,
+    paired_difference,
+)
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.pipeline.metrics import psnr
@@ -101,6 +108,16 @@ def test_psnr_matrix_matches_metrics_psnr():
         for j in range(4):
             assert table[i, j] == pytest.approx(psnr(C[i], T[j], mask))
     assert math.isinf(psnr_matrix(C[:1], C[:1], mask)[0, 0])
+
+
+def test_paired_difference_block_error():
+    a = np.array([30.0, 31.0, 32.0, 33.0, 34.0, 30.0, 31.0, 32.0, 33.0, 34.0])
+    d = paired_difference(a, a - 1.0, block=5)
+    assert d == {"mean": 1.0, "se": 0.0}
+    rng = np.random.default_rng(6)
+    noisy = paired_difference(rng.normal(size=200), np.zeros(200))
+    assert abs(noisy["mean"]) < 3 * noisy["se"] and 0.03 < noisy["se"] < 0.15
+    assert math.isnan(paired_difference(a[:5], a[:5])["se"])
 
 
 def test_frame_similarity_follows_the_pose_only():
@@ -201,6 +218,8 @@ def test_synthetic_mouth_retrieval_finds_the_matching_frames(synthetic_case):
     assert np.mean(np.asarray(res["indices"]["closest_in_time"]) == truth) < 0.2
     assert res["steps"]["full"]["jump"] <= 2 / 39 + 1e-3  # the junction, and at most one cut more
     assert res["energy"]["full"] <= min(res["energy"].values())
+    assert res["paired"]["full_minus_closest_in_time"]["mean"] > 3.0
+    assert [row["w_f"] for row in res["w_f_sweep"]][:1] == [0.0]
 
 
 def test_synthetic_psnr_orders_the_strategies(synthetic_case):

@@ -43,7 +43,9 @@ combinations, and ``repeat_fraction`` / ``jump_fraction`` the step statistics of
 each strategy. ``w_f_sweep`` re-solves with other frame-term weights (scaling
 the feature unit by ``c`` equals dividing ``w_f`` by ``c``: a check of the unit
 calibration, see ``docs/retrieval.md``). Per direction (``directions``): the
-number of frames and candidates, the PCA components, the energy of each
+number of frames and candidates, the PCA components, ``paired`` (mean and
+block standard error of the per-frame PSNR difference of ``full`` against each
+other strategy, primary measure: how much of a difference is noise), the energy of each
 strategy's indices under the full energy, the repeat / advance / jump
 fractions, the sweep and the retrieved frames.
 """
@@ -246,6 +248,22 @@ def _mean(a: np.ndarray) -> float:
     return round(float(np.mean(a)), 3)
 
 
+def paired_difference(a: np.ndarray, b: np.ndarray, *, block: int = 5) -> dict:
+    """Mean of the per-frame differences ``a - b`` (dB) and its standard error.
+
+    Neighbouring frames are correlated, so the error is that of the means of
+    consecutive blocks of ``block`` frames (a block bootstrap's normal
+    approximation); NaN with fewer than two blocks.
+    """
+    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    k = len(d) // block
+    se = float("nan")
+    if k >= 2:
+        means = d[: k * block].reshape(k, block).mean(axis=1)
+        se = float(means.std(ddof=1) / np.sqrt(k))
+    return {"mean": round(float(d.mean()), 3), "se": round(se, 3)}
+
+
 def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 1000.0),
             progress: Progress | None = None) -> dict:
     """Retrieve the control's frames from the target with every strategy and score them.
@@ -314,6 +332,9 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
         st = step_fractions(idx)
         sweep.append({"w_f": wf, "psnr": _mean(primary_table[rows, idx]),
                       "repeat": st["repeat"], "jump": st["jump"]})
+    per_frame = {s: primary_table[rows, picks[s]] for s in STRATEGIES}
+    paired = {f"full_minus_{s}": paired_difference(per_frame["full"], per_frame[s])
+              for s in STRATEGIES if s != "full"}
     progress.update(1.0, 1.0, "retrieval validation: scored")
     return {
         "target": target.name,
@@ -324,6 +345,7 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
         "psnr": psnr,
         "oracle": oracle,
         "steps": {s: step_fractions(picks[s]) for s in STRATEGIES},
+        "paired": paired,
         "w_f_sweep": sweep,
         "energy": {s: round(retrieval_energy(pca.features, P_S, picks[s], w_b=w_b, w_m=w_m, w_f=w_f), 1)
                    for s in STRATEGIES},
