@@ -102,7 +102,7 @@ class FakeSession:
         self.rendered: list[int] = []
         self.invalidated: list = []
         self.exported: list[tuple[Path, str]] = []
-        self.analysed = 0
+        self.analyse_calls = 0
         self.closed = False
 
     @property
@@ -139,7 +139,7 @@ class FakeSession:
         for i in range(200):
             progress.update(i, 200, "analysing")
             time.sleep(0.01)
-        self.analysed += 1
+        self.analyse_calls += 1
 
     def export(self, output, fmt="mp4", progress=None) -> int:
         for i in range(5):

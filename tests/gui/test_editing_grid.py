@@ -71,3 +71,20 @@ def test_edit_grid_project_and_export(qtbot, grid_window, tmp_path):
     info = probe(out)
     assert info.timebase.n_frames == session.timebase.n_frames
     assert info.audio, "the export has no audio stream"
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window):
+    win = grid_window
+    job = win.analyse()
+    qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
+    assert job.state == "done", job.error
+    qtbot.waitUntil(lambda: win.curves.tables is not None and "raw" in win.curves.tables, timeout=120000)
+    x, y = win.curves.lines["final"].getData()
+    assert x is not None and len(x) == win.session.timebase.n_frames
+    assert win.curves.index_plot.isVisible() or not win.curves.isVisible()
+    labels = [w[2] for w in win.timeline.words]
+    assert "please" in labels                                   # the dub's words, on the target clock
+    assert win.mesh_view.geometry is not None and win.mesh_view.geometry.shape[1:] == (468, 3)
+    assert [c for c in win.preflight.checks if c.name == "target: faces seen"][0].value == "1"

@@ -118,7 +118,7 @@ def test_analysis_job_can_be_cancelled_and_export_runs(qtbot, window, tmp_path):
     qtbot.waitUntil(lambda: job.fraction > 0, timeout=5000)
     job.cancel()
     qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
-    assert job.state == "cancelled" and session.analysed == 0
+    assert job.state == "cancelled" and session.analyse_calls == 0
     row = win.jobs.rows[-1]
     assert not row.cancel_button.isEnabled()
     out = tmp_path / "out.mp4"

@@ -23,9 +23,8 @@ from vdub_studio.gui.timeline.items import TierViewBox
 CURVE_PENS = {"raw": (150, 150, 150), "transferred": (90, 170, 255), "final": (255, 200, 60)}
 
 
-def curve_table(session) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
-    """``{"raw"|"transferred"|"final": (names, (n, k) array)}`` from whatever the session holds."""
-    c = getattr(session, "curves", None)
+def curve_table(c) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
+    """``{"raw"|"transferred"|"final": (names, (n, k) array)}`` from a curves mapping or object."""
     if c is None:
         return {}
     out = {}
@@ -39,10 +38,8 @@ def curve_table(session) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
     return out
 
 
-def curve_extras(session) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+def curve_extras(src) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
     """The retrieved index i(t) and the per-frame energy terms, when available."""
-    c = getattr(session, "curves", None)
-    src = getattr(session, "retrieval", None) or c
     if src is None:
         return None, {}
     get = (lambda k: src.get(k)) if isinstance(src, Mapping) else (lambda k: getattr(src, k, None))
@@ -93,6 +90,7 @@ class CurvesPanel(QWidget):
         super().__init__(parent)
         self.session, self.controller, self.model = session, controller, model
         self.doc = controller.doc
+        self.tables = getattr(session, "curves", None)
         self.names = QListWidget()
         self.names.addItems(list(MOUTH_NAMES))
         self.names.setMaximumWidth(170)
@@ -165,10 +163,16 @@ class CurvesPanel(QWidget):
 
     def _add_key_at(self, x: float) -> None:
         frame = self.model.timebase.frame_at(x)
-        table = curve_table(self.session)
+        table = curve_table(self.tables)
         names, arr = table.get("final", (ARKIT_NAMES, None))
         value = float(arr[frame, names.index(self.current)]) if arr is not None and self.current in names else 0.0
         self._push(SetCurveKeyCommand(self.current, frame, float(np.clip(value, 0.0, 1.0))))
+
+    def set_tables(self, tables) -> None:
+        """New curves from the pipeline (after analysis or an edit); re-plot."""
+        self.tables = tables
+        self.show_curve(self.current)
+        self.show_extras()
 
     def show_curve(self, name: str) -> None:
         """Plot the three curves and the override keys of ``name``."""
@@ -176,7 +180,7 @@ class CurvesPanel(QWidget):
             return
         t = self.model.timebase.times()
         for which, line in self.lines.items():
-            names, arr = curve_table(self.session).get(which, ((), None))
+            names, arr = curve_table(self.tables).get(which, ((), None))
             if arr is not None and name in names and len(arr):
                 n = min(len(arr), len(t))
                 line.setData(t[:n], arr[:n, names.index(name)])
@@ -202,7 +206,7 @@ class CurvesPanel(QWidget):
 
     def show_extras(self) -> None:
         """Plot i(t) and the energy terms (hidden when the pipeline has not computed them)."""
-        index, energy = curve_extras(self.session)
+        index, energy = curve_extras(self.tables)
         t = self.model.timebase.times()
         self.index_plot.clear()
         self.energy_plot.clear()

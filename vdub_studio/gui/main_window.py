@@ -13,6 +13,7 @@ from pathlib import Path
 from PySide6.QtCore import QByteArray, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
+from superqt.utils import create_worker, qdebounced
 
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
@@ -27,7 +28,7 @@ from vdub_studio.gui.preflight import PreflightPanel
 from vdub_studio.gui.process_jobs import run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
 from vdub_studio.gui.review.viewers import MODES
-from vdub_studio.gui.session_access import session_alignment, session_audio
+from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
@@ -303,6 +304,11 @@ class MainWindow(QMainWindow):
         self.model.playhead_moved.connect(self._show_frame)
         self._last_offset = session.project.params.dubber_offset_s
         self.controller.params_changed.connect(self._params_changed)
+        self._motion_request = 0
+        self._refresh_motion_later = qdebounced(self.refresh_motion, 300)
+        for sig in (self.controller.events_changed, self.controller.curves_changed, self.controller.params_changed):
+            sig.connect(self._refresh_motion_later)
+        self.refresh_motion()
         self._set_enabled(True)
         self._update_title()
         self._show_frame(0.0)
@@ -319,6 +325,35 @@ class MainWindow(QMainWindow):
         if close is not None:
             close()
         self.session = None
+
+    def refresh_motion(self):
+        """Fetch curves, alignment and meshes from the pipeline in a worker (latest request wins)."""
+        session = self.session
+        if session is None or not getattr(session, "analysed", False) or not hasattr(type(session), "motion"):
+            return None
+        self._motion_request += 1
+        rid = self._motion_request
+
+        def fetch():
+            m = session.motion
+            if m is None:
+                return None
+            return rid, motion_tables(m), motion_alignment(m, session.project), m.synthesised_geometry()
+
+        worker = create_worker(fetch, _ignore_errors=True)
+        worker.returned.connect(lambda r, s=session: self._motion_ready(s, r))
+        worker.errored.connect(lambda exc: self.statusBar().showMessage(f"curves not available: {exc}", 6000))
+        worker.start()
+        return worker
+
+    def _motion_ready(self, session, result) -> None:
+        if result is None or session is not self.session or result[0] != self._motion_request:
+            return  # stale: a newer request is on its way
+        _rid, tables, (words, phones), geometry = result
+        self.curves.set_tables(tables)
+        if words or phones:
+            self.timeline.set_alignment(words, phones)
+        self.mesh_view.set_geometry(geometry)
 
     def reload_audio(self) -> None:
         """Re-place the dub on the target timeline (after analysis or an offset edit)."""
@@ -414,9 +449,7 @@ class MainWindow(QMainWindow):
                 self.reload_audio()
                 self.preflight.update_from(session)
                 self.timeline.refresh_events()
-                self.curves.show_curve(self.curves.current)
-                self.curves.show_extras()
-                self.mesh_view.refresh()
+                self.refresh_motion()
                 self.preview.invalidate(0, session.timebase.n_frames)
 
         if self.settings.jobs_in_process:

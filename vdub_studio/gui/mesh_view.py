@@ -42,6 +42,7 @@ class MeshView(QWidget):
     def __init__(self, session, model, *, triangles: np.ndarray | None = None, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.session, self.model = session, model
+        self.geometry: np.ndarray | None = None   #: synthesised meshes per frame, from the pipeline
         if triangles is None:
             triangles = self._canonical_triangles()
         self.edges = mesh_edges(np.asarray(triangles)) if triangles is not None else None
@@ -87,11 +88,20 @@ class MeshView(QWidget):
         if tr is not None and frame < tr.n_frames and tr.valid[frame]:
             captured = np.asarray(tr.canonical[frame], dtype=np.float64)
         synth = getattr(self.session, "synthesised_mesh", None)
+        synthesised = None
         try:
-            synthesised = np.asarray(synth(frame), dtype=np.float64) if callable(synth) else None
+            if callable(synth):
+                synthesised = np.asarray(synth(frame), dtype=np.float64)
+            elif self.geometry is not None and frame < len(self.geometry):
+                synthesised = np.asarray(self.geometry[frame], dtype=np.float64)
         except Exception:  # the synthesis stage has not run for this frame
             synthesised = None
         return {"captured": captured, "synthesised": synthesised}
+
+    def set_geometry(self, geometry: np.ndarray | None) -> None:
+        """Synthesised meshes (f, 468, 3) computed off the GUI thread."""
+        self.geometry = geometry
+        self.refresh()
 
     def refresh(self) -> None:
         if self.edges is None:

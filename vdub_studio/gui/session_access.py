@@ -86,3 +86,43 @@ def source_frame(session, role: str, t: int) -> np.ndarray | None:
     """Frame ``t`` of "target", or the dubber frame shown at target frame ``t``."""
     fn = getattr(session, "source_frame", None)
     return None if fn is None else fn(role, t)
+
+
+def motion_tables(motion) -> dict | None:
+    """Curves, i(t) and energy terms of a pipeline ``MotionResult`` as the curves panel reads them."""
+    if motion is None:
+        return None
+    tr = motion.transfer
+    out = {"names": tuple(tr.names), "raw": tr.raw, "corrected": tr.corrected,
+           "final": np.asarray(motion.final_weights)}
+    r = getattr(motion, "retrieval", None)
+    if r is not None:
+        out["index"] = np.asarray(r.indices)
+        out["energy"] = {"d_b": np.asarray(r.d_b), "d_m": np.asarray(r.d_m), "d_f": np.asarray(r.d_f)}
+    return out
+
+
+def motion_alignment(motion, project=None) -> tuple[list, list]:
+    """Words and phones of the motion's alignment on the target timeline.
+
+    The renderer's motion is rebuilt without speech detection, so its
+    alignment is None; the analysis left the alignment in the stage cache,
+    which is read then (only when the analysis reports that speech ran, so
+    this never starts a GIL-heavy alignment in the GUI process).
+    """
+    al = getattr(motion, "alignment", None)
+    if al is None and project is not None:
+        ran = project.extra.get("analysis", {}).get("speech_source") not in (None, "none")
+        if ran:
+            try:
+                from vdub_studio.core.progress import null_progress
+                from vdub_studio.pipeline.cache import StageCache
+                from vdub_studio.pipeline.motion import _alignment
+
+                al = _alignment(StageCache(project.cache_dir), project, null_progress())
+            except Exception:  # the cache layout changed: leave the tiers empty
+                al = None
+    if al is None:
+        return [], []
+    off = float(getattr(motion, "offset_s", 0.0))
+    return shift_segments(al.words, off), shift_segments(al.phones, off)
