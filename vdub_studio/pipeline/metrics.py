@@ -178,3 +178,98 @@ class FlickerMeter:
     def value(self) -> float:
         """Mean absolute change per pixel and frame (NaN before two frames)."""
         return self.total / self.count if self.count else float("nan")
+
+
+def mouth_box(track, t: int, margin: float = 0.25):
+    """Pixel box ``(x0, y0, x1, y1)`` around the lips of frame ``t`` (None where the face is invalid)."""
+    if not track.valid[t]:
+        return None
+    from vdub_studio.synthesis.lips import OUTER_LOWER, OUTER_UPPER
+
+    p = np.asarray(track.landmarks[t, list(OUTER_UPPER + OUTER_LOWER), :2])
+    x0, y0 = p.min(axis=0)
+    x1, y1 = p.max(axis=0)
+    mx, my = (x1 - x0) * margin, (y1 - y0) * margin + 2
+    return (int(max(x0 - mx, 0)), int(max(y0 - my, 0)), int(x1 + mx), int(y1 + my))
+
+
+def render_and_retrack(proj, track, renderer, progress=None) -> dict:
+    """Render every frame, check bit-identity outside the change region, and re-track the composite."""
+    from vdub_studio.capture import track_faces
+    from vdub_studio.media import iter_frames, probe
+
+    from vdub_studio.core.progress import null_progress
+
+    progress = progress or null_progress()
+    info = probe(proj.target_path())
+    state = {"identical": True, "below_eyes": True, "psnr_sq": [], "changed_frames": 0}
+    flick_in, flick_out = FlickerMeter(), FlickerMeter()
+
+    def frames():
+        for t, rgb in iter_frames(proj.target_path()):
+            out = renderer.render(t, rgb)
+            region = out.change_region
+            if region is not None:
+                state["changed_frames"] += 1
+                if not np.array_equal(out.frame[~region], rgb[~region]):
+                    state["identical"] = False
+                rows = np.flatnonzero(region.any(axis=1))
+                eyes = float(np.nanmax(track.landmarks[t, [33, 263, 133, 362], 1]))
+                if rows.size and rows.min() < eyes:
+                    state["below_eyes"] = False
+                if region.any():
+                    state["psnr_sq"].append(psnr(out.frame, rgb, region))
+            elif not np.array_equal(out.frame, rgb):
+                state["identical"] = False
+            box = mouth_box(track, t)
+            flick_in.add(rgb, box)
+            flick_out.add(out.frame, box)
+            yield t, out.frame
+
+    retracked = track_faces(frames(), fps=float(info.fps), width=info.width, height=info.height,
+                            n_frames=info.timeline_frames, source="the composite", progress=progress)
+    state["retracked"] = retracked
+    state["flicker_ratio"] = flick_out.value / flick_in.value if flick_in.value > 0 else float("nan")
+    return state
+
+
+def composite_quality(project, target_track, dubber_track, motion, renderer, *, dubber_fps: float,
+                      progress=None) -> dict:
+    """The quality figures of the current composite against the untouched target (DESIGN.md 4).
+
+    Renders every frame (before encoding), re-tracks it, and measures closure
+    hits, opening correlation with the dubber, stillness in silences, bit-identity
+    outside the change region and flicker (see :mod:`vdub_studio.bench.quality`).
+    """
+    from vdub_studio.media import read_audio
+    from vdub_studio.synthesis.timeline import map_to_target
+
+    from vdub_studio.media import probe
+
+    st = render_and_retrack(project, target_track, renderer, progress)
+    fps = float(probe(project.target_path()).fps)
+    events = list(project.events)
+    open_comp = mouth_opening(st["retracked"])
+    open_orig = mouth_opening(target_track)
+    open_dub, _ = map_to_target(mouth_opening(dubber_track)[:, None], dubber_fps=dubber_fps, target_fps=fps,
+                                n_target=len(open_orig), offset_s=motion.offset_s, policy="hold")
+    open_dub = open_dub[:, 0]
+    hit, _ = closure_hit_rate(open_comp, events, fps)
+    hit0, _ = closure_hit_rate(open_orig, events, fps)
+    audio, rate = read_audio(project.dub_audio_path(), rate=16000)
+    quiet = [(s + motion.offset_s, e + motion.offset_s) for s, e in silences(audio, rate)]
+    finite = [p for p in st["psnr_sq"] if np.isfinite(p)]
+    return {
+        "bilabial_events": sum(e.kind == EventKind.BILABIAL for e in events),
+        "closure_hit_rate": hit, "closure_hit_rate_untouched": hit0,
+        "open_corr": correlation(open_comp, open_dub), "open_corr_untouched": correlation(open_orig, open_dub),
+        "silences": len(quiet),
+        "silence_motion": silence_motion(open_comp, quiet, fps),
+        "silence_motion_untouched": silence_motion(open_orig, quiet, fps),
+        "changed_region_psnr": float(np.mean(finite)) if finite else float("inf"),
+        "outside_mask_identical": bool(st["identical"]),
+        "region_below_eyes": bool(st["below_eyes"]),
+        "changed_frames": st["changed_frames"], "frames": len(open_orig),
+        "retracked_valid_fraction": float(st["retracked"].valid_fraction),
+        "flicker_ratio": st["flicker_ratio"],
+    }

@@ -228,15 +228,58 @@ class Session:
         self._drop_renderer()
         self.invalidate()
 
+    #: What :meth:`export` can write.
+    EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
+
+    def export_formats(self) -> tuple[str, ...]:
+        """The export formats available now (the data exports need the analysis)."""
+        return self.EXPORT_FORMATS if self.analysed else ("mp4", "prores", "png", "review")
+
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None) -> int:
-        """Render the shot to ``output`` (written under a temporary name, renamed when complete)."""
+        """Write the shot (or its curves) to ``output``; return the number of frames written.
+
+        Video is written under a temporary name and renamed when complete.
+        ``fmt`` is one of :data:`EXPORT_FORMATS`; ``review`` is the side-by-side
+        render (original | dubber | result) as MP4.
+        """
         from vdub_studio.pipeline.dub import check_output_writable, render_project
 
-        check_output_writable(Path(output), fmt)
-        return render_project(self.project, Path(output), fmt=fmt, frame_range=frame_range,
-                              renderer=self.renderer(), passthrough=not self.analysed,
-                              progress=progress or null_progress())
+        progress = progress or null_progress()
+        if fmt not in self.EXPORT_FORMATS:
+            raise ValueError(f"unknown export format {fmt!r}; known: {', '.join(self.EXPORT_FORMATS)}")
+        if fmt in ("curves_csv", "livelink_csv"):
+            from vdub_studio.core.errors import VdubError
+            from vdub_studio.pipeline.exports import write_curves_csv, write_livelink_csv
+
+            motion = self.motion
+            if motion is None:
+                raise VdubError("the curves exist once the shot is analysed: run the analysis first")
+            check_output_writable(Path(output), "mp4")
+            names = self.target_track.blendshape_names
+            fps = float(self.timebase.fps)
+            if fmt == "curves_csv":
+                write_curves_csv(output, motion, fps=fps, names=names)
+            else:
+                write_livelink_csv(output, motion, self.target_track, fps=fps, names=names)
+            progress.update(1.0, message="curves written")
+            return self.timebase.n_frames
+        video_fmt = "mp4" if fmt == "review" else fmt
+        check_output_writable(Path(output), video_fmt)
+        return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
+                              renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
+                              progress=progress)
+
+    def metrics(self, progress: Progress | None = None) -> dict:
+        """Quality figures of the current composite (re-tracked) against the untouched target."""
+        from vdub_studio.core.errors import VdubError
+        from vdub_studio.pipeline.metrics import composite_quality
+
+        renderer = self.renderer()
+        if renderer is None:
+            raise VdubError("the metrics need the analysed shot: run the analysis first")
+        return composite_quality(self.project, self.target_track, self.dubber_track, renderer.motion, renderer,
+                                 dubber_fps=float(self.dubber_info.fps), progress=progress)
 
     def save(self) -> None:
         """Save the project."""
