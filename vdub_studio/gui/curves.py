@@ -104,7 +104,7 @@ class CurvesPanel(QWidget):
         self.vb = TierViewBox()
         self.plot = self.graphics.addPlot(row=0, col=0, viewBox=self.vb)
         self.plot.setYRange(0, 1, padding=0.02)
-        self.plot.addLegend(offset=(5, 5))
+        self.plot.addLegend(offset=(-5, 5))
         self.plot.getAxis("left").setWidth(40)
         self.lines = {w: self.plot.plot([], [], pen=pg.mkPen(c, width=1.5), name=w) for w, c in CURVE_PENS.items()}
         self.playhead = pg.InfiniteLine(0.0, angle=90, pen=pg.mkPen((255, 80, 80)))
@@ -115,9 +115,11 @@ class CurvesPanel(QWidget):
         self.index_plot.getAxis("left").setWidth(40)
         self.energy_plot = self.graphics.addPlot(row=2, col=0)
         self.energy_plot.setLabel("left", "energy")
-        self.energy_plot.addLegend(offset=(5, 5))
+        self.energy_plot.addLegend(offset=(-5, 5))
         self.energy_plot.setXLink(self.plot)
         self.energy_plot.getAxis("left").setWidth(40)
+        self.graphics.ci.layout.setRowStretchFactor(0, 3)
+        self.plot.setLimits(xMin=0.0, xMax=max(model.duration, 1e-3))
         self.key_signals = CurveKeySignals(self)
         self.key_items: list[CurveKeyItem] = []
 
@@ -146,6 +148,8 @@ class CurvesPanel(QWidget):
         controller.curves_changed.connect(self.refresh)
         controller.params_changed.connect(self.refresh)
         model.playhead_moved.connect(self.playhead.setValue)
+        # the curves show the same span as the timeline
+        model.window_changed.connect(lambda a, b: self.plot.setXRange(a, b, padding=0))
         self._updating = False
         self.names.setCurrentRow(max(list(MOUTH_NAMES).index("jawOpen"), 0))
         self.show_extras()
