@@ -220,6 +220,9 @@ def test_synthetic_mouth_retrieval_finds_the_matching_frames(synthetic_case):
     assert res["energy"]["full"] <= min(res["energy"].values())
     assert res["paired"]["full_minus_closest_in_time"]["mean"] > 3.0
     assert [row["w_f"] for row in res["w_f_sweep"]][:1] == [0.0]
+    # image-space motion: the retrieved crops change like the control's, cutting at random does not
+    assert res["temporal_error"]["full"] < 0.7 * res["temporal_error"]["closest_in_time"]
+    assert res["flicker"]["full"] == pytest.approx(res["flicker"]["control"], rel=0.3)
 
 
 def test_synthetic_psnr_orders_the_strategies(synthetic_case):
@@ -259,6 +262,7 @@ def test_real_pair_strategies_are_ordered(testdata, tracked):  # noqa: F811
     # the mouth matters: PCA-based retrieval beats ignoring it by a clear margin on the primary measure
     assert min(res["psnr_pca"], res["psnr_full"]) >= res["psnr_closest_in_time"] + 1.0
     assert len(res["directions"]) == 2
+    assert res["temporal_error"]["full"] <= res["temporal_error"]["closest_in_time"]
     for run in res["directions"].values():
         assert run["energy"]["full"] <= min(run["energy"].values())
         assert 0.0 <= run["steps"]["full"]["repeat"] < 1.0

@@ -45,7 +45,11 @@ the feature unit by ``c`` equals dividing ``w_f`` by ``c``: a check of the unit
 calibration, see ``docs/retrieval.md``). Per direction (``directions``): the
 number of frames and candidates, the PCA components, ``paired`` (mean and
 block standard error of the per-frame PSNR difference of ``full`` against each
-other strategy, primary measure: how much of a difference is noise), the energy of each
+other strategy, primary measure: how much of a difference is noise), ``flicker``
+(mean absolute frame-to-frame change of the retrieved crops, and of the
+control's own) and ``temporal_error`` (mean absolute difference of the retrieved
+and the control's frame-to-frame changes: the image-space motion mismatch that
+the motion and frame terms address, which per-frame PSNR cannot see), the energy of each
 strategy's indices under the full energy, the repeat / advance / jump
 fractions, the sweep and the retrieved frames.
 """
@@ -248,6 +252,22 @@ def _mean(a: np.ndarray) -> float:
     return round(float(np.mean(a)), 3)
 
 
+def _flicker(patches: np.ndarray, mask: np.ndarray) -> float:
+    """Mean absolute frame-to-frame change (8-bit levels) of a patch sequence inside ``mask``."""
+    if len(patches) < 2:
+        return float("nan")
+    return round(float(np.mean(np.abs(np.diff(patches[:, mask], axis=0)))), 3)
+
+
+def _temporal_error(retrieved: np.ndarray, control: np.ndarray, mask: np.ndarray) -> float:
+    """Mean ``|(R_t - R_t-1) - (C_t - C_t-1)|`` inside ``mask``: image-space motion mismatch (8-bit levels)."""
+    if len(control) < 2:
+        return float("nan")
+    dr = np.diff(retrieved[:, mask], axis=0)
+    dc = np.diff(control[:, mask], axis=0)
+    return round(float(np.mean(np.abs(dr - dc))), 3)
+
+
 def paired_difference(a: np.ndarray, b: np.ndarray, *, block: int = 5) -> dict:
     """Mean of the per-frame differences ``a - b`` (dB) and its standard error.
 
@@ -324,6 +344,11 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
             oracle[measure][variant] = _mean(table.max(axis=1))
             if (measure, variant) == (PRIMARY, "colour_matched"):
                 primary_table = table
+                primary = (np.clip(Tv, 0, 255), np.clip(C, 0, 255), mask)
+                flicker = {s: _flicker(np.clip(Tv, 0, 255)[picks[s]], mask) for s in STRATEGIES}
+                flicker["control"] = _flicker(np.clip(C, 0, 255), mask)
+                temporal = {s: _temporal_error(np.clip(Tv, 0, 255)[picks[s]], np.clip(C, 0, 255), mask)
+                            for s in STRATEGIES}
     w_b, w_m, w_f = weights
     sweep = []
     rows = np.arange(primary_table.shape[0])
@@ -331,6 +356,7 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
         idx = solve_retrieval(pca.features, P_S, w_b=w_b, w_m=w_m, w_f=wf).indices
         st = step_fractions(idx)
         sweep.append({"w_f": wf, "psnr": _mean(primary_table[rows, idx]),
+                      "temporal_error": _temporal_error(primary[0][idx], primary[1], primary[2]),
                       "repeat": st["repeat"], "jump": st["jump"]})
     per_frame = {s: primary_table[rows, picks[s]] for s in STRATEGIES}
     paired = {f"full_minus_{s}": paired_difference(per_frame["full"], per_frame[s])
@@ -346,6 +372,8 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 
         "oracle": oracle,
         "steps": {s: step_fractions(picks[s]) for s in STRATEGIES},
         "paired": paired,
+        "flicker": flicker,
+        "temporal_error": temporal,
         "w_f_sweep": sweep,
         "energy": {s: round(retrieval_energy(pca.features, P_S, picks[s], w_b=w_b, w_m=w_m, w_f=w_f), 1)
                    for s in STRATEGIES},
@@ -401,8 +429,14 @@ def validate_pair(clip_a: tuple[str, Path, FaceTrack], clip_b: tuple[str, Path, 
     result["secondary"] = {"measure": "uv, colour_matched", **summary("uv", "colour_matched")}
     result["without_colour_normalisation"] = {"measure": f"{PRIMARY}, raw", **summary(PRIMARY, "raw")}
     result["summaries"] = {f"{m}, {v}": summary(m, v) for m in MEASURES for v in VARIANTS}
+    result["frames_per_direction"] = [r["frames"] for r in runs]
+    result["flicker"] = {k: round(float(np.mean([r["flicker"][k] for r in runs])), 3)
+                         for k in (*STRATEGIES, "control")}
+    result["temporal_error"] = {s: round(float(np.mean([r["temporal_error"][s] for r in runs])), 3)
+                                for s in STRATEGIES}
     result["w_f_sweep"] = [
         {"w_f": row[0]["w_f"], "psnr": round(float(np.mean([r["psnr"] for r in row])), 3),
+         "temporal_error": round(float(np.mean([r["temporal_error"] for r in row])), 3),
          "repeat": round(float(np.mean([r["repeat"] for r in row])), 4)}
         for row in zip(*(r["w_f_sweep"] for r in runs))
     ]
