@@ -147,3 +147,26 @@ def test_review_render_is_side_by_side(dubbed, tmp_path):
                  "--quiet"]) == 0
     info = probe(review)
     assert (info.width, info.height) == (3 * 360, 288) and info.n_frames == 20
+
+
+def test_events_textgrid_round_trip(dubbed, tmp_path, capsys):
+    from vdub_studio.core.project import Project
+    from vdub_studio.speech.textgrid import read_textgrid
+
+    _, _, out = dubbed
+    folder = out.with_suffix(".vdub")
+    tg = tmp_path / "events.TextGrid"
+    assert main(["events", str(folder), "--export", str(tg)]) == 0
+    words, phones, events = read_textgrid(tg)
+    assert [w.label for w in words] == ["place", "white", "in", "j", "three", "please"]
+    offset = Project.load(folder).extra["analysis"]["dubber_offset_s"]
+    assert words[0].start > offset  # shifted onto the target timeline
+    before = Project.load(folder).events
+    assert [(round(e.start, 3), round(e.end, 3), e.kind) for e in events] == \
+        [(round(e.start, 3), round(e.end, 3), e.kind) for e in before]
+    assert main(["events", str(folder), "--import", str(tg)]) == 0
+    after = Project.load(folder).events
+    assert [(round(e.start, 3), e.kind, e.status) for e in after] == [(round(e.start, 3), e.kind, e.status) for e in before]
+    capsys.readouterr()
+    assert main(["events", str(folder)]) == 0
+    assert len(capsys.readouterr().out.strip().splitlines()) == len(before)

@@ -62,6 +62,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--columns", type=int, default=5, help="frames per closure")
     c.add_argument("--quiet", action="store_true")
 
+    e = sub.add_parser("events", help="list a project's lip events, or exchange them with a TextGrid")
+    e.add_argument("project", type=Path)
+    e.add_argument("--export", type=Path, metavar="FILE", help="write words, phones and events to a TextGrid")
+    e.add_argument("--import", dest="import_", type=Path, metavar="FILE",
+                   help="replace the project's events with those of a TextGrid (marked imported)")
+
     b = sub.add_parser("bench", help="run a named benchmark and print its figures")
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
@@ -204,6 +210,24 @@ def _cmd_contact_sheet(args) -> int:
     return 0
 
 
+def _cmd_events(args) -> int:
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.textgrids import export_events, import_events
+
+    proj = Project.load(args.project)
+    if args.import_ is not None:
+        n = import_events(proj, args.import_)
+        print(f"imported {n} events from {args.import_}")
+    if args.export is not None:
+        export_events(proj, args.export)
+        print(f"wrote {args.export}")
+    if args.import_ is None and args.export is None:
+        for ev in proj.events:
+            print(f"{ev.start:8.3f} {ev.end:8.3f}  {ev.kind.value:<11} {ev.status.value:<9} {ev.source.value:<11} "
+                  f"{ev.strength:.2f}  {ev.label}")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from vdub_studio import bench
     from vdub_studio.cli.progress import progress_bar
@@ -251,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
-                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "gui": _cmd_gui, None: _cmd_gui}
+                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events, "gui": _cmd_gui, None: _cmd_gui}
     try:
         return handlers[args.command](args)
     except VdubError as exc:

@@ -1,0 +1,53 @@
+"""TextGrid exchange of a project: words, phones and lip events on the target timeline.
+
+Words and phones come from the alignment of the dubbed audio (on the dub's own
+clock) shifted by the dubber offset, so every tier lines up with the target's
+frames, as the editor's timeline shows them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vdub_studio.core.errors import SpeechError
+from vdub_studio.core.project import Project
+
+
+def _shifted_alignment(project: Project):
+    from vdub_studio.pipeline.cache import StageCache
+    from vdub_studio.pipeline.dub import dubber_offset
+    from vdub_studio.pipeline.motion import _alignment
+    from vdub_studio.speech.align import Segment
+
+    try:
+        al = _alignment(StageCache(project.cache_dir), project, None)
+    except SpeechError:
+        return [], []
+    off = dubber_offset(project)
+
+    def shift(segs):
+        return [Segment(s.start + off, s.end + off, s.label) for s in segs if s.end + off > 0]
+
+    return shift(al.words), shift(al.phones)
+
+
+def export_events(project: Project, path: str | Path) -> Path:
+    """Write the project's words, phones and events to a TextGrid (atomically)."""
+    from vdub_studio.media import probe
+    from vdub_studio.speech.textgrid import write_textgrid
+
+    words, phones = _shifted_alignment(project)
+    duration = probe(project.target_path()).duration
+    duration = max([duration] + [s.end for s in words + phones] + [e.end for e in project.events])
+    write_textgrid(path, words=words, phones=phones, events=project.events, duration=duration)
+    return Path(path)
+
+
+def import_events(project: Project, path: str | Path) -> int:
+    """Replace the project's events with a TextGrid's and save the project; return how many."""
+    from vdub_studio.speech.textgrid import read_textgrid
+
+    _, _, events = read_textgrid(path)
+    project.events = sorted(events, key=lambda e: (e.start, e.end))
+    project.save()
+    return len(events)
