@@ -132,6 +132,92 @@ def test_frame_similarity_follows_the_pose_only():
     assert np.allclose(px @ M[:, :2].T + M[:, 2], ref)
 
 
+# --- pose normalisation through a real (encoded) video --------------------------------------
+
+
+def _plane_mesh():
+    """A flat 26 x 18 = 468-vertex "face" (cm, y up) with UVs and a Delaunay triangulation."""
+    from scipy.spatial import Delaunay
+
+    gx, gy = np.meshgrid(np.linspace(-4.0, 4.0, 26), np.linspace(-3.0, 3.0, 18))
+    rest = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1)
+    uv = np.stack([(rest[:, 0] + 4) / 8, (3 - rest[:, 1]) / 6], axis=1)
+    return rest, uv, Delaunay(uv).simplices.astype(np.int32)
+
+
+def _face_image(ppc: float, size=(96, 80)) -> np.ndarray:
+    """The canonical plane drawn frontally: cm (x, y) -> pixel (x * ppc + 48, 40 - y * ppc)."""
+    w, h = size
+    img = np.zeros((h, w, 3), np.uint8) + np.array([190, 140, 110], np.uint8)
+    cv2.ellipse(img, (w // 2, h // 2), (int(2.2 * ppc), int(0.9 * ppc)), 0, 0, 360, (150, 50, 60), -1)
+    cv2.ellipse(img, (w // 2, h // 2), (int(1.6 * ppc), int(0.4 * ppc)), 0, 0, 360, (30, 10, 10), -1)
+    cv2.line(img, (w // 2 - int(3 * ppc), h // 2 - int(2 * ppc)), (w // 2 + int(3 * ppc), h // 2 - int(2 * ppc)),
+             (90, 60, 40), 2)
+    return cv2.GaussianBlur(img, (0, 0), 0.7)
+
+
+def test_extract_views_normalises_the_pose(tmp_path):
+    from vdub_studio.bench.retrieval_validation import extract_views
+    from vdub_studio.media import VideoWriter
+    from vdub_studio.render.texture import TextureSpace
+    from vdub_studio.synthesis.retrieval.validation import fit_similarity_2d
+
+    rest, uv, tris = _plane_mesh()
+    ppc_ref, box = 8.0, (-3.0, 1.5, 3.0, -1.5)  # crop: x0, y_top, x1, y_bottom in cm
+    anchor_ref = np.stack([(rest[:, 0] - box[0]) * ppc_ref, (box[1] - rest[:, 1]) * ppc_ref], axis=1)
+    layout = Layout(region=np.arange(468), anchor_rest=rest, anchor_ref=anchor_ref,
+                    crop_size=(int((box[2] - box[0]) * ppc_ref), int((box[1] - box[3]) * ppc_ref)),
+                    texture_space=TextureSpace.build(uv, tris, size=64), uv_box=(8, 8, 56, 56),
+                    uv_mask=np.ones((48, 48), bool))
+    face_ppc = 12.0
+    face = _face_image(face_ppc)
+    # canonical cm -> face image pixels, as a 2x3 similarity
+    to_face = fit_similarity_2d(rest[:, :2], np.stack([rest[:, 0] * face_ppc + 48, 40 - rest[:, 1] * face_ppc], 1))
+    poses = [(7.0, 0.0, (80.0, 60.0)), (9.0, 0.25, (100.0, 70.0)), (6.0, -0.3, (70.0, 55.0))]
+    flip = np.diag([1.0, -1.0, -1.0])
+    W, H = 176, 128
+    canon, rots, scales, trans, lms = [], [], [], [], []
+    path = tmp_path / "poses.mp4"
+    with VideoWriter(path, fps=25, width=W, height=H, crf=0) as writer:
+        for s, ang, (tx, ty) in poses:
+            Rz = np.array([[np.cos(ang), -np.sin(ang), 0], [np.sin(ang), np.cos(ang), 0], [0, 0, 1]])
+            R = Rz @ flip
+            px = s * rest @ R.T + [tx, ty, 0.0]
+            # the frame: the face image warped so that canonical points land on ``px``
+            face_to_frame = fit_similarity_2d(rest[:, :2] @ to_face[:, :2].T + to_face[:, 2], px[:, :2])
+            writer.write(cv2.warpAffine(face, face_to_frame, (W, H), flags=cv2.INTER_LINEAR,
+                                        borderMode=cv2.BORDER_REPLICATE))
+            canon.append(rest)
+            rots.append(R)
+            scales.append(s)
+            trans.append([tx, ty, 0.0])
+            lm = np.zeros((478, 3))
+            lm[:468] = px
+            lms.append(lm)
+    f = len(poses)
+    lm = np.asarray(lms, np.float32)
+    track = FaceTrack(
+        fps=25.0, width=W, height=H, landmarks=lm, raw_landmarks=lm, blendshapes=np.zeros((f, 52), np.float32),
+        transforms=np.tile(np.eye(4, dtype=np.float32), (f, 1, 1)), valid=np.ones(f, bool),
+        interpolated=np.zeros(f, bool), confidence=np.ones(f, np.float32), canonical=np.asarray(canon),
+        rotation=np.asarray(rots), scale=np.asarray(scales), translation=np.asarray(trans),
+        face_count=np.ones(f, np.int16),
+    )
+    views = extract_views(path, track, layout)
+    assert views.frames.tolist() == [0, 1, 2]
+    assert views.crop.shape == (3, layout.crop_size[1], layout.crop_size[0], 3)
+    assert views.crop_valid.all() and views.uv_valid.all()
+    # the same mouth seen in three poses: after normalisation the crops (and texels) agree
+    ok = np.ones(views.crop.shape[1:3], bool)
+    pair = psnr_matrix(views.crop, views.crop, ok)
+    assert pair[np.triu_indices(3, 1)].min() > 28.0, pair
+    tex = psnr_matrix(views.uv, views.uv, np.ones(views.uv.shape[1:3], bool))
+    assert tex[np.triu_indices(3, 1)].min() > 28.0, tex
+    # and they show the mouth: the dark interior sits in the middle of the crop
+    h, w = views.crop.shape[1:3]
+    assert views.crop[:, h // 2, w // 2].mean() < 80 < views.crop[:, 2, 2].mean()
+
+
 # --- a synthetic validation with a known answer ---------------------------------------------
 
 SKIN = np.array([200.0, 150.0, 120.0])
