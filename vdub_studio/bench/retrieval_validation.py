@@ -77,6 +77,8 @@ CROP_MARGIN_CM = (0.6, 0.5, 1.3)
 #: Mouth-region radius (cm) around the lip landmarks, for features and the UV mask.
 REGION_RADIUS_CM = 1.2
 UV_SIZE = 256
+#: The full energy's weights (w_b, w_m, w_f), the paper's.
+WEIGHTS = (1.0, 10.0, 1000.0)
 #: Frame-term weights of the sweep (w_b = 1, w_m = 10): scaling the feature unit by ``c``
 #: is the same as dividing ``w_f`` by ``c``, so this is also a sweep of the unit.
 W_F_SWEEP = (0.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)
@@ -284,7 +286,7 @@ def paired_difference(a: np.ndarray, b: np.ndarray, *, block: int = 5) -> dict:
     return {"mean": round(float(d.mean()), 3), "se": round(se, 3)}
 
 
-def compare(target: Clip, control: Clip, layout: Layout, *, weights=(1.0, 10.0, 1000.0),
+def compare(target: Clip, control: Clip, layout: Layout, *, weights=WEIGHTS,
             progress: Progress | None = None) -> dict:
     """Retrieve the control's frames from the target with every strategy and score them.
 
@@ -423,7 +425,7 @@ def validate_pair(clip_a: tuple[str, Path, FaceTrack], clip_b: tuple[str, Path, 
         out["psnr_oracle"] = round(float(np.mean([r["oracle"][measure][variant] for r in runs])), 3)
         return out
 
-    result: dict = {"primary": f"{PRIMARY}, colour_matched", "weights": [1.0, 10.0, 1000.0]}
+    result: dict = {"primary": f"{PRIMARY}, colour_matched", "weights": list(WEIGHTS)}
     result.update(summary(PRIMARY, "colour_matched"))
     result["frames"] = int(sum(r["frames"] for r in runs))
     result["secondary"] = {"measure": "uv, colour_matched", **summary("uv", "colour_matched")}
