@@ -166,19 +166,34 @@ def test_warp_quad_draws_inside_the_quad_and_the_clip_only():
 
 # --- closed mouth and brightness ---------------------------------------------------------------------------------
 
-def test_closed_mouth_draws_nothing(rest):
+def test_closed_mouth_draws_no_light(rest, teeth_setup):
+    track, opened, teeth = teeth_setup
     p = pose()
-    lm = to_px(rest, p)
+    src_lm = to_px(open_mouth(rest, 0.8), p)
+    src = teeth_frame(src_lm)
+    open_poly = inner_lip_polygon(src_lm)
     frame = skin_frame()
-    src = teeth_frame(to_px(open_mouth(rest, 0.8), p))
-    poly_closed = inner_lip_polygon(lm)
+    # lips closed on top of each other: nothing at all
+    poly_closed = inner_lip_polygon(to_px(rest, p))
     poly_closed[11:] = poly_closed[9:0:-1]  # the lower lip lies on the upper one
     assert polygon_area(poly_closed) == 0.0
-    for opening, poly in ((0.0, inner_lip_polygon(to_px(open_mouth(rest, 0.8), p))), (0.2, poly_closed)):
-        out = render_interior(frame, synth_inner_lip_px=poly, opening=opening, mode="retrieved",
-                              retrieved_frame=src, retrieved_inner_lip_px=inner_lip_polygon(to_px(open_mouth(rest, 0.8), p)))
+    for mode in INTERIOR_MODES:
+        out = render_interior(frame, synth_inner_lip_px=poly_closed, opening=0.2, mode=mode, teeth=teeth,
+                              synth_canonical=opened, rotation=p[0], scale=p[1], translation=p[2],
+                              retrieved_frame=src, retrieved_inner_lip_px=open_poly)
         assert not out.mask.any()
         assert np.array_equal(out.frame, frame)
+        # a closed opening (gap below CLOSED_RATIO) over a polygon with area: only the dark seam, no teeth
+        seam = render_interior(frame, synth_inner_lip_px=open_poly, opening=0.0, mode=mode, teeth=teeth,
+                               synth_canonical=opened, rotation=p[0], scale=p[1], translation=p[2],
+                               retrieved_frame=src, retrieved_inner_lip_px=open_poly)
+        lit = render_interior(frame, synth_inner_lip_px=open_poly, opening=teeth.opening, mode=mode, teeth=teeth,
+                              synth_canonical=opened, rotation=p[0], scale=p[1], translation=p[2],
+                              retrieved_frame=src, retrieved_inner_lip_px=open_poly)
+        assert seam.mask.any() and np.array_equal(seam.frame[~seam.mask], frame[~seam.mask])
+        assert (seam.frame[seam.mask].min(axis=1) > 200).sum() == 0
+        assert (lit.frame[lit.mask].min(axis=1) > 200).sum() >= 4
+        assert seam.frame[seam.mask].mean() < frame[seam.mask].mean() - 50
     assert opening_gain(0.0, reference=0.2) == 0.0
 
 

@@ -26,7 +26,8 @@ Two modes
     clipped to the synthesised inner-lip polygon.
 
 In both modes the brightness scales with the opening (:func:`opening_gain`:
-more open lets in more light) and a closed mouth draws nothing.
+more open lets in more light). A closed mouth lets no light in: only the dark
+seam between the lips is drawn (a polygon without area draws nothing).
 
 Why ``"retrieved"`` is the default: on self-reenactment of the real clips
 (``tests/integration/test_interior_real.py``: the inner mouth of frame ``t``
@@ -400,7 +401,6 @@ def build_teeth_model(track: FaceTrack, frame: np.ndarray, index: int, *, depth_
     off = np.array([x0, y0], np.float64)
     tex = f[y0:y1, x0:x1].astype(np.float32) / 255.0
     inside = polygon_mask(poly - off, tex.shape[:2])
-    inside = cv2.erode(inside.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0 if inside.sum() > 20 else inside
     cavity, rim = _cavity_colours(tex, inside)
     tex, alpha = _extend_columns(tex, inside)
     return TeethModel(
@@ -450,6 +450,17 @@ def _cavity_colours(tex: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np
     edge = inside & ~core
     rim = np.median(tex[edge] if edge.sum() >= 5 else px, axis=0).astype(np.float32)
     return dark, rim
+
+
+def _polygon_colours(frame: np.ndarray, polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cavity and rim colours of a frame's own inner-lip opening."""
+    h, w = frame.shape[:2]
+    box = polygon_box(polygon, w, h, margin=1)
+    if box is None:
+        return _cavity_colours(np.zeros((1, 1, 3), np.float32), np.zeros((1, 1), bool))
+    x0, y0, x1, y1 = box
+    inside = polygon_mask(np.asarray(polygon, np.float64) - [x0, y0], (y1 - y0, x1 - x0))
+    return _cavity_colours(np.asarray(frame[y0:y1, x0:x1], np.float32) / 255.0, inside)
 
 
 def draw_cavity(shape: tuple[int, int], polygon: np.ndarray, colour: np.ndarray, *,
@@ -632,7 +643,11 @@ def render_interior(
         (:func:`inner_lip_polygon` of the projected synthesised mesh).
     opening : float
         The synthesised inner-lip gap (:func:`~vdub_studio.synthesis.lips.inner_lip_gap`
-        of the synthesised canonical mesh). At most ``CLOSED_RATIO``: nothing is drawn.
+        of the synthesised canonical mesh). At most ``CLOSED_RATIO`` (closed):
+        no light gets in, and only the dark seam between the lips is drawn (the
+        cavity gradient, no teeth), so that the old mouth does not show through
+        the thin pixel polygon of closed lips; a polygon without area draws
+        nothing.
     mode : {"retrieved", "proxies"}
         See the module docstring; :data:`DEFAULT_MODE` by default.
     teeth : TeethModel, optional
@@ -669,26 +684,40 @@ def render_interior(
     if int(dilate_px) < 0:
         raise ValueError(f"dilate_px must be non-negative, got {dilate_px}")
     shape = f.shape[:2]
+    if not np.isfinite(opening):
+        raise ValueError(f"opening must be finite, got {opening}")
     empty = InteriorRender(frame=f.copy(), mask=np.zeros(shape, bool), gain=0.0)
-    if not np.isfinite(opening) or opening <= CLOSED_RATIO or polygon_area(poly) < 1.0:
+    if polygon_area(poly) < 1.0:
         return empty
+    closed = opening <= CLOSED_RATIO
     if mode == "proxies":
         if teeth is None or synth_canonical is None or rotation is None or scale is None or translation is None:
             raise ValueError("mode 'proxies' needs teeth, synth_canonical, rotation, scale and translation")
-        rgb, mask = draw_proxies(shape, teeth, polygon=poly, synth_canonical=synth_canonical, rotation=rotation,
-                                 scale=float(scale), translation=translation, dilate_px=int(dilate_px))
-        gain = opening_gain(float(opening), reference=teeth.opening)
+        if closed:
+            rgb, mask = draw_cavity(shape, poly, teeth.cavity_colour, rim_colour=teeth.rim_colour,
+                                    dilate_px=int(dilate_px))
+        else:
+            rgb, mask = draw_proxies(shape, teeth, polygon=poly, synth_canonical=synth_canonical, rotation=rotation,
+                                     scale=float(scale), translation=translation, dilate_px=int(dilate_px))
+        gain = 1.0 if closed else opening_gain(float(opening), reference=teeth.opening)
     else:
         if retrieved_frame is None or retrieved_inner_lip_px is None:
             raise ValueError("mode 'retrieved' needs retrieved_frame and retrieved_inner_lip_px")
+        src = np.asarray(retrieved_frame)
         src_poly = np.asarray(retrieved_inner_lip_px, np.float64)
         if src_poly.shape[:1] != (len(INNER_LIPS),) or src_poly.ndim != 2 or not np.all(np.isfinite(src_poly[:, :2])):
             raise ValueError(f"retrieved_inner_lip_px must be a finite ({len(INNER_LIPS)}, 2) polygon, "
                              f"got shape {src_poly.shape}")
         src_poly = src_poly[:, :2]
-        rgb, mask = draw_retrieved(shape, retrieved_frame, src_poly, polygon=poly, dilate_px=int(dilate_px))
-        gain = 1.0 if retrieved_opening is None else opening_gain(float(opening), reference=float(retrieved_opening))
-        gain *= _brightness_match(f, poly, np.asarray(retrieved_frame), src_poly)
+        if closed:
+            dark, rim = _polygon_colours(src, src_poly)
+            rgb, mask = draw_cavity(shape, poly, dark, rim_colour=rim, dilate_px=int(dilate_px))
+            gain = 1.0
+        else:
+            rgb, mask = draw_retrieved(shape, src, src_poly, polygon=poly, dilate_px=int(dilate_px))
+            gain = 1.0 if retrieved_opening is None else opening_gain(float(opening),
+                                                                      reference=float(retrieved_opening))
+        gain *= _brightness_match(f, poly, src, src_poly)
     if not mask.any():
         return empty
     out = f.copy()
