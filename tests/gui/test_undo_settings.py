@@ -49,3 +49,24 @@ def test_cv2_plugin_path_is_removed():
     assert qt_plugin_hygiene(env).endswith("plugins") and "QT_QPA_PLATFORM_PLUGIN_PATH" not in env
     env = {"QT_QPA_PLATFORM_PLUGIN_PATH": "/opt/qt6/plugins"}
     assert qt_plugin_hygiene(env) is None and env
+
+
+def test_background_edits_apply_in_order_and_merge(qtbot, session):
+    ctl = EditController(session.document, session=session, background=True)
+    failed, frames = [], []
+    ctl.edit_failed.connect(failed.append)
+    ctl.frames_changed.connect(lambda a, b: frames.append((a, b)))
+    for t in (0.84, 0.88, 0.92):
+        ctl.push(MoveBoundaryCommand("a", "end", t))
+    ctl.push(MoveBoundaryCommand("a", "end", 0.1))          # refused when applied
+    ctl.push(SetGainCommand("jawOpen", 1.3))
+    assert ctl.busy
+    ctl.wait()
+    assert not ctl.busy
+    assert session.document.event("a").end == 0.92 and ctl.stack.count() == 2
+    assert failed and "after its start" in failed[0]
+    assert len(frames) == 4 and session.invalidated
+    ctl.stack.undo()
+    ctl.stack.undo()
+    ctl.wait()
+    assert session.document.event("a").end == 0.8 and session.document.gains == {}

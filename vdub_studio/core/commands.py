@@ -126,12 +126,14 @@ class Document:
 
     def put(self, event: LipEvent) -> None:
         """Replace the event of the same id, or insert it keeping the list sorted."""
-        events = self.project.events
+        events = list(self.project.events)
         try:
             events[self.index_of(event.id)] = event
         except KeyError:
             events.append(event)
-        events.sort(key=lambda e: (e.start, e.end))
+        # One slice assignment: a reader in another thread sees the old list or the new one,
+        # never the empty list that an in-place sort shows while it runs.
+        self.project.events[:] = sorted(events, key=lambda e: (e.start, e.end))
 
     def remove(self, event_id: str) -> LipEvent:
         """Remove and return the event with ``event_id``."""

@@ -6,7 +6,9 @@ Figures:
   to the re-rendered frame arriving in the review view (median of repeats), at
   512x512 when the HDTF-style clips exist; ``direct_render_ms`` is the same
   frame rendered by a plain ``Session.composite_frame`` call, side by side, and
-  ``preview_overhead_ratio`` their ratio;
+  ``preview_overhead_ratio`` their ratio; ``edit_apply_ms`` is the time
+  the GUI thread spends pushing the edit (the motion update itself runs on the
+  edit worker); ``max_stall_ms_edit`` the longest stall meanwhile;
 - ``max_stall_ms_analysis`` / ``max_stall_ms_export``: the longest gap of a
   5 ms heartbeat timer on the GUI thread beyond its interval while the job runs;
 - ``cancel_ms``: from pressing cancel on an export to the job reporting its end.
@@ -113,20 +115,25 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
         frame = tb.n_frames // 2
         win.model.set_frame(frame)
         _spin(app, lambda: win.review.last is not None and win.review.last.frame == frame, 60)
-        latencies, direct = [], []
+        latencies, direct, push_ms = [], [], []
         t0 = tb.time_of(frame)
+        edit_stall = 0.0
         for i in range(repeats):
             progress.update(0.4 + 0.3 * i / repeats, message="edit-to-preview latency")
             ev = LipEvent(t0, t0 + 2.0 / float(tb.fps))
             last_id = win.preview.latest.request_id if win.preview.latest else 0
-            start = time.perf_counter()
-            win.controller.push(AddEventCommand(ev))
-            ok = _spin(app, lambda: win.review.last is not None and win.review.last.request_id > last_id
-                       and win.review.last.frame == frame, 60)
+            _spin(app, lambda: False, 0.6)  # edits come seconds apart: let the last one's follow-ups finish
+            with heart:
+                start = time.perf_counter()
+                win.controller.push(AddEventCommand(ev))
+                push_ms.append((time.perf_counter() - start) * 1000)
+                ok = _spin(app, lambda: win.review.last is not None and win.review.last.request_id > last_id
+                           and win.review.last.frame == frame and not win.controller.busy, 60)
+            edit_stall = max(edit_stall, heart.worst)
             if ok:
                 latencies.append((time.perf_counter() - start) * 1000)
             win.controller.push(DeleteEventCommand(ev.id))
-            _spin(app, lambda: win.preview._worker is None, 60)
+            _spin(app, lambda: win.preview._worker is None and not win.controller.busy, 60)
             session.invalidate(None)
             s = time.perf_counter()
             session.composite_frame(frame)
@@ -161,7 +168,9 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
         if hasattr(session.target_info, "width") else None,
         "preview_latency_ms": round(lat, 1) if lat is not None else None,
         "direct_render_ms": round(d, 1) if d is not None else None,
+        "edit_apply_ms": round(statistics.median(push_ms), 1) if push_ms else None,
         "preview_overhead_ratio": round(lat / d, 2) if lat and d else None,
+        "max_stall_ms_edit": round(edit_stall, 1),
         "max_stall_ms_analysis": round(stall_analysis, 1),
         "max_stall_ms_export": round(stall_export, 1),
         "cancel_ms": round(cancel_ms, 1) if cancel_ms is not None else None,

@@ -259,7 +259,7 @@ class MainWindow(QMainWindow):
         self._teardown()
         self.session = session
         self.model = TimeSelectionModel(session.timebase, self)
-        self.controller = EditController(session.document, self, session=session)
+        self.controller = EditController(session.document, self, session=session, background=not self.synchronous)
         self.controller.stack.cleanChanged.connect(self._clean_changed)
         self.controller.edit_failed.connect(lambda m: self.statusBar().showMessage(m, 6000))
         self.preview = PreviewService(session, neighbours=self.settings.preview_neighbours,
@@ -318,6 +318,7 @@ class MainWindow(QMainWindow):
     def _teardown(self) -> None:
         if self.session is None:
             return
+        self.controller.wait()
         if self.transport is not None:
             self.transport.pause()
         self.preview.wait()
@@ -401,6 +402,7 @@ class MainWindow(QMainWindow):
         """Write the project (atomically) and mark the stack clean."""
         if self.session is None:
             return False
+        self.controller.wait()
         try:
             self.session.project.save()
         except (OSError, VdubError) as exc:
