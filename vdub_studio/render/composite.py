@@ -178,8 +178,7 @@ def composite(
     s = np.s_[y0:y1, x0:x1]
     reg = region[s]
     # inside the region the background shows (the warped frame) ...
-    dst = out[s]
-    dst[reg] = base[s][reg]
+    np.copyto(out[s], base[s], where=reg[..., None])
     a_full = np.clip(alpha[s], 0.0, 1.0) * float(strength) * reg
     abox = _box(a_full > 0)
     if abox is None:
@@ -187,17 +186,18 @@ def composite(
     # ... and the face is blended over it where its weight is positive
     ax0, ay0, ax1, ay1 = abox
     sa = np.s_[y0 + ay0:y0 + ay1, x0 + ax0:x0 + ax1]
-    a = a_full[ay0:ay1, ax0:ax1]
-    b = base[sa].astype(np.float32) * (1.0 / 255.0)
-    r = _as_float(rend[sa])
-    if color_match == "mean_std":
-        r = _match_mean_std(r, b, (a > 0) & (a < 1))
-    elif color_match == "poisson":
-        r = _poisson(r, base[sa], a > 0)
-    blended = b + a[..., None] * (r - b)
-    patch = np.clip(np.rint(blended * 255.0), 0, 255).astype(np.uint8)
-    on = a > 0
-    out[sa][on] = patch[on]
+    a = np.ascontiguousarray(a_full[ay0:ay1, ax0:ax1], dtype=np.float32)
+    b8 = np.ascontiguousarray(base[sa])
+    if color_match is None:
+        r8 = rend[sa] if rend.dtype == np.uint8 else cv2.convertScaleAbs(np.asarray(rend[sa], np.float32), alpha=255.0)
+    else:
+        b = b8.astype(np.float32) * (1.0 / 255.0)
+        r = _as_float(rend[sa])
+        r = _match_mean_std(r, b, (a > 0) & (a < 1)) if color_match == "mean_std" else _poisson(r, b8, a > 0)
+        r8 = cv2.convertScaleAbs(np.clip(r, 0.0, 1.0).astype(np.float32), alpha=255.0)
+    # (a r + (1 - a) b), rounded, in one pass
+    patch = cv2.blendLinear(np.ascontiguousarray(r8), b8, a, 1.0 - a)
+    np.copyto(out[sa], patch, where=(a > 0)[..., None])
     return out
 
 

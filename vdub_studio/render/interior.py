@@ -686,40 +686,63 @@ def render_interior(
     shape = f.shape[:2]
     if not np.isfinite(opening):
         raise ValueError(f"opening must be finite, got {opening}")
-    empty = InteriorRender(frame=f.copy(), mask=np.zeros(shape, bool), gain=0.0)
-    if polygon_area(poly) < 1.0:
-        return empty
     closed = opening <= CLOSED_RATIO
+    d = int(dilate_px)
     if mode == "proxies":
         if teeth is None or synth_canonical is None or rotation is None or scale is None or translation is None:
             raise ValueError("mode 'proxies' needs teeth, synth_canonical, rotation, scale and translation")
-        if closed:
-            rgb, mask = draw_cavity(shape, poly, teeth.cavity_colour, rim_colour=teeth.rim_colour,
-                                    dilate_px=int(dilate_px))
-        else:
-            rgb, mask = draw_proxies(shape, teeth, polygon=poly, synth_canonical=synth_canonical, rotation=rotation,
-                                     scale=float(scale), translation=translation, dilate_px=int(dilate_px))
-        gain = 1.0 if closed else opening_gain(float(opening), reference=teeth.opening)
     else:
         if retrieved_frame is None or retrieved_inner_lip_px is None:
             raise ValueError("mode 'retrieved' needs retrieved_frame and retrieved_inner_lip_px")
         src = np.asarray(retrieved_frame)
+        if src.dtype != np.uint8 or src.ndim != 3 or src.shape[2] != 3:
+            raise ValueError(f"retrieved_frame must be an (h, w, 3) uint8 image, got {src.dtype} {src.shape}")
         src_poly = np.asarray(retrieved_inner_lip_px, np.float64)
         if src_poly.shape[:1] != (len(INNER_LIPS),) or src_poly.ndim != 2 or not np.all(np.isfinite(src_poly[:, :2])):
             raise ValueError(f"retrieved_inner_lip_px must be a finite ({len(INNER_LIPS)}, 2) polygon, "
                              f"got shape {src_poly.shape}")
         src_poly = src_poly[:, :2]
+    h, w = f.shape[:2]
+    # work in a window around the mouth (room for the dilation and the brightness ring)
+    box = polygon_box(poly, w, h, margin=_margin(poly, d))
+    if polygon_area(poly) < 1.0 or box is None:
+        return InteriorRender(frame=f.copy(), mask=np.zeros((h, w), bool), gain=0.0)
+    x0, y0, x1, y1 = box
+    off = np.array([x0, y0], np.float64)
+    crop, pc, shape = f[y0:y1, x0:x1], poly - off, (y1 - y0, x1 - x0)
+    if mode == "proxies":
         if closed:
-            dark, rim = _polygon_colours(src, src_poly)
-            rgb, mask = draw_cavity(shape, poly, dark, rim_colour=rim, dilate_px=int(dilate_px))
+            rgb, mask = draw_cavity(shape, pc, teeth.cavity_colour, rim_colour=teeth.rim_colour, dilate_px=d)
             gain = 1.0
         else:
-            rgb, mask = draw_retrieved(shape, src, src_poly, polygon=poly, dilate_px=int(dilate_px))
+            shifted = np.asarray(translation, np.float64) - np.array([x0, y0, 0.0])
+            rgb, mask = draw_proxies(shape, teeth, polygon=pc, synth_canonical=synth_canonical, rotation=rotation,
+                                     scale=float(scale), translation=shifted, dilate_px=d)
+            gain = opening_gain(float(opening), reference=teeth.opening)
+    else:
+        sbox = polygon_box(src_poly, src.shape[1], src.shape[0], margin=_margin(src_poly, d))
+        if sbox is None:
+            raise ValueError("retrieved_inner_lip_px lies outside retrieved_frame")
+        sx0, sy0, sx1, sy1 = sbox
+        scrop, spc = src[sy0:sy1, sx0:sx1], src_poly - [sx0, sy0]
+        if closed:
+            dark, rim = _polygon_colours(scrop, spc)
+            rgb, mask = draw_cavity(shape, pc, dark, rim_colour=rim, dilate_px=d)
+            gain = 1.0
+        else:
+            rgb, mask = draw_retrieved(shape, scrop, spc, polygon=pc, dilate_px=d)
             gain = 1.0 if retrieved_opening is None else opening_gain(float(opening),
                                                                       reference=float(retrieved_opening))
-        gain *= _brightness_match(f, poly, src, src_poly)
-    if not mask.any():
-        return empty
+        gain *= _brightness_match(crop, pc, scrop, spc)
     out = f.copy()
-    out[mask] = np.clip(np.rint(rgb[mask] * (gain * 255.0)), 0, 255).astype(np.uint8)
-    return InteriorRender(frame=out, mask=mask, gain=float(gain))
+    full = np.zeros((h, w), bool)
+    if not mask.any():
+        return InteriorRender(frame=out, mask=full, gain=0.0)
+    out[y0:y1, x0:x1][mask] = np.clip(np.rint(rgb[mask] * (gain * 255.0)), 0, 255).astype(np.uint8)
+    full[y0:y1, x0:x1] = mask
+    return InteriorRender(frame=out, mask=full, gain=float(gain))
+
+
+def _margin(polygon: np.ndarray, dilate_px: int) -> int:
+    """Pixels around a mouth polygon that its interior rendering reads (ring of :func:`_brightness_match`)."""
+    return int(np.ceil(0.5 * float(np.ptp(polygon[:, 0])))) + int(dilate_px) + 4

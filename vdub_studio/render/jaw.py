@@ -18,7 +18,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["JAW_CONTOUR", "jaw_warp_field", "apply_warp"]
+__all__ = ["JAW_CONTOUR", "jaw_warp_field", "warp_box", "apply_warp"]
 
 #: MediaPipe face-oval landmarks of the lower face, ear to ear through the chin (152).
 JAW_CONTOUR: tuple[int, ...] = (172, 136, 150, 149, 176, 148, 152, 377, 400, 378, 379, 365, 397)
@@ -84,12 +84,37 @@ def jaw_warp_field(
         raise ValueError(f"falloff_px must be positive, got {falloff_px}")
 
     gy, gx = np.mgrid[0:height, 0:width].astype(np.float32)
-    map_x, map_y = gx, gy
     support = np.zeros((height, width), dtype=bool)
+    field = warp_box(o, n, width=width, height=height, falloff_px=falloff_px)
+    if field is not None:
+        (x0, y0, x1, y1), mx, my, moved = field
+        box = np.s_[y0:y1, x0:x1]
+        gx[box] = mx
+        gy[box] = my
+        support[box] = moved
+    return gx, gy, support
+
+
+def warp_box(
+    original_contour_px: np.ndarray,
+    new_contour_px: np.ndarray,
+    *,
+    width: int,
+    height: int,
+    falloff_px: float,
+) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray, np.ndarray] | None:
+    """The field of :func:`jaw_warp_field` on the bounding box of its support only.
+
+    Returns
+    -------
+    None when nothing moves, else ``((x0, y0, x1, y1), map_x, map_y, support)``
+    with arrays of the box's shape (absolute frame coordinates in the maps).
+    """
+    o = np.asarray(original_contour_px, dtype=np.float64)
+    n = np.asarray(new_contour_px, dtype=np.float64)
     d = o - n  # backward displacement, defined at the new positions
-    dmax = float(np.abs(d).max())
-    if dmax < _NEGLIGIBLE_PX:
-        return map_x, map_y, support
+    if float(np.abs(d).max()) < _NEGLIGIBLE_PX:
+        return None
     radius = max(float(falloff_px), 3.0 * float(np.linalg.norm(d, axis=1).max()))
 
     # merge coincident centres (a singular system otherwise)
@@ -100,11 +125,11 @@ def jaw_warp_field(
     wts = np.linalg.solve(phi + 1e-9 * np.eye(len(c)), dc)
 
     x0 = max(int(np.floor(c[:, 0].min() - radius)), 0)
-    x1 = min(int(np.ceil(c[:, 0].max() + radius)) + 1, width)
+    x1 = min(int(np.ceil(c[:, 0].max() + radius)) + 1, int(width))
     y0 = max(int(np.floor(c[:, 1].min() - radius)), 0)
-    y1 = min(int(np.ceil(c[:, 1].max() + radius)) + 1, height)
+    y1 = min(int(np.ceil(c[:, 1].max() + radius)) + 1, int(height))
     if x1 <= x0 or y1 <= y0:
-        return map_x, map_y, support
+        return None
     # The field is smooth at the scale of the radius: evaluate it on a coarse
     # lattice and interpolate bilinearly (exact on the lattice, and very close elsewhere).
     step = max(1, min(8, int(radius // 16)))
@@ -116,17 +141,18 @@ def jaw_warp_field(
         k = _wendland(np.hypot(cx_ - cx, cy_ - cy), radius)
         coarse[..., 0] += wx * k
         coarse[..., 1] += wy * k
-    px = gx[y0:y1, x0:x1]
-    py = gy[y0:y1, x0:x1]
-    fine = cv2.remap(coarse.astype(np.float32), (px - x0) / step, (py - y0) / step, cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_REPLICATE)
+    bw, bh = x1 - x0, y1 - y0
+    qx = np.broadcast_to(np.arange(bw, dtype=np.float32) / step, (bh, bw))
+    qy = np.broadcast_to((np.arange(bh, dtype=np.float32) / step)[:, None], (bh, bw))
+    fine = cv2.remap(coarse.astype(np.float32), np.ascontiguousarray(qx), np.ascontiguousarray(qy),
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     disp_x, disp_y = fine[..., 0], fine[..., 1]
-    moved = np.hypot(disp_x, disp_y) >= _NEGLIGIBLE_PX
-    box = np.s_[y0:y1, x0:x1]
-    map_x[box] = np.where(moved, px + disp_x, px).astype(np.float32)
-    map_y[box] = np.where(moved, py + disp_y, py).astype(np.float32)
-    support[box] = moved
-    return map_x, map_y, support
+    moved = (disp_x * disp_x + disp_y * disp_y) >= _NEGLIGIBLE_PX ** 2
+    px = np.arange(x0, x1, dtype=np.float32)[None, :]
+    py = np.arange(y0, y1, dtype=np.float32)[:, None]
+    map_x = np.where(moved, px + disp_x, px).astype(np.float32)
+    map_y = np.where(moved, py + disp_y, py).astype(np.float32)
+    return (x0, y0, x1, y1), map_x, map_y, moved
 
 
 def apply_warp(frame: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, support: np.ndarray) -> np.ndarray:

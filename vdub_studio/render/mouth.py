@@ -31,7 +31,7 @@ import numpy as np
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.render.composite import change_region as _change_region
 from vdub_studio.render.composite import composite, feather_mask
-from vdub_studio.render.jaw import JAW_CONTOUR, apply_warp, jaw_warp_field
+from vdub_studio.render.jaw import JAW_CONTOUR, warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
 from vdub_studio.render.texture import TextureSpace, unwrap
@@ -338,22 +338,34 @@ def render_mouth(
 
     tris = ts.triangles
     tri_w = wt[tris].max(axis=1)
-    mouth_tris = tris[(tri_w > 0) & ~mouth_opening(tris)]
+    # only triangles that reach the blend threshold can be drawn
+    mouth_tris = tris[(tri_w >= 0.5) & ~mouth_opening(tris)]
     used = np.unique(mouth_tris)
     contour = list(JAW_CONTOUR)
     disp = float(np.linalg.norm(sv[contour, :2] - ov[contour, :2], axis=1).max())
     reach = max(falloff, 3.0 * disp) + disp + 2.0
-    pts = np.concatenate([sv[used, :2], ov[used, :2], sv[contour, :2]])
-    x0, y0, x1, y1 = _roi(pts, max(reach, feather + 2.0), w, h)
+    face_box = _roi(np.concatenate([sv[used, :2], ov[used, :2]]), 2.0, w, h)
+    jaw_box = _roi(sv[contour, :2], reach, w, h)
+    x0, y0 = min(face_box[0], jaw_box[0]), min(face_box[1], jaw_box[1])
+    x1, y1 = max(face_box[2], jaw_box[2]), max(face_box[3], jaw_box[3])
     rw, rh = x1 - x0, y1 - y0
     off = np.array([x0, y0, 0.0], np.float32)
 
     crop = f[y0:y1, x0:x1]
-    mx, my, warp_support = jaw_warp_field(ov[contour, :2] - off[:2], sv[contour, :2] - off[:2],
-                                          width=rw, height=rh, falloff_px=falloff)
-    background = apply_warp(crop, mx, my, warp_support)
+    background = crop.copy()
+    warp_support = np.zeros((rh, rw), bool)
+    field = warp_box(ov[contour, :2] - off[:2], sv[contour, :2] - off[:2], width=rw, height=rh,
+                     falloff_px=falloff)
+    if field is not None:
+        (wx0, wy0, wx1, wy1), mx, my, moved = field
+        wbox = np.s_[wy0:wy1, wx0:wx1]
+        warped = cv2.remap(crop, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        background[wbox][moved] = warped[moved]
+        warp_support[wbox] = moved
 
-    attrs = np.concatenate([ts.texel_coords, sn, wt[:, None]], axis=1)
+    # Gouraud shading: SH irradiance is smooth, so per-vertex shading interpolates well
+    vertex_shading = sh_basis(sn) @ np.asarray(sh, np.float32)
+    attrs = np.concatenate([ts.texel_coords, vertex_shading, wt[:, None]], axis=1)
     r = rasterise(sv - off, mouth_tris, width=rw, height=rh, attributes=attrs)
     rendered = np.zeros((rh, rw, 3), np.float32)
     alpha = np.zeros((rh, rw), np.float32)
@@ -364,8 +376,7 @@ def render_mouth(
         tex = alb if detail is None else alb * np.asarray(detail, np.float32)
         colour = cv2.remap(tex, np.ascontiguousarray(a[..., 0]), np.ascontiguousarray(a[..., 1]),
                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        shading = sh_basis(normalize(a[..., 2:5])) @ np.asarray(sh, np.float32)
-        rendered[box] = np.clip(colour * shading, 0.0, 1.0)
+        rendered[box] = np.clip(colour * a[..., 2:5], 0.0, 1.0)
         inside = r.mask & (r.attributes[..., 5] >= 0.5)
         # the mouth opening: the (warped) original where the original mouth was open
         # too, a dark cavity where the new mouth opens wider (no ghost of the old lips)
