@@ -222,7 +222,7 @@ if HAVE_NUMBA:
     @_numba.njit(cache=True, nogil=True)
     def _step_tree_impl(T, Tp, D, C, Cp, phi, w_m, w_f, K, perm, start, end, left, right, centre,
                         radius, pdist, nmin, g, tol, j0, j1, out_best, out_arg):  # pragma: no cover
-        """Inner minimum for ``j in [j0, j1)``; ``Tp``, ``Cp`` are ``T``, ``C`` in tree order."""
+        """Inner minimum for ``j = perm[j0:j1]``; ``Tp``, ``Cp`` are ``T``, ``C`` in tree order."""
         n, k = T.shape
         V = start.shape[0]
         thr = w_f * phi[K]
@@ -231,7 +231,10 @@ if HAVE_NUMBA:
         sdist = np.empty(2 * V + 2)
         q = np.empty(k)
         prev_far = -1
-        for j in range(j0, j1):
+        # queries in tree order: consecutive queries are close, so the previous winner is
+        # a good first candidate (a tight bound early prunes most of the tree)
+        for jj in range(j0, j1):
+            j = perm[jj]
             for c in range(k):
                 q[c] = T[j, c] + D[c]
             best = np.inf
@@ -251,7 +254,7 @@ if HAVE_NUMBA:
                 if v < best:
                     best = v
                     arg = i
-            # warm start: the far predecessor that won for j - 1
+            # warm start: the far predecessor that won for the previous query
             if prev_far >= 0 and abs(prev_far - j) >= K:
                 s = 0.0
                 for c in range(k):
