@@ -169,7 +169,12 @@ def _mouth_width_px(vertices_px: np.ndarray) -> float:
 
 
 def _ring(polygon: np.ndarray, shape: tuple[int, int], inner: int, outer: int) -> np.ndarray:
-    return polygon_mask(polygon, shape, dilate_px=outer) & ~polygon_mask(polygon, shape, dilate_px=inner)
+    """Pixels more than ``inner`` and at most ``outer`` pixels from a polygon's inside."""
+    inside = polygon_mask(polygon, shape)
+    if not inside.any():
+        return inside
+    dist = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3)
+    return (dist > inner) & (dist <= outer)
 
 
 def teeth_score(frame: np.ndarray, vertices_px: np.ndarray) -> float:
