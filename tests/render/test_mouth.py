@@ -114,3 +114,25 @@ def test_per_frame_lighting_is_spread_over_the_shot_frames(scene):
     nrm = normalize(ts.sample(camera_normals(scene["canon"], scene["tris"], scene["rot"])))[ts.mask]
     mean_shading = [float((sh_basis(nrm) @ app.sh[t])[:, 0].mean()) for t in (0, 2, 3)]
     assert mean_shading[0] < mean_shading[1] < mean_shading[2]
+
+
+def test_interior_callable_draws_into_the_warped_crop_and_extends_the_region(scene):
+    seen = {}
+
+    def fill(background, origin):
+        seen["origin"], seen["shape"] = origin, background.shape
+        out = background.copy()
+        mask = np.zeros(background.shape[:2], bool)
+        mask[-3:, :4] = True  # a corner of the crop, outside the face
+        out[mask] = 7
+        return out, mask
+
+    out = render_mouth(scene["frame"], original_vertices_px=scene["v_px"], synth_vertices_px=scene["v_px"],
+                       synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
+                       sh=scene["res"].sh, mouth_weight=scene["weight"], interior=fill)
+    x0, y0, x1, y1 = out.roi
+    assert seen["origin"] == (x0, y0) and seen["shape"][:2] == (y1 - y0, x1 - x0)
+    corner = np.s_[y1 - 3:y1, x0:x0 + 4]
+    assert np.all(out.frame[corner] == 7) and out.change_region[corner].all()
+    f = scene["frame"]
+    np.testing.assert_array_equal(out.frame[~out.change_region], f[~out.change_region])

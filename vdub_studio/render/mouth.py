@@ -15,14 +15,16 @@ Per frame (:func:`render_mouth`):
 Before that, once per shot, the appearance is estimated from the target frames
 (:func:`track_observations` feeds :func:`~vdub_studio.render.lighting.estimate_albedo_lighting`).
 
-The mouth interior (teeth proxies, cavity image) is not rendered yet: inside
-the synthesised inner-lip opening the (jaw-warped) original frame shows where
-the original mouth was open too, and a dark cavity colour where it was closed.
+The mouth interior: by default (``interior="auto"``), inside the synthesised
+inner-lip opening the (jaw-warped) original frame shows where the original
+mouth was open too, and a dark cavity colour where it was closed; pass a
+callable (around :func:`vdub_studio.render.interior.render_interior`) to draw
+teeth and cavity instead.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import cv2
@@ -256,7 +258,7 @@ def render_mouth(
     jaw_falloff_px: float | None = None,
     strength: float = 1.0,
     color_match: str | None = None,
-    interior: str = "auto",
+    interior: str | Callable[[np.ndarray, tuple[int, int]], tuple[np.ndarray, np.ndarray]] = "auto",
     cavity_rgb: tuple[float, float, float] = (0.12, 0.05, 0.05),
 ) -> MouthRender:
     """Render the synthesised lower face into one frame.
@@ -297,7 +299,13 @@ def render_mouth(
         instead where the original mouth was closed, or everywhere when the new
         opening is much smaller than the original one (a stand-in until teeth
         and cavity are rendered). ``"none"`` leaves the opening out of the
-        blend (for meshes without the MediaPipe lip topology).
+        blend (for meshes without the MediaPipe lip topology). A callable
+        ``fill(background, origin) -> (filled, mask)`` draws the interior
+        itself (e.g. around :func:`vdub_studio.render.interior.render_interior`):
+        it receives the jaw-warped crop (uint8) and the crop's top-left corner
+        ``(x0, y0)`` in frame pixels, and returns the crop with the opening
+        filled and the boolean mask of the pixels it wrote (added to the
+        change region); inside the synthesised opening the filled crop shows.
     cavity_rgb : (float, float, float)
         Colour of that cavity, in [0, 1].
 
@@ -326,8 +334,8 @@ def render_mouth(
         raise ValueError(f"albedo must have shape {(ts.size, ts.size, 3)}, got {alb.shape}")
     if not 0.0 <= float(strength) <= 1.0:
         raise ValueError(f"strength must be within [0, 1], got {strength}")
-    if interior not in ("auto", "original", "none"):
-        raise ValueError(f"interior must be 'auto', 'original' or 'none', got {interior!r}")
+    if not callable(interior) and interior not in ("auto", "original", "none"):
+        raise ValueError(f"interior must be 'auto', 'original', 'none' or a callable, got {interior!r}")
 
     face_w = float(np.ptp(ov[:, 0]))
     feather = 0.04 * face_w if feather_px is None else float(feather_px)
@@ -363,6 +371,16 @@ def render_mouth(
         background[wbox][moved] = warped[moved]
         warp_support[wbox] = moved
 
+    interior_mask = None
+    if callable(interior):
+        filled, interior_mask = interior(background, (x0, y0))
+        filled = np.asarray(filled)
+        interior_mask = np.asarray(interior_mask, dtype=bool)
+        if filled.shape != background.shape or filled.dtype != np.uint8 or interior_mask.shape != (rh, rw):
+            raise ValueError(f"the interior callable must return a uint8 {background.shape} crop and a "
+                             f"{(rh, rw)} mask, got {filled.dtype} {filled.shape} and {interior_mask.shape}")
+        background = filled
+
     # Gouraud shading: SH irradiance is smooth, so per-vertex shading interpolates well
     vertex_shading = sh_basis(sn) @ np.asarray(sh, np.float32)
     attrs = np.concatenate([ts.texel_coords, vertex_shading, wt[:, None]], axis=1)
@@ -395,7 +413,7 @@ def render_mouth(
                 rendered[cavity] = np.asarray(cavity_rgb, np.float32)
             inside = inside | hole
         alpha = feather_mask(inside, radius_px=feather)
-    region = _change_region(alpha, warp_support)
+    region = _change_region(alpha, warp_support if interior_mask is None else warp_support | interior_mask)
     patch = composite(crop, rendered, alpha, change_region=region, background=background,
                       strength=s, color_match=color_match)
     out = f.copy()
