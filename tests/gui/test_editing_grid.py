@@ -88,3 +88,10 @@ def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window):
     assert "please" in labels                                   # the dub's words, on the target clock
     assert win.mesh_view.geometry is not None and win.mesh_view.geometry.shape[1:] == (468, 3)
     assert [c for c in win.preflight.checks if c.name == "target: faces seen"][0].value == "1"
+    # the quality figures of the current composite, computed as a job
+    assert win.metrics.button.isEnabled()
+    job = win.compute_metrics()
+    qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
+    assert job.state == "done", job.error
+    names = [win.metrics.table.item(i, 0).text() for i in range(win.metrics.table.rowCount())]
+    assert "closure_hit_rate" in names and "outside_mask_identical" in names

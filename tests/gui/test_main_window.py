@@ -246,6 +246,12 @@ def test_wheel_zooms_the_timeline(qtbot, window):
     a, b = win.model.window
     assert b - a < (before[1] - before[0]) * 0.9 and a <= 1.0 <= b
     assert tl.plots["words"].getViewBox().viewRange()[0] == pytest.approx([a, b], abs=1e-6)
+    # Shift+wheel scrolls without zooming
+    ev = QWheelEvent(pos, QPointF(vp.mapToGlobal(QPoint(int(pos.x()), int(pos.y())))), QPoint(0, 0), QPoint(0, -120),
+                     Qt.MouseButton.NoButton, Qt.KeyboardModifier.ShiftModifier, Qt.ScrollPhase.NoScrollPhase, False)
+    QApplication.sendEvent(vp, ev)
+    a2, b2 = win.model.window
+    assert a2 > a and b2 - a2 == pytest.approx(b - a, rel=1e-6)
 
 
 def test_mesh_view_and_metrics_panel(qtbot, window):
@@ -300,3 +306,31 @@ def test_export_dialog_offers_what_the_session_can_write(qtbot, tmp_path):
     assert dlg.chosen() == (tmp_path / "shot_frames", "png")
     dlg.select("mp4", tmp_path / "x.mp4")
     assert dlg.chosen() == (tmp_path / "x.mp4", "mp4")
+
+
+def test_asynchronous_window_edit_and_preview(qtbot, project_dir):
+    """The real configuration: edits and previews on workers, the GUI thread never waits for them."""
+    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,
+                                 jobs_in_process=False), session_factory=FakeSession, synchronous=False)
+    win.confirm_discard = lambda: True
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitExposed(win)
+    assert win.open_project(project_dir, recover=False)
+    win.model.set_frame(21)
+    qtbot.waitUntil(lambda: win.review.last is not None and win.review.last.frame == 21, timeout=5000)
+    before = win.review.last.request_id
+    tl = win.timeline
+    g, plot = tl.graphics, tl.plots["events"]
+    drag(g, view_point(g, plot, 0.8, 0.5), view_point(g, plot, 0.88, 0.5))
+    qtbot.waitUntil(lambda: win.controller.stack.count() == 1, timeout=5000)
+    qtbot.waitUntil(lambda: win.review.last.request_id > before and (win.review.last.composite[20:30, 20:44] == 0).all(),
+                    timeout=5000)
+    assert win.session.project.events[0].end == pytest.approx(0.88)
+    assert win.isWindowModified()
+    win.undo_action.trigger()
+    win.controller.wait()
+    assert win.session.project.events[0].end == pytest.approx(0.8)
+    qtbot.waitUntil(lambda: (win.review.last.composite[20:30, 20:44] != 0).any(), timeout=5000)
+    assert win.save() and not win.isWindowModified()
+    win.preview.wait()

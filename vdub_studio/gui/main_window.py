@@ -25,7 +25,7 @@ from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.mesh_view import MeshView
 from vdub_studio.gui.metrics import MetricsPanel
 from vdub_studio.gui.preflight import PreflightPanel
-from vdub_studio.gui.process_jobs import run_in_process
+from vdub_studio.gui.process_jobs import quality_figures, run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
 from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
@@ -283,7 +283,7 @@ class MainWindow(QMainWindow):
         self.preflight = PreflightPanel()
         self.preflight.update_from(session)
         self.metrics = MetricsPanel()
-        self.metrics.set_available(callable(getattr(session, "metrics", None)))
+        self.metrics.set_available(self._metrics_fn() is not None)
         self.metrics.compute_requested.connect(self.compute_metrics)
         self.mesh_view = MeshView(session, self.model)
         for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
@@ -464,12 +464,27 @@ class MainWindow(QMainWindow):
             fn = session.analyse
         return self.jobs.start("analysis", fn, on_done=done)
 
-    def compute_metrics(self):
-        """Compute the quality figures of the current state as a job."""
+    def _metrics_fn(self):
+        """How to compute the quality figures for the open session (None: not possible)."""
         session = self.session
-        if session is None or not callable(getattr(session, "metrics", None)):
+        if session is None:
             return None
-        return self.jobs.start("metrics", lambda p: session.metrics(progress=p),
+        own = getattr(session, "metrics", None)
+        if callable(own):
+            return lambda p: own(progress=p)
+        if not hasattr(type(session), "renderer"):
+            return None
+        if self.settings.jobs_in_process:
+            project, unsaved = session.project, self.dirty
+            return lambda p: run_in_process("metrics", project, (), p, unsaved=unsaved)
+        return lambda p: quality_figures(session, p)
+
+    def compute_metrics(self):
+        """Compute the quality figures of the current state as a job (it re-tracks the composite)."""
+        fn = self._metrics_fn()
+        if fn is None:
+            return None
+        return self.jobs.start("metrics", fn,
                                on_done=lambda j: self.metrics.show_metrics(j.result or {}) if j.state == "done"
                                else self.report_error(j.error or j.state))
 

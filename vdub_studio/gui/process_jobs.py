@@ -45,6 +45,8 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
         elif kind == "export":
             out, fmt = args
             q.put(("done", session.export(Path(out), fmt, prog)))
+        elif kind == "metrics":
+            q.put(("done", quality_figures(session, prog)))
         else:
             q.put(("error", f"unknown job kind {kind!r}"))
     except Cancelled:
@@ -55,8 +57,19 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
         q.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
+def quality_figures(session, progress: Progress) -> dict:
+    """The quality figures of the session's current composite (``pipeline.metrics``)."""
+    from vdub_studio.pipeline.metrics import composite_quality
+
+    if not session.analysed:
+        raise VdubError("analyse the project before computing its quality figures")
+    renderer = session.renderer()
+    return composite_quality(session.project, session.target_track, session.dubber_track, session.motion,
+                             renderer, dubber_fps=float(session.dubber_info.fps), progress=progress)
+
+
 def run_in_process(kind: str, project, args: tuple, progress: Progress, *, unsaved: bool = True):
-    """Run job ``kind`` ("analyse" or "export") on ``project`` in a child process.
+    """Run job ``kind`` ("analyse", "export" or "metrics") on ``project`` in a child process.
 
     Unsaved edits (``unsaved=True``) reach the child through the project's
     autosave, which is also the crash-recovery point they deserve. Raises

@@ -37,6 +37,16 @@ class TierViewBox(pg.ViewBox):
         super().__init__(enableMenu=False, **kw)
         self.setMouseEnabled(x=True, y=False)
 
+    def wheelEvent(self, ev, axis=None) -> None:
+        """Wheel zooms (pyqtgraph's own); Shift+wheel scrolls along time instead."""
+        if ev.modifiers() & Qt.KeyboardModifier.ShiftModifier:
+            delta = ev.delta() if hasattr(ev, "delta") else ev.angleDelta().y()
+            lo, hi = self.viewRange()[0]
+            self.translateBy(x=-(delta / 120.0) * 0.1 * (hi - lo))
+            ev.accept()
+            return
+        super().wheelEvent(ev, axis)
+
     def mouseClickEvent(self, ev) -> None:
         if ev.button() != Qt.MouseButton.LeftButton:
             return super().mouseClickEvent(ev)
