@@ -230,7 +230,8 @@ if HAVE_NUMBA:
         sbound = np.empty(2 * V + 2)
         sdist = np.empty(2 * V + 2)
         q = np.empty(k)
-        prev_far = -1
+        ring = np.full(4, -1, dtype=np.int64)
+        head = 0
         # queries in tree order: consecutive queries are close, so the previous winner is
         # a good first candidate (a tight bound early prunes most of the tree)
         for jj in range(j0, j1):
@@ -254,16 +255,19 @@ if HAVE_NUMBA:
                 if v < best:
                     best = v
                     arg = i
-            # warm start: the far predecessor that won for the previous query
-            if prev_far >= 0 and abs(prev_far - j) >= K:
+            # warm start: the far predecessors that won for the last few queries
+            for w in range(ring.shape[0]):
+                i = ring[w]
+                if i < 0 or abs(i - j) < K:
+                    continue
                 s = 0.0
                 for c in range(k):
-                    x = T[prev_far, c] - q[c]
+                    x = T[i, c] - q[c]
                     s += x * x
-                v = C[prev_far] + w_f * phi[abs(prev_far - j)] + w_m * np.sqrt(s)
+                v = C[i] + w_f * phi[abs(i - j)] + w_m * np.sqrt(s)
                 if v < best:
                     best = v
-                    arg = prev_far
+                    arg = i
             # far candidates: depth-first branch and bound over the tree
             s = 0.0
             for c in range(k):
@@ -341,7 +345,13 @@ if HAVE_NUMBA:
             out_best[j] = best
             out_arg[j] = arg
             if arg >= 0 and abs(arg - j) >= K:
-                prev_far = arg
+                known = False
+                for w in range(ring.shape[0]):
+                    if ring[w] == arg:
+                        known = True
+                if not known:
+                    ring[head] = arg
+                    head = (head + 1) % ring.shape[0]
 
 
 _POOL = None
