@@ -339,3 +339,17 @@ def test_render_interior_validates_its_inputs(teeth_setup):
     with pytest.raises(ValueError, match="uint8"):
         render_interior(frame.astype(float), synth_inner_lip_px=poly, opening=0.2)
     assert len(INNER_LIPS) == 20
+
+
+def test_render_interior_at_the_frame_edge_writes_inside_the_frame_only(rest):
+    p = pose(dx=-W / 2 + 3)  # the mouth straddles the left edge
+    lm = to_px(open_mouth(rest, 0.8), p)
+    poly = inner_lip_polygon(lm)
+    assert poly[:, 0].min() < 0 < poly[:, 0].max()
+    frame = skin_frame()
+    src = teeth_frame(to_px(open_mouth(rest, 0.8), pose()))
+    out = render_interior(frame, synth_inner_lip_px=poly, opening=0.2, retrieved_frame=src,
+                          retrieved_inner_lip_px=inner_lip_polygon(to_px(open_mouth(rest, 0.8), pose())))
+    assert out.mask.shape == (H, W) and out.mask.any()
+    assert np.array_equal(out.mask, polygon_mask(poly, (H, W), dilate_px=1))
+    assert np.array_equal(out.frame[~out.mask], frame[~out.mask])

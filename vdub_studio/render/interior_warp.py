@@ -30,10 +30,20 @@ __all__ = [
     "polygon_box",
     "warp_polygon",
     "warp_quad",
+    "ring_mask",
+    "LUMA",
+    "luma",
 ]
 
 #: Polygons with less area than this (px^2) are treated as closed.
 MIN_AREA_PX = 1.0
+#: ITU-R BT.601 luma weights.
+LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
+
+
+def luma(rgb: np.ndarray) -> np.ndarray:
+    """Luma of RGB pixels (``(..., 3)`` -> ``(...)``, float32, in the input's units)."""
+    return np.asarray(rgb, np.float32) @ LUMA
 
 
 def _poly(points: np.ndarray, name: str) -> np.ndarray:
@@ -291,3 +301,26 @@ def warp_quad(
     sub = qm[y0:y1, x0:x1]
     out[y0:y1, x0:x1][sub] = drawn[sub]
     return out, qm
+
+
+def ring_mask(polygon: np.ndarray, shape: tuple[int, int], inner: float, outer: float) -> np.ndarray:
+    """Pixels more than ``inner`` and at most ``outer`` pixels away from a polygon's inside.
+
+    Parameters
+    ----------
+    polygon : ndarray, shape (n, 2)
+    shape : (int, int)
+        ``(height, width)`` of the mask.
+    inner, outer : float
+        Distances in pixels (``0 <= inner < outer``).
+
+    Returns
+    -------
+    ndarray, shape (h, w), bool
+        Empty when the polygon has no area.
+    """
+    inside = polygon_mask(polygon, shape)
+    if not inside.any():
+        return inside
+    dist = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3)
+    return (dist > inner) & (dist <= outer)
