@@ -123,3 +123,30 @@ def test_transport_clock_steps_loops_and_speeds(qtbot, session):
     assert not tr.playing and model.playhead == pytest.approx(2.5)
     with pytest.raises(ValueError):
         tr.set_speed(2.0)
+
+
+def test_overlays_draw_landmarks_mesh_and_mask(qtbot, session):
+    from types import SimpleNamespace
+
+    n = session.timebase.n_frames
+    lm = np.zeros((n, 478, 3), np.float32)
+    lm[:, :, 0] = np.arange(478) % 60
+    lm[:, :, 1] = np.arange(478) % 40
+    session.target_track = SimpleNamespace(n_frames=n, valid=np.ones(n, bool), landmarks=lm)
+    model = TimeSelectionModel(session.timebase)
+    svc = PreviewService(session, synchronous=True)
+    view = ReviewView(session, svc, model)
+    qtbot.addWidget(view)
+    view.edges = np.array([[0, 1], [1, 2]])
+    view.mask_weights = np.linspace(0, 1, 468)
+    model.set_frame(3)
+    for name in ("landmarks", "mesh", "mask"):
+        view.set_overlay(name, True)
+    comp = view.panels["composite"]
+    assert len(comp.landmarks.data) == 478
+    assert len(comp.wire.getData()[0]) == 4
+    assert 0 < len(comp.mask.data) < 468
+    view.set_overlay("mask", False)
+    assert len(comp.mask.data) == 0
+    with pytest.raises(ValueError, match="overlay"):
+        view.set_overlay("nope", True)

@@ -161,9 +161,12 @@ class MainWindow(QMainWindow):
             self.layout_actions[mode] = self._action(v, mode.replace("_", " ").capitalize(),
                                                      lambda _=False, m=mode: self.set_review_mode(m), f"Ctrl+{i}")
         self._action(v, "A/B flip", lambda: self.review and self.review.flip(), "F")
-        self.act_landmarks = self._action(v, "Landmarks overlay",
-                                          lambda on: self.review and self.review.set_landmarks_visible(on),
-                                          checkable=True)
+        self.overlay_actions = {}
+        for name, text in (("landmarks", "Landmarks overlay"), ("mesh", "Mesh wire overlay"),
+                           ("mask", "Mouth mask overlay")):
+            self.overlay_actions[name] = self._action(
+                v, text, lambda on, n=name: self.review and self.review.set_overlay(n, on), checkable=True)
+        self.act_landmarks = self.overlay_actions["landmarks"]
         v.addSeparator()
         for dock in self.docks.values():
             v.addAction(dock.toggleViewAction())
@@ -339,7 +342,13 @@ class MainWindow(QMainWindow):
             m = session.motion
             if m is None:
                 return None
-            return rid, motion_tables(m), motion_alignment(m, session.project), m.synthesised_geometry()
+            try:
+                from vdub_studio.synthesis.face_model import mouth_mask
+
+                mask = mouth_mask(m.target_model)
+            except Exception:  # no model: the mask overlay stays empty
+                mask = None
+            return rid, motion_tables(m), motion_alignment(m, session.project), m.synthesised_geometry(), mask
 
         worker = create_worker(fetch, _ignore_errors=True)
         worker.returned.connect(lambda r, s=session: self._motion_ready(s, r))
@@ -350,7 +359,9 @@ class MainWindow(QMainWindow):
     def _motion_ready(self, session, result) -> None:
         if result is None or session is not self.session or result[0] != self._motion_request:
             return  # stale: a newer request is on its way
-        _rid, tables, (words, phones), geometry = result
+        _rid, tables, (words, phones), geometry, mask = result
+        self.review.mask_weights = mask
+        self.review._refresh()
         self.curves.set_tables(tables)
         if words or phones:
             self.timeline.set_alignment(words, phones)

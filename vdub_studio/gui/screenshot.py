@@ -41,7 +41,8 @@ def _alignment(project):
 
 
 def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None = None,
-        mode: str = "side_by_side", dock: str | None = None, size: tuple[int, int] = (1500, 950)) -> dict:
+        mode: str = "side_by_side", dock: str | None = None, overlays: tuple[str, ...] = (),
+        size: tuple[int, int] = (1500, 950)) -> dict:
     """Save ``out`` (the window) and optionally ``root`` (the X screen); returns facts for the caller."""
     try:
         import cv2  # noqa: F401  (see the module docstring)
@@ -79,6 +80,11 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
         win.model.select_event(events[0].id, events[0].start, events[0].end)
     win.model.set_frame(frame)
     ok_frame = _wait(app, lambda: win.review.last is not None and win.review.last.frame == frame, 20)
+    if getattr(win.session, "analysed", False):
+        _wait(app, lambda: win.curves.tables is not None, 60)   # the motion worker delivered
+    for name in overlays:
+        win.overlay_actions[name].setChecked(True)
+        win.review.set_overlay(name, True)
     if dock:
         _wait(app, lambda: False, 0.3)
         win.docks[dock].raise_()
@@ -102,8 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frame", type=int)
     ap.add_argument("--mode", default="side_by_side")
     ap.add_argument("--dock", help="raise this panel (for example Curves or Pre-flight)")
+    ap.add_argument("--overlay", action="append", default=[], choices=["landmarks", "mesh", "mask"])
     a = ap.parse_args(argv)
-    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode, dock=a.dock)
+    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode, dock=a.dock, overlays=tuple(a.overlay))
     print(" ".join(f"{k}={v}" for k, v in facts.items()))
     return 0
 

@@ -48,6 +48,10 @@ class FrameView(pg.GraphicsLayoutWidget):
         self.vb.addItem(self.image)
         self.landmarks = pg.ScatterPlotItem(size=2, pen=None, brush=pg.mkBrush(0, 255, 120, 200))
         self.vb.addItem(self.landmarks)
+        self.wire = pg.PlotDataItem(pen=pg.mkPen(255, 255, 255, 70, width=1), connect="pairs")
+        self.vb.addItem(self.wire)
+        self.mask = pg.ScatterPlotItem(size=4, pen=None)
+        self.vb.addItem(self.mask)
         self.badge = pg.TextItem("", color=(255, 255, 255), fill=pg.mkBrush(200, 40, 40, 180), anchor=(0, 0))
         self.vb.addItem(self.badge)
         self.badge.hide()
@@ -78,6 +82,10 @@ class ReviewView(QWidget):
         self.show_b = True          # A/B flip: True shows the composite (B)
         self.wipe_position = 0.5
         self.show_landmarks = False
+        self.show_mesh = False
+        self.show_mask = False
+        self.edges: np.ndarray | None = None        #: mesh edges (m, 2), set with the triangles
+        self.mask_weights: np.ndarray | None = None  #: per-vertex mouth mask (468,), from the pipeline
         self.last: PreviewResult | None = None
         self.panels = {name: FrameView(name) for name in ("target", "dubber", "composite")}
         lay = QHBoxLayout(self)
@@ -113,6 +121,18 @@ class ReviewView(QWidget):
 
     def set_landmarks_visible(self, on: bool) -> None:
         self.show_landmarks = on
+        self._refresh()
+
+    def set_overlay(self, name: str, on: bool) -> None:
+        """Turn an overlay on or off: "landmarks", "mesh" (wire) or "mask" (mouth mask)."""
+        if name not in ("landmarks", "mesh", "mask"):
+            raise ValueError(f"unknown overlay {name!r}; choose landmarks, mesh or mask")
+        setattr(self, f"show_{name}", bool(on))
+        if name == "mesh" and on and self.edges is None:
+            from vdub_studio.gui.mesh_view import MeshView, mesh_edges
+
+            tri = MeshView._canonical_triangles()
+            self.edges = None if tri is None else mesh_edges(np.asarray(tri))
         self._refresh()
 
     # ----------------------------------------------------------- display
@@ -165,14 +185,26 @@ class ReviewView(QWidget):
         comp.badge.setVisible(bool(state))
         pts = None
         track = session_tracks(self.session)["target"]
-        if self.show_landmarks and track is not None and frame < track.n_frames and track.valid[frame]:
-            pts = np.asarray(track.landmarks[frame, :, :2])
+        if track is not None and frame < track.n_frames and track.valid[frame]:
+            pts = np.asarray(track.landmarks[frame, :, :2], dtype=np.float64) + 0.5
         for name in ("target", "composite"):
-            item = self.panels[name].landmarks
-            if pts is None:
-                item.clear()
+            panel = self.panels[name]
+            if pts is not None and self.show_landmarks:
+                panel.landmarks.setData(pts[:, 0], pts[:, 1])
             else:
-                item.setData(pts[:, 0] + 0.5, pts[:, 1] + 0.5)
+                panel.landmarks.clear()
+            if pts is not None and self.show_mesh and self.edges is not None:
+                seg = pts[self.edges.ravel()]
+                panel.wire.setData(seg[:, 0], seg[:, 1])
+            else:
+                panel.wire.setData([], [])
+            w = self.mask_weights
+            if pts is not None and self.show_mask and w is not None:
+                on = w > 0.2
+                brushes = [pg.mkBrush(255, 60, 200, int(40 + 160 * v)) for v in w[on]]
+                panel.mask.setData(pts[:len(w)][on, 0], pts[:len(w)][on, 1], brush=brushes)
+            else:
+                panel.mask.clear()
 
     def keyPressEvent(self, ev) -> None:
         if ev.key() == Qt.Key.Key_F:
