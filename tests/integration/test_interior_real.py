@@ -9,6 +9,8 @@ true interior of frame ``t`` (PSNR). DESIGN.md 1.6, paper 6.3.
 
 from __future__ import annotations
 
+import os
+
 import cv2
 import numpy as np
 import pytest
@@ -22,7 +24,7 @@ from vdub_studio.render.interior import (
     inner_lip_polygon,
     render_interior,
 )
-from vdub_studio.render.interior_warp import polygon_mask
+from vdub_studio.render.interior_warp import polygon_mask, warp_polygon
 from vdub_studio.render.mouth import INNER_LIPS
 from vdub_studio.synthesis.lips import inner_lip_gap
 
@@ -125,3 +127,61 @@ def test_interior_modes_on_self_reenactment(testdata, tracked, name, teeth_gain_
     other = "proxies" if DEFAULT_MODE == "retrieved" else "retrieved"
     assert res[DEFAULT_MODE] > res[other]
     assert res[DEFAULT_MODE + "_lowpass"] > res[other + "_lowpass"]
+
+
+def test_render_mouth_with_the_interior_fills_a_newly_opened_mouth(testdata, tracked, tmp_path):
+    """A closed target mouth driven wide open: teeth appear inside the opening, nothing changes outside."""
+    import itertools
+
+    from vdub_studio.capture import canonical_mesh
+    from vdub_studio.media import iter_frames
+    from vdub_studio.render.interior import interior_fill
+    from vdub_studio.render.lighting import estimate_albedo_lighting
+    from vdub_studio.render.mouth import camera_normals, default_mouth_weight, project, render_mouth, track_observations
+    from vdub_studio.render.texture import TextureSpace
+
+    name = "sadtalker_WDA_KatieHill_000.mp4"
+    clip = testdata / "video" / name
+    track = tracked(name)
+    mesh = canonical_mesh()
+    ts = TextureSpace.build(mesh.uv, mesh.triangles, size=128)
+    res = estimate_albedo_lighting(lambda: track_observations(itertools.islice(iter_frames(clip, stop=80), 0, None, 8),
+                                                              track, ts))
+    gap = inner_lip_gap(track.canonical)
+    t = int(np.argmin(np.where(track.valid, np.abs(gap), np.inf)))  # a closed frame
+    src = int(np.argmax(gap))                                       # the widest opening drives it
+    assert gap[t] < 0.03 and gap[src] > 0.2
+    x = track.canonical[src]
+    shape = track.canonical[:, list(INNER_LIPS), :2].reshape(track.n_frames, -1)
+    d = np.linalg.norm(shape - shape[src], axis=1)
+    d[np.abs(np.arange(track.n_frames) - src) < MIN_SEPARATION] = np.inf
+    j = int(np.argmin(d))                                           # the retrieved frame, not src itself
+    with VideoReader(clip, cache_size=2) as reader:
+        rgb, rgb_j = np.array(reader.frame(t)), np.array(reader.frame(j))
+    sv = project(x, track.rotation[t], track.scale[t], track.translation[t])
+    common = dict(original_vertices_px=track.landmarks[t, :468], synth_vertices_px=sv,
+                  synth_normals=camera_normals(x, mesh.triangles, track.rotation[t]), texture_space=ts,
+                  albedo=res.albedo, sh=res.sh, mouth_weight=default_mouth_weight(mesh.vertices))
+    poly = inner_lip_polygon(sv)
+    fill = interior_fill(synth_inner_lip_px=poly, opening=gap[src], retrieved_frame=rgb_j,
+                         retrieved_inner_lip_px=inner_lip_polygon(track.landmarks[j]), retrieved_opening=gap[j])
+    plain = render_mouth(rgb, **common, interior="auto")
+    filled = render_mouth(rgb, **common, interior=fill)
+    outside = ~filled.change_region
+    assert np.array_equal(filled.frame[outside], rgb[outside])
+    opening = polygon_mask(poly, rgb.shape[:2])
+    core = cv2.erode(opening.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    assert core.sum() > 500
+    luma = filled.frame[core].astype(float) @ [0.299, 0.587, 0.114]
+    luma_plain = plain.frame[core].astype(float) @ [0.299, 0.587, 0.114]
+    # teeth: a bright part of the opening, where the stand-in cavity is dark throughout
+    assert np.percentile(luma, 75) > np.percentile(luma_plain, 75) + 60
+    # the interior resembles the true interior of a frame with that opening
+    with VideoReader(clip, cache_size=2) as reader:
+        rgb_src = np.array(reader.frame(src))
+    truth = warp_polygon(rgb_src, inner_lip_polygon(track.landmarks[src]), poly, shape=rgb.shape[:2])[0]
+    assert psnr(filled.frame[core], truth[core]) > psnr(plain.frame[core], truth[core]) + 3
+    if os.environ.get("VDUB_INTERIOR_PNG"):  # for looking at it
+        c = poly.mean(axis=0).astype(int)
+        crops = [im[c[1] - 60:c[1] + 60, c[0] - 90:c[0] + 90] for im in (rgb, plain.frame, filled.frame)]
+        cv2.imwrite(os.environ["VDUB_INTERIOR_PNG"], np.concatenate(crops, axis=1)[..., ::-1])

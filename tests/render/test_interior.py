@@ -353,3 +353,21 @@ def test_render_interior_at_the_frame_edge_writes_inside_the_frame_only(rest):
     assert out.mask.shape == (H, W) and out.mask.any()
     assert np.array_equal(out.mask, polygon_mask(poly, (H, W), dilate_px=1))
     assert np.array_equal(out.frame[~out.mask], frame[~out.mask])
+
+
+def test_interior_fill_draws_the_same_in_a_crop(teeth_setup):
+    from vdub_studio.render.interior import interior_fill
+
+    track, opened, teeth = teeth_setup
+    p = pose(dx=2)
+    poly = inner_lip_polygon(project(opened, *p))
+    frame = skin_frame((150, 120, 110))
+    for mode in INTERIOR_MODES:
+        kw = dict(synth_inner_lip_px=poly, opening=teeth.opening, mode=mode, teeth=teeth, synth_canonical=opened,
+                  rotation=p[0], scale=p[1], translation=p[2], retrieved_frame=teeth_frame(track.landmarks[0]),
+                  retrieved_inner_lip_px=inner_lip_polygon(track.landmarks[0]), retrieved_opening=teeth.opening)
+        whole = render_interior(frame, **kw)
+        x0, y0, x1, y1 = 60, 50, 200, 190
+        filled, mask = interior_fill(**kw)(frame[y0:y1, x0:x1].copy(), (x0, y0))
+        assert mask.any() and np.array_equal(mask, whole.mask[y0:y1, x0:x1])
+        assert np.abs(filled.astype(int) - whole.frame[y0:y1, x0:x1]).max() <= 1

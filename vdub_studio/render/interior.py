@@ -62,6 +62,7 @@ the lips' inner rim (the old teeth under a newly closed mouth).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,6 +97,7 @@ __all__ = [
     "draw_retrieved",
     "InteriorRender",
     "render_interior",
+    "interior_fill",
 ]
 
 #: Accepted values of ``render_interior(mode=...)``.
@@ -337,3 +339,58 @@ def render_interior(
 def _margin(polygon: np.ndarray, dilate_px: int) -> int:
     """Pixels around a mouth polygon that its interior rendering reads (ring of :func:`_brightness_match`)."""
     return int(np.ceil(0.5 * float(np.ptp(polygon[:, 0])))) + int(dilate_px) + 4
+
+
+def interior_fill(
+    *,
+    synth_inner_lip_px: np.ndarray,
+    opening: float,
+    mode: str = DEFAULT_MODE,
+    teeth: TeethModel | None = None,
+    synth_canonical: np.ndarray | None = None,
+    rotation: np.ndarray | None = None,
+    scale: float | None = None,
+    translation: np.ndarray | None = None,
+    retrieved_frame: np.ndarray | None = None,
+    retrieved_inner_lip_px: np.ndarray | None = None,
+    retrieved_opening: float | None = None,
+    dilate_px: int = 1,
+) -> Callable[[np.ndarray, tuple[int, int]], tuple[np.ndarray, np.ndarray]]:
+    """:func:`render_interior` as the ``interior`` callable of :func:`~vdub_studio.render.mouth.render_mouth`.
+
+    ``render_mouth`` hands the callable its jaw-warped crop and the crop's
+    top-left corner ``(x0, y0)``; the frame-pixel polygon and pose given here
+    are shifted into the crop (the retrieved frame keeps its own pixels).
+
+    Parameters
+    ----------
+    synth_inner_lip_px, opening, mode, teeth, synth_canonical, rotation, scale, translation,
+    retrieved_frame, retrieved_inner_lip_px, retrieved_opening, dilate_px
+        As for :func:`render_interior`, in pixels of the whole frame.
+
+    Returns
+    -------
+    callable
+        ``fill(background, origin) -> (filled, mask)``: the crop with the
+        opening filled (uint8) and the boolean mask of the pixels written.
+
+    Examples
+    --------
+    ``render_mouth(rgb, ..., interior=interior_fill(synth_inner_lip_px=inner_lip_polygon(sv),
+    opening=inner_lip_gap(x), retrieved_frame=rgb_i, retrieved_inner_lip_px=poly_i))``
+    """
+    poly = np.asarray(synth_inner_lip_px, np.float64)
+    shift_t = None if translation is None else np.asarray(translation, np.float64)
+
+    def fill(background: np.ndarray, origin: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        ox, oy = float(origin[0]), float(origin[1])
+        res = render_interior(
+            background, synth_inner_lip_px=poly[:, :2] - [ox, oy], opening=opening, mode=mode, teeth=teeth,
+            synth_canonical=synth_canonical, rotation=rotation, scale=scale,
+            translation=None if shift_t is None else shift_t - [ox, oy, 0.0],
+            retrieved_frame=retrieved_frame, retrieved_inner_lip_px=retrieved_inner_lip_px,
+            retrieved_opening=retrieved_opening, dilate_px=dilate_px,
+        )
+        return res.frame, res.mask
+
+    return fill
