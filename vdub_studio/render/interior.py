@@ -53,13 +53,15 @@ The proxies remain the mode for when no retrieved frame is at hand.
 
 Integration
 -----------
-Draw the interior into the jaw-warped background before the lips are blended,
-and add :attr:`InteriorRender.mask` to the change region. On the real clips
-the result looked right only when the opening also joins the lips' blend
-mask (the feather then runs at the outer edge of the mouth only): with the
-feather ramping down at the inner-lip edge too, the old mouth shows through
-the lips' inner rim (the old teeth under a newly closed mouth).
+:func:`interior_fill` wraps :func:`render_interior` as the ``interior``
+callable of :func:`~vdub_studio.render.mouth.render_mouth`, which draws it into
+the jaw-warped crop before the lips are blended and adds its mask to the
+change region. The opening must join the lips' blend mask (the feather then
+runs at the outer edge of the mouth only, as ``render_mouth`` does): with the
+feather ramping down at the inner-lip edge too, the old mouth shows through the
+lips' inner rim (the old teeth under a newly closed mouth).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
