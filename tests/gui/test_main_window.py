@@ -334,3 +334,19 @@ def test_asynchronous_window_edit_and_preview(qtbot, project_dir):
     qtbot.waitUntil(lambda: (win.review.last.composite[20:30, 20:44] != 0).any(), timeout=5000)
     assert win.save() and not win.isWindowModified()
     win.preview.wait()
+
+
+def test_moved_media_is_relinked_on_open(qtbot, window, project_dir, tmp_path):
+    win = window
+    moved = tmp_path / "moved_target.mp4"
+    (tmp_path / "target.mp4").rename(moved)
+    asked = []
+    win.ask_relink = lambda role, problem: asked.append((role, problem)) or moved
+    assert win.open_project(project_dir, recover=False)
+    assert asked and asked[0][0] == "target" and "missing" in asked[0][1]
+    assert Project.load(project_dir).target_path() == moved.resolve()
+    # giving up leaves a clear message
+    moved.rename(tmp_path / "gone.mp4")
+    win.ask_relink = lambda role, problem: None
+    assert not win.open_project(project_dir, recover=False)
+    assert "target" in win.errors[-1] and "missing" in win.errors[-1]

@@ -15,7 +15,7 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
 from superqt.utils import create_worker, qdebounced
 
-from vdub_studio.core.errors import VdubError
+from vdub_studio.core.errors import ProjectError, VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
 from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
@@ -89,6 +89,9 @@ class MainWindow(QMainWindow):
 
         self.frame_label = QLabel("")
         self.audio_label = QLabel("")
+        self.speech_label = QLabel("")
+        self.speech_label.setToolTip("How reliable the speech analysis of the dub is")
+        self.statusBar().addPermanentWidget(self.speech_label)
         self.statusBar().addPermanentWidget(self.audio_label)
         self.statusBar().addPermanentWidget(self.frame_label)
         self.jobs.job_progressed.connect(
@@ -228,10 +231,37 @@ class MainWindow(QMainWindow):
         box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
         box.open()
 
+    def ask_relink(self, role: str, problem: str) -> Path | None:
+        """Ask where a moved or changed media file is now (None: give up)."""
+        QMessageBox.warning(self, APP_NAME, f"The {role} of this project: {problem}. Please locate it.")
+        path, _ = QFileDialog.getOpenFileName(self, f"Locate the {role}")
+        return Path(path) if path else None
+
+    def _load_relinking(self, folder: Path) -> Project:
+        """Load a project, asking for every moved media file (the relinked project is saved)."""
+        try:
+            return Project.load(folder)
+        except ProjectError:
+            project = Project.load(folder, check_media=False)   # damaged files raise again here
+        changed = False
+        for role, attr in (("target", "target"), ("dubber", "dubber"), ("dub audio", "dub_audio")):
+            ref = getattr(project, attr)
+            problem = ref.problem(project.folder) if ref is not None else None
+            if problem is None:
+                continue
+            new = self.ask_relink(role, problem)
+            if new is None:
+                raise ProjectError(f"project media problem: {role} {problem}")
+            project.relink(attr, new)
+            changed = True
+        if changed:
+            project.save()
+        return project
+
     def open_project(self, folder: Path, *, recover: bool | None = None) -> bool:
         """Open ``folder``; offers recovery when an autosave is newer than the last save."""
         try:
-            project = Project.load(folder)
+            project = self._load_relinking(Path(folder))
             if project.has_recovery() and (recover if recover is not None else self.ask_recover(project)):
                 project = Project.load(folder, recover=True)
                 self._recovered = True
@@ -281,6 +311,8 @@ class MainWindow(QMainWindow):
                                    parent=self)
         self.timeline.play_range_requested.connect(self.transport.play_range)
         self.audio_label.setText("audio: " + ("device" if self.transport.audio.available else "silent clock"))
+        note = session.project.extra.get("analysis", {}).get("speech_message", "")
+        self.speech_label.setText(f"speech: {note}" if note else "")
         self.curves = CurvesPanel(session, self.controller, self.model)
         self.inspector = InspectorPanel(self.controller)
         self.preflight = PreflightPanel()
@@ -459,6 +491,8 @@ class MainWindow(QMainWindow):
             if job.state == "failed":
                 self.report_error(job.error)
             if self.session is session:
+                note = session.project.extra.get("analysis", {}).get("speech_message", "")
+                self.speech_label.setText(f"speech: {note}" if note else "")
                 self.reload_audio()
                 self.preflight.update_from(session)
                 self.timeline.refresh_events()
