@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vdub_studio.core.errors import NoFaceError
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.render.interior_warp import (
@@ -67,11 +68,9 @@ def inner_lip_polygon(vertices_px: np.ndarray) -> np.ndarray:
     return v[list(INNER_LIPS), :2].copy()
 
 
-
 def _mouth_width_px(vertices_px: np.ndarray) -> float:
     a, b = MOUTH_CORNERS
     return float(np.linalg.norm(np.asarray(vertices_px, np.float64)[b, :2] - np.asarray(vertices_px, np.float64)[a, :2]))
-
 
 
 def teeth_score(frame: np.ndarray, vertices_px: np.ndarray) -> float:
@@ -99,19 +98,21 @@ def teeth_score(frame: np.ndarray, vertices_px: np.ndarray) -> float:
         raise ValueError(f"frame must be an (h, w, 3) image, got shape {f.shape}")
     poly = inner_lip_polygon(vertices_px)
     width = _mouth_width_px(vertices_px)
-    inside = polygon_mask(poly, f.shape[:2])
-    inside = cv2.erode(inside.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
-    if not inside.any() or width < 1.0:
+    box = polygon_box(poly, f.shape[1], f.shape[0], margin=int(0.4 * width) + 3)
+    if box is None or width < 1.0:
         return 0.0
-    ring = ring_mask(poly, f.shape[:2], max(int(round(0.15 * width)), 1), max(int(round(0.4 * width)), 2))
-    box = polygon_box(poly, f.shape[1], f.shape[0], margin=int(0.4 * width) + 2)
     x0, y0, x1, y1 = box
+    pc, shape = poly - [x0, y0], (y1 - y0, x1 - x0)
+    inside = cv2.erode(polygon_mask(pc, shape).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    if not inside.any():
+        return 0.0
+    ring = ring_mask(pc, shape, max(int(round(0.15 * width)), 1), max(int(round(0.4 * width)), 2))
     sub = f[y0:y1, x0:x1].astype(np.float32)
     lum = luma(sub)
-    ref = float(np.median(lum[ring[y0:y1, x0:x1]])) if ring.any() else float(lum.mean())
+    ref = float(np.median(lum[ring])) if ring.any() else float(lum.mean())
     mx, mn = sub.max(axis=2), sub.min(axis=2)
     chroma = (mx - mn) / np.maximum(mx, 1.0)
-    teeth = inside[y0:y1, x0:x1] & (lum > 0.9 * ref) & (chroma < 0.4)
+    teeth = inside & (lum > 0.9 * ref) & (chroma < 0.4)
     return float(teeth.sum()) / (width * width)
 
 
@@ -161,8 +162,6 @@ def best_teeth_frame(
     NoFaceError
         When the track has no valid frame.
     """
-    from vdub_studio.core.errors import NoFaceError
-
     progress = progress or null_progress()
     ok = track.valid & ~track.interpolated
     if not ok.any():
