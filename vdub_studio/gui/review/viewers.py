@@ -185,7 +185,8 @@ class ReviewView(QWidget):
         comp.badge.setVisible(bool(state))
         pts = None
         track = session_tracks(self.session)["target"]
-        if track is not None and frame < track.n_frames and track.valid[frame]:
+        wanted = self.show_landmarks or self.show_mesh or self.show_mask
+        if wanted and track is not None and frame < track.n_frames and track.valid[frame]:
             pts = np.asarray(track.landmarks[frame, :, :2], dtype=np.float64) + 0.5
         for name in ("target", "composite"):
             panel = self.panels[name]
