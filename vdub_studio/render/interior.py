@@ -49,7 +49,11 @@ retrieval of DESIGN.md 1.5 matches) did better still on the 512x512 clip,
 the tongue and as much of the teeth as that opening shows; two rigid
 billboards from one frame cannot follow how much of the teeth the lips hide,
 and on a GRID-sized mouth (40 px wide) they add little over a plain cavity.
-The proxies remain the mode for when no retrieved frame is at hand.
+The proxies remain the mode for when no retrieved frame is at hand; they are
+also the steadier one: frame to frame, the interior of the retrieved frames
+(picked per frame by inner-lip shape, without the retrieval's motion and
+jump terms) changed 1.07x (GRID) and 1.21x (512x512) as much as the true
+interior did, the proxies' 0.85x and 1.08x.
 
 Integration
 -----------
