@@ -74,6 +74,9 @@ def test_double_click_adds_and_keys_edit(qtbot, timeline):
     assert doc.event("a").kind is EventKind.LABIODENTAL
     qtbot.keyClick(view, Qt.Key.Key_V)
     assert doc.event("a").status is EventStatus.VERIFIED
+    qtbot.keyClick(view, Qt.Key.Key_V)
+    assert doc.event("a").status is EventStatus.EDITED
+    qtbot.keyClick(view, Qt.Key.Key_V)
     model.set_playhead(0.7)
     qtbot.keyClick(view, Qt.Key.Key_S)
     assert len(doc.events) == 4
@@ -81,7 +84,7 @@ def test_double_click_adds_and_keys_edit(qtbot, timeline):
     assert len(doc.events) == 3 and doc.event("a").end == pytest.approx(0.8)
     qtbot.keyClick(view, Qt.Key.Key_Delete)
     assert "a" not in [e.id for e in doc.events]
-    assert ctl.stack.count() == 6
+    assert ctl.stack.count() == 8
     while ctl.stack.canUndo():
         ctl.stack.undo()
     assert [e.id for e in doc.events] == ["a", "b"] and doc.event("a").kind is EventKind.BILABIAL

@@ -343,8 +343,9 @@ class TimelineView(QWidget):
                 self.event_merge_requested.emit(e.id, later[0].id)
         elif key == Qt.Key.Key_K and e:
             self.event_kind_requested.emit(e.id, _KINDS[(_KINDS.index(e.kind) + 1) % len(_KINDS)].value)
-        elif key == Qt.Key.Key_V and e:
-            self.event_status_requested.emit(e.id, EventStatus.VERIFIED.value)
+        elif key == Qt.Key.Key_V and e:  # toggles: a verified event goes back to "edited"
+            new = EventStatus.EDITED if e.status is EventStatus.VERIFIED else EventStatus.VERIFIED
+            self.event_status_requested.emit(e.id, new.value)
         elif key == Qt.Key.Key_P:
             a, b = self.model.selection
             if b > a:
