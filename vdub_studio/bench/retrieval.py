@@ -110,6 +110,30 @@ def _local_resolve_ms(P_T: np.ndarray, P_S: np.ndarray, exact, edits: int = 5) -
     return times
 
 
+def calibrate(targets, sources, f: int = 500, units=(10.0, 30.0, 50.0, 100.0, 300.0, 1000.0)) -> list[dict]:
+    """Repeat / advance / jump fractions of the optimum against the feature unit.
+
+    ``motion_unit`` is the target's median frame-to-frame motion in feature units;
+    the last row is the raw geometry in centimetres for comparison (the freeze trap).
+    """
+    from vdub_studio.synthesis.retrieval import mouth_features, solve_retrieval
+
+    T, S = build_sequence(targets, f), build_sequence(sources, f)
+    rows = []
+    for unit in units:
+        pca = mouth_features(T, motion_unit=unit)
+        r = solve_retrieval(pca.features, pca.project(S))
+        rows.append({"motion_unit": unit, "repeat_fraction": r.repeat_fraction,
+                     "advance_fraction": r.advance_fraction, "jump_fraction": r.jump_fraction,
+                     "distinct_frames": int(len(np.unique(r.indices)))})
+    pca = mouth_features(T)
+    raw = solve_retrieval(pca.features / pca.scale, pca.project(S) / pca.scale)
+    rows.append({"motion_unit": "raw cm", "repeat_fraction": raw.repeat_fraction,
+                 "advance_fraction": raw.advance_fraction, "jump_fraction": raw.jump_fraction,
+                 "distinct_frames": int(len(np.unique(raw.indices)))})
+    return rows
+
+
 def run(*, testdata: Path, progress: Progress | None = None, sizes=SIZES) -> dict:
     """Run the benchmark (see the module docstring); returns JSON-ready figures."""
     from vdub_studio.synthesis.retrieval import (
@@ -167,6 +191,7 @@ def run(*, testdata: Path, progress: Progress | None = None, sizes=SIZES) -> dic
             row["local_resolve_ms_max"] = float(np.max(ms))
         rows.append(row)
         sub.update(1.0, None)
+    result["calibration"] = calibrate(targets, sources)
     last = rows[-1]
     F = last["f"]
     result.update({

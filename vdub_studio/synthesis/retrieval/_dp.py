@@ -8,20 +8,20 @@ The energy is a chain, so Viterbi over ``t`` is exact. With
 where ``q_j = T_j + (S_{t-1} - S_t)`` and ``phi(d) = 1 - exp(-d)``. A *step kernel*
 computes the inner minimum (and its argmin) for every ``j``.
 
-Pruned step (``_step_numba`` and ``_step_numpy``), exact:
+Pruned steps, exact (``docs/retrieval.md`` has the full argument):
 
 * *Near band* ``|i - j| < K``: evaluated exactly (``2K - 1`` candidates).
 * *Far* ``|i - j| >= K``: the frame term lies in ``[w_f phi(K), w_f)``, so a far
-  candidate costs at least ``C(i) + w_f phi(K)``. Candidates are visited in
-  increasing ``C(i)``; the scan stops at the first ``i`` with
-  ``C(i) + w_f phi(K) >= best_j``, as no later one can win.
-* Each far candidate that survives that test is bounded again with the triangle
-  inequality ``||T_i - q_j|| >= | ||T_i - T_j|| - ||S_{t-1} - S_t|| |`` on the
-  precomputed pairwise target distances, and its feature distance is computed
-  only when that bound does not already exceed ``best_j``.
+  candidate costs at least ``C(i) + w_m ||T_i - q_j|| + w_f phi(K)``.
+* ``_step_numba`` (compiled): branch and bound over a static ball tree of the
+  target features with per-node ``min C`` and ``min(C(i) - w_m ||T_i - centre||)``
+  (a cone bound), queries in tree order, warm-started from recent winners.
+* ``_step_numpy`` (fallback): far candidates in blocks of increasing ``C(i)``;
+  a ``j`` stops once ``C(i) + w_f phi(K)`` reaches its best.
+* :class:`DenseStep`: all ``n^2`` transitions (reference and baseline).
 
-None of these bounds drops a candidate that could be strictly better, so the
-result equals dense dynamic programming (up to ties).
+No bound drops a candidate that could be strictly better, so the result equals
+dense dynamic programming (up to ties).
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ from vdub_studio.core.errors import VdubError
 MOTION_UNIT = 100.0
 
 #: Typical (RMS) spread of talking-mouth geometry over its median frame-to-frame motion.
-SPREAD_RATIO = 6.0
+SPREAD_RATIO = 4.5
 
 #: Lip contour landmarks of the 468-point face mesh (outer and inner lip lines).
 LIP_LANDMARKS: tuple[int, ...] = (
@@ -147,18 +147,24 @@ def _flatten(geometry, name: str) -> np.ndarray:
     return X
 
 
-def unit_scale(Z: np.ndarray) -> float:
+def unit_scale(Z: np.ndarray, motion_unit: float = MOTION_UNIT) -> float:
     """The scale that puts PCA coordinates ``Z`` (input units) into retrieval units."""
     spread = float(np.sqrt(np.sum(np.var(Z, axis=0)))) if Z.shape[0] else 0.0
     motion = float(np.median(np.linalg.norm(np.diff(Z, axis=0), axis=1))) if Z.shape[0] > 1 else 0.0
     if motion > 0.01 * spread and motion > 0.0:
-        return MOTION_UNIT / motion
+        return motion_unit / motion
     if spread > 0.0:
-        return SPREAD_RATIO * MOTION_UNIT / spread
+        return SPREAD_RATIO * motion_unit / spread
     return 1.0
 
 
-def mouth_features(canonical_mouth, *, variance: float = 0.99, basis: MouthPCA | None = None) -> MouthPCA:
+def mouth_features(
+    canonical_mouth,
+    *,
+    variance: float = 0.99,
+    basis: MouthPCA | None = None,
+    motion_unit: float = MOTION_UNIT,
+) -> MouthPCA:
     """Fit the PCA of the target's mouth geometry (or reuse one) and compute features.
 
     Parameters
@@ -171,7 +177,10 @@ def mouth_features(canonical_mouth, *, variance: float = 0.99, basis: MouthPCA |
         this fraction (the paper's 99 %).
     basis : MouthPCA, optional
         Reuse this basis, mean and unit (to project the synthesised geometry
-        like the target's); ``variance`` is then ignored.
+        like the target's); ``variance`` and ``motion_unit`` are then ignored.
+    motion_unit : float
+        The target's median frame-to-frame motion in feature units (module
+        docstring); change it only to study the calibration.
 
     Returns
     -------
@@ -198,6 +207,8 @@ def mouth_features(canonical_mouth, *, variance: float = 0.99, basis: MouthPCA |
         return MouthPCA(basis.mean, basis.components, basis.explained, basis.scale, basis.project(X))
     if not (0.0 < variance <= 1.0):
         raise VdubError(f"PCA variance fraction must lie in (0, 1], got {variance}.")
+    if not (np.isfinite(motion_unit) and motion_unit > 0):
+        raise VdubError(f"retrieval motion unit must be positive, got {motion_unit}.")
     mean = X.mean(axis=0)
     Xc = X - mean
     _, sv, Vt = np.linalg.svd(Xc, full_matrices=False)
@@ -212,5 +223,5 @@ def mouth_features(canonical_mouth, *, variance: float = 0.99, basis: MouthPCA |
         k = min(k, len(frac))
     comps = Vt[:k]
     Z = Xc @ comps.T
-    s = unit_scale(Z)
+    s = unit_scale(Z, motion_unit)
     return MouthPCA(mean=mean, components=comps, explained=frac[:k], scale=s, features=s * Z)
