@@ -404,6 +404,7 @@ class MainWindow(QMainWindow):
         audio, rate = session_audio(self.session)
         self.timeline.set_audio(audio, rate, max_hz=self.settings.spectrogram_max_hz)
         self.timeline._request_spectrogram()
+        self.transport.pause()
         self.transport.audio = type(self.transport.audio)(audio, rate, enabled=self.settings.audio_enabled)
         words, phones = session_alignment(self.session)
         if words or phones:

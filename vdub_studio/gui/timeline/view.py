@@ -155,6 +155,10 @@ class TimelineView(QWidget):
     # ---------------------------------------------------------------- data
     def set_audio(self, audio: np.ndarray | None, rate: int, *, max_hz: float = 5000.0) -> None:
         """Show a mono waveform (float samples) and prepare its spectrogram."""
+        old = getattr(self, "spectrogram", None)
+        if old is not None:  # a late result of the old audio must not paint over the new one
+            old.spectrogram_ready.disconnect(self._show_spectrogram)
+            old.latest += 1
         if audio is None or len(audio) == 0:
             self.wave_item.setData([], [])
             self.spectrogram = None
