@@ -16,9 +16,8 @@ Pruned steps, exact (``docs/retrieval.md`` has the full argument):
 * ``_step_numba`` (compiled): branch and bound over a static ball tree of the
   target features with per-node ``min C`` and ``min(C(i) - w_m ||T_i - centre||)``
   (a cone bound), queries in tree order, warm-started from recent winners.
-* ``_step_numpy`` (fallback): far candidates in blocks of increasing ``C(i)``;
-  a ``j`` stops once ``C(i) + w_f phi(K)`` reaches its best.
-* :class:`DenseStep`: all ``n^2`` transitions (reference and baseline).
+* :class:`DenseStep`: all ``n^2`` transitions (reference, baseline, and the
+  fallback without numba: pruning without compiled loops lost to it on real data).
 
 No bound drops a candidate that could be strictly better, so the result equals
 dense dynamic programming (up to ties).
@@ -34,7 +33,7 @@ import numpy as np
 
 from vdub_studio.core.progress import Progress
 
-try:  # numba compiles the pruned step; NumPy runs it (slower) when numba is absent.
+try:  # numba compiles the pruned step; without it the dense NumPy step runs.
     if os.environ.get("VDUB_NO_NUMBA"):
         raise ImportError("numba disabled by VDUB_NO_NUMBA")
     import numba as _numba
@@ -95,44 +94,6 @@ def transition_to(T, j0: int, D, w_m: float, w_f: float, phi) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- step kernels
-def _step_numpy(T, D, normD, M, C, phi, w_m, w_f, K):
-    """Pruned step in NumPy: near band, then far candidates in blocks of rising ``C``."""
-    n = T.shape[0]
-    best = np.full(n, np.inf)
-    arg = np.zeros(n, dtype=np.int64)
-    jj = np.arange(n)
-    for delta in range(-(K - 1), K):
-        j = jj[max(0, -delta): min(n, n - delta)]
-        i = j + delta
-        v = C[i] + w_f * phi[abs(delta)] + w_m * np.linalg.norm(T[i] - T[j] - D, axis=1)
-        better = v < best[j]
-        best[j[better]] = v[better]
-        arg[j[better]] = i[better]
-    order = np.argsort(C, kind="stable")
-    thr = w_f * phi[K]
-    active = jj
-    pos, block = 0, 32
-    while pos < n:
-        blk = order[pos: pos + block]
-        active = active[C[blk[0]] + thr < best[active]]
-        if active.size == 0:
-            break
-        q = T[active] + D
-        diff = T[blk][:, None, :] - q[None, :, :]
-        v = np.sqrt(np.einsum("abk,abk->ab", diff, diff))
-        v *= w_m
-        v += C[blk][:, None]
-        v += w_f * phi[np.abs(blk[:, None] - active[None, :])]
-        r = np.argmin(v, axis=0)
-        vmin = v[r, np.arange(active.size)]
-        better = vmin < best[active]
-        best[active[better]] = vmin[better]
-        arg[active[better]] = blk[r[better]]
-        pos += block
-        block = min(block * 2, 512)
-    return best, arg
-
-
 class BallTree:
     """A static ball tree over the target features (nodes in pre-order, arrays only).
 
@@ -417,13 +378,13 @@ class DenseStep:
         return V[arg, np.arange(T.shape[0])], arg
 
 
-def get_step(backend: str):
-    """The step kernel for ``backend`` in {"numba", "numpy"}."""
+def get_step(backend: str, T: np.ndarray):
+    """The step kernel for ``backend``: "numba" (pruned, compiled) or "numpy" (dense)."""
     if backend == "numba":
         if not HAVE_NUMBA:
             raise ImportError("numba is not installed")
         return _step_numba
-    return _step_numpy
+    return DenseStep(T, phi_table(T.shape[0]))
 
 
 # --------------------------------------------------------------------------- driver

@@ -55,8 +55,8 @@ def solve_retrieval(
         Weights of the feature, motion and frame-distance terms (the paper's
         1, 10, 1000 by default).
     backend : {"auto", "numba", "numpy"}
-        Compiled step (numba, when installed) or the vectorised NumPy one.
-        Both are exact; "auto" prefers numba.
+        The pruned step compiled with numba (when installed), or the dense
+        vectorised NumPy step (exact too, but O(f n^2)); "auto" prefers numba.
     progress : Progress, optional
         Reports per frame and raises ``Cancelled`` when cancelled.
 
@@ -80,8 +80,8 @@ def solve_retrieval(
     """
     T, S = check_features(P_T, P_S)
     w = check_weights(w_b, w_m, w_f)
-    step = _dp.get_step(_backend(backend))
     start = time.perf_counter()
+    step = _dp.get_step(_backend(backend), T)
     idx, _ = _dp.viterbi(T, S, w, step, t0=0, t1=S.shape[0], before=None, after=None,
                          progress=progress or null_progress())
     return make_result(T, S, idx, w, seconds=time.perf_counter() - start, method="exact",
@@ -194,7 +194,7 @@ def resolve_window(
     if dense:
         step = _dp.DenseStep(T, _dp.phi_table(T.shape[0]))
     else:
-        step = _dp.get_step(_backend(backend))
+        step = _dp.get_step(_backend(backend), T)
     win, _ = _dp.viterbi(T, S, w, step, t0=a, t1=b, before=before, after=after,
                          progress=progress or null_progress())
     idx = previous.indices.copy()
