@@ -135,3 +135,15 @@ def test_spectrogram_stale_results_are_dropped(qtbot, session):
     assert got[0].t0 == pytest.approx(1.0)
     r = compute_spectrogram(session.dub_audio_samples, session.dub_rate, 0.0, 1.0)
     assert r.db.ndim == 2 and r.db.shape[0] > 100
+
+
+def test_drag_on_the_waveform_selects_a_span(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    g, plot = view.graphics, view.plots["waveform"]
+    window = model.window
+    drag(g, view_point(g, plot, 1.0, 0.0), view_point(g, plot, 1.5, 0.0))
+    a, b = model.selection
+    assert a == pytest.approx(1.0, abs=0.02) and b == pytest.approx(1.5, abs=0.02)
+    assert model.window == window                       # selecting does not pan
+    assert view.selection_region.getRegion() == pytest.approx((a, b))
+    assert ctl.stack.count() == 0                       # and is no edit

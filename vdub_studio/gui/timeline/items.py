@@ -32,10 +32,23 @@ class TierViewBox(pg.ViewBox):
 
     clicked = Signal(float)
     double_clicked = Signal(float)
+    span_dragged = Signal(float, float)   #: (anchor, current) while selecting
 
-    def __init__(self, **kw) -> None:
+    def __init__(self, *, select_by_drag: bool = False, **kw) -> None:
         super().__init__(enableMenu=False, **kw)
         self.setMouseEnabled(x=True, y=False)
+        self.select_by_drag = select_by_drag
+        self._anchor = 0.0
+
+    def mouseDragEvent(self, ev, axis=None) -> None:
+        """On the audio tiers a left drag selects a span (Praat); elsewhere it pans."""
+        if not self.select_by_drag or ev.button() != Qt.MouseButton.LeftButton:
+            return super().mouseDragEvent(ev, axis)
+        ev.accept()
+        x = self.mapSceneToView(ev.scenePos()).x()
+        if ev.isStart():
+            self._anchor = self.mapSceneToView(ev.buttonDownScenePos()).x()
+        self.span_dragged.emit(float(self._anchor), float(x))
 
     def wheelEvent(self, ev, axis=None) -> None:
         """Wheel zooms (pyqtgraph's own); Shift+wheel scrolls along time instead."""

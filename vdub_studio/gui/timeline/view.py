@@ -83,7 +83,8 @@ class TimelineView(QWidget):
         self.plots: dict[str, pg.PlotItem] = {}
         for row, (name, height) in enumerate((("waveform", 70), ("spectrogram", 90), ("words", 32),
                                               ("phones", 32), ("events", 56))):
-            vb = TierViewBox()
+            vb = TierViewBox(select_by_drag=name in ("waveform", "spectrogram"))
+            vb.span_dragged.connect(lambda a, b: self.model.set_selection(a, b))
             self.graphics.addLabel(name, row=row, col=0, color="#bbb", size="8pt")
             plot = self.graphics.addPlot(row=row, col=1, viewBox=vb)
             plot.setPreferredHeight(height)
