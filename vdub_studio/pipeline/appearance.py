@@ -122,6 +122,7 @@ class ShotRenderer:
         self._reader = VideoReader(project.target_path())
         self._lock = threading.Lock()
         self._details: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._teeth = None
 
     @property
     def strength(self) -> float:
@@ -213,6 +214,49 @@ class ShotRenderer:
             wsum += w
         return None if acc is None else (acc / wsum).astype(np.float32)
 
+    def teeth(self):
+        """The teeth proxies of the shot, from the frame that shows the teeth best (built on first use).
+
+        The editor may choose that frame (``project.extra["teeth_frame"]``).
+        """
+        from vdub_studio.render.interior_teeth import best_teeth_frame, build_teeth_model
+
+        with self._lock:
+            if self._teeth is None:
+                k = self.project.extra.get("teeth_frame")
+                if k is None:
+                    k = best_teeth_frame(self.track, self._reader)
+                self._teeth = build_teeth_model(self.track, self._reader.frame(int(k)), int(k))
+            return self._teeth
+
+    def interior(self, t: int, synth_px: np.ndarray, synth_canonical: np.ndarray):
+        """The ``interior`` fill of frame ``t`` for :func:`~vdub_studio.render.mouth.render_mouth`.
+
+        Mode ``retrieved`` (the default) warps the inner mouth of the retrieved
+        frame ``i(t)`` into the synthesised opening; ``proxies`` draws the teeth
+        billboards and the cavity.
+        """
+        from vdub_studio.render.interior import interior_fill
+        from vdub_studio.render.interior_teeth import inner_lip_polygon
+        from vdub_studio.synthesis.lips import inner_lip_gap
+
+        tr = self.track
+        mode = self.project.params.interior_mode
+        opening = float(inner_lip_gap(synth_canonical))
+        poly = inner_lip_polygon(synth_px)
+        if mode == "proxies":
+            return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="proxies", teeth=self.teeth(),
+                                 synth_canonical=synth_canonical, rotation=tr.rotation[t], scale=float(tr.scale[t]),
+                                 translation=tr.translation[t])
+        j = int(self.motion.retrieval.indices[t])
+        if not tr.valid[j]:
+            j = t
+        with self._lock:
+            rgb_j = self._reader.frame(j)
+        return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="retrieved", retrieved_frame=rgb_j,
+                             retrieved_inner_lip_px=inner_lip_polygon(tr.landmarks[j]),
+                             retrieved_opening=float(inner_lip_gap(tr.canonical[j])))
+
     # --------------------------------------------------------------- frame
     def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:
         """Frame ``t`` with the synthesised mouth (the original where nothing changes)."""
@@ -226,10 +270,11 @@ class ShotRenderer:
             return RenderedFrame(rgb, None)
         tr = self.track
         tris = self.appearance.texture_space.triangles
+        sv = project(x, tr.rotation[t], tr.scale[t], tr.translation[t])
         out = render_mouth(
             rgb,
             original_vertices_px=tr.landmarks[t, :len(x)],
-            synth_vertices_px=project(x, tr.rotation[t], tr.scale[t], tr.translation[t]),
+            synth_vertices_px=sv,
             synth_normals=camera_normals(x, tris, tr.rotation[t]),
             texture_space=self.appearance.texture_space,
             albedo=self.appearance.albedo,
@@ -238,5 +283,6 @@ class ShotRenderer:
             detail=self.detail(t),
             feather_px=float(self.project.params.feather_radius),
             strength=self.strength,
+            interior=self.interior(t, sv, x),
         )
         return RenderedFrame(out.frame, out.change_region)
