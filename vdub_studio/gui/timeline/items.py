@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import pyqtgraph as pg
-from PySide6.QtCore import QObject, QPointF, QRectF, Qt, Signal
+from PySide6.QtCore import QObject, QRectF, Qt, Signal
 from PySide6.QtGui import QBrush, QColor, QPainter, QPen
 
 from vdub_studio.core.events import EventKind, EventStatus, LipEvent
@@ -178,7 +178,3 @@ class EventItem(IntervalItem):
         else:
             ev.ignore()
 
-
-def point(x: float, y: float) -> QPointF:
-    """A QPointF (for tests and items)."""
-    return QPointF(x, y)
