@@ -242,3 +242,17 @@ def test_cancel_stops_the_solver():
     seen = []
     solve_retrieval(T, S, progress=Progress(lambda frac, msg: seen.append(frac)))
     assert seen and seen[-1] == 1.0 and seen == sorted(seen)
+
+
+@pytest.mark.skipif(not _dp.HAVE_NUMBA, reason="the threaded step is the compiled one")
+def test_threaded_step_is_exact_and_leaves_no_thread(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(_dp, "THREADS", 2)
+    rng = np.random.default_rng(21)
+    T = _walk(rng, 700, 6, 40.0)
+    S = _walk(rng, 25, 6, 40.0)
+    before = set(threading.enumerate())
+    exact = solve_retrieval(T, S)
+    assert [t for t in threading.enumerate() if t not in before and t.is_alive()] == []
+    assert exact.energy == pytest.approx(solve_dense(T, S).energy, rel=1e-9)

@@ -13,7 +13,7 @@ Pruned steps, exact (``docs/retrieval.md`` has the full argument):
 * *Near band* ``|i - j| < K``: evaluated exactly (``2K - 1`` candidates).
 * *Far* ``|i - j| >= K``: the frame term lies in ``[w_f phi(K), w_f)``, so a far
   candidate costs at least ``C(i) + w_m ||T_i - q_j|| + w_f phi(K)``.
-* ``_step_numba`` (compiled): branch and bound over a static ball tree of the
+* :class:`TreeStep` (compiled): branch and bound over a static ball tree of the
   target features with per-node ``min C`` and ``min(C(i) - w_m ||T_i - centre||)``
   (a cone bound), queries in tree order, warm-started from recent winners.
 * :class:`DenseStep`: all ``n^2`` transitions (reference, baseline, and the
@@ -315,42 +315,51 @@ if HAVE_NUMBA:
                     head = (head + 1) % ring.shape[0]
 
 
-_POOL = None
-
-
-def _pool():
-    global _POOL
-    if _POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="vdub-retrieval")
-    return _POOL
-
-
 #: Threads of the compiled step (the kernel releases the GIL); 1 disables threading.
 THREADS = min(2, os.cpu_count() or 1)
 
 
-def _step_numba(T, D, normD, M, C, phi, w_m, w_f, K):
-    n = T.shape[0]
-    tr = cached_tree(T)
-    V = tr.start.shape[0]
-    nmin = np.empty(V)
-    g = np.empty(V)
-    _node_bounds(C, float(w_m), tr.perm, tr.start, tr.end, tr.pdist, tr.tol, nmin, g)
-    Cp = C[tr.perm]
-    best = np.empty(n)
-    arg = np.empty(n, dtype=np.int64)
-    args = (T, tr.Tp, D, C, Cp, phi, float(w_m), float(w_f), int(K), tr.perm, tr.start, tr.end,
-            tr.left, tr.right, tr.centre, tr.radius, tr.pdist, nmin, g, tr.tol)
-    if THREADS > 1 and n >= 512:
-        mid = n // 2
-        fut = _pool().submit(_step_tree_impl, *args, mid, n, best, arg)
-        _step_tree_impl(*args, 0, mid, best, arg)
-        fut.result()
-    else:
-        _step_tree_impl(*args, 0, n, best, arg)
-    return best, arg
+class TreeStep:
+    """The pruned, compiled step; splits each frame's queries over :data:`THREADS` threads.
+
+    The worker thread lives only as long as one solve: :func:`viterbi` calls
+    :meth:`close`, so no thread outlives a stage.
+    """
+
+    def __init__(self, T: np.ndarray):
+        self.tree = cached_tree(T)
+        self._pool = None
+
+    def close(self) -> None:
+        """Stop the worker thread, if one was started."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def __call__(self, T, D, normD, M, C, phi, w_m, w_f, K):
+        n = T.shape[0]
+        tr = self.tree
+        V = tr.start.shape[0]
+        nmin = np.empty(V)
+        g = np.empty(V)
+        _node_bounds(C, float(w_m), tr.perm, tr.start, tr.end, tr.pdist, tr.tol, nmin, g)
+        Cp = C[tr.perm]
+        best = np.empty(n)
+        arg = np.empty(n, dtype=np.int64)
+        args = (T, tr.Tp, D, C, Cp, phi, float(w_m), float(w_f), int(K), tr.perm, tr.start,
+                tr.end, tr.left, tr.right, tr.centre, tr.radius, tr.pdist, nmin, g, tr.tol)
+        if THREADS > 1 and n >= 512:
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vdub-retrieval")
+            mid = n // 2
+            fut = self._pool.submit(_step_tree_impl, *args, mid, n, best, arg)
+            _step_tree_impl(*args, 0, mid, best, arg)
+            fut.result()
+        else:
+            _step_tree_impl(*args, 0, n, best, arg)
+        return best, arg
 
 
 class DenseStep:
@@ -383,7 +392,7 @@ def get_step(backend: str, T: np.ndarray):
     if backend == "numba":
         if not HAVE_NUMBA:
             raise ImportError("numba is not installed")
-        return _step_numba
+        return TreeStep(T)
     return DenseStep(T, phi_table(T.shape[0]))
 
 
@@ -424,14 +433,19 @@ def viterbi(T, S, w, step, *, t0: int, t1: int, before: int | None, after: int |
     if before is not None:
         C = C + transition_from(T, before, S[t0 - 1] - S[t0], w_m, w_f, phi)
     every = max(1, L // 50)
-    for s in range(1, L):
-        t = t0 + s
-        D = S[t - 1] - S[t]
-        best, arg = step(T, D, float(np.linalg.norm(D)), None, C, phi, w_m, w_f, K)
-        bp[s] = arg
-        C = best + w_b * np.linalg.norm(T - S[t], axis=1)
-        if s % every == 0:
-            progress.update(s, L, "retrieving target frames")
+    try:
+        for s in range(1, L):
+            t = t0 + s
+            D = S[t - 1] - S[t]
+            best, arg = step(T, D, float(np.linalg.norm(D)), None, C, phi, w_m, w_f, K)
+            bp[s] = arg
+            C = best + w_b * np.linalg.norm(T - S[t], axis=1)
+            if s % every == 0:
+                progress.update(s, L, "retrieving target frames")
+    finally:
+        close = getattr(step, "close", None)
+        if close is not None:
+            close()
     if after is not None:
         C = C + transition_to(T, after, S[t1 - 1] - S[t1], w_m, w_f, phi)
     j = int(np.argmin(C))
