@@ -384,23 +384,29 @@ def render_mouth(
     # Gouraud shading: SH irradiance is smooth, so per-vertex shading interpolates well
     vertex_shading = sh_basis(sn) @ np.asarray(sh, np.float32)
     attrs = np.concatenate([ts.texel_coords, vertex_shading, wt[:, None]], axis=1)
-    r = rasterise(sv - off, mouth_tris, width=rw, height=rh, attributes=attrs)
+    # rasterise only the face's box (the ROI also holds the jaw warp's reach)
+    fx0, fy0 = face_box[0] - x0, face_box[1] - y0
+    fw, fh = face_box[2] - face_box[0], face_box[3] - face_box[1]
+    r = rasterise(sv - np.array([face_box[0], face_box[1], 0.0], np.float32), mouth_tris, width=fw, height=fh,
+                  attributes=attrs)
     rendered = np.zeros((rh, rw, 3), np.float32)
     alpha = np.zeros((rh, rw), np.float32)
     if r.mask.any():
         bx0, by0, bx1, by1 = r.bbox
-        box = np.s_[by0:by1, bx0:bx1]
-        a = r.attributes[box]
+        a = r.attributes[by0:by1, bx0:bx1]
         tex = alb if detail is None else alb * np.asarray(detail, np.float32)
         colour = cv2.remap(tex, np.ascontiguousarray(a[..., 0]), np.ascontiguousarray(a[..., 1]),
                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        rendered[box] = np.clip(colour * a[..., 2:5], 0.0, 1.0)
-        inside = r.mask & (r.attributes[..., 5] >= 0.5)
+        rendered[fy0 + by0:fy0 + by1, fx0 + bx0:fx0 + bx1] = np.clip(colour * a[..., 2:5], 0.0, 1.0)
+        covered = np.zeros((rh, rw), bool)
+        covered[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask
+        inside = np.zeros((rh, rw), bool)
+        inside[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask & (r.attributes[..., 5] >= 0.5)
         # the mouth opening: the (warped) original where the original mouth was open
         # too, a dark cavity where the new mouth opens wider (no ghost of the old lips)
         hole = np.zeros_like(inside)
         if interior != "none":
-            hole = _polygon_mask(sv[list(INNER_LIPS), :2] - off[:2], rw, rh) & ~r.mask
+            hole = _polygon_mask(sv[list(INNER_LIPS), :2] - off[:2], rw, rh) & ~covered
         if hole.any():
             rendered[hole] = background[hole].astype(np.float32) * (1.0 / 255.0)
             if interior == "auto":
