@@ -107,21 +107,14 @@ def motion_alignment(motion, project=None) -> tuple[list, list]:
 
     The renderer's motion is rebuilt without speech detection, so its
     alignment is None; the analysis left the alignment in the stage cache,
-    which is read then (only when the analysis reports that speech ran, so
-    this never starts a GIL-heavy alignment in the GUI process).
+    which is read then (never computed here, so no GIL-heavy alignment runs
+    in the GUI process).
     """
     al = getattr(motion, "alignment", None)
     if al is None and project is not None:
-        ran = project.extra.get("analysis", {}).get("speech_source") not in (None, "none")
-        if ran:
-            try:
-                from vdub_studio.core.progress import null_progress
-                from vdub_studio.pipeline.cache import StageCache
-                from vdub_studio.pipeline.motion import _alignment
+        from vdub_studio.pipeline.motion import cached_alignment
 
-                al = _alignment(StageCache(project.cache_dir), project, null_progress())
-            except Exception:  # the cache layout changed: leave the tiers empty
-                al = None
+        al = cached_alignment(project)
     if al is None:
         return [], []
     off = float(getattr(motion, "offset_s", 0.0))

@@ -117,30 +117,46 @@ def _audio_offset(project: Project, target_info, progress: Progress) -> tuple[fl
     return float(est.seconds), True, float(est.confidence)
 
 
-def _alignment(cache: StageCache, project: Project, progress: Progress):
+def _alignment_file(project: Project):
+    ref = project.dub_audio or project.dubber
+    key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256], params={"script": project.script or ""})
+    return StageCache(project.cache_dir).folder / f"{key}.json"
+
+
+def cached_alignment(project: Project):
+    """The stored alignment of the project's dubbed audio (on the dub's clock), or None; never computes."""
+    import json
+
+    from vdub_studio.speech.align import Segment, SpeechAlignment
+
+    path = _alignment_file(project)
+    if not path.is_file():
+        return None
+    try:
+        d = json.loads(path.read_text())
+        return SpeechAlignment(
+            words=tuple(Segment(*w) for w in d["words"]), phones=tuple(Segment(*p) for p in d["phones"]),
+            source=d["source"], reliable=d["reliable"], unknown_words=tuple(map(tuple, d["unknown_words"])),
+            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        path.unlink(missing_ok=True)
+        return None
+
+
+def _alignment(cache: StageCache, project: Project, progress: Progress | None):
     """Speech alignment of the dubbed audio, cached by audio content and script."""
     import json
 
+    from vdub_studio.core.atomic import atomic_write_text
     from vdub_studio.media import read_audio
-    from vdub_studio.speech.align import Segment, SpeechAlignment, align_speech
+    from vdub_studio.speech.align import align_speech
 
-    ref = project.dub_audio or project.dubber
-    key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256], params={"script": project.script or ""})
-    path = cache.folder / f"{key}.json"
-    if path.is_file():
-        try:
-            d = json.loads(path.read_text())
-            return SpeechAlignment(
-                words=tuple(Segment(*w) for w in d["words"]), phones=tuple(Segment(*p) for p in d["phones"]),
-                source=d["source"], reliable=d["reliable"], unknown_words=tuple(map(tuple, d["unknown_words"])),
-                duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]))
-        except (OSError, ValueError, KeyError, TypeError):
-            path.unlink(missing_ok=True)
+    hit = cached_alignment(project)
+    if hit is not None:
+        return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     al = align_speech(samples, rate, script=project.script, progress=progress)
-    from vdub_studio.core.atomic import atomic_write_text
-
-    atomic_write_text(path, json.dumps({
+    atomic_write_text(_alignment_file(project), json.dumps({
         "words": [[s.start, s.end, s.label] for s in al.words],
         "phones": [[s.start, s.end, s.label] for s in al.phones],
         "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
@@ -220,7 +236,7 @@ def summary(motion: MotionResult) -> dict:
     for e in motion.events:
         counts[e.kind.value] = counts.get(e.kind.value, 0) + 1
     enf = motion.enforcement
-    inside = np.asarray(enf.enforced, dtype=bool)
+    inside = np.asarray(enf.enforced, dtype=bool) & np.array([k == "bilabial" for k in enf.kind], dtype=bool)
     r = motion.retrieval
     idx = np.asarray(r.indices)
     return {
@@ -234,7 +250,8 @@ def summary(motion: MotionResult) -> dict:
         "speech_source": getattr(motion.alignment, "source", "none"),
         "speech_message": motion.speech_message,
         "events_by_kind": counts,
-        "enforced_frames": int(inside.sum()),
+        "enforced_frames": int(np.asarray(enf.enforced, dtype=bool).sum()),
+        "closure_frames": int(inside.sum()),
         "max_gap_in_closures": round(float(np.max(np.asarray(enf.gap)[inside], initial=0.0)), 4),
         "retrieval_energy": round(float(r.energy), 3),
         "retrieval_certificate": r.certificate,

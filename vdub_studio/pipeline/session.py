@@ -153,6 +153,16 @@ class Session:
         return changed
 
     @property
+    def alignment(self):
+        """Words and phones of the dubbed audio on the dub's own clock (None before the analysis).
+
+        Shift them by :meth:`dubber_offset` to place them on the target timeline.
+        """
+        from vdub_studio.pipeline.motion import cached_alignment
+
+        return cached_alignment(self.project)
+
+    @property
     def motion(self):
         """The current motion result (None before the analysis)."""
         r = self.renderer()
