@@ -117,16 +117,34 @@ class Session:
 
     # ------------------------------------------------------------ edits
     def apply(self, command: Command) -> FrameRange:
-        """Do ``command`` on the project, update the motion where it changed, drop those previews."""
-        before = self.project.params
-        changed = command.do(self.document)
-        return self._after_edit(before, changed)
+        """Do ``command`` on the project, update the motion where it changed, drop those previews.
+
+        The same as :meth:`edit` followed by :meth:`refresh`.
+        """
+        return self.refresh(*self.edit(command))
 
     def revert(self, command: Command) -> FrameRange:
         """Undo ``command``, update the motion where it changed, drop those previews."""
+        return self.refresh(*self.edit(command, undo=True))
+
+    def edit(self, command: Command, *, undo: bool = False):
+        """Change the project only (fast: safe on the GUI thread); return what :meth:`refresh` needs.
+
+        Returns
+        -------
+        (params_before, changed) : (MethodParams, FrameRange)
+        """
         before = self.project.params
-        changed = command.undo(self.document)
-        return self._after_edit(before, changed)
+        changed = command.undo(self.document) if undo else command.do(self.document)
+        return before, changed
+
+    def refresh(self, params_before, changed: FrameRange) -> FrameRange:
+        """Bring the motion up to date after :meth:`edit` (slow part: run it off the GUI thread).
+
+        Returns the frames whose result may differ, the edit's own frames widened
+        by the retrieval window and the detail smoothing.
+        """
+        return self._after_edit(params_before, changed)
 
     #: Parameters whose change needs the whole motion recomputed (not a local update).
     GLOBAL_PARAMS = ("dubber_offset_s", "length_policy", "w_b", "w_m", "w_f", "closure_window")
