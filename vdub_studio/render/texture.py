@@ -179,6 +179,18 @@ def facing_triangles(vertices_px: np.ndarray, triangles: np.ndarray) -> np.ndarr
     return area2 * front > 0
 
 
+def _depth_slope(v: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Per-triangle magnitude of the screen-space depth gradient (depth units per pixel)."""
+    p = np.asarray(v, dtype=np.float64)
+    a, b, c = p[triangles[:, 0]], p[triangles[:, 1]], p[triangles[:, 2]]
+    e1, e2 = b - a, c - a
+    det = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+    safe = np.where(np.abs(det) > 1e-9, det, np.inf)
+    gx = (e1[:, 2] * e2[:, 1] - e2[:, 2] * e1[:, 1]) / safe
+    gy = (e2[:, 2] * e1[:, 0] - e1[:, 2] * e2[:, 0]) / safe
+    return np.minimum(np.hypot(gx, gy), 1e3)
+
+
 def _check_frame(frame: np.ndarray) -> np.ndarray:
     f = np.asarray(frame)
     if f.ndim not in (2, 3) or f.shape[0] < 1 or f.shape[1] < 1:
@@ -208,7 +220,8 @@ def unwrap(
         The same projected mesh rasterised into the frame; when given, texels
         hidden behind nearer parts of the mesh are marked invalid.
     depth_tolerance : float, default 2.0
-        Depth slack (pixel units) of that visibility test.
+        Depth slack (pixel units) of that visibility test, to which the depth
+        change of the texel's triangle over 0.75 px is added.
 
     Returns
     -------
@@ -254,7 +267,10 @@ def unwrap(
         tz = z[c[0]] * wt[0] + z[c[1]] * wt[1] + z[c[2]] * wt[2]
         col = np.clip(np.rint(tx), 0, w - 1).astype(np.int64)
         row = np.clip(np.rint(ty), 0, h - 1).astype(np.int64)
-        ok &= tz <= raster.depth[row, col] + depth_tolerance
+        # the depth buffer is read at the nearest pixel centre, up to 0.71 px away:
+        # on steep triangles allow for the depth change over that distance
+        slack = depth_tolerance + 0.75 * _depth_slope(v, ts.triangles)[tri]
+        ok &= tz <= raster.depth[row, col] + slack
     valid = np.zeros(n, dtype=bool)
     valid[ts.texel_index] = ok
     valid = valid.reshape(shape)
