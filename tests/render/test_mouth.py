@@ -83,6 +83,11 @@ def test_render_mouth_rejects_bad_input(scene):
         render_mouth(scene["frame"], original_vertices_px=scene["v_px"], synth_vertices_px=scene["v_px"],
                      synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
                      sh=scene["res"].sh, mouth_weight=np.ones(3))
+    with pytest.raises(ValueError, match="nothing to render"):
+        render_mouth(
+            scene["frame"], original_vertices_px=scene["v_px"], synth_vertices_px=scene["v_px"],
+            synth_normals=scene["normals"], texture_space=scene["ts"], albedo=scene["res"].albedo,
+            sh=scene["res"].sh, mouth_weight=np.full(len(scene["uv"]), 0.2, np.float32))
 
 
 def test_per_frame_lighting_is_spread_over_the_shot_frames(scene):

@@ -348,6 +348,8 @@ def render_mouth(
     tri_w = wt[tris].max(axis=1)
     # only triangles that reach the blend threshold can be drawn
     mouth_tris = tris[(tri_w >= 0.5) & ~mouth_opening(tris)]
+    if not len(mouth_tris):
+        raise ValueError("mouth_weight reaches 0.5 on no triangle: there is nothing to render")
     used = np.unique(mouth_tris)
     contour = list(JAW_CONTOUR)
     disp = float(np.linalg.norm(sv[contour, :2] - ov[contour, :2], axis=1).max())
