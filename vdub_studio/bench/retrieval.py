@@ -11,7 +11,8 @@ clips are cycled forward, reversed and resampled to 0.8x and 1.25x speed until
 of identical frames alone.
 
 Figures per ``f`` in (250, 500, 1000, 2250): energy and seconds of the exact
-solver, of the hyper-heuristic and (``f <= 1000``) of dense NumPy DP side by side,
+solver, of the hyper-heuristic and (``f <= 1000``) of dense NumPy DP side by side
+(above 1000, dense DP is timed on its first 24 frames and extrapolated),
 whether the exact energy equals the brute-force optimum (``f <= 500``) and is not
 above the heuristic's, the repeat / advance / jump fractions of the optimum and
 the time of a local re-solve after an edit of 5 frames.
@@ -94,6 +95,17 @@ def _edit(P_S: np.ndarray, t0: int, t1: int) -> np.ndarray:
     src = (t0 + P_S.shape[0] // 2) % max(1, P_S.shape[0] - (t1 - t0))
     out[t0:t1] = P_S[src: src + (t1 - t0)]
     return out
+
+
+def _dense_estimate(P_T: np.ndarray, P_S: np.ndarray, steps: int = 24) -> float:
+    """Seconds dense DP would take on all of ``P_S``: setup plus per-frame cost, measured
+    as the difference of runs on ``steps`` and ``2 * steps`` frames."""
+    from vdub_studio.synthesis.retrieval import solve_dense
+
+    short = solve_dense(P_T, P_S[:steps]).seconds
+    long = solve_dense(P_T, P_S[: 2 * steps]).seconds
+    per_frame = max(long - short, 0.0) / steps
+    return short + per_frame * (P_S.shape[0] - steps)
 
 
 def _local_resolve_ms(P_T: np.ndarray, P_S: np.ndarray, exact, edits: int = 5) -> list[float]:
@@ -185,6 +197,10 @@ def run(*, testdata: Path, progress: Progress | None = None, sizes=SIZES) -> dic
                 row["exact_equals_bruteforce"] = bool(
                     abs(exact.energy - dense.energy) <= 1e-9 * abs(dense.energy))
                 equal_all &= row["exact_equals_bruteforce"]
+        else:
+            est = _dense_estimate(P_T, P_S)
+            row["dense_seconds_estimate"] = est
+            row["dense_over_exact_time_estimate"] = est / exact.seconds
         if f == max(sizes):
             ms = _local_resolve_ms(P_T, P_S, exact)
             row["local_resolve_ms"] = float(np.median(ms))
@@ -204,6 +220,7 @@ def run(*, testdata: Path, progress: Progress | None = None, sizes=SIZES) -> dic
         "repeat_fraction": last["repeat_fraction"],
         "advance_fraction": last["advance_fraction"],
         "jump_fraction": last["jump_fraction"],
+        f"dense_seconds_{F}_estimate": last.get("dense_seconds_estimate", last.get("dense_seconds")),
         "per_size": rows,
     })
     return result

@@ -45,9 +45,6 @@ HAVE_NUMBA = _numba is not None
 #: Half-width of the exactly evaluated near band; 1 - exp(-7) is within 1e-3 of 1.
 NEAR_BAND = 7
 
-#: Relative slack on the triangle bound, far above float64 rounding of the distances.
-_SLACK = 1e-9
-
 _PAIRWISE_CACHE: OrderedDict[bytes, np.ndarray] = OrderedDict()
 
 
