@@ -125,6 +125,17 @@ class FakeSession:
         self.invalidated.append(changed)
         return changed
 
+    def edit(self, command, *, undo=False):
+        before = self.project.params
+        return before, (command.undo(self.document) if undo else command.do(self.document))
+
+    def refresh(self, params_before, changed):
+        self.invalidated.append(changed)
+        return changed
+
+    def invalidate_interior(self) -> None:
+        self.interior_dropped = getattr(self, "interior_dropped", 0) + 1
+
     def composite_frame(self, t: int, *, cancel=None) -> np.ndarray:
         self.rendered.append(int(t))
         img = self.readers["target"].frame(t).copy()

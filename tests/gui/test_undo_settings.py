@@ -61,11 +61,14 @@ def test_background_edits_apply_in_order_and_merge(qtbot, session):
     ctl.push(MoveBoundaryCommand("a", "end", 0.1))          # refused when applied
     ctl.push(SetGainCommand("jawOpen", 1.3))
     assert ctl.busy
+    # the model changed at once (GUI thread); only the motion updates wait for the worker
+    assert session.document.event("a").end == 0.92 and session.document.gains == {"jawOpen": 1.3}
+    assert failed and "after its start" in failed[0] and ctl.stack.count() == 2
     ctl.wait()
     assert not ctl.busy
-    assert session.document.event("a").end == 0.92 and ctl.stack.count() == 2
-    assert failed and "after its start" in failed[0]
-    assert len(frames) == 4 and session.invalidated
+    # the refreshes still waiting merged into one: fewer motion updates than edits, all frames covered
+    assert 1 <= len(frames) < 4 and len(session.invalidated) == len(frames)
+    assert min(a for a, _ in frames) == 0 and max(b for _, b in frames) == 75
     ctl.stack.undo()
     ctl.stack.undo()
     ctl.wait()

@@ -4,22 +4,54 @@ A command is done once before it enters the stack, so a command that rejects
 its input (a ``ValueError``) never becomes an undo step; the editor sees the
 message instead.
 
-With a pipeline Session, applying an edit also updates the motion around it
-(measured: about 150 ms at 512x512, a local retrieval re-solve and the closure
-enforcement). ``background=True`` runs applies and reverts in order on one
-superqt worker at a time, so the event loop never waits for them; the undo
-step is recorded when the apply succeeded.
+With a pipeline Session an edit has two parts: :meth:`Session.edit` changes
+the project (fast, on the GUI thread, so the timeline, curves and inspector
+show the edit at once) and :meth:`Session.refresh` updates the motion around
+it (measured: about 150 ms at 512x512, a local retrieval re-solve and the
+closure enforcement). ``background=True`` runs the refreshes in order on one
+superqt worker at a time, merging those still waiting into one; the previews
+are dropped (``frames_changed``) when a refresh ends.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
 
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 from superqt.utils import create_worker
 
 from vdub_studio.core.commands import Document, FrameRange
+
+
+@dataclass
+class SetTeethFrameCommand:
+    """Choose the target frame the teeth proxies are built from (None: automatic).
+
+    Qt-free like the commands of ``core.commands``; it changes
+    ``project.extra["teeth_frame"]`` and touches every frame.
+    """
+
+    frame: int | None
+    _old: Any = field(default=None, repr=False)
+    id = 40
+    text = "Set teeth frame"
+
+    def do(self, doc: Document) -> FrameRange:
+        if self.frame is not None and not 0 <= int(self.frame) < doc.timebase.n_frames:
+            raise ValueError(f"teeth frame {self.frame} is outside the shot (0..{doc.timebase.n_frames - 1})")
+        self._old = doc.project.extra.get("teeth_frame")
+        doc.project.extra["teeth_frame"] = None if self.frame is None else int(self.frame)
+        return doc.all_frames()
+
+    def undo(self, doc: Document) -> FrameRange:
+        doc.project.extra["teeth_frame"] = self._old
+        return doc.all_frames()
+
+    def merge_with(self, other: Any) -> bool:
+        return False
 
 
 class UndoCommandAdapter(QUndoCommand):
@@ -38,10 +70,10 @@ class UndoCommandAdapter(QUndoCommand):
         if self._skip_first_redo:
             self._skip_first_redo = False
             return
-        self._controller._run("do", self.cmd)
+        self._controller._run(self.cmd, undo=False)
 
     def undo(self) -> None:
-        self._controller._run("undo", self.cmd)
+        self._controller._run(self.cmd, undo=True)
 
     def mergeWith(self, other: QUndoCommand) -> bool:
         return isinstance(other, UndoCommandAdapter) and bool(self.cmd.merge_with(other.cmd))
@@ -54,9 +86,10 @@ class EditController(QObject):
     events_changed = Signal()
     params_changed = Signal()
     curves_changed = Signal()
+    motion_refreshed = Signal(int, int)   #: a motion update ended; [start, stop) frames may differ
     edit_failed = Signal(str)
 
-    edits_settled = Signal()  #: no edit is queued or running
+    edits_settled = Signal()  #: no refresh is queued or running
 
     def __init__(self, doc: Document, parent: QObject | None = None, *, session=None,
                  background: bool = False) -> None:
@@ -65,58 +98,93 @@ class EditController(QObject):
         self.session = session
         self.background = background and session is not None
         self.stack = QUndoStack(self)
-        self._queue: deque = deque()
+        self._queue: deque = deque()   # (params_before, changed, command) refreshes waiting
         self._worker = None
 
     @property
     def busy(self) -> bool:
-        """An edit is being applied or waits in the queue."""
+        """A motion update is running or waits in the queue."""
         return self._worker is not None or bool(self._queue)
 
-    def _run(self, action: str, cmd, *, push: bool = False) -> None:
-        """Apply (``do``) or revert (``undo``) a command now, or queue it in the background."""
+    # ------------------------------------------------------------ model
+    def _edit(self, cmd, undo: bool):
+        """Change the model now (GUI thread); returns (params_before, changed)."""
+        s = self.session
+        if s is not None and hasattr(s, "edit"):
+            return s.edit(cmd, undo=undo)
+        before = self.doc.project.params
+        if s is not None:   # a session without the split: apply in one go (its refresh is then a no-op)
+            return None, (s.revert(cmd) if undo else s.apply(cmd))
+        return before, (cmd.undo(self.doc) if undo else cmd.do(self.doc))
+
+    def _refresh(self, before, changed: FrameRange, cmd) -> FrameRange:
+        """The slow part (worker): the motion update, or only the interior for a teeth frame."""
+        s = self.session
+        if s is None or before is None or not hasattr(s, "refresh"):
+            return changed
+        if isinstance(cmd, SetTeethFrameCommand):
+            drop = getattr(s, "invalidate_interior", None)
+            if drop is not None:
+                drop()
+            return changed
+        return s.refresh(before, changed)
+
+    def _run(self, cmd, *, undo: bool, push: bool = False) -> bool:
+        try:
+            before, changed = self._edit(cmd, undo)
+        except (ValueError, KeyError) as exc:
+            self.edit_failed.emit(str(exc).strip("'\""))
+            return False
+        if push:
+            self.stack.push(UndoCommandAdapter(cmd, self))
+        self._model_changed(cmd)          # the views show the edit at once
         if not self.background:
-            frames = self._do(cmd) if action == "do" else self._undo(cmd)
-            self._changed(cmd, frames)
-            return
-        self._queue.append((action, cmd, push))
+            self._refreshed((self._refresh(before, changed, cmd), ""))
+            return True
+        teeth = isinstance(cmd, SetTeethFrameCommand)
+        if self._queue and not teeth and not isinstance(self._queue[-1][2], SetTeethFrameCommand):
+            # merge with the refresh still waiting: its (earlier) parameters, the union of the frames
+            b0, c0, _k0 = self._queue.pop()
+            self._queue.append((b0, c0.union(changed), cmd))
+        else:
+            self._queue.append((before, changed, cmd))
         self._next()
+        return True
 
     def _next(self) -> None:
-        if self._worker is not None or not self._queue:
-            if self._worker is None:
-                self.edits_settled.emit()
+        if self._worker is not None:
             return
-        action, cmd, push = self._queue.popleft()
-        fn = self._do if action == "do" else self._undo
+        if not self._queue:
+            self.edits_settled.emit()
+            return
+        before, changed, cmd = self._queue.popleft()
 
         def job():
             try:
-                return cmd, push, fn(cmd), ""
+                return self._refresh(before, changed, cmd), ""
             except (ValueError, KeyError) as exc:
-                return cmd, push, None, str(exc).strip("'\"")
+                return changed, str(exc).strip("'\"")
 
         self._worker = create_worker(job, _ignore_errors=True)
-        self._worker.returned.connect(self._applied)
-        self._worker.errored.connect(lambda exc: self.edit_failed.emit(f"edit failed: {exc}"))
+        self._worker.returned.connect(self._refreshed)
+        self._worker.errored.connect(lambda exc: self.edit_failed.emit(f"motion update failed: {exc}"))
         self._worker.finished.connect(self._worker_done)
         self._worker.start()
 
-    def _applied(self, result) -> None:
-        cmd, push, frames, error = result
+    def _refreshed(self, result) -> None:
+        frames, error = result
         if error:
             self.edit_failed.emit(error)
-            return
-        if push:
-            self.stack.push(UndoCommandAdapter(cmd, self))
-        self._changed(cmd, frames)
+        if len(frames):
+            self.frames_changed.emit(frames.start, frames.stop)
+            self.motion_refreshed.emit(frames.start, frames.stop)
 
     def _worker_done(self) -> None:
         self._worker = None
         self._next()
 
     def wait(self, timeout_ms: int = 10000) -> None:
-        """Block until every queued edit is applied (tests, saving, closing)."""
+        """Block until every queued motion update is done (tests, saving, closing)."""
         from PySide6.QtCore import QCoreApplication, QDeadlineTimer, QThread
 
         deadline = QDeadlineTimer(timeout_ms)
@@ -124,38 +192,18 @@ class EditController(QObject):
             QCoreApplication.processEvents()
             QThread.msleep(1)
 
-    def _do(self, cmd) -> FrameRange:
-        # The session applies commands itself so that it drops exactly the previews they touch.
-        return self.session.apply(cmd) if self.session is not None else cmd.do(self.doc)
-
-    def _undo(self, cmd) -> FrameRange:
-        return self.session.revert(cmd) if self.session is not None else cmd.undo(self.doc)
-
     def push(self, cmd) -> bool:
         """Do ``cmd`` and record it; False (and ``edit_failed``) when it is refused.
 
-        In the background mode the result comes later (True means "queued").
+        The model changes at once; with ``background`` the motion update follows on the worker.
         """
-        if self.background:
-            self._run("do", cmd, push=True)
-            return True
-        try:
-            frames = self._do(cmd)
-        except (ValueError, KeyError) as exc:
-            self.edit_failed.emit(str(exc).strip("'\""))
-            return False
-        self.stack.push(UndoCommandAdapter(cmd, self))
-        self._changed(cmd, frames)
-        return True
+        return self._run(cmd, undo=False, push=True)
 
-    def _changed(self, cmd, frames: FrameRange) -> None:
-        # Frames first: the preview worker starts rendering while the views redraw.
-        if len(frames):
-            self.frames_changed.emit(frames.start, frames.stop)
+    def _model_changed(self, cmd) -> None:
         name = type(cmd).__name__
         if "Event" in name or "Boundary" in name:
             self.events_changed.emit()
-        elif "Param" in name:
+        elif "Param" in name or "Teeth" in name:
             self.params_changed.emit()
         else:
             self.curves_changed.emit()

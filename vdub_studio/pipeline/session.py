@@ -196,6 +196,18 @@ class Session:
             for t in [t for t in self._previews if frames.start <= t < frames.stop]:
                 del self._previews[t]
 
+    def invalidate_interior(self) -> None:
+        """Forget the renderer's teeth model and every preview (the editor chose another teeth frame).
+
+        The teeth proxies are rebuilt on first use from ``project.extra["teeth_frame"]``.
+        """
+        r = self._renderer
+        lock = getattr(r, "_lock", None)
+        if r is not None and lock is not None:
+            with lock:
+                r._teeth = None
+        self.invalidate()
+
     # ------------------------------------------------------------ preview
     def composite_frame(self, t: int, *, cancel: threading.Event | None = None) -> np.ndarray:
         """The result frame ``t`` as the export would write it (cached until an edit touches it).
