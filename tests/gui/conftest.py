@@ -133,6 +133,9 @@ class FakeSession:
         self.invalidated.append(changed)
         return changed
 
+    def invalidate(self, frames=None) -> None:
+        self.invalidated.append(frames)
+
     def invalidate_interior(self) -> None:
         self.interior_dropped = getattr(self, "interior_dropped", 0) + 1
 

@@ -10,10 +10,15 @@ import inspect
 import re
 from dataclasses import fields
 
-from PySide6.QtWidgets import QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QSpinBox, QWidget
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QLabel, QPushButton,
+                               QSpinBox, QWidget)
 
 from vdub_studio.core.commands import SetParamCommand
 from vdub_studio.core.project import MethodParams
+from vdub_studio.gui.undo import SetTeethFrameCommand
+
+TEETH_TIP = ("The target frame the teeth proxies (interior_mode = proxies) are built from: "
+             "auto picks the frame that shows the teeth best; 'use current' takes the playhead's frame")
 
 RANGES = {"w_b": (0.0, 1e4), "w_m": (0.0, 1e4), "w_f": (0.0, 1e5), "expressiveness": (0.0, 3.0),
           "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0), "interpolation": (0.0, 1.0),
@@ -34,9 +39,10 @@ def _choices(doc: str) -> list[str]:
 class InspectorPanel(QWidget):
     """Form of the method parameters; edits go through the controller."""
 
-    def __init__(self, controller, parent: QWidget | None = None) -> None:
+    def __init__(self, controller, parent: QWidget | None = None, *, model=None) -> None:
         super().__init__(parent)
         self.controller = controller
+        self.model = model
         self.widgets: dict[str, QWidget] = {}
         self._updating = False
         docs = param_docs()
@@ -48,6 +54,8 @@ class InspectorPanel(QWidget):
             w.setToolTip(tip)
             form.addRow(f.name, w)
             form.labelForField(w).setToolTip(tip)
+        form.addRow("teeth frame", self._teeth_row())
+        form.labelForField(self.teeth_label.parentWidget()).setToolTip(TEETH_TIP)
         controller.params_changed.connect(self.refresh)
         self.refresh()
 
@@ -82,6 +90,29 @@ class InspectorPanel(QWidget):
         self.widgets[name] = w
         return w
 
+    def _teeth_row(self) -> QWidget:
+        w = QWidget()
+        w.setToolTip(TEETH_TIP)
+        lay = QHBoxLayout(w)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.teeth_label = QLabel("auto")
+        self.teeth_auto = QPushButton("Auto")
+        self.teeth_current = QPushButton("Use current frame")
+        for b in (self.teeth_auto, self.teeth_current):
+            b.setToolTip(TEETH_TIP)
+        self.teeth_current.setEnabled(self.model is not None)
+        self.teeth_auto.clicked.connect(lambda: self.set_teeth_frame(None))
+        self.teeth_current.clicked.connect(lambda: self.model is not None and self.set_teeth_frame(self.model.frame))
+        lay.addWidget(self.teeth_label, 1)
+        lay.addWidget(self.teeth_auto)
+        lay.addWidget(self.teeth_current)
+        return w
+
+    def set_teeth_frame(self, frame: int | None) -> None:
+        """Build the teeth proxies from target frame ``frame`` (None: automatic); one undo step."""
+        if self.controller.doc.project.extra.get("teeth_frame") != frame:
+            self.controller.push(SetTeethFrameCommand(frame))
+
     def _edit(self, name: str, value) -> None:
         if not self._updating and getattr(self.controller.doc.project.params, name) != value:
             self.controller.push(SetParamCommand(name, value))
@@ -90,6 +121,9 @@ class InspectorPanel(QWidget):
         """Show the project's current parameters."""
         self._updating = True
         try:
+            k = self.controller.doc.project.extra.get("teeth_frame")
+            self.teeth_label.setText("auto" if k is None else f"frame {k}")
+            self.teeth_auto.setEnabled(k is not None)
             p = self.controller.doc.project.params
             for name, w in self.widgets.items():
                 v = getattr(p, name)

@@ -314,7 +314,7 @@ class MainWindow(QMainWindow):
         note = session.project.extra.get("analysis", {}).get("speech_message", "")
         self.speech_label.setText(f"speech: {note}" if note else "")
         self.curves = CurvesPanel(session, self.controller, self.model)
-        self.inspector = InspectorPanel(self.controller)
+        self.inspector = InspectorPanel(self.controller, model=self.model)
         self.preflight = PreflightPanel()
         self.preflight.update_from(session)
         self.metrics = MetricsPanel()

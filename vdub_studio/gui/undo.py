@@ -25,6 +25,9 @@ from superqt.utils import create_worker
 
 from vdub_studio.core.commands import Document, FrameRange
 
+#: Method parameters the renderer reads per frame: a change re-renders, the motion stays.
+RENDER_ONLY_PARAMS = ("interior_mode",)
+
 
 @dataclass
 class SetTeethFrameCommand:
@@ -126,6 +129,9 @@ class EditController(QObject):
             drop = getattr(s, "invalidate_interior", None)
             if drop is not None:
                 drop()
+            return changed
+        if getattr(cmd, "name", None) in RENDER_ONLY_PARAMS and hasattr(s, "invalidate"):
+            s.invalidate(changed)     # the renderer reads it per frame: no motion update
             return changed
         return s.refresh(before, changed)
 
