@@ -5,7 +5,7 @@ one of four operators, applies it to a random place and keeps the change when it
 lowers the energy. The operator is chosen by a reinforcement-learning rule: a
 softmax over each operator's running mean reward (energy decrease per call),
 mixed with an epsilon of uniform exploration. The reward is the energy decrease
-per second spent in the operator, so a costly operator must earn more. This is the baseline the exact
+per unit of (deterministically estimated) work, so a costly operator must earn more. This is the baseline the exact
 solver is measured against; it certifies nothing.
 
 Operators
@@ -136,7 +136,7 @@ def solve_hyperheuristic(
     epsilon : float
         Probability of picking an operator uniformly at random.
     temperature : float
-        Softmax temperature on the operators' normalised mean rewards (decrease per second).
+        Softmax temperature on the operators' normalised mean rewards (decrease per work unit).
     progress : Progress, optional
 
     Returns
@@ -166,7 +166,7 @@ def solve_hyperheuristic(
     near = _closest(T, S, 8)
     idx = near[:, 0].copy()
     reward = np.ones(len(OPERATORS))
-    calls = np.full(len(OPERATORS), 1e-4)
+    calls = np.ones(len(OPERATORS))
     every = max(1, iters // 50)
     for it in range(iters):
         mean = reward / calls
@@ -176,8 +176,7 @@ def solve_hyperheuristic(
             z = mean / (mean.max() + 1e-12) / temperature
             p = np.exp(z - z.max())
             op = int(rng.choice(len(OPERATORS), p=p / p.sum()))
-        t_op = time.perf_counter()
-        a, b, seg = _propose(op, idx, near, rng, E, n, f)
+        a, b, seg, work = _propose(op, idx, near, rng, E, n, f)
         gain = 0.0
         if seg is not None:
             old = E.local(idx, a, b, idx[a:b])
@@ -185,10 +184,10 @@ def solve_hyperheuristic(
             if new < old - 1e-9 * max(1.0, abs(old)):
                 idx[a:b] = seg
                 gain = old - new
-        # reward: energy decrease per second of the operator (a costly operator must earn
-        # more); running means with a slow decay so the choice adapts over the run
+        # reward: energy decrease per unit of work (a costly operator must earn more);
+        # running means with a slow decay so the choice adapts over the run
         reward[op] = 0.98 * reward[op] + gain
-        calls[op] = 0.98 * calls[op] + (time.perf_counter() - t_op)
+        calls[op] = 0.98 * calls[op] + work
         if it % every == 0:
             progress.update(it, iters, "retrieval: hyper-heuristic")
     progress.update(1.0, None)
@@ -197,7 +196,11 @@ def solve_hyperheuristic(
 
 
 def _propose(op: int, idx, near, rng, E: _Energy, n: int, f: int):
-    """One move of operator ``op``: ``(a, b, new_segment)`` (segment None: no move)."""
+    """One move of operator ``op``: ``(a, b, new_segment, work)`` (segment None: no move).
+
+    ``work`` is a deterministic cost in units of about one local energy evaluation
+    (the window operator's DP costs about ``L * candidates / 8`` of those).
+    """
     if op == 0:  # change one index
         t = int(rng.integers(f))
         opts = list(near[t])
@@ -206,8 +209,8 @@ def _propose(op: int, idx, near, rng, E: _Energy, n: int, f: int):
                 opts += [idx[nb], idx[nb] + step]
         c = int(opts[int(rng.integers(len(opts)))])
         if not 0 <= c < n or c == idx[t]:
-            return t, t + 1, None
-        return t, t + 1, np.array([c])
+            return t, t + 1, None, 1.0
+        return t, t + 1, np.array([c]), 1.0
     L = int(rng.integers(2, 17))
     a = int(rng.integers(0, max(1, f - L + 1)))
     b = min(f, a + L)
@@ -215,19 +218,19 @@ def _propose(op: int, idx, near, rng, E: _Energy, n: int, f: int):
         delta = int(rng.choice((-3, -2, -1, 1, 2, 3)))
         seg = idx[a:b] + delta
         if seg.min() < 0 or seg.max() >= n:
-            return a, b, None
-        return a, b, seg
+            return a, b, None, 1.0
+        return a, b, seg, 1.0
     if op == 2:  # copy a neighbour's run (played on or held)
         rate = int(rng.integers(0, 2))
         if (rng.random() < 0.5 and a > 0) or b >= f:
             if a == 0:
-                return a, b, None
+                return a, b, None, 1.0
             seg = idx[a - 1] + rate * np.arange(1, b - a + 1)
         else:
             seg = idx[b] - rate * np.arange(b - a, 0, -1)
         if seg.min() < 0 or seg.max() >= n:
-            return a, b, None
-        return a, b, seg
+            return a, b, None, 1.0
+        return a, b, seg, 1.0
     # re-optimise a short window
     b = min(f, a + min(L, 8))
     pool = [near[a:b, :4].ravel(), idx[a:b]]
@@ -237,4 +240,4 @@ def _propose(op: int, idx, near, rng, E: _Energy, n: int, f: int):
         pool.append(idx[b] - np.arange(0, b - a + 1))
     cands = np.unique(np.concatenate(pool))
     cands = cands[(cands >= 0) & (cands < n)]
-    return a, b, _window_dp(E, idx, a, b, cands)
+    return a, b, _window_dp(E, idx, a, b, cands), max(1.0, (b - a) * len(cands) / 8.0)
