@@ -229,6 +229,32 @@ class ShotRenderer:
                 self._teeth = build_teeth_model(self.track, self._reader.frame(int(k)), int(k))
             return self._teeth
 
+    #: Frames on each side of the retrieved frame searched for the best-matching inner lips.
+    INTERIOR_REACH = 6
+
+    def interior_source(self, t: int, synth_canonical: np.ndarray) -> int:
+        """The target frame whose inner mouth fills frame ``t``.
+
+        Near the retrieved frame ``i(t)`` (within :data:`INTERIOR_REACH`), the
+        frame whose inner-lip contour (canonical, pose-free) is closest to the
+        synthesised one: the retrieval keeps the choice coherent over time, the
+        local search makes the teeth and tongue fit the new opening.
+        """
+        from vdub_studio.render.mouth import INNER_LIPS
+
+        tr = self.track
+        i = int(self.motion.retrieval.indices[t])
+        lo, hi = max(i - self.INTERIOR_REACH, 0), min(i + self.INTERIOR_REACH + 1, tr.n_frames)
+        cand = np.arange(lo, hi)
+        cand = cand[np.asarray(tr.valid[lo:hi], bool)]
+        if cand.size == 0:
+            return t if tr.valid[t] else i
+        lips = list(INNER_LIPS)
+        want = np.asarray(synth_canonical, np.float64)[lips, :2]
+        have = np.asarray(tr.canonical[cand][:, lips, :2], np.float64)
+        cost = np.linalg.norm(have - want[None], axis=2).mean(axis=1)
+        return int(cand[int(np.argmin(cost))])
+
     def interior(self, t: int, synth_px: np.ndarray, synth_canonical: np.ndarray):
         """The ``interior`` fill of frame ``t`` for :func:`~vdub_studio.render.mouth.render_mouth`.
 
@@ -248,9 +274,7 @@ class ShotRenderer:
             return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="proxies", teeth=self.teeth(),
                                  synth_canonical=synth_canonical, rotation=tr.rotation[t], scale=float(tr.scale[t]),
                                  translation=tr.translation[t])
-        j = int(self.motion.retrieval.indices[t])
-        if not tr.valid[j]:
-            j = t
+        j = self.interior_source(t, synth_canonical)
         with self._lock:
             rgb_j = self._reader.frame(j)
         return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="retrieved", retrieved_frame=rgb_j,
