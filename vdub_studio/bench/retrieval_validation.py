@@ -40,9 +40,10 @@ Both directions run (each clip once as target); the top-level figures
 colour-normalised; ``secondary`` holds the same for ``uv``,
 ``without_colour_normalisation`` the raw primary measure, ``summaries`` all four
 combinations, and ``repeat_fraction`` / ``jump_fraction`` the step statistics of
-each strategy. ``w_f_sweep`` re-solves with other frame-term weights (scaling
-the feature unit by ``c`` equals dividing ``w_f`` by ``c``: a check of the unit
-calibration, see ``docs/retrieval.md``). Per direction (``directions``): the
+each strategy. ``w_f_sweep`` re-solves with other frame-term weights; scaling
+the feature unit by ``c`` equals dividing ``w_f`` by ``c``, so each row also
+names the equivalent ``motion_unit`` of the full energy: the check of the unit
+calibration that ``docs/retrieval.md`` asks for. Per direction (``directions``): the
 number of frames and candidates, the PCA components, ``paired`` (mean and
 block standard error of the per-frame PSNR difference of ``full`` against each
 other strategy, primary measure: how much of a difference is noise), ``flicker``
@@ -254,6 +255,18 @@ def _mean(a: np.ndarray) -> float:
     return round(float(np.mean(a)), 3)
 
 
+def _equivalent_unit(w_f: float, w_f_full: float) -> float | None:
+    """The feature unit (``mouth_features(motion_unit=)``) at which ``w_f_full`` acts like ``w_f``.
+
+    Scaling every feature by ``c`` scales the feature and motion terms by ``c``, so
+    the optimum with weight ``w_f`` at the default unit equals the optimum with
+    ``w_f_full`` at ``c = w_f_full / w_f`` times the unit. None for ``w_f = 0``.
+    """
+    from vdub_studio.synthesis.retrieval import MOTION_UNIT
+
+    return None if w_f <= 0 else round(MOTION_UNIT * w_f_full / w_f, 1)
+
+
 def _flicker(patches: np.ndarray, mask: np.ndarray) -> float:
     """Mean absolute frame-to-frame change (8-bit levels) of a patch sequence inside ``mask``."""
     if len(patches) < 2:
@@ -357,7 +370,8 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=WEIGHTS,
     for wf in W_F_SWEEP:
         idx = solve_retrieval(pca.features, P_S, w_b=w_b, w_m=w_m, w_f=wf).indices
         st = step_fractions(idx)
-        sweep.append({"w_f": wf, "psnr": _mean(primary_table[rows, idx]),
+        sweep.append({"w_f": wf, "motion_unit": _equivalent_unit(wf, w_f),
+                      "psnr": _mean(primary_table[rows, idx]),
                       "temporal_error": _temporal_error(primary[0][idx], primary[1], primary[2]),
                       "repeat": st["repeat"], "jump": st["jump"]})
     per_frame = {s: primary_table[rows, picks[s]] for s in STRATEGIES}
@@ -437,7 +451,7 @@ def validate_pair(clip_a: tuple[str, Path, FaceTrack], clip_b: tuple[str, Path, 
     result["temporal_error"] = {s: round(float(np.mean([r["temporal_error"][s] for r in runs])), 3)
                                 for s in STRATEGIES}
     result["w_f_sweep"] = [
-        {"w_f": row[0]["w_f"], "psnr": round(float(np.mean([r["psnr"] for r in row])), 3),
+        {"w_f": row[0]["w_f"], "motion_unit": row[0]["motion_unit"], "psnr": round(float(np.mean([r["psnr"] for r in row])), 3),
          "temporal_error": round(float(np.mean([r["temporal_error"] for r in row])), 3),
          "repeat": round(float(np.mean([r["repeat"] for r in row])), 4)}
         for row in zip(*(r["w_f_sweep"] for r in runs))
