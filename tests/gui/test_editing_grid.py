@@ -75,7 +75,7 @@ def test_edit_grid_project_and_export(qtbot, grid_window, tmp_path):
 
 @pytest.mark.integration
 @pytest.mark.slow
-def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window):
+def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window, tmp_path):
     win = grid_window
     job = win.analyse()
     qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
@@ -95,3 +95,27 @@ def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window):
     assert job.state == "done", job.error
     names = [win.metrics.table.item(i, 0).text() for i in range(win.metrics.table.rowCount())]
     assert "closure_hit_rate" in names and "outside_mask_identical" in names
+    # every export format is offered once analysed; a data export and the review render run as jobs
+    from vdub_studio.gui.export_dialog import FORMATS, ExportDialog
+    from vdub_studio.media import probe
+
+    dlg = ExportDialog(tmp_path, "grid", win, available=win.export_formats())
+    qtbot.addWidget(dlg)
+    assert all(dlg.format.model().item(i).isEnabled() for i in range(len(FORMATS)))
+    dlg.select("livelink_csv")
+    out, fmt = dlg.chosen()
+    assert out == tmp_path / "grid_livelink.csv"
+    job = win.start_export(out, fmt)
+    qtbot.waitUntil(lambda: job.state != "running", timeout=120000)
+    assert job.state == "done", job.error
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("Timecode") and "JawOpen" in lines[0]
+    assert len(lines) == 1 + win.session.timebase.n_frames
+    dlg.select("review")
+    out, fmt = dlg.chosen()
+    job = win.start_export(out, fmt)
+    qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
+    assert job.state == "done", job.error
+    info = probe(out)
+    assert info.timebase.n_frames == win.session.timebase.n_frames
+    assert info.width > 2 * win.session.target_info.width      # original | dubber | result

@@ -22,7 +22,7 @@ from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.export_dialog import ExportDialog
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
-from vdub_studio.gui.mesh_view import MeshView
+from vdub_studio.gui.mesh_view import make_mesh_view
 from vdub_studio.gui.metrics import MetricsPanel
 from vdub_studio.gui.preflight import PreflightPanel
 from vdub_studio.gui.process_jobs import quality_figures, run_in_process
@@ -161,7 +161,8 @@ class MainWindow(QMainWindow):
         v = mb.addMenu("&View")
         self.layout_actions = {}
         for i, mode in enumerate(MODES, start=1):
-            self.layout_actions[mode] = self._action(v, mode.replace("_", " ").capitalize(),
+            label = "A/B" if mode == "ab" else mode.replace("_", " ").capitalize()
+            self.layout_actions[mode] = self._action(v, label,
                                                      lambda _=False, m=mode: self.set_review_mode(m), f"Ctrl+{i}")
         self._action(v, "A/B flip", lambda: self.review and self.review.flip(), "F")
         self.overlay_actions = {}
@@ -320,7 +321,7 @@ class MainWindow(QMainWindow):
         self.metrics = MetricsPanel()
         self.metrics.set_available(self._metrics_fn() is not None)
         self.metrics.compute_requested.connect(self.compute_metrics)
-        self.mesh_view = MeshView(session, self.model)
+        self.mesh_view = make_mesh_view(session, self.model, prefer_vtk=self.settings.vtk_3d)
         for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
                              ("Inspector", self.inspector), ("Pre-flight", self.preflight),
                              ("Metrics", self.metrics), ("3D", self.mesh_view)):
@@ -357,6 +358,7 @@ class MainWindow(QMainWindow):
         if self.transport is not None:
             self.transport.pause()
         self.preview.wait()
+        self.mesh_view.close_view()
         close = getattr(self.session, "close", None)
         if close is not None:
             close()

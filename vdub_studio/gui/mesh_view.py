@@ -1,9 +1,12 @@
 """The 3D view: the captured and synthesised face meshes of the current frame, side by side.
 
-Drawn as wireframes with pyqtgraph (an orthographic projection turned by the
-yaw slider), because no OpenGL stack is installed on the target machines; it
-answers the editor's question "is the synthesised mouth shaped like the
-capture?" without a GPU. Meshes are in the canonical face frame (cm, y up).
+:func:`make_mesh_view` returns the shaded pyvista view
+(:class:`~vdub_studio.gui.mesh_view_vtk.VtkMeshView`) when Qt can create an
+OpenGL context, else :class:`MeshView`: wireframes drawn with pyqtgraph (an
+orthographic projection turned by the yaw slider) that need no GL at all
+(the offscreen platform of the tests, a remote session without GLX). Both
+answer the editor's question "is the synthesised mouth shaped like the
+capture?". Meshes are in the canonical face frame (cm, y up).
 """
 
 from __future__ import annotations
@@ -36,15 +39,79 @@ def _pairs(points: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return seg[:, 0], seg[:, 1]
 
 
+def canonical_triangles() -> np.ndarray | None:
+    """The canonical face mesh's triangles (None when the model bundle is missing)."""
+    try:
+        from vdub_studio.capture.canonical import canonical_mesh
+
+        return canonical_mesh().triangles
+    except Exception:  # no model bundle yet: the view says so instead of failing
+        return None
+
+
+def frame_meshes(session, geometry: np.ndarray | None, frame: int) -> dict[str, np.ndarray | None]:
+    """Captured and synthesised vertices (468, 3) of ``frame`` (None when unavailable)."""
+    tr = session_tracks(session)["target"]
+    captured = None
+    if tr is not None and frame < tr.n_frames and tr.valid[frame]:
+        captured = np.asarray(tr.canonical[frame], dtype=np.float64)
+    synth = getattr(session, "synthesised_mesh", None)
+    synthesised = None
+    try:
+        if callable(synth):
+            synthesised = np.asarray(synth(frame), dtype=np.float64)
+        elif geometry is not None and frame < len(geometry):
+            synthesised = np.asarray(geometry[frame], dtype=np.float64)
+    except Exception:  # the synthesis stage has not run for this frame
+        synthesised = None
+    return {"captured": captured, "synthesised": synthesised}
+
+
+def gl_available() -> bool:
+    """Whether the running Qt platform can create an OpenGL context (the pyvista view needs one)."""
+    import os
+
+    from PySide6.QtGui import QGuiApplication, QOffscreenSurface, QOpenGLContext
+
+    if os.environ.get("VDUB_NO_VTK") or QGuiApplication.platformName() in ("offscreen", "minimal", "vnc"):
+        return False
+    ctx, surface = QOpenGLContext(), QOffscreenSurface()
+    surface.create()
+    try:
+        return bool(ctx.create() and surface.isValid() and ctx.makeCurrent(surface))
+    finally:
+        ctx.doneCurrent()
+        surface.destroy()
+
+
+def make_mesh_view(session, model, *, prefer_vtk: bool = True, parent: QWidget | None = None) -> QWidget:
+    """The pyvista 3D view when a GL context can be made, else the pyqtgraph wireframes.
+
+    The chosen kind is the widget's ``backend`` attribute ("vtk" or "pyqtgraph").
+    """
+    if prefer_vtk and gl_available():
+        try:
+            from vdub_studio.gui.mesh_view_vtk import VtkMeshView
+
+            return VtkMeshView(session, model, parent=parent)
+        except Exception as exc:  # VTK could not start here: the wireframes still answer the question
+            view = MeshView(session, model, parent=parent)
+            view.status.setText(f"3D wireframe (VTK failed: {exc})")
+            return view
+    return MeshView(session, model, parent=parent)
+
+
 class MeshView(QWidget):
-    """Captured (target) and synthesised meshes at the playhead."""
+    """Captured (target) and synthesised meshes at the playhead, as pyqtgraph wireframes."""
+
+    backend = "pyqtgraph"
 
     def __init__(self, session, model, *, triangles: np.ndarray | None = None, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.session, self.model = session, model
         self.geometry: np.ndarray | None = None   #: synthesised meshes per frame, from the pipeline
         if triangles is None:
-            triangles = self._canonical_triangles()
+            triangles = canonical_triangles()
         self.edges = mesh_edges(np.asarray(triangles)) if triangles is not None else None
         self.graphics = pg.GraphicsLayoutWidget()
         self.graphics.setBackground((25, 25, 28))
@@ -72,31 +139,12 @@ class MeshView(QWidget):
         model.playhead_moved.connect(lambda _t: self.refresh())
         self.refresh()
 
-    @staticmethod
-    def _canonical_triangles() -> np.ndarray | None:
-        try:
-            from vdub_studio.capture.canonical import canonical_mesh
-
-            return canonical_mesh().triangles
-        except Exception:  # no model bundle yet: the view says so instead of failing
-            return None
-
     def meshes(self, frame: int) -> dict[str, np.ndarray | None]:
         """Captured and synthesised vertices (468, 3) of ``frame`` (None when unavailable)."""
-        tr = session_tracks(self.session)["target"]
-        captured = None
-        if tr is not None and frame < tr.n_frames and tr.valid[frame]:
-            captured = np.asarray(tr.canonical[frame], dtype=np.float64)
-        synth = getattr(self.session, "synthesised_mesh", None)
-        synthesised = None
-        try:
-            if callable(synth):
-                synthesised = np.asarray(synth(frame), dtype=np.float64)
-            elif self.geometry is not None and frame < len(self.geometry):
-                synthesised = np.asarray(self.geometry[frame], dtype=np.float64)
-        except Exception:  # the synthesis stage has not run for this frame
-            synthesised = None
-        return {"captured": captured, "synthesised": synthesised}
+        return frame_meshes(self.session, self.geometry, frame)
+
+    def close_view(self) -> None:
+        """Nothing to release (the VTK view frees its render window here)."""
 
     def set_geometry(self, geometry: np.ndarray | None) -> None:
         """Synthesised meshes (f, 468, 3) computed off the GUI thread."""

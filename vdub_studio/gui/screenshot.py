@@ -42,7 +42,7 @@ def _alignment(project):
 
 def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None = None,
         mode: str = "side_by_side", dock: str | None = None, overlays: tuple[str, ...] = (),
-        size: tuple[int, int] = (1500, 950)) -> dict:
+        size: tuple[int, int] = (1500, 950), analyse: bool = False) -> dict:
     """Save ``out`` (the window) and optionally ``root`` (the X screen); returns facts for the caller."""
     try:
         import cv2  # noqa: F401  (see the module docstring)
@@ -66,6 +66,11 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
     win.show()
     if not win.open_project(project, recover=False):
         raise SystemExit(f"could not open {project}: {win.errors}")
+    if analyse and not getattr(win.session, "analysed", False):
+        job = win.analyse()
+        _wait(app, lambda: job.state != "running", 1800)
+        if job.state != "done":
+            raise SystemExit(f"analysis {job.state}: {job.error}")
     if al is not None:
         from vdub_studio.gui.session_access import dub_offset, shift_segments
 
@@ -90,11 +95,17 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
         win.docks[dock].raise_()
     _wait(app, lambda: win.timeline.spec_item.image is not None, 10)
     _wait(app, lambda: False, 0.5)
+    mesh = win.mesh_view
+    mesh_shown = None
+    if mesh.backend == "vtk" and mesh.isVisible():
+        import numpy as np
+
+        mesh_shown = float(np.std(mesh.plotter.screenshot(return_img=True))) > 5.0   # VTK drew something
     win.grab().save(str(out))
     if root is not None:
         subprocess.run(["import", "-window", "root", str(root)], check=True, timeout=60)
     facts = {"platform": QGuiApplication.platformName(), "frame_shown": ok_frame, "events": len(events),
-             "title": win.windowTitle()}
+             "mesh_backend": mesh.backend, "mesh_shown": mesh_shown, "title": win.windowTitle()}
     win.confirm_discard = lambda: True
     win.close()
     return facts
@@ -109,8 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mode", default="side_by_side")
     ap.add_argument("--dock", help="raise this panel (for example Curves or Pre-flight)")
     ap.add_argument("--overlay", action="append", default=[], choices=["landmarks", "mesh", "mask"])
+    ap.add_argument("--analyse", action="store_true", help="run the analysis first (curves, meshes, metrics)")
     a = ap.parse_args(argv)
-    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode, dock=a.dock, overlays=tuple(a.overlay))
+    facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode, dock=a.dock, overlays=tuple(a.overlay),
+                analyse=a.analyse)
     print(" ".join(f"{k}={v}" for k, v in facts.items()))
     return 0
 

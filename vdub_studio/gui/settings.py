@@ -22,6 +22,7 @@ class AppSettings:
     spectrogram_max_hz: float = 5000.0
     boundary_context_s: float = 0.5      #: "play around boundary" span
     jobs_in_process: bool = True         #: run analysis/export in a child process (no GIL stalls)
+    vtk_3d: bool = True                  #: shaded pyvista 3D view when OpenGL works (else pyqtgraph wireframes)
     window_geometry: bytes = b""
     window_state: bytes = b""
     organisation: str = field(default="VDub Studio", repr=False)
