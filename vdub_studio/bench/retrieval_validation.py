@@ -318,7 +318,11 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=WEIGHTS,
     dict
         ``psnr[measure][variant][strategy]`` (mean dB), ``oracle[measure][variant]``,
         ``steps[strategy]`` (:func:`~vdub_studio.synthesis.retrieval.validation.step_fractions`),
-        ``energy[strategy]``, ``frames``, ``candidates``, ``pca_components``, ``indices``.
+        ``energy[strategy]`` (under the full energy), ``frames``, ``candidates``,
+        ``pca_components``, ``indices[strategy]`` (timeline frames of the target), and on
+        the primary measure, colour-normalised: ``paired`` (:func:`paired_difference` of
+        ``full`` against each other strategy), ``flicker``, ``temporal_error`` and
+        ``w_f_sweep`` (see the module docstring).
     """
     from vdub_studio.synthesis.retrieval import mouth_features, retrieval_energy, solve_retrieval
     from vdub_studio.synthesis.retrieval.validation import (
@@ -340,41 +344,39 @@ def compare(target: Clip, control: Clip, layout: Layout, *, weights=WEIGHTS,
 
     psnr: dict = {}
     oracle: dict = {}
-    primary_table = None
+    scored = {}
     for measure in MEASURES:
         T = getattr(tv, measure)
-        C = getattr(cv, measure)
+        C = np.clip(getattr(cv, measure), 0, 255)
         base = layout.uv_mask if measure == "uv" else np.ones(C.shape[1:3], bool)
         mask = base & getattr(tv, f"{measure}_valid").all(0) & getattr(cv, f"{measure}_valid").all(0)
         if not mask.any():
             raise VdubError(f"no {measure} pixel of the mouth is visible in every frame of both clips.")
         psnr[measure], oracle[measure] = {}, {}
         for variant in VARIANTS:
-            Tv = T
-            if variant == "colour_matched":
-                Tv = match_colour(T, colour_stats(T, mask), colour_stats(C, mask))
-            table = psnr_matrix(np.clip(C, 0, 255), np.clip(Tv, 0, 255), mask)
+            Tv = T if variant == "raw" else match_colour(T, colour_stats(T, mask), colour_stats(C, mask))
+            Tv = np.clip(Tv, 0, 255)
+            table = psnr_matrix(C, Tv, mask)
             rows = np.arange(table.shape[0])
             psnr[measure][variant] = {s: _mean(table[rows, picks[s]]) for s in STRATEGIES}
             oracle[measure][variant] = _mean(table.max(axis=1))
-            if (measure, variant) == (PRIMARY, "colour_matched"):
-                primary_table = table
-                primary = (np.clip(Tv, 0, 255), np.clip(C, 0, 255), mask)
-                flicker = {s: _flicker(np.clip(Tv, 0, 255)[picks[s]], mask) for s in STRATEGIES}
-                flicker["control"] = _flicker(np.clip(C, 0, 255), mask)
-                temporal = {s: _temporal_error(np.clip(Tv, 0, 255)[picks[s]], np.clip(C, 0, 255), mask)
-                            for s in STRATEGIES}
+            scored[measure, variant] = (table, Tv, C, mask)
+
+    # the primary measure: temporal figures, the w_f sweep and paired differences
+    table, Tp, Cp, mask = scored[PRIMARY, "colour_matched"]
+    rows = np.arange(table.shape[0])
+    flicker = {s: _flicker(Tp[picks[s]], mask) for s in STRATEGIES}
+    flicker["control"] = _flicker(Cp, mask)
+    temporal = {s: _temporal_error(Tp[picks[s]], Cp, mask) for s in STRATEGIES}
     w_b, w_m, w_f = weights
     sweep = []
-    rows = np.arange(primary_table.shape[0])
     for wf in W_F_SWEEP:
         idx = solve_retrieval(pca.features, P_S, w_b=w_b, w_m=w_m, w_f=wf).indices
         st = step_fractions(idx)
         sweep.append({"w_f": wf, "motion_unit": _equivalent_unit(wf, w_f),
-                      "psnr": _mean(primary_table[rows, idx]),
-                      "temporal_error": _temporal_error(primary[0][idx], primary[1], primary[2]),
+                      "psnr": _mean(table[rows, idx]), "temporal_error": _temporal_error(Tp[idx], Cp, mask),
                       "repeat": st["repeat"], "jump": st["jump"]})
-    per_frame = {s: primary_table[rows, picks[s]] for s in STRATEGIES}
+    per_frame = {s: table[rows, picks[s]] for s in STRATEGIES}
     paired = {f"full_minus_{s}": paired_difference(per_frame["full"], per_frame[s])
               for s in STRATEGIES if s != "full"}
     progress.update(1.0, 1.0, "retrieval validation: scored")
