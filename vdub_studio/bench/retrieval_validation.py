@@ -422,6 +422,9 @@ def validate_pair(clip_a: tuple[str, Path, FaceTrack], clip_b: tuple[str, Path, 
 
     progress = progress or null_progress()
     mesh = canonical_mesh()
+    for name, _, track in (clip_a, clip_b):
+        if not np.asarray(track.valid).any():
+            raise VdubError(f"{name} has no frame with a tracked face.")
     scales = [float(np.nanmedian(np.asarray(c[2].scale)[np.asarray(c[2].valid)])) for c in (clip_a, clip_b)]
     layout = make_layout(mesh.vertices, mesh.uv, mesh.triangles, px_per_cm=max(scales))
     clips = []
