@@ -20,6 +20,7 @@ from vdub_studio.core.project import AUTOSAVE_FILE, Project
 from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.export_dialog import ExportDialog
+from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, default_face_finder, scan_faces
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.mesh_view import make_mesh_view
@@ -55,6 +56,8 @@ class MainWindow(QMainWindow):
         super().__init__(parent)
         self.settings = settings
         self.session_factory = session_factory or default_session_factory
+        self.face_finder = default_face_finder   #: ``rgb -> (k, 4)`` boxes (tests inject their own)
+        self._analysis_job = None
         self.synchronous = synchronous
         self.session = None
         self.controller: EditController | None = None
@@ -318,6 +321,10 @@ class MainWindow(QMainWindow):
         self.inspector = InspectorPanel(self.controller, model=self.model)
         self.preflight = PreflightPanel()
         self.preflight.update_from(session)
+        self.preflight.face_chosen.connect(self.choose_face)
+        self._last_faces = self._face_choices()
+        self._face_worker = None
+        self.scan_faces()
         self.metrics = MetricsPanel()
         self.metrics.set_available(self._metrics_fn() is not None)
         self.metrics.compute_requested.connect(self.compute_metrics)
@@ -358,6 +365,8 @@ class MainWindow(QMainWindow):
         if self.transport is not None:
             self.transport.pause()
         self.preview.wait()
+        if self._face_worker is not None:
+            self._face_worker.quit()
         self.mesh_view.close_view()
         close = getattr(self.session, "close", None)
         if close is not None:
@@ -412,7 +421,52 @@ class MainWindow(QMainWindow):
         if words or phones:
             self.timeline.set_alignment(words, phones)
 
+    # ------------------------------------------------------------ faces
+    def _face_choices(self) -> dict:
+        extra = self.session.project.extra
+        return {role: extra.get(f"{role}_face") for role in ROLES}
+
+    def scan_faces(self):
+        """Find the faces in the first frames in a worker; show pickers where there are several."""
+        session, finder = self.session, self.face_finder
+
+        def done(result) -> None:
+            if session is not self.session:
+                return
+            several = self.preflight.show_faces(result, self._face_choices())
+            unchosen = [r for r in several if self._face_choices()[r] is None]
+            if unchosen:
+                self.docks["Pre-flight"].show()
+                self.docks["Pre-flight"].raise_()
+                self.statusBar().showMessage(
+                    f"several faces in the {' and the '.join(unchosen)}: choose the one to dub in Pre-flight", 10000)
+
+        worker = create_worker(scan_faces, session, finder, _ignore_errors=True)
+        worker.returned.connect(done)
+        worker.errored.connect(lambda exc: self.statusBar().showMessage(f"face search failed: {exc}", 6000))
+        worker.finished.connect(lambda: setattr(self, "_face_worker", None))
+        self._face_worker = worker
+        worker.start()
+        return worker
+
+    def choose_face(self, role: str, index: int) -> None:
+        """Follow face ``index`` (from the left) of the ``role`` clip; one undo step, then re-analyse."""
+        if self._face_choices().get(role) != index:
+            self.controller.push(SetFaceChoiceCommand(role, int(index)))
+
+    def _faces_changed(self) -> None:
+        faces = self._face_choices()
+        if faces == self._last_faces:
+            return
+        self._last_faces = faces
+        self.preflight.set_choices(faces)
+        job = self._analysis_job
+        if job is not None and job.state == "running":
+            job.cancel()
+        self.analyse()
+
     def _params_changed(self) -> None:
+        self._faces_changed()
         offset = self.session.project.params.dubber_offset_s
         if offset != self._last_offset:
             self._last_offset = offset
@@ -510,7 +564,8 @@ class MainWindow(QMainWindow):
                 return session.analyse(p.sub(0.9, 1.0, "loading results"))  # from the stage cache
         else:
             fn = session.analyse
-        return self.jobs.start("analysis", fn, on_done=done)
+        self._analysis_job = self.jobs.start("analysis", fn, on_done=done)
+        return self._analysis_job
 
     def _metrics_fn(self):
         """How to compute the quality figures for the open session (None: not possible)."""

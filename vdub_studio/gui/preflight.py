@@ -9,8 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from PySide6.QtCore import Signal
 from PySide6.QtGui import QColor
-from PySide6.QtWidgets import QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+
+from vdub_studio.gui.face_picker import ROLES, FacePicker, chosen_index
 
 from vdub_studio.gui.session_access import session_tracks
 
@@ -83,7 +86,9 @@ LEVEL_COLOURS = {"ok": QColor(90, 200, 110), "warn": QColor(240, 190, 60), "bad"
 
 
 class PreflightPanel(QWidget):
-    """Table of pre-flight checks, coloured by severity."""
+    """Table of pre-flight checks, coloured by severity; below it the face pickers of clips with several faces."""
+
+    face_chosen = Signal(str, int)   #: (role, face index from the left) clicked by the editor
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -91,8 +96,51 @@ class PreflightPanel(QWidget):
         self.table.setHorizontalHeaderLabels(["check", "value"])
         self.table.horizontalHeader().setStretchLastSection(True)
         self.table.verticalHeader().hide()
-        QVBoxLayout(self).addWidget(self.table)
+        lay = QVBoxLayout(self)
+        lay.addWidget(self.table, 1)
+        self.faces_layout = QVBoxLayout()
+        lay.addLayout(self.faces_layout)
         self.checks: list[Check] = []
+        self.pickers: dict[str, FacePicker] = {}
+        self.face_labels: dict[str, QLabel] = {}
+        self._scan: dict = {}
+
+    def show_faces(self, scan: dict, choices: dict) -> list[str]:
+        """Show a picker per clip whose first frame has more than one face; returns those roles.
+
+        ``scan`` is :func:`~vdub_studio.gui.face_picker.scan_faces`' result,
+        ``choices`` maps a role to its stored choice (``project.extra``).
+        """
+        self._scan = dict(scan)
+        for w in list(self.pickers.values()) + list(self.face_labels.values()):
+            self.faces_layout.removeWidget(w)
+            w.deleteLater()
+        self.pickers.clear()
+        self.face_labels.clear()
+        for role in ROLES:
+            if role not in scan or len(scan[role][1]) < 2:
+                continue
+            rgb, boxes = scan[role]
+            label = QLabel()
+            label.setWordWrap(True)
+            picker = FacePicker(role, rgb, boxes, chosen_index(choices.get(role), boxes))
+            picker.face_chosen.connect(self.face_chosen)
+            self.face_labels[role], self.pickers[role] = label, picker
+            self.faces_layout.addWidget(label)
+            self.faces_layout.addWidget(picker)
+        self.set_choices(choices)
+        return list(self.pickers)
+
+    def set_choices(self, choices: dict) -> None:
+        """Highlight the stored choices (after a pick, an undo or a redo)."""
+        for role, picker in self.pickers.items():
+            picker.chosen = chosen_index(choices.get(role), picker.boxes)
+            picker.update()
+            k = len(picker.boxes)
+            which = "not chosen yet (the capture follows its default)" if picker.chosen is None \
+                else f"face {picker.chosen + 1}"
+            self.face_labels[role].setText(f"<b>{role}</b>: {k} faces in the first frame; dubbing {which}. "
+                                           "Click a face to choose it.")
 
     def show_checks(self, checks: list[Check]) -> None:
         self.checks = list(checks)

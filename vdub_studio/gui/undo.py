@@ -209,7 +209,7 @@ class EditController(QObject):
         name = type(cmd).__name__
         if "Event" in name or "Boundary" in name:
             self.events_changed.emit()
-        elif "Param" in name or "Teeth" in name:
+        elif "Param" in name or "Teeth" in name or "Face" in name:
             self.params_changed.emit()
         else:
             self.curves_changed.emit()
