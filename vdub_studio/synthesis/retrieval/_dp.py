@@ -159,9 +159,13 @@ def cached_tree(T: np.ndarray) -> BallTree:
     return hit
 
 
+#: numba fast-math flags: reassociation and fused multiply-add change only the rounding
+#: of the short sums (far below the 1e-9 slack of the bounds); no NaN / Inf assumptions.
+_FASTMATH = {"reassoc", "contract", "arcp"}
+
 if HAVE_NUMBA:
 
-    @_numba.njit(cache=True, nogil=True)
+    @_numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
     def _node_bounds(C, w_m, perm, start, end, pdist, tol, nmin, g):  # pragma: no cover
         """Per node: min C, and min of C(i) - w_m ||T_i - centre|| (minus slack)."""
         for v in range(start.shape[0]):
@@ -177,7 +181,7 @@ if HAVE_NUMBA:
             nmin[v] = m
             g[v] = gg
 
-    @_numba.njit(cache=True, nogil=True)
+    @_numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
     def _step_tree_impl(T, Tp, D, C, Cp, phi, w_m, w_f, K, perm, start, end, left, right, centre,
                         radius, pdist, nmin, g, tol, j0, j1, out_best, out_arg):  # pragma: no cover
         """Inner minimum for ``j = perm[j0:j1]``; ``Tp``, ``Cp`` are ``T``, ``C`` in tree order."""
