@@ -184,3 +184,19 @@ def test_frames_without_a_face(pair):
     np.testing.assert_array_equal(r.final[50], actor[50])   # not covered: the actor's own motion
     assert not r.coverage[50] and r.coverage[3]
     assert np.isfinite(np.delete(r.final, 3, axis=0)).all()
+
+
+def test_limit_to_actor_range_keeps_the_actors_range_and_caps_extrapolation():
+    from vdub_studio.synthesis.transfer import limit_to_actor_range
+
+    rng = np.random.default_rng(3)
+    actor = np.column_stack([rng.uniform(0, 0.2, 200), rng.uniform(0, 0.9, 200)])
+    dub = np.column_stack([np.linspace(0, 1, 50), np.linspace(0, 1, 50)])
+    out = limit_to_actor_range(dub, actor, columns=[0], factor=1.5)
+    lim = 1.5 * np.percentile(actor[:, 0], 99)
+    assert np.all(out[:, 0] <= lim + 1e-12)
+    inside = dub[:, 0] <= 0.7 * lim
+    assert np.array_equal(out[inside, 0], dub[inside, 0])  # the actor's own range is untouched
+    assert np.all(np.diff(out[:, 0]) >= 0)  # monotone
+    assert np.array_equal(out[:, 1], dub[:, 1])  # other columns untouched
+    assert np.array_equal(limit_to_actor_range(dub, actor, columns=[0], factor=0), dub)

@@ -102,6 +102,7 @@ class MethodParams:
     w_f: float = 1000.0              #: weight of the retrieval frame-jump term (paper Eq. 7)
     expressiveness: float = 1.0      #: global scale of the transferred mouth motion
     match_distribution: bool = False #: map each dubber curve onto the actor's range
+    extrapolation: float = 1.5       #: mouth weights are soft-limited to this multiple of the actor's range (0: off)
     closure_window: int = 3          #: Gaussian ramp, in frames, into and out of each closure
     detail_window: int = 5           #: temporal window, in frames, for detail smoothing
     feather_radius: float = 6.0      #: composite feather, in pixels

@@ -322,14 +322,22 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
               target_fps: float, dubber_fps: float):
     from vdub_studio.synthesis.timeline import map_to_target
-    from vdub_studio.synthesis.transfer import CurveOverride, transfer_weights
+    from vdub_studio.core.performance import MOUTH_NAMES
+    from vdub_studio.synthesis.transfer import CurveOverride, limit_to_actor_range, transfer_weights
 
     p = project.params
     mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=dubber_fps,
                                      target_fps=target_fps, n_target=target_track.n_frames, offset_s=offset,
                                      policy=p.length_policy, dubber_valid=np.asarray(dubber_track.valid))
     overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
-    return transfer_weights(np.asarray(target_track.blendshapes), mapped, names=target_track.blendshape_names,
+    actor = np.asarray(target_track.blendshapes)
+    names = target_track.blendshape_names
+    if p.extrapolation > 0:
+        # limit the dubber's curves before overrides, so that an editor's key is taken as given
+        cols = [names.index(n) for n in MOUTH_NAMES if n in names]
+        mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation,
+                                      actor_valid=np.asarray(target_track.valid))
+    return transfer_weights(actor, mapped, names=names,
                             expressiveness=p.expressiveness, gains=project.extra.get("gains") or None,
                             match_distribution=p.match_distribution, overrides=overrides,
                             coverage=coverage, actor_valid=np.asarray(target_track.valid))

@@ -355,3 +355,63 @@ def transfer_weights(
     final[~a_ok] = np.nan
     return TransferResult(names=names, raw=d, corrected=corrected, final=final, mouth=mouth,
                           actor_rest_frame=t_rest, dubber_rest_frame=d_rest, coverage=cov, overrides=overrides)
+
+
+def limit_to_actor_range(curves: np.ndarray, actor_beta: np.ndarray, *, columns: Iterable[int],
+                         factor: float = 1.5, floor: float = 0.1, knee: float = 0.7,
+                         actor_valid: np.ndarray | None = None) -> np.ndarray:
+    """Soft-limit transferred curves to the range the actor's model has seen.
+
+    The personalised model is fitted on the actor's own frames, so a shape the
+    actor barely used (a smiling actor rarely puckers) is known only over a
+    small range of its weight; driving it far beyond that range extrapolates
+    the fitted displacement and exaggerates the shape. Each listed column is
+    kept as it is up to a knee ``k = knee * c`` and rolled off above it,
+    ``k + (c - k) * tanh((x - k) / (c - k))``, with
+    ``c = max(factor * actor_p99, floor)``: the actor's own range passes
+    unchanged, and no weight exceeds ``c``.
+
+    Parameters
+    ----------
+    curves : ndarray, shape (n, k)
+        Transferred weights (not modified).
+    actor_beta : ndarray, shape (m, k)
+        The actor's captured weights.
+    columns : iterable of int
+        Columns to limit (the mouth set).
+    factor : float
+        Allowed multiple of the actor's 99th-percentile weight; ``<= 0`` disables the limit.
+    floor : float
+        Smallest limit, so that shapes the actor never used still move a little.
+    knee : float
+        Fraction of the limit below which weights pass unchanged.
+    actor_valid : ndarray of bool, shape (m,), optional
+        Actor frames to take the range from.
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+
+    Examples
+    --------
+    >>> actor = np.array([[0.0], [0.2]])
+    >>> out = limit_to_actor_range(np.array([[0.1], [0.9]]), actor, columns=[0])
+    >>> float(out[0, 0]), bool(out[1, 0] < 0.3)
+    (0.1, True)
+    """
+    out = np.array(curves, dtype=np.float64, copy=True)
+    if factor <= 0:
+        return out
+    a = np.asarray(actor_beta, dtype=np.float64)
+    if actor_valid is not None:
+        a = a[np.asarray(actor_valid, bool)]
+    for c in columns:
+        col = a[:, c]
+        col = col[np.isfinite(col)]
+        top = float(np.percentile(col, 99)) if col.size else 0.0
+        lim = max(factor * top, floor)
+        k = knee * lim
+        x = out[:, c]
+        over = np.isfinite(x) & (x > k)
+        x[over] = k + (lim - k) * np.tanh((x[over] - k) / (lim - k))
+    return out
