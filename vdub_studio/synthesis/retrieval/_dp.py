@@ -96,7 +96,7 @@ class BallTree:
 
     Node ``v`` covers ``perm[start[v]:end[v]]``; every point of it lies within
     ``radius[v]`` of ``centre[v]``, point ``perm[start[v] + r]`` at distance
-    ``pdist[v, r]``; ``left[v] == -1`` marks a leaf.
+    ``pdist[poff[v] + r]``; ``left[v] == -1`` marks a leaf.
     """
 
     LEAF = 16
@@ -132,13 +132,16 @@ class BallTree:
         self.right = np.array(right, dtype=np.int64)
         self.centre = np.ascontiguousarray(centre, dtype=np.float64)
         V = len(start)
-        self.pdist = np.zeros((V, int((self.end - self.start).max())))
+        sizes = self.end - self.start
+        self.poff = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.pdist = np.empty(int(sizes.sum()))
         for v in range(V):
             idx = perm[self.start[v]: self.end[v]]
-            self.pdist[v, : len(idx)] = np.sqrt(np.sum((T[idx] - self.centre[v]) ** 2, axis=1))
+            o = self.poff[v]
+            self.pdist[o: o + len(idx)] = np.sqrt(np.sum((T[idx] - self.centre[v]) ** 2, axis=1))
         # widen by rounding slack so that the triangle bounds stay true bounds
         tol = 1e-9 * (1.0 + float(np.abs(T).max(initial=0.0)))
-        self.radius = self.pdist.max(axis=1) + tol
+        self.radius = np.array([self.pdist[o: o + m].max() for o, m in zip(self.poff, sizes)]) + tol
         self.tol = tol
 
 
@@ -166,7 +169,7 @@ _FASTMATH = {"reassoc", "contract", "arcp"}
 if HAVE_NUMBA:
 
     @_numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
-    def _node_bounds(C, w_m, perm, start, end, pdist, tol, nmin, g):  # pragma: no cover
+    def _node_bounds(C, w_m, perm, start, end, poff, pdist, tol, nmin, g):  # pragma: no cover
         """Per node: min C, and min of C(i) - w_m ||T_i - centre|| (minus slack)."""
         for v in range(start.shape[0]):
             m = np.inf
@@ -175,7 +178,7 @@ if HAVE_NUMBA:
                 c = C[perm[r]]
                 if c < m:
                     m = c
-                x = c - w_m * (pdist[v, r - start[v]] + tol)
+                x = c - w_m * (pdist[poff[v] + r - start[v]] + tol)
                 if x < gg:
                     gg = x
             nmin[v] = m
@@ -183,7 +186,7 @@ if HAVE_NUMBA:
 
     @_numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
     def _step_tree_impl(T, Tp, D, C, Cp, phi, w_m, w_f, K, perm, start, end, left, right, centre,
-                        radius, pdist, nmin, g, tol, j0, j1, out_best, out_arg):  # pragma: no cover
+                        radius, poff, pdist, nmin, g, tol, j0, j1, out_best, out_arg):  # pragma: no cover
         """Inner minimum for ``j = perm[j0:j1]``; ``Tp``, ``Cp`` are ``T``, ``C`` in tree order."""
         n, k = T.shape
         V = start.shape[0]
@@ -253,7 +256,7 @@ if HAVE_NUMBA:
                         if ci + thr >= best:
                             continue
                         # ||T_i - q|| >= | ||q - c|| - ||T_i - c|| |
-                        lb = dq - pdist[node, r - off]
+                        lb = dq - pdist[poff[node] + r - off]
                         if lb < 0.0:
                             lb = -lb
                         if ci + thr + w_m * (lb - 2.0 * tol) >= best:
@@ -343,12 +346,12 @@ class TreeStep:
         V = tr.start.shape[0]
         nmin = np.empty(V)
         g = np.empty(V)
-        _node_bounds(C, float(w_m), tr.perm, tr.start, tr.end, tr.pdist, tr.tol, nmin, g)
+        _node_bounds(C, float(w_m), tr.perm, tr.start, tr.end, tr.poff, tr.pdist, tr.tol, nmin, g)
         Cp = C[tr.perm]
         best = np.empty(n)
         arg = np.empty(n, dtype=np.int64)
         args = (T, tr.Tp, D, C, Cp, phi, float(w_m), float(w_f), int(K), tr.perm, tr.start,
-                tr.end, tr.left, tr.right, tr.centre, tr.radius, tr.pdist, nmin, g, tr.tol)
+                tr.end, tr.left, tr.right, tr.centre, tr.radius, tr.poff, tr.pdist, nmin, g, tr.tol)
         if THREADS > 1 and n >= 512:
             if self._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
@@ -429,7 +432,7 @@ def viterbi(T, S, w, step, *, t0: int, t1: int, before: int | None, after: int |
     K = min(NEAR_BAND, n)
     phi = phi_table(n)
     L = t1 - t0
-    bp = np.zeros((L, n), dtype=np.int32 if n < 2**31 else np.int64)
+    bp = np.zeros((L, n), dtype=np.int16 if n < 2**15 else np.int32 if n < 2**31 else np.int64)
     C = w_b * np.linalg.norm(T - S[t0], axis=1)
     if before is not None:
         C = C + transition_from(T, before, S[t0 - 1] - S[t0], w_m, w_f, phi)
