@@ -186,8 +186,12 @@ if HAVE_NUMBA:
 
     @_numba.njit(cache=True, nogil=True, fastmath=_FASTMATH)
     def _step_tree_impl(T, Tp, D, C, Cp, phi, w_m, w_f, K, perm, start, end, left, right, centre,
-                        radius, poff, pdist, nmin, g, tol, j0, j1, out_best, out_arg):  # pragma: no cover
-        """Inner minimum for ``j = perm[j0:j1]``; ``Tp``, ``Cp`` are ``T``, ``C`` in tree order."""
+                        radius, poff, pdist, nmin, g, tol, chunk, stride, phase,
+                        out_best, out_arg):  # pragma: no cover
+        """Inner minimum for the queries ``j = perm[jj]`` of this call's chunks (see below).
+
+        ``Tp`` and ``Cp`` are ``T`` and ``C`` in tree order.
+        """
         n, k = T.shape
         V = start.shape[0]
         thr = w_f * phi[K]
@@ -198,8 +202,11 @@ if HAVE_NUMBA:
         ring = np.full(4, -1, dtype=np.int64)
         head = 0
         # queries in tree order: consecutive queries are close, so the previous winner is
-        # a good first candidate (a tight bound early prunes most of the tree)
-        for jj in range(j0, j1):
+        # a good first candidate (a tight bound early prunes most of the tree). This call
+        # takes chunks phase, phase + stride, ... of ``chunk`` queries (threads interleave).
+        for jj in range(n):
+            if (jj // chunk) % stride != phase:
+                continue
             j = perm[jj]
             for c in range(k):
                 q[c] = T[j, c] + D[c]
@@ -356,13 +363,16 @@ class TreeStep:
             if self._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
 
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vdub-retrieval")
-            mid = n // 2
-            fut = self._pool.submit(_step_tree_impl, *args, mid, n, best, arg)
-            _step_tree_impl(*args, 0, mid, best, arg)
-            fut.result()
+                self._pool = ThreadPoolExecutor(max_workers=THREADS - 1,
+                                                thread_name_prefix="vdub-retrieval")
+            # interleaved chunks balance the threads (the cost varies over the tree)
+            futs = [self._pool.submit(_step_tree_impl, *args, 32, THREADS, p, best, arg)
+                    for p in range(1, THREADS)]
+            _step_tree_impl(*args, 32, THREADS, 0, best, arg)
+            for fut in futs:
+                fut.result()
         else:
-            _step_tree_impl(*args, 0, n, best, arg)
+            _step_tree_impl(*args, n, 1, 0, best, arg)
         return best, arg
 
 
