@@ -2,9 +2,9 @@
 
 Real performances: the mouth geometry of the test clips (tracked with
 :func:`vdub_studio.capture.track_clip`) in the canonical frame. The target
-(candidates) is built from the KatieHill clip and the two GRID clips of
-different men than the source; the source (synthesised mouth) from the
-Ocasio-Cortez clip and GRID ``pwij3p``. Each clip is mean-centred (removing the
+(candidates) is built from the KatieHill clip and GRID ``bbaf2n`` (speaker A)
+and ``swwp2s`` (speaker B); the source (synthesised mouth) from the
+Ocasio-Cortez clip and GRID ``pwij3p`` (speaker B, another sentence). Each clip is mean-centred (removing the
 identity offset, as the synthesised mouth is the actor's own geometry), and the
 clips are cycled forward, reversed and resampled to 0.8x and 1.25x speed until
 ``n = f`` frames are reached, so the lengths are real talking motion, not repeats
@@ -12,7 +12,7 @@ of identical frames alone.
 
 Figures per ``f`` in (250, 500, 1000, 2250): energy and seconds of the exact
 solver, of the hyper-heuristic and (``f <= 1000``) of dense NumPy DP side by side
-(above 1000, dense DP is timed on its first 24 frames and extrapolated),
+(above 1000, dense DP is timed on 24 and 48 frames and extrapolated),
 whether the exact energy equals the brute-force optimum (``f <= 500``) and is not
 above the heuristic's, the repeat / advance / jump fractions of the optimum and
 the time of a local re-solve after an edit of 5 frames.
