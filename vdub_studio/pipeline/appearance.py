@@ -123,6 +123,8 @@ class ShotRenderer:
         self._lock = threading.Lock()
         self._details: OrderedDict[int, np.ndarray] = OrderedDict()
         self._teeth = None
+        self._smoothed_key: tuple | None = None
+        self._smoothed: np.ndarray | None = None
 
     @property
     def strength(self) -> float:
@@ -202,17 +204,25 @@ class ShotRenderer:
         """Detail of the retrieved frames around ``t``, Gaussian-weighted over the detail window."""
         idx = np.asarray(self.motion.retrieval.indices)
         n = len(idx)
+        taps, weights = self._taps()
+        # the retrieval often holds a frame: equal windows of indices share one smoothed detail
+        key = tuple(int(idx[t + int(k)]) if 0 <= t + int(k) < n else -1 for k in taps)
+        with self._lock:
+            if key == self._smoothed_key:
+                return self._smoothed
         acc, wsum = None, 0.0
-        for k, w in zip(*self._taps()):
-            tt = t + int(k)
-            if not 0 <= tt < n:
+        for j, w in zip(key, weights):
+            if j < 0:
                 continue
-            d = self._detail_of(int(idx[tt]))
+            d = self._detail_of(j)
             if d is None:
                 continue
             acc = w * d if acc is None else acc + w * d
             wsum += w
-        return None if acc is None else (acc / wsum).astype(np.float32)
+        out = None if acc is None else (acc / wsum).astype(np.float32)
+        with self._lock:
+            self._smoothed_key, self._smoothed = key, out
+        return out
 
     def teeth(self):
         """The teeth proxies of the shot, from the frame that shows the teeth best (built on first use).

@@ -19,6 +19,7 @@ from vdub_studio.core.errors import MediaError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
 from vdub_studio.pipeline import stages
+from vdub_studio.pipeline.streams import BackgroundSink, prefetch
 
 
 @dataclass(frozen=True)
@@ -215,13 +216,15 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     dubber_frames = _DubberFrames(project, info) if review else None
     try:
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio) as writer:
-            for t, rgb in iter_frames(project.target_path(), start=start, stop=stop):
-                result = rgb if renderer is None else renderer.render(t, rgb).frame
-                if review:
-                    result = review_frame(rgb, dubber_frames.at(t), result, out_width - 2 * width)
-                writer.write(result)
-                n += 1
-                progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
+            # decode, render and encode overlap on three threads (bounded queues: streamed)
+            with BackgroundSink(writer.write) as sink:
+                for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):
+                    result = rgb if renderer is None else renderer.render(t, rgb).frame
+                    if review:
+                        result = review_frame(rgb, dubber_frames.at(t), result, out_width - 2 * width)
+                    sink.put(result)
+                    n += 1
+                    progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
     finally:
         if own:
             renderer.close()
