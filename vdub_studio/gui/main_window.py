@@ -349,8 +349,8 @@ class MainWindow(QMainWindow):
         self.controller.params_changed.connect(self._params_changed)
         self._motion_request = 0
         self._refresh_motion_later = qdebounced(self.refresh_motion, 300)
-        for sig in (self.controller.events_changed, self.controller.curves_changed, self.controller.params_changed):
-            sig.connect(self._refresh_motion_later)
+        # after the motion update of an edit (not the model change: the motion would still be the old one)
+        self.controller.motion_refreshed.connect(self._refresh_motion_later)
         self.refresh_motion()
         self._set_enabled(True)
         self._update_title()
