@@ -170,3 +170,30 @@ def test_events_textgrid_round_trip(dubbed, tmp_path, capsys):
     capsys.readouterr()
     assert main(["events", str(folder)]) == 0
     assert len(capsys.readouterr().out.strip().splitlines()) == len(before)
+
+
+def test_mix_event_keeps_the_original_mouth(dubbed):
+    """A mix interval of strength 0 passes the original frames through; 0.5 lies between."""
+    from vdub_studio.core.commands import AddEventCommand
+    from vdub_studio.core.events import EventKind, EventStatus, LipEvent
+    from vdub_studio.pipeline.session import Session
+
+    _, _, out = dubbed
+    s = Session.open(out.with_suffix(".vdub"))
+    try:
+        full = s.composite_frame(38).astype(int)
+        original = s.source_frame("target", 38).astype(int)
+        assert np.abs(full - original).sum() > 0
+        keep = AddEventCommand(LipEvent(1.2, 1.8, EventKind.MIX, EventStatus.EDITED, strength=0.0))
+        s.apply(keep)
+        assert np.array_equal(s.composite_frame(38), s.source_frame("target", 38))
+        s.revert(keep)
+        half = AddEventCommand(LipEvent(1.2, 1.8, EventKind.MIX, EventStatus.EDITED, strength=0.5))
+        s.apply(half)
+        mid = s.composite_frame(38).astype(int)
+        d_full, d_mid = np.abs(full - original).sum(), np.abs(mid - original).sum()
+        assert 0 < d_mid < d_full
+        s.revert(half)
+        assert np.array_equal(s.composite_frame(38).astype(int), full)
+    finally:
+        s.close()

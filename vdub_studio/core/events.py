@@ -1,7 +1,8 @@
 """Lip events: the intervals on the target timeline where the mouth must do something.
 
 An event is a closed interval of *target frames* ``[start, end)`` with a kind
-(bilabial closure, labiodental, rounding), a status (automatic, edited,
+(bilabial closure, labiodental, rounding, or a *mix* interval in which the
+original mouth is partly kept), a status (automatic, edited,
 verified), a strength in [0, 1] and the source it came from. Events are plain
 values; edits replace them through command objects (``core.commands``).
 """
@@ -19,6 +20,7 @@ class EventKind(str, enum.Enum):
     BILABIAL = "bilabial"          #: /p b m/: lips closed
     LABIODENTAL = "labiodental"    #: /f v/: lower lip to upper teeth
     ROUNDING = "rounding"          #: rounded vowels: pucker
+    MIX = "mix"                    #: keep part of the original mouth: the synthesised one weighs ``strength``
 
 
 class EventStatus(str, enum.Enum):

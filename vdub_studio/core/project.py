@@ -110,6 +110,7 @@ class MethodParams:
     length_policy: str = "pad_actor" #: unequal lengths: pad_actor | hold | trim
     interior_mode: str = "retrieved" #: mouth interior: retrieved | proxies
     interpolation: float = 1.0       #: global mix of synthesised (1) and original (0) mouth
+    seam_color_match: str = "none"   #: colour matching at the blend seam: none | mean_std | poisson
     english_dub: bool = True         #: the dub is in English (forced alignment can lead)
 
     @classmethod

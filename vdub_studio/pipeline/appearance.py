@@ -131,6 +131,30 @@ class ShotRenderer:
         """Global mix of the synthesised mouth (the inspector's interpolation), in [0, 1]."""
         return float(np.clip(self.project.params.interpolation, 0.0, 1.0))
 
+    def strength_at(self, t: int) -> float:
+        """Mix of the synthesised mouth at frame ``t``: the global one times that of any mix event.
+
+        A mix event weighs the synthesised mouth by its strength inside the
+        interval and ramps back linearly over ``closure_window`` frames outside it.
+        """
+        from vdub_studio.core.events import EventKind
+
+        s = self.strength
+        fps = float(self.track.fps)
+        ramp = max(int(self.project.params.closure_window), 1)
+        centre = (t + 0.5) / fps
+        for e in self.project.events:
+            if e.kind != EventKind.MIX:
+                continue
+            if e.start <= centre < e.end:
+                d = 0.0
+            else:
+                d = min(abs(centre - e.start), abs(centre - e.end)) * fps
+            if d < ramp:
+                w = 1.0 - d / ramp if d > 0 else 1.0
+                s *= 1.0 - w * (1.0 - float(e.strength))
+        return float(np.clip(s, 0.0, 1.0))
+
     @property
     def driven(self) -> np.ndarray:
         """Frames whose mouth comes from the dubber or an event; elsewhere the actor's own motion stays."""
@@ -297,7 +321,8 @@ class ShotRenderer:
         from vdub_studio.render.mouth import camera_normals, project, render_mouth
 
         driven = self.driven
-        if self.strength <= 0 or not (0 <= t < len(driven)) or not driven[t]:
+        strength = self.strength_at(t)
+        if strength <= 0 or not (0 <= t < len(driven)) or not driven[t]:
             return RenderedFrame(rgb, None)
         x = self.synth(t)
         if x is None:
@@ -316,7 +341,8 @@ class ShotRenderer:
             mouth_weight=self.appearance.mouth_weight,
             detail=self.detail(t),
             feather_px=float(self.project.params.feather_radius),
-            strength=self.strength,
+            strength=strength,
+            color_match=None if self.project.params.seam_color_match == "none" else self.project.params.seam_color_match,
             interior=self.interior(t, sv, x),
         )
         return RenderedFrame(out.frame, out.change_region)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vdub_studio.core.errors import SpeechError
-from vdub_studio.core.events import EventStatus, LipEvent
+from vdub_studio.core.events import EventKind, EventStatus, LipEvent
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
@@ -191,10 +191,10 @@ def merge_with_edits(existing: list[LipEvent], automatic: list[LipEvent]) -> lis
     >>> [(e.start, e.status.value) for e in merge_with_edits([kept, LipEvent(5, 6)], auto)]
     [(1.0, 'verified'), (2.0, 'automatic')]
     """
-    kept = [e for e in existing if e.status != EventStatus.AUTOMATIC]
+    kept = [e for e in existing if e.status != EventStatus.AUTOMATIC or e.kind == EventKind.MIX]
     out = list(kept)
     for e in automatic:
-        if not any(e.start < k.end and k.start < e.end for k in kept):
+        if not any(e.start < k.end and k.start < e.end for k in kept if k.kind != EventKind.MIX):
             out.append(e)
     return sorted(out, key=lambda e: (e.start, e.end))
 

@@ -19,6 +19,7 @@ KIND_COLOURS = {
     EventKind.BILABIAL: QColor(220, 80, 60, 110),
     EventKind.LABIODENTAL: QColor(70, 140, 220, 110),
     EventKind.ROUNDING: QColor(150, 90, 200, 110),
+    EventKind.MIX: QColor(120, 200, 120, 90),
 }
 STATUS_PENS = {
     EventStatus.AUTOMATIC: (QColor(200, 200, 200), Qt.PenStyle.DashLine, 1),
