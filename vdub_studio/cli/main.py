@@ -60,6 +60,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("project", type=Path)
     c.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
     c.add_argument("--columns", type=int, default=5, help="frames per closure")
+    c.add_argument("--cell", type=int, default=160, help="size of each cell in pixels")
+    c.add_argument("--max-events", type=int, default=12, help="at most this many closures")
     c.add_argument("--quiet", action="store_true")
 
     e = sub.add_parser("events", help="list a project's lip events, or exchange them with a TextGrid")
@@ -203,7 +205,8 @@ def _cmd_contact_sheet(args) -> int:
     session = Session.open(args.project)
     try:
         with progress_bar("contact sheet", quiet=args.quiet) as prog:
-            out = contact_sheet(session, args.output, columns=args.columns, progress=prog)
+            out = contact_sheet(session, args.output, columns=args.columns, cell=args.cell,
+                                max_events=args.max_events, progress=prog)
     finally:
         session.close()
     print(f"wrote {out}")
