@@ -20,6 +20,9 @@ from vdub_studio.core.commands import SetCurveKeyCommand, SetGainCommand, SetPar
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
 from vdub_studio.gui.timeline.items import TierViewBox
 
+#: Left axis width of the three plots (px): energies reach thousands, and the x axes must line up.
+AXIS_WIDTH = 62
+
 CURVE_PENS = {"raw": (150, 150, 150), "transferred": (90, 170, 255), "final": (255, 200, 60)}
 
 
@@ -105,19 +108,19 @@ class CurvesPanel(QWidget):
         self.plot = self.graphics.addPlot(row=0, col=0, viewBox=self.vb)
         self.plot.setYRange(0, 1, padding=0.02)
         self.plot.addLegend(offset=(-5, 5))
-        self.plot.getAxis("left").setWidth(40)
+        self.plot.getAxis("left").setWidth(AXIS_WIDTH)
         self.lines = {w: self.plot.plot([], [], pen=pg.mkPen(c, width=1.5), name=w) for w, c in CURVE_PENS.items()}
         self.playhead = pg.InfiniteLine(0.0, angle=90, pen=pg.mkPen((255, 80, 80)))
         self.plot.addItem(self.playhead, ignoreBounds=True)
         self.index_plot = self.graphics.addPlot(row=1, col=0)
         self.index_plot.setLabel("left", "i(t)")
         self.index_plot.setXLink(self.plot)
-        self.index_plot.getAxis("left").setWidth(40)
+        self.index_plot.getAxis("left").setWidth(AXIS_WIDTH)
         self.energy_plot = self.graphics.addPlot(row=2, col=0)
         self.energy_plot.setLabel("left", "energy")
-        self.energy_plot.addLegend(offset=(-5, 5))
+        self.energy_plot.addLegend(offset=(-5, 1), colCount=3)   # one row: the plot is low
         self.energy_plot.setXLink(self.plot)
-        self.energy_plot.getAxis("left").setWidth(40)
+        self.energy_plot.getAxis("left").setWidth(AXIS_WIDTH)
         self.graphics.ci.layout.setRowStretchFactor(0, 3)
         self.plot.setLimits(xMin=0.0, xMax=max(model.duration, 1e-3))
         self.key_signals = CurveKeySignals(self)

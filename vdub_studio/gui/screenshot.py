@@ -87,6 +87,7 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
     ok_frame = _wait(app, lambda: win.review.last is not None and win.review.last.frame == frame, 20)
     if getattr(win.session, "analysed", False):
         _wait(app, lambda: win.curves.tables is not None, 60)   # the motion worker delivered
+    _wait(app, lambda: win._face_worker is None, 60)            # the face search of the first frames
     for name in overlays:
         win.overlay_actions[name].setChecked(True)
         win.review.set_overlay(name, True)
@@ -97,10 +98,13 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
     _wait(app, lambda: False, 0.5)
     mesh = win.mesh_view
     mesh_shown = None
-    if mesh.backend == "vtk" and mesh.isVisible():
+    if mesh.backend == "vtk" and mesh.isVisible() and mesh.plotter.interactor.width() > 0:
         import numpy as np
 
-        mesh_shown = float(np.std(mesh.plotter.screenshot(return_img=True))) > 5.0   # VTK drew something
+        try:
+            mesh_shown = float(np.std(mesh.plotter.screenshot(return_img=True))) > 5.0   # VTK drew something
+        except ValueError:   # the render window has no pixels yet (a hidden tab)
+            mesh_shown = False
     win.grab().save(str(out))
     if root is not None:
         subprocess.run(["import", "-window", "root", str(root)], check=True, timeout=60)
