@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.core.arrays import readonly
+
 from vdub_studio.core.errors import ModelError
 
 METADATA_MEMBER = "geometry_pipeline_metadata_landmarks.binarypb"
@@ -148,12 +150,6 @@ def _scalar_float(msg: dict, num: int, default: float = 0.0) -> float:
     return float(repeated_floats(entries)[-1]) if entries else default
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True)
 class CanonicalMesh:
     """The canonical face mesh (read-only arrays).
@@ -214,11 +210,11 @@ def parse_geometry_metadata(buf: bytes) -> CanonicalMesh:
         ids.append(_scalar_varint(ref, 1))
         weights.append(_scalar_float(ref, 2))
     return CanonicalMesh(
-        vertices=_ro(vert[:, :3].astype(np.float32)),
-        uv=_ro(vert[:, 3:5].astype(np.float32)),
-        triangles=_ro(tris.astype(np.int32)),
-        procrustes_ids=_ro(np.asarray(ids, dtype=np.int32)),
-        procrustes_weights=_ro(np.asarray(weights, dtype=np.float32)),
+        vertices=readonly(vert[:, :3].astype(np.float32)),
+        uv=readonly(vert[:, 3:5].astype(np.float32)),
+        triangles=readonly(tris.astype(np.int32)),
+        procrustes_ids=readonly(np.asarray(ids, dtype=np.int32)),
+        procrustes_weights=readonly(np.asarray(weights, dtype=np.float32)),
     )
 
 

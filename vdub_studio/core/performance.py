@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.core.arrays import readonly
+
 #: The 52 blendshape names of the FaceLandmarker bundle, in its output order.
 ARKIT_NAMES: tuple[str, ...] = (
     "_neutral",
@@ -48,12 +50,6 @@ MOUTH_NAMES: tuple[str, ...] = tuple(
 )
 
 FORMAT_VERSION = 1
-
-
-def _ro(a: np.ndarray, dtype) -> np.ndarray:
-    a = np.ascontiguousarray(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -118,7 +114,7 @@ class FaceTrack:
     def __post_init__(self) -> None:
         f = len(self.valid)
         for name, dt in self._DTYPES.items():
-            arr = _ro(getattr(self, name), dt)
+            arr = readonly(getattr(self, name), dt)
             if arr.shape[:1] != (f,):
                 raise ValueError(f"FaceTrack.{name} has {arr.shape[0]} frames, expected {f}")
             object.__setattr__(self, name, arr)

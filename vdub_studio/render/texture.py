@@ -17,15 +17,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vdub_studio.core.arrays import readonly
+
 from vdub_studio.render.raster import RasterBuffers, rasterise
 
 __all__ = ["TextureSpace", "unwrap", "render_texture", "facing_triangles"]
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -106,14 +102,14 @@ class TextureSpace:
         weights = r.barycentric.reshape(-1, 3)[idx].T
         return cls(
             size=size,
-            uv=_ro(uv),
-            triangles=_ro(t32),
-            triangle=_ro(r.triangle),
-            barycentric=_ro(r.barycentric),
-            mask=_ro(r.mask),
-            texel_index=_ro(idx),
-            corners=_ro(corners),
-            weights=_ro(np.ascontiguousarray(weights, dtype=np.float32)),
+            uv=readonly(uv),
+            triangles=readonly(t32),
+            triangle=readonly(r.triangle),
+            barycentric=readonly(r.barycentric),
+            mask=readonly(r.mask),
+            texel_index=readonly(idx),
+            corners=readonly(corners),
+            weights=readonly(np.ascontiguousarray(weights, dtype=np.float32)),
         )
 
     @property

@@ -41,6 +41,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+
+from vdub_studio.core.arrays import readonly
 from scipy.optimize import lsq_linear
 
 from vdub_studio.core.events import EventKind, LipEvent
@@ -58,14 +60,6 @@ LABIODENTAL_ROLL = 0.3
 LABIODENTAL_UPPER_UP = 0.15
 
 _ENFORCED = {EventKind.BILABIAL: 2, EventKind.LABIODENTAL: 1}
-
-
-def _ro(a: np.ndarray | None, dtype=np.float64) -> np.ndarray | None:
-    if a is None:
-        return None
-    a = np.ascontiguousarray(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -100,12 +94,12 @@ class EnforcementResult:
     corrective_amount: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "beta", _ro(self.beta))
-        object.__setattr__(self, "gap", _ro(self.gap))
-        object.__setattr__(self, "weight", _ro(self.weight))
-        object.__setattr__(self, "enforced", _ro(self.enforced, bool))
-        object.__setattr__(self, "corrective_shape", _ro(self.corrective_shape))
-        object.__setattr__(self, "corrective_amount", _ro(self.corrective_amount))
+        object.__setattr__(self, "beta", readonly(self.beta, np.float64))
+        object.__setattr__(self, "gap", readonly(self.gap, np.float64))
+        object.__setattr__(self, "weight", readonly(self.weight, np.float64))
+        object.__setattr__(self, "enforced", readonly(self.enforced, bool))
+        object.__setattr__(self, "corrective_shape", readonly(self.corrective_shape, np.float64))
+        object.__setattr__(self, "corrective_amount", readonly(self.corrective_amount, np.float64))
 
     @property
     def uses_corrective(self) -> bool:

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.core.arrays import readonly
+
 from vdub_studio.core.errors import NoFaceError
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
@@ -38,12 +40,6 @@ MODEL_FORMAT = 1
 
 #: A curve whose standard deviation over the clip is below this is treated as constant.
 MIN_SUPPORT = 1e-3
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -83,9 +79,9 @@ class FaceModel:
     n_frames: int
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "neutral", _ro(self.neutral))
-        object.__setattr__(self, "shapes", _ro(self.shapes))
-        object.__setattr__(self, "support", _ro(self.support))
+        object.__setattr__(self, "neutral", readonly(self.neutral, np.float64))
+        object.__setattr__(self, "shapes", readonly(self.shapes, np.float64))
+        object.__setattr__(self, "support", readonly(self.support, np.float64))
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "dropped", tuple(self.dropped))
         if self.neutral.shape != (N_VERTICES, 3):

@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vdub_studio.core.arrays import readonly
+
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
 
 INTERPOLATIONS = ("linear", "hold")
@@ -125,12 +127,6 @@ class CurveOverride:
                    interpolation=str(d.get("interpolation", "linear")))
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True)
 class TransferResult:
     """Curves of the weight transfer, all on the target timeline, shape (n, k).
@@ -167,7 +163,7 @@ class TransferResult:
 
     def __post_init__(self) -> None:
         for k in ("raw", "corrected", "final"):
-            object.__setattr__(self, k, _ro(getattr(self, k)))
+            object.__setattr__(self, k, readonly(getattr(self, k), np.float64))
         cov = np.ascontiguousarray(self.coverage, dtype=bool)
         cov.setflags(write=False)
         object.__setattr__(self, "coverage", cov)

@@ -18,16 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vdub_studio.core.arrays import readonly
+
 from vdub_studio.core.errors import VdubError
 
 #: The paper's weights (w_b, w_m, w_f).
 DEFAULT_WEIGHTS = (1.0, 10.0, 1000.0)
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -74,9 +70,9 @@ class RetrievalResult:
     window: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "indices", _ro(np.asarray(self.indices, dtype=np.int64)))
+        object.__setattr__(self, "indices", readonly(np.asarray(self.indices, dtype=np.int64)))
         for name in ("d_b", "d_m", "d_f"):
-            object.__setattr__(self, name, _ro(np.asarray(getattr(self, name), dtype=np.float64)))
+            object.__setattr__(self, name, readonly(np.asarray(getattr(self, name), dtype=np.float64)))
 
     @property
     def n_frames(self) -> int:
