@@ -197,3 +197,23 @@ def test_mix_event_keeps_the_original_mouth(dubbed):
         assert np.array_equal(s.composite_frame(38).astype(int), full)
     finally:
         s.close()
+
+
+def test_non_english_dub_lets_the_lips_lead(testdata, tmp_path):
+    """--language de: no forced alignment with the English model; the dubber's lips lead."""
+    import json
+
+    target = require(testdata / "video" / "grid_bbaf2n.mpg")
+    dubber = require(testdata / "video" / "grid_pwij3p.mpg")
+    script = tmp_path / "s.txt"
+    script.write_text("place white in j three please")
+    out = tmp_path / "de.mp4"
+    assert main(["dub", str(target), str(dubber), "--script", str(script), "--language", "de", "-o", str(out),
+                 "--quiet"]) == 0
+    from vdub_studio.core.project import Project
+
+    proj = Project.load(out.with_suffix(".vdub"))
+    assert proj.params.english_dub is False
+    assert proj.extra["analysis"]["speech_source"] == "recognition"
+    bilabials = [e for e in proj.events if e.kind.value == "bilabial"]
+    assert bilabials and all(e.source.value == "visual" for e in bilabials)

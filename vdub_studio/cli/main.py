@@ -35,6 +35,9 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("dubber", type=Path, help="the dubber's recording (video with the dubbed voice)")
     d.add_argument("--script", type=Path, help="text file with the dubbed script (improves lip events)")
     d.add_argument("--dub-audio", type=Path, help="dubbed audio to use instead of the dubber clip's")
+    d.add_argument("--language", default="en", metavar="CODE",
+                   help="language of the dub (default en). The speech model is US English: for any other "
+                        "language the lip events come from the dubber's lips first")
     d.add_argument("-o", "--output", type=Path, required=True, help="output video (.mp4, .mov, or a folder for png)")
     d.add_argument("--project", type=Path, help="project folder to create or reuse (default: OUTPUT.vdub beside it)")
     d.add_argument("--format", choices=("mp4", "prores", "png"), help="output format (default: from the extension)")
@@ -151,8 +154,9 @@ def _cmd_dub(args) -> int:
             raise VdubError(f"script file not found: {args.script}")
         script = args.script.read_text(encoding="utf-8").strip()
     faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
+    english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
-                 project_dir=args.project, fmt=fmt, faces=faces,
+                 project_dir=args.project, fmt=fmt, faces=faces, english=english,
                  step=lambda label: progress_bar(label, quiet=args.quiet))
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -288,7 +288,8 @@ def _silent_step(label: str):
 
 
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
-        project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, step=None) -> DubResult:
+        project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
+        step=None) -> DubResult:
     """Run the whole pipeline: check inputs, create the project, analyse, render.
 
     Parameters
@@ -304,6 +305,9 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     project_dir : Path, optional
         Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output.
     fmt : {"mp4", "prores", "png"}
+    english : bool
+        The dub is in English: with a script, forced alignment leads the lip
+        events; otherwise the dubber's lips lead (the speech model is US English).
     faces : dict, optional
         ``{"target_face": choice, "dubber_face": choice}``: which face to follow
         in a clip with several (an index from the left, or an ``(x, y)`` pixel).
@@ -323,6 +327,9 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
     project_dir = Path(project_dir)
     proj, created = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
+    if proj.params.english_dub != english:
+        proj.params = replace(proj.params, english_dub=english)
+        proj.save()
     for key, choice in (faces or {}).items():
         if choice is not None and proj.extra.get(key) != (list(choice) if isinstance(choice, tuple) else choice):
             proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice

@@ -117,9 +117,15 @@ def _audio_offset(project: Project, target_info, progress: Progress) -> tuple[fl
     return float(est.seconds), True, float(est.confidence)
 
 
+def _alignment_script(project: Project) -> str | None:
+    """The script the English acoustic model can align: none for a dub in another language."""
+    return project.script if project.params.english_dub else None
+
+
 def _alignment_file(project: Project):
     ref = project.dub_audio or project.dubber
-    key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256], params={"script": project.script or ""})
+    key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256],
+                    params={"script": _alignment_script(project) or ""})
     return StageCache(project.cache_dir).folder / f"{key}.json"
 
 
@@ -155,7 +161,7 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
     if hit is not None:
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
-    al = align_speech(samples, rate, script=project.script, progress=progress)
+    al = align_speech(samples, rate, script=_alignment_script(project), progress=progress)
     atomic_write_text(_alignment_file(project), json.dumps({
         "words": [[s.start, s.end, s.label] for s in al.words],
         "phones": [[s.start, s.end, s.label] for s in al.phones],
