@@ -91,3 +91,14 @@ def test_pick_the_right_face_of_two(qtbot, project_dir, two_faces):
     qtbot.waitUntil(lambda: win._analysis_job.state != "running", timeout=30000)
     win.close()
     QThreadPool.globalInstance().waitForDone(10000)
+
+
+def test_only_clips_that_may_show_several_faces_are_searched(session):
+    from types import SimpleNamespace
+
+    from vdub_studio.gui.face_picker import roles_to_scan
+
+    assert roles_to_scan(session) == ("target", "dubber")                 # nothing tracked yet
+    session.target_track = SimpleNamespace(face_count=np.ones(75, np.int32))
+    session.dubber_track = SimpleNamespace(face_count=np.r_[np.ones(70), np.full(5, 2)].astype(np.int32))
+    assert roles_to_scan(session) == ("dubber",)

@@ -169,7 +169,7 @@ def test_inspector_and_curves_edit_through_commands(qtbot, window):
     qtbot.waitUntil(lambda: curves.isVisible() and curves.graphics.width() > 100)
     qtbot.wait(20)
     g = curves.graphics
-    click(g, view_point(g, curves.plot, 1.0, 0.5), double=True)
+    click(g, view_point(g, curves.plot, 1.01, 0.5), double=True)   # inside frame 25 (pixels round)
     assert doc.project.curve_overrides and doc.project.curve_overrides[0]["keys"][0][0] == 25
     assert len(curves.key_items) == 1
     key = curves.key_items[0]

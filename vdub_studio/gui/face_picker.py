@@ -73,10 +73,21 @@ def default_face_finder(rgb: np.ndarray) -> np.ndarray:
     return find_faces(rgb)
 
 
-def scan_faces(session, finder=default_face_finder) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def roles_to_scan(session) -> tuple[str, ...]:
+    """The clips worth a face search: not tracked yet, or tracked with several faces seen."""
+    out = []
+    for role in ROLES:
+        track = getattr(session, f"{role}_track", None)
+        counts = getattr(track, "face_count", None)
+        if track is None or counts is None or (len(counts) and int(np.max(counts)) > 1):
+            out.append(role)
+    return tuple(out)
+
+
+def scan_faces(session, finder=default_face_finder, roles: tuple[str, ...] = ROLES) -> dict:
     """``{role: (first frame, boxes (k, 4))}`` for the clips that could be read (slow: use a worker)."""
     out = {}
-    for role in ROLES:
+    for role in roles:
         rgb = first_frame(session, role)
         if rgb is None or rgb.ndim != 3:
             continue

@@ -20,7 +20,7 @@ from vdub_studio.core.project import AUTOSAVE_FILE, Project
 from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.export_dialog import ExportDialog
-from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, default_face_finder, scan_faces
+from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, default_face_finder, roles_to_scan, scan_faces
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.mesh_view import make_mesh_view
@@ -441,7 +441,10 @@ class MainWindow(QMainWindow):
                 self.statusBar().showMessage(
                     f"several faces in the {' and the '.join(unchosen)}: choose the one to dub in Pre-flight", 10000)
 
-        worker = create_worker(scan_faces, session, finder, _ignore_errors=True)
+        roles = roles_to_scan(session)   # a clip tracked with one face needs no picker
+        if not roles:
+            return None
+        worker = create_worker(scan_faces, session, finder, roles, _ignore_errors=True)
         worker.returned.connect(done)
         worker.errored.connect(lambda exc: self.statusBar().showMessage(f"face search failed: {exc}", 6000))
         worker.finished.connect(lambda: setattr(self, "_face_worker", None))

@@ -175,8 +175,15 @@ class TimelineView(QWidget):
         self.spectrogram.spectrogram_ready.connect(self._show_spectrogram)
 
     def set_alignment(self, words: Sequence[Any], phones: Sequence[Any]) -> None:
-        """Show the word and phone tiers (read-only here; TextGrid import replaces them)."""
-        self.words, self.phones = _segments(words), _segments(phones)
+        """Show the word and phone tiers (read-only here; TextGrid import replaces them).
+
+        Unchanged tiers are left alone: rebuilding the items costs 50-70 ms of the
+        GUI thread, and the motion update after every edit hands the same ones again.
+        """
+        words, phones = _segments(words), _segments(phones)
+        if words == getattr(self, "words", None) and phones == getattr(self, "phones", None):
+            return
+        self.words, self.phones = words, phones
         for tier, segs in (("words", self.words), ("phones", self.phones)):
             plot = self.plots[tier]
             for item in self._label_items[tier]:
