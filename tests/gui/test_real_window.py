@@ -34,7 +34,8 @@ def test_main_window_in_real_x_window(testdata, tmp_path):
         env = dict(os.environ, QT_QPA_PLATFORM="xcb", DISPLAY=disp.new_display_var)
         env.pop("QT_QPA_PLATFORM_PLUGIN_PATH", None)
         res = subprocess.run([sys.executable, "-m", "vdub_studio.gui.screenshot", str(folder), str(shot),
-                              "--root", str(root), "--analyse", "--dock", "3D"], env=env, cwd=ROOT_DIR, capture_output=True, text=True, timeout=600)
+                              "--root", str(root), "--analyse", "--dock", "3D"],
+                             env=env, cwd=ROOT_DIR, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     facts = dict(kv.split("=", 1) for kv in res.stdout.strip().splitlines()[-1].split(" ") if "=" in kv)
     assert facts["platform"] == "xcb"            # a real window, not offscreen
