@@ -13,6 +13,15 @@ import os
 from pathlib import Path
 from types import ModuleType
 
+#: The real clips of ``testdata/video`` that the per-clip benchmarks run on.
+CLIPS: tuple[str, ...] = (
+    "grid_bbaf2n.mpg",
+    "grid_pwij3p.mpg",
+    "grid_id2_vcd_swwp2s.mpg",
+    "sadtalker_WDA_KatieHill_000.mp4",
+    "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4",
+)
+
 BENCHMARKS: dict[str, str] = {}
 BENCHMARKS["align"] = "vdub_studio.bench.align"
 BENCHMARKS["capture"] = "vdub_studio.bench.capture"

@@ -22,15 +22,9 @@ import os
 import time
 from pathlib import Path
 
+from vdub_studio.bench import CLIPS
 from vdub_studio.core.progress import Progress, null_progress
 
-CLIPS = (
-    "grid_bbaf2n.mpg",
-    "grid_pwij3p.mpg",
-    "grid_id2_vcd_swwp2s.mpg",
-    "sadtalker_WDA_KatieHill_000.mp4",
-    "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4",
-)
 
 
 def _decode(path: Path) -> tuple[int, float]:

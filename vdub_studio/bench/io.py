@@ -39,17 +39,11 @@ from pathlib import Path
 import av
 
 from vdub_studio.core.errors import MediaError
+from vdub_studio.bench import CLIPS
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.media import iter_frames, probe, transcode_passthrough
 from vdub_studio.media.probe import clear_probe_cache
 
-CLIPS = (
-    "grid_bbaf2n.mpg",
-    "grid_pwij3p.mpg",
-    "grid_id2_vcd_swwp2s.mpg",
-    "sadtalker_WDA_KatieHill_000.mp4",
-    "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4",
-)
 _BENCH = re.compile(r"bench: utime=([\d.]+)s stime=([\d.]+)s rtime=([\d.]+)s")
 
 

@@ -28,15 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.bench import CLIPS
 from vdub_studio.core.progress import Progress, null_progress
 
-CLIPS = (
-    "grid_bbaf2n.mpg",
-    "grid_pwij3p.mpg",
-    "grid_id2_vcd_swwp2s.mpg",
-    "sadtalker_WDA_KatieHill_000.mp4",
-    "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4",
-)
 SHIFTS = (0.24, -0.36)
 
 

@@ -266,6 +266,11 @@ class ShotRenderer:
     #: Frames on each side of the retrieved frame searched for the best-matching inner lips.
     INTERIOR_REACH = 6
 
+    def drop_teeth(self) -> None:
+        """Forget the teeth proxies (the editor chose another teeth frame); rebuilt on first use."""
+        with self._lock:
+            self._teeth = None
+
     def interior_source(self, t: int, synth_canonical: np.ndarray) -> int:
         """The target frame whose inner mouth fills frame ``t``.
 

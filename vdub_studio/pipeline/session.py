@@ -201,11 +201,8 @@ class Session:
 
         The teeth proxies are rebuilt on first use from ``project.extra["teeth_frame"]``.
         """
-        r = self._renderer
-        lock = getattr(r, "_lock", None)
-        if r is not None and lock is not None:
-            with lock:
-                r._teeth = None
+        if self._renderer is not None:
+            self._renderer.drop_teeth()
         self.invalidate()
 
     # ------------------------------------------------------------ preview
