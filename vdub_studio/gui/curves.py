@@ -212,17 +212,28 @@ class CurvesPanel(QWidget):
             self.plot.addItem(item)
 
     def show_extras(self) -> None:
-        """Plot i(t) and the energy terms (hidden when the pipeline has not computed them)."""
+        """Plot i(t) and the energy terms (hidden when the pipeline has not computed them).
+
+        The plot items are made once and updated with ``setData``: rebuilding them
+        (and the legend) on every motion refresh stalled the event loop.
+        """
         index, energy = curve_extras(self.tables)
         t = self.model.timebase.times()
-        self.index_plot.clear()
-        self.energy_plot.clear()
         self.index_plot.setVisible(index is not None)
         self.energy_plot.setVisible(bool(energy))
         if index is not None:
+            if getattr(self, "_index_line", None) is None:
+                self._index_line = self.index_plot.plot([], [], pen=pg.mkPen(120, 220, 160), stepMode=None)
             n = min(len(index), len(t))
-            self.index_plot.plot(t[:n], index[:n], pen=pg.mkPen(120, 220, 160), stepMode=None)
+            self._index_line.setData(t[:n], index[:n])
+        lines = getattr(self, "_energy_lines", None)
+        if lines is None:
+            lines = self._energy_lines = {}
         colours = [(255, 120, 120), (120, 200, 255), (240, 240, 120)]
         for (k, v), c in zip(energy.items(), colours * 3):
+            if k not in lines:
+                lines[k] = self.energy_plot.plot([], [], pen=pg.mkPen(c), name=k)
             n = min(len(v), len(t))
-            self.energy_plot.plot(t[:n], v[:n], pen=pg.mkPen(c), name=k)
+            lines[k].setData(t[:n], v[:n])
+        for k in set(lines) - set(energy):
+            lines[k].setData([], [])
