@@ -10,6 +10,8 @@ import sys
 import numpy as np
 import pytest
 
+from tests.conftest import require
+
 from conftest import ROOT_DIR
 
 
@@ -22,10 +24,10 @@ def test_main_window_in_real_x_window(testdata, tmp_path):
     from vdub_studio.core.project import Project
 
     video = testdata / "video"
-    target, dubber = video / "grid_bbaf2n.mpg", video / "grid_pwij3p.mpg"
-    if not (target.is_file() and dubber.is_file()):
-        pytest.skip("GRID clips missing")
+    target, dubber = require(video / "grid_bbaf2n.mpg"), require(video / "grid_pwij3p.mpg")
     if shutil.which("import") is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("imagemagick's import is not installed (scripts/dev.sh installs it)")
         pytest.skip("imagemagick's import is not installed")
     folder = tmp_path / "grid.vdub"
     Project.create(folder, target, dubber, script="place white in j three please")
