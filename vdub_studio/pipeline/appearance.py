@@ -180,18 +180,10 @@ class ShotRenderer:
     # --------------------------------------------------------------- pieces
     def synth(self, t: int) -> np.ndarray | None:
         """The synthesised canonical mesh of frame ``t`` (None where the face is unusable)."""
-        from vdub_studio.synthesis.face_model import synthesise_geometry
-
         if not (0 <= t < self.track.n_frames) or not self.track.valid[t]:
             return None
-        enf = self.motion.enforcement
-        beta = np.asarray(enf.beta[t:t + 1])
-        if not np.all(np.isfinite(beta)):
-            return None
-        geo = synthesise_geometry(self.motion.target_model, beta)[0]
-        if enf.corrective_shape is not None and enf.corrective_amount[t] != 0:
-            geo = geo + float(enf.corrective_amount[t]) * np.asarray(enf.corrective_shape)
-        return geo
+        geo = self.motion.synthesised_geometry(slice(t, t + 1))[0]
+        return geo if np.all(np.isfinite(geo)) else None
 
     def _detail_of(self, j: int) -> np.ndarray | None:
         """Detail ratio texture of target frame ``j`` (what albedo x shading does not explain)."""

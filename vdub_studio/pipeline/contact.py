@@ -17,12 +17,13 @@ from vdub_studio.core.events import EventKind
 from vdub_studio.core.progress import Progress, null_progress
 
 
-def _label(img: np.ndarray, text: str) -> np.ndarray:
+def draw_label(img: np.ndarray, text: str, origin: tuple[int, int] = (4, 14), scale: float = 0.4) -> np.ndarray:
+    """``img`` (made contiguous, drawn on in place) with white text outlined in black at ``origin``."""
     import cv2
 
     out = np.ascontiguousarray(img)
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(out, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(out, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
 
@@ -96,10 +97,10 @@ def contact_sheet(session, output: str | Path, *, columns: int = 5, cell: int = 
                     dx, dy, ds, _ = _crop_box(session, session.dubber_index(t), "dubber")
                     img = session.source_frame("dubber", t)[dy:dy + ds, dx:dx + ds]
                 img = cv2.resize(np.ascontiguousarray(img), (cell, cell), interpolation=cv2.INTER_AREA)
-                cells.append(_label(img, f"{role[0].upper()} {t}"))
+                cells.append(draw_label(img, f"{role[0].upper()} {t}"))
             rows.append(np.concatenate(cells, axis=1))
         header = np.full((20, rows[0].shape[1], 3), 32, np.uint8)
-        header = _label(header, title)
+        header = draw_label(header, title)
         blocks.append(np.concatenate([header, *rows], axis=0))
         progress.update(b + 1, len(centres), message=f"closure {b + 1}/{len(centres)}")
     sheet = np.concatenate(blocks, axis=0)

@@ -268,6 +268,8 @@ def review_frame(original: np.ndarray, dubber: np.ndarray | None, result: np.nda
     """One side-by-side review frame, each panel labelled (a black panel where the dubber is absent)."""
     import cv2
 
+    from vdub_studio.pipeline.contact import draw_label
+
     h, w = original.shape[:2]
     if dubber is None:
         dw = dubber_width or w
@@ -277,8 +279,7 @@ def review_frame(original: np.ndarray, dubber: np.ndarray | None, result: np.nda
         panel = cv2.resize(np.ascontiguousarray(dubber), (dw, h), interpolation=cv2.INTER_AREA)
     out = np.concatenate([original, panel, result], axis=1)
     for x, text in ((0, "original"), (w, "dubber"), (w + dw, "result")):
-        cv2.putText(out, text, (x + 6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(out, text, (x + 6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+        draw_label(out, text, (x + 6, 18), 0.5)
     return out
 
 

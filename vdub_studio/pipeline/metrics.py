@@ -46,15 +46,6 @@ def opening_of_vertices(vertices: np.ndarray) -> np.ndarray:
     return np.asarray(inner_lip_gap(vertices), dtype=np.float64).reshape(-1)
 
 
-def event_frames(event: LipEvent, fps: float, n_frames: int) -> np.ndarray:
-    """Frames whose centre lies inside ``event`` (at least the frame nearest its middle)."""
-    centres = (np.arange(n_frames) + 0.5) / fps
-    inside = np.flatnonzero((centres >= event.start) & (centres < event.end))
-    if inside.size == 0:
-        inside = np.array([min(max(int((event.start + event.end) / 2 * fps), 0), n_frames - 1)])
-    return inside
-
-
 def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float, *,
                      threshold: float = HIT_GAP, tolerance: int = 1) -> tuple[float, list[bool]]:
     """Fraction of bilabial events in which the mouth closes.
@@ -84,12 +75,16 @@ def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float
     >>> closure_hit_rate(gap, [LipEvent(0.08, 0.12), LipEvent(0.22, 0.26)], fps=25.0, tolerance=0)
     (0.5, [True, False])
     """
+    from vdub_studio.synthesis.enforce import event_frames
+
     n = len(opening)
     hits = []
     for e in events:
         if e.kind != EventKind.BILABIAL:
             continue
         fr = event_frames(e, fps, n)
+        if fr.size == 0:  # outside the shot
+            continue
         lo, hi = max(fr[0] - tolerance, 0), min(fr[-1] + tolerance + 1, n)
         seg = opening[lo:hi]
         hits.append(bool(np.any(np.isfinite(seg)) and np.nanmin(seg) <= threshold))

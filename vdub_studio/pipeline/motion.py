@@ -71,14 +71,15 @@ class MotionResult:
         """Weights after enforcement, shape (f, 52)."""
         return self.enforcement.beta
 
-    def synthesised_geometry(self) -> np.ndarray:
-        """The actor's synthesised canonical mesh per frame, shape (f, 468, 3)."""
+    def synthesised_geometry(self, frames: slice | None = None) -> np.ndarray:
+        """The actor's synthesised canonical mesh per frame (all, or ``frames``), shape (f, 468, 3)."""
         from vdub_studio.synthesis.face_model import synthesise_geometry
 
-        geo = synthesise_geometry(self.target_model, self.enforcement.beta)
-        corr = self.enforcement.corrective_shape
-        if corr is not None:
-            geo = geo + self.enforcement.corrective_amount[:, None, None] * corr[None]
+        sel = slice(None) if frames is None else frames
+        enf = self.enforcement
+        geo = synthesise_geometry(self.target_model, enf.beta[sel])
+        if enf.corrective_shape is not None:
+            geo = geo + enf.corrective_amount[sel][:, None, None] * enf.corrective_shape[None]
         return geo
 
 
@@ -220,7 +221,6 @@ def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.nd
         near = good[np.clip(np.searchsorted(good, np.arange(len(valid))), 0, len(good) - 1)]
         target_geo = target_geo[near]
     pca = mouth_features(target_geo)
-    pca_target = pca
     synth = mouth_features(synth_geometry[:, idx], basis=pca)
     w = (float(params.w_b), float(params.w_m), float(params.w_f))
     key = stage_key("retrieve_frames", RETRIEVAL_VERSION, inputs=[pca.features, synth.features], params=w)
@@ -229,11 +229,11 @@ def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.nd
         from vdub_studio.synthesis.retrieval.energy import make_result
 
         return make_result(pca.features, synth.features, np.asarray(hit["indices"]), w, seconds=0.0,
-                           method="exact", certificate="global-optimum", gap=0.0), pca_target
+                           method="exact", certificate="global-optimum", gap=0.0), pca
     res: RetrievalResult = solve_retrieval(pca.features, synth.features, w_b=w[0], w_m=w[1], w_f=w[2],
                                            progress=progress)
     cache.put(key, {"indices": np.asarray(res.indices)})
-    return res, pca_target
+    return res, pca
 
 
 def summary(motion: MotionResult) -> dict:
