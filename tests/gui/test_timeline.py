@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import pytest
 from PySide6.QtCore import Qt
+from PySide6.QtGui import QFont
 
 from vdub_studio.core.commands import Document
 from vdub_studio.core.events import EventKind, EventSource, EventStatus
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
+from vdub_studio.gui.timeline.items import KIND_COLOURS, SegmentTierItem, paint_label
 from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, compute_spectrogram
 from vdub_studio.gui.undo import EditController
 
@@ -147,3 +149,72 @@ def test_drag_on_the_waveform_selects_a_span(qtbot, timeline):
     assert model.window == window                       # selecting does not pan
     assert view.selection_region.getRegion() == pytest.approx((a, b))
     assert ctl.stack.count() == 0                       # and is no edit
+
+
+def test_edited_event_is_updated_in_place(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    item = view.event_items["a"]
+    n_items = len(view.plots["events"].items)
+    from vdub_studio.core.commands import MoveBoundaryCommand, SetEventKindCommand
+
+    ctl.push(MoveBoundaryCommand("a", "end", 0.92))
+    ctl.push(SetEventKindCommand("a", EventKind.LABIODENTAL))
+    assert view.event_items["a"] is item  # no item churn on the GUI thread
+    assert len(view.plots["events"].items) == n_items
+    assert item.end == pytest.approx(0.92) and item.boundingRect().right() == pytest.approx(0.92)
+    assert item.label.startswith("lab") and item._base == KIND_COLOURS[EventKind.LABIODENTAL]
+    assert view.boundary("a", "end").value() == pytest.approx(0.92)
+    ctl.stack.undo()
+    ctl.stack.undo()
+    assert view.event_items["a"] is item and item.end == pytest.approx(0.8)
+
+
+def test_word_and_phone_tiers_are_one_item_each(qtbot, timeline):
+    view, *_ = timeline
+    for tier in ("words", "phones"):
+        plot = view.plots[tier]
+        assert sum(isinstance(i, SegmentTierItem) for i in plot.items) == 1
+        assert len(view.tier_items[tier].segments) == sum(1 for s in getattr(view, tier) if s[2])
+    phones = view.tier_items["phones"]
+    assert len(phones.segments) == 3
+    a, b, _ = phones.segments[1]
+    assert list(phones.visible((a + b) / 2, (a + b) / 2)) == [1]
+    assert list(phones.visible(b + 1e-3, b + 2e-3)) == [2]
+    assert list(phones.visible(-10.0, 1e9)) == list(range(len(phones.segments)))
+
+
+def _ink_columns(label: str, width_px: int) -> tuple[int, int]:
+    """Paint one labelled interval of ``width_px`` pixels into an image; the columns that got ink."""
+    import numpy as np
+    from PySide6.QtCore import QRectF
+    from PySide6.QtGui import QColor, QImage, QPainter, QTransform
+
+    img = QImage(300, 30, QImage.Format.Format_ARGB32)
+    img.fill(QColor(0, 0, 0))
+    p = QPainter(img)
+    # data x in [0, 1] maps to pixels [100, 100 + width_px]: a zoomed timeline
+    p.setTransform(QTransform(width_px, 0, 0, 30, 100, 0))
+    paint_label(p, QRectF(0.0, 0.0, 1.0, 1.0), label, QFont(), QColor(255, 255, 255))
+    p.end()
+    ptr = img.constBits()
+    arr = np.frombuffer(ptr, dtype=np.uint8).reshape(30, img.bytesPerLine())[:, :300 * 4].reshape(30, 300, 4)
+    cols = np.flatnonzero(arr[..., :3].max(axis=(0, 2)) > 40)
+    return (int(cols.min()), int(cols.max())) if cols.size else (-1, -1)
+
+
+def test_labels_stay_inside_their_interval(qapp):
+    lo, hi = _ink_columns("a rather long label [ali]", 40)
+    assert lo >= 100 and 0 <= hi <= 140        # elided, not spilled into the neighbours
+    wide = _ink_columns("a rather long label [ali]", 190)
+    assert wide[1] - wide[0] > 60             # with room the whole label shows
+    assert _ink_columns("P [ali]", 4) == (-1, -1)  # a sliver shows no text at all
+
+
+def test_spectrogram_image_is_levelled_in_the_worker(session):
+    r = compute_spectrogram(session.dub_audio_samples, session.dub_rate, 0.0, 1.0)
+    import numpy as np
+
+    assert r.image.dtype == np.uint8 and r.image.shape == r.db.shape
+    loudest = np.unravel_index(np.argmax(r.db), r.db.shape)
+    assert r.image[loudest] == 255
+    assert r.image[r.db < r.db.max() - 60.0].max(initial=0) == 0

@@ -67,7 +67,9 @@ class FrameView(pg.GraphicsLayoutWidget):
             self.vb.autoRange(padding=0)
 
     def set_title(self, text: str) -> None:
-        self.title.setText(text, color="#ddd")
+        """Change the title (a no-op when unchanged: LabelItem relayouts on every setText)."""
+        if text != self.title.text:
+            self.title.setText(text, color="#ddd")
 
 
 class ReviewView(QWidget):
@@ -181,7 +183,9 @@ class ReviewView(QWidget):
     def _overlays(self, frame: int) -> None:
         state = self.closure_state(frame)
         comp = self.panels["composite"]
-        comp.badge.setText({"": "", EventKind.BILABIAL.value: "CLOSED"}.get(state, state.upper()))
+        badge = {"": "", EventKind.BILABIAL.value: "CLOSED"}.get(state, state.upper())
+        if badge != comp.badge.textItem.toPlainText():
+            comp.badge.setText(badge)
         comp.badge.setVisible(bool(state))
         pts = None
         track = session_tracks(self.session)["target"]

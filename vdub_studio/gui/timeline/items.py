@@ -9,9 +9,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QObject, QRectF, Qt, Signal
-from PySide6.QtGui import QBrush, QColor, QPainter, QPen
+from PySide6.QtGui import QBrush, QColor, QFont, QFontMetrics, QPainter, QPen
 
 from vdub_studio.core.events import EventKind, EventStatus, LipEvent
 
@@ -126,18 +127,49 @@ class BoundarySignals(QObject):
     boundary_clicked = Signal(str, str, float)
 
 
+LABEL_COLOUR = QColor(235, 235, 235)
+
+
+def _label_font() -> QFont:
+    font = QFont()
+    font.setPointSizeF(8.0)
+    return font
+
+
+def paint_label(p: QPainter, rect: QRectF, text: str, font: QFont, colour: QColor = LABEL_COLOUR) -> None:
+    """Draw ``text`` centred in the data rectangle ``rect``, in screen pixels, elided to fit it.
+
+    The label is drawn in device coordinates (so it does not stretch with the
+    zoom) and never spills past its interval: what does not fit ends in an
+    ellipsis, and an interval narrower than a few pixels shows none.
+    """
+    if not text:
+        return
+    dev = p.transform().mapRect(rect)
+    width = int(dev.width()) - 4
+    if width < 6:
+        return
+    p.save()
+    p.resetTransform()
+    p.setFont(font)
+    shown = QFontMetrics(font).elidedText(text, Qt.TextElideMode.ElideRight, width)
+    if shown:
+        p.setPen(colour)
+        p.drawText(dev, Qt.AlignmentFlag.AlignCenter, shown)
+    p.restore()
+
+
 class IntervalItem(pg.GraphicsObject):
     """A filled interval with a label, in data coordinates of a band ``[0, 1]`` in y."""
 
     def __init__(self, start: float, end: float, label: str, brush: QColor, pen: QPen | None = None) -> None:
         super().__init__()
         self.start, self.end = start, end
+        self.label = label
         self._brush = QBrush(brush)
         self._pen = pen or pg.mkPen(QColor(160, 160, 160))
         self._pen.setCosmetic(True)
-        self.text = pg.TextItem(label, color=(235, 235, 235), anchor=(0.5, 0.5))
-        self.text.setParentItem(self)
-        self.text.setPos((start + end) / 2, 0.5)
+        self._font = _label_font()
 
     def boundingRect(self) -> QRectF:
         return QRectF(self.start, 0.05, self.end - self.start, 0.9)
@@ -145,23 +177,85 @@ class IntervalItem(pg.GraphicsObject):
     def paint(self, p: QPainter, *args) -> None:
         p.setPen(self._pen)
         p.setBrush(self._brush)
-        p.drawRect(self.boundingRect())
+        rect = self.boundingRect()
+        p.drawRect(rect)
+        paint_label(p, rect, self.label, self._font)
+
+
+class SegmentTierItem(pg.GraphicsObject):
+    """All intervals of one read-only tier (words or phones) in one item.
+
+    One item paints every visible interval and its label, so a long shot's
+    hundreds of phones cost one ``addItem`` instead of one item each.
+    """
+
+    def __init__(self, brush: QColor, pen: QPen | None = None) -> None:
+        super().__init__()
+        self._brush = QBrush(brush)
+        self._pen = pen or pg.mkPen(QColor(160, 160, 160))
+        self._pen.setCosmetic(True)
+        self._font = _label_font()
+        self.set_segments([])
+
+    def set_segments(self, segments: list[tuple[float, float, str]]) -> None:
+        """Replace the intervals: ``(start, end, label)`` sorted by start; empty labels are skipped."""
+        kept = sorted((float(a), float(b), str(lab)) for a, b, lab in segments if lab)
+        self.prepareGeometryChange()
+        self.segments = kept
+        self._starts = np.array([a for a, _, _ in kept], dtype=np.float64)
+        self._ends = np.array([b for _, b, _ in kept], dtype=np.float64)
+        self.update()
+
+    def boundingRect(self) -> QRectF:
+        if not self.segments:
+            return QRectF()
+        lo, hi = float(self._starts[0]), float(self._ends.max())
+        return QRectF(lo, 0.05, hi - lo, 0.9)
+
+    def visible(self, x0: float, x1: float) -> range:
+        """Indices of the intervals that overlap ``[x0, x1]``."""
+        first = int(np.searchsorted(np.maximum.accumulate(self._ends), x0, side="left")) if self.segments else 0
+        last = int(np.searchsorted(self._starts, x1, side="right"))
+        return range(first, last)
+
+    def paint(self, p: QPainter, option, *args) -> None:
+        if not self.segments:
+            return
+        vb = self.getViewBox()
+        x0, x1 = vb.viewRange()[0] if vb is not None else (self._starts[0], self._ends.max())
+        p.setPen(self._pen)
+        p.setBrush(self._brush)
+        for i in self.visible(x0, x1):
+            a, b, lab = self.segments[i]
+            rect = QRectF(a, 0.05, b - a, 0.9)
+            p.drawRect(rect)
+            paint_label(p, rect, lab, self._font)
 
 
 class EventItem(IntervalItem):
     """A lip event: colour by kind, outline by status; a click selects it."""
 
     def __init__(self, event: LipEvent, on_click: Callable[[str], None]) -> None:
-        colour, style, width = STATUS_PENS[event.status]
-        pen = pg.mkPen(colour, width=width, style=style)
-        label = event.label.split(" ")[0] if event.label else event.kind.value[:3]
-        super().__init__(event.start, event.end, f"{label} [{event.source.value[:3]}]", KIND_COLOURS[event.kind], pen)
-        self.setToolTip(f"{event.kind.value}, {event.status.value}, from {event.source.value}"
-                        + (f": {event.label}" if event.label else ""))
+        super().__init__(event.start, event.end, "", KIND_COLOURS[event.kind])
         self.event_id = event.id
-        self._base = KIND_COLOURS[event.kind]
         self._on_click = on_click
         self.selected = False
+        self.set_event(event)
+
+    def set_event(self, event: LipEvent) -> None:
+        """Show ``event`` (same id) after an edit, in place: no item is added or removed."""
+        colour, style, width = STATUS_PENS[event.status]
+        self._pen = pg.mkPen(colour, width=width, style=style)
+        self._pen.setCosmetic(True)
+        label = event.label.split(" ")[0] if event.label else event.kind.value[:3]
+        self.label = f"{label} [{event.source.value[:3]}]"
+        self.setToolTip(f"{event.kind.value}, {event.status.value}, from {event.source.value}"
+                        + (f": {event.label}" if event.label else ""))
+        self._base = KIND_COLOURS[event.kind]
+        if (event.start, event.end) != (self.start, self.end):
+            self.prepareGeometryChange()
+            self.start, self.end = event.start, event.end
+        self.set_selected(self.selected)
 
     def set_selected(self, on: bool) -> None:
         """Highlight the selected event."""

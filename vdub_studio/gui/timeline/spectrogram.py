@@ -19,18 +19,30 @@ MAX_SPAN_S = 30.0
 
 @dataclass(frozen=True)
 class SpectrogramResult:
-    """Power in dB, shape (time, frequency), covering ``[t0, t1] x [0, max_hz]``."""
+    """Power in dB, shape (time, frequency), covering ``[t0, t1] x [0, max_hz]``.
+
+    ``image`` is the same grid already mapped to grey levels (the loudest bin
+    255, ``range_db`` below it 0) as uint8, made in the worker so the GUI thread
+    only hands it to the image item.
+    """
 
     request_id: int
     db: np.ndarray
     t0: float
     t1: float
     max_hz: float
+    image: np.ndarray | None = None
 
 
 def compute_spectrogram(samples: np.ndarray, rate: int, t0: float, t1: float, *, max_hz: float = 5000.0,
-                        columns: int = 600, request_id: int = 0) -> SpectrogramResult | None:
-    """A Praat broadband spectrogram of ``samples[t0:t1]`` (None when the window is empty)."""
+                        columns: int = 600, range_db: float = 60.0,
+                        request_id: int = 0) -> SpectrogramResult | None:
+    """A Praat broadband spectrogram of ``samples[t0:t1]`` (None when the window is empty).
+
+    Praat's display convention: the loudest bin is black and everything
+    ``range_db`` or more below it white (the tier's lookup table inverts the
+    grey ``image``).
+    """
     import parselmouth
 
     a, b = max(int(t0 * rate), 0), min(int(np.ceil(t1 * rate)), len(samples))
@@ -42,7 +54,9 @@ def compute_spectrogram(samples: np.ndarray, rate: int, t0: float, t1: float, *,
                               time_step=max(span / columns, 0.001), frequency_step=20.0)
     power = np.asarray(spec.values, dtype=np.float64).T
     db = (10.0 * np.log10(np.maximum(power, 1e-12))).astype(np.float32)
-    return SpectrogramResult(request_id, db, a / rate, b / rate, float(spec.ymax))
+    hi = float(db.max())
+    image = np.clip((db - (hi - range_db)) * (255.0 / range_db), 0, 255).astype(np.uint8)
+    return SpectrogramResult(request_id, db, a / rate, b / rate, float(spec.ymax), image)
 
 
 class SpectrogramLoader(QObject):

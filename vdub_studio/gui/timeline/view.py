@@ -29,7 +29,7 @@ from vdub_studio.core.commands import (
     SplitEventCommand,
 )
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
-from vdub_studio.gui.timeline.items import BoundaryItem, BoundarySignals, EventItem, IntervalItem, TierViewBox
+from vdub_studio.gui.timeline.items import BoundaryItem, BoundarySignals, EventItem, SegmentTierItem, TierViewBox
 from vdub_studio.gui.timeline.model import TimeSelectionModel
 from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, SpectrogramResult
 
@@ -135,7 +135,12 @@ class TimelineView(QWidget):
         self.boundary_items: list[BoundaryItem] = []
         self._shown: dict[str, LipEvent] = {}
         self._edges: dict[str, list[BoundaryItem]] = {}
-        self._label_items: dict[str, list[IntervalItem]] = {"words": [], "phones": []}
+        self.tier_items: dict[str, SegmentTierItem] = {
+            "words": SegmentTierItem(QColor(90, 110, 90, 120)),
+            "phones": SegmentTierItem(QColor(90, 90, 120, 120)),
+        }
+        for tier, item in self.tier_items.items():
+            self.plots[tier].addItem(item)
         self.words: list[tuple[float, float, str]] = []
         self.phones: list[tuple[float, float, str]] = []
 
@@ -177,32 +182,28 @@ class TimelineView(QWidget):
     def set_alignment(self, words: Sequence[Any], phones: Sequence[Any]) -> None:
         """Show the word and phone tiers (read-only here; TextGrid import replaces them).
 
-        Unchanged tiers are left alone: rebuilding the items costs 50-70 ms of the
-        GUI thread, and the motion update after every edit hands the same ones again.
+        Each tier is one item that paints its visible intervals, so a long
+        shot's phones cost no more to show than a short one's.
         """
         words, phones = _segments(words), _segments(phones)
         if words == getattr(self, "words", None) and phones == getattr(self, "phones", None):
             return
         self.words, self.phones = words, phones
-        for tier, segs in (("words", self.words), ("phones", self.phones)):
-            plot = self.plots[tier]
-            for item in self._label_items[tier]:
-                plot.removeItem(item)
-            colour = QColor(90, 110, 90, 120) if tier == "words" else QColor(90, 90, 120, 120)
-            self._label_items[tier] = [IntervalItem(a, b, lab, colour) for a, b, lab in segs if lab]
-            for item in self._label_items[tier]:
-                plot.addItem(item)
+        self.tier_items["words"].set_segments(words)
+        self.tier_items["phones"].set_segments(phones)
 
     def refresh_events(self) -> None:
         """Bring the lip-event tier up to date with the project (after any command).
 
-        Only events that changed are rebuilt; the neighbours' drag bounds are
-        recomputed for all (cheap), so an edit costs the same on a long shot.
+        Items are kept per event id: an edited event is updated in place, only
+        added and deleted events add or remove items, and the neighbours' drag
+        bounds are recomputed for all (cheap), so an edit costs the same on a
+        long shot.
         """
         plot = self.plots["events"]
         events = sorted(self.doc.events, key=lambda e: e.start)
         current = {e.id: e for e in events}
-        for eid in [eid for eid in self._shown if current.get(eid) != self._shown[eid]]:
+        for eid in [eid for eid in self._shown if eid not in current]:
             plot.removeItem(self.event_items.pop(eid))
             for b in self._edges.pop(eid):
                 plot.removeItem(b)
@@ -223,10 +224,12 @@ class TimelineView(QWidget):
                     plot.addItem(b, ignoreBounds=True)
                     edges.append(b)
                 self._edges[e.id] = edges
-                self._shown[e.id] = e
+            elif self._shown[e.id] != e:
+                self.event_items[e.id].set_event(e)
+            self._shown[e.id] = e
             for b in self._edges[e.id]:
                 b.bounds = bounds[b.edge]
-                if not b.moving:
+                if not b.moving and b.value() != getattr(e, b.edge):
                     b.setValue(getattr(e, b.edge))
         self.boundary_items = [b for e in events for b in self._edges[e.id]]
         if self.model.selected_event and self.model.selected_event not in self.event_items:
@@ -264,8 +267,7 @@ class TimelineView(QWidget):
             self.spectrogram.request(*self.model.window)
 
     def _show_spectrogram(self, r: SpectrogramResult) -> None:
-        hi = float(np.max(r.db))
-        self.spec_item.setImage(r.db, levels=(hi - 60.0, hi), autoLevels=False)
+        self.spec_item.setImage(r.image, levels=(0, 255), autoLevels=False)
         self.spec_item.setRect(QRectF(r.t0, 0.0, r.t1 - r.t0, r.max_hz))
 
     def _playhead_moved(self, t: float) -> None:

@@ -8,6 +8,7 @@ Public API
   re-solve after an edit), :func:`solve_dense` (brute-force reference),
   :func:`solve_hyperheuristic` (the paper's baseline) -> :class:`RetrievalResult`.
 - :func:`retrieval_energy`, :func:`energy_terms`: the energy of given indices.
+- :func:`warm_up`: load the compiled kernels before an event loop starts.
 """
 
 from vdub_studio.synthesis.retrieval.energy import (
@@ -16,7 +17,7 @@ from vdub_studio.synthesis.retrieval.energy import (
     energy_terms,
     retrieval_energy,
 )
-from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_dense, solve_retrieval
+from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_dense, solve_retrieval, warm_up
 from vdub_studio.synthesis.retrieval.features import (
     LIP_LANDMARKS,
     MOTION_UNIT,
@@ -29,5 +30,5 @@ from vdub_studio.synthesis.retrieval.heuristic import solve_hyperheuristic
 __all__ = [
     "DEFAULT_WEIGHTS", "LIP_LANDMARKS", "MOTION_UNIT", "MouthPCA", "RetrievalResult",
     "energy_terms", "mouth_features", "mouth_region_indices", "resolve_window",
-    "retrieval_energy", "solve_dense", "solve_hyperheuristic", "solve_retrieval",
+    "retrieval_energy", "solve_dense", "solve_hyperheuristic", "solve_retrieval", "warm_up",
 ]

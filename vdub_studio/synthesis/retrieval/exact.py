@@ -88,6 +88,26 @@ def solve_retrieval(
                        certificate="global-optimum", gap=0.0)
 
 
+def warm_up() -> float:
+    """Load the compiled retrieval kernels now; returns the seconds it took.
+
+    The first call of the numba kernels loads them from numba's cache and sets
+    up its type registry, about 0.3 s in which the calling thread holds the
+    GIL. An interactive application calls this before its event loop starts,
+    so the first edit's local re-solve does not freeze the window. Later
+    calls cost about a millisecond.
+
+    Examples
+    --------
+    >>> warm_up() >= 0.0
+    True
+    """
+    start = time.perf_counter()
+    rng = np.random.default_rng(0)
+    solve_retrieval(rng.random((40, 3)) * 100.0, rng.random((12, 3)) * 100.0)
+    return time.perf_counter() - start
+
+
 def solve_dense(
     P_T,
     P_S,
