@@ -25,6 +25,8 @@ from vdub_studio.pipeline.cache import StageCache, stage_key
 APPEARANCE_VERSION = 1
 #: Detail-ratio textures kept in memory (about 0.8 MB each at 256 x 256).
 DETAIL_CACHE = 48
+#: Geometric residuals kept in memory (5.6 KB each).
+RESIDUAL_CACHE = 256
 
 
 def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
@@ -110,21 +112,29 @@ class ShotRenderer:
     motion : MotionResult
         Synthesised weights, geometry and retrieved indices.
     appearance : Appearance
+    geometry_detail : bool, default True
+        Add the retrieved frames' geometric detail to the synthesised mesh
+        (:meth:`geometry_detail`); off, the mesh is the model's alone.
     """
 
-    def __init__(self, project: Project, track: FaceTrack, motion, appearance) -> None:
+    def __init__(self, project: Project, track: FaceTrack, motion, appearance, *,
+                 geometry_detail: bool = True) -> None:
         from vdub_studio.media import VideoReader
 
         self.project = project
         self.track = track
         self.motion = motion
         self.appearance = appearance
+        self.geometry_detail_enabled = bool(geometry_detail)
         self._reader = VideoReader(project.target_path())
         self._lock = threading.Lock()
         self._details: OrderedDict[int, np.ndarray] = OrderedDict()
         self._teeth = None
         self._smoothed_key: tuple | None = None
         self._smoothed: np.ndarray | None = None
+        self._residuals: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._own_weights: np.ndarray | None = None
+        self._own_weights_model = None
 
     @property
     def strength(self) -> float:
@@ -179,11 +189,69 @@ class ShotRenderer:
 
     # --------------------------------------------------------------- pieces
     def synth(self, t: int) -> np.ndarray | None:
-        """The synthesised canonical mesh of frame ``t`` (None where the face is unusable)."""
+        """The synthesised canonical mesh of frame ``t`` (None where the face is unusable).
+
+        The model's mesh for the synthesised weights plus, with
+        ``geometry_detail``, the geometric detail of the retrieved frames
+        (:meth:`geometry_detail`).
+        """
         if not (0 <= t < self.track.n_frames) or not self.track.valid[t]:
             return None
         geo = self.motion.synthesised_geometry(slice(t, t + 1))[0]
+        if self.geometry_detail_enabled:
+            res = self.geometry_detail(t)
+            if res is not None:
+                geo = geo + res
         return geo if np.all(np.isfinite(geo)) else None
+
+    def _residual_of(self, j: int) -> np.ndarray | None:
+        """What the actor's model does not explain of target frame ``j``'s tracked mesh (cm)."""
+        from vdub_studio.render.detail import model_residual
+
+        tr = self.track
+        if not (0 <= j < tr.n_frames) or not tr.valid[j] or tr.interpolated[j]:
+            return None
+        model = self.motion.target_model
+        with self._lock:
+            if self._own_weights is None or self._own_weights_model is not model:
+                # a new model (set_motion after a re-fit) explains the frames differently
+                self._own_weights = np.asarray(tr.weights(model.names), np.float64)
+                self._own_weights_model = model
+                self._residuals.clear()
+            hit = self._residuals.get(j)
+            if hit is not None:
+                self._residuals.move_to_end(j)
+                return hit
+            w = self._own_weights[j]
+        res = model_residual(tr.canonical[j], w, model)
+        if not np.all(np.isfinite(res)):
+            return None
+        with self._lock:
+            self._residuals[j] = res
+            while len(self._residuals) > RESIDUAL_CACHE:
+                self._residuals.popitem(last=False)
+        return res
+
+    def _window(self, t: int) -> tuple[tuple[int, ...], np.ndarray]:
+        """The retrieved frames around ``t`` over the detail window (-1 outside the shot) and their weights."""
+        idx = np.asarray(self.motion.retrieval.indices)
+        n = len(idx)
+        taps, weights = self._taps()
+        return tuple(int(idx[t + int(k)]) if 0 <= t + int(k) < n else -1 for k in taps), weights
+
+    def geometry_detail(self, t: int) -> np.ndarray | None:
+        """Geometric detail of the retrieved frames around ``t``, shape (468, 3), cm (None: none).
+
+        The residual of each retrieved target frame (its tracked mesh minus the
+        model's mesh for its own weights, :func:`~vdub_studio.render.detail.model_residual`),
+        Gaussian-weighted over the detail window like the appearance detail
+        (DESIGN.md 1.5: the detail the model does not explain, in geometry and
+        in appearance).
+        """
+        from vdub_studio.render.detail import blend_residuals
+
+        key, weights = self._window(t)
+        return blend_residuals((self._residual_of(j) if j >= 0 else None for j in key), weights)
 
     def _detail_of(self, j: int) -> np.ndarray | None:
         """Detail ratio texture of target frame ``j`` (what albedo x shading does not explain)."""
@@ -218,11 +286,8 @@ class ShotRenderer:
 
     def detail(self, t: int) -> np.ndarray | None:
         """Detail of the retrieved frames around ``t``, Gaussian-weighted over the detail window."""
-        idx = np.asarray(self.motion.retrieval.indices)
-        n = len(idx)
-        taps, weights = self._taps()
         # the retrieval often holds a frame: equal windows of indices share one smoothed detail
-        key = tuple(int(idx[t + int(k)]) if 0 <= t + int(k) < n else -1 for k in taps)
+        key, weights = self._window(t)
         with self._lock:
             if key == self._smoothed_key:
                 return self._smoothed

@@ -7,6 +7,13 @@ output frame ``t`` shows the mouth of the retrieved target frame ``i(t)``, its
 rendered colour is multiplied by ``D_i(t)``, smoothed over a 5-frame Gaussian
 window of output time (DESIGN.md 1.6, paper 6.2).
 
+The same holds for the geometry (DESIGN.md 1.5, "both in geometry and in
+appearance"): :func:`model_residual` is the part of a target frame's tracked
+mesh that the actor's blendshape model does not reproduce from that frame's own
+weights (the person-specific lip shape the 52 shapes miss), and
+:func:`blend_residuals` smooths the residuals of the retrieved frames over the
+same window, to be added to the synthesised mesh.
+
 A :class:`DetailBank` stores ``D_i`` for every frame of the shot, cropped to the
 texels of the mouth region, as float16 in a memory-mapped file: random access
 by the retrieval's indices without holding the shot in memory.
@@ -25,7 +32,8 @@ from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.render.mouth import detail_ratio, track_observations
 
-__all__ = ["DetailBank", "gaussian_window", "retrieved_detail", "track_detail_bank"]
+__all__ = ["DetailBank", "gaussian_window", "retrieved_detail", "track_detail_bank", "model_residual",
+           "blend_residuals"]
 
 
 class DetailBank:
@@ -220,3 +228,63 @@ def track_detail_bank(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrack
                             albedo=appearance.albedo, sh=appearance.lighting, region=region, path=path,
                             progress=progress)
 
+
+
+def model_residual(canonical: np.ndarray, weights: np.ndarray, model) -> np.ndarray:
+    """What the face model does not explain of tracked meshes: ``X - (n + sum_j w_j B_j)``.
+
+    Parameters
+    ----------
+    canonical : ndarray, shape (f, 468, 3) or (468, 3)
+        Tracked canonical-frame meshes (cm), e.g. ``track.canonical[j]``.
+    weights : ndarray, shape (f, k) or (k,)
+        Their own blendshape weights in the model's ``names`` order
+        (``track.weights(model.names)[j]``).
+    model : FaceModel
+        The person's model (:func:`~vdub_studio.synthesis.face_model.fit_face_model`).
+
+    Returns
+    -------
+    ndarray, same shape as ``canonical`` (468 vertices), float32
+        Adding it to the model's mesh for the same weights gives back the
+        tracked mesh.
+
+    Examples
+    --------
+    >>> from vdub_studio.synthesis.face_model import FaceModel
+    >>> m = FaceModel(neutral=np.zeros((468, 3)), shapes=np.ones((1, 468, 3)), names=("a",),
+    ...               support=np.ones(1), dropped=(), r2_lips=1.0, r2_all=1.0, ridge=0.0, n_frames=1)
+    >>> float(model_residual(np.full((468, 3), 3.0), np.array([2.0]), m)[0, 0])
+    1.0
+    """
+    from vdub_studio.synthesis.face_model import synthesise_geometry
+
+    nv = len(model.neutral)
+    x = np.asarray(canonical, np.float64)
+    if x.ndim not in (2, 3) or x.shape[-1] != 3 or x.shape[-2] < nv:
+        raise ValueError(f"canonical must have shape (f, {nv}, 3) or ({nv}, 3), got {x.shape}")
+    x = x[..., :nv, :]
+    w = np.asarray(weights, np.float64)
+    if w.shape[-1] != len(model.names) or w.ndim != x.ndim - 1 or (w.ndim == 2 and len(w) != len(x)):
+        raise ValueError(f"weights must have shape {x.shape[:-2] + (len(model.names),)}, got {w.shape}")
+    return (x - synthesise_geometry(model, w)).astype(np.float32)
+
+
+def blend_residuals(residuals: Iterable[np.ndarray | None], weights: Iterable[float]) -> np.ndarray | None:
+    """Weighted mean of the residuals that exist (None: that frame has none); None when none exists.
+
+    Examples
+    --------
+    >>> a = np.ones((2, 3), np.float32)
+    >>> float(blend_residuals([a, None, 3 * a], [1.0, 5.0, 1.0])[0, 0])
+    2.0
+    >>> blend_residuals([None], [1.0]) is None
+    True
+    """
+    acc, total = None, 0.0
+    for r, w in zip(residuals, weights):
+        if r is None or not w > 0:
+            continue
+        acc = float(w) * np.asarray(r, np.float32) if acc is None else acc + float(w) * np.asarray(r, np.float32)
+        total += float(w)
+    return None if acc is None else (acc / total).astype(np.float32)
