@@ -13,10 +13,10 @@ from collections.abc import Callable
 
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QProgressBar, QPushButton, QVBoxLayout, QWidget
-from superqt.utils import create_worker
 
 from vdub_studio.core.errors import Cancelled
 from vdub_studio.core.progress import Progress
+from vdub_studio.gui.workers import background_worker
 
 
 class _Bridge(QObject):
@@ -41,7 +41,7 @@ class Job(QObject):
         self._bridge = _Bridge()
         self._bridge.progressed.connect(self._on_progress)
         self.progress = Progress(callback=self._bridge.progressed.emit)
-        self.worker = create_worker(fn, self.progress, _ignore_errors=True)
+        self.worker = background_worker(fn, self.progress, _ignore_errors=True)
         self.worker.returned.connect(self._on_returned)
         self.worker.errored.connect(self._on_errored)
         self.worker.finished.connect(self._on_finished)

@@ -13,7 +13,7 @@ from pathlib import Path
 from PySide6.QtCore import QByteArray, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
-from superqt.utils import create_worker, qdebounced
+from superqt.utils import qdebounced
 
 from vdub_studio.core.errors import ProjectError, VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
@@ -34,6 +34,7 @@ from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
+from vdub_studio.gui.workers import background_worker
 
 APP_NAME = "VDub Studio"
 
@@ -398,7 +399,7 @@ class MainWindow(QMainWindow):
                 mask = None
             return rid, motion_tables(m), motion_alignment(m, session.project), m.synthesised_geometry(), mask
 
-        worker = create_worker(fetch, _ignore_errors=True)
+        worker = background_worker(fetch, _ignore_errors=True)
         worker.returned.connect(lambda r, s=session: self._motion_ready(s, r))
         worker.errored.connect(lambda exc: self.statusBar().showMessage(f"curves not available: {exc}", 6000))
         worker.start()
@@ -449,7 +450,7 @@ class MainWindow(QMainWindow):
         roles = roles_to_scan(session)   # a clip tracked with one face needs no picker
         if not roles:
             return None
-        worker = create_worker(scan_faces, session, finder, roles, _ignore_errors=True)
+        worker = background_worker(scan_faces, session, finder, roles, _ignore_errors=True)
         worker.returned.connect(done)
         worker.errored.connect(lambda exc: self.statusBar().showMessage(f"face search failed: {exc}", 6000))
         worker.finished.connect(lambda: setattr(self, "_face_worker", None))

@@ -21,9 +21,9 @@ from typing import Any
 
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
-from superqt.utils import create_worker
 
 from vdub_studio.core.commands import Document, FrameRange
+from vdub_studio.gui.workers import background_worker
 
 #: Method parameters the renderer reads per frame: a change re-renders, the motion stays.
 RENDER_ONLY_PARAMS = ("interior_mode",)
@@ -171,7 +171,7 @@ class EditController(QObject):
             except (ValueError, KeyError) as exc:
                 return changed, str(exc).strip("'\"")
 
-        self._worker = create_worker(job, _ignore_errors=True)
+        self._worker = background_worker(job, _ignore_errors=True)
         self._worker.returned.connect(self._refreshed)
         self._worker.errored.connect(lambda exc: self.edit_failed.emit(f"motion update failed: {exc}"))
         self._worker.finished.connect(self._worker_done)

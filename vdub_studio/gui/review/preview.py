@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from PySide6.QtCore import QObject, Signal
-from superqt.utils import create_worker
 
 from vdub_studio.core.errors import Cancelled, VdubError
 from vdub_studio.gui.session_access import source_frame
+from vdub_studio.gui.workers import background_worker
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ class PreviewService(QObject):
             self.render_failed.emit(str(exc))
 
     def _start(self, req: PreviewRequest) -> None:
-        worker = create_worker(self._job, req, self._generation, _ignore_errors=True)
+        worker = background_worker(self._job, req, self._generation, _ignore_errors=True)
         worker.yielded.connect(self._done)
         worker.errored.connect(lambda exc: self.render_failed.emit(str(exc)))
         worker.finished.connect(self._finished)

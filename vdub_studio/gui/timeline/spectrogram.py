@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from PySide6.QtCore import QObject, Signal
-from superqt.utils import create_worker
+
+from vdub_studio.gui.workers import background_worker
 
 #: Longest window (seconds) worth a spectrogram; beyond it the tier stays empty.
 MAX_SPAN_S = 30.0
@@ -84,7 +85,7 @@ class SpectrogramLoader(QObject):
         if self.synchronous:
             self._deliver(compute_spectrogram(*args, **kw))
             return rid
-        worker = create_worker(compute_spectrogram, *args, **kw, _ignore_errors=True)
+        worker = background_worker(compute_spectrogram, *args, **kw, _ignore_errors=True)
         self._workers.add(worker)
         worker.returned.connect(self._deliver)
         worker.finished.connect(lambda w=worker: self._workers.discard(w))
