@@ -126,6 +126,32 @@ def test_warp_polygon_maps_vertices_onto_the_target_and_fills_only_its_inside():
     assert src_inside[pts[:, 1], pts[:, 0]].mean() > 0.99
 
 
+@pytest.mark.parametrize("grid", [None, 1.0, 0.5])
+def test_polygon_mask_is_the_fan_rasterisation_of_star_shaped_polygons(grid):
+    # polygon_mask fills star-shaped loops by scanlines; it must cover exactly the pixel
+    # centres the rasteriser gives the fan of triangles (which warp_polygon maps), edge-on
+    # centres (integer and half-integer vertices) included
+    from vdub_studio.render.interior_warp import _is_star, fan_triangles
+    from vdub_studio.render.raster import rasterise
+
+    rng = np.random.default_rng({None: 0, 1.0: 1, 0.5: 2}[grid])
+    checked = 0
+    while checked < 150:
+        k = int(rng.integers(3, 24))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        rad = rng.uniform(2, 30) * rng.uniform(0.3, 1.0, k)
+        c = rng.uniform(-10, 90, 2)
+        poly = np.column_stack([c[0] + rad * np.cos(ang), c[1] + 0.4 * rad * np.sin(ang)])
+        if grid is not None:
+            poly = np.round(poly / grid) * grid
+        if polygon_area(poly) < 1.0 or not _is_star(poly, poly.mean(axis=0)):
+            continue
+        fan = np.concatenate([poly, poly.mean(axis=0)[None]])
+        want = rasterise(fan, fan_triangles(len(poly)), width=100, height=80).mask
+        assert np.array_equal(polygon_mask(poly, (80, 100)), want)
+        checked += 1
+
+
 def test_warp_polygon_is_a_translation_for_a_translated_polygon():
     rng = np.random.default_rng(1)
     src = rng.integers(0, 255, (60, 80, 3), dtype=np.uint8)

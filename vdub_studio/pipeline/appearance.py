@@ -23,7 +23,7 @@ from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 APPEARANCE_VERSION = 1
-#: Detail-ratio textures kept in memory (about 0.8 MB each at 256 x 256).
+#: Detail-ratio textures kept in memory (the mouth's texel box: about 0.2 MB each at 256 x 256).
 DETAIL_CACHE = 48
 #: Geometric residuals kept in memory (5.6 KB each).
 RESIDUAL_CACHE = 256
@@ -133,6 +133,7 @@ class ShotRenderer:
         self._smoothed_key: tuple | None = None
         self._smoothed: np.ndarray | None = None
         self._residuals: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._box: tuple[int, int, int, int] | None = None
         self._own_weights: np.ndarray | None = None
         self._own_weights_model = None
 
@@ -253,8 +254,18 @@ class ShotRenderer:
         key, weights = self._window(t)
         return blend_residuals((self._residual_of(j) if j >= 0 else None for j in key), weights)
 
+    def _detail_box(self) -> tuple[int, int, int, int]:
+        """The texels the mouth render reads (:func:`~vdub_studio.render.mouth.texel_box`): detail is kept there only."""
+        from vdub_studio.render.mouth import mouth_triangles, texel_box
+
+        if self._box is None:
+            ts = self.appearance.texture_space
+            box = texel_box(ts.texel_coords, mouth_triangles(ts.triangles, self.appearance.mouth_weight), ts.size)
+            self._box = box if box is not None else (0, 0, ts.size, ts.size)
+        return self._box
+
     def _detail_of(self, j: int) -> np.ndarray | None:
-        """Detail ratio texture of target frame ``j`` (what albedo x shading does not explain)."""
+        """Detail ratio of target frame ``j`` (what albedo x shading does not explain), in :meth:`_detail_box`."""
         from vdub_studio.render.lighting import normalize
         from vdub_studio.render.mouth import camera_normals, detail_ratio, mouth_opening
         from vdub_studio.render.raster import rasterise
@@ -277,7 +288,9 @@ class ShotRenderer:
         hole = np.isin(ts.triangle, np.flatnonzero(mouth_opening(ts.triangles)))
         valid &= ~hole
         nrm = normalize(ts.sample(camera_normals(tr.canonical[j], ts.triangles, tr.rotation[j])))
-        d = detail_ratio(tex, valid, self.appearance.albedo, nrm, self.appearance.lighting(j))
+        x0, y0, x1, y1 = self._detail_box()
+        sl = np.s_[y0:y1, x0:x1]
+        d = detail_ratio(tex[sl], valid[sl], self.appearance.albedo[sl], nrm[sl], self.appearance.lighting(j))
         with self._lock:
             self._details[j] = d
             while len(self._details) > DETAIL_CACHE:
@@ -300,7 +313,13 @@ class ShotRenderer:
                 continue
             acc = w * d if acc is None else acc + w * d
             wsum += w
-        out = None if acc is None else (acc / wsum).astype(np.float32)
+        out = None
+        if acc is not None:
+            # 1 outside the box: texels the render never reads
+            size = self.appearance.texture_space.size
+            x0, y0, x1, y1 = self._detail_box()
+            out = np.ones((size, size, 3), np.float32)
+            out[y0:y1, x0:x1] = acc / wsum
         with self._lock:
             self._smoothed_key, self._smoothed = key, out
         return out

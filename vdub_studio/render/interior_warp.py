@@ -134,14 +134,17 @@ def polygon_mask(polygon: np.ndarray, shape: tuple[int, int], *, dilate_px: int 
         return out
     x0, y0, x1, y1 = box
     centre = p.mean(axis=0)
-    v = np.concatenate([p, centre[None]]) - np.array([x0, y0])
-    r = rasterise(v, fan_triangles(len(p)), width=x1 - x0, height=y1 - y0)
-    m = r.mask
-    if not _is_star(p, centre):
-        # a fan over a non-star-shaped loop spills outside it: keep the even-odd inside
-        fill = np.zeros(m.shape, np.uint8)
-        cv2.fillPoly(fill, [np.round((p - [x0, y0]) * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
-        m = m & (fill > 0)
+    if _is_star(p, centre, strict=True):
+        # the fan of a star-shaped loop covers exactly its closed inside: fill that by scanlines
+        m = _fill_closed(p - [x0, y0], x1 - x0, y1 - y0)
+    else:
+        v = np.concatenate([p, centre[None]]) - np.array([x0, y0])
+        m = rasterise(v, fan_triangles(len(p)), width=x1 - x0, height=y1 - y0).mask
+        if not _is_star(p, centre):
+            # a fan over a non-star-shaped loop spills outside it: keep the even-odd inside
+            fill = np.zeros(m.shape, np.uint8)
+            cv2.fillPoly(fill, [np.round((p - [x0, y0]) * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+            m = m & (fill > 0)
     if dilate_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * int(dilate_px) + 1,) * 2)
         m = cv2.dilate(m.astype(np.uint8), k) > 0
@@ -149,12 +152,64 @@ def polygon_mask(polygon: np.ndarray, shape: tuple[int, int], *, dilate_px: int 
     return out
 
 
-def _is_star(p: np.ndarray, centre: np.ndarray) -> bool:
-    """Every fan triangle has the same orientation (the centre sees all edges)."""
+#: Pixel centres this close (px) to an edge count as on it (inside), like the rasteriser's edge test.
+_EDGE_EPS = 1e-9
+
+
+def _fill_closed(p: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Pixel centres inside or on a simple polygon (even-odd spans per row, plus the boundary itself).
+
+    The same pixels as rasterising the polygon's fan around its centroid when
+    the polygon is star-shaped (an edge-on pixel centre belongs to a fan
+    triangle too), at the cost of a few array operations per row instead of a
+    general triangle rasteriser.
+    """
+    ax, ay = p[:, 0], p[:, 1]
+    bx, by = np.concatenate([ax[1:], ax[:1]]), np.concatenate([ay[1:], ay[:1]])
+    y = np.arange(h, dtype=np.float64)[:, None]
+    flat = ay == by
+    dy = np.where(flat, 1.0, by - ay)
+    xc = ax + (y - ay) / dy * (bx - ax)  # (h, n): where each edge's line meets the row
+    # interior spans: half-open crossings (each vertex counted once), paired in x order
+    cross = ~flat & (((ay <= y) & (y < by)) | ((by <= y) & (y < ay)))
+    xs = np.sort(np.where(cross, xc, np.inf), axis=1)
+    k = cross.sum(axis=1)
+    lo_parts, hi_parts, row_parts = [], [], []
+    for j in range(0, int(k.max(initial=0)), 2):
+        rows = np.flatnonzero(k > j + 1)
+        lo_parts.append(xs[rows, j])
+        hi_parts.append(xs[rows, j + 1])
+        row_parts.append(rows)
+    # the boundary: every edge's points on the row (a horizontal edge's whole length)
+    touch = (np.minimum(ay, by) <= y) & (y <= np.maximum(ay, by))
+    rows, edges = np.nonzero(touch)
+    xe = xc[rows, edges]
+    f = flat[edges]
+    lo_parts.append(np.where(f, np.minimum(ax, bx)[edges], xe))
+    hi_parts.append(np.where(f, np.maximum(ax, bx)[edges], xe))
+    row_parts.append(rows)
+    lo, hi, rows = np.concatenate(lo_parts), np.concatenate(hi_parts), np.concatenate(row_parts)
+    c0 = np.clip(np.ceil(lo - _EDGE_EPS), 0, w).astype(np.int64)
+    c1 = np.clip(np.floor(hi + _EDGE_EPS) + 1, 0, w).astype(np.int64)
+    keep = c1 > c0
+    base = rows[keep] * (w + 1)
+    size = h * (w + 1)
+    diff = np.bincount(base + c0[keep], minlength=size) - np.bincount(base + c1[keep], minlength=size)
+    return np.cumsum(diff.reshape(h, w + 1)[:, :w], axis=1) > 0
+
+
+def _is_star(p: np.ndarray, centre: np.ndarray, *, strict: bool = False) -> bool:
+    """Every fan triangle has the same orientation (the centre sees all edges).
+
+    With ``strict``, also none is degenerate (an edge in line with the centre:
+    the rasteriser skips such a triangle, so its edge is not covered for itself).
+    """
     a = p - centre
-    b = np.roll(a, -1, axis=0)
+    b = np.concatenate([a[1:], a[:1]])
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     big = np.abs(cross) > 1e-9
+    if strict and not big.all():
+        return False
     return bool(np.all(cross[big] > 0) or np.all(cross[big] < 0))
 
 

@@ -42,6 +42,8 @@ __all__ = [
     "MOUTH_CENTRE",
     "INNER_LIPS",
     "mouth_opening",
+    "mouth_triangles",
+    "texel_box",
     "project",
     "camera_normals",
     "default_mouth_weight",
@@ -77,6 +79,57 @@ def mouth_opening(triangles: np.ndarray) -> np.ndarray:
     """
     t = np.asarray(triangles)
     return np.isin(t, INNER_LIPS).all(axis=1)
+
+
+def mouth_triangles(triangles: np.ndarray, mouth_weight: np.ndarray) -> np.ndarray:
+    """The triangles :func:`render_mouth` draws: a corner weighted at least 0.5, not the opening.
+
+    Parameters
+    ----------
+    triangles : ndarray, shape (t, 3), int
+    mouth_weight : ndarray, shape (v,)
+
+    Returns
+    -------
+    ndarray, shape (m, 3), int
+    """
+    t = np.asarray(triangles)
+    w = np.asarray(mouth_weight, np.float32)
+    return t[(w[t].max(axis=1) >= 0.5) & ~mouth_opening(t)]
+
+
+def texel_box(texel_coords: np.ndarray, triangles: np.ndarray, size: int) -> tuple[int, int, int, int] | None:
+    """Half-open texel box ``(x0, y0, x1, y1)`` that bilinear sampling inside ``triangles`` reads.
+
+    Texel coordinates inside a triangle are convex combinations of its
+    corners', and bilinear sampling reads the two texels around each, so the
+    box of the corners grown by one texel holds every texel a render of these
+    triangles reads.
+
+    Parameters
+    ----------
+    texel_coords : ndarray, shape (v, 2)
+        Per-vertex texel coordinates (:attr:`TextureSpace.texel_coords`).
+    triangles : ndarray, shape (m, 3), int
+    size : int
+        Texture side.
+
+    Returns
+    -------
+    tuple of int, or None when there is no triangle
+
+    Examples
+    --------
+    >>> texel_box(np.array([[2.5, 3.0], [6.2, 3.0], [4.0, 7.9]]), np.array([[0, 1, 2]]), 16)
+    (1, 2, 8, 9)
+    """
+    t = np.asarray(triangles)
+    if not t.size:
+        return None
+    c = np.asarray(texel_coords, np.float64)[np.unique(t)]
+    x0, y0 = np.floor(c.min(axis=0)).astype(int) - 1
+    x1, y1 = np.floor(c.max(axis=0)).astype(int) + 2
+    return max(int(x0), 0), max(int(y0), 0), min(int(x1), int(size)), min(int(y1), int(size))
 
 
 def project(canonical_vertices: np.ndarray, rotation: np.ndarray, scale: float,
@@ -332,6 +385,8 @@ def render_mouth(
     alb = np.asarray(albedo, np.float32)
     if alb.shape != (ts.size, ts.size, 3):
         raise ValueError(f"albedo must have shape {(ts.size, ts.size, 3)}, got {alb.shape}")
+    if detail is not None and np.shape(detail) != alb.shape:
+        raise ValueError(f"detail must have shape {alb.shape}, got {np.shape(detail)}")
     if not 0.0 <= float(strength) <= 1.0:
         raise ValueError(f"strength must be within [0, 1], got {strength}")
     if not callable(interior) and interior not in ("auto", "original", "none"):
@@ -345,9 +400,8 @@ def render_mouth(
     sv = ov + s * (sv - ov) if s < 1.0 else sv
 
     tris = ts.triangles
-    tri_w = wt[tris].max(axis=1)
     # only triangles that reach the blend threshold can be drawn
-    mouth_tris = tris[(tri_w >= 0.5) & ~mouth_opening(tris)]
+    mouth_tris = mouth_triangles(tris, wt)
     if not len(mouth_tris):
         raise ValueError("mouth_weight reaches 0.5 on no triangle: there is nothing to render")
     used = np.unique(mouth_tris)
@@ -370,7 +424,7 @@ def render_mouth(
         (wx0, wy0, wx1, wy1), mx, my, moved = field
         wbox = np.s_[wy0:wy1, wx0:wx1]
         warped = cv2.remap(crop, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        background[wbox][moved] = warped[moved]
+        np.copyto(background[wbox], warped, where=moved[..., None])
         warp_support[wbox] = moved
 
     interior_mask = None
@@ -396,8 +450,11 @@ def render_mouth(
     if r.mask.any():
         bx0, by0, bx1, by1 = r.bbox
         a = r.attributes[by0:by1, bx0:bx1]
-        tex = alb if detail is None else alb * np.asarray(detail, np.float32)
-        colour = cv2.remap(tex, np.ascontiguousarray(a[..., 0]), np.ascontiguousarray(a[..., 1]),
+        # texture only the texels the triangles read (uncovered pixels get zero shading)
+        tx0, ty0, tx1, ty1 = texel_box(ts.texel_coords, mouth_tris, ts.size)
+        sub = np.s_[ty0:ty1, tx0:tx1]
+        tex = alb[sub] if detail is None else alb[sub] * np.asarray(detail, np.float32)[sub]
+        colour = cv2.remap(tex, a[..., 0] - np.float32(tx0), a[..., 1] - np.float32(ty0),
                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         rendered[fy0 + by0:fy0 + by1, fx0 + bx0:fx0 + bx1] = np.clip(colour * a[..., 2:5], 0.0, 1.0)
         covered = np.zeros((rh, rw), bool)
