@@ -350,6 +350,26 @@ def test_render_interior_writes_only_its_mask_in_both_modes(teeth_setup):
         assert out.mask.sum() <= polygon_mask(poly, (H, W), dilate_px=1).sum()
 
 
+def test_a_known_surround_luma_gives_the_same_interior(teeth_setup):
+    from vdub_studio.render.interior import surround_luma
+
+    track, opened, teeth = teeth_setup
+    poly = inner_lip_polygon(project(opened, *pose(dx=3)))
+    # the retrieved frame is lit differently from the frame drawn into: the gain follows the surround
+    src = teeth_frame(track.landmarks[0])
+    src = np.clip(src.astype(int) * 0.8, 0, 255).astype(np.uint8)
+    src_poly = inner_lip_polygon(track.landmarks[0])
+    frame = skin_frame((150, 120, 110))
+    lum = surround_luma(src, src_poly)
+    assert lum == pytest.approx(float(np.array([190, 140, 120]) * 0.8 @ [0.299, 0.587, 0.114]), abs=1.0)
+    kw = dict(synth_inner_lip_px=poly, opening=teeth.opening, mode="retrieved", retrieved_frame=src,
+              retrieved_inner_lip_px=src_poly, retrieved_opening=teeth.opening)
+    a = render_interior(frame, **kw)
+    b = render_interior(frame, retrieved_luma=lum, **kw)
+    assert a.gain != 1.0 and a.gain == b.gain
+    assert np.array_equal(a.frame, b.frame) and np.array_equal(a.mask, b.mask)
+
+
 def test_render_interior_validates_its_inputs(teeth_setup):
     track, opened, teeth = teeth_setup
     poly = inner_lip_polygon(track.landmarks[0])

@@ -25,7 +25,7 @@ from vdub_studio.pipeline.cache import StageCache, stage_key
 APPEARANCE_VERSION = 1
 #: Detail-ratio textures kept in memory (the mouth's texel box: about 0.2 MB each at 256 x 256).
 DETAIL_CACHE = 48
-#: Geometric residuals kept in memory (5.6 KB each).
+#: Geometric residuals (5.6 KB each) and mouth-surround brightnesses kept in memory.
 RESIDUAL_CACHE = 256
 
 
@@ -134,6 +134,7 @@ class ShotRenderer:
         self._smoothed: np.ndarray | None = None
         self._residuals: OrderedDict[int, np.ndarray] = OrderedDict()
         self._box: tuple[int, int, int, int] | None = None
+        self._lumas: OrderedDict[int, float] = OrderedDict()
         self._own_weights: np.ndarray | None = None
         self._own_weights_model = None
 
@@ -392,9 +393,26 @@ class ShotRenderer:
         j = self.interior_source(t, synth_canonical)
         with self._lock:
             rgb_j = self._reader.frame(j)
+        poly_j = inner_lip_polygon(tr.landmarks[j])
         return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="retrieved", retrieved_frame=rgb_j,
-                             retrieved_inner_lip_px=inner_lip_polygon(tr.landmarks[j]),
-                             retrieved_opening=float(inner_lip_gap(tr.canonical[j])))
+                             retrieved_inner_lip_px=poly_j, retrieved_opening=float(inner_lip_gap(tr.canonical[j])),
+                             retrieved_luma=self._surround_luma(j, rgb_j, poly_j))
+
+    def _surround_luma(self, j: int, rgb_j: np.ndarray, poly_j: np.ndarray) -> float:
+        """The brightness around target frame ``j``'s mouth (:func:`~vdub_studio.render.interior.surround_luma`), cached."""
+        from vdub_studio.render.interior import surround_luma
+
+        with self._lock:
+            hit = self._lumas.get(j)
+            if hit is not None:
+                self._lumas.move_to_end(j)
+                return hit
+        value = surround_luma(rgb_j, poly_j)
+        with self._lock:
+            self._lumas[j] = value
+            while len(self._lumas) > RESIDUAL_CACHE:
+                self._lumas.popitem(last=False)
+        return value
 
     # --------------------------------------------------------------- frame
     def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:

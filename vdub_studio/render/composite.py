@@ -12,10 +12,36 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["feather_mask", "change_region", "composite", "COLOR_MATCH_MODES"]
+__all__ = ["feather_mask", "change_region", "composite", "masked_copy", "COLOR_MATCH_MODES"]
 
 #: Accepted values of ``composite(color_match=...)``.
 COLOR_MATCH_MODES = (None, "mean_std", "poisson")
+
+
+def masked_copy(dst: np.ndarray, src: np.ndarray, mask: np.ndarray) -> None:
+    """``dst[mask] = src[mask]`` in place, for images of the same shape and dtype.
+
+    The same as ``np.copyto(dst, src, where=mask[..., None])``, some fifty
+    times faster on frame-sized crops (``cv2.copyTo``); ``dst`` may be a view
+    (a box of a larger frame).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> d = np.zeros((2, 3, 3), np.uint8); m = np.zeros((2, 3), bool); m[1, 2] = True
+    >>> masked_copy(d, np.full((2, 3, 3), 7, np.uint8), m)
+    >>> d[..., 0].tolist()
+    [[0, 0, 0], [0, 0, 7]]
+    """
+    m = np.asarray(mask, dtype=bool)
+    if dst.shape != src.shape or dst.dtype != src.dtype or m.shape != dst.shape[:2]:
+        raise ValueError(f"masked_copy needs equal images and an (h, w) mask, got {dst.shape} {dst.dtype}, "
+                         f"{src.shape} {src.dtype} and {m.shape}")
+    if dst.ndim == 3 and dst.shape[2] <= 4 and dst.dtype in (np.uint8, np.float32) and dst.strides[-1] == dst.itemsize:
+        res = cv2.copyTo(np.ascontiguousarray(src), m.view(np.uint8), dst)
+        if np.shares_memory(res, dst):
+            return
+    np.copyto(dst, src, where=m[..., None] if dst.ndim == 3 else m)
 
 
 def _box(mask: np.ndarray, margin: int = 0) -> tuple[int, int, int, int] | None:
@@ -178,7 +204,7 @@ def composite(
     s = np.s_[y0:y1, x0:x1]
     reg = region[s]
     # inside the region the background shows (the warped frame) ...
-    np.copyto(out[s], base[s], where=reg[..., None])
+    masked_copy(out[s], base[s], reg)
     a_full = np.clip(alpha[s], 0.0, 1.0) * float(strength) * reg
     abox = _box(a_full > 0)
     if abox is None:
@@ -197,7 +223,7 @@ def composite(
         r8 = cv2.convertScaleAbs(np.clip(r, 0.0, 1.0).astype(np.float32), alpha=255.0)
     # (a r + (1 - a) b), rounded, in one pass
     patch = cv2.blendLinear(np.ascontiguousarray(r8), b8, a, 1.0 - a)
-    np.copyto(out[sa], patch, where=(a > 0)[..., None])
+    masked_copy(out[sa], patch, a > 0)
     return out
 
 

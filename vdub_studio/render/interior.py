@@ -101,6 +101,7 @@ __all__ = [
     "draw_cavity",
     "draw_proxies",
     "draw_retrieved",
+    "surround_luma",
     "InteriorRender",
     "render_interior",
     "interior_fill",
@@ -153,18 +154,55 @@ def opening_gain(opening: float, *, reference: float, exponent: float = 0.25, fl
     return float(np.clip(ratio ** float(exponent), floor, ceiling))
 
 
-def _brightness_match(frame: np.ndarray, polygon: np.ndarray, source: np.ndarray, source_polygon: np.ndarray,
-                      limits: tuple[float, float] = (0.7, 1.4)) -> float:
-    """Ratio of the median luma around the two mouths (the lighting of frame ``t`` over the source's)."""
-    def around(img, poly):
-        width = float(np.ptp(poly[:, 0]))
-        ring = ring_mask(poly, img.shape[:2], max(int(round(0.2 * width)), 1), max(int(round(0.5 * width)), 2))
-        return float(np.median(luma(img[ring]))) if ring.sum() >= 8 else np.nan
+def _around(img: np.ndarray, poly: np.ndarray) -> float:
+    """Median luma of the ring of skin around a mouth polygon (NaN when it has too few pixels)."""
+    width = float(np.ptp(poly[:, 0]))
+    ring = ring_mask(poly, img.shape[:2], max(int(round(0.2 * width)), 1), max(int(round(0.5 * width)), 2))
+    return float(np.median(luma(img[ring]))) if ring.sum() >= 8 else np.nan
 
-    a, b = around(frame, polygon), around(source, source_polygon)
+
+def _brightness_match(frame: np.ndarray, polygon: np.ndarray, source: np.ndarray, source_polygon: np.ndarray,
+                      limits: tuple[float, float] = (0.7, 1.4), source_luma: float | None = None) -> float:
+    """Ratio of the median luma around the two mouths (the lighting of frame ``t`` over the source's)."""
+    a = _around(frame, polygon)
+    b = _around(source, source_polygon) if source_luma is None else float(source_luma)
     if not (np.isfinite(a) and np.isfinite(b)) or b <= 0:
         return 1.0
     return float(np.clip(a / b, *limits))
+
+
+def _source_box(source: np.ndarray, source_polygon: np.ndarray, dilate_px: int) -> tuple[int, int, int, int]:
+    box = polygon_box(source_polygon, source.shape[1], source.shape[0], margin=_margin(source_polygon, dilate_px))
+    if box is None:
+        raise ValueError("retrieved_inner_lip_px lies outside retrieved_frame")
+    return box
+
+
+def surround_luma(frame: np.ndarray, inner_lip_px: np.ndarray, *, dilate_px: int = 1) -> float:
+    """The median luma of the skin around a mouth, as ``render_interior`` measures a retrieved frame.
+
+    ``render_interior`` scales a retrieved interior by the ratio of this
+    brightness around the two mouths. It depends on the retrieved frame alone,
+    so a caller drawing from the same frame again may compute it once and pass
+    it as ``retrieved_luma``.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+    inner_lip_px : ndarray, shape (20, 2)
+        The frame's inner-lip polygon (:func:`inner_lip_polygon` of its landmarks).
+    dilate_px : int, default 1
+        As passed to ``render_interior``.
+
+    Returns
+    -------
+    float
+        NaN when the ring around the mouth has too few pixels.
+    """
+    f = np.asarray(frame)
+    poly = np.asarray(inner_lip_px, np.float64)[:, :2]
+    x0, y0, x1, y1 = _source_box(f, poly, int(dilate_px))
+    return _around(f[y0:y1, x0:x1], poly - [x0, y0])
 
 
 def draw_retrieved(shape: tuple[int, int], source: np.ndarray, source_polygon: np.ndarray, *,
@@ -228,6 +266,7 @@ def render_interior(
     retrieved_frame: np.ndarray | None = None,
     retrieved_inner_lip_px: np.ndarray | None = None,
     retrieved_opening: float | None = None,
+    retrieved_luma: float | None = None,
     dilate_px: int = 1,
 ) -> InteriorRender:
     """Fill the synthesised mouth opening of one frame (before the lips are blended on top).
@@ -262,6 +301,9 @@ def render_interior(
     retrieved_opening : float, optional
         Its inner-lip gap; when given, the brightness scales by
         ``opening_gain(opening, reference=retrieved_opening)``.
+    retrieved_luma : float, optional
+        :func:`surround_luma` of the retrieved frame, if already known (it is
+        computed otherwise; the result is the same).
     dilate_px : int, default 1
         Also fill this many pixels around the polygon (under the lip edge).
 
@@ -319,10 +361,7 @@ def render_interior(
                                      scale=float(scale), translation=shifted, dilate_px=d)
             gain = opening_gain(float(opening), reference=teeth.opening)
     else:
-        sbox = polygon_box(src_poly, src.shape[1], src.shape[0], margin=_margin(src_poly, d))
-        if sbox is None:
-            raise ValueError("retrieved_inner_lip_px lies outside retrieved_frame")
-        sx0, sy0, sx1, sy1 = sbox
+        sx0, sy0, sx1, sy1 = _source_box(src, src_poly, d)
         scrop, spc = src[sy0:sy1, sx0:sx1], src_poly - [sx0, sy0]
         if closed:
             dark, rim = polygon_colours(scrop, spc)
@@ -332,7 +371,7 @@ def render_interior(
             rgb, mask = draw_retrieved(shape, scrop, spc, polygon=pc, dilate_px=d)
             gain = 1.0 if retrieved_opening is None else opening_gain(float(opening),
                                                                       reference=float(retrieved_opening))
-        gain *= _brightness_match(crop, pc, scrop, spc)
+        gain *= _brightness_match(crop, pc, scrop, spc, source_luma=retrieved_luma)
     out = f.copy()
     full = np.zeros((h, w), bool)
     if not mask.any():
@@ -360,6 +399,7 @@ def interior_fill(
     retrieved_frame: np.ndarray | None = None,
     retrieved_inner_lip_px: np.ndarray | None = None,
     retrieved_opening: float | None = None,
+    retrieved_luma: float | None = None,
     dilate_px: int = 1,
 ) -> Callable[[np.ndarray, tuple[int, int]], tuple[np.ndarray, np.ndarray]]:
     """:func:`render_interior` as the ``interior`` callable of :func:`~vdub_studio.render.mouth.render_mouth`.
@@ -371,7 +411,7 @@ def interior_fill(
     Parameters
     ----------
     synth_inner_lip_px, opening, mode, teeth, synth_canonical, rotation, scale, translation,
-    retrieved_frame, retrieved_inner_lip_px, retrieved_opening, dilate_px
+    retrieved_frame, retrieved_inner_lip_px, retrieved_opening, retrieved_luma, dilate_px
         As for :func:`render_interior`, in pixels of the whole frame.
 
     Returns
@@ -395,7 +435,7 @@ def interior_fill(
             synth_canonical=synth_canonical, rotation=rotation, scale=scale,
             translation=None if shift_t is None else shift_t - [ox, oy, 0.0],
             retrieved_frame=retrieved_frame, retrieved_inner_lip_px=retrieved_inner_lip_px,
-            retrieved_opening=retrieved_opening, dilate_px=dilate_px,
+            retrieved_opening=retrieved_opening, retrieved_luma=retrieved_luma, dilate_px=dilate_px,
         )
         return res.frame, res.mask
 

@@ -289,16 +289,17 @@ def _extrapolate(mx, my, missing, tv, sv, tris):
     ys, xs = np.nonzero(missing)
     cent = tv[tris].mean(axis=1)[:, :2]
     tri = np.argmin((cent[None, :, 0] - xs[:, None]) ** 2 + (cent[None, :, 1] - ys[:, None]) ** 2, axis=1)
+    maps = np.zeros((len(tris), 2, 3))
     for k in np.unique(tri):
-        sel = tri == k
         if abs(_area2(tv[tris[k], :2])) <= 1e-9:
-            mx[ys[sel], xs[sel]] = sv[tris[k], 0].mean()
-            my[ys[sel], xs[sel]] = sv[tris[k], 1].mean()
-            continue
-        a = cv2.getAffineTransform(tv[tris[k], :2].astype(np.float32), sv[tris[k], :2].astype(np.float32))
-        q = np.column_stack([xs[sel], ys[sel], np.ones(int(sel.sum()))]) @ a.T
-        mx[ys[sel], xs[sel]] = q[:, 0]
-        my[ys[sel], xs[sel]] = q[:, 1]
+            # a degenerate triangle: its source centroid
+            maps[k, :, 2] = sv[tris[k], :2].mean(axis=0)
+        else:
+            maps[k] = cv2.getAffineTransform(tv[tris[k], :2].astype(np.float32), sv[tris[k], :2].astype(np.float32))
+    a = maps[tri]
+    x, y = xs.astype(np.float64), ys.astype(np.float64)
+    mx[ys, xs] = a[:, 0, 0] * x + a[:, 0, 1] * y + a[:, 0, 2]
+    my[ys, xs] = a[:, 1, 0] * x + a[:, 1, 1] * y + a[:, 1, 2]
 
 
 def _area2(t: np.ndarray) -> float:

@@ -137,11 +137,9 @@ def warp_box(
     lx = x0 + step * np.arange((x1 - 1 - x0) // step + 2, dtype=np.float64)
     ly = y0 + step * np.arange((y1 - 1 - y0) // step + 2, dtype=np.float64)
     cx_, cy_ = np.meshgrid(lx, ly)
-    coarse = np.zeros(cx_.shape + (2,), dtype=np.float64)
-    for (cx, cy), (wx, wy) in zip(c, wts):
-        k = _wendland(np.hypot(cx_ - cx, cy_ - cy), radius)
-        coarse[..., 0] += wx * k
-        coarse[..., 1] += wy * k
+    # kernel of every centre at every lattice point, summed over the centres in order
+    k = _wendland(np.hypot(cx_[None] - c[:, 0, None, None], cy_[None] - c[:, 1, None, None]), radius)
+    coarse = np.stack([(wts[:, 0, None, None] * k).sum(axis=0), (wts[:, 1, None, None] * k).sum(axis=0)], axis=-1)
     bw, bh = x1 - x0, y1 - y0
     qx = np.broadcast_to(np.arange(bw, dtype=np.float32) / step, (bh, bw))
     qy = np.broadcast_to((np.arange(bh, dtype=np.float32) / step)[:, None], (bh, bw))

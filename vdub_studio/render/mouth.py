@@ -423,8 +423,8 @@ def render_mouth(
     if field is not None:
         (wx0, wy0, wx1, wy1), mx, my, moved = field
         wbox = np.s_[wy0:wy1, wx0:wx1]
-        warped = cv2.remap(crop, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        np.copyto(background[wbox], warped, where=moved[..., None])
+        # where nothing moves the map is the identity on pixel centres, which remap reproduces exactly
+        background[wbox] = cv2.remap(crop, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         warp_support[wbox] = moved
 
     interior_mask = None
