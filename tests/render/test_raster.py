@@ -98,3 +98,29 @@ def test_rejects_bad_input():
         rasterise(np.zeros((3, 4)), np.array([[0, 1, 2]]), width=4, height=4)
     with pytest.raises(ValueError, match="positive"):
         rasterise(v, np.array([[0, 1, 2]]), width=0, height=4)
+
+
+@pytest.mark.skipif(not __import__("vdub_studio.render._raster_jit", fromlist=["x"]).HAVE_NUMBA,
+                    reason="numba is not installed: only the NumPy scan runs")
+@pytest.mark.parametrize("grid", [None, 0.5])
+def test_compiled_scan_is_bit_identical_to_the_numpy_scan(monkeypatch, grid):
+    import vdub_studio.render.raster as raster
+
+    rng = np.random.default_rng(7 if grid is None else 8)
+    for _ in range(60):
+        n = int(rng.integers(3, 60))
+        v = np.column_stack([rng.uniform(-5, 45, n), rng.uniform(-5, 35, n), rng.normal(size=n)])
+        if grid is not None:  # vertices on half pixels: centres on edges, z ties
+            v[:, :2] = np.round(v[:, :2] / grid) * grid
+            v[:, 2] = np.round(v[:, 2])
+        t = rng.integers(0, n, (int(rng.integers(1, 80)), 3))
+        attr = rng.normal(size=(n, 4))
+        monkeypatch.setattr(raster, "USE_JIT", False)
+        want = rasterise(v, t, width=40, height=30, attributes=attr)
+        want_i = interpolate(want, attr[:, :2], t)
+        monkeypatch.setattr(raster, "USE_JIT", True)
+        got = rasterise(v, t, width=40, height=30, attributes=attr)
+        assert got.bbox == want.bbox
+        for name in ("triangle", "barycentric", "depth", "mask", "attributes"):
+            assert np.array_equal(getattr(got, name), getattr(want, name)), name
+        assert np.array_equal(interpolate(got, attr[:, :2], t), want_i)

@@ -24,10 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vdub_studio.render import _raster_jit as _jit
+
 __all__ = ["RasterBuffers", "rasterise", "interpolate"]
 
 #: Candidate pixels processed per chunk (bounds temporary memory for large faces).
 _CHUNK = 1 << 20
+#: Scan with the compiled kernels of :mod:`vdub_studio.render._raster_jit` when numba is
+#: installed (the same pixels and values as the NumPy scan, bit for bit; tested).
+USE_JIT = True
 
 
 @dataclass(frozen=True)
@@ -187,6 +192,8 @@ def _scan(v, t, w, h):
     ys = v[t, 1]
     y0 = np.maximum(np.ceil(ys.min(axis=1)), 0).astype(np.int64)
     y1 = np.minimum(np.floor(ys.max(axis=1)), h - 1).astype(np.int64)
+    if _jit.HAVE_NUMBA and USE_JIT:
+        return _jit.scan(planes, ok, y0, y1, w)
     nrows = np.where(ok, np.maximum(y1 - y0 + 1, 0), 0)
     ids = np.nonzero(nrows)[0]
     if not ids.size:
@@ -270,6 +277,8 @@ def _bound(a, c, lo, hi, eps=1e-9) -> None:
 
 def _interp(attr: np.ndarray, t: np.ndarray, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
     """Barycentric interpolation with 1-D gathers (much faster than row gathers)."""
+    if _jit.HAVE_NUMBA and USE_JIT:
+        return _jit.interp(attr, t, tri, bary if isinstance(bary, tuple) else tuple(bary[:, j] for j in range(3)))
     corners = [np.ascontiguousarray(t[:, j])[tri] for j in range(3)]
     weights = bary if isinstance(bary, tuple) else [np.ascontiguousarray(bary[:, j]) for j in range(3)]
     out = np.empty((len(tri), attr.shape[1]), dtype=np.float32)
