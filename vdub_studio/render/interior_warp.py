@@ -74,7 +74,8 @@ def polygon_area(polygon: np.ndarray) -> float:
     """
     p = _poly(polygon, "polygon")
     x, y = p[:, 0], p[:, 1]
-    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2.0)
+    xn, yn = np.concatenate([x[1:], x[:1]]), np.concatenate([y[1:], y[:1]])  # np.roll(., -1), cheaper
+    return float(abs(np.dot(x, yn) - np.dot(y, xn)) / 2.0)
 
 
 def polygon_box(polygon: np.ndarray, width: int, height: int, margin: int = 1) -> tuple[int, int, int, int] | None:

@@ -287,6 +287,13 @@ def _polygon_mask(points: np.ndarray, w: int, h: int) -> np.ndarray:
     return m.astype(bool)
 
 
+def _box_of(mask: np.ndarray) -> tuple[slice, slice]:
+    """Slices of the bounding box of a non-empty boolean mask."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask[rows[0]:rows[-1] + 1].any(axis=0))
+    return np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+
+
 def _roi(points: np.ndarray, margin: float, w: int, h: int) -> tuple[int, int, int, int]:
     p = points[np.all(np.isfinite(points), axis=1)]
     x0 = max(int(np.floor(p[:, 0].min() - margin)), 0)
@@ -467,7 +474,9 @@ def render_mouth(
         if interior != "none":
             hole = _polygon_mask(sv[list(INNER_LIPS), :2] - off[:2], rw, rh) & ~covered
         if hole.any():
-            rendered[hole] = background[hole].astype(np.float32) * (1.0 / 255.0)
+            hb = _box_of(hole)  # the opening is small: index within its box only
+            sub = hole[hb]
+            rendered[hb][sub] = background[hb][sub].astype(np.float32) * (1.0 / 255.0)
             if interior == "auto":
                 was_open = _polygon_mask(ov[list(INNER_LIPS), :2] - off[:2], rw, rh)
                 if hole.sum() < 0.6 * was_open.sum():
