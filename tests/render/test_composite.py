@@ -100,3 +100,25 @@ def test_composite_validates_inputs():
         composite(f, f, np.zeros((8, 8)), change_region=np.zeros((8, 8), bool), color_match="x")
     with pytest.raises(ValueError, match="uint8"):
         composite(f.astype(float), f, np.zeros((8, 8)), change_region=np.zeros((8, 8), bool))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
+def test_masked_copy_equals_copyto_into_a_view(dtype):
+    from vdub_studio.render.composite import masked_copy
+
+    rng = np.random.default_rng(3)
+    frame = (rng.random((40, 50, 3)) * 255).astype(dtype)
+    src = (rng.random((20, 30, 3)) * 255).astype(dtype)
+    mask = rng.random((20, 30)) > 0.4
+    want = frame.copy()
+    np.copyto(want[5:25, 10:40], src, where=mask[..., None])
+    got = frame.copy()
+    masked_copy(got[5:25, 10:40], src, mask)  # a view: written in place
+    assert np.array_equal(got, want)
+    # single-channel images take the NumPy path
+    g, want_g = frame[..., 0].copy(), frame[..., 0].copy()
+    np.copyto(want_g[5:25, 10:40], src[..., 0], where=mask)
+    masked_copy(g[5:25, 10:40], src[..., 0], mask)
+    assert np.array_equal(g, want_g)
+    with pytest.raises(ValueError, match="masked_copy"):
+        masked_copy(got, src, mask)

@@ -141,3 +141,25 @@ def test_interior_callable_draws_into_the_warped_crop_and_extends_the_region(sce
     assert np.all(out.frame[corner] == 7) and out.change_region[corner].all()
     f = scene["frame"]
     np.testing.assert_array_equal(out.frame[~out.change_region], f[~out.change_region])
+
+
+def test_the_render_reads_detail_only_inside_the_texel_box(scene):
+    # what lies outside texel_box of the drawn triangles never reaches the frame
+    from vdub_studio.render.mouth import mouth_triangles, texel_box
+
+    ts = scene["ts"]
+    detail = detail_ratio(scene["tex"], scene["valid"], scene["res"].albedo, scene["nrm_uv"], scene["res"].sh)
+    x0, y0, x1, y1 = texel_box(ts.texel_coords, mouth_triangles(ts.triangles, scene["weight"]), ts.size)
+    assert 0 < (x1 - x0) * (y1 - y0) < ts.size ** 2
+    other = np.full_like(detail, 3.0)
+    other[y0:y1, x0:x1] = detail[y0:y1, x0:x1]
+    synth = scene["v_px"].copy()
+    synth[:, 1] += 2.5 * scene["weight"]
+    a = run(scene, synth=synth, detail=detail, feather_px=3)
+    b = run(scene, synth=synth, detail=other, feather_px=3)
+    assert np.array_equal(a.frame, b.frame)
+    # and inside the box it does
+    other[y0:y1, x0:x1] *= 1.5
+    assert not np.array_equal(run(scene, synth=synth, detail=other, feather_px=3).frame, a.frame)
+    with pytest.raises(ValueError, match="detail"):
+        run(scene, detail=detail[:10])
