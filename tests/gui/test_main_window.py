@@ -308,6 +308,35 @@ def test_export_dialog_offers_what_the_session_can_write(qtbot, tmp_path):
     assert dlg.chosen() == (tmp_path / "x.mp4", "mp4")
 
 
+def test_export_dialog_never_suggests_the_clip_and_asks_before_replacing(qtbot, tmp_path):
+    """clip.mp4 -> project clip.vdub: the suggestion is clip_dub.mp4, and replacing a file is asked."""
+    from vdub_studio.gui.export_dialog import ExportDialog
+
+    (tmp_path / "clip.mp4").write_bytes(b"the actor")
+    dlg = ExportDialog(tmp_path, "clip")
+    qtbot.addWidget(dlg)
+    suggested = {}
+    for fmt in ("mp4", "prores", "review", "png"):
+        dlg.select(fmt)
+        suggested[fmt] = dlg.chosen()[0]
+    assert suggested == {"mp4": tmp_path / "clip_dub.mp4", "prores": tmp_path / "clip_dub.mov",
+                         "review": tmp_path / "clip_review.mp4", "png": tmp_path / "clip_frames"}
+    asked = []
+    dlg.confirm_overwrite = lambda path: asked.append(path) or False
+    dlg.select("mp4", tmp_path / "clip.mp4")
+    dlg.show()
+    dlg.accept()
+    assert asked == [tmp_path / "clip.mp4"] and dlg.result() != dlg.DialogCode.Accepted and dlg.isVisible()
+    dlg.confirm_overwrite = lambda path: asked.append(path) or True
+    dlg.accept()
+    assert len(asked) == 2 and dlg.result() == dlg.DialogCode.Accepted
+    dlg2 = ExportDialog(tmp_path, "clip")  # a new file is not asked about
+    qtbot.addWidget(dlg2)
+    dlg2.confirm_overwrite = lambda path: pytest.fail("asked about a new file")
+    dlg2.accept()
+    assert dlg2.result() == dlg2.DialogCode.Accepted
+
+
 def test_asynchronous_window_edit_and_preview(qtbot, project_dir):
     """The real configuration: edits and previews on workers, the GUI thread never waits for them."""
     win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,

@@ -145,9 +145,12 @@ def _parse_face(text: str | None):
 
 def _cmd_dub(args) -> int:
     from vdub_studio.cli.progress import progress_bar
-    from vdub_studio.pipeline.dub import dub
+    from vdub_studio.pipeline.dub import check_output_not_input, dub
 
     fmt = _format_for(args.output, args.format)
+    if args.review is not None:  # refused before the work, not after it
+        check_output_not_input(args.review, [("target", args.target), ("dubber", args.dubber),
+                                             ("dub audio", args.dub_audio)])
     script = None
     if args.script is not None:
         if not args.script.is_file():
@@ -177,7 +180,7 @@ def _cmd_render(args) -> int:
     fmt = _format_for(args.output, args.format)
     frame_range = _parse_range(args.range)
     proj = Project.load(args.project)
-    check_output_writable(args.output, fmt)
+    check_output_writable(args.output, fmt, proj)
     with progress_bar("rendering", quiet=args.quiet) as prog:
         n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog)
     print(f"wrote {args.output} ({n} frames)")

@@ -1,7 +1,10 @@
 """The export dialog: what to write, and where; the Session writes it as a job.
 
 The Session writes under a temporary name and renames when complete, so a
-cancelled export leaves no half file behind.
+cancelled export leaves no half file behind. The suggested names never are the
+clips themselves (the project folder is named after the target: ``clip.mp4``
+-> ``clip.vdub``, so the video suggestion is ``clip_dub.mp4``), and OK asks
+before replacing an existing file.
 """
 
 from __future__ import annotations
@@ -9,7 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
-                               QLineEdit, QPushButton, QWidget)
+                               QLineEdit, QMessageBox, QPushButton, QWidget)
+
+#: suffix added to the project name in the suggested output name, per format
+NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "png": "_frames", "review": "_review", "curves_csv": "_curves",
+             "livelink_csv": "_livelink", "textgrid": ""}
 
 #: (format id passed to ``Session.export``, label, file suffix; "" for a folder)
 FORMATS = (
@@ -31,6 +38,7 @@ class ExportDialog(QDialog):
         super().__init__(parent)
         self.setWindowTitle("Export")
         self.default_dir, self.name = Path(default_dir), name
+        self._confirmed: Path | None = None  # a path the user already agreed to replace
         self.format = QComboBox()
         for i, (fid, label, _) in enumerate(FORMATS):
             self.format.addItem(label, fid)
@@ -64,16 +72,30 @@ class ExportDialog(QDialog):
         if path is not None:
             self.path.setText(str(path))
 
+    def accept(self) -> None:
+        """Close with OK, after asking whether to replace an existing output."""
+        path = Path(self.path.text())
+        if self._confirmed != path and path.is_file() and not self.confirm_overwrite(path):
+            return
+        super().accept()
+
+    def confirm_overwrite(self, path: Path) -> bool:
+        """Ask whether to replace ``path`` (a modal question; tests replace this method)."""
+        answer = QMessageBox.question(self, "Export", f"{path.name} already exists. Replace it?",
+                                      QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.No,
+                                      QMessageBox.StandardButton.No)
+        return answer == QMessageBox.StandardButton.Yes
+
     def _suggest(self) -> None:
         fid, _, suffix = FORMATS[self.format.currentIndex()]
-        tag = {"review": "_review", "curves_csv": "_curves", "livelink_csv": "_livelink", "png": "_frames"}.get(fid, "")
-        self.path.setText(str(self.default_dir / f"{self.name}{tag}{suffix}"))
+        self.path.setText(str(self.default_dir / f"{self.name}{NAME_TAGS.get(fid, '_export')}{suffix}"))
 
     def _browse(self) -> None:
         fid, _, suffix = FORMATS[self.format.currentIndex()]
         if not suffix:
             p = QFileDialog.getExistingDirectory(self, "Export folder", str(self.default_dir))
-        else:
+        else:  # the save dialog itself asks before replacing a file: OK does not ask again
             p, _ = QFileDialog.getSaveFileName(self, "Export to", self.path.text(), f"*{suffix}")
         if p:
             self.path.setText(p)
+            self._confirmed = Path(p) if suffix else None

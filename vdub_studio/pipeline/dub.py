@@ -31,9 +31,49 @@ class DubResult:
     frames: int
 
 
-def check_output_writable(output: Path, fmt: str) -> None:
-    """Raise :class:`MediaError` unless ``output`` can be written (checked before any work)."""
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name the same file (resolved paths, or one inode)."""
+    try:
+        if a.resolve() == b.resolve():
+            return True
+    except OSError:
+        pass
+    try:
+        return a.samefile(b)
+    except OSError:  # one of them does not exist yet
+        return False
+
+
+def check_output_not_input(output: Path, inputs) -> None:
+    """Raise :class:`MediaError` if ``output`` is one of the ``inputs``.
+
+    ``inputs`` is ``(role, path)`` pairs or a :class:`Project` (its target,
+    dubber and dub audio), so an export can never overwrite the media it reads.
+    """
+    if isinstance(inputs, Project):
+        inputs = project_inputs(inputs)
     output = Path(output)
+    for role, path in inputs:
+        if path is not None and _same_file(output, Path(path)):
+            raise MediaError(f"cannot write {output}: it is the {role} clip of this project; choose another output")
+
+
+def project_inputs(project: Project) -> list[tuple[str, Path]]:
+    """The media a project reads, as ``(role, path)`` pairs."""
+    refs = [("target", project.target_path()), ("dubber", project.dubber_path())]
+    if project.dub_audio is not None:
+        refs.append(("dub audio", project.dub_audio_path()))
+    return refs
+
+
+def check_output_writable(output: Path, fmt: str, inputs=()) -> None:
+    """Raise :class:`MediaError` unless ``output`` can be written (checked before any work).
+
+    ``inputs`` (``(role, path)`` pairs or a :class:`Project`) are files the
+    output must not be: writing over the media being read is refused.
+    """
+    output = Path(output)
+    check_output_not_input(output, inputs)
     for anc in (output.parent, *output.parent.parents):
         if anc.exists():
             if not anc.is_dir():
@@ -89,24 +129,38 @@ def open_or_create(project_dir: Path, target: Path, dubber: Path, *, dub_audio: 
     return Project.create(project_dir, target, dubber, dub_audio=dub_audio, script=script), True
 
 
-def analyse(project: Project, *, progress: Progress | None = None) -> dict:
-    """Run every analysis stage of the project (cached) and return their results by name."""
+def analyse(project: Project, *, save: bool = True, apply_events: bool = True,
+            progress: Progress | None = None) -> dict:
+    """Run every analysis stage of the project (cached) and return their results by name.
+
+    ``save`` and ``apply_events`` are those of :func:`synthesise_motion_stage`.
+    """
     progress = progress or null_progress()
     target = stages.capture(project, "target", progress=progress.sub(0.0, 0.35, "tracking the actor"))
     dubber = stages.capture(project, "dubber", progress=progress.sub(0.35, 0.7, "tracking the dubber"))
-    motion = synthesise_motion_stage(project, target, dubber, progress=progress.sub(0.7, 1.0, "motion"))
+    motion = synthesise_motion_stage(project, target, dubber, save=save, apply_events=apply_events,
+                                     progress=progress.sub(0.7, 1.0, "motion"))
     return {"target_track": target, "dubber_track": dubber, "motion": motion}
 
 
-def synthesise_motion_stage(project: Project, target, dubber, *, progress: Progress | None = None):
-    """Run the motion stages, store the detected events and a summary in the project, and save it."""
+def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = True, apply_events: bool = True,
+                            progress: Progress | None = None):
+    """Run the motion stages and put a summary in the project.
+
+    With ``apply_events`` the detected events (merged with the editor's) are
+    stored in the project; with ``save`` the project is saved. The editor turns
+    both off: it applies the detections as one undoable step and saves when the
+    user says so, so the analysis never writes edits the user may still discard.
+    """
     from vdub_studio.media import probe
     from vdub_studio.pipeline.motion import summary, synthesise_motion
 
     motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
-                               dubber_info=probe(project.dubber_path()), progress=progress)
+                               dubber_info=probe(project.dubber_path()), apply_events=apply_events,
+                               progress=progress)
     project.extra["analysis"] = summary(motion)
-    project.save()
+    if save:
+        project.save()
     return motion
 
 
@@ -199,6 +253,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     from vdub_studio.media import VideoWriter, iter_frames, probe
 
     progress = progress or null_progress()
+    check_output_not_input(output, project)
     info = probe(project.target_path())
     start, stop = frame_range or (0, None)
     n_total = info.timeline_frames
@@ -323,7 +378,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     step = step or _silent_step
     target, dubber, output = Path(target), Path(dubber), Path(output)
     check_inputs(target, dubber, Path(dub_audio) if dub_audio else None)
-    check_output_writable(output, fmt)
+    check_output_writable(output, fmt, [("target", target), ("dubber", dubber),
+                                        ("dub audio", Path(dub_audio) if dub_audio else None)])
     if project_dir is None:
         project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
     project_dir = Path(project_dir)

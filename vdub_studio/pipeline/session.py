@@ -255,15 +255,24 @@ class Session:
         return composite_frame(self, t)
 
     # ------------------------------------------------------------ jobs
-    def analyse(self, progress: Progress | None = None) -> None:
-        """Run the analysis stages (cached) and keep their results."""
+    def analyse(self, progress: Progress | None = None, *, apply_events: bool = True) -> tuple:
+        """Run the analysis stages (cached) and keep their results; returns the detected events.
+
+        The project is not saved. With ``apply_events`` the detections replace
+        the automatic events at once (scripts, the command line); the editor
+        passes False and applies them as an undoable command on the GUI thread
+        (:func:`~vdub_studio.pipeline.motion.merge_with_edits` with the events
+        of that moment).
+        """
         from vdub_studio.pipeline.dub import analyse
 
-        results = analyse(self.project, progress=progress or null_progress())
+        results = analyse(self.project, save=False, apply_events=apply_events,
+                          progress=progress or null_progress())
         self.target_track = results["target_track"]
         self.dubber_track = results["dubber_track"]
         self._drop_renderer()
         self.invalidate()
+        return tuple(results["motion"].detected)
 
     #: What :meth:`export` can write.
     EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
@@ -292,7 +301,7 @@ class Session:
             motion = self.motion
             if motion is None:
                 raise VdubError("the curves exist once the shot is analysed: run the analysis first")
-            check_output_writable(Path(output), "mp4")
+            check_output_writable(Path(output), "mp4", self.project)
             names = self.target_track.blendshape_names
             fps = float(self.timebase.fps)
             if fmt == "curves_csv":
@@ -302,7 +311,7 @@ class Session:
             progress.update(1.0, message="curves written")
             return self.timebase.n_frames
         video_fmt = "mp4" if fmt == "review" else fmt
-        check_output_writable(Path(output), video_fmt)
+        check_output_writable(Path(output), video_fmt, self.project)
         return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
                               progress=progress)
