@@ -10,8 +10,9 @@ import pytest
 
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 from vdub_studio.pipeline.appearance import ShotRenderer
-from vdub_studio.render.detail import blend_residuals, model_residual
+from vdub_studio.render.detail import blend_residuals, keep_opening, model_residual
 from vdub_studio.synthesis.face_model import FaceModel, synthesise_geometry
+from vdub_studio.synthesis.lips import GAP_PAIRS, inner_lip_gap
 
 N = 8
 
@@ -80,19 +81,40 @@ def test_blend_residuals_is_the_weighted_mean_of_those_present():
     assert blend_residuals([None, None], [1.0, 1.0]) is None
 
 
-def test_self_reenactment_mesh_is_the_tracked_mesh(tmp_path):
-    # the actor's own weights and i(t) = t: the synthesised mesh is the tracked one, not the model's
+GAP_VERTICES = sorted({v for pair in GAP_PAIRS for v in pair})
+
+
+def test_self_reenactment_mesh_is_the_tracked_mesh_with_the_synthesised_opening(tmp_path):
+    # the actor's own weights and i(t) = t: the synthesised mesh is the tracked one, not the
+    # model's, except that the inner-lip gap stays the one the synthesis decided
     rng = np.random.default_rng(1)
     model, track, truth = model_and_track(rng)
     beta = np.asarray(track.weights(model.names), np.float64)
     r = renderer(tmp_path, model, track, np.arange(N), beta)
+    other = np.setdiff1d(np.arange(468), GAP_VERTICES)
     try:
         for t in (0, 3, 7):
-            np.testing.assert_allclose(r.synth(t), track.canonical[t], atol=1e-5)
+            x, m = r.synth(t), synthesise_geometry(model, beta[t])
+            np.testing.assert_allclose(x[other], track.canonical[t][other], atol=1e-5)
+            assert inner_lip_gap(x, normalise=False) == pytest.approx(inner_lip_gap(m, normalise=False), abs=1e-6)
+            assert np.abs(x - m).max() > 0.05  # the detail did move the mesh
         r.geometry_detail_enabled = False
         np.testing.assert_allclose(r.synth(3), synthesise_geometry(model, beta[3]), atol=1e-9)
     finally:
         r.close()
+
+
+def test_keep_opening_moves_only_the_gap_pairs_and_only_along_the_gap():
+    rng = np.random.default_rng(4)
+    res = rng.normal(scale=0.1, size=(468, 3))
+    out = keep_opening(res)
+    other = np.setdiff1d(np.arange(468), GAP_VERTICES)
+    np.testing.assert_allclose(out[other], res[other], atol=1e-6)
+    x = rng.normal(size=(468, 3))
+    assert inner_lip_gap(x + out, normalise=False) == pytest.approx(inner_lip_gap(x, normalise=False), abs=1e-6)
+    np.testing.assert_allclose(out[:, [0, 2]], res[:, [0, 2]].astype(np.float32), atol=1e-6)  # only y moves
+    with pytest.raises(ValueError, match="residual"):
+        keep_opening(res[:, :2])
 
 
 def test_detail_follows_the_retrieved_frames_over_the_window(tmp_path):
@@ -102,8 +124,9 @@ def test_detail_follows_the_retrieved_frames_over_the_window(tmp_path):
     held = np.array([0, 1, 2, 2, 2, 2, 6, 7])  # i(t): a hold, then a cut
     r = renderer(tmp_path, model, track, held, beta, window=1)
     try:
-        np.testing.assert_allclose(r.geometry_detail(4), truth[2], atol=1e-5)
-        np.testing.assert_allclose(r.synth(4), synthesise_geometry(model, beta[4]) + truth[2], atol=1e-5)
+        np.testing.assert_allclose(r.geometry_detail(4), keep_opening(truth[2]), atol=1e-5)
+        np.testing.assert_allclose(r.synth(4), synthesise_geometry(model, beta[4]) + keep_opening(truth[2]),
+                                   atol=1e-5)
     finally:
         r.close()
     r = renderer(tmp_path, model, track, np.arange(N), beta, window=5)
@@ -112,11 +135,11 @@ def test_detail_follows_the_retrieved_frames_over_the_window(tmp_path):
         # frame 5 is interpolated (no detail of its own): it drops out of the window of t = 4
         have = [(t, w) for t, w in zip(4 + k, wt) if t != 5]
         want = sum(w * truth[t] for t, w in have) / sum(w for _, w in have)
-        np.testing.assert_allclose(r.geometry_detail(4), want, atol=1e-5)
+        np.testing.assert_allclose(r.geometry_detail(4), keep_opening(want), atol=1e-5)
         # at the start of the shot the window is cut
         have = [(t, w) for t, w in zip(k, wt) if t >= 0]
         want = sum(w * truth[t] for t, w in have) / sum(w for _, w in have)
-        np.testing.assert_allclose(r.geometry_detail(0), want, atol=1e-5)
+        np.testing.assert_allclose(r.geometry_detail(0), keep_opening(want), atol=1e-5)
     finally:
         r.close()
 
@@ -127,10 +150,10 @@ def test_a_new_model_drops_the_cached_residuals(tmp_path):
     beta = np.asarray(track.weights(model.names), np.float64)
     r = renderer(tmp_path, model, track, np.arange(N), beta)
     try:
-        np.testing.assert_allclose(r.geometry_detail(2), truth[2], atol=1e-5)
+        np.testing.assert_allclose(r.geometry_detail(2), keep_opening(truth[2]), atol=1e-5)
         other = FaceModel(neutral=model.neutral + 1.0, shapes=model.shapes, names=model.names, support=model.support,
                           dropped=(), r2_lips=0.9, r2_all=0.9, ridge=0.0, n_frames=N)
         r.motion.target_model = other
-        np.testing.assert_allclose(r.geometry_detail(2), truth[2] - 1.0, atol=1e-5)
+        np.testing.assert_allclose(r.geometry_detail(2), keep_opening(truth[2] - 1.0), atol=1e-5)
     finally:
         r.close()

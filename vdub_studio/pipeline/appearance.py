@@ -248,12 +248,15 @@ class ShotRenderer:
         model's mesh for its own weights, :func:`~vdub_studio.render.detail.model_residual`),
         Gaussian-weighted over the detail window like the appearance detail
         (DESIGN.md 1.5: the detail the model does not explain, in geometry and
-        in appearance).
+        in appearance), without its part along the inner-lip gap
+        (:func:`~vdub_studio.render.detail.keep_opening`): the opening stays the
+        synthesised one, so closures stay closed and the mouth opens as the dubber's.
         """
-        from vdub_studio.render.detail import blend_residuals
+        from vdub_studio.render.detail import blend_residuals, keep_opening
 
         key, weights = self._window(t)
-        return blend_residuals((self._residual_of(j) if j >= 0 else None for j in key), weights)
+        res = blend_residuals((self._residual_of(j) if j >= 0 else None for j in key), weights)
+        return None if res is None else keep_opening(res)
 
     def _detail_box(self) -> tuple[int, int, int, int]:
         """The texels the mouth render reads (:func:`~vdub_studio.render.mouth.texel_box`): detail is kept there only."""

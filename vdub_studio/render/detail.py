@@ -12,7 +12,10 @@ appearance"): :func:`model_residual` is the part of a target frame's tracked
 mesh that the actor's blendshape model does not reproduce from that frame's own
 weights (the person-specific lip shape the 52 shapes miss), and
 :func:`blend_residuals` smooths the residuals of the retrieved frames over the
-same window, to be added to the synthesised mesh.
+same window, to be added to the synthesised mesh. :func:`keep_opening` takes
+out of it what would change the inner-lip gap: the opening is what the
+synthesis decided (the dubber's, with the closures enforced), the detail only
+adds the shape.
 
 A :class:`DetailBank` stores ``D_i`` for every frame of the shot, cropped to the
 texels of the mouth region, as float16 in a memory-mapped file: random access
@@ -33,7 +36,7 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.render.mouth import detail_ratio, track_observations
 
 __all__ = ["DetailBank", "gaussian_window", "retrieved_detail", "track_detail_bank", "model_residual",
-           "blend_residuals"]
+           "blend_residuals", "keep_opening"]
 
 
 class DetailBank:
@@ -288,3 +291,36 @@ def blend_residuals(residuals: Iterable[np.ndarray | None], weights: Iterable[fl
         acc = float(w) * np.asarray(r, np.float32) if acc is None else acc + float(w) * np.asarray(r, np.float32)
         total += float(w)
     return None if acc is None else (acc / total).astype(np.float32)
+
+
+def keep_opening(residual: np.ndarray) -> np.ndarray:
+    """A geometric residual without the part that would change the inner-lip gap.
+
+    The gap (:func:`~vdub_studio.synthesis.lips.inner_lip_gap`, before the
+    division by the mouth width) is linear in the vertices
+    (:func:`~vdub_studio.synthesis.lips.gap_operator` ``G``); the residual is
+    projected onto ``<G, r> = 0``, the smallest change that leaves the gap of
+    any mesh it is added to as it was. Only the vertices of the gap pairs move.
+
+    Parameters
+    ----------
+    residual : ndarray, shape (468, 3)
+
+    Returns
+    -------
+    ndarray, shape (468, 3), float32
+
+    Examples
+    --------
+    >>> from vdub_studio.synthesis.lips import gap_operator
+    >>> r = keep_opening(np.random.default_rng(0).normal(size=(468, 3)))
+    >>> abs(float((gap_operator(468) * r).sum())) < 1e-6
+    True
+    """
+    from vdub_studio.synthesis.lips import gap_operator
+
+    r = np.asarray(residual, np.float64)
+    if r.ndim != 2 or r.shape[1] != 3:
+        raise ValueError(f"residual must have shape (v, 3), got {r.shape}")
+    g = gap_operator(len(r))
+    return (r - g * (float((g * r).sum()) / float((g * g).sum()))).astype(np.float32)
