@@ -52,19 +52,23 @@ def test_move_boundary_changes_one_edge_and_reports_frames(doc):
     assert doc.event("a") == LipEvent(1.0, 1.2, id="a")
 
 
-def test_consecutive_moves_of_one_boundary_merge_into_one_step(doc):
+def test_every_move_of_a_boundary_is_its_own_step(doc):
+    """A drag requests one move at its end: two drags of one boundary are two undo steps."""
     stack = CommandStack(doc)
     before = snapshot(doc)
     for t in (1.25, 1.3, 1.35):
         stack.push(MoveBoundaryCommand("a", "end", t))
     stack.push(MoveBoundaryCommand("a", "start", 0.9))
-    assert len(stack.done) == 2
+    assert len(stack.done) == 4
     stack.undo()
     assert doc.event("a").end == 1.35 and doc.event("a").start == 1.0
     stack.undo()
+    assert doc.event("a").end == 1.3
+    stack.undo()
+    stack.undo()
     assert snapshot(doc) == before
     stack.redo()
-    assert doc.event("a").end == 1.35
+    assert doc.event("a").end == 1.25
 
 
 def test_move_rejects_bad_edge_and_inverted_interval(doc):
@@ -122,15 +126,21 @@ def test_kind_and_status(doc):
     assert doc.event("a").kind is EventKind.BILABIAL and doc.event("a").status is EventStatus.AUTOMATIC
 
 
-def test_gain_merges_and_undoes_to_absent(doc):
+def test_gain_merges_within_one_gesture_and_undoes_to_absent(doc):
     stack = CommandStack(doc)
     for g in (1.1, 1.2, 1.5):
-        assert stack.push(SetGainCommand("jawOpen", g)) == FrameRange(0, 100)
-    stack.push(SetGainCommand("mouthClose", 0.5))
+        assert stack.push(SetGainCommand("jawOpen", g, gesture=1)) == FrameRange(0, 100)
+    stack.push(SetGainCommand("mouthClose", 0.5, gesture=1))  # another curve: never merged
     assert len(stack.done) == 2
     assert doc.gains == {"jawOpen": 1.5, "mouthClose": 0.5}
+    stack.push(SetGainCommand("mouthClose", 0.6))             # no gesture: its own step
+    stack.push(SetGainCommand("mouthClose", 0.7))
+    stack.push(SetGainCommand("mouthClose", 0.8, gesture=2))
+    assert len(stack.done) == 5
     stack.undo()
-    stack.undo()
+    assert doc.gains["mouthClose"] == 0.7
+    for _ in range(4):
+        stack.undo()
     assert doc.gains == {}
     with pytest.raises(ValueError, match="gain"):
         SetGainCommand("jawOpen", -1.0)
@@ -139,8 +149,17 @@ def test_gain_merges_and_undoes_to_absent(doc):
 def test_set_param(doc):
     stack = CommandStack(doc)
     stack.push(SetParamCommand("w_f", 500.0))
-    stack.push(SetParamCommand("w_f", 400.0))
-    assert doc.project.params.w_f == 400.0 and len(stack.done) == 1
+    stack.push(SetParamCommand("w_f", 400.0))      # two committed values: two steps
+    assert doc.project.params.w_f == 400.0 and len(stack.done) == 2
+    stack.push(SetParamCommand("w_f", 350.0, gesture="g"))
+    stack.push(SetParamCommand("w_f", 300.0, gesture="g"))   # one gesture: one step
+    stack.push(SetParamCommand("w_m", 5.0, gesture="g"))     # another field: its own step
+    assert len(stack.done) == 4
+    stack.undo()
+    stack.undo()
+    assert doc.project.params.w_f == 400.0 and doc.project.params.w_m == 10.0
+    stack.undo()
+    assert doc.project.params.w_f == 500.0
     stack.undo()
     assert doc.project.params.w_f == 1000.0
     with pytest.raises(ValueError, match="unknown method parameter"):
@@ -153,8 +172,8 @@ def test_curve_keys_set_move_delete(doc):
     frames = stack.push(SetCurveKeyCommand("jawOpen", 50, 0.8))
     # new key between key 10 and the end of the shot
     assert frames == FrameRange(10, 100)
-    stack.push(SetCurveKeyCommand("jawOpen", 50, 0.7))  # merges
-    assert len(stack.done) == 2
+    stack.push(SetCurveKeyCommand("jawOpen", 50, 0.7))  # a second drag of the key: its own step
+    assert len(stack.done) == 3
     assert curve_keys(doc.project, "jawOpen") == [(10, 0.2), (50, 0.7)]
     # stored in the layout the synthesis stage reads
     from vdub_studio.synthesis.transfer import CurveOverride
@@ -164,6 +183,8 @@ def test_curve_keys_set_move_delete(doc):
     assert curve_keys(doc.project, "jawOpen") == [(50, 0.7)]
     assert frames == FrameRange(0, 51)
     stack.undo()
+    stack.undo()
+    assert curve_keys(doc.project, "jawOpen") == [(10, 0.2), (50, 0.8)]
     stack.undo()
     assert curve_keys(doc.project, "jawOpen") == [(10, 0.2)]
     stack.undo()

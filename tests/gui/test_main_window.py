@@ -180,6 +180,41 @@ def test_inspector_and_curves_edit_through_commands(qtbot, window):
     assert doc.project.curve_overrides == []
 
 
+def test_number_fields_step_in_their_unit_and_commit_once(qtbot, window):
+    """Arrow steps fit each parameter; a typed value is one edit; a burst of steps is one undo step."""
+    from PySide6.QtWidgets import QAbstractSpinBox
+
+    win = window
+    insp, stack = win.inspector, win.controller.stack
+    steps = {name: insp.widgets[name].singleStep() for name in
+             ("w_b", "w_m", "w_f", "expressiveness", "extrapolation", "feather_radius", "interpolation",
+              "closure_window", "detail_window")}
+    assert steps == {"w_b": 0.1, "w_m": 1.0, "w_f": 50.0, "expressiveness": 0.05, "extrapolation": 0.05,
+                     "feather_radius": 0.5, "interpolation": 0.05, "closure_window": 1, "detail_window": 1}
+    spins = [w for w in insp.widgets.values() if isinstance(w, QAbstractSpinBox)]
+    spins += [insp.widgets["dubber_offset_s"].spin, win.curves.gain, win.curves.expressiveness]
+    assert spins and not any(w.keyboardTracking() for w in spins)
+    now = [100.0]
+    insp.gestures.clock = lambda: now[0]
+    w = insp.widgets["w_m"]
+    w.selectAll()
+    n = stack.count()
+    qtbot.keyClicks(w, "25")
+    assert win.controller.doc.project.params.w_m == 10.0 and stack.count() == n   # not yet committed
+    qtbot.keyClick(w, Qt.Key.Key_Return)
+    assert win.controller.doc.project.params.w_m == 25.0 and stack.count() == n + 1
+    for _ in range(3):             # three quick arrow steps: one undo step
+        w.stepBy(1)
+        now[0] += 0.2
+    assert win.controller.doc.project.params.w_m == 28.0 and stack.count() == n + 2
+    now[0] += 5.0                  # after a pause: a new step
+    w.stepBy(1)
+    assert stack.count() == n + 3
+    stack.undo()
+    stack.undo()
+    assert win.controller.doc.project.params.w_m == 25.0
+
+
 def test_review_modes_and_transport_keys(qtbot, window):
     win = window
     win.layout_actions["difference"].trigger()

@@ -61,6 +61,18 @@ def test_drag_is_clamped_by_the_next_event(qtbot, timeline):
     assert ctl.stack.count() == 2
 
 
+def test_two_drags_of_one_boundary_are_two_undo_steps(qtbot, timeline):
+    view, model, ctl, doc = timeline
+    g, plot = view.graphics, view.plots["events"]
+    drag(g, view_point(g, plot, 0.8, 0.5), view_point(g, plot, 0.88, 0.5))
+    drag(g, view_point(g, plot, 0.88, 0.5), view_point(g, plot, 1.0, 0.5))
+    assert doc.event("a").end == pytest.approx(1.0) and ctl.stack.count() == 2
+    ctl.stack.undo()
+    assert doc.event("a").end == pytest.approx(0.88)
+    ctl.stack.undo()
+    assert doc.event("a").end == pytest.approx(0.8)
+
+
 def test_double_click_adds_and_keys_edit(qtbot, timeline):
     view, model, ctl, doc = timeline
     g, plot = view.graphics, view.plots["events"]

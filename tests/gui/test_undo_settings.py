@@ -2,30 +2,65 @@
 
 from __future__ import annotations
 
-from vdub_studio.core.commands import Document, MoveBoundaryCommand, SetGainCommand
+from vdub_studio.core.commands import DeleteEventCommand, Document, MoveBoundaryCommand, SetGainCommand
 from vdub_studio.gui.app import qt_plugin_hygiene
 from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.undo import EditController
 
 
-def test_adapter_merges_and_refuses_bad_edits(qtbot, session):
+def test_adapter_merges_one_gesture_and_refuses_bad_edits(qtbot, session):
     doc = Document(session.project, session.timebase)
     ctl = EditController(doc)
     failed = []
     ctl.edit_failed.connect(failed.append)
-    for t in (0.84, 0.88, 0.92):
+    for t in (0.84, 0.88, 0.92):   # three drags of one boundary: three steps
         assert ctl.push(MoveBoundaryCommand("a", "end", t))
-    assert ctl.stack.count() == 1 and doc.event("a").end == 0.92
+    assert ctl.stack.count() == 3 and doc.event("a").end == 0.92
     assert not ctl.push(MoveBoundaryCommand("a", "end", 0.1))
-    assert failed and "after its start" in failed[0] and ctl.stack.count() == 1
+    assert failed and "after its start" in failed[0] and ctl.stack.count() == 3
     assert not ctl.push(MoveBoundaryCommand("zzz", "end", 1.0))
-    ctl.push(SetGainCommand("jawOpen", 1.3))
-    assert ctl.stack.count() == 2
+    for g in (1.1, 1.2, 1.3):      # one spin-box gesture: one step
+        ctl.push(SetGainCommand("jawOpen", g, gesture=7))
+    ctl.push(SetGainCommand("jawOpen", 1.4))   # a later committed value: its own step
+    assert ctl.stack.count() == 5
+    ctl.stack.undo()
+    assert doc.gains == {"jawOpen": 1.3}
+    ctl.stack.undo()
+    assert doc.gains == {}
+    ctl.stack.undo()
+    assert doc.event("a").end == 0.88
     ctl.stack.undo()
     ctl.stack.undo()
-    assert doc.event("a").end == 0.8 and doc.gains == {}
+    assert doc.event("a").end == 0.8
     ctl.stack.redo()
-    assert doc.event("a").end == 0.92
+    assert doc.event("a").end == 0.84
+
+
+def test_move_delete_undo_move_is_two_steps(qtbot, session):
+    doc = Document(session.project, session.timebase)
+    ctl = EditController(doc)
+    ctl.push(MoveBoundaryCommand("a", "end", 0.84))
+    ctl.push(DeleteEventCommand("a"))
+    ctl.stack.undo()
+    ctl.push(MoveBoundaryCommand("a", "end", 0.92))
+    assert ctl.stack.count() == 2 and ctl.stack.index() == 2
+    ctl.stack.undo()
+    assert doc.event("a").end == 0.84
+    ctl.stack.undo()
+    assert doc.event("a").end == 0.8
+
+
+def test_gesture_clock_groups_a_burst_of_one_control():
+    from vdub_studio.gui.undo import GestureClock
+
+    now = [0.0]
+    g = GestureClock(gap_s=1.0, clock=lambda: now[0])
+    tokens = []
+    for t, key in ((0.0, "w_f"), (0.4, "w_f"), (1.2, "w_f"), (1.3, "w_m"), (3.0, "w_m")):
+        now[0] = t
+        tokens.append(g.token(key))
+    assert tokens[0] == tokens[1] == tokens[2]        # steps less than gap_s apart
+    assert len({tokens[2], tokens[3], tokens[4]}) == 3  # another field, then a pause
 
 
 def test_settings_round_trip(qtbot, tmp_path, monkeypatch):
@@ -63,13 +98,13 @@ def test_background_edits_apply_in_order_and_merge(qtbot, session):
     assert ctl.busy
     # the model changed at once (GUI thread); only the motion updates wait for the worker
     assert session.document.event("a").end == 0.92 and session.document.gains == {"jawOpen": 1.3}
-    assert failed and "after its start" in failed[0] and ctl.stack.count() == 2
+    assert failed and "after its start" in failed[0] and ctl.stack.count() == 4
     ctl.wait()
     assert not ctl.busy
     # the refreshes still waiting merged into one: fewer motion updates than edits, all frames covered
     assert 1 <= len(frames) < 4 and len(session.invalidated) == len(frames)
     assert min(a for a, _ in frames) == 0 and max(b for _, b in frames) == 75
-    ctl.stack.undo()
-    ctl.stack.undo()
+    for _ in range(4):
+        ctl.stack.undo()
     ctl.wait()
     assert session.document.event("a").end == 0.8 and session.document.gains == {}

@@ -62,15 +62,17 @@ def test_cancel_before_render(session):
         session.composite_frame(3, cancel=ev)
 
 
-def test_merged_boundary_drag_is_one_edit(session):
+def test_boundary_moves_are_separate_edits(session):
     ev = LipEvent(0.2, 0.4)
     session.apply(AddEventCommand(ev))
-    cmd = MoveBoundaryCommand(ev.id, "end", 0.5)
-    session.apply(cmd)
-    assert cmd.merge_with(MoveBoundaryCommand(ev.id, "end", 0.6))
-    session.apply(cmd)
+    first, second = MoveBoundaryCommand(ev.id, "end", 0.5), MoveBoundaryCommand(ev.id, "end", 0.6)
+    session.apply(first)
+    assert not first.merge_with(second)
+    session.apply(second)
     assert session.project.events[0].end == pytest.approx(0.6)
-    session.revert(cmd)
+    session.revert(second)
+    assert session.project.events[0].end == pytest.approx(0.5)
+    session.revert(first)
     assert session.project.events[0].end == pytest.approx(0.4)
 
 

@@ -163,6 +163,24 @@ class Command(Protocol):
     def merge_with(self, other: "Command") -> bool: ...
 
 
+def same_gesture(a: Any, b: Any) -> bool:
+    """Whether two commands come from one editing gesture (and so merge into one undo step).
+
+    A widget gives the commands of one gesture (a spin-box arrow held down, a
+    burst of wheel steps) the same ``gesture`` token; commands without a token
+    never merge, so each committed value is its own undo step.
+
+    Examples
+    --------
+    >>> same_gesture(SetParamCommand("w_f", 1.0, gesture=7), SetParamCommand("w_f", 2.0, gesture=7))
+    True
+    >>> same_gesture(SetParamCommand("w_f", 1.0), SetParamCommand("w_f", 2.0))
+    False
+    """
+    ga, gb = getattr(a, "gesture", None), getattr(b, "gesture", None)
+    return ga is not None and ga == gb
+
+
 class _Base:
     """Defaults shared by the commands."""
 
@@ -178,7 +196,8 @@ class _Base:
 class MoveBoundaryCommand(_Base):
     """Move the start or end of one event to a new time (seconds).
 
-    Consecutive moves of the same boundary merge into one undo step. The
+    A drag requests one move when it ends, so every move is its own undo
+    step (two drags of one boundary are two steps; moves never merge). The
     moved event becomes *edited*.
 
     Parameters
@@ -215,14 +234,6 @@ class MoveBoundaryCommand(_Base):
         cur = doc.event(self.event_id)
         doc.put(self._old)
         return doc.frames_of_event(cur).union(doc.frames_of_event(self._old))
-
-    def merge_with(self, other: Any) -> bool:
-        if not isinstance(other, MoveBoundaryCommand):
-            return False
-        if (other.event_id, other.edge) != (self.event_id, self.edge):
-            return False
-        self.new_time = other.new_time
-        return True
 
 
 @dataclass
@@ -364,12 +375,17 @@ class SetEventStatusCommand(_Base):
 # ------------------------------------------------------- curves and params
 @dataclass
 class SetGainCommand(_Base):
-    """Set the gain of one blendshape curve; consecutive changes of one curve merge."""
+    """Set the gain of one blendshape curve.
+
+    Changes of one curve merge only within one editing gesture (the same
+    ``gesture`` token, see :func:`same_gesture`).
+    """
 
     curve: str
     gain: float
     _old: float | None = field(default=None, repr=False)
     _captured: bool = field(default=False, repr=False)
+    gesture: Any = field(default=None, compare=False)
     id = 2
     text = "Set gain"
 
@@ -392,7 +408,7 @@ class SetGainCommand(_Base):
         return doc.all_frames()
 
     def merge_with(self, other: Any) -> bool:
-        if isinstance(other, SetGainCommand) and other.curve == self.curve:
+        if isinstance(other, SetGainCommand) and other.curve == self.curve and same_gesture(self, other):
             self.gain = other.gain
             return True
         return False
@@ -400,11 +416,16 @@ class SetGainCommand(_Base):
 
 @dataclass
 class SetParamCommand(_Base):
-    """Set one field of :class:`MethodParams`; consecutive changes of one field merge."""
+    """Set one field of :class:`MethodParams`.
+
+    Changes of one field merge only within one editing gesture (the same
+    ``gesture`` token, see :func:`same_gesture`).
+    """
 
     name: str
     value: Any
     _old: Any = field(default=None, repr=False)
+    gesture: Any = field(default=None, compare=False)
     id = 3
 
     def __post_init__(self) -> None:
@@ -425,7 +446,7 @@ class SetParamCommand(_Base):
         return doc.all_frames()
 
     def merge_with(self, other: Any) -> bool:
-        if isinstance(other, SetParamCommand) and other.name == self.name:
+        if isinstance(other, SetParamCommand) and other.name == self.name and same_gesture(self, other):
             self.value = other.value
             return True
         return False
@@ -444,8 +465,8 @@ def curve_keys(project: Project, curve: str) -> list[tuple[int, float]]:
 class SetCurveKeyCommand(_Base):
     """Set (or with ``value=None`` delete) the override key of ``curve`` at ``frame``.
 
-    Consecutive changes of the same key merge (dragging a key is one step).
-    The affected frames run from the previous key to the next one, where the
+    A key drag requests one change when it ends, so every change is its own
+    undo step (they never merge). The affected frames run from the previous key to the next one, where the
     override is interpolated.
     """
 
@@ -497,12 +518,6 @@ class SetCurveKeyCommand(_Base):
         self._write(doc, self._old)
         return before.union(self._span(doc))
 
-    def merge_with(self, other: Any) -> bool:
-        if isinstance(other, SetCurveKeyCommand) and (other.curve, other.frame) == (self.curve, self.frame):
-            self.value = other.value
-            return True
-        return False
-
 
 # ------------------------------------------------------------------- stack
 class CommandStack:
@@ -519,10 +534,10 @@ class CommandStack:
     >>> _ = stack.push(AddEventCommand(LipEvent(1.0, 1.2, id="e1")))
     >>> _ = stack.push(MoveBoundaryCommand("e1", "end", 1.3))
     >>> _ = stack.push(MoveBoundaryCommand("e1", "end", 1.4))
-    >>> len(stack.done), doc.event("e1").end
-    (2, 1.4)
+    >>> len(stack.done), doc.event("e1").end  # each move is one undo step
+    (3, 1.4)
     >>> _ = stack.undo(); doc.event("e1").end
-    1.2
+    1.3
     """
 
     def __init__(self, doc: Document) -> None:

@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (QDoubleSpinBox, QFormLayout, QHBoxLayout, QListWi
 from vdub_studio.core.commands import SetCurveKeyCommand, SetGainCommand, SetParamCommand, curve_keys
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
 from vdub_studio.gui.timeline.items import TierViewBox
+from vdub_studio.gui.undo import GestureClock
 
 #: Left axis width of the three plots (px): energies reach thousands, and the x axes must line up.
 AXIS_WIDTH = 62
@@ -101,6 +102,10 @@ class CurvesPanel(QWidget):
         self.gain.setToolTip("Scale of this curve's motion around the rest pose (1 = as captured).")
         self.expressiveness = QDoubleSpinBox(minimum=0.0, maximum=3.0, singleStep=0.05, decimals=2)
         self.expressiveness.setToolTip("Global scale of the transferred mouth motion (all curves).")
+        self.gestures = GestureClock()  # a burst of arrow steps is one undo step
+        for spin in (self.gain, self.expressiveness):  # a typed value is one edit (Enter or leaving the field)
+            spin.setKeyboardTracking(False)
+            spin.editingFinished.connect(self.gestures.end)
         self.graphics = pg.GraphicsLayoutWidget()
         self.graphics.setBackground((30, 30, 34))
         self.graphics.setMinimumHeight(120)
@@ -143,7 +148,8 @@ class CurvesPanel(QWidget):
         self.names.currentTextChanged.connect(self.show_curve)
         self.gain.valueChanged.connect(self._gain_edited)
         self.expressiveness.valueChanged.connect(
-            lambda v: self._push(SetParamCommand("expressiveness", float(v))))
+            lambda v: self._push(SetParamCommand("expressiveness", float(v),
+                                                 gesture=self.gestures.token("expressiveness"))))
         self.vb.double_clicked.connect(self._add_key_at)
         self.key_signals.key_set_requested.connect(
             lambda f, v: self._push(SetCurveKeyCommand(self.current, f, float(np.clip(v, 0, 1)))))
@@ -166,7 +172,7 @@ class CurvesPanel(QWidget):
             self.controller.push(cmd)
 
     def _gain_edited(self, v: float) -> None:
-        self._push(SetGainCommand(self.current, float(v)))
+        self._push(SetGainCommand(self.current, float(v), gesture=self.gestures.token(("gain", self.current))))
 
     def _add_key_at(self, x: float) -> None:
         frame = self.model.timebase.frame_at(x)

@@ -15,14 +15,20 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout
 
 from vdub_studio.core.commands import SetParamCommand
 from vdub_studio.core.project import MethodParams
-from vdub_studio.gui.undo import SetTeethFrameCommand
+from vdub_studio.gui.undo import GestureClock, SetTeethFrameCommand
 
 TEETH_TIP = ("The target frame the teeth proxies (interior_mode = proxies) are built from: "
              "auto picks the frame that shows the teeth best; 'use current' takes the playhead's frame")
 
 RANGES = {"w_b": (0.0, 1e4), "w_m": (0.0, 1e4), "w_f": (0.0, 1e5), "expressiveness": (0.0, 3.0),
-          "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0), "interpolation": (0.0, 1.0),
-          "closure_window": (0, 25), "detail_window": (1, 25)}
+          "extrapolation": (0.0, 5.0), "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0),
+          "interpolation": (0.0, 1.0), "closure_window": (0, 25), "detail_window": (1, 25)}
+
+#: One arrow step of each number field, in the parameter's unit (defaults: w_b 1, w_m 10, w_f 1000;
+#: the windows are in frames, the feather in pixels, the offset in seconds).
+STEPS = {"w_b": 0.1, "w_m": 1.0, "w_f": 50.0, "expressiveness": 0.05, "extrapolation": 0.05,
+         "feather_radius": 0.5, "interpolation": 0.05, "dubber_offset_s": 0.01,
+         "closure_window": 1, "detail_window": 1}
 
 
 def param_docs() -> dict[str, str]:
@@ -45,6 +51,7 @@ class InspectorPanel(QWidget):
         self.model = model
         self.widgets: dict[str, QWidget] = {}
         self._updating = False
+        self.gestures = GestureClock()  # a burst of steps of one field is one undo step
         docs = param_docs()
         form = QFormLayout(self)
         for f in fields(MethodParams):
@@ -70,23 +77,29 @@ class InspectorPanel(QWidget):
             w.currentTextChanged.connect(lambda v, n=name: self._edit(n, v))
         elif isinstance(value, int):
             lo, hi = RANGES.get(name, (0, 1000))
-            w = QSpinBox(minimum=int(lo), maximum=int(hi))
-            w.valueChanged.connect(lambda v, n=name: self._edit(n, int(v)))
+            w = QSpinBox(minimum=int(lo), maximum=int(hi), singleStep=int(STEPS.get(name, 1)))
+            w.setKeyboardTracking(False)  # typing "12" is one edit, committed by Enter or leaving the field
+            w.valueChanged.connect(lambda v, n=name: self._edit(n, int(v), gesture=True))
+            w.editingFinished.connect(self.gestures.end)
         elif name == "dubber_offset_s":
             w = QWidget()
             auto = QCheckBox("estimate")
-            spin = QDoubleSpinBox(minimum=-30.0, maximum=30.0, decimals=3, singleStep=0.01)
+            spin = QDoubleSpinBox(minimum=-30.0, maximum=30.0, decimals=3, singleStep=STEPS[name])
+            spin.setKeyboardTracking(False)
+            spin.editingFinished.connect(self.gestures.end)
             lay = QHBoxLayout(w)
             lay.setContentsMargins(0, 0, 0, 0)
             lay.addWidget(auto)
             lay.addWidget(spin)
             w.auto, w.spin = auto, spin
             auto.toggled.connect(lambda on: self._edit(name, None if on else float(spin.value())))
-            spin.valueChanged.connect(lambda v: None if auto.isChecked() else self._edit(name, float(v)))
+            spin.valueChanged.connect(lambda v: None if auto.isChecked() else self._edit(name, float(v), gesture=True))
         else:
             lo, hi = RANGES.get(name, (0.0, 1e4))
-            w = QDoubleSpinBox(minimum=lo, maximum=hi, decimals=3, singleStep=max((hi - lo) / 100, 0.01))
-            w.valueChanged.connect(lambda v, n=name: self._edit(n, float(v)))
+            w = QDoubleSpinBox(minimum=lo, maximum=hi, decimals=3, singleStep=STEPS.get(name, 0.1))
+            w.setKeyboardTracking(False)
+            w.valueChanged.connect(lambda v, n=name: self._edit(n, float(v), gesture=True))
+            w.editingFinished.connect(self.gestures.end)
         self.widgets[name] = w
         return w
 
@@ -113,9 +126,9 @@ class InspectorPanel(QWidget):
         if self.controller.doc.project.extra.get("teeth_frame") != frame:
             self.controller.push(SetTeethFrameCommand(frame))
 
-    def _edit(self, name: str, value) -> None:
+    def _edit(self, name: str, value, gesture: bool = False) -> None:
         if not self._updating and getattr(self.controller.doc.project.params, name) != value:
-            self.controller.push(SetParamCommand(name, value))
+            self.controller.push(SetParamCommand(name, value, gesture=self.gestures.token(name) if gesture else None))
 
     def refresh(self) -> None:
         """Show the project's current parameters."""

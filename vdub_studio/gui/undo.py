@@ -15,7 +15,9 @@ are dropped (``frames_changed``) when a refresh ends.
 
 from __future__ import annotations
 
+import time
 from collections import deque
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,6 +57,43 @@ class SetTeethFrameCommand:
 
     def merge_with(self, other: Any) -> bool:
         return False
+
+
+class GestureClock:
+    """Gesture tokens for the spin boxes: the edits of one gesture merge into one undo step.
+
+    Successive committed values of one control (``key``) less than ``gap_s``
+    apart (an arrow held down, a burst of clicks or wheel steps) share a token;
+    a pause, an edit of another control or :meth:`end` (connect it to the
+    spin box's ``editingFinished``) starts a new gesture. With keyboard
+    tracking off a typed value is committed once (Enter or leaving the field).
+
+    Examples
+    --------
+    >>> t = iter([0.0, 0.3, 0.5, 2.0]).__next__
+    >>> g = GestureClock(clock=t)
+    >>> [g.token("w_f"), g.token("w_f"), g.token("w_m"), g.token("w_m")]
+    [1, 1, 2, 3]
+    """
+
+    def __init__(self, gap_s: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
+        self.gap_s, self.clock = gap_s, clock
+        self._key: Hashable = None
+        self._last = -float("inf")
+        self._n = 0
+
+    def token(self, key: Hashable) -> int:
+        """The gesture token of an edit of ``key`` made now."""
+        now = self.clock()
+        if key != self._key or now - self._last > self.gap_s:
+            self._n += 1
+            self._key = key
+        self._last = now
+        return self._n
+
+    def end(self) -> None:
+        """End the current gesture (a typed value was committed): the next edit starts a new one."""
+        self._key = None
 
 
 class UndoCommandAdapter(QUndoCommand):
