@@ -150,3 +150,59 @@ def test_overlays_draw_landmarks_mesh_and_mask(qtbot, session):
     assert len(comp.mask.data) == 0
     with pytest.raises(ValueError, match="overlay"):
         view.set_overlay("nope", True)
+
+
+class _Gate:
+    """Makes a session's composite_frame wait, so a test can act while a frame renders."""
+
+    def __init__(self, session):
+        import threading
+
+        self.started, self.release = threading.Event(), threading.Event()
+        self._render = session.composite_frame
+        session.composite_frame = self
+
+    def __call__(self, t, *, cancel=None):
+        self.started.set()
+        assert self.release.wait(5.0)
+        return self._render(t, cancel=cancel)
+
+
+def _settle(qtbot, svc):
+    from PySide6.QtCore import QThreadPool
+
+    svc.wait()
+    QThreadPool.globalInstance().waitForDone(5000)
+    qtbot.wait(20)
+    svc.wait()
+
+
+def test_edit_elsewhere_keeps_the_frame_being_rendered(qtbot, session):
+    """request(50), invalidate(0, 10) while it renders: frame 50 is still delivered."""
+    svc = PreviewService(session, neighbours=0)
+    got = []
+    svc.frame_ready.connect(got.append)
+    gate = _Gate(session)
+    svc.request(50)
+    assert gate.started.wait(5.0)
+    svc.invalidate(0, 10)
+    gate.release.set()
+    _settle(qtbot, svc)
+    assert [r.frame for r in got] == [50] and 50 in svc.cache and svc.dropped == 0
+
+
+def test_edit_of_the_frame_being_rendered_delivers_a_fresh_render(qtbot, session):
+    svc = PreviewService(session, neighbours=0)
+    got = []
+    svc.frame_ready.connect(got.append)
+    gate = _Gate(session)
+    svc.request(21)
+    assert gate.started.wait(5.0)
+    ctl = EditController(session.document, session=session)
+    ctl.frames_changed.connect(svc.invalidate)
+    ctl.push(MoveBoundaryCommand("a", "end", 0.88))
+    gate.release.set()
+    _settle(qtbot, svc)
+    assert got and got[-1].frame == 21 and (got[-1].composite[20:30, 20:44] == 0).all()
+    assert all((r.composite[20:30, 20:44] == 0).all() for r in got)   # the stale render never shown
+    assert session.rendered.count(21) == 2

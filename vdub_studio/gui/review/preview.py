@@ -6,12 +6,16 @@ cancel event is set, so a renderer that checks it stops early) and a response
 whose id is not the latest is dropped. The current frame comes first, then its
 neighbours are rendered ahead into a small cache. ``synchronous=True`` renders
 inline, for tests.
+
+An edit invalidates a range of frames: a render that started before it is
+dropped only if its frame lies in that range (any other frame is still
+right), so the latest requested frame is always delivered.
 """
 
 from __future__ import annotations
 
 import threading
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,6 +84,8 @@ class PreviewService(QObject):
         self.dropped = 0
         self._next_id = 0
         self._generation = 0
+        #: (generation, start, stop) of the recent invalidations; older renders are checked against them
+        self._invalidations: deque[tuple[int, int, int]] = deque(maxlen=256)
         self._worker = None
 
     # --------------------------------------------------------------- API
@@ -107,8 +113,12 @@ class PreviewService(QObject):
         return req.request_id
 
     def invalidate(self, start: int, stop: int) -> None:
-        """Forget cached frames in ``[start, stop)`` and re-render the current one if it is inside."""
+        """Forget cached frames in ``[start, stop)`` and re-render the current one if it is inside.
+
+        A render in flight is kept when its frame is outside the range.
+        """
         self._generation += 1
+        self._invalidations.append((self._generation, int(start), int(stop)))
         for f in [f for f in self.cache if start <= f < stop]:
             del self.cache[f]
         if self.latest is not None and start <= self.latest.frame < stop:
@@ -159,10 +169,19 @@ class PreviewService(QObject):
             else:
                 self._start(req)
 
+    def _stale(self, f: int, generation: int) -> bool:
+        """Whether frame ``f``, rendered from the state of ``generation``, was invalidated since."""
+        if generation == self._generation:
+            return False
+        log = self._invalidations
+        if not log or log[0][0] > generation + 1:
+            return True                # older than the log: assume the worst
+        return any(g > generation and a <= f < b for g, a, b in log)
+
     def _done(self, payload) -> None:
         req, generation, f, (t, d, c) = payload
-        if generation != self._generation:
-            self.dropped += 1          # rendered before an edit: worthless now
+        if self._stale(f, generation):
+            self.dropped += 1          # rendered before an edit of this frame: worthless now
             return
         self.cache[f] = PreviewResult(req.request_id, f, t, d, c)
         self.cache.move_to_end(f)
