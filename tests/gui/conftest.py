@@ -147,13 +147,15 @@ class FakeSession:
             img[20:30, 20:44] = 0
         return img
 
-    def analyse(self, progress=None) -> None:
+    def analyse(self, progress=None, *, apply_events: bool = True) -> None:
+        """Pretends to analyse; detects nothing new (None: the events stay as they are)."""
         import time
 
         for i in range(200):
             progress.update(i, 200, "analysing")
             time.sleep(0.01)
         self.analyse_calls += 1
+        return None
 
     def export(self, output, fmt="mp4", progress=None) -> int:
         for i in range(5):

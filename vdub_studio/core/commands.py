@@ -14,7 +14,9 @@ Where edits live in the project
 - per-curve gains: ``project.extra["gains"]``, a ``{blendshape name: gain}`` dict;
 - key-framed overrides: ``project.curve_overrides``, one dict per curve in the
   layout of ``synthesis.transfer.CurveOverride.to_dict``:
-  ``{"name": str, "keys": [[frame, value], ...], "interpolation": "linear"}``.
+  ``{"name": str, "keys": [[frame, value], ...], "interpolation": "linear"}``;
+- spans of deleted detected events: ``project.extra["suppressed_events"]``,
+  ``[[start, end], ...]`` in seconds (re-detection skips them).
 """
 
 from __future__ import annotations
@@ -23,13 +25,32 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Protocol
 
-from vdub_studio.core.events import EventKind, EventStatus, LipEvent, new_event_id
+from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent, new_event_id
 from vdub_studio.core.project import MethodParams, Project
 from vdub_studio.core.timebase import Timebase
 
 #: Frames of context added on each side of a changed event: the Gaussian ramp
 #: into and out of a closure reaches about three windows.
 RAMP_WINDOWS = 3
+
+
+#: Where the project keeps the spans of deleted detected events (``project.extra``).
+SUPPRESSED_KEY = "suppressed_events"
+#: Event sources that the analysis produces (and would produce again).
+DETECTED_SOURCES = (EventSource.ALIGNMENT, EventSource.RECOGNITION, EventSource.VISUAL)
+
+
+def suppressed_spans(project: Project) -> list[tuple[float, float]]:
+    """The spans where the editor deleted a detected event; re-detection skips them.
+
+    Examples
+    --------
+    >>> from vdub_studio.core.project import Project
+    >>> p = Project.__new__(Project); p.extra = {SUPPRESSED_KEY: [[1.0, 1.2]]}
+    >>> suppressed_spans(p)
+    [(1.0, 1.2)]
+    """
+    return [(float(a), float(b)) for a, b in project.extra.get(SUPPRESSED_KEY, [])]
 
 
 @dataclass(frozen=True)
@@ -138,6 +159,11 @@ class Document:
     def remove(self, event_id: str) -> LipEvent:
         """Remove and return the event with ``event_id``."""
         return self.project.events.pop(self.index_of(event_id))
+
+    @property
+    def suppressed(self) -> list[list[float]]:
+        """Spans ``[start, end]`` where the editor deleted a detected event (see :func:`suppressed_spans`)."""
+        return self.project.extra.setdefault(SUPPRESSED_KEY, [])
 
     @property
     def gains(self) -> dict[str, float]:
@@ -258,7 +284,12 @@ class AddEventCommand(_Base):
 
 @dataclass
 class DeleteEventCommand(_Base):
-    """Delete one event by id."""
+    """Delete one event by id.
+
+    Deleting an event that the analysis detected also records its span as
+    suppressed, so that running the analysis again does not bring it back;
+    undo lifts the suppression.
+    """
 
     event_id: str
     _old: LipEvent | None = field(default=None, repr=False)
@@ -266,12 +297,48 @@ class DeleteEventCommand(_Base):
 
     def do(self, doc: Document) -> FrameRange:
         self._old = doc.remove(self.event_id)
+        if self._old.source in DETECTED_SOURCES:
+            doc.suppressed.append([self._old.start, self._old.end])
         return doc.frames_of_event(self._old)
 
     def undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         doc.put(self._old)
+        span = [self._old.start, self._old.end]
+        if span in doc.suppressed:
+            doc.suppressed.remove(span)
         return doc.frames_of_event(self._old)
+
+
+@dataclass
+class ReplaceEventsCommand(_Base):
+    """Replace the whole event list (the analysis's detections merged with the edits).
+
+    ``events`` is the new list; the old one is kept for undo. The changed
+    frames are those of every event that appears in only one of the two lists.
+    """
+
+    events: list
+    text: str = "Detected events"
+    _old: list | None = field(default=None, repr=False)
+
+    def _changed(self, doc: Document, a: list, b: list) -> FrameRange:
+        out = FrameRange(0, 0)
+        for e in set(a).symmetric_difference(b):
+            out = out.union(doc.frames_of_event(e))
+        return out
+
+    def do(self, doc: Document) -> FrameRange:
+        self._old = list(doc.project.events)
+        new = sorted(self.events, key=lambda e: (e.start, e.end))
+        doc.project.events[:] = new
+        return self._changed(doc, self._old, new)
+
+    def undo(self, doc: Document) -> FrameRange:
+        assert self._old is not None
+        now = list(doc.project.events)
+        doc.project.events[:] = self._old
+        return self._changed(doc, now, self._old)
 
 
 @dataclass

@@ -52,4 +52,7 @@ def main(project: str | Path | None = None, *, argv: list[str] | None = None) ->
         win.open_project(Path(project))
     code = app.exec()
     settings.save()
+    from PySide6.QtCore import QThreadPool
+
+    QThreadPool.globalInstance().waitForDone(10000)  # no worker may outlive the interpreter
     return int(code)

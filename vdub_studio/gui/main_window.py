@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from PySide6.QtCore import QByteArray, Qt, QTimer, Signal
+from PySide6.QtCore import QByteArray, Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
 from superqt.utils import qdebounced
@@ -37,6 +37,8 @@ from vdub_studio.gui.undo import EditController
 from vdub_studio.gui.workers import background_worker
 
 APP_NAME = "VDub Studio"
+#: How long closing the window waits for background workers to finish (ms).
+WORKER_GRACE_MS = 10000
 
 
 def default_session_factory(project: Project):
@@ -59,6 +61,7 @@ class MainWindow(QMainWindow):
         self.session_factory = session_factory or default_session_factory
         self.face_finder = default_face_finder   #: ``rgb -> (k, 4)`` boxes (tests inject their own)
         self._analysis_job = None
+        self._analysis_again = False
         self.synchronous = synchronous
         self.session = None
         self.controller: EditController | None = None
@@ -268,8 +271,18 @@ class MainWindow(QMainWindow):
             project.save()
         return project
 
+    def may_close_project(self) -> bool:
+        """Whether the open project may go: nothing unsaved, or the user chose Save or Discard."""
+        return not self.dirty or self.confirm_discard()
+
     def open_project(self, folder: Path, *, recover: bool | None = None) -> bool:
-        """Open ``folder``; offers recovery when an autosave is newer than the last save."""
+        """Open ``folder``; offers recovery when an autosave is newer than the last save.
+
+        Unsaved edits of the open project are not dropped silently: the user is
+        asked to save or discard them first (Cancel keeps the project open).
+        """
+        if not self.may_close_project():
+            return False
         try:
             project = self._load_relinking(Path(folder))
             if project.has_recovery() and (recover if recover is not None else self.ask_recover(project)):
@@ -289,12 +302,17 @@ class MainWindow(QMainWindow):
 
     def create_project(self, folder: Path, target: Path, dubber: Path, *, dub_audio: Path | None = None,
                        script: str | None = None) -> bool:
-        """Create a new project folder and open it."""
+        """Create a new project folder and open it (after asking about unsaved edits)."""
+        if not self.may_close_project():
+            return False
         try:
             Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
         except VdubError as exc:
             self.report_error(str(exc))
             return False
+        self._recovered = False
+        if self.controller is not None:
+            self.controller.stack.setClean()  # the user has just chosen: don't ask twice
         return self.open_project(folder, recover=False)
 
     def set_session(self, session) -> None:
@@ -367,6 +385,8 @@ class MainWindow(QMainWindow):
     def _teardown(self) -> None:
         if self.session is None:
             return
+        self.jobs.cancel_all()      # the old project's analysis or export must not run on
+        self._analysis_again = False
         self.controller.wait()
         if self.transport is not None:
             self.transport.pause()
@@ -469,10 +489,7 @@ class MainWindow(QMainWindow):
             return
         self._last_faces = faces
         self.preflight.set_choices(faces)
-        job = self._analysis_job
-        if job is not None and job.state == "running":
-            job.cancel()
-        self.analyse()
+        self.analyse(restart=True)
 
     def _params_changed(self) -> None:
         self._faces_changed()
@@ -547,34 +564,74 @@ class MainWindow(QMainWindow):
         return True
 
     # --------------------------------------------------------------- jobs
-    def analyse(self):
-        """Run the analysis as a job; refresh the views when it ends."""
+    def analyse(self, *, restart: bool = False):
+        """Run the analysis as a job; apply its detections and refresh the views when it ends.
+
+        One analysis runs per project at a time: asking again while it runs does
+        nothing (Ctrl+R pressed twice), unless ``restart`` (the face choice
+        changed), which cancels it and starts a new one as soon as it has ended.
+        The detected events are merged with the events of that moment and
+        applied as one undo step; nothing is saved.
+        """
         if self.session is None:
             return None
         session = self.session
+        running = self._analysis_job
+        if running is not None and running.state == "running":
+            if restart:
+                self._analysis_again = True
+                running.cancel()
+            else:
+                self.statusBar().showMessage("the analysis is already running", 4000)
+            return running
 
         def done(job) -> None:
+            if self.session is not session:
+                return   # the project was closed meanwhile: its job was cancelled
             if job.state == "failed":
                 self.report_error(job.error)
-            if self.session is session:
-                note = session.project.extra.get("analysis", {}).get("speech_message", "")
-                self.speech_label.setText(f"speech: {note}" if note else "")
-                self.reload_audio()
-                self.preflight.update_from(session)
-                self.timeline.refresh_events()
-                self.refresh_motion()
-                self.preview.invalidate(0, session.timebase.n_frames)
+            if job.state == "done":
+                self._apply_detections(session, job.result)
+            note = session.project.extra.get("analysis", {}).get("speech_message", "")
+            self.speech_label.setText(f"speech: {note}" if note else "")
+            self.reload_audio()
+            self.preflight.update_from(session)
+            self.timeline.refresh_events()
+            self.refresh_motion()
+            self.preview.invalidate(0, session.timebase.n_frames)
+            if self._analysis_again:
+                self._analysis_again = False
+                QTimer.singleShot(0, self.analyse)
+
+        def load(p):
+            try:
+                return session.analyse(p, apply_events=False)
+            except TypeError:  # a session without the split applies its events itself
+                session.analyse(p)
+                return None
 
         if self.settings.jobs_in_process:
             project, unsaved = session.project, self.dirty
 
             def fn(p):
                 run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
-                return session.analyse(p.sub(0.9, 1.0, "loading results"))  # from the stage cache
+                return load(p.sub(0.9, 1.0, "loading results"))  # from the stage cache
         else:
-            fn = session.analyse
+            fn = load
         self._analysis_job = self.jobs.start("analysis", fn, on_done=done)
         return self._analysis_job
+
+    def _apply_detections(self, session, detected) -> None:
+        """Merge the analysis's detections with the current events: one undoable command."""
+        if detected is None or self.controller is None:
+            return
+        from vdub_studio.core.commands import ReplaceEventsCommand, suppressed_spans
+        from vdub_studio.pipeline.motion import merge_with_edits
+
+        current = list(session.project.events)
+        merged = merge_with_edits(current, list(detected), suppressed_spans(session.project))
+        if set(merged) != set(current):
+            self.controller.push(ReplaceEventsCommand(merged, text=f"Detect lip events ({len(detected)})"))
 
     def _metrics_fn(self):
         """How to compute the quality figures for the open session (None: not possible)."""
@@ -681,12 +738,16 @@ class MainWindow(QMainWindow):
         self.settings.window_geometry = bytes(self.saveGeometry().data())
         self.settings.window_state = bytes(self.saveState().data())
         self._teardown()
+        # Workers still running (a face search, a spectrogram) finish before the
+        # window goes: a worker that outlives the interpreter's shutdown raises.
+        QThreadPool.globalInstance().waitForDone(WORKER_GRACE_MS)
         ev.accept()
 
     def confirm_discard(self) -> bool:
-        """Ask before closing with unsaved edits (they stay in the autosave)."""
+        """Ask before closing a project with unsaved edits (Cancel: they stay, and in the autosave)."""
         self.autosave()
-        answer = QMessageBox.question(self, APP_NAME, "Save changes before closing?",
+        name = self.session.project.name if self.session is not None else "the project"
+        answer = QMessageBox.question(self, APP_NAME, f"Save the changes to {name} before closing it?",
                                       QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard
                                       | QMessageBox.StandardButton.Cancel)
         if answer == QMessageBox.StandardButton.Save:

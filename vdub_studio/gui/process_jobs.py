@@ -39,8 +39,8 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
 
         session = Session.open(folder, recover=recover)
         prog = Progress(callback=lambda f, m: q.put(("progress", f, m)), cancel_event=cancel)
-        if kind == "analyse":
-            session.analyse(prog)
+        if kind == "analyse":   # fills the stage cache; the editor applies the events itself
+            session.analyse(prog, apply_events=False)
             q.put(("done", None))
         elif kind == "export":
             out, fmt = args

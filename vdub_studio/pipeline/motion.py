@@ -50,6 +50,8 @@ class MotionResult:
         Final weights, corrective displacements and the measured inner-lip gap.
     retrieval : RetrievalResult
         Retrieved target frame per target frame, ``i(t)``, and its energy terms.
+    detected : tuple of LipEvent
+        The automatic events this run detected (empty when it did not detect).
     """
 
     target_model: object
@@ -65,6 +67,7 @@ class MotionResult:
     retrieval: object
     pca: object = None
     target_features: np.ndarray | None = None
+    detected: tuple = ()
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -187,22 +190,31 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
     return shift_events(merged, offset_s, duration=duration)
 
 
-def merge_with_edits(existing: list[LipEvent], automatic: list[LipEvent]) -> list[LipEvent]:
+def merge_with_edits(existing: list[LipEvent], automatic: list[LipEvent],
+                     suppressed: list[tuple[float, float]] = ()) -> list[LipEvent]:
     """Keep the editor's edited and verified events; add automatic ones that do not overlap them.
+
+    Automatic events that overlap a ``suppressed`` span (where the editor
+    deleted a detected event) are not added again.
 
     Examples
     --------
     >>> from vdub_studio.core.events import LipEvent, EventStatus
     >>> kept = LipEvent(1.0, 1.2, status=EventStatus.VERIFIED)
-    >>> auto = [LipEvent(1.1, 1.3), LipEvent(2.0, 2.1)]
-    >>> [(e.start, e.status.value) for e in merge_with_edits([kept, LipEvent(5, 6)], auto)]
-    [(1.0, 'verified'), (2.0, 'automatic')]
+    >>> auto = [LipEvent(1.1, 1.3), LipEvent(2.0, 2.1), LipEvent(3.0, 3.1)]
+    >>> [(e.start, e.status.value) for e in merge_with_edits([kept, LipEvent(5, 6)], auto, [(2.05, 2.2)])]
+    [(1.0, 'verified'), (3.0, 'automatic')]
     """
     kept = [e for e in existing if e.status != EventStatus.AUTOMATIC or e.kind == EventKind.MIX]
+    # an unchanged detection keeps its event (and id): a re-analysis that finds
+    # the same closures changes nothing the editor has selected or scripted
+    previous = {(e.start, e.end, e.kind, e.source): e for e in existing if e not in kept}
     out = list(kept)
     for e in automatic:
+        if any(e.start < b and a < e.end for a, b in suppressed):
+            continue
         if not any(e.start < k.end and k.start < e.end for k in kept if k.kind != EventKind.MIX):
-            out.append(e)
+            out.append(previous.get((e.start, e.end, e.kind, e.source), e))
     return sorted(out, key=lambda e: (e.start, e.end))
 
 
@@ -266,7 +278,7 @@ def summary(motion: MotionResult) -> dict:
 
 
 def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *,
-                      target_info, dubber_info, detect: bool = True,
+                      target_info, dubber_info, detect: bool = True, apply_events: bool = True,
                       progress: Progress | None = None) -> MotionResult:
     """Run the motion stages of the method for ``project``.
 
@@ -281,6 +293,11 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
         Probes of the two clips (frame rates, lengths, audio).
     detect : bool
         Detect lip events from the audio and the dubber's lips.
+    apply_events : bool
+        With ``detect``: store the merged events in ``project.events``. Off
+        (the editor), the project is left alone; the motion is computed with the
+        merged events and ``MotionResult.detected`` holds the detections, for
+        the editor to merge and apply as one undoable step.
     progress : Progress, optional
 
     Returns
@@ -310,9 +327,14 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                 message = "no script: phones were recognised, which is less reliable"
         except SpeechError as exc:
             message = str(exc)
-        auto = detect_events(project, dubber_track, alignment, offset, n / fps_t)
-        project.events = merge_with_edits(project.events, auto)
-    events = list(project.events)
+        from vdub_studio.core.commands import suppressed_spans
+
+        detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t))
+        events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
+        if apply_events:
+            project.events = events
+    else:
+        detected, events = (), list(project.events)
     progress.update(0.55, message=f"{len(events)} lip events")
 
     enforcement = enforce_events(target_model, transfer.final, events, fps=fps_t, window_frames=p.closure_window,
@@ -322,7 +344,7 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     retrieval, pca = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
                                 progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                        events, enforcement, retrieval, pca, np.asarray(pca.features))
+                        events, enforcement, retrieval, pca, np.asarray(pca.features), detected)
 
 
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,

@@ -1,0 +1,114 @@
+"""Opening, re-analysing and discarding as an editor does: nothing unsaved is dropped or written behind
+the user's back."""
+
+from __future__ import annotations
+
+import pytest
+from PySide6.QtCore import QThreadPool
+
+from vdub_studio.core.commands import DeleteEventCommand
+from vdub_studio.core.project import Project
+from vdub_studio.gui.main_window import MainWindow
+from vdub_studio.gui.settings import AppSettings
+
+from conftest import FakeSession
+
+
+def _fake_window(qtbot, *, jobs_in_process=False):
+    sessions = []
+    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,
+                                 jobs_in_process=jobs_in_process),
+                     session_factory=lambda p: sessions.append(FakeSession(p)) or sessions[-1], synchronous=True)
+    win.sessions = sessions
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitExposed(win)
+    return win
+
+
+def _project(tmp_path, name):
+    (tmp_path / "target.mp4").write_bytes(b"target")
+    (tmp_path / "dubber.mp4").write_bytes(b"dubber")
+    return Project.create(tmp_path / name, tmp_path / "target.mp4", tmp_path / "dubber.mp4").folder
+
+
+def test_opening_another_project_asks_about_unsaved_edits(qtbot, tmp_path):
+    first, second = _project(tmp_path, "a.vdub"), _project(tmp_path, "b.vdub")
+    win = _fake_window(qtbot)
+    asked = []
+    win.confirm_discard = lambda: asked.append(1) or False      # the editor presses Cancel
+    assert win.open_project(first, recover=False)
+    assert not asked                                             # nothing was open: nothing to ask
+    from vdub_studio.core.commands import AddEventCommand
+    from vdub_studio.core.events import LipEvent
+
+    win.controller.push(AddEventCommand(LipEvent(0.2, 0.3)))
+    assert win.isWindowModified()
+    assert not win.open_project(second, recover=False)          # cancelled: the edit stays open
+    assert asked == [1] and win.session.project.folder == first and len(win.session.project.events) == 1
+    assert not win.create_project(tmp_path / "c.vdub", tmp_path / "target.mp4", tmp_path / "dubber.mp4")
+    assert not (tmp_path / "c.vdub").exists() and len(asked) == 2
+    win.confirm_discard = lambda: asked.append(2) or True        # now Discard
+    assert win.open_project(second, recover=False)
+    assert win.session.project.folder == second and asked[-1] == 2
+    win.confirm_discard = lambda: True
+    win.close()
+    QThreadPool.globalInstance().waitForDone(10000)
+
+
+def test_one_analysis_at_a_time(qtbot, tmp_path):
+    win = _fake_window(qtbot)
+    win.confirm_discard = lambda: True
+    assert win.open_project(_project(tmp_path, "a.vdub"), recover=False)
+    job = win.analyse()
+    assert win.analyse() is job                                  # Ctrl+R pressed twice: still one job
+    assert len(win.jobs.running()) == 1
+    qtbot.waitUntil(lambda: job.state != "running", timeout=30000)
+    assert job.state == "done" and win.session.analyse_calls == 1
+    job = win.analyse()
+    again = win.analyse(restart=True)                            # e.g. the face choice changed
+    assert again is job
+    qtbot.waitUntil(lambda: win._analysis_job is not job and win._analysis_job.state == "done", timeout=30000)
+    assert job.state == "cancelled"
+    win.close()
+    QThreadPool.globalInstance().waitForDone(10000)
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_reanalysis_neither_saves_nor_resurrects_deleted_events(qtbot, testdata, tmp_path):
+    v = testdata / "video"
+    proj = Project.create(tmp_path / "grid.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg",
+                          script="place white in j three please")
+    on_disk = (proj.folder / "project.json").read_bytes()
+    win = MainWindow(AppSettings(organisation="VDubTest", application="grid-tests", audio_enabled=False),
+                     synchronous=True)
+    win.confirm_discard = lambda: True
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitExposed(win)
+    assert win.open_project(proj.folder, recover=False), win.errors
+    session = win.session
+    job = win.analyse()
+    qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
+    assert job.state == "done", job.error
+    detected = list(session.project.events)
+    assert len(detected) >= 2                                   # the /p/ of "place" and "please"
+    assert win.controller.stack.count() == 1 and win.isWindowModified()   # one undoable step
+    assert (proj.folder / "project.json").read_bytes() == on_disk        # nothing written behind the user
+    # the editor deletes the first closure; a re-analysis must not bring it back
+    gone = detected[0]
+    win.controller.push(DeleteEventCommand(gone.id))
+    job = win.analyse()
+    qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
+    assert job.state == "done", job.error
+    assert not any(e.start < gone.end and gone.start < e.end for e in session.project.events)
+    assert [e.id for e in session.project.events] == [e.id for e in detected[1:]]   # the rest unchanged
+    assert win.controller.stack.count() == 2                    # the unchanged detection added no step
+    assert (proj.folder / "project.json").read_bytes() == on_disk
+    win.undo_action.trigger()                                   # undo the delete
+    assert [e.id for e in session.project.events] == [e.id for e in detected]
+    win.undo_action.trigger()                                   # undo the detection itself
+    assert session.project.events == []
+    win.close()
+    QThreadPool.globalInstance().waitForDone(10000)
