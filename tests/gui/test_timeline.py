@@ -121,6 +121,29 @@ def test_next_unverified_and_play_requests(qtbot, timeline):
     assert played[-1] == pytest.approx((0.55, 1.05))
 
 
+def test_b_plays_around_the_boundary_last_dragged_and_forgets_a_deleted_one(qtbot, timeline):
+    from vdub_studio.core.commands import DeleteEventCommand
+
+    view, model, ctl, doc = timeline
+    played = []
+    view.play_range_requested.connect(lambda a, b: played.append((a, b)))
+    g, plot = view.graphics, view.plots["events"]
+    click(g, view_point(g, plot, 0.8, 0.5))                                    # a's end clicked
+    drag(g, view_point(g, plot, 1.6, 0.5), view_point(g, plot, 1.5, 0.5))    # then b's start dragged
+    t = doc.event("b").start
+    assert 1.45 < t < 1.56                                                     # snapped to a frame
+    view.setFocus()
+    qtbot.keyClick(view, Qt.Key.Key_B)
+    assert played[-1] == pytest.approx((t - 0.25, t + 0.25))
+    ctl.stack.undo()                                                           # B follows the boundary
+    qtbot.keyClick(view, Qt.Key.Key_B)
+    assert played[-1] == pytest.approx((1.35, 1.85))
+    ctl.push(DeleteEventCommand("b"))
+    n = len(played)
+    qtbot.keyClick(view, Qt.Key.Key_B)
+    assert len(played) == n and view.last_boundary is None
+
+
 def test_window_follows_model_and_zoom(qtbot, timeline):
     view, model, ctl, doc = timeline
     model.set_window(1.0, 2.0)

@@ -72,6 +72,7 @@ class TimelineView(QWidget):
         self.model, self.doc = model, doc
         self.context_s = context_s
         self.synchronous = synchronous
+        #: (event id, edge, time) of the boundary last clicked or dragged: B plays around it
         self.last_boundary: tuple[str, str, float] | None = None
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.graphics = pg.GraphicsLayoutWidget()
@@ -130,6 +131,8 @@ class TimelineView(QWidget):
         self.signals = BoundarySignals(self)
         self.signals.boundary_move_requested.connect(self.boundary_move_requested)
         self.signals.boundary_previewed.connect(self.boundary_previewed)
+        self.signals.boundary_previewed.connect(self._boundary_touched)
+        self.signals.boundary_move_requested.connect(self._boundary_touched)
         self.signals.boundary_clicked.connect(self._boundary_clicked)
         self.event_items: dict[str, EventItem] = {}
         self.boundary_items: list[BoundaryItem] = []
@@ -208,6 +211,9 @@ class TimelineView(QWidget):
             for b in self._edges.pop(eid):
                 plot.removeItem(b)
             del self._shown[eid]
+        if self.last_boundary is not None:   # B follows the boundary; a deleted event's is gone
+            eid, edge, _ = self.last_boundary
+            self.last_boundary = (eid, edge, getattr(current[eid], edge)) if eid in current else None
         frame = 1.0 / self.model.fps
         for i, e in enumerate(events):
             prev_end = events[i - 1].end if i else 0.0
@@ -318,6 +324,10 @@ class TimelineView(QWidget):
     def _boundary_clicked(self, event_id: str, edge: str, t: float) -> None:
         self.last_boundary = (event_id, edge, t)
         self.model.set_playhead(t)
+
+    def _boundary_touched(self, event_id: str, edge: str, t: float) -> None:
+        """A boundary being dragged (or dropped) becomes the one B plays around."""
+        self.last_boundary = (event_id, edge, t)
 
     # --------------------------------------------------------------- keys
     def selected(self) -> LipEvent | None:
