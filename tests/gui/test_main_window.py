@@ -227,6 +227,23 @@ def test_review_modes_and_transport_keys(qtbot, window):
     assert "frame 15" in win.frame_label.text() and "silent" in win.audio_label.text()
 
 
+def test_redo_answers_both_shortcuts(qtbot, window):
+    from PySide6.QtGui import QKeySequence
+
+    win = window
+    redo = win.redo_action
+    assert {k.toString() for k in redo.shortcuts()} == {"Ctrl+Shift+Z", "Ctrl+Y"}
+    doc = win.controller.doc
+    win.inspector.widgets["w_f"].setValue(500.0)
+    for keys in ("Ctrl+Y", "Ctrl+Shift+Z"):
+        win.controller.stack.undo()
+        assert doc.project.params.w_f == 1000.0
+        combo = QKeySequence(keys)[0]
+        win.activateWindow()
+        qtbot.keyClick(win, combo.key(), combo.keyboardModifiers())
+        assert doc.project.params.w_f == 500.0, keys
+
+
 def test_preflight_checks():
     n = 10
     rot = np.repeat(np.eye(3)[None], n, axis=0)
