@@ -112,3 +112,22 @@ def test_reanalysis_neither_saves_nor_resurrects_deleted_events(qtbot, testdata,
     assert session.project.events == []
     win.close()
     QThreadPool.globalInstance().waitForDone(10000)
+
+
+def test_changing_the_dubber_offset_re_detects_the_events(qtbot, tmp_path):
+    win = _fake_window(qtbot)
+    win.confirm_discard = lambda: True
+    assert win.open_project(_project(tmp_path, "a.vdub"), recover=False)
+    session = win.sessions[-1]
+    session.analysed = True
+    offset = win.inspector.widgets["dubber_offset_s"]
+    offset.auto.setChecked(False)
+    offset.spin.setValue(0.5)
+    assert session.project.params.dubber_offset_s == 0.5
+    job = win._analysis_job
+    assert job is not None                                       # the closures follow the audio
+    # the first change (auto off) started one; the second cancels it and runs again after it ended
+    qtbot.waitUntil(lambda: session.analyse_calls >= 1 and win._analysis_job.state != "running", timeout=30000)
+    assert session.analyse_calls == 1 and win._analysis_job.state == "done"
+    win.close()
+    QThreadPool.globalInstance().waitForDone(10000)

@@ -497,6 +497,10 @@ class MainWindow(QMainWindow):
         if offset != self._last_offset:
             self._last_offset = offset
             self.reload_audio()
+            if getattr(self.session, "analysed", False):
+                # the detected closures sit on the dub's phones: re-place them with the audio
+                self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
+                self.analyse(restart=True)
 
     def _show_frame(self, t: float) -> None:
         if self.model is not None:
