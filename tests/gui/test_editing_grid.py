@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from PySide6.QtCore import QThreadPool
 
@@ -53,6 +54,8 @@ def test_edit_grid_project_and_export(qtbot, grid_window, tmp_path):
     assert win.isWindowModified()
     win.undo_action.trigger()
     assert session.project.events[0].end == pytest.approx(0.52)
+    assert win.review.last.frame == 13 and np.array_equal(win.review.last.composite, first.composite)
+    # (the analysed shot's undo is checked bit for bit in test_analysis_fills_curves_alignment_and_meshes)
     # add and delete an event, change a gain
     tl.event_add_requested.emit(2.4, 2.48)
     assert len(session.project.events) == 3
@@ -83,7 +86,35 @@ def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window, tmp_path
     qtbot.waitUntil(lambda: win.curves.tables is not None and "raw" in win.curves.tables, timeout=120000)
     x, y = win.curves.lines["final"].getData()
     assert x is not None and len(x) == win.session.timebase.n_frames
-    assert win.curves.index_plot.isVisible() or not win.curves.isVisible()
+    win.docks["Curves"].raise_()                               # tabbed behind the timeline
+    qtbot.waitUntil(lambda: win.curves.isVisible(), timeout=5000)
+    assert win.curves.index_plot.isVisible()                   # i(t) is shown once analysed
+    win.docks["Timeline"].raise_()
+    qtbot.waitUntil(lambda: win.timeline.isVisible(), timeout=5000)
+    qtbot.wait(50)
+    # on the analysed shot: drag a closure's end later, one undo step, the preview changes; undo restores it
+    session, tl = win.session, win.timeline
+    ev = min((e for e in session.project.events if e.kind is EventKind.BILABIAL), key=lambda e: e.start)
+    fps = float(session.timebase.fps)
+    frame = int(np.ceil(ev.end * fps - 1e-6))                   # the first frame that starts after the closure
+    win.model.set_frame(frame)
+    qtbot.waitUntil(lambda: win.review.last is not None and win.review.last.frame == frame, timeout=60000)
+    before = win.review.last
+    original = before.composite.copy()
+    steps = win.controller.stack.count()
+    g, plot = tl.graphics, tl.plots["events"]
+    drag(g, view_point(g, plot, ev.end, 0.5), view_point(g, plot, ev.end + 0.075, 0.5))
+    assert win.controller.stack.count() == steps + 1
+    end = session.document.event(ev.id).end
+    assert end >= (frame + 1) / fps - 1e-6 and end * fps == pytest.approx(round(end * fps))  # snapped, later
+    qtbot.waitUntil(lambda: win.review.last.request_id > before.request_id, timeout=60000)
+    edited = win.review.last
+    assert edited.frame == frame and not np.array_equal(edited.composite, original)  # now closed
+    win.undo_action.trigger()
+    assert session.document.event(ev.id).end == pytest.approx(ev.end)
+    qtbot.waitUntil(lambda: win.review.last.request_id > edited.request_id, timeout=60000)
+    assert win.review.last.frame == frame
+    assert np.array_equal(win.review.last.composite, original)                     # bit-identical
     labels = [w[2] for w in win.timeline.words]
     assert "please" in labels                                   # the dub's words, on the target clock
     assert win.mesh_view.geometry is not None and win.mesh_view.geometry.shape[1:] == (468, 3)
