@@ -70,6 +70,22 @@ def test_unwritable_output(tmp_path, capsys, clips):
     assert code == 2 and len(err) == 1 and "cannot write" in err[0]
 
 
+def test_output_that_is_an_input_is_refused(tmp_path, capsys, clips):
+    target = clips["noface"]
+    before = target.read_bytes()
+    code, err = _run(capsys, "dub", target, target, "-o", target, "--quiet")
+    assert code == 2 and len(err) == 1 and "target clip" in err[0]
+    code, err = _run(capsys, "dub", target, target, "-o", tmp_path / "o.mp4", "--review", target, "--quiet")
+    assert code == 2 and len(err) == 1 and "target clip" in err[0]
+    assert target.read_bytes() == before and not (tmp_path / "o.mp4").exists()
+    from vdub_studio.core.project import Project
+
+    Project.create(tmp_path / "p.vdub", target, target)
+    code, err = _run(capsys, "render", tmp_path / "p.vdub", "-o", target, "--quiet")
+    assert code == 2 and len(err) == 1 and "clip of this project" in err[0]
+    assert target.read_bytes() == before
+
+
 def test_script_missing(tmp_path, capsys, clips):
     code, err = _run(capsys, "dub", clips["noface"], clips["noface"], "--script", tmp_path / "s.txt",
                      "-o", tmp_path / "o.mp4", "--quiet")
