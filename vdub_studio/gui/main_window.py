@@ -32,6 +32,7 @@ from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
+from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
 from vdub_studio.gui.workers import background_worker
@@ -198,7 +199,13 @@ class MainWindow(QMainWindow):
             self._action(p, f"Speed {speed:g}x", lambda _=False, s=speed: self.transport and self.transport.set_speed(s))
 
         t = mb.addMenu("&Timeline")
-        self._action(t, "Next unverified event\tN", lambda: self.timeline and self.timeline.next_unverified())
+        self.timeline_actions = {}
+        for text, keys, method in TIMELINE_KEYS:
+            act = self._action(t, text, lambda _=False, m=method: self.timeline and getattr(self.timeline, m)())
+            act.setShortcuts([QKeySequence(k) for k in keys])
+            act.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
+            self.timeline_actions[method] = act
+        t.addSeparator()
         self._action(t, "Zoom to whole shot", lambda: self.model and self.model.set_window(0, self.model.duration))
 
         tb = self.addToolBar("Main")
@@ -492,6 +499,8 @@ class MainWindow(QMainWindow):
         self.analyse(restart=True)
 
     def _params_changed(self) -> None:
+        if self.session is None:   # a spin box committing its value while the window closes
+            return
         self._faces_changed()
         offset = self.session.project.params.dubber_offset_s
         if offset != self._last_offset:

@@ -79,6 +79,7 @@ class ReviewView(QWidget):
 
     def __init__(self, session, preview, model, parent: QWidget | None = None) -> None:
         super().__init__(parent)
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)   # a click on the viewers takes the keys (F)
         self.session, self.preview, self.model = session, preview, model
         self.mode = "side_by_side"
         self.show_b = True          # A/B flip: True shows the composite (B)

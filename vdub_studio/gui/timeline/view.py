@@ -352,39 +352,102 @@ class TimelineView(QWidget):
             self.model.set_window(e.start - (b - a) / 2, e.start + (b - a) / 2)
         return e.id
 
-    def keyPressEvent(self, ev: QKeyEvent) -> None:
-        key, e = ev.key(), self.selected()
-        if key == Qt.Key.Key_N:
-            self.next_unverified()
-        elif key in (Qt.Key.Key_Delete, Qt.Key.Key_Backspace) and e:
+    # ------------------------------------------------------- key actions
+    def delete_selected(self) -> bool:
+        """Delete the selected event (Delete / Backspace)."""
+        e = self.selected()
+        if e:
             self.event_delete_requested.emit(e.id)
-        elif key == Qt.Key.Key_S and e:
+        return bool(e)
+
+    def split_selected(self) -> bool:
+        """Split the selected event at the playhead (S)."""
+        e = self.selected()
+        if e:
             self.event_split_requested.emit(e.id, self.model.snap(self.model.playhead))
-        elif key == Qt.Key.Key_M and e:
-            later = sorted((x for x in self.doc.events if x.start >= e.end - 1e-9 and x.id != e.id),
-                           key=lambda x: x.start)
-            if later:
-                self.event_merge_requested.emit(e.id, later[0].id)
-        elif key == Qt.Key.Key_K and e:
+        return bool(e)
+
+    def merge_selected(self) -> bool:
+        """Merge the selected event with the next one, when that starts within :data:`MERGE_GAP_S` (M)."""
+        e = self.selected()
+        if not e:
+            return False
+        later = sorted((x for x in self.doc.events if x.start >= e.end - 1e-9 and x.id != e.id),
+                       key=lambda x: x.start)
+        if not later or later[0].start - e.end > MERGE_GAP_S:
+            return False
+        self.event_merge_requested.emit(e.id, later[0].id)
+        return True
+
+    def cycle_kind(self) -> bool:
+        """Give the selected event the next kind (K)."""
+        e = self.selected()
+        if e:
             self.event_kind_requested.emit(e.id, _KINDS[(_KINDS.index(e.kind) + 1) % len(_KINDS)].value)
-        elif key == Qt.Key.Key_V and e:  # toggles: a verified event goes back to "edited"
+        return bool(e)
+
+    def toggle_verified(self) -> bool:
+        """Mark the selected event verified, or a verified one back to edited (V)."""
+        e = self.selected()
+        if e:
             new = EventStatus.EDITED if e.status is EventStatus.VERIFIED else EventStatus.VERIFIED
             self.event_status_requested.emit(e.id, new.value)
-        elif key == Qt.Key.Key_P:
-            a, b = self.model.selection
-            if b > a:
-                self.play_range_requested.emit(a, b)
-        elif key == Qt.Key.Key_B and self.last_boundary:
-            t = self.last_boundary[2]
-            self.play_range_requested.emit(max(t - self.context_s / 2, 0.0), t + self.context_s / 2)
-        elif key in (Qt.Key.Key_Plus, Qt.Key.Key_Equal):
-            self.model.zoom(0.5)
-        elif key == Qt.Key.Key_Minus:
-            self.model.zoom(2.0)
-        else:
+        return bool(e)
+
+    def play_selection(self) -> bool:
+        """Play the selected span (P)."""
+        a, b = self.model.selection
+        if b > a:
+            self.play_range_requested.emit(a, b)
+        return b > a
+
+    def play_around_boundary(self) -> bool:
+        """Play ``context_s`` around the boundary last clicked or dragged (B)."""
+        if not self.last_boundary:
+            return False
+        t = self.last_boundary[2]
+        self.play_range_requested.emit(max(t - self.context_s / 2, 0.0), t + self.context_s / 2)
+        return True
+
+    def zoom_in(self) -> bool:
+        """Halve the visible span (+)."""
+        self.model.zoom(0.5)
+        return True
+
+    def zoom_out(self) -> bool:
+        """Double the visible span (-)."""
+        self.model.zoom(2.0)
+        return True
+
+    def keyPressEvent(self, ev: QKeyEvent) -> None:
+        # the same keys are window shortcuts (MainWindow's Timeline menu); this keeps the
+        # widget usable on its own (tests, embedding)
+        name = _KEY_ACTIONS.get(ev.key())
+        if name is None:
             super().keyPressEvent(ev)
             return
+        getattr(self, name)()
         ev.accept()
+
+
+#: The timeline's key actions: (menu text, keys, method of TimelineView). Praat / Aegisub habits.
+K = Qt.Key
+KEY_ACTIONS = (
+    ("Next unverified event", (K.Key_N,), "next_unverified"),
+    ("Delete event", (K.Key_Delete, K.Key_Backspace), "delete_selected"),
+    ("Split event at playhead", (K.Key_S,), "split_selected"),
+    ("Merge with next event", (K.Key_M,), "merge_selected"),
+    ("Next event kind", (K.Key_K,), "cycle_kind"),
+    ("Toggle verified", (K.Key_V,), "toggle_verified"),
+    ("Play selection", (K.Key_P,), "play_selection"),
+    ("Play around boundary", (K.Key_B,), "play_around_boundary"),
+    ("Zoom in", (K.Key_Plus, K.Key_Equal), "zoom_in"),
+    ("Zoom out", (K.Key_Minus,), "zoom_out"),
+)
+del K
+#: Longest gap (s) between two events that Merge joins; farther apart it is a mistake, not a merge.
+MERGE_GAP_S = 0.25
+_KEY_ACTIONS = {key: method for _text, keys, method in KEY_ACTIONS for key in keys}
 
 
 def connect_timeline_edits(view: TimelineView, controller) -> None:
