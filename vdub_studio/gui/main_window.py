@@ -69,11 +69,11 @@ class MainWindow(QMainWindow):
         self.errors: list[str] = []
         self._recovered = False
         self.resize(1400, 900)
-        # Before the event loop runs: the first local re-solve after an edit would
-        # otherwise load the compiled retrieval kernels holding the GIL (~0.3 s).
-        from vdub_studio.synthesis.retrieval import warm_up
+        # Before the event loop runs: the first local re-solve after an edit, or the
+        # first preview render, would otherwise load the compiled kernels holding the GIL.
+        from vdub_studio.pipeline.warmup import warm_up_kernels
 
-        warm_up()
+        warm_up_kernels()
         self.setDockOptions(QMainWindow.DockOption.AllowTabbedDocks | QMainWindow.DockOption.AnimatedDocks)
 
         self.placeholder = QLabel("Open a project (Ctrl+O) or create one (Ctrl+N).")

@@ -1,0 +1,42 @@
+"""Load the compiled kernels of the pipeline before an interactive event loop starts.
+
+The retrieval's dynamic programming and the rasteriser's scan are numba
+kernels. Their first call in a process loads them from numba's cache and sets
+up its type registry: a few tenths of a second in which the calling thread
+holds the GIL. In the editor that first call would land on a worker thread
+during the first edit or preview, and freeze the window for as long. The
+window calls :func:`warm_up_kernels` once, before it is shown.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["warm_up_kernels"]
+
+
+def warm_up_kernels() -> dict[str, float]:
+    """Run each compiled kernel once on a tiny input; returns the seconds each took.
+
+    Later calls cost about a millisecond each. Without numba the kernels are
+    NumPy code and this only costs their (small) first call.
+
+    Examples
+    --------
+    >>> sorted(warm_up_kernels())
+    ['raster', 'retrieval']
+    """
+    from vdub_studio.render.raster import interpolate, rasterise
+    from vdub_studio.synthesis.retrieval import warm_up
+
+    out = {"retrieval": warm_up()}
+    start = time.perf_counter()
+    v = np.array([[1.0, 1.0, 0.0], [14.0, 2.0, 0.5], [3.0, 13.0, 1.0], [13.0, 13.0, 0.2]])
+    t = np.array([[0, 1, 2], [1, 3, 2]])
+    uv = np.asarray(v[:, :2] / 16.0, dtype=np.float32)
+    r = rasterise(v, t, width=16, height=16, attributes=uv)
+    interpolate(r, uv, t)
+    out["raster"] = time.perf_counter() - start
+    return out
