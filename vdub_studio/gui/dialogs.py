@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout, QLineEdit,
-                               QPlainTextEdit, QPushButton, QWidget)
+from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
+                               QLineEdit, QPlainTextEdit, QPushButton, QWidget)
 
 VIDEO_FILTER = "Video (*.mp4 *.mov *.mkv *.avi *.mpg *.webm);;All files (*)"
 AUDIO_FILTER = "Audio or video (*.wav *.flac *.mp3 *.m4a *.aac *.mp4 *.mov);;All files (*)"
@@ -35,6 +35,10 @@ class NewProjectDialog(QDialog):
         self.script.setPlaceholderText("The dubbed script (optional; English scripts give the most precise closures)")
         self.script.setMaximumHeight(90)
         form.addRow("script", self.script)
+        self.error = QLabel("")
+        self.error.setStyleSheet("color: #e05050")
+        self.error.setWordWrap(True)
+        form.addRow(self.error)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
         buttons.accepted.connect(self.accept)
         buttons.rejected.connect(self.reject)
@@ -51,6 +55,29 @@ class NewProjectDialog(QDialog):
             self.fields[key].setText(p)
             if key == "target" and not self.fields["folder"].text():
                 self.fields["folder"].setText(str(Path(p).with_suffix(".vdub")))
+
+    def problem(self) -> str:
+        """What keeps the dialog from creating a project ("" when nothing does)."""
+        f = {k: e.text().strip() for k, e in self.fields.items()}
+        for key, name in (("target", "the target (actor) video"), ("dubber", "the dubber video")):
+            if not f[key]:
+                return f"Choose {name}."
+            if not Path(f[key]).is_file():
+                return f"{name.capitalize()} {f[key]} does not exist."
+        if f["audio"] and not Path(f["audio"]).is_file():
+            return f"The dub audio {f['audio']} does not exist."
+        if not f["folder"]:
+            return "Choose where to keep the project (a .vdub folder)."
+        if Path(f["folder"]).exists():
+            return f"{f['folder']} already exists; choose a new project folder."
+        return ""
+
+    def accept(self) -> None:
+        """Create only from complete, existing inputs; otherwise say what is missing and stay open."""
+        problem = self.problem()
+        self.error.setText(problem)
+        if not problem:
+            super().accept()
 
     def values(self) -> tuple[Path, Path, Path, Path | None, str | None]:
         """(folder, target, dubber, dub audio or None, script or None)."""

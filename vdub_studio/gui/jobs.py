@@ -113,12 +113,31 @@ class JobsPanel(QWidget):
     job_ended = Signal(str, str)  #: (name, state)
     job_progressed = Signal(str, float, str)
 
+    #: Finished jobs kept on the list (older ones leave it; the newest stay for their messages).
+    KEEP_FINISHED = 5
+
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.jobs: list[Job] = []
         self.rows: list[JobRow] = []
         self.layout_ = QVBoxLayout(self)
+        self.clear_button = QPushButton("Clear finished")
+        self.clear_button.setToolTip("Remove the jobs that have ended from the list")
+        self.clear_button.clicked.connect(lambda: self.clear_finished(keep=0))
         self.layout_.addStretch(1)
+        self.layout_.addWidget(self.clear_button)
+
+    def clear_finished(self, keep: int | None = None) -> int:
+        """Remove ended jobs from the list, all but the ``keep`` newest; returns how many went."""
+        keep = self.KEEP_FINISHED if keep is None else int(keep)
+        ended = [i for i, j in enumerate(self.jobs) if j.state != "running"]
+        drop = set(ended[:max(len(ended) - keep, 0)])
+        for i in sorted(drop, reverse=True):
+            row = self.rows.pop(i)
+            self.jobs.pop(i)
+            self.layout_.removeWidget(row)
+            row.deleteLater()
+        return len(drop)
 
     def start(self, name: str, fn: Callable[[Progress], object],
               on_done: Callable[[Job], None] | None = None) -> Job:
@@ -134,6 +153,7 @@ class JobsPanel(QWidget):
             self.job_ended.emit(name, state)
             if on_done is not None:
                 on_done(job)
+            self.clear_finished()
 
         job.state_changed.connect(ended)
         job.start()

@@ -101,11 +101,14 @@ class MainWindow(QMainWindow):
                 self.docks[name].hide()
 
         self.frame_label = QLabel("")
+        self.play_label = QLabel("")
+        self.play_label.setToolTip("Playback state and speed (Space plays, Playback menu sets the speed)")
         self.audio_label = QLabel("")
         self.speech_label = QLabel("")
         self.speech_label.setToolTip("How reliable the speech analysis of the dub is")
         self.statusBar().addPermanentWidget(self.speech_label)
         self.statusBar().addPermanentWidget(self.audio_label)
+        self.statusBar().addPermanentWidget(self.play_label)
         self.statusBar().addPermanentWidget(self.frame_label)
         self.jobs.job_progressed.connect(
             lambda name, f, m: self.statusBar().showMessage(f"{name}: {m} {f * 100:.0f} %", 2000))
@@ -189,9 +192,12 @@ class MainWindow(QMainWindow):
             v.addAction(dock.toggleViewAction())
 
         p = mb.addMenu("&Playback")
-        self._action(p, "Play / pause", lambda: self.transport and self.transport.toggle(), Qt.Key.Key_Space)
-        self._action(p, "Next frame", lambda: self.transport and self.transport.step(1), Qt.Key.Key_Right)
-        self._action(p, "Previous frame", lambda: self.transport and self.transport.step(-1), Qt.Key.Key_Left)
+        self.act_play = self._action(p, "Play / pause", lambda: self.transport and self.transport.toggle(),
+                                     Qt.Key.Key_Space)
+        self.act_next = self._action(p, "Next frame", lambda: self.transport and self.transport.step(1),
+                                     Qt.Key.Key_Right)
+        self.act_prev = self._action(p, "Previous frame", lambda: self.transport and self.transport.step(-1),
+                                     Qt.Key.Key_Left)
         self._action(p, "Forward 10 frames", lambda: self.transport and self.transport.step(10), "Shift+Right")
         self._action(p, "Back 10 frames", lambda: self.transport and self.transport.step(-10), "Shift+Left")
         self.act_loop = self._action(p, "Loop selection", self._toggle_loop, "L", checkable=True)
@@ -211,6 +217,9 @@ class MainWindow(QMainWindow):
         tb = self.addToolBar("Main")
         tb.setObjectName("toolbar_main")
         for act in (self.act_open, self.act_save, self.act_analyse, self.act_export):
+            tb.addAction(act)
+        tb.addSeparator()
+        for act in (self.act_prev, self.act_play, self.act_next, self.act_loop):
             tb.addAction(act)
         tb.addSeparator()
         for mode in ("side_by_side", "composite", "ab", "wipe", "difference"):
@@ -336,7 +345,7 @@ class MainWindow(QMainWindow):
         self.controller.frames_changed.connect(self.preview.invalidate)
         self.review = ReviewView(session, self.preview, self.model)
         self.setCentralWidget(self.review)
-        audio, rate = session_audio(session)
+        audio, rate = self._session_audio(session)
         words, phones = session_alignment(session)
         self.timeline = TimelineView(self.model, session.document, audio=audio, rate=rate, words=words,
                                      phones=phones, max_hz=self.settings.spectrogram_max_hz,
@@ -345,6 +354,9 @@ class MainWindow(QMainWindow):
         self.transport = Transport(self.model, audio=audio, rate=rate, audio_enabled=self.settings.audio_enabled,
                                    parent=self)
         self.timeline.play_range_requested.connect(self.transport.play_range)
+        self.transport.playing_changed.connect(lambda _on: self._show_play_state())
+        self.transport.speed_changed.connect(lambda _s: self._show_play_state())
+        self._show_play_state()
         self.audio_label.setText("audio: " + ("device" if self.transport.audio.available else "silent clock"))
         note = session.project.extra.get("analysis", {}).get("speech_message", "")
         self.speech_label.setText(f"speech: {note}" if note else "")
@@ -443,9 +455,17 @@ class MainWindow(QMainWindow):
             self.timeline.set_alignment(words, phones)
         self.mesh_view.set_geometry(geometry)
 
+    def _session_audio(self, session):
+        """The dub on the target clock; a problem reading it is said, and the audio tiers stay empty."""
+        problems: list[str] = []
+        audio, rate = session_audio(session, problems=problems)
+        for message in problems:
+            self.statusBar().showMessage(f"the dub audio could not be read: {message}", 10000)
+        return audio, rate
+
     def reload_audio(self) -> None:
         """Re-place the dub on the target timeline (after analysis or an offset edit)."""
-        audio, rate = session_audio(self.session)
+        audio, rate = self._session_audio(self.session)
         self.timeline.set_audio(audio, rate, max_hz=self.settings.spectrogram_max_hz)
         self.timeline._request_spectrogram()
         self.transport.pause()
@@ -514,6 +534,15 @@ class MainWindow(QMainWindow):
     def _show_frame(self, t: float) -> None:
         if self.model is not None:
             self.frame_label.setText(f"frame {self.model.frame} / {self.model.timebase.n_frames}   {t:7.3f} s")
+
+    def _show_play_state(self) -> None:
+        t = self.transport
+        if t is None:
+            self.play_label.setText("")
+            return
+        speed = getattr(t, "speed", 1.0)
+        state = "playing" if t.playing else "paused"
+        self.play_label.setText(state + (f" {speed:g}x" if speed != 1.0 else ""))
 
     def _toggle_loop(self, on: bool) -> None:
         if self.transport is not None:
@@ -744,6 +773,10 @@ class MainWindow(QMainWindow):
 
     # ------------------------------------------------------------ closing
     def closeEvent(self, ev) -> None:
+        exports = [j for j in self.jobs.running() if j.name.startswith("export")]
+        if exports and not self.confirm_stop_jobs(exports):
+            ev.ignore()
+            return
         if self.dirty and not self.confirm_discard():
             ev.ignore()
             return
@@ -755,6 +788,13 @@ class MainWindow(QMainWindow):
         # window goes: a worker that outlives the interpreter's shutdown raises.
         QThreadPool.globalInstance().waitForDone(WORKER_GRACE_MS)
         ev.accept()
+
+    def confirm_stop_jobs(self, jobs) -> bool:
+        """Ask before closing while an export runs (closing cancels it; the partial file is removed)."""
+        names = ", ".join(j.name for j in jobs)
+        answer = QMessageBox.question(self, APP_NAME, f"{names} is still running. Cancel it and close?",
+                                      QMessageBox.StandardButton.Yes | QMessageBox.StandardButton.No)
+        return answer == QMessageBox.StandardButton.Yes
 
     def confirm_discard(self) -> bool:
         """Ask before closing a project with unsaved edits (Cancel: they stay, and in the autosave)."""

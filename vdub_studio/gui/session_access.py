@@ -31,17 +31,21 @@ def shift_samples(samples: np.ndarray, rate: int, offset_s: float) -> np.ndarray
     return samples[k:]
 
 
-def session_audio(session, *, on_target: bool = True) -> tuple[np.ndarray | None, int]:
+def session_audio(session, *, on_target: bool = True,
+                  problems: list[str] | None = None) -> tuple[np.ndarray | None, int]:
     """The dubbed audio as mono float32 and its rate, or (None, 16000).
 
     With ``on_target`` the samples are placed on the target timeline (shifted
     by the dubber offset), as the export plays them; every tier and the
-    transport use that clock.
+    transport use that clock. Why the audio could not be read is appended to
+    ``problems`` when given.
     """
     a = getattr(session, "dub_audio", None)
     try:
         value = a() if callable(a) else a
-    except Exception:  # a missing or unreadable audio track leaves the audio tiers empty
+    except Exception as exc:  # a missing or unreadable audio track leaves the audio tiers empty
+        if problems is not None:
+            problems.append(str(exc) or type(exc).__name__)
         return None, 16000
     if value is None:
         return None, 16000

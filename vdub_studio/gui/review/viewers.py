@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtWidgets import QHBoxLayout, QWidget
+from PySide6.QtWidgets import QHBoxLayout, QSlider, QVBoxLayout, QWidget
 
 from vdub_studio.core.events import EventKind
 from vdub_studio.gui.review.preview import PreviewResult
@@ -91,11 +91,22 @@ class ReviewView(QWidget):
         self.mask_weights: np.ndarray | None = None  #: per-vertex mouth mask (468,), from the pipeline
         self.last: PreviewResult | None = None
         self.panels = {name: FrameView(name) for name in ("target", "dubber", "composite")}
-        lay = QHBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
+        outer = QVBoxLayout(self)
+        outer.setContentsMargins(0, 0, 0, 0)
+        outer.setSpacing(2)
+        lay = QHBoxLayout()
         lay.setSpacing(2)
         for p in self.panels.values():
             lay.addWidget(p)
+        outer.addLayout(lay, 1)
+        #: Where the wipe's seam sits (shown in the wipe layout only): original left, composite right.
+        self.wipe_slider = QSlider(Qt.Orientation.Horizontal)
+        self.wipe_slider.setRange(0, 1000)
+        self.wipe_slider.setValue(int(self.wipe_position * 1000))
+        self.wipe_slider.setToolTip("Wipe: original on the left of the seam, composite on the right")
+        self.wipe_slider.setFocusPolicy(Qt.FocusPolicy.NoFocus)   # arrow keys stay the transport's
+        self.wipe_slider.valueChanged.connect(lambda v: self.set_wipe(v / 1000.0))
+        outer.addWidget(self.wipe_slider)
         preview.frame_ready.connect(self.show_result)
         model.playhead_moved.connect(lambda _t: self.preview.request(self.model.frame))
         self.set_mode("side_by_side")
@@ -110,6 +121,7 @@ class ReviewView(QWidget):
         self.panels["target"].setVisible(side)
         self.panels["dubber"].setVisible(side)
         self.panels["composite"].setVisible(True)
+        self.wipe_slider.setVisible(mode == "wipe")
         self._refresh()
         self.mode_changed.emit(mode)
 
@@ -119,7 +131,12 @@ class ReviewView(QWidget):
         self._refresh()
 
     def set_wipe(self, position: float) -> None:
+        """Put the wipe's seam at ``position`` (0: all composite, 1: all original) of the width."""
         self.wipe_position = float(np.clip(position, 0.0, 1.0))
+        if self.wipe_slider.value() != round(self.wipe_position * 1000):
+            self.wipe_slider.blockSignals(True)
+            self.wipe_slider.setValue(round(self.wipe_position * 1000))
+            self.wipe_slider.blockSignals(False)
         self._refresh()
 
     def set_landmarks_visible(self, on: bool) -> None:
