@@ -86,10 +86,14 @@ def test_autosave_and_recovery(tmp_path, media):
 def test_save_as_rebases_media(tmp_path, media):
     proj = Project.create(tmp_path / "p.vdub", *media)
     (proj.arrays_dir / "x.npy").write_bytes(b"123")
+    proj.cache_dir.mkdir(parents=True, exist_ok=True)
+    (proj.cache_dir / "fit_face_model-1.npz").write_bytes(b"model")
     other = proj.save_as(tmp_path / "deep" / "q.vdub")
     back = Project.load(other.folder)
     assert back.target_path() == media[0].resolve()
     assert (other.arrays_dir / "x.npy").read_bytes() == b"123"
+    assert (other.cache_dir / "fit_face_model-1.npz").read_bytes() == b"model"   # no re-analysis needed
+    assert (proj.cache_dir / "fit_face_model-1.npz").is_file()                     # the original keeps its own
 
 
 def test_unknown_params_ignored():

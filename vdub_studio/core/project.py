@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -341,10 +342,12 @@ class Project:
         new = replace(self, folder=folder, target=rebase(self.target), dubber=rebase(self.dubber),
                       dub_audio=rebase(self.dub_audio), events=list(self.events),
                       curve_overrides=list(self.curve_overrides), extra=dict(self.extra))
-        if self.arrays_dir.is_dir():
-            new.arrays_dir.mkdir(parents=True, exist_ok=True)
-            for f in self.arrays_dir.iterdir():
-                if f.is_file():
-                    (new.arrays_dir / f.name).write_bytes(f.read_bytes())
+        # the tracks and the stage cache come along, so the copy needs no re-analysis
+        for src, dst in ((self.arrays_dir, new.arrays_dir), (self.cache_dir, new.cache_dir)):
+            if src.is_dir():
+                dst.mkdir(parents=True, exist_ok=True)
+                for f in src.iterdir():
+                    if f.is_file():
+                        shutil.copy2(f, dst / f.name)
         new.save()
         return new
