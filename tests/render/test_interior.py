@@ -370,6 +370,28 @@ def test_a_known_surround_luma_gives_the_same_interior(teeth_setup):
     assert np.array_equal(a.frame, b.frame) and np.array_equal(a.mask, b.mask)
 
 
+@pytest.mark.parametrize("dx", [3.0, -95.0])  # the second puts the source mouth at the frame's edge
+def test_a_retrieved_crop_draws_the_same_interior_as_its_frame(teeth_setup, dx):
+    from vdub_studio.render.interior import retrieved_crop, surround_luma
+
+    track, opened, teeth = teeth_setup
+    src_poly = inner_lip_polygon(project(opened, *pose(dx=dx)))
+    src = np.zeros((H, W, 3), np.uint8)
+    src[:] = (190, 140, 120)
+    src[polygon_mask(src_poly, (H, W))] = (60, 20, 20)
+    src[::7] = 250  # structure that a shifted crop would move
+    poly = inner_lip_polygon(project(opened, *pose(dx=5)))
+    frame = skin_frame((150, 120, 110))
+    crop, crop_poly = retrieved_crop(src, src_poly)
+    assert crop.shape[0] < H and crop.shape[1] < W
+    kw = dict(synth_inner_lip_px=poly, opening=teeth.opening, mode="retrieved", retrieved_opening=teeth.opening)
+    a = render_interior(frame, retrieved_frame=src, retrieved_inner_lip_px=src_poly, **kw)
+    b = render_interior(frame, retrieved_frame=crop, retrieved_inner_lip_px=crop_poly,
+                        retrieved_luma=surround_luma(crop, crop_poly), **kw)
+    assert a.mask.any()
+    assert a.gain == b.gain and np.array_equal(a.frame, b.frame) and np.array_equal(a.mask, b.mask)
+
+
 def test_render_interior_validates_its_inputs(teeth_setup):
     track, opened, teeth = teeth_setup
     poly = inner_lip_polygon(track.landmarks[0])

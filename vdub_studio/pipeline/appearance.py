@@ -25,8 +25,10 @@ from vdub_studio.pipeline.cache import StageCache, stage_key
 APPEARANCE_VERSION = 1
 #: Detail-ratio textures kept in memory (the mouth's texel box: about 0.2 MB each at 256 x 256).
 DETAIL_CACHE = 48
-#: Geometric residuals (5.6 KB each) and mouth-surround brightnesses kept in memory.
+#: Geometric residuals kept in memory (5.6 KB each).
 RESIDUAL_CACHE = 256
+#: Retrieved frames' mouth crops kept for the interior fill (about 60 KB each at 512 x 512).
+INTERIOR_CACHE = 64
 
 
 def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
@@ -134,7 +136,7 @@ class ShotRenderer:
         self._smoothed: np.ndarray | None = None
         self._residuals: OrderedDict[int, np.ndarray] = OrderedDict()
         self._box: tuple[int, int, int, int] | None = None
-        self._lumas: OrderedDict[int, float] = OrderedDict()
+        self._interiors: OrderedDict[int, tuple[np.ndarray, np.ndarray, float]] = OrderedDict()
         self._own_weights: np.ndarray | None = None
         self._own_weights_model = None
 
@@ -394,27 +396,32 @@ class ShotRenderer:
                                  synth_canonical=synth_canonical, rotation=tr.rotation[t], scale=float(tr.scale[t]),
                                  translation=tr.translation[t])
         j = self.interior_source(t, synth_canonical)
-        with self._lock:
-            rgb_j = self._reader.frame(j)
-        poly_j = inner_lip_polygon(tr.landmarks[j])
-        return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="retrieved", retrieved_frame=rgb_j,
+        crop, poly_j, luma_j = self._interior_of(j)
+        return interior_fill(synth_inner_lip_px=poly, opening=opening, mode="retrieved", retrieved_frame=crop,
                              retrieved_inner_lip_px=poly_j, retrieved_opening=float(inner_lip_gap(tr.canonical[j])),
-                             retrieved_luma=self._surround_luma(j, rgb_j, poly_j))
+                             retrieved_luma=luma_j)
 
-    def _surround_luma(self, j: int, rgb_j: np.ndarray, poly_j: np.ndarray) -> float:
-        """The brightness around target frame ``j``'s mouth (:func:`~vdub_studio.render.interior.surround_luma`), cached."""
-        from vdub_studio.render.interior import surround_luma
+    def _interior_of(self, j: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """What the interior fill reads of target frame ``j``, cached: its mouth crop, polygon and surround brightness.
+
+        The crop (:func:`~vdub_studio.render.interior.retrieved_crop`) draws
+        the same interior as the whole frame, and spares decoding ``j`` again.
+        """
+        from vdub_studio.render.interior import retrieved_crop, surround_luma
+        from vdub_studio.render.interior_teeth import inner_lip_polygon
 
         with self._lock:
-            hit = self._lumas.get(j)
+            hit = self._interiors.get(j)
             if hit is not None:
-                self._lumas.move_to_end(j)
+                self._interiors.move_to_end(j)
                 return hit
-        value = surround_luma(rgb_j, poly_j)
+            rgb_j = self._reader.frame(j)
+        crop, poly = retrieved_crop(rgb_j, inner_lip_polygon(self.track.landmarks[j]))
+        value = (crop, poly, surround_luma(crop, poly))
         with self._lock:
-            self._lumas[j] = value
-            while len(self._lumas) > RESIDUAL_CACHE:
-                self._lumas.popitem(last=False)
+            self._interiors[j] = value
+            while len(self._interiors) > INTERIOR_CACHE:
+                self._interiors.popitem(last=False)
         return value
 
     # --------------------------------------------------------------- frame

@@ -102,6 +102,7 @@ __all__ = [
     "draw_proxies",
     "draw_retrieved",
     "surround_luma",
+    "retrieved_crop",
     "InteriorRender",
     "render_interior",
     "interior_fill",
@@ -176,6 +177,32 @@ def _source_box(source: np.ndarray, source_polygon: np.ndarray, dilate_px: int) 
     if box is None:
         raise ValueError("retrieved_inner_lip_px lies outside retrieved_frame")
     return box
+
+
+def retrieved_crop(frame: np.ndarray, inner_lip_px: np.ndarray, *, dilate_px: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The part of a retrieved frame that ``render_interior`` reads, with the polygon in its pixels.
+
+    Passing the crop and polygon as ``retrieved_frame`` and
+    ``retrieved_inner_lip_px`` draws the same interior as the whole frame
+    does, so a caller may keep crops instead of whole frames.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+    inner_lip_px : ndarray, shape (20, 2)
+        The frame's inner-lip polygon.
+    dilate_px : int, default 1
+        As passed to ``render_interior``.
+
+    Returns
+    -------
+    crop : ndarray, uint8 (a copy)
+    polygon : ndarray, shape (20, 2)
+    """
+    f = np.asarray(frame)
+    poly = np.asarray(inner_lip_px, np.float64)[:, :2]
+    x0, y0, x1, y1 = _source_box(f, poly, int(dilate_px))
+    return f[y0:y1, x0:x1].copy(), poly - [x0, y0]
 
 
 def surround_luma(frame: np.ndarray, inner_lip_px: np.ndarray, *, dilate_px: int = 1) -> float:
