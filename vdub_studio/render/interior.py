@@ -159,7 +159,8 @@ def _around(img: np.ndarray, poly: np.ndarray) -> float:
     """Median luma of the ring of skin around a mouth polygon (NaN when it has too few pixels)."""
     width = float(np.ptp(poly[:, 0]))
     ring = ring_mask(poly, img.shape[:2], max(int(round(0.2 * width)), 1), max(int(round(0.5 * width)), 2))
-    return float(np.median(luma(img[ring]))) if ring.sum() >= 8 else np.nan
+    idx = np.flatnonzero(ring)  # a flat gather: faster than a boolean one on an image
+    return float(np.median(luma(img.reshape(-1, img.shape[-1])[idx]))) if idx.size >= 8 else np.nan
 
 
 def _brightness_match(frame: np.ndarray, polygon: np.ndarray, source: np.ndarray, source_polygon: np.ndarray,

@@ -21,6 +21,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from vdub_studio.render.composite import masked_copy
 from vdub_studio.render.raster import rasterise
 
 __all__ = [
@@ -277,7 +278,10 @@ def warp_polygon(
     warped = cv2.remap(src if src.dtype != np.bool_ else src.astype(np.uint8), mx, my, cv2.INTER_LINEAR,
                        borderMode=cv2.BORDER_REPLICATE).astype(np.float32)
     region = out[y0:y1, x0:x1]
-    region[sub] = warped[sub]
+    if warped.ndim == 3 and warped.shape[2] == 3:
+        masked_copy(region, warped, sub)
+    else:
+        region[sub] = warped[sub]
     return out, mask
 
 

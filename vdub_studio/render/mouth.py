@@ -463,7 +463,8 @@ def render_mouth(
         tex = alb[sub] if detail is None else alb[sub] * np.asarray(detail, np.float32)[sub]
         colour = cv2.remap(tex, a[..., 0] - np.float32(tx0), a[..., 1] - np.float32(ty0),
                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        rendered[fy0 + by0:fy0 + by1, fx0 + bx0:fx0 + bx1] = np.clip(colour * a[..., 2:5], 0.0, 1.0)
+        np.multiply(colour, a[..., 2:5], out=colour)
+        rendered[fy0 + by0:fy0 + by1, fx0 + bx0:fx0 + bx1] = np.clip(colour, 0.0, 1.0, out=colour)
         covered = np.zeros((rh, rw), bool)
         covered[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask
         inside = np.zeros((rh, rw), bool)
