@@ -130,6 +130,14 @@ def test_edit_updates_only_nearby_frames_and_undo_restores(dubbed):
         cmd = AddEventCommand(ev)
         changed = s.apply(cmd)
         assert 40 in changed and 70 not in changed and 5 not in changed
+        # the local update projected only the edited frames; the result equals a full projection
+        from vdub_studio.capture import canonical_mesh
+        from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
+
+        m = s.motion
+        idx = mouth_region_indices(canonical_mesh().vertices)
+        full = mouth_features(m.synthesised_geometry()[:, idx], basis=m.pca).features
+        np.testing.assert_allclose(m.synth_features, full, rtol=0, atol=1e-9)
         assert gap0 > 0.05 and inner_lip_gap(s.motion.synthesised_geometry()[40]) <= 0.02
         assert not np.array_equal(s.composite_frame(40), before[40])
         assert np.array_equal(s.composite_frame(70), before[70])

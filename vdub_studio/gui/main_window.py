@@ -636,14 +636,14 @@ class MainWindow(QMainWindow):
                 self._apply_detections(session, job.result)
             note = session.project.extra.get("analysis", {}).get("speech_message", "")
             self.speech_label.setText(f"speech: {note}" if note else "")
-            self.reload_audio()
-            self.preflight.update_from(session)
-            self.timeline.refresh_events()
-            self.refresh_motion()
-            self.preview.invalidate(0, session.timebase.n_frames)
+            # each view update in its own turn of the event loop: together they would
+            # hold it for tens of milliseconds
+            steps = [self.reload_audio, lambda: self.preflight.update_from(session), self.timeline.refresh_events,
+                     self.refresh_motion, lambda: self.preview.invalidate(0, session.timebase.n_frames)]
             if self._analysis_again:
                 self._analysis_again = False
-                QTimer.singleShot(0, self.analyse)
+                steps.append(self.analyse)
+            self._run_steps(session, steps)
 
         def load(p):
             try:
@@ -662,6 +662,22 @@ class MainWindow(QMainWindow):
             fn = load
         self._analysis_job = self.jobs.start("analysis", fn, on_done=done)
         return self._analysis_job
+
+    def _run_steps(self, session, steps) -> None:
+        """Run ``steps`` one per event-loop turn while ``session`` stays open (all at once when synchronous)."""
+        if self.synchronous:
+            for step in steps:
+                step()
+            return
+
+        def next_step() -> None:
+            if self.session is not session or not steps:
+                return
+            steps.pop(0)()
+            if steps:
+                QTimer.singleShot(0, next_step)
+
+        QTimer.singleShot(0, next_step)
 
     def _apply_detections(self, session, detected) -> None:
         """Merge the analysis's detections with the current events: one undoable command."""

@@ -52,6 +52,9 @@ class MotionResult:
         Retrieved target frame per target frame, ``i(t)``, and its energy terms.
     detected : tuple of LipEvent
         The automatic events this run detected (empty when it did not detect).
+    synth_features : ndarray, shape (f, k), optional
+        Retrieval features of the synthesised mouth per frame (so that a local
+        update recomputes only the frames an edit changed).
     """
 
     target_model: object
@@ -68,6 +71,7 @@ class MotionResult:
     pca: object = None
     target_features: np.ndarray | None = None
     detected: tuple = ()
+    synth_features: np.ndarray | None = None
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -241,11 +245,11 @@ def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.nd
         from vdub_studio.synthesis.retrieval.energy import make_result
 
         return make_result(pca.features, synth.features, np.asarray(hit["indices"]), w, seconds=0.0,
-                           method="exact", certificate="global-optimum", gap=0.0), pca
+                           method="exact", certificate="global-optimum", gap=0.0), pca, synth.features
     res: RetrievalResult = solve_retrieval(pca.features, synth.features, w_b=w[0], w_m=w[1], w_f=w[2],
                                            progress=progress)
     cache.put(key, {"indices": np.asarray(res.indices)})
-    return res, pca
+    return res, pca, synth.features
 
 
 def summary(motion: MotionResult) -> dict:
@@ -341,10 +345,11 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                                  progress=progress.sub(0.55, 0.7, "enforcing closures"))
     partial = MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
                            events, enforcement, None)
-    retrieval, pca = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
-                                progress.sub(0.7, 1.0, "retrieving target frames"))
+    retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
+                                       progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                        events, enforcement, retrieval, pca, np.asarray(pca.features), detected)
+                        events, enforcement, retrieval, pca, np.asarray(pca.features), detected,
+                        np.asarray(synth))
 
 
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
@@ -421,7 +426,12 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
     from vdub_studio.capture import canonical_mesh
 
     idx = mouth_region_indices(canonical_mesh().vertices)
-    synth = mouth_features(partial.synthesised_geometry()[:, idx], basis=previous.pca).features
+    if frames is not None and previous.synth_features is not None:
+        # outside [a, b) the weights are the old ones, so are the features: project only the edit
+        synth = np.array(previous.synth_features, copy=True)
+        synth[a:b] = mouth_features(partial.synthesised_geometry(slice(a, b))[:, idx], basis=previous.pca).features
+    else:
+        synth = mouth_features(partial.synthesised_geometry()[:, idx], basis=previous.pca).features
     w = dict(w_b=float(p.w_b), w_m=float(p.w_m), w_f=float(p.w_f))
     prev_w = tuple(previous.retrieval.weights)
     if frames is None or tuple(w.values()) != prev_w:
@@ -430,4 +440,4 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
     else:
         retrieval = resolve_window(previous.target_features, synth, previous.retrieval, a, b)
         ra, rb = retrieval.window
-    return replace(partial, retrieval=retrieval), (min(a, ra), max(b, rb))
+    return replace(partial, retrieval=retrieval, synth_features=np.asarray(synth)), (min(a, ra), max(b, rb))
