@@ -5,7 +5,9 @@ kernels. Their first call in a process loads them from numba's cache and sets
 up its type registry: a few tenths of a second in which the calling thread
 holds the GIL. In the editor that first call would land on a worker thread
 during the first edit or preview, and freeze the window for as long. The
-window calls :func:`warm_up_kernels` once, before it is shown.
+window calls :func:`warm_up_kernels` once, before it is shown. For the same
+reason it also imports the modules that the edit and render paths import
+lazily (an import holds the GIL while it runs).
 """
 
 from __future__ import annotations
@@ -15,6 +17,16 @@ import time
 import numpy as np
 
 __all__ = ["warm_up_kernels"]
+
+#: Modules the motion update and the renderer import on first use.
+LAZY_MODULES = (
+    "vdub_studio.pipeline.motion", "vdub_studio.pipeline.appearance",
+    "vdub_studio.synthesis.enforce", "vdub_studio.synthesis.transfer", "vdub_studio.synthesis.timeline",
+    "vdub_studio.synthesis.lips", "vdub_studio.synthesis.face_model", "vdub_studio.synthesis.retrieval.features",
+    "vdub_studio.render.mouth", "vdub_studio.render.interior", "vdub_studio.render.interior_teeth",
+    "vdub_studio.render.jaw", "vdub_studio.render.composite", "vdub_studio.render.detail",
+    "vdub_studio.render.texture", "vdub_studio.render.lighting", "vdub_studio.render.shot",
+)
 
 
 def warm_up_kernels() -> dict[str, float]:
@@ -26,12 +38,17 @@ def warm_up_kernels() -> dict[str, float]:
     Examples
     --------
     >>> sorted(warm_up_kernels())
-    ['raster', 'retrieval']
+    ['imports', 'raster', 'retrieval']
     """
+    import importlib
+
     from vdub_studio.render.raster import interpolate, rasterise
     from vdub_studio.synthesis.retrieval import warm_up
 
-    out = {"retrieval": warm_up()}
+    start = time.perf_counter()
+    for name in LAZY_MODULES:
+        importlib.import_module(name)
+    out = {"imports": time.perf_counter() - start, "retrieval": warm_up()}
     start = time.perf_counter()
     v = np.array([[1.0, 1.0, 0.0], [14.0, 2.0, 0.5], [3.0, 13.0, 1.0], [13.0, 13.0, 0.2]])
     t = np.array([[0, 1, 2], [1, 3, 2]])

@@ -104,7 +104,13 @@ def warm_up() -> float:
     """
     start = time.perf_counter()
     rng = np.random.default_rng(0)
-    solve_retrieval(rng.random((40, 3)) * 100.0, rng.random((12, 3)) * 100.0)
+    T, S = rng.random((40, 3)) * 100.0, rng.random((12, 3)) * 100.0
+    r = solve_retrieval(T, S)
+    # numba compiles one specialisation per argument layout, and the pipeline's
+    # features are read-only arrays: load that one too (with the local re-solve)
+    T.setflags(write=False)
+    S.setflags(write=False)
+    resolve_window(T, S, r, 4, 8, margin=2)
     return time.perf_counter() - start
 
 
