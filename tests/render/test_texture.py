@@ -107,3 +107,23 @@ def test_unwrap_rejects_mismatched_vertices(mesh):
     ts = TextureSpace.build(uv, tris, size=16)
     with pytest.raises(ValueError, match="vertices_px"):
         unwrap(np.zeros((10, 10, 3), np.uint8), np.zeros((5, 3)), ts)
+
+
+@pytest.mark.parametrize("box", [(5, 9, 40, 33), (0, 0, 64, 64), (63, 0, 64, 1)])
+def test_unwrap_and_sample_of_a_box_are_that_box_of_the_whole(mesh, box):
+    uv, tris = mesh
+    ts = TextureSpace.build(uv, tris, size=64)
+    h, w = 120, 160
+    v = project(uv, w, h)
+    frame = smooth_image(h, w, seed=3)
+    raster = rasterise(v, tris, width=w, height=h)
+    x0, y0, x1, y1 = box
+    tex, valid = unwrap(frame, v, ts, raster=raster)
+    btex, bvalid = unwrap(frame, v, ts, raster=raster, box=box)
+    assert np.array_equal(btex, tex[y0:y1, x0:x1]) and np.array_equal(bvalid, valid[y0:y1, x0:x1])
+    per_vertex = np.column_stack([v[:, 0], v[:, 1] * 2.0, np.arange(len(v), dtype=np.float32)])
+    assert np.array_equal(ts.sample(per_vertex, box=box), ts.sample(per_vertex)[y0:y1, x0:x1])
+    assert np.array_equal(ts.sample(per_vertex[:, 0], box=box, fill=-1.0),
+                          ts.sample(per_vertex[:, 0], fill=-1.0)[y0:y1, x0:x1])
+    with pytest.raises(ValueError, match="box"):
+        ts.sample(per_vertex, box=(0, 0, 65, 10))

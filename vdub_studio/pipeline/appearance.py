@@ -290,13 +290,13 @@ class ShotRenderer:
             rgb = self._reader.frame(j)
         v_px = tr.landmarks[j, :len(ts.uv)]
         raster = rasterise(v_px, ts.triangles, width=rgb.shape[1], height=rgb.shape[0])
-        tex, valid = unwrap(rgb, v_px, ts, raster=raster)
-        hole = np.isin(ts.triangle, np.flatnonzero(mouth_opening(ts.triangles)))
-        valid &= ~hole
-        nrm = normalize(ts.sample(camera_normals(tr.canonical[j], ts.triangles, tr.rotation[j])))
-        x0, y0, x1, y1 = self._detail_box()
+        box = self._detail_box()
+        x0, y0, x1, y1 = box
         sl = np.s_[y0:y1, x0:x1]
-        d = detail_ratio(tex[sl], valid[sl], self.appearance.albedo[sl], nrm[sl], self.appearance.lighting(j))
+        tex, valid = unwrap(rgb, v_px, ts, raster=raster, box=box)
+        valid &= ~np.isin(ts.triangle[sl], np.flatnonzero(mouth_opening(ts.triangles)))
+        nrm = normalize(ts.sample(camera_normals(tr.canonical[j], ts.triangles, tr.rotation[j]), box=box))
+        d = detail_ratio(tex, valid, self.appearance.albedo[sl], nrm, self.appearance.lighting(j))
         with self._lock:
             self._details[j] = d
             while len(self._details) > DETAIL_CACHE:

@@ -117,7 +117,44 @@ class TextureSpace:
         """Per-vertex positions in texel pixel coordinates, shape (v, 2)."""
         return texel_coords(self.uv, self.size)
 
-    def sample(self, per_vertex: np.ndarray, *, fill: float = 0.0) -> np.ndarray:
+    def texels_in(self, box: tuple[int, int, int, int] | None):
+        """The covered texels inside a texel box (cached per box).
+
+        Parameters
+        ----------
+        box : (x0, y0, x1, y1) or None
+            Half-open texel box; None: the whole texture.
+
+        Returns
+        -------
+        shape : (int, int)
+            ``(height, width)`` of the box.
+        index : ndarray, shape (m,), int64
+            Flat indices of the texels inside the box, row-major in the box.
+        corners, weights : ndarray, shape (3, m)
+            Their triangle corners and barycentric weights (as :attr:`corners`, :attr:`weights`).
+        """
+        if box is None:
+            return (self.size, self.size), self.texel_index, self.corners, self.weights
+        key = tuple(int(b) for b in box)
+        cache = self.__dict__.setdefault("_box_cache", {})
+        hit = cache.get(key)
+        if hit is None:
+            x0, y0, x1, y1 = key
+            if not (0 <= x0 < x1 <= self.size and 0 <= y0 < y1 <= self.size):
+                raise ValueError(f"box {key} is not inside the {self.size} x {self.size} texture")
+            rows, cols = self.texel_index // self.size, self.texel_index % self.size
+            sel = np.flatnonzero((rows >= y0) & (rows < y1) & (cols >= x0) & (cols < x1))
+            index = (rows[sel] - y0) * (x1 - x0) + (cols[sel] - x0)
+            hit = ((y1 - y0, x1 - x0), readonly(index), readonly(np.ascontiguousarray(self.corners[:, sel])),
+                   readonly(np.ascontiguousarray(self.weights[:, sel])))
+            if len(cache) >= 8:
+                cache.clear()
+            cache[key] = hit
+        return hit
+
+    def sample(self, per_vertex: np.ndarray, *, fill: float = 0.0,
+               box: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Interpolate per-vertex values at every texel.
 
         Parameters
@@ -126,10 +163,12 @@ class TextureSpace:
             Values at the mesh vertices (positions, normals, ...).
         fill : float, default 0
             Value of texels outside the layout.
+        box : (x0, y0, x1, y1), optional
+            Sample only this texel box (the same values as the box of the whole texture).
 
         Returns
         -------
-        ndarray, shape (size, size, k) float32 (or (size, size) for 1-D input)
+        ndarray, shape (size, size, k) float32 (or (size, size) for 1-D input; the box's shape with ``box``)
         """
         a = np.asarray(per_vertex, dtype=np.float32)
         squeeze = a.ndim == 1
@@ -137,13 +176,19 @@ class TextureSpace:
             a = a[:, None]
         if a.ndim != 2 or a.shape[0] != len(self.uv):
             raise ValueError(f"per_vertex must have {len(self.uv)} rows, got shape {np.shape(per_vertex)}")
-        out = np.full((self.size * self.size, a.shape[1]), fill, dtype=np.float32)
-        c, w = self.corners, self.weights
+        (bh, bw), index, c, w = self.texels_in(box)
+        out = np.full((bh * bw, a.shape[1]), fill, dtype=np.float32)
         for k in range(a.shape[1]):
             col = np.ascontiguousarray(a[:, k])
-            out[self.texel_index, k] = col[c[0]] * w[0] + col[c[1]] * w[1] + col[c[2]] * w[2]
-        out = out.reshape(self.size, self.size, a.shape[1])
+            out[index, k] = col[c[0]] * w[0] + col[c[1]] * w[1] + col[c[2]] * w[2]
+        out = out.reshape(bh, bw, a.shape[1])
         return out[..., 0] if squeeze else out
+
+
+def _box_triangles(ts: TextureSpace, box, index: np.ndarray) -> np.ndarray:
+    """Triangle of each covered texel of a box (in :meth:`TextureSpace.texels_in` order)."""
+    x0, y0, x1, y1 = (int(b) for b in box)
+    return ts.triangle[y0:y1, x0:x1].ravel()[index]
 
 
 def texel_coords(uv: np.ndarray, size: int) -> np.ndarray:
@@ -201,6 +246,7 @@ def unwrap(
     *,
     raster: RasterBuffers | None = None,
     depth_tolerance: float = 2.0,
+    box: tuple[int, int, int, int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Resample a frame into texture space (one ``cv2.remap``).
 
@@ -218,10 +264,13 @@ def unwrap(
     depth_tolerance : float, default 2.0
         Depth slack (pixel units) of that visibility test, to which the depth
         change of the texel's triangle over 0.75 px is added.
+    box : (x0, y0, x1, y1), optional
+        Unwrap only this texel box: the same texels as the box of the whole
+        unwrap, for a fraction of the work.
 
     Returns
     -------
-    texture : ndarray, shape (size, size, c) float32
+    texture : ndarray, shape (size, size, c) float32 (the box's shape with ``box``)
         The frame's colours per texel; uint8 frames are scaled to [0, 1].
     valid : ndarray, shape (size, size), bool
         Texels in the layout, inside the frame, on a triangle facing the camera
@@ -233,16 +282,15 @@ def unwrap(
     if v.ndim != 2 or v.shape[0] != len(ts.uv) or v.shape[1] < 2:
         raise ValueError(f"vertices_px must have shape ({len(ts.uv)}, 3), got {v.shape}")
     h, w = f.shape[:2]
-    n = ts.size * ts.size
-    c, wt = ts.corners, ts.weights
+    shape, index, c, wt = ts.texels_in(box)
+    n = shape[0] * shape[1]
     x, y = np.ascontiguousarray(v[:, 0]), np.ascontiguousarray(v[:, 1])
     tx = x[c[0]] * wt[0] + x[c[1]] * wt[1] + x[c[2]] * wt[2]
     ty = y[c[0]] * wt[0] + y[c[1]] * wt[1] + y[c[2]] * wt[2]
     map_x = np.full(n, -1e4, dtype=np.float32)
     map_y = np.full(n, -1e4, dtype=np.float32)
-    map_x[ts.texel_index] = tx
-    map_y[ts.texel_index] = ty
-    shape = (ts.size, ts.size)
+    map_x[index] = tx
+    map_y[index] = ty
     tex = cv2.remap(f, map_x.reshape(shape), map_y.reshape(shape), cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     tex = tex.astype(np.float32)
@@ -252,7 +300,7 @@ def unwrap(
         tex = tex[..., None]
 
     ok = (tx >= 0) & (tx <= w - 1) & (ty >= 0) & (ty <= h - 1)
-    tri = ts.triangle.ravel()[ts.texel_index]
+    tri = ts.triangle.ravel()[ts.texel_index] if box is None else _box_triangles(ts, box, index)
     ok &= facing_triangles(v, ts.triangles)[tri]
     if raster is not None:
         if raster.shape != (h, w):
@@ -268,7 +316,7 @@ def unwrap(
         slack = depth_tolerance + 0.75 * _depth_slope(v, ts.triangles)[tri]
         ok &= tz <= raster.depth[row, col] + slack
     valid = np.zeros(n, dtype=bool)
-    valid[ts.texel_index] = ok
+    valid[index] = ok
     valid = valid.reshape(shape)
     tex[~valid] = 0.0
     return tex, valid
