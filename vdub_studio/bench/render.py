@@ -14,7 +14,10 @@ ffmpeg
     -c:a aac OUT.mp4`` (its ``-benchmark`` real time).
 
 ``throughput_ratio_vs_ffmpeg`` is our frames/s over ffmpeg's (geometric mean over
-the pairs; > 1 would be faster than ffmpeg). Peak memory is the ``ru_maxrss`` of
+the pairs; > 1 would be faster than ffmpeg). ``cpu_ratio_vs_ffmpeg`` is ffmpeg's CPU
+time per frame over ours (user + system, all threads of the process; same
+orientation): on a machine shared with other jobs it varies much less than the
+wall-clock ratio, and it bounds that ratio when both cores are busy. Peak memory is the ``ru_maxrss`` of
 fresh subprocesses running ``vdub-studio dub`` end to end on the shot
 (``peak_rss_mb_1x``) and on the same shot looped to ten times its length
 (``peak_rss_mb_10x``): frames are streamed, so the two must be close.
@@ -40,13 +43,13 @@ PAIRS = (
 )
 
 
-def _ffmpeg(clip: Path, out: Path, threads: int) -> float:
+def _ffmpeg(clip: Path, out: Path, threads: int) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of ffmpeg's transcode (its ``-benchmark`` real and user + system time)."""
     from vdub_studio.bench.io import _ffmpeg_seconds
 
-    wall, _ = _ffmpeg_seconds(["-threads", str(threads), "-i", str(clip), "-c:v", "libx264", "-crf", "18",
-                               "-preset", "medium", "-pix_fmt", "yuv420p", "-threads", str(threads),
-                               "-c:a", "aac", "-y", str(out)])
-    return wall
+    return _ffmpeg_seconds(["-threads", str(threads), "-i", str(clip), "-c:v", "libx264", "-crf", "18",
+                            "-preset", "medium", "-pix_fmt", "yuv420p", "-threads", str(threads),
+                            "-c:a", "aac", "-y", str(out)])
 
 
 def looped_clip(clip: Path, out: Path, loops: int) -> Path:
@@ -92,8 +95,9 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
     Returns
     -------
     dict
-        ``throughput_ratio_vs_ffmpeg``, ``peak_rss_mb_1x``, ``peak_rss_mb_10x``, and per pair
-        ``frames``, ``fps_ours``, ``fps_ffmpeg``, ``ratio``, ``render_only_ms_per_frame``.
+        ``throughput_ratio_vs_ffmpeg``, ``cpu_ratio_vs_ffmpeg``, ``peak_rss_mb_1x``, ``peak_rss_mb_10x``,
+        and per pair ``frames``, ``fps_ours``, ``fps_ffmpeg``, ``ratio``, ``cpu_ms_per_frame_ours``,
+        ``cpu_ms_per_frame_ffmpeg``, ``cpu_ratio``, ``render_only_ms_per_frame``.
     """
     from vdub_studio.core.project import Project
     from vdub_studio.media import iter_frames
@@ -117,13 +121,16 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
             renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
             done += 1
             progress.update(done, steps, f"{target}: analysed")
-            ours, ff, n = [], [], 0
+            ours, ff, ours_cpu, ff_cpu, n = [], [], [], [], 0
             try:
                 for _ in range(repeats):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     n = render_project(proj, tmp / "ours.mp4", renderer=renderer)
                     ours.append(time.perf_counter() - t0)
-                    ff.append(_ffmpeg(video / target, tmp / "ffmpeg.mp4", threads))
+                    ours_cpu.append(time.process_time() - c0)
+                    wall, cpu = _ffmpeg(video / target, tmp / "ffmpeg.mp4", threads)
+                    ff.append(wall)
+                    ff_cpu.append(cpu)
                     done += 2
                     progress.update(done, steps, f"{target}: render + encode vs ffmpeg")
                 t0 = time.perf_counter()
@@ -137,11 +144,16 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
             done += 1
             fps_ours, fps_ff = n / min(ours), n / min(ff)
             per_pair[target] = {"dubber": dubber, "frames": n, "fps_ours": fps_ours, "fps_ffmpeg": fps_ff,
-                                "ratio": fps_ours / fps_ff, "render_only_ms_per_frame": render_ms,
+                                "ratio": fps_ours / fps_ff, "cpu_ms_per_frame_ours": min(ours_cpu) / n * 1e3,
+                                "cpu_ms_per_frame_ffmpeg": min(ff_cpu) / n * 1e3,
+                                "cpu_ratio": min(ff_cpu) / min(ours_cpu), "render_only_ms_per_frame": render_ms,
                                 "changed_frames": int(res["motion"].enforcement.beta.shape[0])}
         ratios = [c["ratio"] for c in per_pair.values()]
+        cpu_ratios = [c["cpu_ratio"] for c in per_pair.values()]
         result = {
             "throughput_ratio_vs_ffmpeg": float(math.exp(sum(map(math.log, ratios)) / len(ratios))),
+            # CPU seconds per frame, ffmpeg's over ours: less sensitive to other jobs than the wall-clock ratio
+            "cpu_ratio_vs_ffmpeg": float(math.exp(sum(map(math.log, cpu_ratios)) / len(cpu_ratios))),
             "pairs": per_pair, "threads": threads,
             "method": "ours: render_project (decode -> ShotRenderer -> libx264 crf 18 medium + AAC); "
                       "ffmpeg: same encoder settings, -benchmark rtime; best of repeats",
