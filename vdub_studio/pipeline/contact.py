@@ -18,12 +18,29 @@ from vdub_studio.core.progress import Progress, null_progress
 
 
 def draw_label(img: np.ndarray, text: str, origin: tuple[int, int] = (4, 14), scale: float = 0.4) -> np.ndarray:
-    """``img`` (made contiguous, drawn on in place) with white text outlined in black at ``origin``."""
+    """``img`` (made contiguous, drawn on in place) with white text outlined in black at ``origin``.
+
+    The outline is the text's own coverage grown by one pixel, so it sits
+    exactly around the letters (OpenCV's advance widths grow with the stroke
+    thickness, so a second, thicker ``putText`` drifts to the right).
+    """
     import cv2
 
     out = np.ascontiguousarray(img)
-    cv2.putText(out, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    font, pad = cv2.FONT_HERSHEY_SIMPLEX, 2
+    (tw, th), base = cv2.getTextSize(text, font, scale, 1)
+    x0, y0 = max(origin[0] - pad, 0), max(origin[1] - th - pad, 0)
+    x1, y1 = min(origin[0] + tw + pad, out.shape[1]), min(origin[1] + base + pad, out.shape[0])
+    if x1 <= x0 or y1 <= y0:
+        return out
+    ink = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.putText(ink, text, (origin[0] - x0, origin[1] - y0), font, scale, 255, 1, cv2.LINE_AA)
+    ring = cv2.dilate(ink, np.ones((3, 3), np.uint8)).astype(np.float32)[..., None] / 255.0
+    a = ink.astype(np.float32)[..., None] / 255.0
+    box = out[y0:y1, x0:x1].astype(np.float32)
+    box = box * (1.0 - ring)                       # black outline
+    box = box * (1.0 - a) + 255.0 * a              # white letters
+    out[y0:y1, x0:x1] = np.clip(box + 0.5, 0, 255).astype(out.dtype)
     return out
 
 
