@@ -87,6 +87,10 @@ class PreviewService(QObject):
         #: (generation, start, stop) of the recent invalidations; older renders are checked against them
         self._invalidations: deque[tuple[int, int, int]] = deque(maxlen=256)
         self._worker = None
+        #: The frame the worker is rendering now (None when idle); set by the worker thread.
+        self._rendering: int | None = None
+        #: Id of the latest request already shown (a frame is emitted once per request).
+        self._delivered = 0
 
     # --------------------------------------------------------------- API
     def request(self, frame: int) -> int:
@@ -95,12 +99,15 @@ class PreviewService(QObject):
         n = self.session.timebase.n_frames
         ahead = tuple(f for f in range(frame + 1, frame + 1 + self.neighbours) if f < n)
         req = PreviewRequest(self._next_id, int(frame), ahead)
-        if self.latest is not None:
+        if self.latest is not None and self._rendering not in (req.frame,) + ahead:
+            # the render in flight is of no use for this request; one of this frame or just
+            # ahead of it (playback) is kept: cancelling it would throw away the next frame
             self.latest.cancel.set()
         self.latest = req
         hit = self.cache.get(req.frame)
         if hit is not None:
             self.cache.move_to_end(req.frame)
+            self._delivered = req.request_id
             self.frame_ready.emit(PreviewResult(req.request_id, hit.frame, hit.target, hit.dubber, hit.composite))
             self._prefetch(req)
             return req.request_id
@@ -139,10 +146,13 @@ class PreviewService(QObject):
         for f in (req.frame,) + req.neighbours:
             if f != req.frame and (req.cancel.is_set() or f in self.cache):
                 continue
+            self._rendering = f
             try:
                 images = render_frame(self.session, f, req.cancel)
             except Cancelled:
                 return
+            finally:
+                self._rendering = None
             yield req, generation, f, images
 
     def _run_sync(self, req: PreviewRequest) -> None:
@@ -164,10 +174,14 @@ class PreviewService(QObject):
         self._worker = None
         req, self.pending = self.pending, None
         if req is not None and req is self.latest:
-            if req.frame in self.cache:
-                self.request(req.frame)
-            else:
+            if req.frame not in self.cache:
                 self._start(req)
+                return
+            if self._delivered != req.request_id:
+                self.request(req.frame)
+                return
+        if self.latest is not None:
+            self._prefetch(self.latest)   # keep ahead of the playhead
 
     def _stale(self, f: int, generation: int) -> bool:
         """Whether frame ``f``, rendered from the state of ``generation``, was invalidated since."""
@@ -187,12 +201,15 @@ class PreviewService(QObject):
         self.cache.move_to_end(f)
         while len(self.cache) > self.cache_size:
             self.cache.popitem(last=False)
-        if self.latest is None or req.request_id != self.latest.request_id:
-            if f == req.frame:
-                self.dropped += 1
-            return
-        if f == req.frame == self.latest.frame:
-            self.frame_ready.emit(self.cache[f])
+        latest = self.latest
+        if latest is not None and f == latest.frame and self._delivered != latest.request_id:
+            # the frame asked for last, whichever request rendered it (a neighbour of the
+            # previous one during playback)
+            self._delivered = latest.request_id
+            r = self.cache[f]
+            self.frame_ready.emit(PreviewResult(latest.request_id, f, r.target, r.dubber, r.composite))
+        elif f == req.frame and (latest is None or req.request_id != latest.request_id):
+            self.dropped += 1
 
     def _prefetch(self, req: PreviewRequest) -> None:
         missing = tuple(f for f in req.neighbours if f not in self.cache)
