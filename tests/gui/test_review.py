@@ -206,3 +206,39 @@ def test_edit_of_the_frame_being_rendered_delivers_a_fresh_render(qtbot, session
     assert got and got[-1].frame == 21 and (got[-1].composite[20:30, 20:44] == 0).all()
     assert all((r.composite[20:30, 20:44] == 0).all() for r in got)   # the stale render never shown
     assert session.rendered.count(21) == 2
+
+
+def test_playhead_within_one_frame_asks_for_one_preview(qtbot, session):
+    model = TimeSelectionModel(session.timebase)
+    svc = PreviewService(session, synchronous=True)
+    asked = []
+    original = svc.request
+    svc.request = lambda f: asked.append(f) or original(f)
+    view = ReviewView(session, svc, model)
+    qtbot.addWidget(view)
+    model.set_frame(10)
+    for dt in (0.005, 0.01, 0.02, 0.03):          # the transport's ticks inside frame 10 (40 ms)
+        model.set_playhead(10 / 25 + dt)
+    assert asked == [10] and view.last.frame == 10
+    model.set_frame(11)
+    assert asked == [10, 11]
+
+
+def test_hidden_mesh_view_skips_playhead_redraws(qtbot, session):
+    from vdub_studio.gui.mesh_view import MeshView
+
+    tri = np.array([[0, 1, 2]])
+    model = TimeSelectionModel(session.timebase)
+    view = MeshView(session, model, triangles=tri)
+    qtbot.addWidget(view)
+    drawn = []
+    original = view.meshes
+    view.meshes = lambda f: drawn.append(f) or original(f)
+    model.set_frame(5)                               # hidden (a tab behind another): nothing drawn
+    assert drawn == []
+    view.show()
+    qtbot.waitExposed(view)
+    assert drawn == [5]                              # drawn when it shows
+    model.set_playhead(5 / 25 + 0.01)                # same frame: not drawn again
+    model.set_frame(6)
+    assert drawn == [5, 6]

@@ -63,3 +63,33 @@ def test_lower_priority_never_raises_priority():
     t.start()
     t.join()
     assert result == {"ok": True, "nice": BACKGROUND_NICE + 3}
+
+
+@linux_only
+def test_preview_renders_keep_normal_priority_after_niced_work(qtbot, session):
+    """Previews run on their own pool, never on a thread that background work has niced."""
+    from PySide6.QtCore import QThreadPool
+
+    from vdub_studio.gui.review import PreviewService
+
+    # nice every thread of the global pool first
+    for _ in range(QThreadPool.globalInstance().maxThreadCount()):
+        w = background_worker(lambda: None, _ignore_errors=True)
+        with qtbot.waitSignal(w.finished, timeout=5000):
+            w.start()
+    seen = []
+    original = session.composite_frame
+
+    def spying(t, **kw):
+        seen.append(_nice())
+        return original(t, **kw)
+
+    session.composite_frame = spying
+    svc = PreviewService(session, neighbours=1)
+    got = []
+    svc.frame_ready.connect(got.append)
+    svc.request(3)
+    qtbot.waitUntil(lambda: bool(got), timeout=5000)
+    svc.wait()
+    assert got[0].frame == 3
+    assert seen and all(n == _nice() for n in seen)   # the GUI thread's own priority

@@ -11,7 +11,11 @@ Figures:
   edit worker); ``max_stall_ms_edit`` the longest stall meanwhile;
 - ``max_stall_ms_analysis`` / ``max_stall_ms_export``: the longest gap of a
   5 ms heartbeat timer on the GUI thread beyond its interval while the job runs;
-- ``cancel_ms``: from pressing cancel on an export to the job reporting its end.
+- ``cancel_ms``: from pressing cancel on an export to the job reporting its end;
+- ``playback_frames_shown``: the fraction of the frames passed during 4 s of 1x
+  playback from frame 0, with no preview cached, that the composite view showed
+  (1.0: the preview kept up with every frame); ``max_stall_ms_playback`` the
+  longest stall meanwhile.
 
 It lives under ``gui`` (not ``bench``) because it drives Qt; the registry in
 ``vdub_studio.bench`` names it by module path only.
@@ -28,6 +32,8 @@ from pathlib import Path
 from vdub_studio.core.progress import Progress, null_progress
 
 HEARTBEAT_MS = 5
+#: Seconds of 1x playback (from frame 0, nothing cached) in which the shown frames are counted.
+PLAYBACK_S = 4.0
 
 
 class _Heartbeat:
@@ -140,6 +146,23 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
             direct.append((time.perf_counter() - s) * 1000)
             session.invalidate(None)
 
+        progress.update(0.65, message="playback")
+        session.invalidate(None)
+        win.preview.invalidate(0, tb.n_frames)
+        win.model.set_frame(0)
+        _spin(app, lambda: win.preview._worker is None, 30)
+        shown: set[int] = set()
+        win.preview.frame_ready.connect(lambda r: shown.add(r.frame))
+        play_s = min(PLAYBACK_S, (tb.n_frames - 1) / float(tb.fps))
+        with heart:
+            win.transport.play()
+            _spin(app, lambda: False, play_s)
+            win.transport.pause()
+        stall_playback = heart.worst
+        passed = min(int(play_s * float(tb.fps)), tb.n_frames - 1)
+        playback_fraction = len([f for f in shown if f <= passed]) / max(passed, 1)
+        _spin(app, lambda: win.preview._worker is None, 30)
+
         progress.update(0.7, message="export")
         out = Path(tmp) / "out.mp4"
         with heart:
@@ -173,6 +196,8 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
         "max_stall_ms_edit": round(edit_stall, 1),
         "max_stall_ms_analysis": round(stall_analysis, 1),
         "max_stall_ms_export": round(stall_export, 1),
+        "playback_frames_shown": round(playback_fraction, 3),
+        "max_stall_ms_playback": round(stall_playback, 1),
         "cancel_ms": round(cancel_ms, 1) if cancel_ms is not None else None,
         "states": {"analysis": analysis_state, "export": export_state, "cancel": cancel_state},
         "repeats": len(latencies),

@@ -136,8 +136,13 @@ class MeshView(QWidget):
         lay.addWidget(self.graphics, 1)
         lay.addLayout(row)
         self.yaw.valueChanged.connect(lambda _v: self.refresh())
-        model.playhead_moved.connect(lambda _t: self.refresh())
+        self._drawn: tuple | None = None      #: (frame, yaw, geometry id) last drawn
+        model.playhead_moved.connect(lambda _t: self.refresh(only_if_changed=True))
         self.refresh()
+
+    def showEvent(self, ev) -> None:
+        super().showEvent(ev)
+        self.refresh(only_if_changed=True)   # it skipped frames while hidden
 
     def meshes(self, frame: int) -> dict[str, np.ndarray | None]:
         """Captured and synthesised vertices (468, 3) of ``frame`` (None when unavailable)."""
@@ -151,10 +156,20 @@ class MeshView(QWidget):
         self.geometry = geometry
         self.refresh()
 
-    def refresh(self) -> None:
+    def refresh(self, *, only_if_changed: bool = False) -> None:
+        """Draw the meshes of the playhead's frame.
+
+        ``only_if_changed`` (the playhead's per-tick calls) skips a hidden view
+        (a tab behind another) and a frame already drawn: during playback the
+        playhead moves several times per frame.
+        """
         if self.edges is None:
             self.status.setText("no face mesh (model bundle missing)")
             return
+        key = (self.model.frame, self.yaw.value(), id(self.geometry))
+        if only_if_changed and (not self.isVisible() or key == self._drawn):
+            return
+        self._drawn = key
         meshes = self.meshes(self.model.frame)
         missing = []
         for name, verts in meshes.items():

@@ -1,12 +1,15 @@
 """Background workers that yield the CPU to the GUI thread.
 
-Every piece of background work in the window (preview renders, motion
-refreshes after an edit, job threads, spectrograms, face scans) starts through
-:func:`background_worker`: a superqt worker whose thread first lowers its own
-scheduling priority. On two busy cores the GUI thread then wins the CPU when it
-wakes for an event instead of waiting behind a render; on an idle machine
-nothing changes. On Linux the nice value is per thread; elsewhere the call does
-nothing.
+The window's background work (motion refreshes after an edit, job threads,
+spectrograms, face scans) starts through :func:`background_worker`: a superqt
+worker whose thread first lowers its own scheduling priority. On two busy
+cores the GUI thread then wins the CPU when it wakes for an event instead of
+waiting behind that work; on an idle machine nothing changes. On Linux the
+nice value is per thread; elsewhere the call does nothing.
+
+A pool thread cannot raise its priority again, so the previews, which the
+editor waits for, do not run here: they have their own one-thread pool at
+normal priority (:class:`~vdub_studio.gui.review.preview.PreviewService`).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Latest-wins previews of the target, dubber and composite frames (napari's layer slicer).
 
 The main thread builds an immutable :class:`PreviewRequest` with an id; one
-superqt worker renders it; a newer request cancels the pending one (its
+render thread renders it; a newer request cancels the pending one (its
 cancel event is set, so a renderer that checks it stops early) and a response
 whose id is not the latest is dropped. The current frame comes first, then its
 neighbours are rendered ahead into a small cache. ``synchronous=True`` renders
@@ -10,6 +10,11 @@ inline, for tests.
 An edit invalidates a range of frames: a render that started before it is
 dropped only if its frame lies in that range (any other frame is still
 right), so the latest requested frame is always delivered.
+
+The renders run on the service's own one-thread pool, at normal priority:
+the window's other background work runs at a lower one
+(:mod:`vdub_studio.gui.workers`), and previews are what the editor is
+waiting for (playback keeps up only if they get their share of the CPU).
 """
 
 from __future__ import annotations
@@ -19,11 +24,36 @@ from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from PySide6.QtCore import QObject, Signal
+from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
 
 from vdub_studio.core.errors import Cancelled, VdubError
 from vdub_studio.gui.session_access import source_frame
-from vdub_studio.gui.workers import background_worker
+
+
+class _Bridge(QObject):
+    """Signals of one render job, emitted from the render thread, delivered on the GUI thread."""
+
+    yielded = Signal(object)
+    errored = Signal(object)
+    finished = Signal()
+
+
+class _RenderJob(QRunnable):
+    """Runs one generator of renders; each item, an error and the end go out through ``bridge``."""
+
+    def __init__(self, items, bridge: _Bridge) -> None:
+        super().__init__()
+        self.setAutoDelete(False)   # the service holds it until ``finished``
+        self.items, self.bridge = items, bridge
+
+    def run(self) -> None:
+        try:
+            for item in self.items:
+                self.bridge.yielded.emit(item)
+        except Exception as exc:  # reported to the window, never raised in the pool thread
+            self.bridge.errored.emit(exc)
+        finally:
+            self.bridge.finished.emit()
 
 
 @dataclass(frozen=True)
@@ -87,6 +117,8 @@ class PreviewService(QObject):
         #: (generation, start, stop) of the recent invalidations; older renders are checked against them
         self._invalidations: deque[tuple[int, int, int]] = deque(maxlen=256)
         self._worker = None
+        self._pool = QThreadPool(self)
+        self._pool.setMaxThreadCount(1)
         #: The frame the worker is rendering now (None when idle); set by the worker thread.
         self._rendering: int | None = None
         #: Id of the latest request already shown (a frame is emitted once per request).
@@ -139,6 +171,7 @@ class PreviewService(QObject):
         while (self._worker is not None or self.pending is not None) and not deadline.hasExpired():
             QCoreApplication.processEvents()
             QThread.msleep(2)
+        self._pool.waitForDone(max(int(deadline.remainingTime()), 0))
 
     # ------------------------------------------------------------ worker
     def _job(self, req: PreviewRequest, generation: int):
@@ -163,12 +196,13 @@ class PreviewService(QObject):
             self.render_failed.emit(str(exc))
 
     def _start(self, req: PreviewRequest) -> None:
-        worker = background_worker(self._job, req, self._generation, _ignore_errors=True)
-        worker.yielded.connect(self._done)
-        worker.errored.connect(lambda exc: self.render_failed.emit(str(exc)))
-        worker.finished.connect(self._finished)
-        self._worker = worker
-        worker.start()
+        bridge = _Bridge()
+        bridge.yielded.connect(self._done)
+        bridge.errored.connect(lambda exc: self.render_failed.emit(str(exc)))
+        bridge.finished.connect(self._finished)
+        job = _RenderJob(self._job(req, self._generation), bridge)
+        self._worker = job
+        self._pool.start(job)
 
     def _finished(self) -> None:
         self._worker = None

@@ -61,7 +61,8 @@ class FrameView(pg.GraphicsLayoutWidget):
         if img is None:
             self.image.clear()
             return
-        self.image.setImage(img, autoLevels=False, levels=(0, 255))
+        # uint8 RGB shown as it is: with levels (0, 255) pyqtgraph rescales every pixel (an identity)
+        self.image.setImage(img, autoLevels=False, levels=None)
         if img.shape != self._shape:
             self._shape = img.shape
             self.vb.autoRange(padding=0)
@@ -108,8 +109,16 @@ class ReviewView(QWidget):
         self.wipe_slider.valueChanged.connect(lambda v: self.set_wipe(v / 1000.0))
         outer.addWidget(self.wipe_slider)
         preview.frame_ready.connect(self.show_result)
-        model.playhead_moved.connect(lambda _t: self.preview.request(self.model.frame))
+        self._requested: int | None = None
+        model.playhead_moved.connect(lambda _t: self._playhead_moved())
         self.set_mode("side_by_side")
+
+    def _playhead_moved(self) -> None:
+        # the playhead moves several times per frame while playing: ask once per frame
+        frame = self.model.frame
+        if frame != self._requested or self.last is None or self.last.frame != frame:
+            self._requested = frame
+            self.preview.request(frame)
 
     # ------------------------------------------------------------- modes
     def set_mode(self, mode: str) -> None:

@@ -15,7 +15,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QKeyEvent
-from PySide6.QtWidgets import QVBoxLayout, QWidget
+from PySide6.QtWidgets import QGraphicsItem, QVBoxLayout, QWidget
 from superqt.utils import qdebounced
 
 from vdub_studio.core.commands import (
@@ -144,6 +144,10 @@ class TimelineView(QWidget):
         }
         for tier, item in self.tier_items.items():
             self.plots[tier].addItem(item)
+        # The playhead moves every 20 ms while playing and the plots repaint under it:
+        # the static items paint into a cached pixmap, redrawn only on zoom or new data.
+        for item in (self.wave_item.curve, self.spec_item, *self.tier_items.values()):
+            item.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
         self.words: list[tuple[float, float, str]] = []
         self.phones: list[tuple[float, float, str]] = []
 
