@@ -4,37 +4,18 @@ the user's back."""
 from __future__ import annotations
 
 import pytest
-from PySide6.QtCore import QThreadPool
 
 from vdub_studio.core.commands import DeleteEventCommand
 from vdub_studio.core.project import Project
 from vdub_studio.gui.main_window import MainWindow
 from vdub_studio.gui.settings import AppSettings
 
-from conftest import FakeSession
-
-
-def _fake_window(qtbot, *, jobs_in_process=False):
-    sessions = []
-    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,
-                                 jobs_in_process=jobs_in_process),
-                     session_factory=lambda p: sessions.append(FakeSession(p)) or sessions[-1], synchronous=True)
-    win.sessions = sessions
-    qtbot.addWidget(win)
-    win.show()
-    qtbot.waitExposed(win)
-    return win
-
-
-def _project(tmp_path, name):
-    (tmp_path / "target.mp4").write_bytes(b"target")
-    (tmp_path / "dubber.mp4").write_bytes(b"dubber")
-    return Project.create(tmp_path / name, tmp_path / "target.mp4", tmp_path / "dubber.mp4").folder
+from windows import close_window, fake_window, media_project
 
 
 def test_opening_another_project_asks_about_unsaved_edits(qtbot, tmp_path):
-    first, second = _project(tmp_path, "a.vdub"), _project(tmp_path, "b.vdub")
-    win = _fake_window(qtbot)
+    first, second = media_project(tmp_path, "a.vdub"), media_project(tmp_path, "b.vdub")
+    win = fake_window(qtbot, discard=False)
     asked = []
     win.confirm_discard = lambda: asked.append(1) or False      # the editor presses Cancel
     assert win.open_project(first, recover=False)
@@ -51,15 +32,12 @@ def test_opening_another_project_asks_about_unsaved_edits(qtbot, tmp_path):
     win.confirm_discard = lambda: asked.append(2) or True        # now Discard
     assert win.open_project(second, recover=False)
     assert win.session.project.folder == second and asked[-1] == 2
-    win.confirm_discard = lambda: True
-    win.close()
-    QThreadPool.globalInstance().waitForDone(10000)
+    close_window(win)
 
 
 def test_one_analysis_at_a_time(qtbot, tmp_path):
-    win = _fake_window(qtbot)
-    win.confirm_discard = lambda: True
-    assert win.open_project(_project(tmp_path, "a.vdub"), recover=False)
+    win = fake_window(qtbot)
+    assert win.open_project(media_project(tmp_path, "a.vdub"), recover=False)
     job = win.analyse()
     assert win.analyse() is job                                  # Ctrl+R pressed twice: still one job
     assert len(win.jobs.running()) == 1
@@ -70,8 +48,7 @@ def test_one_analysis_at_a_time(qtbot, tmp_path):
     assert again is job
     qtbot.waitUntil(lambda: win._analysis_job is not job and win._analysis_job.state == "done", timeout=30000)
     assert job.state == "cancelled"
-    win.close()
-    QThreadPool.globalInstance().waitForDone(10000)
+    close_window(win)
 
 
 @pytest.mark.integration
@@ -110,14 +87,12 @@ def test_reanalysis_neither_saves_nor_resurrects_deleted_events(qtbot, testdata,
     assert [e.id for e in session.project.events] == [e.id for e in detected]
     win.undo_action.trigger()                                   # undo the detection itself
     assert session.project.events == []
-    win.close()
-    QThreadPool.globalInstance().waitForDone(10000)
+    close_window(win)
 
 
 def test_changing_the_dubber_offset_re_detects_the_events(qtbot, tmp_path):
-    win = _fake_window(qtbot)
-    win.confirm_discard = lambda: True
-    assert win.open_project(_project(tmp_path, "a.vdub"), recover=False)
+    win = fake_window(qtbot)
+    assert win.open_project(media_project(tmp_path, "a.vdub"), recover=False)
     session = win.sessions[-1]
     session.analysed = True
     offset = win.inspector.widgets["dubber_offset_s"]
@@ -129,5 +104,4 @@ def test_changing_the_dubber_offset_re_detects_the_events(qtbot, tmp_path):
     # the first change (auto off) started one; the second cancels it and runs again after it ended
     qtbot.waitUntil(lambda: session.analyse_calls >= 1 and win._analysis_job.state != "running", timeout=30000)
     assert session.analyse_calls == 1 and win._analysis_job.state == "done"
-    win.close()
-    QThreadPool.globalInstance().waitForDone(10000)
+    close_window(win)

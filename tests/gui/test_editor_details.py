@@ -6,30 +6,19 @@ import threading
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QThreadPool
 
 from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.jobs import JobsPanel
-from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.gui.settings import AppSettings
 
-from conftest import FakeSession
-from test_analysis_lifecycle import _project
+from windows import close_window, fake_window, media_project
 
 
 @pytest.fixture
 def win(qtbot, tmp_path):
-    w = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,
-                               jobs_in_process=False), session_factory=FakeSession, synchronous=True)
-    w.confirm_discard = lambda: True
-    qtbot.addWidget(w)
-    w.show()
-    qtbot.waitExposed(w)
-    assert w.open_project(_project(tmp_path, "a.vdub"), recover=False)
+    w = fake_window(qtbot)
+    assert w.open_project(media_project(tmp_path, "a.vdub"), recover=False)
     yield w
-    w.confirm_stop_jobs = lambda jobs: True
-    w.close()
-    QThreadPool.globalInstance().waitForDone(10000)
+    close_window(w)
 
 
 def test_wipe_seam_follows_its_slider(qtbot, win):

@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
-from PySide6.QtCore import QThreadPool, Qt
+from PySide6.QtCore import Qt
 
-from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.timeline.view import KEY_ACTIONS, MERGE_GAP_S
 
-from conftest import FakeSession
-from test_analysis_lifecycle import _project
+from windows import close_window, fake_window, media_project
 
 
 def test_timeline_keys_are_window_shortcuts(qtbot, tmp_path):
     from vdub_studio.core.events import LipEvent
 
-    folder = _project(tmp_path, "a.vdub")
-    win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,
-                                 jobs_in_process=False), session_factory=FakeSession, synchronous=True)
-    win.confirm_discard = lambda: True
-    qtbot.addWidget(win)
-    win.show()
-    qtbot.waitExposed(win)
-    assert win.open_project(folder, recover=False)
+    win = fake_window(qtbot)
+    assert win.open_project(media_project(tmp_path, "a.vdub"), recover=False)
     doc = win.session.document
     from vdub_studio.core.commands import AddEventCommand
 
@@ -61,5 +52,4 @@ def test_timeline_keys_are_window_shortcuts(qtbot, tmp_path):
     steps = win.controller.stack.count()
     qtbot.keyClick(win.review, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     assert [e.id for e in doc.events] == ["a", "c"] and win.controller.stack.index() == steps - 1
-    win.close()
-    QThreadPool.globalInstance().waitForDone(10000)
+    close_window(win)
