@@ -170,6 +170,18 @@ def test_merge_other_language_visual_leads():
     assert out[0].confidence > 0.6 and out[2].confidence == 0.6
 
 
+def test_other_language_drops_a_labiodental_inside_a_seen_closure():
+    # the lips were seen closed at 1.5-1.6 s: an /f/ recognised there cannot be right
+    audio = [_ev(1.52, 1.58, EventSource.RECOGNITION, kind=EventKind.LABIODENTAL, label="F"),
+             _ev(2.0, 2.1, EventSource.RECOGNITION, kind=EventKind.LABIODENTAL, label="V")]
+    visual = [_ev(1.5, 1.6, EventSource.VISUAL, conf=0.6, label="closed lips")]
+    out = merge_event_sources(audio, visual, language_is_english=False)
+    assert [(e.start, e.kind) for e in out] == [(1.5, EventKind.BILABIAL), (2.0, EventKind.LABIODENTAL)]
+    # with an English script the alignment leads and keeps both
+    out = merge_event_sources(audio, visual, language_is_english=True)
+    assert sum(e.kind is EventKind.LABIODENTAL for e in out) == 2
+
+
 def test_phrase_initial_closure_from_a_rest():
     rate = 16000
     g = _gaps(closures=((0, 12),))

@@ -394,7 +394,8 @@ def merge_event_sources(
     For any other language the visual source leads: every visual event is kept, with a
     higher confidence where the (English-model) audio agrees; audio events are used only
     where the two overlap. Events of kinds the visual source cannot see (labiodental,
-    rounding) pass through from the audio unchanged.
+    rounding) pass through from the audio unchanged, except where they overlap a visual
+    event: the lips were seen closed there.
 
     Parameters
     ----------
@@ -432,5 +433,8 @@ def merge_event_sources(
                 out.append(v.with_(confidence=boost(v.confidence), label=label))
             else:
                 out.append(v)
-        out.extend(e for e in audio_events if e.kind not in visual_kinds)
+        # kinds the lips cannot confirm pass through, except where the lips were seen
+        # closed: a lip-teeth contact cannot happen inside a closure
+        out.extend(e for e in audio_events if e.kind not in visual_kinds
+                   and not any(e.start < v.end and v.start < e.end for v in visual_events))
     return sorted(out, key=lambda e: (e.start, e.kind.value))
