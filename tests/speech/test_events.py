@@ -216,3 +216,18 @@ def test_puckered_near_closure_is_rounding_not_bilabial():
     assert [round(e.start, 3) for e in ev] == [0.8, 2.8]
     ev_all = lip_events_from_track(make_track(g * width / 5.0, width=width), min_width_ratio=0.0)
     assert [round(e.start, 3) for e in ev_all] == [0.8, 2.0, 2.8]
+
+
+def test_labiodentals_the_open_mouth_contradicts_are_dropped():
+    from vdub_studio.speech.events import drop_open_mouth_labiodentals
+
+    g = _gaps()
+    g[40:44] = 0.2                      # the lower lip up at the teeth: a plausible /f/
+    track = make_track(g, fps=25.0)
+    tuck = _ev(40 / 25, 44 / 25, EventSource.RECOGNITION, kind=EventKind.LABIODENTAL, label="F")
+    wide = _ev(60 / 25, 63 / 25, EventSource.RECOGNITION, kind=EventKind.LABIODENTAL, label="V")
+    closure = _ev(60 / 25, 63 / 25, EventSource.RECOGNITION, label="P")
+    kept = drop_open_mouth_labiodentals([tuck, wide, closure], track)
+    assert kept == [tuck, closure]       # only the /v/ over a wide-open mouth goes
+    assert drop_open_mouth_labiodentals([wide], track, factor=100.0) == [wide]
+

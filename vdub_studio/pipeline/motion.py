@@ -182,7 +182,12 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
                   duration: float) -> list[LipEvent]:
     """Automatic lip events on the target timeline from the audio and the dubber's lips."""
     from vdub_studio.media import read_audio
-    from vdub_studio.speech.events import lip_events, lip_events_from_track, merge_event_sources
+    from vdub_studio.speech.events import (
+        drop_open_mouth_labiodentals,
+        lip_events,
+        lip_events_from_track,
+        merge_event_sources,
+    )
     from vdub_studio.synthesis.timeline import shift_events
 
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
@@ -190,6 +195,8 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
     visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
                                    rate=rate if project.dub_audio is None else None)
     english = bool(project.params.english_dub and project.script)
+    if not english:   # recognised phones are less reliable: the dubber's lips may overrule an /f v/
+        audio_events = drop_open_mouth_labiodentals(audio_events, dubber_track)
     merged = merge_event_sources(audio_events, visual, language_is_english=english) if audio_events else visual
     return shift_events(merged, offset_s, duration=duration)
 

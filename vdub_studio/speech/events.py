@@ -377,6 +377,53 @@ def _overlap(a: LipEvent, b: LipEvent, tolerance: float) -> bool:
     return a.kind is b.kind and a.start - tolerance < b.end and b.start - tolerance < a.end
 
 
+#: A lip-teeth contact needs the lower lip at the upper teeth. A recognised /f v/ during
+#: which the dubber's inner-lip gap never comes below this multiple of their closed-lip
+#: threshold is contradicted by the lips. Measured on the 512x512 clips: the recognised
+#: /f v/ where the speaker's mouth stood open had gaps of 3.1-3.9x the threshold, the
+#: plausible ones 0.8-1.8x.
+LABIODENTAL_GAP_FACTOR = 2.5
+
+
+def drop_open_mouth_labiodentals(events: Sequence[LipEvent], track: FaceTrack, *,
+                                 factor: float = LABIODENTAL_GAP_FACTOR,
+                                 slack_frames: int = 1) -> list[LipEvent]:
+    """The events without the labiodentals that the dubber's lips contradict.
+
+    For a labiodental event, the smallest inner-lip gap of ``track`` over the
+    event (``slack_frames`` each side) is compared with ``factor`` times the
+    person's closed-lip threshold (:func:`closed_threshold`); above it, the mouth
+    stood open the whole time and the event is dropped. Other events, and
+    labiodentals over frames without a face, are kept. Times are on the track's
+    clock.
+
+    Parameters
+    ----------
+    events : sequence of LipEvent
+    track : FaceTrack
+        The dubber's capture.
+    factor : float
+    slack_frames : int
+
+    Returns
+    -------
+    list of LipEvent
+    """
+    gap = lip_gap(track)
+    limit = factor * closed_threshold(gap)
+    fps, n = float(track.fps), len(gap)
+    out = []
+    for e in events:
+        if e.kind is EventKind.LABIODENTAL and limit > 0:
+            a = max(int(np.floor(e.start * fps)) - slack_frames, 0)
+            b = min(int(np.ceil(e.end * fps)) + slack_frames, n)
+            seen = gap[a:b][np.isfinite(gap[a:b])]
+            if seen.size and float(seen.min()) > limit:
+                continue
+        out.append(e)
+    return out
+
+
 def merge_event_sources(
     audio_events: Sequence[LipEvent],
     visual_events: Sequence[LipEvent],
