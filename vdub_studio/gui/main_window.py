@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from PySide6.QtCore import QByteArray, Qt, QThreadPool, QTimer, Signal
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
 from superqt.utils import qdebounced
 
@@ -28,13 +28,12 @@ from vdub_studio.gui.metrics import MetricsPanel
 from vdub_studio.gui.preflight import PreflightPanel
 from vdub_studio.gui.process_jobs import quality_figures, run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
-from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
-from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
+from vdub_studio.gui.window_menus import build_menus
 from vdub_studio.gui.workers import background_worker
 
 APP_NAME = "VDub Studio"
@@ -114,7 +113,7 @@ class MainWindow(QMainWindow):
             lambda name, f, m: self.statusBar().showMessage(f"{name}: {m} {f * 100:.0f} %", 2000))
         self.jobs.job_ended.connect(lambda name, st: self.statusBar().showMessage(f"{name}: {st}", 5000))
 
-        self._build_actions()
+        build_menus(self)
         self.autosave_timer = QTimer(self)
         self.autosave_timer.setInterval(max(int(settings.autosave_s), 1) * 1000)
         self.autosave_timer.timeout.connect(self.autosave)
@@ -142,90 +141,6 @@ class MainWindow(QMainWindow):
         self.docks["Inspector"].raise_()
         self.resizeDocks([self.docks["Timeline"]], [max(int(self.height() * 0.4), 300)], Qt.Orientation.Vertical)
         self.resizeDocks([self.docks["Inspector"]], [min(360, self.width() // 4)], Qt.Orientation.Horizontal)
-
-    # ------------------------------------------------------------ actions
-    def _action(self, menu, text: str, slot, shortcut=None, *, checkable: bool = False) -> QAction:
-        act = QAction(text, self)
-        if shortcut is not None:
-            act.setShortcut(QKeySequence(shortcut))
-            act.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
-        act.setCheckable(checkable)
-        act.triggered.connect(slot)
-        menu.addAction(act)
-        self.addAction(act)
-        return act
-
-    def _build_actions(self) -> None:
-        mb = self.menuBar()
-        f = mb.addMenu("&File")
-        self.act_new = self._action(f, "&New project...", self.new_project_dialog, QKeySequence.StandardKey.New)
-        self.act_open = self._action(f, "&Open project...", self.open_dialog, QKeySequence.StandardKey.Open)
-        self.recent_menu = f.addMenu("Open &recent")
-        self.act_save = self._action(f, "&Save", self.save, QKeySequence.StandardKey.Save)
-        self.act_save_as = self._action(f, "Save &as...", self.save_as_dialog, QKeySequence.StandardKey.SaveAs)
-        f.addSeparator()
-        self.act_analyse = self._action(f, "&Analyse", self.analyse, "Ctrl+R")
-        self.act_export = self._action(f, "&Export...", self.export_dialog, "Ctrl+E")
-        self.act_tg_import = self._action(f, "Import TextGrid...", self.import_textgrid_dialog)
-        self.act_tg_export = self._action(f, "Export TextGrid...", self.export_textgrid_dialog)
-        f.addSeparator()
-        self._action(f, "&Quit", self.close, QKeySequence.StandardKey.Quit)
-        self.edit_menu = mb.addMenu("&Edit")
-        self.undo_placeholder = self.edit_menu.addAction("Undo")
-        self.undo_placeholder.setEnabled(False)
-
-        v = mb.addMenu("&View")
-        self.layout_actions = {}
-        for i, mode in enumerate(MODES, start=1):
-            label = "A/B" if mode == "ab" else mode.replace("_", " ").capitalize()
-            self.layout_actions[mode] = self._action(v, label,
-                                                     lambda _=False, m=mode: self.set_review_mode(m), f"Ctrl+{i}")
-        self._action(v, "A/B flip", lambda: self.review and self.review.flip(), "F")
-        self.overlay_actions = {}
-        for name, text in (("landmarks", "Landmarks overlay"), ("mesh", "Mesh wire overlay"),
-                           ("mask", "Mouth mask overlay")):
-            self.overlay_actions[name] = self._action(
-                v, text, lambda on, n=name: self.review and self.review.set_overlay(n, on), checkable=True)
-        self.act_landmarks = self.overlay_actions["landmarks"]
-        v.addSeparator()
-        for dock in self.docks.values():
-            v.addAction(dock.toggleViewAction())
-
-        p = mb.addMenu("&Playback")
-        self.act_play = self._action(p, "Play / pause", lambda: self.transport and self.transport.toggle(),
-                                     Qt.Key.Key_Space)
-        self.act_next = self._action(p, "Next frame", lambda: self.transport and self.transport.step(1),
-                                     Qt.Key.Key_Right)
-        self.act_prev = self._action(p, "Previous frame", lambda: self.transport and self.transport.step(-1),
-                                     Qt.Key.Key_Left)
-        self._action(p, "Forward 10 frames", lambda: self.transport and self.transport.step(10), "Shift+Right")
-        self._action(p, "Back 10 frames", lambda: self.transport and self.transport.step(-10), "Shift+Left")
-        self.act_loop = self._action(p, "Loop selection", self._toggle_loop, "L", checkable=True)
-        for speed in (1.0, 0.5, 0.25):
-            self._action(p, f"Speed {speed:g}x", lambda _=False, s=speed: self.transport and self.transport.set_speed(s))
-
-        t = mb.addMenu("&Timeline")
-        self.timeline_actions = {}
-        for text, keys, method in TIMELINE_KEYS:
-            act = self._action(t, text, lambda _=False, m=method: self.timeline and getattr(self.timeline, m)())
-            act.setShortcuts([QKeySequence(k) for k in keys])
-            act.setShortcutContext(Qt.ShortcutContext.WindowShortcut)
-            self.timeline_actions[method] = act
-        t.addSeparator()
-        self._action(t, "Zoom to whole shot", lambda: self.model and self.model.set_window(0, self.model.duration))
-
-        tb = self.addToolBar("Main")
-        tb.setObjectName("toolbar_main")
-        for act in (self.act_open, self.act_save, self.act_analyse, self.act_export):
-            tb.addAction(act)
-        tb.addSeparator()
-        for act in (self.act_prev, self.act_play, self.act_next, self.act_loop):
-            tb.addAction(act)
-        tb.addSeparator()
-        for mode in ("side_by_side", "composite", "ab", "wipe", "difference"):
-            tb.addAction(self.layout_actions[mode])
-        self._rebuild_recent()
-        self._set_enabled(False)
 
     def _set_enabled(self, on: bool) -> None:
         for act in (self.act_save, self.act_save_as, self.act_analyse, self.act_export, self.act_tg_import,
