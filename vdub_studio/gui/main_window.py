@@ -561,11 +561,7 @@ class MainWindow(QMainWindow):
             self._run_steps(session, steps)
 
         def load(p):
-            try:
-                return session.analyse(p, apply_events=False)
-            except TypeError:  # a session without the split applies its events itself
-                session.analyse(p)
-                return None
+            return session.analyse(p, apply_events=False)
 
         if self.settings.jobs_in_process:
             project, unsaved = session.project, self.dirty
