@@ -223,8 +223,18 @@ def _run(decoder, pcm: bytes) -> None:
     decoder.end_utt()
 
 
+#: Decoder settings of the forced alignment. ``bestpath`` must be off: with it the
+#: first pass takes its word segmentation from a lattice, which starts with a
+#: one-frame ``<s>`` word (shorter than an HMM can be, so pocketsphinx drops that
+#: phone's time constraint); the phone pass, which must keep each phone inside its
+#: word, then fails now and then ("Failed to stop utterance processing", seen on
+#: 8 kHz dubs and GRID clips). pocketsphinx's own ``align`` command turns it off
+#: for this reason. No language model is needed: the script is the grammar.
+ALIGN_CONFIG = {"bestpath": False, "lm": None}
+
+
 def _force_align(x16: np.ndarray, words: list[str], progress: Progress):
-    decoder = _decoder()
+    decoder = _decoder(**ALIGN_CONFIG)
     added = resolve_pronunciations(decoder, words)
     progress.update(0.1, message="aligning words")
     pcm = _pcm16(x16)
