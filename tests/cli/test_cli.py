@@ -82,7 +82,7 @@ def test_output_that_is_an_input_is_refused(tmp_path, capsys, clips):
 
     Project.create(tmp_path / "p.vdub", target, target)
     code, err = _run(capsys, "render", tmp_path / "p.vdub", "-o", target, "--quiet")
-    assert code == 2 and len(err) == 1 and "clip of this project" in err[0]
+    assert code == 2 and len(err) == 1 and "it is the target clip" in err[0]
     assert target.read_bytes() == before
 
 

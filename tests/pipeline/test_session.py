@@ -88,7 +88,7 @@ def test_export_refuses_to_overwrite_an_input(session, tmp_path):
     target = session.project.target_path()
     before = target.read_bytes()
     for out, fmt in ((target, "mp4"), (tmp_path / "b.mp4", "review"), (tmp_path / "sub" / ".." / "a.mp4", "prores")):
-        with pytest.raises(VdubError, match="clip of this project"):
+        with pytest.raises(VdubError, match="it is the (target|dubber) clip"):
             session.export(out, fmt)
     link = tmp_path / "hard.mp4"  # another name for the same file
     link.hardlink_to(target)
@@ -98,11 +98,11 @@ def test_export_refuses_to_overwrite_an_input(session, tmp_path):
 
 
 def test_render_project_and_cli_checks_refuse_an_input(session, tmp_path):
-    from vdub_studio.core.errors import MediaError
+    from vdub_studio.core.safety import OutputError
     from vdub_studio.pipeline.dub import check_output_writable, render_project
 
-    with pytest.raises(MediaError, match="dubber clip"):
+    with pytest.raises(OutputError, match="dubber clip"):
         render_project(session.project, session.project.dubber_path())
-    with pytest.raises(MediaError, match="target clip"):
-        check_output_writable(tmp_path / "a.mp4", "mp4", [("target", tmp_path / "a.mp4")])
+    with pytest.raises(OutputError, match="target clip"):
+        check_output_writable(tmp_path / "a.mp4", "mp4", [("target clip", tmp_path / "a.mp4")])
     check_output_writable(tmp_path / "a_dub.mp4", "mp4", session.project)  # another name is fine

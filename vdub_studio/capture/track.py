@@ -48,7 +48,7 @@ from vdub_studio.capture.models import face_landmarker_path
 from vdub_studio.capture.procrustes import Similarity, fit_similarity
 from vdub_studio.capture.select import FaceChoice, boxes_of, choose_face
 from vdub_studio.capture.temporal import TemporalFilter, interpolate_gaps, short_gaps
-from vdub_studio.core.errors import NoFaceError
+from vdub_studio.core.errors import NoFaceError, VdubError
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 
@@ -285,7 +285,14 @@ def assemble_track(
         raise NoFaceError(f"no face found in {source}")
     empty = np.zeros((0, 4))
     boxes = [boxes_of(d.landmarks[:, :N_VERTICES]) if d is not None and d.count else empty for d in per_frame]
-    chosen = choose_face(boxes, face=face)
+    if face is not None and not isinstance(face, (int, np.integer)):
+        x, y = (tuple(face) + (0.0, 0.0))[-2:] if len(tuple(face)) in (2, 3) else (0.0, 0.0)
+        if not (0 <= x < width and 0 <= y < height):
+            raise VdubError(f"the face pixel {x:g},{y:g} is outside the {width}x{height} frame of {source}")
+    try:
+        chosen = choose_face(boxes, face=face)
+    except ValueError as exc:
+        raise VdubError(f"{exc} in {source} (faces count from 0, from the left)") from None
 
     raw = np.full((f, N_LANDMARKS, 3), np.nan, np.float32)
     blend = np.full((f, N_BLENDSHAPES), np.nan, np.float32)

@@ -42,9 +42,11 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--project", type=Path, help="project folder to create or reuse (default: OUTPUT.vdub beside it)")
     d.add_argument("--format", choices=("mp4", "prores", "png"), help="output format (default: from the extension)")
     d.add_argument("--target-face", metavar="N|X,Y",
-                   help="which face to dub when the shot shows several: N counts from the left, X,Y is a pixel on it")
-    d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow")
-    d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render")
+                   help="which face to dub when the shot shows several: N counts from 0 from the left, "
+                        "X,Y is a pixel on it")
+    d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow (as --target-face)")
+    d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render (.mp4)")
+    d.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
     r = sub.add_parser("render", help="render a project to a video")
@@ -53,6 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--format", choices=("mp4", "prores", "png"))
     r.add_argument("--range", help="frames START:STOP of the target to render (STOP exclusive)")
     r.add_argument("--review", action="store_true", help="side-by-side review render: original | dubber | result")
+    r.add_argument("--overwrite", action="store_true", help="replace the output if it already exists")
     r.add_argument("--quiet", action="store_true")
 
     i = sub.add_parser("info", help="print what a project holds")
@@ -62,16 +65,21 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("contact-sheet", help="write a PNG of original/dubber/composite frames around every closure")
     c.add_argument("project", type=Path)
     c.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
-    c.add_argument("--columns", type=int, default=5, help="frames per closure")
-    c.add_argument("--cell", type=int, default=160, help="size of each cell in pixels")
-    c.add_argument("--max-events", type=int, default=12, help="at most this many closures")
+    c.add_argument("--columns", type=int, default=5, help=f"frames per closure ({_LIMITS['columns'][0]}-"
+                   f"{_LIMITS['columns'][1]})")
+    c.add_argument("--cell", type=int, default=160, help=f"size of each cell in pixels ({_LIMITS['cell'][0]}-"
+                   f"{_LIMITS['cell'][1]})")
+    c.add_argument("--max-events", type=int, default=12, help=f"at most this many closures ({_LIMITS['max_events'][0]}-"
+                   f"{_LIMITS['max_events'][1]})")
+    c.add_argument("--overwrite", action="store_true", help="replace the PNG if it already exists")
     c.add_argument("--quiet", action="store_true")
 
     e = sub.add_parser("events", help="list a project's lip events, or exchange them with a TextGrid")
     e.add_argument("project", type=Path)
     e.add_argument("--export", type=Path, metavar="FILE", help="write words, phones and events to a TextGrid")
     e.add_argument("--import", dest="import_", type=Path, metavar="FILE",
-                   help="replace the project's events with those of a TextGrid (marked imported)")
+                   help="replace the project's events with those of a TextGrid's events tier (marked imported)")
+    e.add_argument("--overwrite", action="store_true", help="replace the exported TextGrid if it already exists")
 
     b = sub.add_parser("bench", help="run a named benchmark and print its figures")
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
@@ -87,15 +95,26 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Bounds of the contact sheet's numbers (a cell of 100,000 px would ask for tens of GB).
+_LIMITS = {"columns": (1, 24), "cell": (16, 1024), "max_events": (1, 500)}
+
+
 def _format_for(output: Path, explicit: str | None) -> str:
-    if explicit:
-        return explicit
-    ext = output.suffix.lower()
-    if ext in (".mov",):
-        return "prores"
-    if ext in ("", ".png") or output.is_dir():
-        return "png"
-    return "mp4"
+    """The video format of ``output``: ``--format``, else from its suffix (an unknown suffix is refused)."""
+    from vdub_studio.media import format_for
+
+    return explicit or format_for(output)
+
+
+def _in_range(name: str, value: int) -> int:
+    lo, hi = _LIMITS[name]
+    if not lo <= value <= hi:
+        raise VdubError(f"--{name.replace('_', '-')} must be between {lo} and {hi}, got {value}")
+    return value
+
+
+def _warn(message: str) -> None:
+    print(f"vdub-studio: warning: {message}", file=sys.stderr)
 
 
 def _cmd_models(args) -> int:
@@ -145,29 +164,21 @@ def _parse_face(text: str | None):
 
 def _cmd_dub(args) -> int:
     from vdub_studio.cli.progress import progress_bar
-    from vdub_studio.pipeline.dub import check_output_not_input, dub
+    from vdub_studio.core.safety import read_text_input
+    from vdub_studio.pipeline.dub import dub
 
     fmt = _format_for(args.output, args.format)
-    if args.review is not None:  # refused before the work, not after it
-        check_output_not_input(args.review, [("target", args.target), ("dubber", args.dubber),
-                                             ("dub audio", args.dub_audio)])
     script = None
     if args.script is not None:
-        if not args.script.is_file():
-            raise VdubError(f"script file not found: {args.script}")
-        script = args.script.read_text(encoding="utf-8").strip()
+        script = read_text_input(args.script, "script file").strip()
     faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
-                 project_dir=args.project, fmt=fmt, faces=faces, english=english,
-                 step=lambda label: progress_bar(label, quiet=args.quiet))
+                 project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
+                 overwrite=args.overwrite, script_path=args.script,
+                 step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn)
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:
-        from vdub_studio.cli.progress import progress_bar
-        from vdub_studio.pipeline.dub import render_project
-
-        with progress_bar("review render", quiet=args.quiet) as prog:
-            render_project(result.project, args.review, fmt=_format_for(args.review, None), review=True, progress=prog)
         print(f"wrote {args.review}")
     return 0
 
@@ -180,7 +191,13 @@ def _cmd_render(args) -> int:
     fmt = _format_for(args.output, args.format)
     frame_range = _parse_range(args.range)
     proj = Project.load(args.project)
-    check_output_writable(args.output, fmt, proj)
+    check_output_writable(args.output, fmt, proj, overwrite=args.overwrite, label="-o")
+    from vdub_studio.media import probe
+    from vdub_studio.pipeline.dub import size_note
+
+    note = size_note(*probe(proj.target_path()).display_size, fmt)
+    if note:
+        _warn(note)
     with progress_bar("rendering", quiet=args.quiet) as prog:
         n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog)
     print(f"wrote {args.output} ({n} frames)")
@@ -206,14 +223,20 @@ def _cmd_info(args) -> int:
 
 def _cmd_contact_sheet(args) -> int:
     from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.core.safety import Output, check_outputs
     from vdub_studio.pipeline.contact import contact_sheet
+    from vdub_studio.pipeline.dub import project_inputs
     from vdub_studio.pipeline.session import Session
 
+    columns, cell = _in_range("columns", args.columns), _in_range("cell", args.cell)
+    max_events = _in_range("max_events", args.max_events)
     session = Session.open(args.project)
     try:
+        check_outputs([Output(args.output, "-o", suffixes=(".png",))], inputs=project_inputs(session.project),
+                      projects=[session.project.folder], overwrite=args.overwrite)
         with progress_bar("contact sheet", quiet=args.quiet) as prog:
-            out = contact_sheet(session, args.output, columns=args.columns, cell=args.cell,
-                                max_events=args.max_events, progress=prog)
+            out = contact_sheet(session, args.output, columns=columns, cell=cell,
+                                max_events=max_events, progress=prog)
     finally:
         session.close()
     print(f"wrote {out}")
@@ -222,11 +245,17 @@ def _cmd_contact_sheet(args) -> int:
 
 def _cmd_events(args) -> int:
     from vdub_studio.core.project import Project
+    from vdub_studio.core.safety import Output, check_outputs
+    from vdub_studio.pipeline.dub import project_inputs
     from vdub_studio.pipeline.textgrids import export_events, import_events
 
     proj = Project.load(args.project)
+    if args.export is not None:
+        inputs = project_inputs(proj) + ([("imported TextGrid", args.import_)] if args.import_ is not None else [])
+        check_outputs([Output(args.export, "--export", suffixes=(".textgrid",))], inputs=inputs,
+                      projects=[proj.folder], overwrite=args.overwrite)
     if args.import_ is not None:
-        n = import_events(proj, args.import_)
+        n = import_events(proj, args.import_, warn=_warn)
         print(f"imported {n} events from {args.import_}")
     if args.export is not None:
         export_events(proj, args.export)
@@ -294,3 +323,46 @@ def main(argv: list[str] | None = None) -> int:
     except (Cancelled, KeyboardInterrupt):
         print("vdub-studio: cancelled", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `vdub-studio info P | head`: the reader has what it wanted
+        _silence_stdout()
+        return 141
+    except OSError as exc:  # disk full, read-only folder, name too long: the system's own words, and the file
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"vdub-studio: error: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("vdub-studio: error: not enough memory for this job; try a shorter range or smaller sizes",
+              file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: one line for the user, the traceback in a log file for the report
+        log = _write_crash_log(argv)
+        print(f"vdub-studio: internal error ({type(exc).__name__}: {exc}); details in {log}; please report it",
+              file=sys.stderr)
+        return 1
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that Python's exit flush does not fail a second time."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
+def _write_crash_log(argv) -> str:
+    """Write the current traceback to the user's log folder; return its path (or 'stderr' if that fails)."""
+    import time
+    import traceback
+
+    try:
+        from platformdirs import user_log_dir
+
+        folder = Path(user_log_dir("vdub-studio", appauthor=False))
+        folder.mkdir(parents=True, exist_ok=True)
+        log = folder / f"crash-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+        log.write_text(f"vdub-studio {__version__}\nargv: {argv if argv is not None else sys.argv}\n\n"
+                       + traceback.format_exc(), encoding="utf-8")
+        return str(log)
+    except OSError:
+        return "the log folder (it could not be written)"

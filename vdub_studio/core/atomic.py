@@ -8,6 +8,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from vdub_studio.core.safety import CreatedPaths, part_name, remove_stale_parts
+
 
 def _umask() -> int:
     """The process umask, read without changing it (Linux), else the common 022."""
@@ -25,7 +27,9 @@ def _umask() -> int:
 def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
 
-    On any exception the temporary file is removed and ``target`` is untouched.
+    On any exception the temporary file (and any folder made for it) is removed
+    and ``target`` is untouched. Temporary files a killed run left for the same
+    target are removed first (see :func:`~vdub_studio.core.safety.remove_stale_parts`).
 
     Parameters
     ----------
@@ -45,18 +49,24 @@ def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]
     'hello'
     """
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    created = CreatedPaths()
+    created.mkdir(target.parent)
     sfx = target.suffix if suffix is None else suffix
-    fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".part{sfx}", dir=target.parent)
+    remove_stale_parts(target, f"{sfx}")
+    try:
+        fd, name = tempfile.mkstemp(prefix=part_name(target, sfx), suffix=f".part{sfx}", dir=target.parent)
+    except BaseException:
+        created.remove()
+        raise
     os.close(fd)
     tmp = Path(name)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a saved file gets the usual mode
+    created.add(tmp)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a saved file gets the usual mode
         yield tmp
         os.replace(tmp, target)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+        created.remove()  # the temporary file, and the folders made for it
         raise
 
 

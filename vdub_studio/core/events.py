@@ -10,6 +10,7 @@ values; edits replace them through command objects (``core.commands``).
 from __future__ import annotations
 
 import enum
+import math
 import uuid
 from dataclasses import asdict, dataclass, field, replace
 
@@ -86,6 +87,9 @@ class LipEvent:
     id: str = field(default_factory=new_event_id)
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.start, (int, float)) and isinstance(self.end, (int, float))
+                and math.isfinite(self.start) and math.isfinite(self.end)):
+            raise ValueError(f"event times must be finite numbers, got {self.start!r}..{self.end!r}")
         if not self.end > self.start:
             raise ValueError(f"event end {self.end} must be after its start {self.start}")
         if not 0.0 <= self.strength <= 1.0:

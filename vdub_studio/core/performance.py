@@ -136,23 +136,44 @@ class FaceTrack:
         idx = [self.blendshape_names.index(n) for n in names]
         return self.blendshapes[:, idx]
 
-    def save(self, path: str | Path) -> None:
-        """Write the track to an ``.npz`` file (atomically)."""
+    def save(self, path: str | Path, *, tag: str = "") -> None:
+        """Write the track to an ``.npz`` file (atomically).
+
+        ``tag`` names what the track belongs to (the project's role and capture
+        key); :meth:`load` with another tag refuses the file.
+        """
         from vdub_studio.core.atomic import atomic_path
 
         arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name in self._DTYPES}
         meta = np.array([self.fps, self.width, self.height, FORMAT_VERSION], dtype=np.float64)
         with atomic_path(Path(path)) as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, _meta=meta, _names=np.array(self.blendshape_names), **arrays)
+                np.savez(fh, _meta=meta, _names=np.array(self.blendshape_names), _tag=np.array(tag), **arrays)
 
     @classmethod
-    def load(cls, path: str | Path) -> "FaceTrack":
-        """Read a track written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            meta = z["_meta"]
-            if int(meta[3]) != FORMAT_VERSION:
-                raise ValueError(f"{path}: face track format {int(meta[3])}, expected {FORMAT_VERSION}")
-            kw = {name: z[name] for name in cls._DTYPES}
-            names = tuple(str(n) for n in z["_names"])
-        return cls(fps=float(meta[0]), width=int(meta[1]), height=int(meta[2]), blendshape_names=names, **kw)
+    def load(cls, path: str | Path, *, tag: str | None = None) -> "FaceTrack":
+        """Read a track written by :meth:`save`.
+
+        Raises
+        ------
+        OSError
+            If the file cannot be read.
+        ValueError
+            If it is damaged (truncated, not an ``.npz`` of a track), of another format
+            version, or (with ``tag``) belongs to something else.
+        """
+        try:
+            with np.load(Path(path), allow_pickle=False) as z:
+                meta = z["_meta"]
+                if int(meta[3]) != FORMAT_VERSION:
+                    raise ValueError(f"{path}: face track format {int(meta[3])}, expected {FORMAT_VERSION}")
+                saved_tag = str(z["_tag"]) if "_tag" in z.files else ""
+                if tag is not None and saved_tag != tag:
+                    raise ValueError(f"{path} is the track of {saved_tag or 'another clip'}, not of {tag}")
+                kw = {name: z[name] for name in cls._DTYPES}
+                names = tuple(str(n) for n in z["_names"])
+            return cls(fps=float(meta[0]), width=int(meta[1]), height=int(meta[2]), blendshape_names=names, **kw)
+        except (ValueError, OSError):
+            raise
+        except Exception as exc:  # a truncated zip, a missing array, a wrong shape: the file is damaged
+            raise ValueError(f"{path} is damaged ({type(exc).__name__}: {exc})") from None

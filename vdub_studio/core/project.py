@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import shutil
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -74,6 +75,18 @@ class MediaRef:
             rel = file.as_posix()
         return cls(rel, file.stat().st_size, file_sha256(file))
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MediaRef":
+        """Read a saved reference, checking the types (``ValueError`` otherwise)."""
+        ref = cls(**d)
+        if not isinstance(ref.path, str) or not ref.path:
+            raise ValueError(f"a media path must be text, got {ref.path!r}")
+        if not isinstance(ref.size, int) or isinstance(ref.size, bool) or ref.size < 0:
+            raise ValueError(f"a media size must be a whole number, got {ref.size!r}")
+        if not isinstance(ref.sha256, str):
+            raise ValueError(f"a media hash must be text, got {ref.sha256!r}")
+        return ref
+
     def resolve(self, project_dir: str | Path) -> Path:
         """Absolute path of the referenced file."""
         p = Path(self.path)
@@ -116,9 +129,74 @@ class MethodParams:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
-        """Build from a saved dictionary, ignoring unknown keys."""
+        """Build from a saved dictionary, ignoring unknown keys; raise ``ValueError`` on a bad value."""
+        if not isinstance(d, dict):
+            raise ValueError(f"params must be an object, got {type(d).__name__}")
         names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in names})
+        return cls(**{k: v for k, v in d.items() if k in names}).validated()
+
+    def problems(self) -> list[str]:
+        """One sentence per field whose value is unusable (empty when all are fine).
+
+        Examples
+        --------
+        >>> MethodParams(w_m=-1.0, closure_window=0).problems()
+        ['w_m must be a finite number >= 0, got -1.0']
+        >>> MethodParams(feather_radius=float("nan")).problems()
+        ['feather_radius must be a finite number in 0..500, got nan']
+        """
+        out = []
+        for name, (lo, hi) in _PARAM_RANGES.items():
+            v = getattr(self, name)
+            if name == "dubber_offset_s" and v is None:
+                continue
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= hi
+            if name in _INT_PARAMS:
+                ok = ok and float(v).is_integer()
+            if not ok:
+                rng = f">= {lo:g}" if hi == math.inf else (f"<= {hi:g}" if lo == -math.inf else f"in {lo:g}..{hi:g}")
+                out.append(f"{name} must be a finite {'whole ' if name in _INT_PARAMS else ''}number {rng}, got {v!r}")
+        for name, allowed in _PARAM_CHOICES.items():
+            if getattr(self, name) not in allowed:
+                out.append(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+        for name in ("match_distribution", "english_dub"):
+            if not isinstance(getattr(self, name), bool):
+                out.append(f"{name} must be true or false, got {getattr(self, name)!r}")
+        return out
+
+    def validated(self) -> "MethodParams":
+        """``self``, or ``ValueError`` naming every unusable field."""
+        problems = self.problems()
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+
+#: Accepted range of each numeric parameter (inclusive).
+_PARAM_RANGES: dict[str, tuple[float, float]] = {
+    "w_b": (0.0, math.inf), "w_m": (0.0, math.inf), "w_f": (0.0, math.inf),
+    "expressiveness": (0.0, 10.0), "extrapolation": (0.0, 100.0), "closure_window": (0, 100),
+    "detail_window": (1, 101), "feather_radius": (0.0, 500.0), "dubber_offset_s": (-3600.0, 3600.0),
+    "interpolation": (0.0, 1.0),
+}
+_INT_PARAMS = ("closure_window", "detail_window")
+_PARAM_CHOICES: dict[str, tuple[str, ...]] = {
+    "length_policy": ("pad_actor", "hold", "trim"),
+    "interior_mode": ("retrieved", "proxies"),
+    "seam_color_match": ("none", "mean_std", "poisson"),
+}
+
+
+def _typed(d: dict[str, Any], key: str, kind: type, default: Any = ...) -> Any:
+    """``d[key]``, checked to be a ``kind`` (``ValueError`` naming the key otherwise)."""
+    if key not in d or (default is not ... and d[key] is None):
+        if default is ...:
+            raise KeyError(key)
+        return default
+    v = d[key]
+    if not isinstance(v, kind):
+        raise ValueError(f"{key} must be {'an object' if kind is dict else 'a list'}, got {type(v).__name__}")
+    return v
 
 
 def _migrate(data: dict[str, Any]) -> dict[str, Any]:
@@ -207,6 +285,11 @@ class Project:
         folder = Path(folder)
         if (folder / PROJECT_FILE).exists():
             raise ProjectError(f"{folder} already holds a project; open it instead")
+        if folder.exists() and not folder.is_dir():
+            raise ProjectError(f"cannot create the project {folder}: it is a file, not a folder")
+        if folder.is_dir() and any(folder.iterdir()):
+            raise ProjectError(f"cannot create a project in {folder}: the folder holds other files; "
+                               "choose a new or empty folder")
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -251,11 +334,14 @@ class Project:
             data = json.loads(file.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ProjectError(f"{file} is damaged and cannot be read: {exc}") from None
+        if not isinstance(data, dict):
+            raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not a project")
         data = _migrate(data)
         try:
             proj = cls._from_dict(folder, data)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ProjectError(f"{file} is damaged: {exc}") from None
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise ProjectError(f"{file} is damaged ({what}); restore it from a backup") from None
         if check_media:
             problems = proj.media_problems()
             if problems:
@@ -293,29 +379,45 @@ class Project:
 
     @classmethod
     def _from_dict(cls, folder: Path, data: dict[str, Any]) -> "Project":
-        media = data["media"]
+        media = _typed(data, "media", dict)
+        script = data.get("script")
+        if script is not None and not isinstance(script, str):
+            raise ValueError("script must be text")
+        events = [LipEvent.from_dict(_typed({"event": e}, "event", dict)) for e in _typed(data, "events", list, [])]
         return cls(
             folder=folder,
-            target=MediaRef(**media["target"]),
-            dubber=MediaRef(**media["dubber"]),
-            dub_audio=MediaRef(**media["dub_audio"]) if media.get("dub_audio") else None,
-            script=data.get("script"),
-            params=MethodParams.from_dict(data.get("params", {})),
-            events=[LipEvent.from_dict(e) for e in data.get("events", [])],
-            curve_overrides=list(data.get("curve_overrides", [])),
-            extra=dict(data.get("extra", {})),
+            target=MediaRef.from_dict(_typed(media, "target", dict)),
+            dubber=MediaRef.from_dict(_typed(media, "dubber", dict)),
+            dub_audio=MediaRef.from_dict(_typed(media, "dub_audio", dict)) if media.get("dub_audio") else None,
+            script=script,
+            params=MethodParams.from_dict(_typed(data, "params", dict, {})),
+            events=events,
+            curve_overrides=list(_typed(data, "curve_overrides", list, [])),
+            extra=dict(_typed(data, "extra", dict, {})),
         )
 
     def save(self) -> None:
-        """Write ``project.json`` atomically and drop any autosave."""
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.arrays_dir.mkdir(exist_ok=True)
-        atomic_write_text(self.folder / PROJECT_FILE, json.dumps(self.to_dict(), indent=2))
-        (self.folder / AUTOSAVE_FILE).unlink(missing_ok=True)
+        """Write ``project.json`` atomically and drop any autosave.
+
+        Raises
+        ------
+        ProjectError
+            If the folder cannot be written (read-only, disk full); the file on disk is then unchanged.
+        """
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            self.arrays_dir.mkdir(exist_ok=True)
+            atomic_write_text(self.folder / PROJECT_FILE, json.dumps(self.to_dict(), indent=2))
+            (self.folder / AUTOSAVE_FILE).unlink(missing_ok=True)
+        except OSError as exc:
+            raise ProjectError(f"cannot save the project in {self.folder}: {exc.strerror or exc}") from None
 
     def autosave(self) -> None:
         """Write ``autosave.json`` atomically (``project.json`` is untouched)."""
-        atomic_write_text(self.folder / AUTOSAVE_FILE, json.dumps(self.to_dict(), indent=2))
+        try:
+            atomic_write_text(self.folder / AUTOSAVE_FILE, json.dumps(self.to_dict(), indent=2))
+        except OSError as exc:
+            raise ProjectError(f"cannot autosave the project in {self.folder}: {exc.strerror or exc}") from None
 
     def has_recovery(self) -> bool:
         """Whether an autosave newer than the last save exists (the editor crashed)."""

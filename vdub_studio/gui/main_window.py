@@ -515,7 +515,7 @@ class MainWindow(QMainWindow):
             return False
         try:
             self.session.project.autosave()
-        except OSError as exc:
+        except (OSError, VdubError) as exc:
             self.statusBar().showMessage(f"autosave failed: {exc}", 6000)
             return False
         return True

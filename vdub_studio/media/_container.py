@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 import av
@@ -20,10 +21,18 @@ _TEXT_FORMATS = {"tty", "ansi", "bin", "xbin", "idf", "adf"}
 def check_input(path: str | os.PathLike) -> Path:
     """Return ``path`` as a :class:`Path`, raising :class:`MediaError` if it is not a readable file."""
     p = Path(path)
-    if not p.exists():
-        raise MediaError(f"Media file not found: {p}.")
-    if p.is_dir():
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise MediaError(f"Media file not found: {p}.") from None
+    except OSError as exc:
+        raise MediaError(f"Cannot read media file {p}: {exc.strerror or exc}.") from None
+    if stat.S_ISDIR(st.st_mode):
         raise MediaError(f"{p} is a folder, not a media file.")
+    if stat.S_ISFIFO(st.st_mode) or stat.S_ISSOCK(st.st_mode):
+        raise MediaError(f"{p} is a pipe, not a media file: media must be a file on disk (it is read more than once).")
+    if not stat.S_ISREG(st.st_mode):
+        raise MediaError(f"{p} is a device, not a media file.")
     if not os.access(p, os.R_OK):
         raise MediaError(f"Media file {p} is not readable (permission denied).")
     return p

@@ -35,6 +35,7 @@ from av.video.reformatter import ColorRange, Colorspace
 
 from vdub_studio.core.atomic import atomic_path
 from vdub_studio.core.errors import MediaError
+from vdub_studio.core.safety import PNG_SEQUENCE_NAME, CreatedPaths, part_name, remove_stale_parts
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.media._container import DEFAULT_THREADS
 from vdub_studio.media.audio import AudioLike, AudioSource, as_audio_source
@@ -57,8 +58,18 @@ def _umask_mode(mode: int) -> int:
     return mode & ~mask
 
 
+#: File suffixes each format is written under (lower case; ``""`` is a folder name without one).
+FORMAT_SUFFIXES: dict[str, tuple[str, ...]] = {"mp4": (".mp4", ".m4v"), "prores": (".mov",), "png": ("", ".png")}
+
+
 def format_for(path: str | os.PathLike) -> str:
-    """Output format implied by a file name: ``.mov`` -> prores, no suffix -> png, else mp4.
+    """Output format implied by a file name (see :data:`FORMAT_SUFFIXES`).
+
+    Raises
+    ------
+    MediaError
+        For a suffix none of the formats is written under (``.avi``, ``.xyz``):
+        writing MP4 content under such a name would mislead every other program.
 
     Examples
     --------
@@ -66,7 +77,11 @@ def format_for(path: str | os.PathLike) -> str:
     ('prores', 'png', 'mp4')
     """
     suffix = Path(path).suffix.lower()
-    return {".mov": "prores", "": "png"}.get(suffix, "mp4")
+    for fmt, suffixes in FORMAT_SUFFIXES.items():
+        if suffix in suffixes:
+            return fmt
+    raise MediaError(f"cannot tell the format of {Path(path).name} from {suffix!r}: use .mp4, .mov, or a folder "
+                     "name for a PNG sequence")
 
 
 class _AudioTrack:
@@ -278,8 +293,11 @@ class VideoWriter:
             self._stack.callback(self._audio.close)
 
     def _open_png(self, source: AudioSource | None) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent))
+        created = CreatedPaths()
+        created.mkdir(self.path.parent)
+        self._stack.callback(created.remove)  # the folders made for the output (popped on success)
+        remove_stale_parts(self.path)
+        tmp = Path(tempfile.mkdtemp(prefix=part_name(self.path), suffix=".part", dir=self.path.parent))
         os.chmod(tmp, _umask_mode(0o777))
         self._tmpdir = tmp
         self._stack.callback(self._discard_tmpdir)  # popped on success
@@ -355,15 +373,32 @@ class VideoWriter:
         self._stack.close()
 
     def _publish_dir(self) -> None:
+        """Move the finished sequence onto :attr:`path`: a new folder, an empty one, or an old sequence.
+
+        A folder holding anything but a PNG sequence is never replaced (the
+        commands refuse it before any work; this is the last guard).
+        """
         old = None
         if self.path.exists():
-            old = self.path.with_name(f".{self.path.name}.old-{os.getpid()}")
-            os.replace(self.path, old)
-        os.replace(self._tmpdir, self.path)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            if not self.path.is_dir():
+                raise MediaError(f"Cannot write a PNG sequence to {self.path}: it is a file, not a folder.")
+            entries = [e.name for e in self.path.iterdir()]
+            if entries:
+                if not all(PNG_SEQUENCE_NAME.match(n) for n in entries):
+                    raise MediaError(f"Cannot write a PNG sequence to {self.path}: the folder holds other files.")
+                old = Path(tempfile.mkdtemp(prefix=part_name(self.path), suffix=".part", dir=self.path.parent))
+                os.replace(self.path, old / "previous")
+        try:
+            os.replace(self._tmpdir, self.path)  # rename(2) may replace an empty folder
+        except BaseException:
+            if old is not None:
+                os.replace(old / "previous", self.path)
+                old.rmdir()
+            raise
         self._stack.pop_all()  # nothing left to discard
         self._stack = contextlib.ExitStack()
+        if old is not None:  # the previous sequence, only frame files and its audio (checked above)
+            shutil.rmtree(old, ignore_errors=True)
 
     def abort(self) -> None:
         """Stop and delete everything written so far (idempotent)."""

@@ -21,7 +21,7 @@ import numpy as np
 
 from vdub_studio.core.errors import MediaError
 from vdub_studio.core.timebase import Timebase
-from vdub_studio.media._container import open_input, video_stream
+from vdub_studio.media._container import check_input, open_input, video_stream
 
 #: Rates a measured frame rate is snapped to when it lies within :data:`SNAP_TOLERANCE`.
 STANDARD_RATES: tuple[Fraction, ...] = tuple(
@@ -108,6 +108,9 @@ class MediaInfo:
         Timestamp of the first video frame on the container clock, in seconds.
     audio : tuple of AudioStreamInfo
         The audio streams, in file order.
+    declared_frames : int
+        Frames the container's header announces (0 when it says nothing). More than
+        the file holds means the file was cut short (see :meth:`check_complete`).
     """
 
     path: Path
@@ -124,6 +127,18 @@ class MediaInfo:
     duration: float
     start_time: float
     audio: tuple[AudioStreamInfo, ...] = field(default_factory=tuple)
+    declared_frames: int = 0
+
+    @property
+    def ends_early(self) -> bool:
+        """Whether the header announces more frames than the file holds (a truncated copy)."""
+        return self.declared_frames > self.n_frames + 1
+
+    def check_complete(self) -> None:
+        """Raise :class:`MediaError` if the file ends before its announced length."""
+        if self.ends_early:
+            raise MediaError(f"{self.path} ends early: it holds {self.n_frames} of the {self.declared_frames} frames "
+                             "its header announces (an interrupted copy or download?); use a complete file")
 
     @property
     def frame_count(self) -> int:
@@ -216,13 +231,8 @@ def clear_probe_cache() -> None:
 
 
 def _file_key(path: str | os.PathLike) -> tuple[str, int, int]:
-    p = Path(path)
-    try:
-        st = p.stat()
-    except FileNotFoundError:
-        raise MediaError(f"Media file not found: {p}.") from None
-    except OSError as exc:
-        raise MediaError(f"Cannot read media file {p}: {exc.strerror}.") from None
+    p = check_input(path)  # missing, a folder, a pipe or a device: one sentence before FFmpeg sees it
+    st = p.stat()
     return str(p), st.st_size, st.st_mtime_ns
 
 
@@ -238,6 +248,7 @@ def _probe_cached(path: str, size: int, mtime_ns: int) -> tuple[MediaInfo, Video
             index = _scan_frames(container, vs, p)
         codec, pix_fmt = vs.codec_context.name, (vs.format.name if vs.format else "")
         width, height = vs.width, vs.height
+        declared = int(vs.frames or 0)
         stream_rates = [r for r in (vs.average_rate, vs.guessed_rate) if r]
         container_name = container.format.name
     rotation, first_fmt = _first_frame_facts(p)
@@ -259,6 +270,7 @@ def _probe_cached(path: str, size: int, mtime_ns: int) -> tuple[MediaInfo, Video
         duration=float((index.end_pts - index.pts[0]) * tb),
         start_time=float(index.pts[0] * tb),
         audio=audio,
+        declared_frames=declared,
     )
     return info, index
 

@@ -90,7 +90,7 @@ class StageCache:
         try:
             with np.load(p, allow_pickle=False) as z:
                 out = {k: z[k] for k in z.files}
-        except (OSError, ValueError, EOFError):
+        except Exception:  # truncated or damaged (BadZipFile, EOFError, ...): a disposable result, recomputed
             p.unlink(missing_ok=True)
             return None
         for a in out.values():

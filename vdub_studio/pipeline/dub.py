@@ -8,16 +8,18 @@ removes what it created, so a failed run leaves no partial output.
 from __future__ import annotations
 
 import contextlib
-import shutil
-import tempfile
+import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from vdub_studio.core.errors import MediaError, VdubError
+from vdub_studio.core.errors import MediaError, ProjectError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
+from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_not_source, check_outputs, is_within,
+                                     same_path)
+from vdub_studio.media.encode import FORMAT_SUFFIXES
 from vdub_studio.pipeline import stages
 from vdub_studio.pipeline.streams import BackgroundSink, prefetch
 
@@ -31,72 +33,56 @@ class DubResult:
     frames: int
 
 
-def _same_file(a: Path, b: Path) -> bool:
-    """Whether ``a`` and ``b`` name the same file (resolved paths, or one inode)."""
-    try:
-        if a.resolve() == b.resolve():
-            return True
-    except OSError:
-        pass
-    try:
-        return a.samefile(b)
-    except OSError:  # one of them does not exist yet
-        return False
+#: File suffixes of every format a project is rendered or exported in.
+EXPORT_SUFFIXES: dict[str, tuple[str, ...]] = {**FORMAT_SUFFIXES, "curves_csv": (".csv",), "livelink_csv": (".csv",)}
 
 
-def check_output_not_input(output: Path, inputs) -> None:
-    """Raise :class:`MediaError` if ``output`` is one of the ``inputs``.
-
-    ``inputs`` is ``(role, path)`` pairs or a :class:`Project` (its target,
-    dubber and dub audio), so an export can never overwrite the media it reads.
-    """
-    if isinstance(inputs, Project):
-        inputs = project_inputs(inputs)
-    output = Path(output)
-    for role, path in inputs:
-        if path is not None and _same_file(output, Path(path)):
-            raise MediaError(f"cannot write {output}: it is the {role} clip of this project; choose another output")
+def output_spec(path: Path, fmt: str, label: str = "output") -> Output:
+    """The :class:`~vdub_studio.core.safety.Output` of a render or export in format ``fmt``."""
+    return Output(Path(path), label, folder=fmt == "png", suffixes=EXPORT_SUFFIXES.get(fmt))
 
 
 def project_inputs(project: Project) -> list[tuple[str, Path]]:
     """The media a project reads, as ``(role, path)`` pairs."""
-    refs = [("target", project.target_path()), ("dubber", project.dubber_path())]
+    refs = [("target clip", project.target_path()), ("dubber clip", project.dubber_path())]
     if project.dub_audio is not None:
         refs.append(("dub audio", project.dub_audio_path()))
     return refs
 
 
-def check_output_writable(output: Path, fmt: str, inputs=()) -> None:
-    """Raise :class:`MediaError` unless ``output`` can be written (checked before any work).
+def check_output_not_input(output: Path, inputs) -> None:
+    """Raise :class:`~vdub_studio.core.safety.OutputError` if ``output`` is one of ``inputs``.
 
-    ``inputs`` (``(role, path)`` pairs or a :class:`Project`) are files the
-    output must not be: writing over the media being read is refused.
+    ``inputs`` is ``(role, path)`` pairs or a :class:`Project` (its media, its
+    folder and the folder's own files), so an export can never overwrite what it reads.
     """
-    output = Path(output)
-    check_output_not_input(output, inputs)
-    for anc in (output.parent, *output.parent.parents):
-        if anc.exists():
-            if not anc.is_dir():
-                raise MediaError(f"cannot write {output}: {anc} is not a folder")
-            try:  # os.access says yes to root everywhere; a real file tells the truth
-                with tempfile.TemporaryFile(dir=anc):
-                    pass
-            except OSError as exc:
-                raise MediaError(f"cannot write {output}: folder {anc} is not writable ({exc.strerror})") from None
-            break
-    if fmt == "png":
-        if output.exists() and not output.is_dir():
-            raise MediaError(f"cannot write a PNG sequence to {output}: it is a file, not a folder")
-    elif output.is_dir():
-        raise MediaError(f"cannot write {output}: it is a folder")
+    projects = []
+    if isinstance(inputs, Project):
+        inputs, projects = project_inputs(inputs), [inputs.folder]
+    check_not_source(Output(Path(output), "output"), inputs=inputs, projects=projects)
+
+
+def check_output_writable(output: Path, fmt: str, inputs=(), *, overwrite: bool = False,
+                          label: str = "output") -> None:
+    """Refuse, before any work, an output that cannot be written or would destroy something.
+
+    ``inputs`` (``(role, path)`` pairs or a :class:`Project`) are what the output
+    must not be or hold; an existing file is replaced only with ``overwrite``
+    (see :func:`~vdub_studio.core.safety.check_outputs`).
+    """
+    projects = []
+    if isinstance(inputs, Project):
+        inputs, projects = project_inputs(inputs), [inputs.folder]
+    check_outputs([output_spec(output, fmt, label)], inputs=inputs, projects=projects, overwrite=overwrite)
 
 
 def check_inputs(target: Path, dubber: Path, dub_audio: Path | None) -> None:
     """Probe every input and raise a clear :class:`MediaError` for the first unusable one."""
     from vdub_studio.media import probe
 
-    probe(target)
+    probe(target).check_complete()
     dub_info = probe(dubber)
+    dub_info.check_complete()
     if dub_audio is not None:
         from vdub_studio.media import read_audio
 
@@ -255,6 +241,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     progress = progress or null_progress()
     check_output_not_input(output, project)
     info = probe(project.target_path())
+    info.check_complete()
     start, stop = frame_range or (0, None)
     n_total = info.timeline_frames
     stop = n_total if stop is None else min(stop, n_total)
@@ -345,8 +332,15 @@ def _silent_step(label: str):
 
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
-        step=None) -> DubResult:
-    """Run the whole pipeline: check inputs, create the project, analyse, render.
+        review: Path | None = None, overwrite: bool = False, script_path: Path | None = None,
+        step=None, warn=None) -> DubResult:
+    """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
+
+    Nothing of the user's is touched: every output is checked before any work
+    (:func:`~vdub_studio.core.safety.check_outputs`), and on any error or cancel
+    exactly what this run created is removed (:class:`~vdub_studio.core.safety.CreatedPaths`):
+    the project folder when it was new (only its new entries when it was an empty
+    folder), the folders made for the outputs, the outputs themselves.
 
     Parameters
     ----------
@@ -359,63 +353,136 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     dub_audio : Path, optional
         Dubbed audio replacing the dubber clip's own.
     project_dir : Path, optional
-        Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output.
+        Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output. A
+        folder that exists must hold a project for the same media, or be empty.
     fmt : {"mp4", "prores", "png"}
     english : bool
         The dub is in English: with a script, forced alignment leads the lip
         events; otherwise the dubber's lips lead (the speech model is US English).
     faces : dict, optional
         ``{"target_face": choice, "dubber_face": choice}``: which face to follow
-        in a clip with several (an index from the left, or an ``(x, y)`` pixel).
+        in a clip with several (an index from the left, counting from 0, or an ``(x, y)`` pixel).
+    review : Path, optional
+        Also write a side-by-side review render (MP4) there.
+    overwrite : bool
+        Existing output files may be replaced (else they are refused before any work).
+    script_path : Path, optional
+        The file the script was read from (it must not be an output).
     step : callable, optional
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
+    warn : callable, optional
+        ``warn(sentence)`` is told what the user should know (several faces, an unused script).
 
     Returns
     -------
     DubResult
     """
+    from vdub_studio.media import probe
+
     step = step or _silent_step
+    warn = warn or (lambda _msg: None)
     target, dubber, output = Path(target), Path(dubber), Path(output)
-    check_inputs(target, dubber, Path(dub_audio) if dub_audio else None)
-    check_output_writable(output, fmt, [("target", target), ("dubber", dubber),
-                                        ("dub audio", Path(dub_audio) if dub_audio else None)])
+    dub_audio = Path(dub_audio) if dub_audio else None
+    check_inputs(target, dubber, dub_audio)
     if project_dir is None:
         project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
     project_dir = Path(project_dir)
-    proj, created = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
-    if proj.params.english_dub != english:
-        proj.params = replace(proj.params, english_dub=english)
-        proj.save()
-    for key, choice in (faces or {}).items():
-        if choice is not None and proj.extra.get(key) != (list(choice) if isinstance(choice, tuple) else choice):
-            proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
-            proj.save()
+    inputs = [("target clip", target), ("dubber clip", dubber), ("dub audio", dub_audio)]
+    if script_path is not None and script_path.is_file():
+        inputs.append(("script", script_path))
+    outputs = [output_spec(output, fmt, "-o")] + ([output_spec(review, "mp4", "--review")] if review else [])
+    check_outputs(outputs, inputs=inputs, projects=[project_dir], overwrite=overwrite)
+    for out in outputs:
+        if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
+            raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")
+    created = CreatedPaths()
     try:
+        proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
+                                        created=created)
+        if proj.params.english_dub != english:
+            proj.params = replace(proj.params, english_dub=english)
+            proj.save()
+        for key, choice in (faces or {}).items():
+            if choice is not None and proj.extra.get(key) != (list(choice) if isinstance(choice, tuple) else choice):
+                proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
+                proj.save()
+        for out in outputs:
+            created.mkdir(out.path.parent)
+        note = size_note(*probe(target).display_size, fmt)
+        if note:
+            warn(note)
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)
+        _say_faces(target_track, "target", (faces or {}).get("target_face"), warn)
         with step("tracking the dubber") as p:
             dubber_track = stages.capture(proj, "dubber", progress=p)
+        _say_faces(dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
         with step("synthesising the motion") as p:
             motion = synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
+        for sentence in proj.extra.get("analysis", {}).get("warnings", []):
+            warn(str(sentence))
         with step("estimating the appearance") as p:
             renderer = build_renderer(proj, target=target_track, motion=motion, progress=p)
         try:
-            with step("rendering") as p:
-                frames = render_project(proj, output, fmt=fmt, renderer=renderer, progress=p)
+            for out, is_review in [(output, False)] + ([(review, True)] if review else []):
+                existed = out.exists()
+                with step("review render" if is_review else "rendering") as p:
+                    frames_written = render_project(proj, out, fmt="mp4" if is_review else fmt, renderer=renderer,
+                                                    review=is_review, progress=p)
+                if not existed:
+                    created.add(out)
+                if not is_review:
+                    frames = frames_written
         finally:
             renderer.close()
     except BaseException:
-        if created:
-            with contextlib.suppress(OSError):
-                shutil.rmtree(proj.folder)
+        created.remove()
         raise
     return DubResult(proj, output, frames)
 
 
+def _open_or_create_recorded(project_dir: Path, target: Path, dubber: Path, *, dub_audio, script,
+                             created: CreatedPaths) -> Project:
+    """:func:`open_or_create`, recording in ``created`` what a new project added to the disk."""
+    if (project_dir / PROJECT_FILE).is_file():
+        return open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)[0]
+    before = os.listdir(project_dir) if project_dir.is_dir() else None
+    if before:  # refused by Project.create too; said here before anything is made
+        raise ProjectError(f"cannot create a project in {project_dir}: the folder holds other files and no "
+                           "project; choose a new or empty folder with --project")
+    created.mkdir(project_dir)
+    try:
+        proj, _ = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
+    finally:
+        if before is not None:  # an empty folder of the user's: only what we put in it is ours
+            created.add_new_entries(project_dir, before)
+    return proj
+
+
+def size_note(width: int, height: int, fmt: str) -> str | None:
+    """What the user should know when ``fmt`` cannot keep an odd frame size (None when it can)."""
+    if fmt == "png" or (width % 2 == 0 and height % 2 == 0):
+        return None
+    return (f"{'H.264' if fmt == 'mp4' else 'ProRes'} needs even frame sizes: the {width}x{height} shot is written "
+            f"as {width + width % 2}x{height + height % 2} (last column/row repeated); --format png keeps "
+            f"{width}x{height}")
+
+
+def _say_faces(track, role: str, choice, warn) -> None:
+    """Tell the user which face is dubbed when the clip shows several."""
+    n = int(track.face_count.max(initial=0))
+    if n < 2:
+        return
+    which = "the largest face" if choice is None else (
+        f"face {choice} from the left" if isinstance(choice, int) else f"the face at {choice[0]:g},{choice[1]:g}")
+    flag = "--target-face" if role == "target" else "--dubber-face"
+    warn(f"the {role} clip shows up to {n} faces; following {which} (choose another with {flag} N, "
+         f"counting from 0 from the left, or {flag} X,Y)")
+
+
 def project_info(folder: Path) -> dict:
     """A summary of what a project holds, for ``vdub-studio info``."""
-    from vdub_studio.core.performance import FaceTrack
     from vdub_studio.media import probe
 
     proj = Project.load(folder, check_media=False)
@@ -431,9 +498,8 @@ def project_info(folder: Path) -> dict:
             info = probe(path)
             sec.update(fps=float(info.fps), frames=info.timeline_frames, size=f"{info.width}x{info.height}",
                        duration_s=round(info.duration, 3), variable_frame_rate=info.is_vfr)
-        tp = stages.track_path(proj, role) if not problems else None
-        if tp is not None and tp.is_file():
-            tr = FaceTrack.load(tp)
+        tr = stages.load_track(proj, role) if not problems else None
+        if tr is not None:
             sec.update(tracked_frames=tr.n_frames, valid_fraction=round(tr.valid_fraction, 4),
                        interpolated_frames=int(tr.interpolated.sum()), max_faces=int(tr.face_count.max(initial=0)))
         else:

@@ -64,13 +64,7 @@ class Session:
         return cls(Project.load(folder, recover=recover))
 
     def _load_track(self, role: str) -> FaceTrack | None:
-        path = stages.track_path(self.project, role)
-        if path.is_file():
-            try:
-                return FaceTrack.load(path)
-            except (OSError, ValueError, KeyError):
-                return None
-        return None
+        return stages.load_track(self.project, role)
 
     @property
     def analysed(self) -> bool:
@@ -282,12 +276,14 @@ class Session:
         return self.EXPORT_FORMATS if self.analysed else ("mp4", "prores", "png", "review")
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
-               frame_range: tuple[int, int | None] | None = None) -> int:
+               frame_range: tuple[int, int | None] | None = None, overwrite: bool = True) -> int:
         """Write the shot (or its curves) to ``output``; return the number of frames written.
 
         Video is written under a temporary name and renamed when complete.
         ``fmt`` is one of :data:`EXPORT_FORMATS`; ``review`` is the side-by-side
-        render (original | dubber | result) as MP4.
+        render (original | dubber | result) as MP4. ``overwrite`` lets an existing
+        file be replaced (the editor asks first); an input, a project file or a
+        folder with other content is refused whatever it says.
         """
         from vdub_studio.pipeline.dub import check_output_writable, render_project
 
@@ -301,7 +297,7 @@ class Session:
             motion = self.motion
             if motion is None:
                 raise VdubError("the curves exist once the shot is analysed: run the analysis first")
-            check_output_writable(Path(output), "mp4", self.project)
+            check_output_writable(Path(output), fmt, self.project, overwrite=overwrite)
             names = self.target_track.blendshape_names
             fps = float(self.timebase.fps)
             if fmt == "curves_csv":
@@ -311,7 +307,7 @@ class Session:
             progress.update(1.0, message="curves written")
             return self.timebase.n_frames
         video_fmt = "mp4" if fmt == "review" else fmt
-        check_output_writable(Path(output), video_fmt, self.project)
+        check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
         return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
                               progress=progress)

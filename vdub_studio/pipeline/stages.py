@@ -34,6 +34,22 @@ def track_path(project: Project, role: str) -> Path:
     return project.arrays_dir / f"{role}_track.{capture_key(project, role)}.npz"
 
 
+def track_tag(project: Project, role: str) -> str:
+    """What a kept track belongs to (role and capture key): a track of the other role is refused."""
+    return f"{role}:{capture_key(project, role)}"
+
+
+def load_track(project: Project, role: str) -> FaceTrack | None:
+    """The kept track of ``role``, or None when there is none or it is damaged or not this role's."""
+    path = track_path(project, role)
+    if not path.is_file():
+        return None
+    try:
+        return FaceTrack.load(path, tag=track_tag(project, role))
+    except (OSError, ValueError):
+        return None
+
+
 def capture(project: Project, role: str, *, progress: Progress | None = None) -> FaceTrack:
     """The face track of the target or the dubber clip, captured once and kept.
 
@@ -60,15 +76,15 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
     path = track_path(project, role)
     if path.is_file():
         try:
-            track = FaceTrack.load(path)
+            track = FaceTrack.load(path, tag=track_tag(project, role))
             progress.update(1.0, message=f"{role}: cached")
             return track
-        except (OSError, ValueError, KeyError):
-            path.unlink(missing_ok=True)
+        except (OSError, ValueError):  # damaged, or not this role's: captured again (and replaced) below
+            pass
     media = project.target_path() if role == "target" else project.dubber_path()
     face = project.extra.get(f"{role}_face")
     track = track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress)
     for old in project.arrays_dir.glob(f"{role}_track.*.npz"):
         old.unlink(missing_ok=True)
-    track.save(path)
+    track.save(path, tag=track_tag(project, role))
     return track

@@ -43,11 +43,29 @@ def export_events(project: Project, path: str | Path) -> Path:
     return Path(path)
 
 
-def import_events(project: Project, path: str | Path) -> int:
-    """Replace the project's events with a TextGrid's and save the project; return how many."""
+def import_events(project: Project, path: str | Path, *, warn=None) -> int:
+    """Replace the project's events with a TextGrid's and save the project; return how many.
+
+    A TextGrid without an events tier is refused (it would wipe every event).
+    Events that start after the shot are dropped and events that run past it
+    are clipped, each told through ``warn(sentence)``.
+    """
+    from vdub_studio.media import probe
     from vdub_studio.speech.textgrid import read_textgrid
 
-    _, _, events = read_textgrid(path)
-    project.events = sorted(events, key=lambda e: (e.start, e.end))
+    _, _, events = read_textgrid(path, require_events=True)
+    duration = probe(project.target_path()).duration
+    kept, dropped, clipped = [], 0, 0
+    for ev in events:
+        if ev.start >= duration or ev.end <= 0:
+            dropped += 1
+        elif ev.start < 0 or ev.end > duration:
+            kept.append(ev.with_(start=max(ev.start, 0.0), end=min(ev.end, duration)))
+            clipped += 1
+        else:
+            kept.append(ev)
+    if (dropped or clipped) and warn is not None:
+        warn(f"{path}: {dropped} event(s) outside the {duration:.3f} s shot were dropped and {clipped} clipped to it")
+    project.events = sorted(kept, key=lambda e: (e.start, e.end))
     project.save()
-    return len(events)
+    return len(kept)

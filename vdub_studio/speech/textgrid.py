@@ -145,11 +145,14 @@ def write_textgrid(
         tg.save(str(tmp), format="long_textgrid", includeBlankSpaces=True, reportingMode="silence")
 
 
-def read_textgrid(path: str | Path) -> tuple[list[Segment], list[Segment], list[LipEvent]]:
+def read_textgrid(path: str | Path, *, require_events: bool = False,
+                  ) -> tuple[list[Segment], list[Segment], list[LipEvent]]:
     """Read words, phones and lip events from a TextGrid.
 
     Tiers are found by name (``words``/``word``, ``phones``/``phone``, ``events*``);
-    missing tiers give empty lists.
+    missing tiers give empty lists, except that with ``require_events`` a file
+    without an events tier raises :class:`SpeechError` (importing it would wipe
+    every event).
 
     Returns
     -------
@@ -165,7 +168,7 @@ def read_textgrid(path: str | Path) -> tuple[list[Segment], list[Segment], list[
     from praatio import textgrid
 
     p = Path(path)
-    if not p.is_file():
+    if not p.exists() or p.is_dir():
         raise SpeechError(f"TextGrid file not found: {p}")
     try:
         tg = textgrid.openTextgrid(str(p), includeEmptyIntervals=False, reportingMode="silence",
@@ -187,5 +190,8 @@ def read_textgrid(path: str | Path) -> tuple[list[Segment], list[Segment], list[
             phones = [Segment(s, e, lab) for s, e, lab in entries if lab]
         elif low.startswith("event"):
             events.extend(decode_event_label(lab, s, e) for s, e, lab in entries if lab)
+    if require_events and not any(n.strip().lower().startswith("event") for n in tg.tierNames):
+        names = ", ".join(repr(n) for n in tg.tierNames) or "none"
+        raise SpeechError(f"{p} has no events tier (its tiers: {names}); nothing was imported")
     events.sort(key=lambda e: (e.start, e.kind.value))
     return words, phones, events

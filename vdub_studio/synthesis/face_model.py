@@ -120,14 +120,20 @@ class FaceModel:
 
     @classmethod
     def load(cls, path: str | Path) -> "FaceModel":
-        """Read a model written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as z:
-            meta = z["_meta"]
-            if int(meta[0]) != MODEL_FORMAT:
-                raise ValueError(f"{path}: face model format {int(meta[0])}, expected {MODEL_FORMAT}")
-            return cls(neutral=z["neutral"], shapes=z["shapes"], names=tuple(str(n) for n in z["names"]),
-                       support=z["support"], dropped=tuple(str(n) for n in z["dropped"]),
-                       r2_lips=float(meta[1]), r2_all=float(meta[2]), ridge=float(meta[3]), n_frames=int(meta[4]))
+        """Read a model written by :meth:`save` (``ValueError`` if it is damaged or of another format)."""
+        try:
+            with np.load(Path(path), allow_pickle=False) as z:
+                meta = z["_meta"]
+                if int(meta[0]) != MODEL_FORMAT:
+                    raise ValueError(f"{path}: face model format {int(meta[0])}, expected {MODEL_FORMAT}")
+                return cls(neutral=z["neutral"], shapes=z["shapes"], names=tuple(str(n) for n in z["names"]),
+                           support=z["support"], dropped=tuple(str(n) for n in z["dropped"]),
+                           r2_lips=float(meta[1]), r2_all=float(meta[2]), ridge=float(meta[3]),
+                           n_frames=int(meta[4]))
+        except (ValueError, OSError):
+            raise
+        except Exception as exc:  # a truncated zip or a missing array: the file is damaged
+            raise ValueError(f"{path} is damaged ({type(exc).__name__}: {exc})") from None
 
 
 def _ridge_fit(beta: np.ndarray, x: np.ndarray, ridge: float, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
