@@ -21,7 +21,7 @@ from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 MODEL_VERSION = 2
-ALIGN_VERSION = 2
+ALIGN_VERSION = 3
 RETRIEVAL_VERSION = 1
 
 
@@ -55,6 +55,9 @@ class MotionResult:
     synth_features : ndarray, shape (f, k), optional
         Retrieval features of the synthesised mouth per frame (so that a local
         update recomputes only the frames an edit changed).
+    warnings : tuple of str
+        Sentences the user must see: why a script given was not used, or why the
+        dub audio could not be analysed, and where the lip events came from instead.
     """
 
     target_model: object
@@ -72,6 +75,7 @@ class MotionResult:
     target_features: np.ndarray | None = None
     detected: tuple = ()
     synth_features: np.ndarray | None = None
+    warnings: tuple = ()
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -151,7 +155,8 @@ def cached_alignment(project: Project):
         return SpeechAlignment(
             words=tuple(Segment(*w) for w in d["words"]), phones=tuple(Segment(*p) for p in d["phones"]),
             source=d["source"], reliable=d["reliable"], unknown_words=tuple(map(tuple, d["unknown_words"])),
-            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]))
+            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]),
+            fit=d["fit"], warnings=tuple(d["warnings"]))
     except (OSError, ValueError, KeyError, TypeError):
         path.unlink(missing_ok=True)
         return None
@@ -169,12 +174,13 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
     if hit is not None:
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
-    al = align_speech(samples, rate, script=_alignment_script(project), progress=progress)
+    al = align_speech(samples, rate, script=_alignment_script(project), fallback=True, progress=progress)
     atomic_write_text(_alignment_file(project), json.dumps({
         "words": [[s.start, s.end, s.label] for s in al.words],
         "phones": [[s.start, s.end, s.label] for s in al.phones],
         "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
-        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word)}))
+        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word),
+        "fit": al.fit, "warnings": list(al.warnings)}))
     return al
 
 
@@ -194,7 +200,8 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
     audio_events = lip_events(alignment, samples=samples, rate=rate) if alignment is not None else []
     visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
                                    rate=rate if project.dub_audio is None else None)
-    english = bool(project.params.english_dub and project.script)
+    # a script that was given but not used (alignment.warnings says why) counts as none
+    english = bool(project.params.english_dub and getattr(alignment, "source", None) == "alignment")
     if not english:   # recognised phones are less reliable: the dubber's lips may overrule an /f v/
         audio_events = drop_open_mouth_labiodentals(audio_events, dubber_track)
     merged = merge_event_sources(audio_events, visual, language_is_english=english) if audio_events else visual
@@ -278,6 +285,7 @@ def summary(motion: MotionResult) -> dict:
         "offset_confidence": round(motion.offset_confidence, 3),
         "speech_source": getattr(motion.alignment, "source", "none"),
         "speech_message": motion.speech_message,
+        "warnings": list(motion.warnings),
         "events_by_kind": counts,
         "enforced_frames": int(np.asarray(enf.enforced, dtype=bool).sum()),
         "closure_frames": int(inside.sum()),
@@ -330,14 +338,19 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                          dubber_fps=float(dubber_info.fps))
     progress.update(0.3, message="curves transferred")
 
-    alignment, message = None, ""
+    alignment, message, warnings = None, "", ()
     if detect:
         try:
             alignment = _alignment(cache, project, progress.sub(0.3, 0.5, "aligning the dub"))
-            if not alignment.reliable:
+            warnings = alignment.warnings
+            if alignment.warnings:
+                message = alignment.warnings[0]
+            elif not alignment.reliable:
                 message = "no script: phones were recognised, which is less reliable"
         except SpeechError as exc:
             message = str(exc)
+            warnings = (f"the dub audio could not be analysed ({exc}): the lip events come from the "
+                        "dubber's lips alone",)
         from vdub_studio.core.commands import suppressed_spans
 
         detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t))
@@ -356,7 +369,7 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                                        progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
                         events, enforcement, retrieval, pca, np.asarray(pca.features), detected,
-                        np.asarray(synth))
+                        np.asarray(synth), tuple(warnings))
 
 
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,

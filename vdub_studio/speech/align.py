@@ -7,6 +7,12 @@ optionally refined acoustically (:mod:`vdub_studio.speech.refine`). Without a
 script it runs phone recognition with the shipped phone language model
 (``allphone``); that result is flagged ``reliable=False``.
 
+A script is also checked against the speech: the acoustic score of its aligned
+words is compared, frame by frame, with the score of the phones recognised
+freely in the same audio (:attr:`SpeechAlignment.fit`). A script that does not
+match scores far below free recognition and is refused (or, with
+``fallback=True``, replaced by recognition with a warning saying why).
+
 Times are seconds on the audio's own clock (sample 0 is time 0).
 """
 
@@ -32,6 +38,12 @@ MIN_DURATION = 0.2
 SILENCE_PEAK = 1e-3
 #: Smallest spread of frame levels (dB) that speech shows; steady noise stays below it.
 MIN_LEVEL_RANGE_DB = 4.0
+#: Lowest :attr:`SpeechAlignment.fit` of a script that matches its speech. Measured by
+#: ``vdub-studio bench script-fit`` (docs/benchmarks.md): the reference recordings'
+#: own scripts fit at -17 and above (clean, 8 kHz, white noise at 10 dB SNR), the
+#: scripts of the other recordings at -18 and below when they align at all. The bound
+#: sits below both so that a matching script is never refused.
+MIN_SCRIPT_FIT = -20.0
 
 _SILENCE_LABELS = frozenset({"SIL", "<sil>", "<s>", "</s>", "+NSN+", "+SPN+", "[NOISE]"})
 
@@ -82,6 +94,13 @@ class SpeechAlignment:
         Length of the audio in seconds.
     refined : bool
         Whether bilabial and labiodental boundaries were refined acoustically.
+    fit : float or None
+        How well the script fits the speech: the mean score per 10 ms frame of its
+        aligned words minus that of freely recognised phones over the same frames
+        (pocketsphinx's log scale). Near 0 for a matching script; a script is
+        refused below :data:`MIN_SCRIPT_FIT`. None without a script.
+    warnings : tuple of str
+        Sentences for the user: why a script given was not used (``fallback=True``).
     """
 
     words: tuple[Segment, ...]
@@ -92,6 +111,8 @@ class SpeechAlignment:
     duration: float = 0.0
     refined: bool = False
     phone_word: tuple[int, ...] = field(default=(), repr=False)
+    fit: float | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.source not in ("alignment", "recognition"):
@@ -99,6 +120,7 @@ class SpeechAlignment:
         object.__setattr__(self, "words", tuple(self.words))
         object.__setattr__(self, "phones", tuple(self.phones))
         object.__setattr__(self, "unknown_words", tuple(tuple(p) for p in self.unknown_words))
+        object.__setattr__(self, "warnings", tuple(str(w) for w in self.warnings))
 
     @property
     def pronunciations(self) -> dict[str, str]:
@@ -256,9 +278,12 @@ def _force_align(x16: np.ndarray, words: list[str], progress: Progress):
     word_segs: list[Segment] = []
     phone_segs: list[Segment] = []
     phone_word: list[int] = []
+    scores: list[tuple[int, int, int, bool]] = []
     for w in alignment:
         name = _word_name(w.name)
-        if name in _SILENCE_LABELS or name.startswith("+"):
+        speech = not (name in _SILENCE_LABELS or name.startswith("+"))
+        scores.append((w.start, w.duration, w.score, speech))
+        if not speech:
             continue
         word_segs.append(Segment(w.start * FRAME, (w.start + w.duration) * FRAME, name))
         for p in w:
@@ -268,10 +293,11 @@ def _force_align(x16: np.ndarray, words: list[str], progress: Progress):
             phone_word.append(len(word_segs) - 1)
     if not word_segs:
         raise SpeechError("the alignment found no words in the audio; check that the script matches the speech")
-    return tuple(word_segs), tuple(phone_segs), tuple(phone_word), tuple(added)
+    return tuple(word_segs), tuple(phone_segs), tuple(phone_word), tuple(added), scores
 
 
 def _recognise_phones(x16: np.ndarray, progress: Progress):
+    """Recognised phones and the acoustic score of each frame on their path."""
     from pocketsphinx import get_model_path
 
     decoder = _decoder(
@@ -280,11 +306,35 @@ def _recognise_phones(x16: np.ndarray, progress: Progress):
     progress.update(0.2, message="recognising phones")
     _run(decoder, _pcm16(x16))
     phones = []
+    frame_score = np.zeros(max(decoder.n_frames(), 1), dtype=np.float64)
+    speech = np.zeros(frame_score.size, dtype=bool)
+    log = decoder.logmath.log
     for s in decoder.seg():
+        n = s.end_frame - s.start_frame + 1
+        if n > 0 and s.ascore > 0.0:
+            frame_score[s.start_frame:s.end_frame + 1] = log(s.ascore) / n
         if s.word in _SILENCE_LABELS or s.word.startswith("+"):
             continue
+        speech[s.start_frame:s.end_frame + 1] = True
         phones.append(Segment(s.start_frame * FRAME, (s.end_frame + 1) * FRAME, s.word))
-    return tuple(phones)
+    return tuple(phones), (frame_score, speech)
+
+
+def _script_fit(word_scores: list[tuple[int, int, int, bool]], free) -> float:
+    """How far below the free phone path the script's path scores, per frame of speech.
+
+    The difference is summed over the whole utterance, silences included (a script
+    that does not match may leave speech under its silences), and divided by the
+    frames that either decoder calls speech.
+    """
+    free_score, free_speech = free
+    forced_speech = np.zeros(free_speech.size, dtype=bool)
+    diff = 0.0
+    for start, n, score, speech in word_scores:
+        diff += score - float(free_score[start:start + n].sum())
+        if speech:
+            forced_speech[start:start + n] = True
+    return diff / max(int(np.count_nonzero(forced_speech | free_speech)), 1)
 
 
 def _words_follow_phones(words, phones, phone_word):
@@ -301,12 +351,41 @@ def _words_follow_phones(words, phones, phone_word):
     )
 
 
+def script_not_used(reason: str) -> str:
+    """The warning sentence for a script that was given but not used, and why.
+
+    Examples
+    --------
+    >>> script_not_used("the script has no words to align")
+    'the script was not used (the script has no words to align): the lip events come from phones recognised in the audio, which are less reliable, and from the dubber\'s lips'
+    """
+    return (f"the script was not used ({reason}): the lip events come from phones recognised in the audio, "
+            "which are less reliable, and from the dubber's lips")
+
+
+def _align_script(x16: np.ndarray, script: str, free_score, progress: Progress):
+    """Force-align ``script``; raise :class:`SpeechError` when it cannot be used."""
+    words = normalize_script(script)
+    if not words:
+        raise SpeechError("the script has no words to align; give the spoken text or no script at all")
+    w_segs, p_segs, p_word, added, scores = _force_align(x16, words, progress)
+    fit = _script_fit(scores, free_score())
+    if not fit >= MIN_SCRIPT_FIT:
+        raise SpeechError(
+            f"the script does not match the speech (its words fit the audio at {fit:.0f} per frame against "
+            f"freely recognised phones; a matching script fits above {MIN_SCRIPT_FIT:.0f}); check that it is "
+            "the script of this recording"
+        )
+    return w_segs, p_segs, p_word, added, fit
+
+
 def align_speech(
     samples: np.ndarray,
     rate: int,
     *,
     script: str | None = None,
     refine: bool = True,
+    fallback: bool = False,
     progress: Progress | None = None,
 ) -> SpeechAlignment:
     """Find the words and phones of a speech track.
@@ -320,10 +399,15 @@ def align_speech(
     script : str, optional
         What is said. With a script the words are force-aligned (precise); without one,
         phones are recognised (``reliable=False``). Case, punctuation and digits are
-        normalised ("2" is read "two").
+        normalised ("2" is read "two"). A script that does not fit the speech
+        (:attr:`SpeechAlignment.fit` below :data:`MIN_SCRIPT_FIT`) is refused.
     refine : bool
         Refine the boundaries of bilabial and labiodental phones acoustically
         (closure silence and burst of stops, nasal murmur of /m/).
+    fallback : bool
+        When the script cannot be used (no words, a word without pronunciation,
+        alignment failed, or it does not match the speech), recognise the phones
+        instead and say why in :attr:`SpeechAlignment.warnings`, rather than raise.
     progress : Progress, optional
 
     Returns
@@ -333,8 +417,9 @@ def align_speech(
     Raises
     ------
     SpeechError
-        If the audio is empty, silent, steady noise or too short, if the script is empty,
-        or if a word has no pronunciation (the message names it).
+        If the audio is empty, silent, steady noise or too short; without
+        ``fallback``, if the script is empty, a word has no pronunciation (the
+        message names it), or the script cannot be aligned or does not match.
 
     Examples
     --------
@@ -346,20 +431,31 @@ def align_speech(
     """
     progress = progress or null_progress()
     x, rate = _check_samples(samples, rate)
-    words: list[str] | None = None
-    if script is not None:
-        words = normalize_script(script)
-        if not words:
-            raise SpeechError("the script has no words to align; give the spoken text or no script at all")
     progress.update(0.0, message="preparing audio")
     x16 = to_model_rate(x, rate)
     duration = x.size / rate
-    if words is not None:
-        w_segs, p_segs, p_word, added = _force_align(x16, words, progress.sub(0.0, 0.85))
+    recognised: list = []
+
+    def recognise():
+        if not recognised:
+            recognised.extend(_recognise_phones(x16, progress.sub(0.6, 0.85) if script is not None
+                                                else progress.sub(0.0, 0.85)))
+        return recognised
+
+    aligned, warnings = None, ()
+    if script is not None:
+        try:
+            aligned = _align_script(x16, script, lambda: recognise()[1], progress.sub(0.0, 0.6))
+        except SpeechError as exc:
+            if not fallback:
+                raise
+            warnings = (script_not_used(str(exc)),)
+    if aligned is not None:
+        w_segs, p_segs, p_word, added, fit = aligned
         source, reliable = "alignment", True
     else:
-        w_segs, p_word, added = (), (), ()
-        p_segs = _recognise_phones(x16, progress.sub(0.0, 0.85))
+        w_segs, p_word, added, fit = (), (), (), None
+        p_segs = recognise()[0]
         source, reliable = "recognition", False
         if not p_segs:
             raise SpeechError("no speech sounds were recognised in the audio track")
@@ -374,5 +470,5 @@ def align_speech(
     progress.update(1.0, message="speech analysed")
     return SpeechAlignment(
         words=w_segs, phones=p_segs, source=source, reliable=reliable, unknown_words=added,
-        duration=duration, refined=refined, phone_word=p_word,
+        duration=duration, refined=refined, phone_word=p_word, fit=fit, warnings=warnings,
     )
