@@ -6,14 +6,19 @@ quality with PyAV in a temporary folder; the pipeline reads them back at 16 kHz.
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import av
 import numpy as np
 import pytest
 
+from vdub_studio.core.errors import SpeechError
 from vdub_studio.media import read_audio
 from vdub_studio.speech import align_speech
+from vdub_studio.speech.align import MIN_SCRIPT_FIT
 
 from tests.conftest import require
 
@@ -68,3 +73,38 @@ def test_8khz_script_aligns_at_every_start(testdata, tmp_path):
         x = np.concatenate([np.zeros(int(pad * rate), np.float32), samples])
         al = align_speech(x, rate, script=script, refine=False)
         assert [w.label for w in al.words] == script.split()
+
+
+def test_script_of_another_clip_gives_a_warning(testdata):
+    """The old aligner placed these words in the audio regardless and the run went on silently."""
+    samples, rate = read_audio(require(testdata / "video" / "grid_pwij3p.mpg"))
+    wrong = "bin blue at f two now"                       # the script of grid_bbaf2n
+    with pytest.raises(SpeechError, match="does not match"):
+        align_speech(samples, rate, script=wrong)
+    al = align_speech(samples, rate, script=wrong, fallback=True)
+    assert al.source == "recognition" and al.words == ()
+    assert len(al.warnings) == 1 and "does not match" in al.warnings[0]
+    right = align_speech(samples, rate, script=GRID[0][1], fallback=True)
+    assert right.source == "alignment" and right.warnings == () and right.fit > MIN_SCRIPT_FIT
+
+
+def _dub(testdata, tmp_path, script_text):
+    target = require(testdata / "video" / "grid_bbaf2n.mpg")
+    dubber = require(testdata / "video" / "grid_pwij3p.mpg")
+    script = tmp_path / "script.txt"
+    script.write_text(script_text)
+    out = tmp_path / "out" / "dub.mp4"
+    proc = subprocess.run([sys.executable, "-m", "vdub_studio", "dub", str(target), str(dubber), "--script",
+                           str(script), "-o", str(out), "--quiet"], capture_output=True, text=True, timeout=600)
+    return proc, json.loads((out.parent / "dub.vdub" / "project.json").read_text())
+
+
+@pytest.mark.parametrize("text, why", [("bin blue at f two now\n", "does not match"), ("  \n", "no words")])
+def test_unusable_script_is_reported_on_the_terminal(testdata, tmp_path, text, why):
+    proc, project = _dub(testdata, tmp_path, text)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("vdub-studio: warning: the script was not used")]
+    assert len(lines) == 1 and why in lines[0] and "Traceback" not in proc.stderr
+    analysis = project["extra"]["analysis"]
+    assert analysis["speech_source"] == "recognition"
+    assert len(analysis["warnings"]) == 1 and why in analysis["warnings"][0]

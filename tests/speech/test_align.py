@@ -113,3 +113,36 @@ def test_cancel():
 
     with pytest.raises(Cancelled):
         align_speech(_noise(), 16000, script="hello", progress=p)
+
+
+def test_matching_script_fits(espeak_speech):
+    from vdub_studio.speech.align import MIN_SCRIPT_FIT
+
+    x, rate = espeak_speech("bob met a man")
+    al = align_speech(x, rate, script="bob met a man")
+    assert al.fit is not None and al.fit > MIN_SCRIPT_FIT and al.warnings == ()
+    assert align_speech(x, rate).fit is None
+
+
+def test_script_of_other_words_is_refused(espeak_speech):
+    x, rate = espeak_speech("bob met a man")
+    wrong = "seven green lizards quietly sang together"
+    with pytest.raises(SpeechError, match="does not match|could not be aligned"):
+        align_speech(x, rate, script=wrong)
+    al = align_speech(x, rate, script=wrong, fallback=True)
+    assert al.source == "recognition" and not al.reliable and al.words == () and al.phones
+    (warning,) = al.warnings
+    assert warning.startswith("the script was not used: it ") and "recognised in the audio" in warning
+    assert "\n" not in warning
+
+
+def test_empty_script_falls_back_with_a_warning(espeak_speech):
+    x, rate = espeak_speech("bob met a man")
+    al = align_speech(x, rate, script=" ?! ", fallback=True)
+    assert al.source == "recognition"
+    assert len(al.warnings) == 1 and "no words" in al.warnings[0]
+
+
+def test_fallback_does_not_hide_bad_audio():
+    with pytest.raises(SpeechError, match="silent"):
+        align_speech(np.zeros(32000, np.float32), 16000, script="hello", fallback=True)

@@ -137,7 +137,7 @@ def _alignment_script(project: Project) -> str | None:
 def _alignment_file(project: Project):
     ref = project.dub_audio or project.dubber
     key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256],
-                    params={"script": _alignment_script(project) or ""})
+                    params={"script": _alignment_script(project)})   # "" (an empty script) is not None
     return StageCache(project.cache_dir).folder / f"{key}.json"
 
 

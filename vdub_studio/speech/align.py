@@ -264,17 +264,15 @@ def _force_align(x16: np.ndarray, words: list[str], progress: Progress):
         decoder.set_align_text(" ".join(words))
         _run(decoder, pcm)
         if decoder.hyp() is None:
-            raise RuntimeError("no word alignment")
+            raise RuntimeError("no path through its words reached the end of the audio")
         progress.update(0.5, message="aligning phones")
         decoder.set_alignment()
         _run(decoder, pcm)
         alignment = decoder.get_alignment()
     except RuntimeError as exc:
-        raise SpeechError(
-            f"the script could not be aligned to the audio ({exc}); check that the script matches the speech"
-        ) from exc
+        raise ScriptUnusable(f"could not be aligned to the audio (pocketsphinx: {exc})", _CHECK) from exc
     if alignment is None:
-        raise SpeechError("the script could not be aligned to the audio; check that it matches the speech")
+        raise ScriptUnusable("could not be aligned to the audio", _CHECK)
     word_segs: list[Segment] = []
     phone_segs: list[Segment] = []
     phone_word: list[int] = []
@@ -292,7 +290,7 @@ def _force_align(x16: np.ndarray, words: list[str], progress: Progress):
             phone_segs.append(Segment(p.start * FRAME, (p.start + p.duration) * FRAME, p.name))
             phone_word.append(len(word_segs) - 1)
     if not word_segs:
-        raise SpeechError("the alignment found no words in the audio; check that the script matches the speech")
+        raise ScriptUnusable("was aligned to silence only", _CHECK)
     return tuple(word_segs), tuple(phone_segs), tuple(phone_word), tuple(added), scores
 
 
@@ -351,32 +349,65 @@ def _words_follow_phones(words, phones, phone_word):
     )
 
 
-def script_not_used(reason: str) -> str:
-    """The warning sentence for a script that was given but not used, and why.
+class ScriptUnusable(SpeechError):
+    """A script that cannot be used for this audio; ``reason`` completes "the script ...".
 
     Examples
     --------
-    >>> script_not_used("the script has no words to align")
-    'the script was not used (the script has no words to align): the lip events come from phones recognised in the audio, which are less reliable, and from the dubber\'s lips'
+    >>> str(ScriptUnusable("has no words to align", "give the spoken text"))
+    'the script has no words to align; give the spoken text'
     """
-    return (f"the script was not used ({reason}): the lip events come from phones recognised in the audio, "
-            "which are less reliable, and from the dubber's lips")
+
+    def __init__(self, reason: str, advice: str) -> None:
+        super().__init__(f"the script {reason}; {advice}")
+        self.reason = reason
+
+
+_CHECK = "check that it is the script of this recording"
+
+
+def script_not_used(exc: SpeechError) -> str:
+    """The warning sentence for a script that was given but not used: why, and what is used instead.
+
+    Examples
+    --------
+    >>> print(script_not_used(ScriptUnusable("has no words to align", "give the spoken text")))
+    the script was not used: it has no words to align; the lip events come from phones recognised in the audio (less reliable) and from the dubber's lips
+    """
+    why = f"it {exc.reason}" if isinstance(exc, ScriptUnusable) else str(exc)
+    return (f"the script was not used: {why}; the lip events come from phones recognised in the audio "
+            "(less reliable) and from the dubber's lips")
 
 
 def _align_script(x16: np.ndarray, script: str, free_score, progress: Progress):
     """Force-align ``script``; raise :class:`SpeechError` when it cannot be used."""
     words = normalize_script(script)
     if not words:
-        raise SpeechError("the script has no words to align; give the spoken text or no script at all")
+        raise ScriptUnusable("has no words to align", "give the spoken text or no script at all")
     w_segs, p_segs, p_word, added, scores = _force_align(x16, words, progress)
     fit = _script_fit(scores, free_score())
     if not fit >= MIN_SCRIPT_FIT:
-        raise SpeechError(
-            f"the script does not match the speech (its words fit the audio at {fit:.0f} per frame against "
-            f"freely recognised phones; a matching script fits above {MIN_SCRIPT_FIT:.0f}); check that it is "
-            "the script of this recording"
-        )
+        raise ScriptUnusable(
+            f"does not match the speech (its words fit the audio at {fit:.0f} per frame against freely "
+            f"recognised phones, a matching script above {MIN_SCRIPT_FIT:.0f})", _CHECK)
     return w_segs, p_segs, p_word, added, fit
+
+
+def script_fit(samples: np.ndarray, rate: int, script: str) -> float:
+    """How well ``script`` fits the speech (:attr:`SpeechAlignment.fit`), whether or not it would be refused.
+
+    Raises
+    ------
+    SpeechError
+        If the audio is unusable, or the script has no words or cannot be aligned at all.
+    """
+    x, rate = _check_samples(samples, rate)
+    x16 = to_model_rate(x, rate)
+    words = normalize_script(script)
+    if not words:
+        raise ScriptUnusable("has no words to align", "give the spoken text or no script at all")
+    scores = _force_align(x16, words, null_progress())[4]
+    return _script_fit(scores, _recognise_phones(x16, null_progress())[1])
 
 
 def align_speech(
@@ -449,7 +480,7 @@ def align_speech(
         except SpeechError as exc:
             if not fallback:
                 raise
-            warnings = (script_not_used(str(exc)),)
+            warnings = (script_not_used(exc),)
     if aligned is not None:
         w_segs, p_segs, p_word, added, fit = aligned
         source, reliable = "alignment", True
