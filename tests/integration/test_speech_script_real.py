@@ -108,3 +108,5 @@ def test_unusable_script_is_reported_on_the_terminal(testdata, tmp_path, text, w
     analysis = project["extra"]["analysis"]
     assert analysis["speech_source"] == "recognition"
     assert len(analysis["warnings"]) == 1 and why in analysis["warnings"][0]
+    sources = {e["source"] for e in project["events"]}
+    assert sources and "alignment" not in sources
