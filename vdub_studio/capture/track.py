@@ -285,8 +285,8 @@ def assemble_track(
         raise NoFaceError(f"no face found in {source}")
     empty = np.zeros((0, 4))
     boxes = [boxes_of(d.landmarks[:, :N_VERTICES]) if d is not None and d.count else empty for d in per_frame]
-    if face is not None and not isinstance(face, (int, np.integer)):
-        x, y = (tuple(face) + (0.0, 0.0))[-2:] if len(tuple(face)) in (2, 3) else (0.0, 0.0)
+    if face is not None and not isinstance(face, (int, np.integer)) and len(tuple(face)) in (2, 3):
+        x, y = (float(v) for v in tuple(face)[-2:])
         if not (0 <= x < width and 0 <= y < height):
             raise VdubError(f"the face pixel {x:g},{y:g} is outside the {width}x{height} frame of {source}")
     try:

@@ -316,7 +316,9 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
                 "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events, "gui": _cmd_gui, None: _cmd_gui}
     try:
-        return handlers[args.command](args)
+        status = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe is found here, not in the interpreter's exit
+        return status
     except VdubError as exc:
         print(f"vdub-studio: error: {exc}", file=sys.stderr)
         return 2

@@ -196,7 +196,7 @@ def check_outputs(
                               f"writes; use {shown}")
         try:
             st = os.stat(p)
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):  # the parent check below says which part is wrong
             st = None
         except OSError as exc:
             raise OutputError(f"cannot write {name}: {exc.strerror or exc}") from None

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from vdub_studio.core.atomic import atomic_path
+from vdub_studio.core.errors import VdubError
 from vdub_studio.core.events import EventKind
 from vdub_studio.core.progress import Progress, null_progress
 
@@ -122,7 +123,9 @@ def contact_sheet(session, output: str | Path, *, columns: int = 5, cell: int = 
         progress.update(b + 1, len(centres), message=f"closure {b + 1}/{len(centres)}")
     sheet = np.concatenate(blocks, axis=0)
     output = Path(output)
+    ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise VdubError(f"cannot encode the contact sheet for {output}")
     with atomic_path(output, suffix=".png") as tmp:
-        if not cv2.imwrite(str(tmp), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
-            raise OSError(f"cannot write {output}")
+        tmp.write_bytes(png.tobytes())  # Python's write says why it failed (disk full), imwrite only "False"
     return output

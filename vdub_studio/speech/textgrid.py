@@ -173,8 +173,9 @@ def read_textgrid(path: str | Path, *, require_events: bool = False,
     try:
         tg = textgrid.openTextgrid(str(p), includeEmptyIntervals=False, reportingMode="silence",
                                    duplicateNamesMode="rename")
-    except Exception as exc:  # praatio raises assorted errors on malformed files
-        raise SpeechError(f"{p} is not a readable TextGrid ({exc})") from None
+    except Exception:  # praatio raises assorted errors (IndexError, ValueError, ...) on malformed files
+        raise SpeechError(f"{p} is not a readable TextGrid: Praat's long or short text format is expected "
+                          "(File type = \"ooTextFile\", Object class = \"TextGrid\")") from None
     words: list[Segment] = []
     phones: list[Segment] = []
     events: list[LipEvent] = []
