@@ -43,6 +43,10 @@ class AudioSource:
         Sample rate of ``samples``.
     align : bool
         For a file: start at its first video frame (see :func:`read_audio`).
+    skip_s : float
+        For a file: seconds of it (after the alignment) that are dropped before
+        the first sample streamed; negative: that much silence comes first.
+        Counted in whole samples, so the samples themselves are untouched.
     """
 
     path: Path | None = None
@@ -50,15 +54,18 @@ class AudioSource:
     samples: np.ndarray | None = None
     rate: int | None = None
     align: bool = True
+    skip_s: float = 0.0
 
     @classmethod
-    def from_file(cls, path: str | os.PathLike, stream: int | None = None, *, align: bool = True) -> "AudioSource":
+    def from_file(cls, path: str | os.PathLike, stream: int | None = None, *, align: bool = True,
+                  skip_s: float = 0.0) -> "AudioSource":
         """The audio track ``stream`` (default: the first) of ``path``.
 
         With ``align`` the audio starts at the file's first video frame, as in
-        :func:`read_audio`.
+        :func:`read_audio`; ``skip_s`` then drops (or, negative, prepends as
+        silence) that many seconds.
         """
-        return cls(path=Path(path), stream=stream, align=align)
+        return cls(path=Path(path), stream=stream, align=align, skip_s=float(skip_s))
 
     @classmethod
     def from_samples(cls, samples: np.ndarray, rate: int) -> "AudioSource":
@@ -81,6 +88,17 @@ class AudioSource:
             return int(self.samples.shape[1])
         with open_input(self.path) as container:
             return int(_pick_stream(container, self.path, self.stream).channels or 1)
+
+    @property
+    def sample_format(self) -> str:
+        """FFmpeg's name of the source's sample format, ``"s24"`` for 24-bit PCM (``"flt"`` in memory)."""
+        if self.samples is not None:
+            return "flt"
+        with open_input(self.path) as container:
+            st = _pick_stream(container, self.path, self.stream)
+            name = st.format.name.rstrip("p") if st.format is not None else "flt"
+            codec = st.codec_context.name or ""
+            return "s24" if name == "s32" and "24" in codec else name
 
     @property
     def sample_rate(self) -> int:
@@ -107,7 +125,8 @@ class AudioSource:
             yield resample_samples(self.samples, self.rate, rate or self.rate, channels or self.channels)
         else:
             start = video_start(self.path) if self.align else None
-            yield from iter_audio(self.path, rate=rate, channels=channels, stream=self.stream, start=start)
+            yield from iter_audio(self.path, rate=rate, channels=channels, stream=self.stream, start=start,
+                                  skip_s=self.skip_s)
 
 
 AudioLike = AudioSource | str | os.PathLike | tuple
@@ -195,6 +214,7 @@ def iter_audio(
     channels: int | None = None,
     stream: int | None = None,
     start: float | None = None,
+    skip_s: float = 0.0,
 ) -> Iterator[np.ndarray]:
     """Decode an audio track as it streams, in ``float32`` chunks of shape ``(n, channels)``.
 
@@ -212,6 +232,8 @@ def iter_audio(
         Time on the file's clock (seconds) that the first output sample stands for:
         audio that starts later is preceded by silence, audio before it is dropped.
         ``None``: the first decoded sample comes first.
+    skip_s : float
+        Seconds dropped after that (negative: silence inserted), in whole samples.
 
     Raises
     ------
@@ -255,12 +277,13 @@ def iter_audio(
         try:
             for frame in container.decode(st):
                 if skip is None:
-                    skip = 0
+                    lead = 0.0
                     if start is not None:
                         first = frame.time if frame.time is not None else float(st.start_time or 0) * float(st.time_base)
-                        skip = round((start - first) * out_rate)
-                        if skip < 0:
-                            yield np.zeros((-skip, out_ch), np.float32)
+                        lead = start - first
+                    skip = round((lead + float(skip_s)) * out_rate)
+                    if skip < 0:
+                        yield np.zeros((-skip, out_ch), np.float32)
                 yield from aligned(convert(resampler.resample(frame)))
             yield from aligned(convert(resampler.resample(None)))
         except av.FFmpegError as exc:

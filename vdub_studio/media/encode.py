@@ -69,6 +69,23 @@ def format_for(path: str | os.PathLike) -> str:
     return {".mov": "prores", "": "png"}.get(suffix, "mp4")
 
 
+#: PCM codec and sample format written for a source's sample format (PCM delivery keeps the source's bits).
+_PCM_FOR = {"u8": ("pcm_s16le", "s16"), "s16": ("pcm_s16le", "s16"), "s24": ("pcm_s24le", "s32"),
+            "s32": ("pcm_s32le", "s32"), "flt": ("pcm_s16le", "s16"), "dbl": ("pcm_s16le", "s16")}
+_PCM_SCALE = {"s16": (32768.0, np.int16), "s32": (2147483648.0, np.int32)}
+
+
+def pcm_codec_for(source: AudioSource) -> tuple[str, str]:
+    """The PCM codec and sample format that carry ``source`` without losing bits.
+
+    Integer PCM keeps its depth (16, 24 or 32 bits); float or compressed sources
+    are written as 16-bit PCM.
+    """
+    if source.samples is not None:
+        return "pcm_s16le", "s16"
+    return _PCM_FOR.get(source.sample_format, ("pcm_s16le", "s16"))
+
+
 class _AudioTrack:
     """Encodes the samples of an audio source in step with the video frames."""
 
@@ -107,8 +124,11 @@ class _AudioTrack:
             return
         data = np.clip(self._take(n), -1.0, 1.0)
         layout = "mono" if self._channels == 1 else "stereo"
-        if self._format == "s16":
-            arr = np.round(data * 32767.0).astype(np.int16).reshape(1, -1)
+        if self._format in _PCM_SCALE:
+            # the inverse of the decoder's int -> float (x / 2**(bits-1)): a PCM source comes back bit for bit
+            scale, dtype = _PCM_SCALE[self._format]
+            ints = np.clip(np.round(data.astype(np.float64) * scale), -scale, scale - 1)
+            arr = ints.astype(dtype).reshape(1, -1)
         else:  # fltp: one plane per channel
             arr = np.ascontiguousarray(data.T)
         frame = av.AudioFrame.from_ndarray(arr, format=self._format, layout=layout)
@@ -147,8 +167,10 @@ class VideoWriter:
         sizes: an odd width or height is padded by repeating the last column or row.
     format : {"mp4", "prores", "png"}, optional
         ``"mp4"``: H.264 (libx264, yuv420p) + AAC. ``"prores"``: ProRes 422 HQ
-        (prores_ks, yuv422p10le) + PCM s16le in a ``.mov``. ``"png"``: a folder of
-        ``frame_000000.png`` ... plus ``audio.wav`` (PCM s16le) inside it. Default: from
+        (prores_ks, yuv422p10le) + PCM in a ``.mov``. ``"png"``: a folder of
+        ``frame_000000.png`` ... plus ``audio.wav`` (PCM) inside it. PCM keeps an integer
+        PCM source's depth (16, 24 or 32 bit) and its samples bit for bit (see
+        :func:`pcm_codec_for`); other sources are written as 16-bit. Default: from
         the suffix of ``path`` (see :func:`format_for`).
     crf : int
         x264 constant rate factor (0-51, lower is better); mp4 only.
@@ -274,7 +296,7 @@ class VideoWriter:
                 rate = rate if rate in AAC_RATES else 48000
                 self._audio = _AudioTrack(source, self._container, "aac", "fltp", rate, channels)
             else:
-                self._audio = _AudioTrack(source, self._container, "pcm_s16le", "s16", rate, channels)
+                self._audio = _AudioTrack(source, self._container, *pcm_codec_for(source), rate, channels)
             self._stack.callback(self._audio.close)
 
     def _open_png(self, source: AudioSource | None) -> None:
@@ -290,7 +312,7 @@ class VideoWriter:
             self._wav = av.open(str(tmp / PNG_AUDIO), mode="w", format="wav")
             self._stack.callback(self._wav.close)
             rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
-            self._audio = _AudioTrack(source, self._wav, "pcm_s16le", "s16", rate, channels)
+            self._audio = _AudioTrack(source, self._wav, *pcm_codec_for(source), rate, channels)
             self._stack.callback(self._audio.close)
 
     def _discard_tmpdir(self) -> None:
