@@ -98,19 +98,20 @@ def test_contact_sheet_has_a_block_per_closure(dubbed, tmp_path):
     assert img.shape[1] == 4 * 160 and img.shape[0] == n_closures * (20 + 3 * 160)
 
 
-def test_dubbed_audio_follows_the_dubber_offset(dubbed):
-    """The mouth motion is taken from the dubber shifted by the offset; so is the sound."""
+def test_without_a_stem_the_dub_starts_with_the_target(dubbed):
+    """Unrelated speech (the GRID pair): the voice-envelope estimate is only a suggestion, and the dub
+    and the dubber's motion stay at offset 0 (it used to shift them by a low-confidence 0.46 s)."""
     from vdub_studio.core.project import Project
+    from vdub_studio.media.audio_match import match_audio
 
     _, dubber, out = dubbed
-    offset = Project.load(out.with_suffix(".vdub")).extra["analysis"]["dubber_offset_s"]
+    analysis = Project.load(out.with_suffix(".vdub")).extra["analysis"]
+    assert analysis["dubber_offset_s"] == 0.0 and analysis["dub_start_s"] == 0.0
+    assert analysis["suggested_offset_s"] is not None and analysis["suggestion_confidence"] < 0.5
     dub_audio, rate = read_audio(dubber, rate=16000)
     out_audio, _ = read_audio(out, rate=16000)
-    k = int(round(offset * rate))
-    n = min(len(dub_audio), len(out_audio)) - abs(k) - 100
-    a = out_audio[max(k, 0):max(k, 0) + n]
-    b = dub_audio[max(-k, 0):max(-k, 0) + n]
-    assert float(np.corrcoef(a, b)[0, 1]) > 0.9
+    m = match_audio(dub_audio, out_audio, rate)
+    assert abs(m.lag) <= 1 and m.confidence > 0.9     # AAC: within a sample at 16 kHz, not bit for bit
 
 
 def test_edit_updates_only_nearby_frames_and_undo_restores(dubbed):

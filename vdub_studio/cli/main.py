@@ -34,7 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("target", type=Path, help="the actor's shot (video)")
     d.add_argument("dubber", type=Path, help="the dubber's recording (video with the dubbed voice)")
     d.add_argument("--script", type=Path, help="text file with the dubbed script (improves lip events)")
-    d.add_argument("--dub-audio", type=Path, help="dubbed audio to use instead of the dubber clip's")
+    d.add_argument("--dub-audio", type=Path, metavar="STEM",
+                   help="the dub stem, conformed to the picture (sample 0 = the target's first frame, or placed "
+                        "by timecode when both carry one); it is never moved, the dubber take is placed in it")
     d.add_argument("--language", default="en", metavar="CODE",
                    help="language of the dub (default en). The speech model is US English: for any other "
                         "language the lip events come from the dubber's lips first")
@@ -44,6 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--target-face", metavar="N|X,Y",
                    help="which face to dub when the shot shows several: N counts from the left, X,Y is a pixel on it")
     d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow")
+    d.add_argument("--offset", metavar="SECONDS|auto",
+                   help="place the dubber clip at SECONDS on the target timeline, or 'auto': where the dub lines "
+                        "up with the actor's own speech (refused at low confidence). Default: the take's place "
+                        "in the --dub-audio stem, or 0 without a stem. A stem itself is never moved")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -157,9 +163,12 @@ def _cmd_dub(args) -> int:
             raise VdubError(f"script file not found: {args.script}")
         script = args.script.read_text(encoding="utf-8").strip()
     faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
+    from vdub_studio.pipeline.timing import parse_offset_request
+
+    offset = parse_offset_request(args.offset)
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
-                 project_dir=args.project, fmt=fmt, faces=faces, english=english,
+                 project_dir=args.project, fmt=fmt, faces=faces, english=english, offset=offset,
                  step=lambda label: progress_bar(label, quiet=args.quiet))
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:

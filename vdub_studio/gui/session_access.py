@@ -11,12 +11,12 @@ import numpy as np
 
 
 def dub_offset(session) -> float:
-    """Where the dub starts on the target timeline (seconds): the editor's value or the estimate."""
+    """Where the dub starts on the target timeline (seconds): a stem never moves; without one, the dubber's offset."""
     project = session.project
     try:
-        from vdub_studio.pipeline.dub import dubber_offset
+        from vdub_studio.pipeline.dub import dub_start
 
-        return float(dubber_offset(project))
+        return float(dub_start(project))
     except ImportError:
         return float(project.params.dubber_offset_s or 0.0)
 
@@ -121,5 +121,5 @@ def motion_alignment(motion, project=None) -> tuple[list, list]:
         al = cached_alignment(project)
     if al is None:
         return [], []
-    off = float(getattr(motion, "offset_s", 0.0))
+    off = float(getattr(motion, "dub_start_s", getattr(motion, "offset_s", 0.0)))   # the dub's own clock
     return shift_segments(al.words, off), shift_segments(al.phones, off)

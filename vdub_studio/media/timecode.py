@@ -37,9 +37,9 @@ def timecode_seconds(text: str, fps: Fraction | float) -> float:
     """
     from opentimelineio import opentime
 
-    rate = float(Fraction(fps))
-    t = opentime.from_timecode(text.strip(), rate)
-    return float(Fraction(int(round(t.value))) / Fraction(fps))
+    fps = Fraction(fps).limit_denominator(100000)   # 29.97002997... -> 30000/1001
+    t = opentime.from_timecode(text.strip(), float(fps))
+    return float(int(round(t.value)) / fps)
 
 
 def start_of_day(path: str | os.PathLike) -> float | None:

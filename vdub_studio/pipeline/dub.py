@@ -103,6 +103,9 @@ def check_inputs(target: Path, dubber: Path, dub_audio: Path | None) -> None:
         samples, _ = read_audio(dub_audio, rate=16000)
         if samples.size == 0:
             raise MediaError(f"the dub audio {dub_audio} is empty")
+        from vdub_studio.pipeline.timing import check_take
+
+        check_take(target, dubber, dub_audio)   # the take must be in the stem, before any work
     elif not dub_info.has_audio:
         raise MediaError(f"the dubber clip {dubber} has no audio track; give the dubbed audio with --dub-audio")
 
@@ -158,7 +161,9 @@ def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = Tr
     motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
                                dubber_info=probe(project.dubber_path()), apply_events=apply_events,
                                progress=progress)
-    project.extra["analysis"] = summary(motion)
+    from vdub_studio.pipeline.timing import placement_summary, suggestion_summary
+
+    project.extra["analysis"] = {**summary(motion), **placement_summary(project), **suggestion_summary(project)}
     if save:
         project.save()
     return motion
@@ -195,34 +200,29 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
 
 
 def dubber_offset(project: Project) -> float:
-    """Where the dubber clip (and the dubbed audio) starts on the target timeline, in seconds."""
-    if project.params.dubber_offset_s is not None:
-        return float(project.params.dubber_offset_s)
-    return float(project.extra.get("analysis", {}).get("dubber_offset_s", 0.0))
+    """Where the dubber clip starts on the target timeline, in seconds (see :mod:`vdub_studio.pipeline.timing`)."""
+    from vdub_studio.pipeline.timing import placement
+
+    return float(placement(project).dubber_start_s)
+
+
+def dub_start(project: Project) -> float:
+    """Where the dub's sample 0 sits on the target timeline, in seconds (a stem is never moved)."""
+    from vdub_studio.pipeline.timing import placement
+
+    return float(placement(project).dub_start_s)
 
 
 def dub_audio_source(project: Project, start_s: float = 0.0):
     """The dubbed audio as it sounds in the output from ``start_s`` on the target timeline.
 
-    The dub is delayed by the dubber offset (silence before it) or, for a
-    negative offset, its beginning is cut, so that it stays in sync with the
-    mouth motion taken from the dubber.
+    The file is streamed as it is, its samples untouched: where the dub starts
+    later than ``start_s`` silence comes first, where it started earlier its
+    samples before ``start_s`` are not played (docs/architecture.md, "Timing").
     """
-    from vdub_studio.media import AudioSource, read_audio
+    from vdub_studio.media import AudioSource
 
-    shift = dubber_offset(project) - start_s
-    if abs(shift) < 1e-6:
-        return AudioSource.from_file(project.dub_audio_path())
-    samples, rate = read_audio(project.dub_audio_path(), rate=None, mono=False)
-    k = int(round(abs(shift) * rate))
-    if shift > 0:
-        pad = np.zeros((k,) + samples.shape[1:], samples.dtype)
-        samples = np.concatenate([pad, samples])
-    else:
-        samples = samples[k:]
-    if len(samples) == 0:
-        return None
-    return AudioSource.from_samples(samples, rate)
+    return AudioSource.from_file(project.dub_audio_path(), skip_s=start_s - dub_start(project))
 
 
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
@@ -345,7 +345,7 @@ def _silent_step(label: str):
 
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
-        step=None) -> DubResult:
+        offset: float | str | None = None, step=None) -> DubResult:
     """Run the whole pipeline: check inputs, create the project, analyse, render.
 
     Parameters
@@ -367,6 +367,11 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     faces : dict, optional
         ``{"target_face": choice, "dubber_face": choice}``: which face to follow
         in a clip with several (an index from the left, or an ``(x, y)`` pixel).
+    offset : float or "auto", optional
+        Place the dubber clip at this many seconds on the target timeline
+        (``"auto"``: the suggestion that lines the dub up with the actor's
+        speech, refused at low confidence). None: the take's place in the stem,
+        or 0 without a stem (:mod:`vdub_studio.pipeline.timing`).
     step : callable, optional
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
@@ -392,6 +397,13 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
             proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
             proj.save()
     try:
+        if offset is not None:
+            from vdub_studio.pipeline.timing import apply_offset_request
+
+            before = proj.params.dubber_offset_s
+            apply_offset_request(proj, offset)
+            if proj.params.dubber_offset_s != before:
+                proj.save()
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)
         with step("tracking the dubber") as p:
@@ -411,6 +423,23 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
                 shutil.rmtree(proj.folder)
         raise
     return DubResult(proj, output, frames)
+
+
+def timing_info(proj: Project) -> dict:
+    """Where the dub and the dubber clip sit, and the (never applied) suggestion, for ``info``."""
+    from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE, placement_summary, suggest_offset
+
+    try:
+        out = placement_summary(proj)
+    except MediaError as exc:
+        out = {"placement": f"cannot place the dubber: {exc}"}
+    out["offset_source"] = "set by the editor" if proj.params.dubber_offset_s is not None else "automatic"
+    s = suggest_offset(proj)
+    out["suggested_offset_s"] = "none" if s.offset_s is None else s.offset_s
+    out["suggestion_confidence"] = s.confidence
+    out["suggestion"] = s.note or (f"apply with --offset auto (confidence at least {MIN_SUGGESTION_CONFIDENCE})"
+                                   if s.usable else "")
+    return out
 
 
 def project_info(folder: Path) -> dict:
@@ -441,13 +470,7 @@ def project_info(folder: Path) -> dict:
         out[role] = sec
     if "analysis" in proj.extra:
         out["analysis"] = dict(proj.extra["analysis"])
-    p = proj.params
-    if p.dubber_offset_s is not None:
-        out["offsets"] = {"dubber_offset_s": p.dubber_offset_s, "source": "set by the editor"}
-    else:
-        est = out.get("analysis", {}).get("dubber_offset_s")
-        out["offsets"] = {"dubber_offset_s": "not estimated yet" if est is None else est,
-                          "source": "estimated from the voice activity"}
+    out["timing"] = timing_info(proj) if not problems else {"placement": "media missing"}
     out["events"] = {}
     for e in proj.events:
         out["events"][e.kind.value] = out["events"].get(e.kind.value, 0) + 1

@@ -252,7 +252,8 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
     hit, _ = closure_hit_rate(open_comp, events, fps)
     hit0, _ = closure_hit_rate(open_orig, events, fps)
     audio, rate = read_audio(project.dub_audio_path(), rate=16000)
-    quiet = [(s + motion.offset_s, e + motion.offset_s) for s, e in silences(audio, rate)]
+    start = motion.dub_start_s   # silences are on the dub's own clock
+    quiet = [(s + start, e + start) for s, e in silences(audio, rate)]
     finite = [p for p in st["psnr_sq"] if np.isfinite(p)]
     return {
         "bilabial_events": sum(e.kind == EventKind.BILABIAL for e in events),

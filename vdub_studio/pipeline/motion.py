@@ -34,10 +34,13 @@ class MotionResult:
     target_model, dubber_model : FaceModel
         The personalised blendshape models (with their held-out R^2).
     offset_s : float
-        Where the dubber clip starts on the target timeline (seconds).
+        Where the dubber clip starts on the target timeline (seconds; see
+        :mod:`vdub_studio.pipeline.timing`).
     offset_estimated : bool
-        Whether ``offset_s`` was estimated from the audio (else set by the editor).
+        Whether ``offset_s`` was measured (the take's audio found in the dub
+        stem), rather than set by the editor or the default 0.
     offset_confidence : float
+        The measure's normalised correlation (0 when nothing was measured).
     transfer : TransferResult
         The dubber's raw, corrected and final curves on the target timeline.
     alignment : SpeechAlignment or None
@@ -55,6 +58,9 @@ class MotionResult:
     synth_features : ndarray, shape (f, k), optional
         Retrieval features of the synthesised mouth per frame (so that a local
         update recomputes only the frames an edit changed).
+    dub_start_s : float
+        Where the dub's sample 0 sits on the target timeline (its words, phones
+        and silences are placed by it; a stem is never moved).
     """
 
     target_model: object
@@ -72,6 +78,7 @@ class MotionResult:
     target_features: np.ndarray | None = None
     detected: tuple = ()
     synth_features: np.ndarray | None = None
+    dub_start_s: float = 0.0
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -106,23 +113,14 @@ def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progre
     return model
 
 
-def _audio_offset(project: Project, target_info, progress: Progress) -> tuple[float, bool, float]:
-    from vdub_studio.media import read_audio
-    from vdub_studio.synthesis.timeline import estimate_offset
+def _placement(project: Project, progress: Progress) -> tuple[float, bool, float, float]:
+    """Dubber offset, whether it was measured, the measure's confidence, and where the dub starts."""
+    from vdub_studio.pipeline.timing import placement
 
-    if project.params.dubber_offset_s is not None:
-        return float(project.params.dubber_offset_s), False, 1.0
-    if not target_info.has_audio:
-        return 0.0, True, 0.0
-    tgt, rate = read_audio(project.target_path(), rate=16000)
-    dub, _ = read_audio(project.dub_audio_path(), rate=16000)
-    max_offset = 2.0
-    est = estimate_offset(tgt, dub, rate, max_offset_s=max_offset)
-    if abs(est.seconds) >= 0.95 * max_offset:
-        # the best lag sits on the search bound: the envelopes do not pin the offset down
-        return 0.0, True, 0.0
-    progress.update(1.0, message=f"dubber offset {est.seconds:+.2f} s")
-    return float(est.seconds), True, float(est.confidence)
+    p = placement(project)
+    progress.update(1.0, message=f"dubber at {p.dubber_start_s:+.3f} s: {p.how}")
+    measured = p.confidence is not None
+    return float(p.dubber_start_s), measured, float(p.confidence or 0.0), float(p.dub_start_s)
 
 
 def _alignment_script(project: Project) -> str | None:
@@ -179,8 +177,13 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
 
 
 def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s: float,
-                  duration: float) -> list[LipEvent]:
-    """Automatic lip events on the target timeline from the audio and the dubber's lips."""
+                  duration: float, *, dub_start_s: float | None = None) -> list[LipEvent]:
+    """Automatic lip events on the target timeline from the audio and the dubber's lips.
+
+    ``offset_s`` places the dubber clip, ``dub_start_s`` (default: the same) the
+    dub audio: events found in the audio are brought onto the dubber's clock
+    before the two sources are merged.
+    """
     from vdub_studio.media import read_audio
     from vdub_studio.speech.events import (
         drop_open_mouth_labiodentals,
@@ -192,6 +195,8 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
 
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     audio_events = lip_events(alignment, samples=samples, rate=rate) if alignment is not None else []
+    if dub_start_s is not None and dub_start_s != offset_s:
+        audio_events = shift_events(audio_events, dub_start_s - offset_s)
     visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
                                    rate=rate if project.dub_audio is None else None)
     english = bool(project.params.english_dub and project.script)
@@ -273,9 +278,10 @@ def summary(motion: MotionResult) -> dict:
         "r2_lips_dubber": round(float(motion.dubber_model.r2_lips), 4),
         "r2_all_target": round(float(motion.target_model.r2_all), 4),
         "r2_all_dubber": round(float(motion.dubber_model.r2_all), 4),
-        "dubber_offset_s": round(motion.offset_s, 4),
-        "offset_estimated": motion.offset_estimated,
-        "offset_confidence": round(motion.offset_confidence, 3),
+        "dubber_offset_s": round(motion.offset_s, 6),
+        "dub_start_s": round(motion.dub_start_s, 6),
+        "offset_measured": motion.offset_estimated,
+        "placement_confidence": round(motion.offset_confidence, 3),
         "speech_source": getattr(motion.alignment, "source", "none"),
         "speech_message": motion.speech_message,
         "events_by_kind": counts,
@@ -324,7 +330,7 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     fps_t = float(target_info.fps)
     target_model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
     dubber_model = _model(cache, dubber_track, project.dubber.sha256, progress.sub(0.1, 0.2, "dubber model"))
-    offset, estimated, conf = _audio_offset(project, target_info, progress.sub(0.2, 0.25, "dubber offset"))
+    offset, estimated, conf, dub_start = _placement(project, progress.sub(0.2, 0.25, "placing the dubber"))
 
     transfer = _transfer(project, target_track, dubber_track, offset=offset, target_fps=fps_t,
                          dubber_fps=float(dubber_info.fps))
@@ -340,7 +346,7 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
             message = str(exc)
         from vdub_studio.core.commands import suppressed_spans
 
-        detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t))
+        detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t, dub_start_s=dub_start))
         events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
         if apply_events:
             project.events = events
@@ -351,12 +357,12 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     enforcement = enforce_events(target_model, transfer.final, events, fps=fps_t, window_frames=p.closure_window,
                                  progress=progress.sub(0.55, 0.7, "enforcing closures"))
     partial = MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                           events, enforcement, None)
+                           events, enforcement, None, dub_start_s=dub_start)
     retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
                                        progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
                         events, enforcement, retrieval, pca, np.asarray(pca.features), detected,
-                        np.asarray(synth))
+                        np.asarray(synth), dub_start)
 
 
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,

@@ -97,10 +97,16 @@ class Session:
             return reader.frame(int(np.clip(t, 0, len(reader) - 1)))
 
     def dubber_offset(self) -> float:
-        """Where the dubber clip starts on the target timeline, in seconds (set or estimated)."""
+        """Where the dubber clip starts on the target timeline, in seconds (matched, set, or 0)."""
         from vdub_studio.pipeline.dub import dubber_offset
 
         return dubber_offset(self.project)
+
+    def dub_start(self) -> float:
+        """Where the dub's sample 0 sits on the target timeline, in seconds (a stem never moves)."""
+        from vdub_studio.pipeline.dub import dub_start
+
+        return dub_start(self.project)
 
     def dubber_index(self, t: int) -> int:
         """The dubber frame shown at target frame ``t`` (clamped to the dubber clip)."""
@@ -174,7 +180,7 @@ class Session:
     def alignment(self):
         """Words and phones of the dubbed audio on the dub's own clock (None before the analysis).
 
-        Shift them by :meth:`dubber_offset` to place them on the target timeline.
+        Shift them by :meth:`dub_start` to place them on the target timeline.
         """
         from vdub_studio.pipeline.motion import cached_alignment
 

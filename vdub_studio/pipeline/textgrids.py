@@ -15,7 +15,7 @@ from vdub_studio.core.project import Project
 
 def _shifted_alignment(project: Project):
     from vdub_studio.pipeline.cache import StageCache
-    from vdub_studio.pipeline.dub import dubber_offset
+    from vdub_studio.pipeline.dub import dub_start
     from vdub_studio.pipeline.motion import _alignment
     from vdub_studio.speech.align import Segment
 
@@ -23,7 +23,7 @@ def _shifted_alignment(project: Project):
         al = _alignment(StageCache(project.cache_dir), project, None)
     except SpeechError:
         return [], []
-    off = dubber_offset(project)
+    off = dub_start(project)   # the alignment is on the dub's own clock
 
     def shift(segs):
         return [Segment(s.start + off, s.end + off, s.label) for s in segs if s.end + off > 0]
