@@ -107,7 +107,7 @@ class MethodParams:
     closure_window: int = 3          #: Gaussian ramp, in frames, into and out of each closure
     detail_window: int = 5           #: temporal window, in frames, for detail smoothing
     feather_radius: float = 6.0      #: composite feather, in pixels
-    dubber_offset_s: float | None = None  #: dubber delay against the target; None: estimate
+    dubber_offset_s: float | None = None  #: where the dubber clip starts on the target timeline, in seconds; None (auto): its take's place in the dub stem, or 0 without a stem. A stem itself never moves
     length_policy: str = "pad_actor" #: unequal lengths: pad_actor | hold | trim
     interior_mode: str = "retrieved" #: mouth interior: retrieved | proxies
     interpolation: float = 1.0       #: global mix of synthesised (1) and original (0) mouth

@@ -16,9 +16,14 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout
 from vdub_studio.core.commands import SetParamCommand
 from vdub_studio.core.project import MethodParams
 from vdub_studio.gui.undo import GestureClock, SetTeethFrameCommand
+from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
 
 TEETH_TIP = ("The target frame the teeth proxies (interior_mode = proxies) are built from: "
              "auto picks the frame that shows the teeth best; 'use current' takes the playhead's frame")
+
+SUGGESTION_TIP = ("Where the dubber clip would line up the dub with the actor's own speech (from the two voice "
+                  "envelopes). Never applied by itself; the button applies it (one undo step) when its confidence "
+                  f"is at least {MIN_SUGGESTION_CONFIDENCE}. A dub stem is conformed to the picture: nothing to suggest")
 
 RANGES = {"w_b": (0.0, 1e4), "w_m": (0.0, 1e4), "w_f": (0.0, 1e5), "expressiveness": (0.0, 3.0),
           "extrapolation": (0.0, 5.0), "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0),
@@ -61,6 +66,7 @@ class InspectorPanel(QWidget):
             w.setToolTip(tip)
             form.addRow(f.name, w)
             form.labelForField(w).setToolTip(tip)
+        form.addRow("suggested offset", self._suggestion_row())
         form.addRow("teeth frame", self._teeth_row())
         form.labelForField(self.teeth_label.parentWidget()).setToolTip(TEETH_TIP)
         controller.params_changed.connect(self.refresh)
@@ -83,7 +89,7 @@ class InspectorPanel(QWidget):
             w.editingFinished.connect(self.gestures.end)
         elif name == "dubber_offset_s":
             w = QWidget()
-            auto = QCheckBox("estimate")
+            auto = QCheckBox("auto")
             spin = QDoubleSpinBox(minimum=-30.0, maximum=30.0, decimals=3, singleStep=STEPS[name])
             spin.setKeyboardTracking(False)
             spin.editingFinished.connect(self.gestures.end)
@@ -102,6 +108,39 @@ class InspectorPanel(QWidget):
             w.editingFinished.connect(self.gestures.end)
         self.widgets[name] = w
         return w
+
+    def _suggestion_row(self) -> QWidget:
+        """Where the dub would line up with the actor's speech: shown, applied only by the button."""
+        w = QWidget()
+        w.setToolTip(SUGGESTION_TIP)
+        lay = QHBoxLayout(w)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.suggestion_label = QLabel("not analysed yet")
+        self.apply_suggestion = QPushButton("Apply suggested offset")
+        self.apply_suggestion.setToolTip(SUGGESTION_TIP)
+        self.apply_suggestion.clicked.connect(self._apply_suggestion)
+        lay.addWidget(self.suggestion_label, 1)
+        lay.addWidget(self.apply_suggestion)
+        return w
+
+    def _suggestion(self) -> tuple[float | None, float, str]:
+        a = self.controller.doc.project.extra.get("analysis", {})
+        return a.get("suggested_offset_s"), float(a.get("suggestion_confidence") or 0.0), a.get("suggestion_note", "")
+
+    def _apply_suggestion(self) -> None:
+        value, conf, _ = self._suggestion()
+        if value is not None and conf >= MIN_SUGGESTION_CONFIDENCE:
+            self._edit("dubber_offset_s", float(value))
+
+    def _show_suggestion(self) -> None:
+        value, conf, note = self._suggestion()
+        if value is None:
+            text = note or "not analysed yet"
+        else:
+            text = f"{value:+.3f} s, confidence {conf:.2f}" + ("" if conf >= MIN_SUGGESTION_CONFIDENCE else " (low)")
+        self.suggestion_label.setText(text)
+        self.apply_suggestion.setEnabled(value is not None and conf >= MIN_SUGGESTION_CONFIDENCE
+                                         and self.controller.doc.project.params.dubber_offset_s != value)
 
     def _teeth_row(self) -> QWidget:
         w = QWidget()
@@ -134,6 +173,7 @@ class InspectorPanel(QWidget):
         """Show the project's current parameters."""
         self._updating = True
         try:
+            self._show_suggestion()
             k = self.controller.doc.project.extra.get("teeth_frame")
             self.teeth_label.setText("auto" if k is None else f"frame {k}")
             self.teeth_auto.setEnabled(k is not None)

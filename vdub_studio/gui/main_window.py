@@ -553,7 +553,8 @@ class MainWindow(QMainWindow):
             self.speech_label.setText(f"speech: {note}" if note else "")
             # each view update in its own turn of the event loop: together they would
             # hold it for tens of milliseconds
-            steps = [self.reload_audio, lambda: self.preflight.update_from(session), self.timeline.refresh_events,
+            steps = [self.reload_audio, lambda: self.preflight.update_from(session), self.inspector.refresh,
+                     self.timeline.refresh_events,
                      self.refresh_motion, lambda: self.preview.invalidate(0, session.timebase.n_frames)]
             if self._analysis_again:
                 self._analysis_again = False

@@ -61,10 +61,33 @@ def _track_checks(role: str, tr) -> list[Check]:
     return out
 
 
+def timing_checks(analysis: dict | None) -> list[Check]:
+    """Where the dubber sits and the suggested offset (shown, never applied here), from the analysis summary."""
+    from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
+
+    a = analysis or {}
+    if "dubber_offset_s" not in a:
+        return [Check("dubber placement", "not analysed yet", "warn")]
+    how = a.get("placement", "")
+    conf = a.get("placement_confidence")
+    rows = [Check("dubber placement", f"{a['dubber_offset_s']:+.3f} s" + (f" (match {conf:.2f})" if conf else "")
+                  + (f": {how}" if how else ""))]
+    sug, sc = a.get("suggested_offset_s"), float(a.get("suggestion_confidence") or 0.0)
+    if sug is None:
+        rows.append(Check("suggested offset", a.get("suggestion_note") or "none"))
+    else:
+        usable = sc >= MIN_SUGGESTION_CONFIDENCE
+        far = usable and abs(sug - a["dubber_offset_s"]) > 0.02
+        rows.append(Check("suggested offset", f"{sug:+.3f} s, confidence {sc:.2f}"
+                          + ("" if usable else " (low: not offered)") + (", not applied" if far else ""),
+                          "warn" if far else "ok"))
+    return rows
+
+
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
                      dubber_fps: float | None = None, target_s: float | None = None,
-                     dubber_s: float | None = None) -> list[Check]:
-    """Rows of the pre-flight panel from two FaceTracks (either may be None) and clip facts."""
+                     dubber_s: float | None = None, analysis: dict | None = None) -> list[Check]:
+    """Rows of the pre-flight panel from two FaceTracks (either may be None), clip facts and the analysis summary."""
     rows: list[Check] = []
     if target_fps:
         rows.append(Check("target fps", f"{target_fps:.3f}"))
@@ -79,6 +102,7 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
             rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
         else:
             rows.extend(_track_checks(role, tr))
+    rows.extend(timing_checks(analysis))
     return rows
 
 
@@ -161,4 +185,5 @@ class PreflightPanel(QWidget):
         dubber_s = float(info.duration) if info is not None and getattr(info, "duration", None) else None
         self.show_checks(preflight_checks(target=tracks["target"], dubber=tracks["dubber"],
                                           target_fps=float(tb.fps), dubber_fps=dubber_fps,
-                                          target_s=tb.duration, dubber_s=dubber_s))
+                                          target_s=tb.duration, dubber_s=dubber_s,
+                                          analysis=getattr(getattr(session, "project", None), "extra", {}).get("analysis")))

@@ -208,9 +208,9 @@ def dubber_offset(project: Project) -> float:
 
 def dub_start(project: Project) -> float:
     """Where the dub's sample 0 sits on the target timeline, in seconds (a stem is never moved)."""
-    from vdub_studio.pipeline.timing import placement
+    from vdub_studio.pipeline import timing
 
-    return float(placement(project).dub_start_s)
+    return float(timing.dub_start(project)[0])
 
 
 def dub_audio_source(project: Project, start_s: float = 0.0):

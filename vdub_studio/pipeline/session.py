@@ -97,10 +97,17 @@ class Session:
             return reader.frame(int(np.clip(t, 0, len(reader) - 1)))
 
     def dubber_offset(self) -> float:
-        """Where the dubber clip starts on the target timeline, in seconds (matched, set, or 0)."""
+        """Where the dubber clip starts on the target timeline, in seconds (matched, set, or 0).
+
+        A take that cannot be placed shows from 0 here; the analysis reports why.
+        """
+        from vdub_studio.core.errors import MediaError
         from vdub_studio.pipeline.dub import dubber_offset
 
-        return dubber_offset(self.project)
+        try:
+            return dubber_offset(self.project)
+        except MediaError:
+            return 0.0
 
     def dub_start(self) -> float:
         """Where the dub's sample 0 sits on the target timeline, in seconds (a stem never moves)."""

@@ -159,7 +159,7 @@ def _cached_match(project: Project):
     return m
 
 
-_MEMO: dict[tuple, Placement] = {}
+_MEMO: dict[tuple, object] = {}
 
 
 def placement(project: Project) -> Placement:
@@ -184,13 +184,31 @@ def placement(project: Project) -> Placement:
     return hit
 
 
+def dub_start(project: Project) -> tuple[float, bool]:
+    """Where the dub's sample 0 sits on the target timeline, and whether timecodes placed it.
+
+    Never needs the take's match: a stem's place depends on the stem and the
+    target alone; without a stem the dub is the dubber clip's audio and sits
+    where the clip does (the editor's offset, or 0).
+    """
+    if project.dub_audio is None:
+        user = project.params.dubber_offset_s
+        return (0.0 if user is None else float(user)), False
+    key = ("stem", project.target.sha256, project.dub_audio.sha256, str(project.target_path()),
+           str(project.dub_audio_path()))
+    hit = _MEMO.get(key)
+    if hit is None:
+        hit = _MEMO[key] = stem_start(project.target_path(), project.dub_audio_path())
+    return hit
+
+
 def _placement(project: Project) -> Placement:
     user = project.params.dubber_offset_s
     if project.dub_audio is None:
         if user is not None:
             return Placement(float(user), float(user), "set by the editor (the dubber clip's audio moves with it)")
         return Placement(0.0, 0.0, "no dub stem: the dubber clip's audio is the dub and starts with the target")
-    start, by_tc = stem_start(project.target_path(), project.dub_audio_path())
+    start, by_tc = dub_start(project)
     stem_how = "the stem placed by timecode" if by_tc else "the stem starts with the target"
     if user is not None:
         return Placement(start, float(user), f"set by the editor; {stem_how}, never moved", stem_by_timecode=by_tc)
