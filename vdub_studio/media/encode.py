@@ -8,7 +8,9 @@ Frame exactness
 Audio
     The audio is cut to the video: samples ``[0, n_frames / fps)`` of the source are
     written; a longer source is trimmed, a shorter one is padded with silence. It is
-    streamed in step with the video frames (interleaved), never read whole.
+    streamed in step with the video frames (interleaved), never read whole. PCM outputs keep
+    an integer PCM source's depth and samples bit for bit (:func:`pcm_codec_for`): the
+    samples are converted back with the exact inverse of the decoder's ``x / 2**(bits-1)``.
     AAC encoders prepend 1024 samples of "priming"; FFmpeg's AAC encoder stamps the first
     packet at ``-1024`` and the MP4 muxer writes an edit list that skips them, so decoded
     audio starts at 0 in sync with the first frame (the tests check the output with ffprobe).
