@@ -50,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="place the dubber clip at SECONDS on the target timeline, or 'auto': where the dub lines "
                         "up with the actor's own speech (refused at low confidence). Default: the take's place "
                         "in the --dub-audio stem, or 0 without a stem. A stem itself is never moved")
+    d.add_argument("--cuts", choices=("refuse", "split"), default="refuse",
+                   help="a hard cut in the target: refuse the clip (default), or dub its parts as separate shots "
+                        "(shot projects in the project folder, one output)")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -154,6 +157,8 @@ def _cmd_dub(args) -> int:
     from vdub_studio.pipeline.dub import check_output_not_input, dub
 
     fmt = _format_for(args.output, args.format)
+    if args.review is not None and args.cuts == "split":
+        raise VdubError("--review renders one shot; with --cuts split render a shot's project with `render --review`")
     if args.review is not None:  # refused before the work, not after it
         check_output_not_input(args.review, [("target", args.target), ("dubber", args.dubber),
                                              ("dub audio", args.dub_audio)])
@@ -168,8 +173,16 @@ def _cmd_dub(args) -> int:
     offset = parse_offset_request(args.offset)
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
-                 project_dir=args.project, fmt=fmt, faces=faces, english=english, offset=offset,
+                 project_dir=args.project, fmt=fmt, faces=faces, english=english, offset=offset, cuts=args.cuts,
                  step=lambda label: progress_bar(label, quiet=args.quiet))
+    if result.shots:
+        for shot in result.shots:
+            a, b = shot["frames"]
+            print(f"shot {shot['name']}: frames {a}-{b - 1} {shot['status']}" +
+                  (f" ({shot['reason']})" if shot.get("reason") else ""))
+        print(f"wrote {result.output} ({result.frames} frames, {len(result.shots)} shots); "
+              f"shot projects in {result.project.folder.parent}")
+        return 0
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:
         from vdub_studio.cli.progress import progress_bar

@@ -29,6 +29,7 @@ class DubResult:
     project: Project
     output: Path
     frames: int
+    shots: tuple = ()   #: with ``cuts="split"``: one record per shot (see :func:`~vdub_studio.pipeline.shots.dub_parts`)
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -338,6 +339,11 @@ def review_frame(original: np.ndarray, dubber: np.ndarray | None, result: np.nda
     return out
 
 
+def _default_project_dir(output: Path) -> Path:
+    """``OUTPUT.vdub`` beside the output."""
+    return output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
+
+
 @contextlib.contextmanager
 def _silent_step(label: str):
     yield null_progress()
@@ -345,7 +351,7 @@ def _silent_step(label: str):
 
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
-        offset: float | str | None = None, step=None) -> DubResult:
+        offset: float | str | None = None, cuts: str = "refuse", step=None) -> DubResult:
     """Run the whole pipeline: check inputs, create the project, analyse, render.
 
     Parameters
@@ -372,6 +378,9 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         (``"auto"``: the suggestion that lines the dub up with the actor's
         speech, refused at low confidence). None: the take's place in the stem,
         or 0 without a stem (:mod:`vdub_studio.pipeline.timing`).
+    cuts : {"refuse", "split"}
+        What to do with a hard cut in the target (:mod:`vdub_studio.pipeline.shots`);
+        a cut in the dubber's take is always refused.
     step : callable, optional
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
@@ -385,8 +394,17 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     check_inputs(target, dubber, Path(dub_audio) if dub_audio else None)
     check_output_writable(output, fmt, [("target", target), ("dubber", dubber),
                                         ("dub audio", Path(dub_audio) if dub_audio else None)])
+    from vdub_studio.pipeline.shots import check_cuts
+
+    found = check_cuts(target, dubber, policy=cuts)   # one continuous shot each, before any work
+    if found:   # cuts="split": each part is a shot of its own
+        from vdub_studio.pipeline.shots import dub_parts
+
+        folder = Path(project_dir) if project_dir is not None else _default_project_dir(output)
+        return dub_parts(target, dubber, found, output=output, script=script, dub_audio=dub_audio, folder=folder,
+                         fmt=fmt, faces=faces, english=english, offset=offset, step=step or _silent_step)
     if project_dir is None:
-        project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
+        project_dir = _default_project_dir(output)
     project_dir = Path(project_dir)
     proj, created = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
     if proj.params.english_dub != english:
@@ -471,6 +489,12 @@ def project_info(folder: Path) -> dict:
     if "analysis" in proj.extra:
         out["analysis"] = dict(proj.extra["analysis"])
     out["timing"] = timing_info(proj) if not problems else {"placement": "media missing"}
+    if not problems:
+        from vdub_studio.pipeline.shots import project_cuts
+
+        for role in ("target", "dubber"):
+            frames = project_cuts(proj, role)
+            out[role]["cuts"] = frames if frames else "none"
     out["events"] = {}
     for e in proj.events:
         out["events"][e.kind.value] = out["events"].get(e.kind.value, 0) + 1

@@ -174,7 +174,8 @@ def placement(project: Project) -> Placement:
         If the dubber take's audio is not in the stem.
     """
     key = (str(project.folder), project.target.sha256, project.dubber.sha256,
-           None if project.dub_audio is None else project.dub_audio.sha256, project.params.dubber_offset_s)
+           None if project.dub_audio is None else project.dub_audio.sha256, project.params.dubber_offset_s,
+           repr(sorted((project.extra.get("shot") or {}).items())))
     hit = _MEMO.get(key)
     if hit is None:
         hit = _placement(project)
@@ -191,9 +192,12 @@ def dub_start(project: Project) -> tuple[float, bool]:
     target alone; without a stem the dub is the dubber clip's audio and sits
     where the clip does (the editor's offset, or 0).
     """
+    shot = project.extra.get("shot") or {}
     if project.dub_audio is None:
         user = project.params.dubber_offset_s
-        return (0.0 if user is None else float(user)), False
+        return float(shot.get("dubber_start_s", 0.0) if user is None else user), False
+    if "stem_start_s" in shot:   # a shot of a longer clip: placed by the clip's shot list
+        return float(shot["stem_start_s"]), False
     key = ("stem", project.target.sha256, project.dub_audio.sha256, str(project.target_path()),
            str(project.dub_audio_path()))
     hit = _MEMO.get(key)
@@ -204,11 +208,20 @@ def dub_start(project: Project) -> tuple[float, bool]:
 
 def _placement(project: Project) -> Placement:
     user = project.params.dubber_offset_s
+    shot = project.extra.get("shot") or {}
     if project.dub_audio is None:
         if user is not None:
             return Placement(float(user), float(user), "set by the editor (the dubber clip's audio moves with it)")
+        if "dubber_start_s" in shot:
+            x = float(shot["dubber_start_s"])
+            return Placement(x, x, "a shot of a longer clip: the dubber clip's audio is the dub and starts with "
+                                   "that clip")
         return Placement(0.0, 0.0, "no dub stem: the dubber clip's audio is the dub and starts with the target")
     start, by_tc = dub_start(project)
+    if user is None and "dubber_start_s" in shot:
+        conf = shot.get("placement_confidence")
+        return Placement(start, float(shot["dubber_start_s"]), "a shot of a longer clip: placed in that clip's stem",
+                         confidence=None if conf is None else float(conf))
     stem_how = "the stem placed by timecode" if by_tc else "the stem starts with the target"
     if user is not None:
         return Placement(start, float(user), f"set by the editor; {stem_how}, never moved", stem_by_timecode=by_tc)
@@ -269,8 +282,9 @@ def placement_summary(project: Project) -> dict:
     out = {"dubber_offset_s": round(p.dubber_start_s, 6), "dub_start_s": round(p.dub_start_s, 6),
            "placement": p.how}
     if p.confidence is not None:
-        out.update(placement_confidence=round(p.confidence, 3), placement_lag_samples=p.lag_samples,
-                   placement_rate=p.rate)
+        out["placement_confidence"] = round(p.confidence, 3)
+    if p.lag_samples is not None:
+        out.update(placement_lag_samples=p.lag_samples, placement_rate=p.rate)
     return out
 
 

@@ -1,0 +1,98 @@
+"""Hard cuts inside a clip, found with PySceneDetect's (adaptive) content detector.
+
+A dub is computed for one continuous shot: the face track, the face model, the
+appearance and the retrieval's temporal term all assume the picture does not
+jump. :func:`detect_cuts` streams the clip on its constant-rate timeline
+(:func:`~vdub_studio.media.decode.iter_frames`), shrinks each frame to about
+:data:`ANALYSIS_WIDTH` pixels wide (as PySceneDetect's own scene manager does),
+and feeds it to :class:`scenedetect.detectors.AdaptiveDetector`. It scores the
+change of hue, saturation and luma between consecutive frames (the content
+detector's score, 0-255) and reports a cut where the score is both above
+:data:`MIN_SCORE` and :data:`ADAPTIVE_RATIO` times the mean score of the frames
+around it. A fixed threshold does not fit both kinds of shot: on the shared
+clips a cut between two GRID speakers in one studio scores 24 (between two takes
+of one speaker 12.6) against at most 2.0 elsewhere, while a talking head at
+512x512 scores up to 17 without any cut (and 58 at its cut). A cut is given as the first frame of the new shot.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from vdub_studio.core.progress import Progress, null_progress
+
+#: Frames are shrunk to about this width before scoring (speed; the score is a mean over pixels).
+ANALYSIS_WIDTH = 256
+#: A cut's score must be this many times the mean score of its neighbours (PySceneDetect's default).
+ADAPTIVE_RATIO = 3.0
+#: ... and at least this content score (0-255 scale of mean HSV change). PySceneDetect's default, 15,
+#: misses a jump cut between two takes of one GRID speaker in one set (12.6; elsewhere at most 2.0).
+MIN_SCORE = 8.0
+#: Fewest frames between two cuts (and from the clip's start to the first).
+MIN_SHOT_FRAMES = 8
+
+
+@dataclass(frozen=True)
+class Cut:
+    """A hard cut: ``frame`` is the first frame after it; ``seconds`` its time on the clip's timeline."""
+
+    frame: int
+    seconds: float
+
+
+def _small(rgb: np.ndarray) -> np.ndarray:
+    import cv2
+
+    h, w = rgb.shape[:2]
+    step = max(int(w // ANALYSIS_WIDTH), 1)
+    bgr = np.ascontiguousarray(rgb[..., ::-1])
+    if step == 1:
+        return bgr
+    return cv2.resize(bgr, (w // step, h // step), interpolation=cv2.INTER_AREA)
+
+
+def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_score: float = MIN_SCORE,
+                min_shot_frames: int = MIN_SHOT_FRAMES, progress: Progress | None = None) -> list[Cut]:
+    """The hard cuts of a clip, in order.
+
+    Parameters
+    ----------
+    path : path-like
+        A video.
+    ratio : float
+        How many times its neighbours' mean score a cut's score must be.
+    min_score : float
+        Lowest content score of a cut.
+    min_shot_frames : int
+        Cuts closer than this to the previous one (or to the start) are not reported.
+    progress : Progress, optional
+        Updated once per frame.
+
+    Returns
+    -------
+    list of Cut
+
+    Raises
+    ------
+    MediaError
+        If the file cannot be decoded.
+    """
+    from scenedetect.detectors import AdaptiveDetector
+
+    from vdub_studio.media.decode import iter_frames
+    from vdub_studio.media.probe import probe
+
+    info = probe(path)
+    fps = float(info.fps)
+    detector = AdaptiveDetector(adaptive_threshold=float(ratio), min_content_val=float(min_score),
+                                min_scene_len=int(min_shot_frames))
+    frames: list[int] = []
+    for t, rgb in iter_frames(path, progress=progress or null_progress()):
+        frames.extend(detector.process_frame(t, _small(rgb)))
+    if hasattr(detector, "post_process"):
+        frames.extend(detector.post_process(info.timeline_frames))
+    cuts = sorted({int(f) for f in frames if 0 < int(f) < info.timeline_frames})
+    return [Cut(f, f / fps) for f in cuts]
