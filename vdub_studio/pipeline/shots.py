@@ -79,12 +79,12 @@ def parts_of(cuts, n_frames: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(edges[:-1], edges[1:]) if b > a]
 
 
-def _shot_folder(folder: Path, target_sha: str) -> bool:
-    """Check that ``folder`` may hold this clip's shots; return whether it must be created."""
+def _shot_folder(folder: Path, target_sha: str) -> None:
+    """Raise :class:`MediaError` unless ``folder`` may hold this clip's shots (new, empty, or its own)."""
     import json
 
     if not folder.exists():
-        return True
+        return
     if (folder / "project.json").is_file():
         raise MediaError(f"{folder} is a project of one shot; choose another --project folder for the shots")
     record = folder / SHOTS_FILE
@@ -95,10 +95,9 @@ def _shot_folder(folder: Path, target_sha: str) -> bool:
             same = False
         if not same:
             raise MediaError(f"{folder} holds the shots of another clip; choose another --project folder")
-        return False
+        return
     if not folder.is_dir() or any(folder.iterdir()):
         raise MediaError(f"{folder} exists and is not a shot folder; choose another --project folder")
-    return False
 
 
 def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | None, dub_audio: Path | None,
@@ -118,15 +117,15 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
     DubResult
         Its ``project`` is the first dubbed shot's, ``shots`` the record of every shot.
     """
-    import contextlib
     import json
-    import shutil
+    import os
     from dataclasses import replace
     from fractions import Fraction
 
     from vdub_studio.core.atomic import atomic_write_text
     from vdub_studio.core.errors import NoFaceError, VdubError
     from vdub_studio.core.project import SUFFIX, file_sha256
+    from vdub_studio.core.safety import CreatedPaths
     from vdub_studio.media import AudioSource, VideoWriter, iter_frames, probe
     from vdub_studio.media.lossless import copy_range_lossless
     from vdub_studio.pipeline import stages
@@ -154,12 +153,18 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
         s0, take0 = None, float(offset or 0.0)
         audio = AudioSource.from_file(dubber, skip_s=-take0)
     target_sha = file_sha256(target)
-    created = _shot_folder(folder, target_sha)
+    _shot_folder(folder, target_sha)
     shots: list[dict] = []
     first = None
     width, height = info.display_size
+    created = CreatedPaths()
+    # a folder that exists (empty, or these shots from an earlier run) keeps what it had
+    before = os.listdir(folder) if folder.is_dir() else None
     try:
-        (folder / "media").mkdir(parents=True, exist_ok=True)
+        created.mkdir(folder)
+        created.mkdir(Path(output).parent)
+        (folder / "media").mkdir(exist_ok=True)
+        existed = Path(output).exists()
         with VideoWriter(output, fps=fps, width=width, height=height, format=fmt, audio=audio) as writer:
             dubber_track = None
             for i, (a, b) in enumerate(parts):
@@ -210,12 +215,14 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
                     shots.append(entry)
             if first is None:   # raised inside the writer: no output is left
                 raise NoFaceError(f"no shot of {Path(target).name} shows a face")
+        if not existed:
+            created.add(output)
         atomic_write_text(folder / SHOTS_FILE, json.dumps(
             {"schema_version": SHOTS_SCHEMA, "target": str(Path(target).resolve()), "target_sha256": target_sha,
              "cuts": [a for a, _ in parts[1:]], "shots": shots}, indent=2))
     except BaseException:
-        if created:
-            with contextlib.suppress(OSError):
-                shutil.rmtree(folder)
+        if before is not None:
+            created.add_new_entries(folder, before)
+        created.remove()
         raise
     return DubResult(first, Path(output), info.timeline_frames, tuple(shots))
