@@ -90,6 +90,23 @@ def test_take_is_placed_to_the_sample(stem, stem_dub, capsys):
     assert timing["suggested_offset_s"] == "none"
 
 
+def test_dubber_motion_follows_the_placement(stem, stem_dub):
+    """The take starts 0.4008 s into the shot: the actor's first 11 frames keep their own motion."""
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.dub import build_renderer
+
+    _, _, rate = stem
+    proj = Project.load(stem_dub.with_suffix(".vdub"))
+    renderer = build_renderer(proj)
+    try:
+        motion = renderer.motion
+    finally:
+        renderer.close()
+    assert motion.offset_s == pytest.approx(LAG / rate, abs=1e-9) and motion.dub_start_s == 0.0
+    covered = np.asarray(motion.transfer.coverage)
+    assert np.array_equal(covered, np.arange(75) / 25 >= LAG / rate)
+
+
 def test_stem_in_the_pcm_output_is_bit_identical(stem, stem_dub):
     _, ints, rate = stem
     out, out_rate, codec = decoded_pcm(stem_dub)
