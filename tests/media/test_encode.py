@@ -282,12 +282,12 @@ def test_surround_audio_is_downmixed_keeping_the_centre(tmp_path, need_ffmpeg):
                     "-af", "pan=5.1|FC=c0", str(wav)], check=True)
     six, _ = read_audio(wav, rate=None, mono=False)
     assert six.shape[1] == 6
-    out = tmp_path / "st.mov"
+    out = tmp_path / "st.mp4"     # AAC is written in stereo; PCM keeps the surround (test_pcm_delivery)
     with VideoWriter(out, fps=25, width=64, height=48, audio=wav) as w:
         for _ in range(25):
             w.write(np.zeros((48, 64, 3), np.uint8))
     stereo, rate = read_audio(out, rate=None, mono=False)
-    assert stereo.shape == (48000, 2)
+    assert stereo.shape[1] == 2 and abs(len(stereo) - 48000) <= 1024
     centre_rms = float(np.sqrt(np.mean(six[:, 2] ** 2)))
     # the centre goes to both sides at -3 dB (it would be lost by keeping the first two channels)
     assert np.sqrt(np.mean(stereo[1000:-1000] ** 2, axis=0)) == pytest.approx([centre_rms * 0.7071] * 2, rel=0.1)

@@ -90,6 +90,16 @@ class AudioSource:
             return int(_pick_stream(container, self.path, self.stream).channels or 1)
 
     @property
+    def layout(self) -> str | None:
+        """FFmpeg's name of the source's channel layout ("mono", "stereo", "5.1", ...), None if unnamed."""
+        if self.samples is not None:
+            return _LAYOUTS.get(int(self.samples.shape[1]))
+        with open_input(self.path) as container:
+            st = _pick_stream(container, self.path, self.stream)
+            lay = st.layout
+            return lay.name if lay is not None and lay.nb_channels == (st.channels or 1) else None
+
+    @property
     def sample_format(self) -> str:
         """FFmpeg's name of the source's sample format, ``"s24"`` for 24-bit PCM (``"flt"`` in memory)."""
         if self.samples is not None:

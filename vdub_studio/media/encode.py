@@ -103,13 +103,35 @@ def pcm_codec_for(source: AudioSource) -> tuple[str, str]:
     return _PCM_FOR.get(source.sample_format, ("pcm_s16le", "s16"))
 
 
+#: Most channels a PCM output keeps as they are (7.1); a source with more is mixed to stereo.
+PCM_MAX_CHANNELS = 8
+
+
+def pcm_layout_for(source: AudioSource) -> tuple[int, str]:
+    """Channel count and layout name of a PCM output of ``source``.
+
+    Mono and stereo are kept; a multichannel file track (up to 7.1) keeps its
+    channels and layout, so a surround stem comes out as it went in; anything
+    else is mixed to stereo.
+    """
+    n = max(int(source.channels), 1)
+    if n <= 2:
+        return n, "mono" if n == 1 else "stereo"
+    layout = source.layout
+    if n <= PCM_MAX_CHANNELS and layout:
+        return n, layout
+    return 2, "stereo"
+
+
 class _AudioTrack:
     """Encodes the samples of an audio source in step with the video frames."""
 
-    def __init__(self, source: AudioSource, container, codec: str, fmt: str, rate: int, channels: int) -> None:
+    def __init__(self, source: AudioSource, container, codec: str, fmt: str, rate: int, channels: int,
+                 layout: str | None = None) -> None:
         self._container = container
         self._stream = container.add_stream(codec, rate=rate)
-        self._stream.layout = "mono" if channels == 1 else "stereo"
+        self._layout = layout or ("mono" if channels == 1 else "stereo")
+        self._stream.layout = self._layout
         if codec == "aac":
             self._stream.bit_rate = 96000 * channels
         self._format, self._rate, self._channels = fmt, rate, channels
@@ -140,7 +162,7 @@ class _AudioTrack:
         if n <= 0:
             return
         data = np.clip(self._take(n), -1.0, 1.0)
-        layout = "mono" if self._channels == 1 else "stereo"
+        layout = self._layout
         if self._format in _PCM_SCALE:
             # the inverse of the decoder's int -> float (x / 2**(bits-1)): a PCM source comes back bit for bit
             scale, dtype = _PCM_SCALE[self._format]
@@ -195,8 +217,9 @@ class VideoWriter:
         x264 preset; mp4 only.
     audio : AudioSource, path, (path, stream) or (samples, rate), optional
         The audio track to mux, cut or padded with silence to the video's length. Its
-        sample rate and channel count (mono or stereo; more are mixed to stereo) are
-        kept, except that AAC resamples rates it does not support to 48 kHz.
+        sample rate and channels are kept: mono and stereo always, a file's surround
+        layout (up to 7.1) in PCM (:func:`pcm_layout_for`; AAC and other counts are mixed
+        to stereo), except that AAC resamples rates it does not support to 48 kHz.
     threads : int, optional
         Encoder threads (``0`` = FFmpeg's choice).
 
@@ -308,12 +331,14 @@ class VideoWriter:
         vs.codec_context.thread_count = threads
         self._video = vs
         if source is not None:
-            rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
+            rate = source.sample_rate
             if self.format == "mp4":
                 rate = rate if rate in AAC_RATES else 48000
+                channels = min(max(source.channels, 1), 2)
                 self._audio = _AudioTrack(source, self._container, "aac", "fltp", rate, channels)
             else:
-                self._audio = _AudioTrack(source, self._container, *pcm_codec_for(source), rate, channels)
+                channels, layout = pcm_layout_for(source)
+                self._audio = _AudioTrack(source, self._container, *pcm_codec_for(source), rate, channels, layout)
             self._stack.callback(self._audio.close)
 
     def _open_png(self, source: AudioSource | None) -> None:
@@ -331,8 +356,8 @@ class VideoWriter:
         if source is not None:
             self._wav = av.open(str(tmp / PNG_AUDIO), mode="w", format="wav")
             self._stack.callback(self._wav.close)
-            rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
-            self._audio = _AudioTrack(source, self._wav, *pcm_codec_for(source), rate, channels)
+            channels, layout = pcm_layout_for(source)
+            self._audio = _AudioTrack(source, self._wav, *pcm_codec_for(source), source.sample_rate, channels, layout)
             self._stack.callback(self._audio.close)
 
     def _discard_tmpdir(self) -> None:
