@@ -154,6 +154,24 @@ def test_take_of_no_shot_is_refused(testdata, stem, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+def test_a_take_placed_by_hand_needs_no_match(testdata, stem, tmp_path):
+    from dataclasses import replace
+
+    from vdub_studio.core.errors import MediaError
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.timing import check_take, placement
+
+    path, _, _ = stem
+    actor, stranger = testdata / "video" / ACTOR, require(testdata / "video" / STRANGER)
+    check_take(actor, stranger, path, match=False)
+    proj = Project.create(tmp_path / "p.vdub", actor, stranger, dub_audio=path)
+    with pytest.raises(MediaError, match="does not match"):
+        placement(proj)
+    proj.params = replace(proj.params, dubber_offset_s=0.25)
+    p = placement(proj)
+    assert (p.dubber_start_s, p.dub_start_s, p.confidence) == (0.25, 0.0, None)
+
+
 def test_offset_auto_is_refused_with_a_stem_and_at_low_confidence(testdata, stem, tmp_path, capsys):
     path, _, _ = stem
     actor, dubber = str(testdata / "video" / ACTOR), str(testdata / "video" / DUBBER)

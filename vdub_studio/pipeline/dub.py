@@ -90,9 +90,6 @@ def check_inputs(target: Path, dubber: Path, dub_audio: Path | None) -> None:
         samples, _ = read_audio(dub_audio, rate=16000)
         if samples.size == 0:
             raise MediaError(f"the dub audio {dub_audio} is empty")
-        from vdub_studio.pipeline.timing import check_take
-
-        check_take(target, dubber, dub_audio)   # the take must be in the stem, before any work
     elif not dub_info.has_audio:
         raise MediaError(f"the dubber clip {dubber} has no audio track; give the dubbed audio with --dub-audio")
 
@@ -399,6 +396,13 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     target, dubber, output = Path(target), Path(dubber), Path(output)
     dub_audio = Path(dub_audio) if dub_audio else None
     check_inputs(target, dubber, dub_audio)
+    if dub_audio is not None:
+        from vdub_studio.pipeline.timing import check_take
+
+        if offset == "auto":
+            raise VdubError("--offset auto: the dub stem is conformed to the picture and is not moved; "
+                            "the take is placed in it (or give --offset SECONDS to place the take by hand)")
+        check_take(target, dubber, dub_audio, match=offset is None)   # before any work
     if project_dir is None:
         project_dir = _default_project_dir(output)
     project_dir = Path(project_dir)

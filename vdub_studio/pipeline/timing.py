@@ -129,7 +129,8 @@ def check_match(m, dubber: Path, stem: Path) -> None:
     """Raise :class:`MediaError` unless the AudioMatch ``m`` places the take."""
     if m.confidence < MIN_MATCH:
         raise MediaError(f"the dubber take {Path(dubber).name} does not match the dub stem {Path(stem).name} "
-                         f"(best correlation {m.confidence:.2f}, needs {MIN_MATCH}): is it the take of this shot?")
+                         f"(best correlation {m.confidence:.2f}, needs {MIN_MATCH}): is it the take of this shot? "
+                         "(--offset SECONDS places a take by hand)")
     if m.confidence < MIN_MATCH_MARGIN * m.runner_up:
         raise MediaError(f"the dubber take {Path(dubber).name} fits two places in the dub stem {Path(stem).name} "
                          f"(correlation {m.confidence:.2f} and {m.runner_up:.2f}); place it with --offset SECONDS")
@@ -233,9 +234,9 @@ def _placement(project: Project) -> Placement:
                      confidence=float(m.confidence), lag_samples=int(m.lag), rate=int(m.rate), stem_by_timecode=by_tc)
 
 
-def check_take(target: Path, dubber: Path, stem: Path) -> None:
-    """Before any work: raise :class:`MediaError` if a take with audio is not in the stem,
-    or the stem placed by timecode does not reach the shot."""
+def check_take(target: Path, dubber: Path, stem: Path, *, match: bool = True) -> None:
+    """Before any work: raise :class:`MediaError` if the stem placed by timecode does not reach
+    the shot, or (with ``match``) a take with audio is not in the stem."""
     from vdub_studio.media import probe
 
     start, by_tc = stem_start(target, stem)
@@ -247,7 +248,7 @@ def check_take(target: Path, dubber: Path, stem: Path) -> None:
         if end <= 0 or start >= shot:
             raise MediaError(f"the dub stem {Path(stem).name} does not reach the shot by timecode "
                              f"(it covers {start:+.2f}..{end:+.2f} s of a {shot:.2f} s shot)")
-    if probe(dubber).has_audio:
+    if match and probe(dubber).has_audio:
         match_take(dubber, stem)
 
 
