@@ -265,3 +265,21 @@ def test_stem_is_placed_by_timecode(testdata, stem, tmp_path):
     _bwf(far, ints, rate, 37000 * rate)                     # 10:16:40: after the shot
     with pytest.raises(MediaError, match="does not reach the shot"):
         check_take(target, mute, far)
+
+
+def test_take_at_another_rate_is_placed_to_the_stem_sample(testdata, tmp_path):
+    """The take records at 44.1 kHz, the stem is at 48 kHz (resampled by SciPy, not by the project)."""
+    from scipy.signal import resample_poly
+
+    from vdub_studio.pipeline.timing import match_take
+
+    take, rate = read_audio(testdata / "video" / DUBBER, rate=None)
+    assert rate == 44100
+    up = resample_poly(take, 160, 147)
+    lag = 48000 + 7
+    mix = np.zeros(lag + len(up) + 4800)
+    mix[lag:lag + len(up)] = up
+    ints = np.clip(np.round(mix * 32768), -32768, 32767).astype(np.int16)[:, None]
+    write_pcm(tmp_path / "stem48.wav", ints, 48000)
+    m = match_take(testdata / "video" / DUBBER, tmp_path / "stem48.wav")
+    assert (m.lag, m.rate) == (lag, 48000) and m.confidence > 0.99
