@@ -73,3 +73,7 @@ def test_preflight_shows_placement_and_suggestion():
                                               "suggestion_confidence": 0.11})}
     assert rows["suggested offset"].level == "ok" and "low" in rows["suggested offset"].value
     assert timing_checks(None)[0].value == "not analysed yet"
+    rows = {c.name: c for c in timing_checks({"dubber_offset_s": 0.0, "target_cuts": [75]})}
+    assert rows["target: cuts"].level == "bad" and rows["target: cuts"].value.startswith("at frame 75")
+    rows = {c.name: c for c in timing_checks({"dubber_offset_s": 0.0, "target_cuts": []})}
+    assert rows["target: cuts"].value == "none" and rows["target: cuts"].level == "ok"

@@ -86,6 +86,7 @@ def test_take_is_placed_to_the_sample(stem, stem_dub, capsys):
     # the motion was taken from the dubber at that place
     assert info["analysis"]["dubber_offset_s"] == pytest.approx(LAG / rate, abs=1e-6)
     assert info["analysis"]["offset_measured"] is True
+    assert info["analysis"]["target_cuts"] == [] and info["target"]["cuts"] == "none"
     # with a stem nothing is suggested: the stem is not moved
     assert timing["suggested_offset_s"] == "none"
 

@@ -62,12 +62,17 @@ def _track_checks(role: str, tr) -> list[Check]:
 
 
 def timing_checks(analysis: dict | None) -> list[Check]:
-    """Where the dubber sits and the suggested offset (shown, never applied here), from the analysis summary."""
+    """Cuts in the target, where the dubber sits and the suggested offset (shown, never applied here),
+    from the analysis summary."""
     from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
 
     a = analysis or {}
     if "dubber_offset_s" not in a:
         return [Check("dubber placement", "not analysed yet", "warn")]
+    cuts = a.get("target_cuts")
+    out = [] if cuts is None else [Check("target: cuts", "none" if not cuts else
+                                         "at frame " + ", ".join(map(str, cuts)) + ": dub each shot on its own",
+                                         "bad" if cuts else "ok")]
     how = a.get("placement", "")
     conf = a.get("placement_confidence")
     rows = [Check("dubber placement", f"{a['dubber_offset_s']:+.3f} s" + (f" (match {conf:.2f})" if conf else "")
@@ -81,7 +86,7 @@ def timing_checks(analysis: dict | None) -> list[Check]:
         rows.append(Check("suggested offset", f"{sug:+.3f} s, confidence {sc:.2f}"
                           + ("" if usable else " (low: not offered)") + (", not applied" if far else ""),
                           "warn" if far else "ok"))
-    return rows
+    return out + rows
 
 
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,

@@ -147,7 +147,10 @@ def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = Tr
                                progress=progress)
     from vdub_studio.pipeline.timing import placement_summary, suggestion_summary
 
-    project.extra["analysis"] = {**summary(motion), **placement_summary(project), **suggestion_summary(project)}
+    from vdub_studio.pipeline.shots import project_cuts
+
+    project.extra["analysis"] = {**summary(motion), **placement_summary(project), **suggestion_summary(project),
+                                 "target_cuts": project_cuts(project, "target")}
     if save:
         project.save()
     return motion
