@@ -48,10 +48,8 @@ def _small(rgb: np.ndarray) -> np.ndarray:
 
     h, w = rgb.shape[:2]
     step = max(int(w // ANALYSIS_WIDTH), 1)
-    bgr = np.ascontiguousarray(rgb[..., ::-1])
-    if step == 1:
-        return bgr
-    return cv2.resize(bgr, (w // step, h // step), interpolation=cv2.INTER_AREA)
+    small = rgb if step == 1 else cv2.resize(rgb, (w // step, h // step), interpolation=cv2.INTER_AREA)
+    return cv2.cvtColor(small, cv2.COLOR_RGB2BGR)   # PySceneDetect reads OpenCV's channel order
 
 
 def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_score: float = MIN_SCORE,

@@ -105,14 +105,9 @@ def stem_start(target: Path, stem: Path) -> tuple[float, bool]:
     return s0 - t0, True
 
 
-def match_take(dubber: Path, stem: Path):
-    """Where the dubber take's audio (sample 0 = its first frame) sits in the stem, as an AudioMatch.
-
-    Raises
-    ------
-    MediaError
-        If the take's audio is not in the stem (or fits two places equally well).
-    """
+def measure_take(dubber: Path, stem: Path):
+    """The best place of the dubber take's audio (sample 0 = its first frame) in the stem, as an AudioMatch,
+    at the stem's rate, whatever its confidence."""
     from vdub_studio.media import read_audio
     from vdub_studio.media.audio_match import match_audio
 
@@ -120,7 +115,18 @@ def match_take(dubber: Path, stem: Path):
     take, _ = read_audio(dubber, rate=rate, mono=True)
     if take.size == 0 or stem_samples.size == 0:
         raise MediaError(f"the dubber take {dubber} cannot be placed: it or the dub stem has no samples")
-    m = match_audio(take, stem_samples, rate)
+    return match_audio(take, stem_samples, rate)
+
+
+def match_take(dubber: Path, stem: Path):
+    """Where the dubber take's audio sits in the stem (:func:`measure_take`), checked.
+
+    Raises
+    ------
+    MediaError
+        If the take's audio is not in the stem (or fits two places equally well).
+    """
+    m = measure_take(dubber, stem)
     check_match(m, dubber, stem)
     return m
 
