@@ -284,3 +284,17 @@ def test_take_at_another_rate_is_placed_to_the_stem_sample(testdata, tmp_path):
     write_pcm(tmp_path / "stem48.wav", ints, 48000)
     m = match_take(testdata / "video" / DUBBER, tmp_path / "stem48.wav")
     assert (m.lag, m.rate) == (lag, 48000) and m.confidence > 0.99
+
+
+def test_an_offset_set_by_hand_moves_the_take_never_the_stem(testdata, stem, tmp_path, capsys):
+    path, ints, rate = stem
+    out = tmp_path / "hand.mov"
+    assert main(["dub", str(testdata / "video" / ACTOR), str(testdata / "video" / DUBBER), "--dub-audio", str(path),
+                 "--offset", "0.5", "-o", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["info", str(out.with_suffix(".vdub")), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["analysis"]["dubber_offset_s"] == 0.5 and info["analysis"]["dub_start_s"] == 0.0
+    assert info["timing"]["offset_source"] == "set by the editor"
+    pcm, _, _ = decoded_pcm(out)
+    assert np.array_equal(pcm, ints)
