@@ -24,6 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
+
 from vdub_studio.core.errors import MediaError, VdubError
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
@@ -38,6 +40,9 @@ MIN_MATCH_MARGIN = 1.5
 MIN_SUGGESTION_CONFIDENCE = 0.5
 #: Largest offset the suggestion searches (seconds, either sign).
 SUGGESTION_RANGE_S = 2.0
+
+#: Placements (or why there is none) and stem starts, by media content and offsets: the viewers ask every frame.
+_MEMO: dict[tuple, object] = {}
 
 
 @dataclass(frozen=True)
@@ -160,20 +165,15 @@ def _cached_match(project: Project):
         check_match(m, project.dubber_path(), project.dub_audio_path())
         return m
     m = match_take(project.dubber_path(), project.dub_audio_path())
-    import numpy as np
-
     cache.put(key, {k: np.asarray(getattr(m, k)) for k in ("lag", "rate", "confidence", "runner_up", "overlap")})
     return m
-
-
-_MEMO: dict[tuple, object] = {}
 
 
 def placement(project: Project) -> Placement:
     """The project's dub and dubber clip on the target timeline (the match is cached by content).
 
-    Remembered per media content and editor offset, since the viewers ask for
-    it every frame.
+    Remembered per media content and editor offset (a failure too), since the
+    viewers ask for it every frame.
 
     Raises
     ------
@@ -185,10 +185,15 @@ def placement(project: Project) -> Placement:
            repr(sorted((project.extra.get("shot") or {}).items())))
     hit = _MEMO.get(key)
     if hit is None:
-        hit = _placement(project)
         if len(_MEMO) > 64:
             _MEMO.clear()
-        _MEMO[key] = hit
+        try:
+            hit = _MEMO[key] = _placement(project)
+        except MediaError as exc:   # a take not in the stem is not matched again at every frame
+            _MEMO[key] = exc
+            raise
+    if isinstance(hit, MediaError):
+        raise MediaError(str(hit))
     return hit
 
 
