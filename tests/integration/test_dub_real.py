@@ -73,7 +73,7 @@ def test_second_run_reuses_the_capture(dubbed):
     tracks = sorted(out.with_suffix(".vdub").glob("arrays/*_track.*.npz"))
     assert len(tracks) == 2
     before = [t.stat().st_mtime_ns for t in tracks]
-    assert main(["dub", str(target), str(dubber), "-o", str(out), "--quiet"]) == 0
+    assert main(["dub", str(target), str(dubber), "-o", str(out), "--overwrite", "--quiet"]) == 0
     assert [t.stat().st_mtime_ns for t in tracks] == before
 
 
