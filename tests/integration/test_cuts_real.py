@@ -95,3 +95,19 @@ def test_info_reports_the_cut(material, tmp_path, capsys):
     assert main(["info", str(tmp_path / "p.vdub"), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["target"]["cuts"] == [75] and info["dubber"]["cuts"] == "none"
+
+
+def test_split_with_no_face_in_any_shot_leaves_nothing(testdata, tmp_path, capsys):
+    dubber = require(testdata / "video" / DUBBER)
+    src = tmp_path / "src"
+    src.mkdir()
+    wall = _faceless(dubber, src / "wall.mp4")
+    other = _faceless(require(testdata / "video" / "sadtalker_WDA_KatieHill_000.mp4"), src / "wall2.mp4")
+    target = join(src / "walls.mp4", [(wall, 0, 40), (other, 0, 40)])
+    work = tmp_path / "work"
+    work.mkdir()
+    capsys.readouterr()
+    assert main(["dub", str(target), str(dubber), "--cuts", "split", "-o", str(work / "out.mp4"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no shot of walls.mp4 shows a face" in err
+    assert list(work.iterdir()) == []
