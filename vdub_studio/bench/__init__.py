@@ -33,6 +33,7 @@ BENCHMARKS["retrieval-validation"] = "vdub_studio.bench.retrieval_validation"
 BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
 BENCHMARKS["quality"] = "vdub_studio.bench.quality"
 BENCHMARKS["script-fit"] = "vdub_studio.bench.script_fit"
+BENCHMARKS["timing"] = "vdub_studio.bench.timing"
 
 
 def testdata_dir() -> Path:
