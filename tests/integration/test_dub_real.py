@@ -119,7 +119,7 @@ def test_edit_updates_only_nearby_frames_and_undo_restores(dubbed):
     from vdub_studio.core.commands import AddEventCommand
     from vdub_studio.core.events import LipEvent
     from vdub_studio.pipeline.session import Session
-    from vdub_studio.synthesis.lips import inner_lip_gap
+    from vdub_studio.core.face_geometry import inner_lip_gap
 
     _, _, out = dubbed
     s = Session.open(out.with_suffix(".vdub"))

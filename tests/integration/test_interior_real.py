@@ -25,8 +25,8 @@ from vdub_studio.render.interior import (
     render_interior,
 )
 from vdub_studio.render.interior_warp import polygon_mask, warp_polygon
-from vdub_studio.render.mouth import INNER_LIPS
-from vdub_studio.synthesis.lips import inner_lip_gap
+from vdub_studio.core.face_geometry import INNER_LIPS
+from vdub_studio.core.face_geometry import inner_lip_gap
 
 pytestmark = pytest.mark.integration
 

@@ -9,7 +9,7 @@ from tests.conftest import require
 from vdub_studio.core.events import EventKind, LipEvent
 from vdub_studio.synthesis.enforce import enforce_events, event_frames
 from vdub_studio.synthesis.face_model import fit_face_model, mouth_mask, synthesise_geometry
-from vdub_studio.synthesis.lips import CLOSED_RATIO, LIP_INDICES, inner_lip_gap
+from vdub_studio.core.face_geometry import CLOSED_RATIO, LIP_INDICES, inner_lip_gap
 from vdub_studio.synthesis.timeline import estimate_offset, map_to_target
 from vdub_studio.synthesis.transfer import transfer_weights
 

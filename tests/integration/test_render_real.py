@@ -96,7 +96,8 @@ def test_render_shot_streams_and_passes_untouched_frames_through(testdata, track
 
 
 def test_opening_a_closed_mouth_shows_a_dark_cavity_not_the_old_lips(testdata, tracked):
-    from vdub_studio.render.mouth import INNER_LIPS, _polygon_mask
+    from vdub_studio.core.face_geometry import INNER_LIPS
+    from vdub_studio.render.mouth import _polygon_mask
 
     name = "sadtalker_WDA_KatieHill_000.mp4"
     clip = testdata / "video" / name

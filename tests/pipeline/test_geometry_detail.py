@@ -12,7 +12,7 @@ from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 from vdub_studio.pipeline.appearance import ShotRenderer
 from vdub_studio.render.detail import blend_residuals, keep_opening, model_residual
 from vdub_studio.synthesis.face_model import FaceModel, synthesise_geometry
-from vdub_studio.synthesis.lips import GAP_PAIRS, inner_lip_gap
+from vdub_studio.core.face_geometry import GAP_PAIRS, inner_lip_gap
 
 N = 8
 

@@ -21,8 +21,9 @@ from vdub_studio.render.interior import (
     teeth_score,
 )
 from vdub_studio.render.interior_warp import polygon_area, polygon_mask, warp_polygon, warp_quad
-from vdub_studio.render.mouth import INNER_LIPS, project
-from vdub_studio.synthesis.lips import inner_lip_gap
+from vdub_studio.core.face_geometry import INNER_LIPS
+from vdub_studio.render.mouth import project
+from vdub_studio.core.face_geometry import inner_lip_gap
 
 H, W = 200, 240
 SCALE = 12.0  # px per cm

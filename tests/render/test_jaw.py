@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vdub_studio.render.jaw import JAW_CONTOUR, apply_warp, jaw_warp_field
+from vdub_studio.core.face_geometry import JAW_CONTOUR
+from vdub_studio.render.jaw import apply_warp, jaw_warp_field
 
 
 def jaw(cx=80.0, cy=70.0, rx=45.0, ry=35.0, k=13):

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vdub_studio.core.face_geometry import GAP_PAIRS, MOUTH_CORNERS
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 
 
@@ -22,10 +23,11 @@ def make_track(gaps: np.ndarray, *, fps: float = 25.0, width=5.0, valid=None) ->
     rng = np.random.default_rng(0)
     base = rng.normal(0.0, 3.0, size=(468, 3)).astype(np.float32)
     canonical = np.repeat(base[None], f, axis=0)
-    canonical[:, 78] = np.stack([-width / 2, np.zeros(f), np.zeros(f)], axis=1)
-    canonical[:, 308] = np.stack([width / 2, np.zeros(f), np.zeros(f)], axis=1)
-    for k, (up, lo) in enumerate(((13, 14), (82, 87), (312, 317))):
-        x = (k - 1) * width / 4
+    left, right = MOUTH_CORNERS
+    canonical[:, left] = np.stack([-width / 2, np.zeros(f), np.zeros(f)], axis=1)
+    canonical[:, right] = np.stack([width / 2, np.zeros(f), np.zeros(f)], axis=1)
+    for k, (up, lo) in enumerate(GAP_PAIRS):
+        x = (k - 2) * width / 6
         canonical[:, up] = np.stack([x, gaps / 2, np.zeros(f)], axis=1)
         canonical[:, lo] = np.stack([x, -gaps / 2, np.zeros(f)], axis=1)
     valid = np.ones(f, bool) if valid is None else np.asarray(valid, bool)

@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
+from vdub_studio.core.face_geometry import closed_threshold, track_lip_gap
 from vdub_studio.speech import lip_events, lip_events_from_track, merge_event_sources
 from vdub_studio.speech.align import Segment, SpeechAlignment
-from vdub_studio.speech.events import DISAGREE_NOTE, closed_threshold, lip_gap
+from vdub_studio.speech.events import DISAGREE_NOTE
 
 from .conftest import make_track
 
@@ -96,7 +97,7 @@ def _gaps(n=100, closures=((20, 23), (50, 52), (70, 71))):
 
 def test_lip_gap_and_adaptive_threshold():
     track = make_track(_gaps())
-    gap = lip_gap(track)
+    gap = track_lip_gap(track)
     assert gap.shape == (100,)
     assert gap[21] == pytest.approx(0.05 / 5.0, rel=1e-4)
     assert gap[10] > 0.2

@@ -7,7 +7,7 @@ import pytest
 
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES, FaceTrack
 from vdub_studio.synthesis.face_model import FaceModel
-from vdub_studio.synthesis.lips import INNER_LOWER, INNER_UPPER, OUTER_LOWER, OUTER_UPPER
+from vdub_studio.core.face_geometry import INNER_LOWER, INNER_UPPER, OUTER_LOWER, OUTER_UPPER
 
 MOUTH_Y = -4.3
 MOUTH_C = np.array([0.0, MOUTH_Y, 5.0])

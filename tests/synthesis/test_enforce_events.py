@@ -9,7 +9,7 @@ from vdub_studio.core.events import EventKind, LipEvent
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
 from vdub_studio.synthesis.enforce import closure_corrective, enforce_events, event_frames
 from vdub_studio.synthesis.face_model import synthesise_geometry
-from vdub_studio.synthesis.lips import CLOSED_RATIO, gap_operator, inner_lip_gap
+from vdub_studio.core.face_geometry import CLOSED_RATIO, gap_operator, inner_lip_gap
 
 FPS = 25.0
 JAW = ARKIT_NAMES.index("jawOpen")

@@ -8,7 +8,7 @@ import pytest
 from vdub_studio.core.errors import NoFaceError
 from vdub_studio.core.performance import ARKIT_NAMES
 from vdub_studio.synthesis.face_model import FaceModel, fit_face_model, mouth_mask, synthesise_geometry
-from vdub_studio.synthesis.lips import INNER_LOWER, INNER_UPPER, LIP_INDICES
+from vdub_studio.core.face_geometry import INNER_LOWER, INNER_UPPER, LIP_INDICES
 
 
 def _data(rng, synth, f=300, noise=0.0):

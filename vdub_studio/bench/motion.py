@@ -56,9 +56,9 @@ def run(*, testdata: Path, progress: Progress | None = None, clips: tuple[str, .
     """Fit, enforce and align on each clip; see the module docstring for the figures."""
     from vdub_studio.capture import track_clip
     from vdub_studio.media.audio import read_audio
+    from vdub_studio.core.face_geometry import inner_lip_gap, is_closed
     from vdub_studio.synthesis.enforce import enforce_events, event_frames
     from vdub_studio.synthesis.face_model import fit_face_model, synthesise_geometry
-    from vdub_studio.synthesis.lips import CLOSED_RATIO, inner_lip_gap
     from vdub_studio.synthesis.timeline import estimate_offset
 
     progress = progress or null_progress()
@@ -95,7 +95,7 @@ def run(*, testdata: Path, progress: Progress | None = None, clips: tuple[str, .
             "r2_lips_guard2": round(strict.r2_lips, 4),
             "dropped_curves": len(model.dropped),
             "open_gap_before": round(float(gap0[inside].mean()), 4),
-            "closure_rate": round(float(np.mean(gap[inside] <= CLOSED_RATIO)), 4),
+            "closure_rate": round(float(np.mean(is_closed(gap[inside]))), 4),
             "corrective": bool(res.uses_corrective),
             "offset_error_ms": round(max(errs), 2),
             "offset_confidence_min": round(min(confs), 3),

@@ -8,7 +8,7 @@ dubbed audio (DESIGN.md section 4):
 
 ``closure_hit_rate`` / ``closure_hit_rate_untouched``
     Fraction of the dub's bilabial events in which the re-tracked inner-lip gap
-    falls to :data:`~vdub_studio.pipeline.metrics.HIT_GAP` of the mouth width
+    falls to :data:`~vdub_studio.core.face_geometry.TRACKED_CLOSED_RATIO` of the mouth width
     (one frame of slack each side).
 ``open_corr`` / ``open_corr_untouched``
     Pearson correlation of the mouth-opening curve with the dubber's, mapped

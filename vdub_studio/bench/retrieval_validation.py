@@ -137,13 +137,14 @@ def make_layout(rest_vertices: np.ndarray, uv: np.ndarray, triangles: np.ndarray
     """
     from vdub_studio.render.mouth import mouth_opening
     from vdub_studio.render.texture import TextureSpace
-    from vdub_studio.synthesis.retrieval import LIP_LANDMARKS, mouth_region_indices
+    from vdub_studio.core.face_geometry import LIP_INDICES
+    from vdub_studio.synthesis.retrieval import mouth_region_indices
 
     if not (np.isfinite(px_per_cm) and px_per_cm > 0):
         raise VdubError(f"crop resolution must be a positive number of pixels per cm, got {px_per_cm}.")
     rest = np.asarray(rest_vertices, dtype=np.float64)
     region = mouth_region_indices(rest, radius=REGION_RADIUS_CM)
-    lips = rest[list(LIP_LANDMARKS)]
+    lips = rest[list(LIP_INDICES)]
     sx, top, below = CROP_MARGIN_CM
     x0, x1 = lips[:, 0].min() - sx, lips[:, 0].max() + sx
     y_top, y_bot = lips[:, 1].max() + top, lips[:, 1].min() - below

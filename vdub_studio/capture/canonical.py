@@ -37,11 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from vdub_studio.core.arrays import readonly
-
 from vdub_studio.core.errors import ModelError
+from vdub_studio.core.face_geometry import N_VERTICES
 
 METADATA_MEMBER = "geometry_pipeline_metadata_landmarks.binarypb"
-N_VERTICES = 468
 N_TRIANGLES = 898
 
 # Wire types of the protobuf encoding.

@@ -42,12 +42,13 @@ from pathlib import Path
 
 import numpy as np
 
-from vdub_studio.capture.canonical import N_VERTICES, CanonicalMesh, canonical_mesh
+from vdub_studio.capture.canonical import CanonicalMesh, canonical_mesh
 from vdub_studio.capture.landmarker import N_BLENDSHAPES, N_LANDMARKS, Detections, VideoLandmarker
 from vdub_studio.capture.models import face_landmarker_path
 from vdub_studio.capture.procrustes import Similarity, fit_similarity
 from vdub_studio.capture.select import FaceChoice, boxes_of, choose_face
 from vdub_studio.capture.temporal import TemporalFilter, interpolate_gaps, short_gaps
+from vdub_studio.core.face_geometry import N_VERTICES
 from vdub_studio.core.errors import NoFaceError
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress

@@ -13,13 +13,13 @@ from PySide6.QtCore import Signal
 from PySide6.QtGui import QColor
 from PySide6.QtWidgets import QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
 
+from vdub_studio.core.face_geometry import mouth_width
 from vdub_studio.gui.face_picker import ROLES, FacePicker, chosen_index
 
 from vdub_studio.gui.session_access import session_tracks
 
 #: Head yaw beyond which the frontal face model degrades (DESIGN.md section 3).
 YAW_WARN_DEG = 45.0
-MOUTH_CORNERS = (61, 291)
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,7 @@ def _track_checks(role: str, tr) -> list[Check]:
                          "warn" if np.abs(yaw).max() > YAW_WARN_DEG else "ok"))
         out.append(Check(f"{role}: pitch range", f"{pitch.min():.0f}..{pitch.max():.0f} deg",
                          "warn" if np.abs(pitch).max() > YAW_WARN_DEG else "ok"))
-        lm = np.asarray(tr.landmarks)[v][:, MOUTH_CORNERS, :2]
-        width = float(np.median(np.linalg.norm(lm[:, 0] - lm[:, 1], axis=1)))
+        width = float(np.median(mouth_width(np.asarray(tr.landmarks)[v][:, :, :2])))
         out.append(Check(f"{role}: mouth width", f"{width:.0f} px", "warn" if width < 40 else "ok"))
     return out
 

@@ -361,7 +361,7 @@ class ShotRenderer:
         synthesised one: the retrieval keeps the choice coherent over time, the
         local search makes the teeth and tongue fit the new opening.
         """
-        from vdub_studio.render.mouth import INNER_LIPS
+        from vdub_studio.core.face_geometry import INNER_LIPS
 
         tr = self.track
         i = int(self.motion.retrieval.indices[t])
@@ -385,7 +385,7 @@ class ShotRenderer:
         """
         from vdub_studio.render.interior import interior_fill
         from vdub_studio.render.interior_teeth import inner_lip_polygon
-        from vdub_studio.synthesis.lips import inner_lip_gap
+        from vdub_studio.core.face_geometry import inner_lip_gap
 
         tr = self.track
         mode = self.project.params.interior_mode

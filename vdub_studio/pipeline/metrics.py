@@ -1,8 +1,10 @@
 """Quality figures of a dub (DESIGN.md section 4), computed on the composite.
 
 The composite is re-tracked with the same tracker as the input, and its
-mouth is measured the same way as the synthesised mesh: the inner-lip gap as a
-fraction of the mouth width (:func:`vdub_studio.synthesis.lips.inner_lip_gap`).
+mouth is measured the same way as the synthesised mesh and the dubber's lips:
+the inner-lip gap as a fraction of the mouth width
+(:func:`vdub_studio.core.face_geometry.track_lip_gap`), judged closed by
+:func:`vdub_studio.core.face_geometry.is_closed`.
 Every figure is also computed for the untouched target under the same dubbed
 audio, so that each number has its baseline beside it.
 """
@@ -14,40 +16,13 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from vdub_studio.core.events import EventKind, LipEvent
-from vdub_studio.core.performance import FaceTrack
-
-#: A closure "hits" when the re-tracked gap falls to this fraction of the mouth width.
-#: MediaPipe rarely reports an exact zero for closed lips; 5 % of the mouth width is
-#: about 2.5 px on a 50 px mouth and separates closed from speaking mouths on the test clips.
-HIT_GAP = 0.05
-
-
-def mouth_opening(track: FaceTrack) -> np.ndarray:
-    """Inner-lip gap per frame over mouth width, NaN where the track is invalid.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from vdub_studio.synthesis.lips import GAP_PAIRS
-    >>> v = np.zeros((1, 468, 3)); v[0, 291, 0] = 5.0
-    >>> for up, lo in GAP_PAIRS: v[0, up, 1] = 1.0
-    >>> float(np.round(opening_of_vertices(v)[0], 3))
-    0.2
-    """
-    gap = opening_of_vertices(np.asarray(track.canonical, dtype=np.float64))
-    gap[~np.asarray(track.valid, dtype=bool)] = np.nan
-    return gap
-
-
-def opening_of_vertices(vertices: np.ndarray) -> np.ndarray:
-    """Inner-lip gap over mouth width of canonical vertices, shape (f,)."""
-    from vdub_studio.synthesis.lips import inner_lip_gap
-
-    return np.asarray(inner_lip_gap(vertices), dtype=np.float64).reshape(-1)
+from vdub_studio.core.face_geometry import (
+    EYE_CORNERS, OUTER_LOWER, OUTER_UPPER, TRACKED_CLOSED_RATIO, is_closed, track_lip_gap,
+)
 
 
 def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float, *,
-                     threshold: float = HIT_GAP, tolerance: int = 1) -> tuple[float, list[bool]]:
+                     threshold: float = TRACKED_CLOSED_RATIO, tolerance: int = 1) -> tuple[float, list[bool]]:
     """Fraction of bilabial events in which the mouth closes.
 
     Parameters
@@ -58,7 +33,9 @@ def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float
         Only bilabial events count.
     fps : float
     threshold : float
-        Gap below which the lips count as closed.
+        Gap at or below which the lips count as closed
+        (:func:`~vdub_studio.core.face_geometry.is_closed`); by default the
+        tracker's noise floor, since the composite is judged re-tracked.
     tolerance : int
         Frames of slack on each side of an event.
 
@@ -87,7 +64,7 @@ def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float
             continue
         lo, hi = max(fr[0] - tolerance, 0), min(fr[-1] + tolerance + 1, n)
         seg = opening[lo:hi]
-        hits.append(bool(np.any(np.isfinite(seg)) and np.nanmin(seg) <= threshold))
+        hits.append(bool(np.any(is_closed(seg, threshold))))
     return (float(np.mean(hits)) if hits else float("nan")), hits
 
 
@@ -179,8 +156,6 @@ def mouth_box(track, t: int, margin: float = 0.25):
     """Pixel box ``(x0, y0, x1, y1)`` around the lips of frame ``t`` (None where the face is invalid)."""
     if not track.valid[t]:
         return None
-    from vdub_studio.synthesis.lips import OUTER_LOWER, OUTER_UPPER
-
     p = np.asarray(track.landmarks[t, list(OUTER_UPPER + OUTER_LOWER), :2])
     x0, y0 = p.min(axis=0)
     x1, y1 = p.max(axis=0)
@@ -209,7 +184,7 @@ def render_and_retrack(proj, track, renderer, progress=None) -> dict:
                 if not np.array_equal(out.frame[~region], rgb[~region]):
                     state["identical"] = False
                 rows = np.flatnonzero(region.any(axis=1))
-                eyes = float(np.nanmax(track.landmarks[t, [33, 263, 133, 362], 1]))
+                eyes = float(np.nanmax(track.landmarks[t, list(EYE_CORNERS), 1]))
                 if rows.size and rows.min() < eyes:
                     state["below_eyes"] = False
                 if region.any():
@@ -244,9 +219,9 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
     st = render_and_retrack(project, target_track, renderer, progress)
     fps = float(probe(project.target_path()).fps)
     events = list(project.events)
-    open_comp = mouth_opening(st["retracked"])
-    open_orig = mouth_opening(target_track)
-    open_dub, _ = map_to_target(mouth_opening(dubber_track)[:, None], dubber_fps=dubber_fps, target_fps=fps,
+    open_comp = track_lip_gap(st["retracked"])
+    open_orig = track_lip_gap(target_track)
+    open_dub, _ = map_to_target(track_lip_gap(dubber_track)[:, None], dubber_fps=dubber_fps, target_fps=fps,
                                 n_target=len(open_orig), offset_s=motion.offset_s, policy="hold")
     open_dub = open_dub[:, 0]
     hit, _ = closure_hit_rate(open_comp, events, fps)

@@ -22,7 +22,7 @@ __all__ = ["warm_up_kernels"]
 LAZY_MODULES = (
     "vdub_studio.pipeline.motion", "vdub_studio.pipeline.appearance",
     "vdub_studio.synthesis.enforce", "vdub_studio.synthesis.transfer", "vdub_studio.synthesis.timeline",
-    "vdub_studio.synthesis.lips", "vdub_studio.synthesis.face_model", "vdub_studio.synthesis.retrieval.features",
+    "vdub_studio.core.face_geometry", "vdub_studio.synthesis.face_model", "vdub_studio.synthesis.retrieval.features",
     "vdub_studio.render.mouth", "vdub_studio.render.interior", "vdub_studio.render.interior_teeth",
     "vdub_studio.render.jaw", "vdub_studio.render.composite", "vdub_studio.render.detail",
     "vdub_studio.render.texture", "vdub_studio.render.lighting", "vdub_studio.render.shot",

@@ -296,9 +296,9 @@ def blend_residuals(residuals: Iterable[np.ndarray | None], weights: Iterable[fl
 def keep_opening(residual: np.ndarray) -> np.ndarray:
     """A geometric residual without the part that would change the inner-lip gap.
 
-    The gap (:func:`~vdub_studio.synthesis.lips.inner_lip_gap`, before the
+    The gap (:func:`~vdub_studio.core.face_geometry.inner_lip_gap`, before the
     division by the mouth width) is linear in the vertices
-    (:func:`~vdub_studio.synthesis.lips.gap_operator` ``G``); the residual is
+    (:func:`~vdub_studio.core.face_geometry.gap_operator` ``G``); the residual is
     projected onto ``<G, r> = 0``, the smallest change that leaves the gap of
     any mesh it is added to as it was. Only the vertices of the gap pairs move.
 
@@ -312,12 +312,12 @@ def keep_opening(residual: np.ndarray) -> np.ndarray:
 
     Examples
     --------
-    >>> from vdub_studio.synthesis.lips import gap_operator
+    >>> from vdub_studio.core.face_geometry import gap_operator
     >>> r = keep_opening(np.random.default_rng(0).normal(size=(468, 3)))
     >>> abs(float((gap_operator(468) * r).sum())) < 1e-6
     True
     """
-    from vdub_studio.synthesis.lips import gap_operator
+    from vdub_studio.core.face_geometry import gap_operator
 
     r = np.asarray(residual, np.float64)
     if r.ndim != 2 or r.shape[1] != 3:

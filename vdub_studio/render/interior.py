@@ -73,8 +73,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vdub_studio.core.face_geometry import CLOSED_RATIO, INNER_LIPS
 from vdub_studio.render.interior_teeth import (
-    JAW_ANCHOR,
     TeethModel,
     best_teeth_frame,
     build_teeth_model,
@@ -85,13 +85,10 @@ from vdub_studio.render.interior_teeth import (
     teeth_score,
 )
 from vdub_studio.render.interior_warp import luma, polygon_area, polygon_box, ring_mask, warp_polygon
-from vdub_studio.render.mouth import INNER_LIPS
-from vdub_studio.synthesis.lips import CLOSED_RATIO
 
 __all__ = [
     "INTERIOR_MODES",
     "DEFAULT_MODE",
-    "JAW_ANCHOR",
     "inner_lip_polygon",
     "opening_gain",
     "teeth_score",
@@ -127,7 +124,7 @@ def opening_gain(opening: float, *, reference: float, exponent: float = 0.25, fl
     Parameters
     ----------
     opening, reference : float
-        Inner-lip gaps (:func:`~vdub_studio.synthesis.lips.inner_lip_gap`, unit-free)
+        Inner-lip gaps (:func:`~vdub_studio.core.face_geometry.inner_lip_gap`, unit-free)
         of the frame drawn and of the frame whose interior is drawn.
     exponent : float, default 0.25
         How fast the brightness grows with the opening.
@@ -305,10 +302,10 @@ def render_interior(
         The frame to draw into (the jaw-warped target frame); never modified.
     synth_inner_lip_px : ndarray, shape (20, 2)
         The synthesised inner-lip polygon in pixels, in
-        :data:`~vdub_studio.render.mouth.INNER_LIPS` order
+        :data:`~vdub_studio.core.face_geometry.INNER_LIPS` order
         (:func:`inner_lip_polygon` of the projected synthesised mesh).
     opening : float
-        The synthesised inner-lip gap (:func:`~vdub_studio.synthesis.lips.inner_lip_gap`
+        The synthesised inner-lip gap (:func:`~vdub_studio.core.face_geometry.inner_lip_gap`
         of the synthesised canonical mesh). At most ``CLOSED_RATIO`` (closed):
         no light gets in, and only the dark seam between the lips is drawn (the
         cavity gradient, no teeth), so that the old mouth does not show through

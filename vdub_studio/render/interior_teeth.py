@@ -30,12 +30,14 @@ from vdub_studio.render.interior_warp import (
     ring_mask,
     warp_quad,
 )
-from vdub_studio.render.mouth import INNER_LIPS, project
+from vdub_studio.core.face_geometry import (
+    CLOSED_RATIO, INNER_CORNERS, INNER_LIPS, INNER_LOWER, INNER_UPPER, JAW_ANCHOR, MOUTH_CENTRE, inner_lip_gap,
+    mouth_width,
+)
+from vdub_studio.render.mouth import project
 from vdub_studio.render.raster import rasterise
-from vdub_studio.synthesis.lips import CLOSED_RATIO, INNER_LOWER, INNER_UPPER, MOUTH_CORNERS, inner_lip_gap
 
 __all__ = [
-    "JAW_ANCHOR",
     "inner_lip_polygon",
     "teeth_score",
     "best_teeth_frame",
@@ -46,12 +48,8 @@ __all__ = [
     "polygon_colours",
 ]
 
-#: Chin vertices whose mean displacement moves the lower teeth with the jaw.
-JAW_ANCHOR: tuple[int, ...] = (152, 148, 377, 175, 199)
-
-
 def inner_lip_polygon(vertices_px: np.ndarray) -> np.ndarray:
-    """The inner-lip loop (:data:`~vdub_studio.render.mouth.INNER_LIPS` order) of a mesh in pixels.
+    """The inner-lip loop (:data:`~vdub_studio.core.face_geometry.INNER_LIPS` order) of a mesh in pixels.
 
     Parameters
     ----------
@@ -66,11 +64,6 @@ def inner_lip_polygon(vertices_px: np.ndarray) -> np.ndarray:
     if v.ndim != 2 or v.shape[0] < 468 or v.shape[1] < 2:
         raise ValueError(f"vertices_px must have shape (468, 3), got {v.shape}")
     return v[list(INNER_LIPS), :2].copy()
-
-
-def _mouth_width_px(vertices_px: np.ndarray) -> float:
-    a, b = MOUTH_CORNERS
-    return float(np.linalg.norm(np.asarray(vertices_px, np.float64)[b, :2] - np.asarray(vertices_px, np.float64)[a, :2]))
 
 
 def teeth_score(frame: np.ndarray, vertices_px: np.ndarray) -> float:
@@ -97,7 +90,7 @@ def teeth_score(frame: np.ndarray, vertices_px: np.ndarray) -> float:
     if f.ndim != 3 or f.shape[2] != 3:
         raise ValueError(f"frame must be an (h, w, 3) image, got shape {f.shape}")
     poly = inner_lip_polygon(vertices_px)
-    width = _mouth_width_px(vertices_px)
+    width = mouth_width(np.asarray(vertices_px, np.float64)[:, :2])
     box = polygon_box(poly, f.shape[1], f.shape[0], margin=int(0.4 * width) + 3)
     if box is None or width < 1.0:
         return 0.0
@@ -217,7 +210,7 @@ class TeethModel:
         Mean of the anchor vertices in the teeth frame (cm).
     anchor_vertices : tuple of int
         The vertices whose mean displacement moves the lower billboard
-        (:data:`JAW_ANCHOR` by default).
+        (:data:`~vdub_studio.core.face_geometry.JAW_ANCHOR` by default).
     cavity_colour : ndarray, shape (3,), float32 in [0, 1]
         The dark colour of the teeth frame's mouth cavity.
     rim_colour : ndarray, shape (3,), float32 in [0, 1]
@@ -278,13 +271,13 @@ def build_teeth_model(track: FaceTrack, frame: np.ndarray, index: int, *, depth_
     if not anchor or min(anchor) < 0 or max(anchor) >= 468:
         raise ValueError(f"anchor must name vertices of the 468-vertex mesh, got {anchor}")
     x = track.canonical[t].astype(np.float64)
-    wc = float(np.linalg.norm(x[MOUTH_CORNERS[1]] - x[MOUTH_CORNERS[0]]))
-    xl, xr = x[78, 0], x[308, 0]
+    wc = mouth_width(x)
+    xl, xr = x[INNER_CORNERS[0], 0], x[INNER_CORNERS[1], 0]
     xl, xr = xl - 0.1 * (xr - xl), xr + 0.1 * (xr - xl)
-    y_mid = 0.5 * (x[13, 1] + x[14, 1])
+    y_mid = x[list(MOUTH_CENTRE), 1].mean()
     y_top = x[list(INNER_UPPER), 1].max() + lip_margin * wc
     y_bot = x[list(INNER_LOWER), 1].min() - lip_margin * wc
-    z = 0.5 * (x[13, 2] + x[14, 2]) - float(depth_cm)
+    z = x[list(MOUTH_CENTRE), 2].mean() - float(depth_cm)
 
     def quad(ya: float, yb: float) -> np.ndarray:
         return np.array([[xl, ya, z], [xr, ya, z], [xr, yb, z], [xl, yb, z]])

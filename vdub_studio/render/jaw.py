@@ -18,10 +18,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["JAW_CONTOUR", "jaw_warp_field", "warp_box", "apply_warp"]
-
-#: MediaPipe face-oval landmarks of the lower face, ear to ear through the chin (152).
-JAW_CONTOUR: tuple[int, ...] = (172, 136, 150, 149, 176, 148, 152, 377, 400, 378, 379, 365, 397)
+__all__ = ["jaw_warp_field", "warp_box", "apply_warp"]
 
 #: Displacements below this (pixels) cannot change a pixel under ``cv2.remap``'s
 #: 1/32-pixel interpolation grid; they are left out of the support.
@@ -46,7 +43,8 @@ def jaw_warp_field(
     Parameters
     ----------
     original_contour_px : ndarray, shape (k, 2)
-        Contour points (x, y) in the original frame, e.g. landmarks :data:`JAW_CONTOUR`.
+        Contour points (x, y) in the original frame, e.g. landmarks
+        :data:`~vdub_studio.core.face_geometry.JAW_CONTOUR`.
     new_contour_px : ndarray, shape (k, 2)
         The same points on the synthesised face.
     width, height : int

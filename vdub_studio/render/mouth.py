@@ -30,17 +30,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from vdub_studio.core.face_geometry import INNER_LIPS, JAW_CONTOUR, MOUTH_CENTRE
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.render.composite import change_region as _change_region
 from vdub_studio.render.composite import composite, feather_mask
-from vdub_studio.render.jaw import JAW_CONTOUR, warp_box
+from vdub_studio.render.jaw import warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
 from vdub_studio.render.texture import TextureSpace, unwrap
 
 __all__ = [
-    "MOUTH_CENTRE",
-    "INNER_LIPS",
     "mouth_opening",
     "mouth_triangles",
     "texel_box",
@@ -53,11 +52,6 @@ __all__ = [
     "render_mouth",
 ]
 
-#: Inner-lip midpoints (upper 13, lower 14) of the MediaPipe mesh.
-MOUTH_CENTRE = (13, 14)
-#: The inner-lip loop of the MediaPipe mesh (upper lip left to right, then lower lip back).
-INNER_LIPS: tuple[int, ...] = (78, 191, 80, 81, 82, 13, 312, 311, 310, 415, 308,
-                               324, 318, 402, 317, 14, 87, 178, 88, 95)
 #: Face width of the canonical mesh in cm (for default sizes relative to the face).
 _FACE_WIDTH_CM = 15.5
 

@@ -22,6 +22,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
+from vdub_studio.core.face_geometry import closed_threshold, is_closed, track_lip_gap, track_mouth_width
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.speech.align import SpeechAlignment
@@ -40,10 +41,6 @@ STOP_CLOSURE_FRACTION = 0.7
 #: Note appended to the label of an event the other source contradicts.
 DISAGREE_NOTE = "check: not seen on the lips"
 
-#: Inner-lip landmark pairs (upper, lower) of the MediaPipe face mesh.
-INNER_LIP_PAIRS: tuple[tuple[int, int], ...] = ((13, 14), (82, 87), (312, 317))
-#: Inner mouth corners used to normalise the gap.
-MOUTH_CORNERS: tuple[int, int] = (78, 308)
 
 
 def _kinds(kinds) -> tuple[EventKind, ...]:
@@ -167,46 +164,6 @@ def lip_events(
     return sorted(events, key=lambda e: (e.start, e.kind.value))
 
 
-def lip_gap(track: FaceTrack) -> np.ndarray:
-    """Inner-lip gap per frame as a fraction of the mouth width (NaN where invalid).
-
-    Parameters
-    ----------
-    track : FaceTrack
-
-    Returns
-    -------
-    ndarray, shape (f,), float64
-    """
-    c = np.asarray(track.canonical, dtype=np.float64)
-    up = c[:, [p[0] for p in INNER_LIP_PAIRS], :]
-    lo = c[:, [p[1] for p in INNER_LIP_PAIRS], :]
-    gap = np.linalg.norm(up - lo, axis=2).mean(axis=1)
-    width = np.linalg.norm(c[:, MOUTH_CORNERS[0], :] - c[:, MOUTH_CORNERS[1], :], axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        g = gap / width
-    g[~np.asarray(track.valid, dtype=bool) | ~np.isfinite(g) | (width <= 0)] = np.nan
-    return g
-
-
-def mouth_width(track: FaceTrack) -> np.ndarray:
-    """Inner mouth-corner distance per frame in canonical units (NaN where invalid)."""
-    c = np.asarray(track.canonical, dtype=np.float64)
-    w = np.linalg.norm(c[:, MOUTH_CORNERS[0], :] - c[:, MOUTH_CORNERS[1], :], axis=1)
-    w[~np.asarray(track.valid, dtype=bool) | ~np.isfinite(w)] = np.nan
-    return w
-
-
-def closed_threshold(gap: np.ndarray, *, ceiling: float = 0.08) -> float:
-    """A closed-lip threshold adapted to the person: 20 % of the way from the
-    5th to the 90th percentile of their gap, never above ``ceiling``."""
-    g = gap[np.isfinite(gap)]
-    if g.size == 0:
-        return 0.0
-    lo, hi = np.percentile(g, [5, 90])
-    return float(min(ceiling, lo + 0.2 * (hi - lo)) if hi > lo else min(ceiling, lo * 1.1))
-
-
 def speech_activity(samples: np.ndarray, rate: int, times: np.ndarray, *, margin_db: float = 25.0) -> np.ndarray:
     """Whether each time in ``times`` lies in speech (energy within ``margin_db`` of the loud part),
     dilated by 150 ms so that closures inside words count."""
@@ -282,8 +239,10 @@ def lip_events_from_track(
 ) -> list[LipEvent]:
     """Bilabial closures seen on the dubber's tracked lips.
 
-    A closure is a run of frames whose inner-lip gap (:func:`lip_gap`) is below a
-    threshold adapted to the person (:func:`closed_threshold`), that is open on both
+    A closure is a run of frames whose lips are closed
+    (:func:`~vdub_studio.core.face_geometry.is_closed`: the inner-lip gap at most a
+    threshold adapted to the person,
+    :func:`~vdub_studio.core.face_geometry.closed_threshold`), that is open on both
     sides, no longer than ``max_duration`` (longer runs are rests), and, when audio is
     given, inside speech. With audio, its start snaps to the steepest energy fall (the
     closure) and its end to the steepest rise (the burst or the end of the murmur)
@@ -306,7 +265,7 @@ def lip_events_from_track(
     min_width_ratio : float
         Runs whose mouth is narrower than this fraction of the person's median mouth
         width are rounding (the near-closed, puckered lips of /w/), not closures. On the
-        GRID clips /w/ measured 0.80-0.83, bilabials 0.91-1.0.
+        GRID clips /w/ measured 0.81-0.83, bilabials 0.91-0.98.
     progress : Progress, optional
 
     Returns
@@ -322,11 +281,11 @@ def lip_events_from_track(
     if samples is not None and rate is None:
         raise ValueError("rate is required with samples")
     progress.update(0.0, message="measuring the lip gap")
-    gap = lip_gap(track)
-    width = mouth_width(track)
+    gap = track_lip_gap(track)
+    width = track_mouth_width(track)
     width_ratio = width / np.nanmedian(width) if np.isfinite(width).any() else np.ones_like(width)
     thr = closed_threshold(gap) if threshold is None else float(threshold)
-    closed = np.isfinite(gap) & (gap <= thr)
+    closed = is_closed(gap, thr)
     fps = float(track.fps)
     times = (np.arange(track.n_frames) + 0.5) / fps
     feat = None
@@ -380,8 +339,8 @@ def _overlap(a: LipEvent, b: LipEvent, tolerance: float) -> bool:
 #: A lip-teeth contact needs the lower lip at the upper teeth. A recognised /f v/ during
 #: which the dubber's inner-lip gap never comes below this multiple of their closed-lip
 #: threshold is contradicted by the lips. Measured on the 512x512 clips: the recognised
-#: /f v/ where the speaker's mouth stood open had gaps of 3.1-3.9x the threshold, the
-#: plausible ones 0.8-1.8x.
+#: /f v/ where the speaker's mouth stood open had gaps of 3.5-3.8x the threshold, the
+#: plausible ones at most 1.3x.
 LABIODENTAL_GAP_FACTOR = 2.5
 
 
@@ -392,7 +351,8 @@ def drop_open_mouth_labiodentals(events: Sequence[LipEvent], track: FaceTrack, *
 
     For a labiodental event, the smallest inner-lip gap of ``track`` over the
     event (``slack_frames`` each side) is compared with ``factor`` times the
-    person's closed-lip threshold (:func:`closed_threshold`); above it, the mouth
+    person's closed-lip threshold
+    (:func:`~vdub_studio.core.face_geometry.closed_threshold`); above it, the mouth
     stood open the whole time and the event is dropped. Other events, and
     labiodentals over frames without a face, are kept. Times are on the track's
     clock.
@@ -409,7 +369,7 @@ def drop_open_mouth_labiodentals(events: Sequence[LipEvent], track: FaceTrack, *
     -------
     list of LipEvent
     """
-    gap = lip_gap(track)
+    gap = track_lip_gap(track)
     limit = factor * closed_threshold(gap)
     fps, n = float(track.fps), len(gap)
     out = []

@@ -2,11 +2,13 @@
 
 Inside every bilabial interval the synthesised mouth must be *closed*, measured
 on the mesh ``n + B beta`` (plus a corrective displacement, see below): the
-inner-lip gap of :func:`~vdub_studio.synthesis.lips.inner_lip_gap` is at most
-``CLOSED_RATIO`` (2 %) of the mouth width. Zeroed weight names alone prove nothing.
+inner-lip gap of :func:`~vdub_studio.core.face_geometry.inner_lip_gap` is at most
+``CLOSED_RATIO`` (2 %) of the mouth width
+(:func:`~vdub_studio.core.face_geometry.is_closed`, the predicate the detector
+and the quality metric use too). Zeroed weight names alone prove nothing.
 
 The gap is linear in the weights (``gap = <G, n> + sum_j beta_j <G, B_j>`` with
-``G`` from :func:`~vdub_studio.synthesis.lips.gap_operator`), so closing one
+``G`` from :func:`~vdub_studio.core.face_geometry.gap_operator`), so closing one
 frame is a small bounded least-squares problem over the mouth weights,
 ``min ||x - x0||^2 + lambda (gap(x) - target)^2`` with ``0 <= x <= 1`` and a
 large ``lambda`` (``scipy.optimize.lsq_linear``): the smallest change of the
@@ -41,16 +43,15 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-
-from vdub_studio.core.arrays import readonly
 from scipy.optimize import lsq_linear
 
+from vdub_studio.core.arrays import readonly
 from vdub_studio.core.events import EventKind, LipEvent
+from vdub_studio.core.face_geometry import (
+    CLOSED_RATIO, LOWER_LIP, MOUTH_CORNERS, UPPER_LIP, gap_operator, is_closed, mouth_width,
+)
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.synthesis.face_model import FaceModel
-from vdub_studio.synthesis.lips import (
-    CLOSED_RATIO, LOWER_LIP, MOUTH_CORNERS, UPPER_LIP, gap_operator,
-)
 
 #: Labiodental target gap as a fraction of the mouth width.
 LABIODENTAL_RATIO = 0.03
@@ -102,6 +103,11 @@ class EnforcementResult:
         object.__setattr__(self, "corrective_amount", readonly(self.corrective_amount, np.float64))
 
     @property
+    def closed(self) -> np.ndarray:
+        """Frames whose final mesh is closed (:func:`~vdub_studio.core.face_geometry.is_closed`)."""
+        return is_closed(self.gap)
+
+    @property
     def uses_corrective(self) -> bool:
         """Whether the weights alone could not satisfy some frame."""
         return self.corrective_shape is not None and bool(np.any(self.corrective_amount != 0))
@@ -139,7 +145,7 @@ def closure_corrective(model: FaceModel) -> np.ndarray:
     if eff > 1e-6:
         return -np.tensordot(a, model.shapes[mi], axes=(0, 0)) / eff
     n = model.neutral
-    width = float(np.linalg.norm(n[MOUTH_CORNERS[1]] - n[MOUTH_CORNERS[0]]))
+    width = mouth_width(n)
     lips = np.array(UPPER_LIP + LOWER_LIP)
     side = np.array([1.0] * len(UPPER_LIP) + [-1.0] * len(LOWER_LIP))
     d = np.linalg.norm(n[:, None, :] - n[lips][None], axis=-1)
@@ -195,7 +201,7 @@ def enforce_events(
         Length of the Gaussian ramps in and out, in frames (0: none).
     closure_target : float
         Gap / mouth width that closing frames aim at (must be below
-        :data:`~vdub_studio.synthesis.lips.CLOSED_RATIO`).
+        :data:`~vdub_studio.core.face_geometry.CLOSED_RATIO`).
     labiodental_ratio : float
         Gap / mouth width for labiodental frames.
     first_frame : int

@@ -29,13 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from vdub_studio.core.arrays import readonly
-
 from vdub_studio.core.errors import NoFaceError
+from vdub_studio.core.face_geometry import LIP_INDICES, N_VERTICES, NOSE_TIP, mouth_width
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.synthesis.lips import LIP_INDICES, MOUTH_CORNERS, NOSE_TIP
 
-N_VERTICES = 468
 MODEL_FORMAT = 1
 
 #: A curve whose standard deviation over the clip is below this is treated as constant.
@@ -295,7 +293,7 @@ def mouth_mask(model: FaceModel, *, mouth: tuple[str, ...] = MOUTH_NAMES, nose_s
     med = float(np.median(s))
     mask = np.clip(s / med, 0.0, 1.0) if med > 0 else (s > 0).astype(np.float64)
     n = model.neutral
-    width = float(np.linalg.norm(n[MOUTH_CORNERS[1]] - n[MOUTH_CORNERS[0]]))
+    width = mouth_width(n)
     sigma = max(nose_sigma * width, 1e-9)
     d = np.min([np.linalg.norm(n - n[i], axis=1) for i in NOSE_TIP], axis=0)
     mask = np.maximum(mask, np.exp(-0.5 * (d / sigma) ** 2))

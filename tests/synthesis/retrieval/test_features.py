@@ -7,7 +7,7 @@ import pytest
 
 from vdub_studio.core.errors import VdubError
 from vdub_studio.synthesis.retrieval import MOTION_UNIT, mouth_features, mouth_region_indices, solve_retrieval
-from vdub_studio.synthesis.retrieval.features import LIP_LANDMARKS
+from vdub_studio.core.face_geometry import LIP_INDICES
 
 
 def _mouth(rng, f, m=30, rank=6, cm=0.3, speech=None):
@@ -109,8 +109,8 @@ def test_bad_geometry_raises():
 def test_mouth_region_contains_lips_and_neighbours():
     rng = np.random.default_rng(7)
     V = rng.normal(size=(468, 3)) * 5.0
-    V[list(LIP_LANDMARKS)] = rng.normal(size=(len(LIP_LANDMARKS), 3)) * 0.5
+    V[list(LIP_INDICES)] = rng.normal(size=(len(LIP_INDICES), 3)) * 0.5
     region = mouth_region_indices(V, radius=0.5)
-    assert set(LIP_LANDMARKS) <= set(region.tolist())
-    d = np.linalg.norm(V[:, None] - V[list(LIP_LANDMARKS)][None], axis=2).min(axis=1)
+    assert set(LIP_INDICES) <= set(region.tolist())
+    d = np.linalg.norm(V[:, None] - V[list(LIP_INDICES)][None], axis=2).min(axis=1)
     np.testing.assert_array_equal(region, np.flatnonzero(d <= 0.5))

@@ -19,7 +19,6 @@ from vdub_studio.synthesis.retrieval.energy import (
 )
 from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_dense, solve_retrieval, warm_up
 from vdub_studio.synthesis.retrieval.features import (
-    LIP_LANDMARKS,
     MOTION_UNIT,
     MouthPCA,
     mouth_features,
@@ -28,7 +27,7 @@ from vdub_studio.synthesis.retrieval.features import (
 from vdub_studio.synthesis.retrieval.heuristic import solve_hyperheuristic
 
 __all__ = [
-    "DEFAULT_WEIGHTS", "LIP_LANDMARKS", "MOTION_UNIT", "MouthPCA", "RetrievalResult",
+    "DEFAULT_WEIGHTS", "MOTION_UNIT", "MouthPCA", "RetrievalResult",
     "energy_terms", "mouth_features", "mouth_region_indices", "resolve_window",
     "retrieval_energy", "solve_dense", "solve_hyperheuristic", "solve_retrieval", "warm_up",
 ]

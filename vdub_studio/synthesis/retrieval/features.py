@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vdub_studio.core.errors import VdubError
+from vdub_studio.core.face_geometry import LIP_INDICES
 
 #: Median frame-to-frame motion of the target, in feature units.
 MOTION_UNIT = 100.0
@@ -43,14 +44,9 @@ MOTION_UNIT = 100.0
 #: Typical (RMS) spread of talking-mouth geometry over its median frame-to-frame motion.
 SPREAD_RATIO = 4.5
 
-#: Lip contour landmarks of the 468-point face mesh (outer and inner lip lines).
-LIP_LANDMARKS: tuple[int, ...] = (
-    0, 13, 14, 17, 37, 39, 40, 61, 78, 80, 81, 82, 84, 87, 88, 91, 95, 146, 178, 181, 185, 191,
-    267, 269, 270, 291, 308, 310, 311, 312, 314, 317, 318, 321, 324, 375, 402, 405, 409, 415,
-)
 
 
-def mouth_region_indices(rest_vertices, *, radius: float = 1.2, lips=LIP_LANDMARKS) -> np.ndarray:
+def mouth_region_indices(rest_vertices, *, radius: float = 1.2, lips=LIP_INDICES) -> np.ndarray:
     """Landmarks of the mouth region: the lips and every vertex near them.
 
     Parameters
@@ -60,7 +56,7 @@ def mouth_region_indices(rest_vertices, *, radius: float = 1.2, lips=LIP_LANDMAR
     radius : float
         A vertex belongs to the region when it lies within ``radius`` (cm) of a lip landmark.
     lips : sequence of int
-        The lip landmarks.
+        The lip landmarks (by default all 40 of the outer and inner lip lines).
 
     Returns
     -------
