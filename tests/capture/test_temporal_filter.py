@@ -3,7 +3,7 @@ import pytest
 from scipy.signal import savgol_filter
 
 from vdub_studio.capture.temporal import (
-    TemporalFilter, interpolate_gaps, runs, savgol, short_gaps, smooth_runs,
+    TemporalFilter, interpolate_gaps, runs, short_gaps, smooth_runs,
 )
 
 
@@ -23,10 +23,14 @@ def test_interpolation_is_linear_and_leaves_the_rest():
     assert np.isnan(v[1]).all()  # input untouched
 
 
-def test_savgol_matches_scipy_interp_mode():
+def test_runs_are_smoothed_apart():
     x = np.random.default_rng(0).normal(size=(31, 4, 3))
-    for w, p in [(3, 1), (5, 2), (7, 3), (9, 2)]:
-        np.testing.assert_allclose(savgol(x, w, p), savgol_filter(x, w, p, axis=0, mode="interp"), atol=1e-12)
+    mask = np.ones(31, bool)
+    mask[12] = False
+    out = smooth_runs(x, mask, window=5, polyorder=2)
+    np.testing.assert_allclose(out[:12], savgol_filter(x[:12], 5, 2, axis=0, mode="interp"), atol=1e-12)
+    np.testing.assert_allclose(out[13:], savgol_filter(x[13:], 5, 2, axis=0, mode="interp"), atol=1e-12)
+    np.testing.assert_array_equal(out[12], x[12])
 
 
 def test_filter_has_zero_lag_on_a_ramp():

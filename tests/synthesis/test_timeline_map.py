@@ -153,3 +153,18 @@ def test_offset_on_the_search_bound_has_no_confidence(rng):
     bounded = estimate_offset(target, dubber, RATE, max_offset_s=1.0)
     assert bounded.seconds == pytest.approx(1.0, abs=0.011)
     assert bounded.confidence == 0.0
+
+
+def test_lag_search_is_pearson_over_each_overlap(rng):
+    from vdub_studio.synthesis.timeline import _normalised_xcorr
+
+    x, y = rng.random(120), rng.random(90)
+    y[40:] = 0.5                                           # flat over some overlaps: no correlation there
+    lags, r = _normalised_xcorr(x, y, 60, 20)
+    for lag, got in zip(lags, r):
+        t0, t1 = max(0, lag), min(len(x), len(y) + lag)
+        xs, ys = x[t0:t1], y[t0 - lag:t1 - lag]
+        if t1 - t0 < 20 or np.std(ys) < 1e-9:
+            assert got == -1.0
+        else:
+            assert got == pytest.approx(np.corrcoef(xs, ys)[0, 1], abs=1e-9)

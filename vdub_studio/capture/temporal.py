@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -95,44 +95,19 @@ class TemporalFilter:
         return smooth_runs(values, mask, window=self.window(fps), polyorder=self.polyorder)
 
 
-@functools.lru_cache(maxsize=32)
-def _hat(window: int, polyorder: int) -> np.ndarray:
-    """The (window, window) least-squares polynomial projection ("hat") matrix."""
-    pos = np.arange(window, dtype=np.float64) - window // 2
-    a = np.vander(pos, polyorder + 1, increasing=True)
-    return a @ np.linalg.pinv(a)
-
-
-def savgol(values: np.ndarray, window: int, polyorder: int) -> np.ndarray:
-    """Savitzky-Golay smoothing along axis 0 (``len(values) >= window``).
-
-    Inside, each sample becomes the value at its centre of the polynomial
-    fitted over the window around it; the first and last ``window // 2``
-    samples take the value of the polynomial fitted to the first or last
-    window (as SciPy's ``mode="interp"``).
-    """
-    x = np.asarray(values, dtype=np.float64)
-    n = len(x)
-    h = window // 2
-    hat = _hat(window, polyorder)
-    out = np.empty_like(x)
-    centre = hat[h]
-    acc = np.zeros((n - window + 1,) + x.shape[1:])
-    for k in range(window):
-        acc += centre[k] * x[k:n - window + 1 + k]
-    out[h:n - h] = acc
-    out[:h] = np.tensordot(hat[:h], x[:window], axes=1)
-    out[n - h:] = np.tensordot(hat[window - h:], x[n - window:], axes=1)
-    return out
-
-
 def smooth_runs(values: np.ndarray, mask: np.ndarray, *, window: int, polyorder: int) -> np.ndarray:
-    """Savitzky-Golay smoothing of ``values`` along axis 0 within each True run of ``mask``."""
+    """Savitzky-Golay smoothing of ``values`` along axis 0 within each True run of ``mask``.
+
+    Each run is smoothed on its own (``scipy.signal.savgol_filter``, computed in
+    float64, ``mode="interp"``: the first and last ``window // 2`` samples take
+    the polynomial fitted to the first or last window, so nothing from outside
+    the run leaks in).
+    """
     out = np.array(values, dtype=np.result_type(values, np.float32), copy=True)
     for a, b in runs(mask):
         n = b - a
         w = min(window, n if n % 2 else n - 1)
         if w <= polyorder or w < 3:
             continue
-        out[a:b] = savgol(out[a:b], w, polyorder)
+        out[a:b] = savgol_filter(np.asarray(out[a:b], np.float64), w, polyorder, axis=0, mode="interp")
     return out

@@ -28,6 +28,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import correlate
 
 from vdub_studio.core.errors import SpeechError
 from vdub_studio.core.events import LipEvent
@@ -104,29 +106,42 @@ def voice_activity(audio: np.ndarray, rate: float, *, hop_s: float = 0.01, windo
         env = np.clip((db - floor) / (level - floor), 0.0, 1.0)
     sig = smooth_s / hop_s
     if sig > 0:
-        r = int(np.ceil(3 * sig))
-        k = np.exp(-0.5 * (np.arange(-r, r + 1) / sig) ** 2)
-        env = np.convolve(np.pad(env, r, mode="edge"), k / k.sum(), mode="valid")
+        env = gaussian_filter1d(env, sig, mode="nearest", truncate=3.0)
     return env
 
 
 def _normalised_xcorr(x: np.ndarray, y: np.ndarray, max_lag: int, min_overlap: int) -> tuple[np.ndarray, np.ndarray]:
-    """Pearson correlation of ``x[t]`` with ``y[t - lag]`` over their overlap, for each lag."""
+    """Pearson correlation of ``x[t]`` with ``y[t - lag]`` over their overlap, for each lag.
+
+    The overlap sums of ``x y`` come from one ``scipy.signal.correlate``, those
+    of ``x``, ``x^2``, ``y`` and ``y^2`` from cumulative sums; lags whose overlap
+    is shorter than ``min_overlap`` get -1.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    nx, ny = len(x), len(y)
     lags = np.arange(-max_lag, max_lag + 1)
+    t0 = np.maximum(0, lags)                       # x index t pairs with y index t - lag
+    t1 = np.minimum(nx, ny + lags)
+    n = t1 - t0
+    ok = n >= max(min_overlap, 1)
+    t0, t1 = np.where(ok, t0, 0), np.where(ok, t1, 0)
+    cx, cxx = np.r_[0.0, np.cumsum(x)], np.r_[0.0, np.cumsum(x * x)]
+    cy, cyy = np.r_[0.0, np.cumsum(y)], np.r_[0.0, np.cumsum(y * y)]
+    sx, sxx = cx[t1] - cx[t0], cxx[t1] - cxx[t0]
+    sy, syy = cy[t1 - lags * ok] - cy[t0 - lags * ok], cyy[t1 - lags * ok] - cyy[t0 - lags * ok]
+    full = correlate(x, y, mode="full", method="auto")   # full[k] = sum_t x[t] y[t - (k - ny + 1)]
+    k = lags + ny - 1
+    sxy = np.where((k >= 0) & (k < len(full)), full[np.clip(k, 0, len(full) - 1)], 0.0)
+    m = np.maximum(n, 1)
+    cov = sxy - sx * sy / m
+    vx, vy = sxx - sx * sx / m, syy - sy * sy / m
+    vx[vx <= 1e-9 * sxx] = 0.0                    # flat over the overlap, up to rounding
+    vy[vy <= 1e-9 * syy] = 0.0
+    den = np.sqrt(vx * vy)
     r = np.full(len(lags), -1.0)
-    for i, lag in enumerate(lags):
-        # x index t pairs with y index t - lag.
-        t0 = max(0, lag)
-        t1 = min(len(x), len(y) + lag)
-        if t1 - t0 < min_overlap:
-            continue
-        xs = x[t0:t1]
-        ys = y[t0 - lag:t1 - lag]
-        xs = xs - xs.mean()
-        ys = ys - ys.mean()
-        den = np.sqrt((xs * xs).sum() * (ys * ys).sum())
-        if den > 1e-12:
-            r[i] = float((xs * ys).sum() / den)
+    good = ok & (den > 1e-12)
+    r[good] = cov[good] / den[good]
     return lags, r
 
 
