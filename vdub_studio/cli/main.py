@@ -73,6 +73,12 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--import", dest="import_", type=Path, metavar="FILE",
                    help="replace the project's events with those of a TextGrid (marked imported)")
 
+    x = sub.add_parser("export-mesh", help="write the actor's blendshape model and the synthesised meshes (.glb/.obj/.ply)")
+    x.add_argument("project", type=Path)
+    x.add_argument("-o", "--output", type=Path, required=True, help="FILE.glb, FILE.obj or FILE.ply")
+    x.add_argument("--frames", metavar="A:B", help="target frames A (included) to B (excluded); all by default")
+    x.add_argument("--quiet", action="store_true")
+
     b = sub.add_parser("bench", help="run a named benchmark and print its figures")
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
@@ -273,6 +279,23 @@ def _print_figures(figures: dict, indent: str = "") -> None:
             print(f"{indent}{key}: {value}")
 
 
+def _cmd_export_mesh(args) -> int:
+    from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.mesh_export import export_mesh
+
+    try:
+        frames = _parse_range(args.frames)
+    except VdubError:
+        raise VdubError(f"--frames must look like A:B (target frames, A included, B excluded), "
+                        f"got {args.frames!r}") from None
+    proj = Project.load(args.project)
+    with progress_bar("export mesh", quiet=args.quiet) as prog:
+        out = export_mesh(proj, args.output, frames=frames, progress=prog)
+    print(f"wrote {out}")
+    return 0
+
+
 def _cmd_gui(args) -> int:
     try:
         from vdub_studio.gui.app import main as gui_main
@@ -285,7 +308,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
-                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events, "gui": _cmd_gui, None: _cmd_gui}
+                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events,
+                "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui}
     try:
         return handlers[args.command](args)
     except VdubError as exc:
