@@ -14,7 +14,7 @@ import pyvista as pv
 from pyvistaqt import QtInteractor
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
 
-from vdub_studio.gui.mesh_view import canonical_triangles, frame_meshes
+from vdub_studio.gui.mesh_data import canonical_triangles, frame_meshes
 
 COLOURS = {"captured": (0.47, 0.78, 1.0), "synthesised": (1.0, 0.78, 0.35)}
 

@@ -20,6 +20,8 @@ import numpy as np
 from vdub_studio.core.errors import SpeechError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.speech import g2p
+from vdub_studio.speech.refine import refine_phones
+from vdub_studio.speech.segment import Segment
 from vdub_studio.speech.text import normalize_script
 
 #: Sample rate of the pocketsphinx acoustic model.
@@ -34,30 +36,6 @@ SILENCE_PEAK = 1e-3
 MIN_LEVEL_RANGE_DB = 4.0
 
 _SILENCE_LABELS = frozenset({"SIL", "<sil>", "<s>", "</s>", "+NSN+", "+SPN+", "[NOISE]"})
-
-
-@dataclass(frozen=True)
-class Segment:
-    """A labelled interval in seconds.
-
-    Examples
-    --------
-    >>> Segment(0.5, 0.6, "B").duration
-    0.09999999999999998
-    """
-
-    start: float
-    end: float
-    label: str
-
-    def __post_init__(self) -> None:
-        if not self.end >= self.start:
-            raise ValueError(f"segment {self.label!r} ends ({self.end}) before it starts ({self.start})")
-
-    @property
-    def duration(self) -> float:
-        """Length in seconds."""
-        return self.end - self.start
 
 
 @dataclass(frozen=True)
@@ -355,8 +333,6 @@ def align_speech(
             raise SpeechError("no speech sounds were recognised in the audio track")
     refined = False
     if refine and p_segs:
-        from vdub_studio.speech.refine import refine_phones
-
         progress.update(0.9, message="refining boundaries")
         p_segs = refine_phones(p_segs, x16, MODEL_RATE)
         w_segs = _words_follow_phones(w_segs, p_segs, p_word)

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vdub_studio.speech.segment import Segment
+
 #: Hop of the acoustic features in seconds.
 HOP = 0.005
 _WIN = 0.020
@@ -157,8 +159,6 @@ def refine_phones(phones, samples: np.ndarray, rate: int, *, min_step_db: float 
     tuple of Segment
         The phones with refined boundaries (same labels, same order).
     """
-    from vdub_studio.speech.align import Segment
-
     phones = list(phones)
     if not phones:
         return ()
