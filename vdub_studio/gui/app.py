@@ -35,7 +35,19 @@ def ensure_app(argv: list[str] | None = None):
         app = QApplication(list(argv if argv is not None else sys.argv[:1]))
         app.setOrganizationName("VDub Studio")
         app.setApplicationName("VDub Studio")
+        app.setWindowIcon(app_icon())
     return app
+
+
+def app_icon():
+    """The application icon from the shipped resources (the desktop entry names the same file)."""
+    from PySide6.QtGui import QIcon, QPixmap
+
+    from vdub_studio.core.resources import APP_ICON, read_resource
+
+    pixmap = QPixmap()
+    pixmap.loadFromData(read_resource(APP_ICON), "SVG")
+    return QIcon(pixmap)
 
 
 def main(project: str | Path | None = None, *, argv: list[str] | None = None) -> int:

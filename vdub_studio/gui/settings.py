@@ -9,20 +9,26 @@ from dataclasses import dataclass, field, fields
 
 from PySide6.QtCore import QByteArray, QSettings
 
+from vdub_studio.core.resources import default_settings
+
+
+#: The shipped defaults (resources/default_settings.json): the one place they are written.
+_DEFAULTS = default_settings()
+
 
 @dataclass
 class AppSettings:
     """What the editor remembers between sessions."""
 
-    autosave_s: int = 60                 #: seconds between autosaves of a dirty project
-    recent_projects: list[str] = field(default_factory=list)
-    max_recent: int = 8
-    audio_enabled: bool = True           #: play the dub through sounddevice when a device exists
-    preview_neighbours: int = 2          #: frames rendered ahead after the current one
-    spectrogram_max_hz: float = 5000.0
-    boundary_context_s: float = 0.5      #: "play around boundary" span
-    jobs_in_process: bool = True         #: run analysis/export in a child process (no GIL stalls)
-    vtk_3d: bool = True                  #: shaded pyvista 3D view when OpenGL works (else pyqtgraph wireframes)
+    autosave_s: int = int(_DEFAULTS["autosave_s"])                 #: seconds between autosaves of a dirty project
+    recent_projects: list[str] = field(default_factory=lambda: [str(p) for p in _DEFAULTS["recent_projects"]])
+    max_recent: int = int(_DEFAULTS["max_recent"])
+    audio_enabled: bool = bool(_DEFAULTS["audio_enabled"])         #: play the dub through sounddevice when a device exists
+    preview_neighbours: int = int(_DEFAULTS["preview_neighbours"])  #: frames rendered ahead after the current one
+    spectrogram_max_hz: float = float(_DEFAULTS["spectrogram_max_hz"])
+    boundary_context_s: float = float(_DEFAULTS["boundary_context_s"])  #: "play around boundary" span
+    jobs_in_process: bool = bool(_DEFAULTS["jobs_in_process"])     #: run analysis/export in a child process (no GIL stalls)
+    vtk_3d: bool = bool(_DEFAULTS["vtk_3d"])                       #: shaded pyvista 3D view when OpenGL works
     window_geometry: bytes = b""
     window_state: bytes = b""
     organisation: str = field(default="VDub Studio", repr=False)
