@@ -1,4 +1,4 @@
-"""Face capture on the real clips (DESIGN.md 1.1, issue 2 part 4)."""
+"""Face capture on the real clips (docs/method.md section 1, issue 2 part 4)."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ Self-reenactment: the inner mouth of frame ``t`` (inside its own inner-lip
 polygon) is filled (a) from the teeth proxies of the shot's teeth frame, posed
 and opened as frame ``t``, and (b) from another frame with the nearest
 inner-lip gap (at least ``MIN_SEPARATION`` frames away), and compared with the
-true interior of frame ``t`` (PSNR). DESIGN.md 1.6, paper 6.3.
+true interior of frame ``t`` (PSNR). docs/method.md section 6, paper 6.3.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def compare_modes(clip, track, *, max_frames: int = 40) -> dict:
         frames = frames[np.linspace(0, len(frames) - 1, min(max_frames, len(frames))).astype(int)]
         keys = ("proxies", "retrieved", "retrieved_shape", "cavity_only")
         scores: dict[str, list[float]] = {k + s: [] for k in keys for s in ("", "_lowpass")}
-        # inner-lip shape in the canonical frame (what the retrieval of DESIGN.md 1.5 matches)
+        # inner-lip shape in the canonical frame (what the retrieval of docs/method.md section 5 matches)
         shape = np.nan_to_num(track.canonical[:, list(INNER_LIPS), :2]).reshape(track.n_frames, -1)
         for t in frames:
             rgb = np.array(reader.frame(t))

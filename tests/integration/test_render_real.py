@@ -1,4 +1,4 @@
-"""Rendering on the real clips: self-reenactment and the bit-identity guarantee (DESIGN.md 1.6)."""
+"""Rendering on the real clips: self-reenactment and the bit-identity guarantee (docs/method.md section 6)."""
 
 from __future__ import annotations
 

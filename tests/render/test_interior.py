@@ -1,4 +1,4 @@
-"""Mouth interior: polygon warps, teeth proxies, cavity, the retrieved-frame mode (DESIGN.md 1.6)."""
+"""Mouth interior: polygon warps, teeth proxies, cavity, the retrieved-frame mode (docs/method.md section 6)."""
 
 from __future__ import annotations
 

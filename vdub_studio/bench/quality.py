@@ -4,7 +4,7 @@ For each pair (the GRID pair with its script, the 512 x 512 pair without one)
 a project is made in a temporary folder and analysed with the real pipeline.
 Then every frame is rendered (before encoding) and re-tracked with the same
 tracker as the input, and compared with the untouched target under the same
-dubbed audio (DESIGN.md section 4):
+dubbed audio (docs/method.md section 7):
 
 ``closure_hit_rate`` / ``closure_hit_rate_untouched``
     Fraction of the dub's bilabial events in which the re-tracked inner-lip gap

@@ -1,4 +1,4 @@
-"""Monocular face capture (DESIGN.md 1.1): model store, canonical mesh, tracking stage.
+"""Monocular face capture (docs/method.md section 1): model store, canonical mesh, tracking stage.
 
 Public API
 ----------

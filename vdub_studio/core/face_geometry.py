@@ -4,7 +4,7 @@ Every layer that looks at lips (the detector of closures on the dubber's
 track, the enforcer on the synthesised mesh, the quality metric on the
 re-tracked composite, the renderer, retrieval and the GUI) uses the tables and
 the measures defined here, so that "closed" means the same everywhere
-(``docs/method.md``, section "Lip events").
+(``docs/method.md``, section 4).
 
 Topology
     The lip lines follow MediaPipe's ``FACEMESH_LIPS`` contour: the outer and

@@ -44,7 +44,7 @@ ARKIT_NAMES: tuple[str, ...] = (
     "noseSneerLeft", "noseSneerRight",
 )
 
-#: The mouth set M of DESIGN.md 1.2 (jaw, mouth and cheek shapes).
+#: The mouth set M of docs/method.md section 2 (jaw, mouth and cheek shapes).
 MOUTH_NAMES: tuple[str, ...] = tuple(
     n for n in ARKIT_NAMES if n.startswith(("jaw", "mouth")) or n == "cheekPuff"
 )

@@ -3,7 +3,7 @@
 ``cv2`` from opencv-contrib-python (pulled in by mediapipe) points
 ``QT_QPA_PLATFORM_PLUGIN_PATH`` at its own Qt 5 plugins when imported; Qt 6
 then fails to load ``xcb`` in a real window. :func:`qt_plugin_hygiene` removes
-that value before the QApplication exists (DESIGN.md section 5).
+that value before the QApplication exists (docs/method.md section 8).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Face picking: which face to follow when a clip shows several (DESIGN.md 1.1).
+"""Face picking: which face to follow when a clip shows several (docs/method.md section 1).
 
 :func:`scan_faces` finds the faces in the first frame of the target and the
 dubber (``capture.find_faces``, left to right; run it off the GUI thread). The

@@ -18,7 +18,7 @@ from vdub_studio.gui.face_picker import ROLES, FacePicker, chosen_index
 
 from vdub_studio.gui.session_access import session_tracks
 
-#: Head yaw beyond which the frontal face model degrades (DESIGN.md section 3).
+#: Head yaw beyond which the frontal face model degrades (docs/method.md section 8).
 YAW_WARN_DEG = 45.0
 
 

@@ -5,7 +5,7 @@ Usage::
     python -m vdub_studio.gui.screenshot PROJECT.vdub OUT.png [--root ROOT.png] [--frame N]
 
 ``cv2`` is imported first on purpose: it is what sets the Qt 5 plugin path
-that broke real windows (DESIGN.md section 5). When the project has a script
+that broke real windows (docs/method.md section 8). When the project has a script
 but no events yet, the script is aligned with the speech layer so that the
 tiers show something worth looking at.
 """

@@ -5,7 +5,7 @@ shot (cached by content). A :class:`ShotRenderer` then draws any target frame
 with the synthesised mouth: the synthesised mesh of that frame, posed like the
 original, textured with ``albedo x shading x detail`` where the detail ratio
 comes from the retrieved target frames ``i(t)`` smoothed over a short Gaussian
-window (DESIGN.md 1.5 detail transfer, 1.6). Export and preview both render
+window (docs/method.md sections 5 and 6). Export and preview both render
 through it, so the preview is exactly what the export writes.
 """
 
@@ -34,7 +34,7 @@ INTERIOR_CACHE = 64
 def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
     """Per-vertex blend weight: the face model's mouth mask within the lower face.
 
-    The mouth mask (DESIGN.md 1.2) is large wherever the mouth shapes move a
+    The mouth mask (docs/method.md section 2) is large wherever the mouth shapes move a
     vertex, which on a video-fitted model includes some motion far from the
     mouth; multiplying it by a smooth lower-face prior keeps the changed region
     on the mouth, chin and cheeks.
@@ -249,7 +249,7 @@ class ShotRenderer:
         The residual of each retrieved target frame (its tracked mesh minus the
         model's mesh for its own weights, :func:`~vdub_studio.render.detail.model_residual`),
         Gaussian-weighted over the detail window like the appearance detail
-        (DESIGN.md 1.5: the detail the model does not explain, in geometry and
+        (docs/method.md section 5: the detail the model does not explain, in geometry and
         in appearance), without its part along the inner-lip gap
         (:func:`~vdub_studio.render.detail.keep_opening`): the opening stays the
         synthesised one, so closures stay closed and the mouth opens as the dubber's.

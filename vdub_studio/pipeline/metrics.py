@@ -1,4 +1,4 @@
-"""Quality figures of a dub (DESIGN.md section 4), computed on the composite.
+"""Quality figures of a dub (docs/method.md section 7), computed on the composite.
 
 The composite is re-tracked with the same tracker as the input, and its
 mouth is measured the same way as the synthesised mesh and the dubber's lips:
@@ -205,7 +205,7 @@ def render_and_retrack(proj, track, renderer, progress=None) -> dict:
 
 def composite_quality(project, target_track, dubber_track, motion, renderer, *, dubber_fps: float,
                       progress=None) -> dict:
-    """The quality figures of the current composite against the untouched target (DESIGN.md 4).
+    """The quality figures of the current composite against the untouched target (docs/method.md section 7).
 
     Renders every frame (before encoding), re-tracks it, and measures closure
     hits, opening correlation with the dubber, stillness in silences, bit-identity

@@ -1,7 +1,7 @@
 """The motion half of the method over a project: models, transfer, events, enforcement, retrieval.
 
 :func:`synthesise_motion` turns the two captured performances and the dubbed
-audio into the actor's new mouth motion (DESIGN.md 1.2-1.5), reading the
+audio into the actor's new mouth motion (docs/method.md sections 2-5), reading the
 editor's choices (parameters, gains, curve overrides, edited events) from the
 project. The slow pieces (face models, speech alignment, retrieval) are cached
 by content; the rest is recomputed in well under a second.

@@ -1,4 +1,4 @@
-"""Appearance, rendering and composite (DESIGN.md 1.6).
+"""Appearance, rendering and composite (docs/method.md section 6).
 
 Modules
 -------

@@ -5,9 +5,9 @@ For every target frame ``i`` the detail ratio ``D_i = T_i / (albedo x shading_i)
 and specular highlights that albedo and SH lighting do not explain. When the
 output frame ``t`` shows the mouth of the retrieved target frame ``i(t)``, its
 rendered colour is multiplied by ``D_i(t)``, smoothed over a 5-frame Gaussian
-window of output time (DESIGN.md 1.6, paper 6.2).
+window of output time (docs/method.md section 6, paper 6.2).
 
-The same holds for the geometry (DESIGN.md 1.5, "both in geometry and in
+The same holds for the geometry (docs/method.md section 5, "in geometry and in
 appearance"): :func:`model_residual` is the part of a target frame's tracked
 mesh that the actor's blendshape model does not reproduce from that frame's own
 weights (the person-specific lip shape the 52 shapes miss), and

@@ -44,7 +44,7 @@ HDTF, 512x512      9.5 (14.6) dB   10.4 (15.3) dB    8.4 (11.2) dB
 =================  ==============  ================  ==============
 
 A frame chosen by the nearest inner-lip *shape* instead (closer to what the
-retrieval of DESIGN.md 1.5 matches) did better still on the 512x512 clip,
+retrieval of docs/method.md section 5 matches) did better still on the 512x512 clip,
 13.7 (19.8) dB. The retrieved frame shows a mouth of about the same shape, with
 the tongue and as much of the teeth as that opening shows; two rigid
 billboards from one frame cannot follow how much of the teeth the lips hide,

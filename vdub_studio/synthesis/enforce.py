@@ -1,4 +1,4 @@
-"""Lip-event enforcement on the synthesised mesh (paper 6.1, Fig. 6; DESIGN.md 1.4).
+"""Lip-event enforcement on the synthesised mesh (paper 6.1, Fig. 6; docs/method.md section 4).
 
 Inside every bilabial interval the synthesised mouth must be *closed*, measured
 on the mesh ``n + B beta`` (plus a corrective displacement, see below): the

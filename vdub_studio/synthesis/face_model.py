@@ -1,4 +1,4 @@
-"""Personalised linear blendshape model fitted to one person's captured video (DESIGN.md 1.2).
+"""Personalised linear blendshape model fitted to one person's captured video (docs/method.md section 2).
 
 In the canonical face frame every valid frame is explained as
 ``X_t ~ n + sum_j beta_tj B_j``: ``n`` (468, 3) is the person's rest shape and
@@ -98,7 +98,7 @@ class FaceModel:
 
     @property
     def mouth_names(self) -> tuple[str, ...]:
-        """The mouth set :data:`MOUTH_NAMES` (DESIGN.md 1.2) as present in the model."""
+        """The mouth set :data:`MOUTH_NAMES` (docs/method.md section 2) as present in the model."""
         return tuple(n for n in MOUTH_NAMES if n in self.names)
 
     @property
@@ -267,7 +267,7 @@ def synthesise_geometry(model: FaceModel, beta: np.ndarray) -> np.ndarray:
 
 
 def mouth_mask(model: FaceModel, *, mouth: tuple[str, ...] = MOUTH_NAMES, nose_sigma: float = 0.15) -> np.ndarray:
-    """Per-vertex mouth mask in [0, 1] (paper 4.2, DESIGN.md 1.2).
+    """Per-vertex mouth mask in [0, 1] (paper 4.2, docs/method.md section 2).
 
     Each vertex gets ``s_v = sum_{j in mouth} ||B_j[v]||``; the mask is
     ``clip(s_v / median_v(s_v), 0, 1)``: 0 where the mouth shapes do not move the

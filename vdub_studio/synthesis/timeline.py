@@ -1,4 +1,4 @@
-"""Mapping the dubber's clip onto the target timeline (DESIGN.md 1.3).
+"""Mapping the dubber's clip onto the target timeline (docs/method.md section 3).
 
 Convention: ``offset_s`` is where the dubber's time 0 falls on the target
 timeline, ``target_time = dubber_time + offset_s``. A positive offset delays the

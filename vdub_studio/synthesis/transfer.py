@@ -1,4 +1,4 @@
-"""Weight transfer from the dubber to the actor (paper Eq. 2, Eq. 3; DESIGN.md 1.3).
+"""Weight transfer from the dubber to the actor (paper Eq. 2, Eq. 3; docs/method.md section 3).
 
 The synthesised expression takes the mouth curves (set ``M``) from the dubber and
 every other curve from the actor::

@@ -1,4 +1,4 @@
-"""Detail synthesis by space-time retrieval (paper section 5, DESIGN.md 1.5).
+"""Detail synthesis by space-time retrieval (paper section 5, docs/method.md section 5).
 
 Public API
 ----------

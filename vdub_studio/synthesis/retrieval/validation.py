@@ -1,4 +1,4 @@
-"""Helpers of the retrieval validation (paper section 7.2, DESIGN.md section 4).
+"""Helpers of the retrieval validation (paper section 7.2, docs/method.md section 7).
 
 The paper validates its retrieval on a *control* sequence: the actor recorded
 saying the dubbed text. Its mouth geometry plays the synthesised sequence, the
