@@ -46,8 +46,8 @@ def test_move_boundary_changes_one_edge_and_reports_frames(doc):
     frames = stack.push(MoveBoundaryCommand("a", "end", 1.4))
     e = doc.event("a")
     assert (e.start, e.end, e.status) == (1.0, 1.4, EventStatus.EDITED)
-    # old [25, 30) and new [25, 35) frames, padded by 3 closure windows of 3 frames
-    assert frames == FrameRange(25 - 9, 35 + 9)
+    # old [25, 30) and new [25, 35) frames, padded by the ramp's reach (one closure window, 3 frames)
+    assert frames == FrameRange(25 - 3, 35 + 3)
     stack.undo()
     assert doc.event("a") == LipEvent(1.0, 1.2, id="a")
 
@@ -83,7 +83,7 @@ def test_add_and_delete_round_trip(doc):
     stack = CommandStack(doc)
     before = snapshot(doc)
     new = LipEvent(0.2, 0.3, id="c")
-    assert stack.push(AddEventCommand(new)) == FrameRange(0, 8 + 9)
+    assert stack.push(AddEventCommand(new)) == FrameRange(5 - 3, 8 + 3)
     assert [e.id for e in doc.events] == ["c", "a", "b"]
     with pytest.raises(ValueError, match="already exists"):
         AddEventCommand(new).do(doc)
@@ -194,6 +194,6 @@ def test_curve_keys_set_move_delete(doc):
 
 
 def test_frame_range_is_clamped_to_shot(doc):
-    assert doc.frames_of(3.9, 4.5) == FrameRange(97 - 9, 100)
+    assert doc.frames_of(3.9, 4.5) == FrameRange(97 - 3, 100)
     assert FrameRange(5, 2) == FrameRange(5, 5)
     assert 5 not in FrameRange(5, 5) and 5 in FrameRange(5, 6)

@@ -182,3 +182,18 @@ def test_cancelling_stops_the_enforcement(synth, talking):
     p.cancel()
     with pytest.raises(Cancelled):
         enforce_events(synth.model(rest, shapes), beta, [LipEvent(0.8, 1.0)], fps=FPS, progress=p)
+
+
+@pytest.mark.parametrize("window", [0, 1, 3, 5])
+def test_moving_an_event_changes_only_the_frames_the_editor_refreshes(synth, talking, window):
+    from vdub_studio.core.commands import RAMP_WINDOWS
+
+    rest, shapes, beta = talking
+    model = synth.model(rest, shapes)
+    before, after = LipEvent(0.8, 1.0), LipEvent(0.88, 1.2)
+    a = enforce_events(model, beta, [before, LipEvent(3.0, 3.2)], fps=FPS, window_frames=window)
+    b = enforce_events(model, beta, [after, LipEvent(3.0, 3.2)], fps=FPS, window_frames=window)
+    pad = RAMP_WINDOWS * max(window, 1)                 # core.commands.Document.frames_of
+    lo, hi = int(np.floor(before.start * FPS)) - pad, int(np.ceil(after.end * FPS)) + pad
+    changed = np.flatnonzero(np.any(a.beta != b.beta, axis=1))
+    assert changed.size and lo <= changed.min() and changed.max() < hi

@@ -29,9 +29,10 @@ from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEven
 from vdub_studio.core.project import MethodParams, Project
 from vdub_studio.core.timebase import Timebase
 
-#: Frames of context added on each side of a changed event: the Gaussian ramp
-#: into and out of a closure reaches about three windows.
-RAMP_WINDOWS = 3
+#: Frames of context added on each side of a changed event, in closure windows: the
+#: enforcement's Gaussian ramp is zero beyond ``closure_window`` frames of an event
+#: (:func:`vdub_studio.synthesis.enforce.enforce_events`), and so is the mix's ramp.
+RAMP_WINDOWS = 1
 
 
 #: Where the project keeps the spans of deleted detected events (``project.extra``).

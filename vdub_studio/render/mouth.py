@@ -15,11 +15,13 @@ Per frame (:func:`render_mouth`):
 Before that, once per shot, the appearance is estimated from the target frames
 (:func:`track_observations` feeds :func:`~vdub_studio.render.lighting.estimate_albedo_lighting`).
 
-The mouth interior: by default (``interior="auto"``), inside the synthesised
-inner-lip opening the (jaw-warped) original frame shows where the original
-mouth was open too, and a dark cavity colour where it was closed; pass a
-callable (around :func:`vdub_studio.render.interior.render_interior`) to draw
-teeth and cavity instead.
+The mouth interior is drawn by a callable: the product passes
+:func:`vdub_studio.render.interior.interior_fill` (through
+:class:`~vdub_studio.pipeline.appearance.ShotRenderer`), whose default mode is
+"retrieved" (the inner mouth of the retrieved frame, :mod:`vdub_studio.render.interior`).
+Without one, ``interior="auto"`` (the fallback for callers with no interior
+model) shows the jaw-warped original frame where the original mouth was open
+too and a dark cavity colour where it was closed.
 """
 
 from __future__ import annotations
@@ -347,12 +349,12 @@ def render_mouth(
         cross-faded in with that weight.
     color_match : {None, "mean_std", "poisson"}
         Seam colour matching (see :func:`~vdub_studio.render.composite.composite`).
-    interior : {"auto", "original", "none"}, default "auto"
+    interior : {"auto", "original", "none"} or callable, default "auto"
         Inside the synthesised mouth opening (the inner-lip polygon), show the
         (jaw-warped) original frame; with ``"auto"``, paint a dark cavity
         instead where the original mouth was closed, or everywhere when the new
-        opening is much smaller than the original one (a stand-in until teeth
-        and cavity are rendered). ``"none"`` leaves the opening out of the
+        opening is much smaller than the original one (the fallback without an
+        interior model; the product passes a callable). ``"none"`` leaves the opening out of the
         blend (for meshes without the MediaPipe lip topology). A callable
         ``fill(background, origin) -> (filled, mask)`` draws the interior
         itself (e.g. around :func:`vdub_studio.render.interior.render_interior`):
