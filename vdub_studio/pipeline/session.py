@@ -55,6 +55,8 @@ class Session:
         self._preview_lock = threading.Lock()
         self._renderer = None
         self._renderer_lock = threading.Lock()
+        #: The last analysis's motion and the inputs it was computed from, until the renderer takes it.
+        self._analysed_motion: tuple[object, str] | None = None
         self.revision = 0
 
     # ------------------------------------------------------------ opening
@@ -233,14 +235,25 @@ class Session:
         return frame
 
     def renderer(self):
-        """The shot renderer, built on first use once both faces are captured (else None)."""
+        """The shot renderer, built on first use once both faces are captured (else None).
+
+        It takes the motion of the last :meth:`analyse` when the project still
+        holds what that motion was computed from (the same parameters, curve
+        edits and gains, and the analysis's events, for instance once the editor
+        has applied its detections); otherwise the motion is computed afresh from
+        the cached stages.
+        """
         if not self.analysed:
             return None
         with self._renderer_lock:
             if self._renderer is None:
                 from vdub_studio.pipeline.dub import build_renderer
 
-                self._renderer = build_renderer(self.project, target=self.target_track, dubber=self.dubber_track)
+                motion, self._analysed_motion = self._analysed_motion, None
+                if motion is not None and motion[1] != _motion_inputs(self.project, self.project.events):
+                    motion = None
+                self._renderer = build_renderer(self.project, target=self.target_track, dubber=self.dubber_track,
+                                                motion=None if motion is None else motion[0])
             return self._renderer
 
     def _drop_renderer(self) -> None:
@@ -248,6 +261,7 @@ class Session:
             if self._renderer is not None:
                 self._renderer.close()
             self._renderer = None
+            self._analysed_motion = None
 
     def _render(self, t: int) -> np.ndarray:
         from vdub_studio.pipeline.dub import composite_frame
@@ -266,13 +280,18 @@ class Session:
         """
         from vdub_studio.pipeline.dub import analyse
 
+        before = _motion_inputs(self.project, ())
         results = analyse(self.project, save=False, apply_events=apply_events,
                           progress=progress or null_progress())
         self.target_track = results["target_track"]
         self.dubber_track = results["dubber_track"]
         self._drop_renderer()
+        motion = results["motion"]
+        # handed to the renderer (not computed again) unless the project was edited during the run
+        self._analysed_motion = ((motion, _motion_inputs(self.project, motion.events))
+                                 if _motion_inputs(self.project, ()) == before else None)
         self.invalidate()
-        return tuple(results["motion"].detected)
+        return tuple(motion.detected)
 
     #: What :meth:`export` can write.
     EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
@@ -338,3 +357,14 @@ class Session:
             for r in self._readers.values():
                 r.close()
             self._readers.clear()
+
+
+def _motion_inputs(project: Project, events) -> str:
+    """What the motion of ``project`` is computed from besides the tracks, with ``events``, as a key."""
+    import json
+    from dataclasses import asdict
+
+    return json.dumps({"params": asdict(project.params), "overrides": project.curve_overrides,
+                       "gains": project.extra.get("gains"),
+                       "events": sorted(json.dumps(e.to_dict(), sort_keys=True) for e in events)},
+                      sort_keys=True, default=str)
