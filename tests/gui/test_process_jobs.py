@@ -42,3 +42,34 @@ def test_child_errors_become_vdub_errors(testdata, tmp_path):
         run_in_process("export", proj, (str(tmp_path / "missing_dir" / "x" / "out.mp4"), "nonsense-format"),
                        Progress(), unsaved=True)
     assert (proj.folder / "autosave.json").exists()        # unsaved edits reach the child this way
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_the_child_hands_its_motion_to_the_editor_session(testdata, tmp_path, monkeypatch):
+    """The editor's session adopts the child's analysis: the parent computes no motion at all."""
+    from vdub_studio.core.commands import ReplaceEventsCommand, suppressed_spans
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline import motion as motion_module
+    from vdub_studio.pipeline.motion import merge_with_edits
+    from vdub_studio.pipeline.session import Session
+
+    v = testdata / "video"
+    proj = Project.create(tmp_path / "p.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg",
+                          script="place white in j three please")
+    calls = []
+    real = motion_module.synthesise_motion
+    monkeypatch.setattr(motion_module, "synthesise_motion", lambda *a, **k: calls.append(1) or real(*a, **k))
+    session = Session(proj)
+    try:
+        key = session.motion_key()
+        handoff = run_in_process("analyse", proj, (), Progress(), unsaved=False)
+        detected = session.adopt_analysis(handoff, key)
+        assert detected and session.analysed and "analysis" in session.project.extra
+        merged = merge_with_edits([], list(detected), suppressed_spans(session.project))
+        session.apply(ReplaceEventsCommand(merged))
+        session.composite_frame(30)
+        assert calls == []
+        assert session.renderer().motion.events == merged
+    finally:
+        session.close()

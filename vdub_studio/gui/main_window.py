@@ -567,8 +567,9 @@ class MainWindow(QMainWindow):
             project, unsaved = session.project, self.dirty
 
             def fn(p):
-                run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
-                return load(p.sub(0.9, 1.0, "loading results"))  # from the stage cache
+                key = session.motion_key()
+                handoff = run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
+                return session.adopt_analysis(handoff, key, p.sub(0.9, 1.0, "loading results"))
         else:
             fn = load
         self._analysis_job = self.jobs.start("analysis", fn, on_done=done)

@@ -39,9 +39,9 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
 
         session = Session.open(folder, recover=recover)
         prog = Progress(callback=lambda f, m: q.put(("progress", f, m)), cancel_event=cancel)
-        if kind == "analyse":   # fills the stage cache; the editor applies the events itself
+        if kind == "analyse":   # the editor's session adopts the motion; it applies the events itself
             session.analyse(prog, apply_events=False)
-            q.put(("done", None))
+            q.put(("done", session.analysis_handoff()))
         elif kind == "export":
             out, fmt = args
             q.put(("done", session.export(Path(out), fmt, prog)))

@@ -293,6 +293,43 @@ class Session:
         self.invalidate()
         return tuple(motion.detected)
 
+    def motion_key(self) -> str:
+        """A key of what the motion is computed from now, events aside (taken before an analysis elsewhere)."""
+        return _motion_inputs(self.project, ())
+
+    def analysis_handoff(self) -> dict:
+        """What this session's last :meth:`analyse` hands to another session (picklable).
+
+        The editor runs the analysis in a child process; the child returns this
+        and the editor's session adopts it (:meth:`adopt_analysis`) instead of
+        computing the motion again.
+        """
+        pending = self._analysed_motion
+        return {"motion": None if pending is None else pending[0], "analysis": self.project.extra.get("analysis")}
+
+    def adopt_analysis(self, handoff: dict, key_before: str, progress: Progress | None = None) -> tuple:
+        """Take the results of an analysis run elsewhere on this project; returns the detected events.
+
+        The tracks come from the project's arrays (where the other run left
+        them), the motion and its summary from ``handoff``. The motion is kept
+        for the renderer only when this project was not edited meanwhile
+        (``key_before``, :meth:`motion_key` taken when that run started);
+        otherwise it is computed again here. Without a usable hand-off this is
+        :meth:`analyse`.
+        """
+        motion = handoff.get("motion") if isinstance(handoff, dict) else None
+        target, dubber = self._load_track("target"), self._load_track("dubber")
+        if motion is None or target is None or dubber is None:
+            return self.analyse(progress, apply_events=False)
+        self.target_track, self.dubber_track = target, dubber
+        self._drop_renderer()
+        if handoff.get("analysis") is not None:
+            self.project.extra["analysis"] = handoff["analysis"]
+        if self.motion_key() == key_before:
+            self._analysed_motion = (motion, _motion_inputs(self.project, motion.events))
+        self.invalidate()
+        return tuple(motion.detected)
+
     #: What :meth:`export` can write.
     EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
 
