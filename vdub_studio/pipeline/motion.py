@@ -10,6 +10,7 @@ by content; the rest is recomputed in well under a second.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,13 @@ from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
+
+if TYPE_CHECKING:  # for the annotations only: the stages are imported where they run
+    from vdub_studio.speech.align import SpeechAlignment
+    from vdub_studio.synthesis.enforce import EnforcementResult
+    from vdub_studio.synthesis.face_model import FaceModel
+    from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
+    from vdub_studio.synthesis.transfer import TransferResult
 
 MODEL_VERSION = 2
 ALIGN_VERSION = 2
@@ -57,20 +65,20 @@ class MotionResult:
         update recomputes only the frames an edit changed).
     """
 
-    target_model: object
-    dubber_model: object
+    target_model: FaceModel
+    dubber_model: FaceModel
     offset_s: float
     offset_estimated: bool
     offset_confidence: float
-    transfer: object
-    alignment: object
+    transfer: TransferResult
+    alignment: SpeechAlignment | None
     speech_message: str
-    events: list
-    enforcement: object
-    retrieval: object
-    pca: object = None
+    events: list[LipEvent]
+    enforcement: EnforcementResult
+    retrieval: RetrievalResult | None
+    pca: MouthPCA | None = None
     target_features: np.ndarray | None = None
-    detected: tuple = ()
+    detected: tuple[LipEvent, ...] = ()
     synth_features: np.ndarray | None = None
 
     @property
