@@ -74,7 +74,7 @@ def test_obj_and_ply(analysed, tmp_path):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["-o", "{tmp}/a.fbx"], "suffix"),
+    (["-o", "{tmp}/a.fbx"], "format"),
     (["-o", "{tmp}/a.glb", "--frames", "70:90"], "outside"),
     (["-o", "{tmp}/a.glb", "--frames", "x"], "--frames"),
     (["-o", "{tmp}/a.ply"], "one mesh"),
@@ -86,6 +86,17 @@ def test_bad_requests_say_one_sentence_and_leave_nothing(analysed, tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_existing_file_is_replaced_only_when_asked(analysed, tmp_path, capsys):
+    folder, _ = analysed
+    out = tmp_path / "mine.ply"
+    out.write_text("the user's own file")
+    assert main(["export-mesh", str(folder), "-o", str(out), "--frames", "3:4", "--quiet"]) == 2
+    assert "exists" in capsys.readouterr().err and out.read_text() == "the user's own file"
+    assert main(["export-mesh", str(folder), "-o", str(out), "--frames", "3:4", "--overwrite", "--quiet"]) == 0
+    assert out.read_bytes().startswith(b"ply")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.ply"]     # no temporary file left
 
 
 def test_a_project_not_analysed_is_refused(testdata, tmp_path, capsys):

@@ -85,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("project", type=Path)
     x.add_argument("-o", "--output", type=Path, required=True, help="FILE.glb, FILE.obj or FILE.ply")
     x.add_argument("--frames", metavar="A:B", help="target frames A (included) to B (excluded); all by default")
+    x.add_argument("--overwrite", action="store_true", help="replace the output if it already exists")
     x.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("bench", help="run a named benchmark and print its figures")
@@ -320,7 +321,7 @@ def _cmd_export_mesh(args) -> int:
                         f"got {args.frames!r}") from None
     proj = Project.load(args.project)
     with progress_bar("export mesh", quiet=args.quiet) as prog:
-        out = export_mesh(proj, args.output, frames=frames, progress=prog)
+        out = export_mesh(proj, args.output, frames=frames, overwrite=args.overwrite, progress=prog)
     print(f"wrote {out}")
     return 0
 

@@ -166,7 +166,7 @@ def write_glb(path: Path, *, neutral: np.ndarray, targets: np.ndarray, names: tu
 
 
 def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int | None] | None = None,
-                progress: Progress | None = None) -> Path:
+                overwrite: bool = False, progress: Progress | None = None) -> Path:
     """Export the actor's blendshape model and the synthesised meshes of an analysed project.
 
     Parameters
@@ -178,6 +178,8 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
         atomically, never over one of the project's inputs.
     frames : (start, stop) or None
         Half-open range of target frames (stop None: to the end); all by default.
+    overwrite : bool
+        Replace ``output`` if it exists (otherwise an existing file is refused).
     progress : Progress, optional
 
     Returns
@@ -188,20 +190,21 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
     Raises
     ------
     VdubError
-        For another suffix, a range outside the shot, a ``.ply`` of more than
-        one frame, or a project not analysed yet.
+        For another suffix, an output that exists (without ``overwrite``) or is
+        one of the project's files, a range outside the shot, a ``.ply`` of
+        more than one frame, or a project not analysed yet.
     """
+    from vdub_studio.core.safety import Output, check_outputs
     from vdub_studio.media import probe
     from vdub_studio.pipeline import stages
-    from vdub_studio.pipeline.dub import check_output_writable
+    from vdub_studio.pipeline.dub import project_inputs
     from vdub_studio.pipeline.motion import synthesise_motion
 
     progress = progress or null_progress()
     out = Path(output)
     fmt = out.suffix.lower()
-    if fmt not in MESH_FORMATS:
-        raise VdubError(f"cannot write {out}: the mesh format is chosen by the suffix, one of {', '.join(MESH_FORMATS)}")
-    check_output_writable(out, fmt, project)
+    check_outputs([Output(out, "-o", suffixes=MESH_FORMATS)], inputs=project_inputs(project),
+                  projects=[project.folder], overwrite=overwrite)
     for role in ("target", "dubber"):
         if not stages.track_path(project, role).is_file():
             raise VdubError(f"{project.folder} is not analysed yet: run the analysis (vdub-studio dub or the editor) first")
