@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
 from vdub_studio.core.face_geometry import closed_threshold, is_closed, track_lip_gap, track_mouth_width
@@ -171,8 +172,7 @@ def speech_activity(samples: np.ndarray, rate: int, times: np.ndarray, *, margin
     loud = np.percentile(feat.total, 95)
     active = feat.total > loud - margin_db
     k = int(round(0.15 / 0.005))
-    if active.any():
-        active = np.convolve(active.astype(float), np.ones(2 * k + 1), mode="same") > 0
+    active = maximum_filter1d(active, 2 * k + 1, mode="constant", cval=False)
     idx = np.clip(np.round((times - feat.times[0]) / 0.005).astype(int), 0, feat.times.size - 1)
     return active[idx]
 
