@@ -86,7 +86,7 @@ def test_track_measures_are_nan_without_a_face():
     assert np.isnan(g[1]) and np.isnan(w[1])
     np.testing.assert_allclose(g[[0, 2]], fg.inner_lip_gap(c[[0, 2]]), rtol=1e-6)
     np.testing.assert_allclose(w[[0, 2]], fg.mouth_width(c[[0, 2]]), rtol=1e-6)
-    assert not fg.is_closed(g).any() or not fg.is_closed(g)[1]
+    assert not fg.is_closed(g, threshold=1e9)[1]            # no face: never closed, whatever the threshold
 
 
 def _is_index_table(node: ast.AST) -> bool:
