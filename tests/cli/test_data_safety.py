@@ -386,7 +386,7 @@ def test_textgrid_import_without_events_tier_is_refused(grid_home, testdata):
     words_only = require(testdata / "speech" / "praatio_bobby_words.TextGrid")
     before = snapshot(grid_home)
     code, err, _ = run("events", proj, "--import", words_only, cwd=grid_home)
-    one_line_error(code, err, "no events tier")
+    one_line_error(code, err, "no events interval tier")
     assert_only(before, snapshot(grid_home))
     assert len(Project.load(proj).events) == n_before
 
@@ -439,6 +439,11 @@ def test_read_only_project_folder(grid_home, tmp_path):
         if subprocess.run(["mount", "-o", "remount,ro,bind", str(ro)], capture_output=True).returncode != 0:
             pytest.skip("cannot remount read-only here")
         before = snapshot(ro)
+        code, err, _ = run("info", ro / "p.vdub", cwd=tmp_path)  # reading needs no writing
+        assert code == 0, err
+        code, err, _ = run("render", ro / "p.vdub", "-o", tmp_path / "from_ro.mp4", "--range", "0:3", "--quiet",
+                           cwd=tmp_path)  # the disposable cache cannot be written: the render goes on
+        assert code == 0, err
         code, err, _ = run("events", ro / "p.vdub", "--import", tmp_path / "none.TextGrid", cwd=tmp_path)
         one_line_error(code, err, "none.TextGrid")
         tg = tmp_path / "ev.TextGrid"
@@ -465,3 +470,103 @@ def test_face_choices_are_checked_and_said(tmp_path, testdata):
     code, err, _ = run("dub", two, grid, "--target-face", "5000,10", "-o", "o.mp4", "--quiet", cwd=tmp_path)
     one_line_error(code, err, "outside")
     assert_only(before, snapshot(tmp_path))
+
+
+# ----------------------------------------------------------------------------- found by a reviewer, kept fixed
+
+
+def test_sigterm_cleans_up_like_ctrl_c_and_keeps_what_others_put_there(tmp_path, testdata):
+    import signal
+    import time
+
+    target = require(testdata / "video" / "grid_bbaf2n.mpg")
+    dubber = require(testdata / "video" / "grid_pwij3p.mpg")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "vdub_studio", "dub", str(target), str(dubber), "-o",
+                             "shared/a.mp4", "--quiet"], cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "shared" / "a.vdub" / "project.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    (tmp_path / "shared" / "mine.txt").write_text("the user's, written while the dub ran")
+    proc.send_signal(signal.SIGTERM)
+    err = [line for line in proc.communicate(timeout=120)[1].splitlines() if line.strip()]
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert len(err) == 1 and "SIGTERM" in err[0] and "Traceback" not in err[0]
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == ["shared", "shared/mine.txt"]
+
+
+def test_info_only_reads(grid_home):
+    proj = grid_home / "out" / "dub.vdub"
+    before = snapshot(proj)
+    code, err, _ = run("info", proj, "--json", cwd=grid_home)
+    assert code == 0, err
+    assert_only(before, snapshot(proj))
+
+
+def test_damaged_appearance_cache_is_estimated_again(grid_home, tmp_path):
+    work = tmp_path / "copy.vdub"
+    shutil.copytree(grid_home / "out" / "dub.vdub", work)
+    data = json.loads((work / "project.json").read_text())
+    orig = Project.load(grid_home / "out" / "dub.vdub")
+    data["media"]["target"]["path"] = os.path.relpath(orig.target_path(), work)
+    data["media"]["dubber"]["path"] = os.path.relpath(orig.dubber_path(), work)
+    (work / "project.json").write_text(json.dumps(data))
+    caches = list((work / "cache").glob("estimate_appearance-*.npz"))
+    assert caches
+    with np.load(caches[0]) as z:
+        arrays = {k: np.array(z[k]) for k in z.files}
+    arrays["albedo"][:] = np.nan
+    np.savez(caches[0], **arrays)
+    code, err, _ = run("render", work, "-o", tmp_path / "r.mp4", "--range", "20:24", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+    np.savez(caches[0], only=np.zeros(2))  # the arrays it needs are missing
+    code, err, _ = run("render", work, "-o", tmp_path / "r2.mp4", "--range", "0:2", "--quiet", cwd=tmp_path)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("content", [
+    '{"schema_version": 1, "media": {"target": {"path": "t.mp4", "size": 1, "sha256": "x"}, "dubber": {"path": '
+    '"t.mp4", "size": 1, "sha256": "x"}}, "curve_overrides": [{"x": "y"}]}',
+    "[" * 100000 + "]" * 100000,
+    '{"schema_version": "one"}',
+])
+def test_more_damaged_project_json(home, content):
+    p = home / "p.vdub"
+    p.mkdir()
+    (p / "project.json").write_text(content)
+    for argv in (("info", p), ("render", p, "-o", "r.mp4", "--range", "0:2")):
+        code, err, _ = run(*argv, cwd=home)
+        one_line_error(code, err, "project.json")
+
+
+def test_import_that_would_wipe_every_event_is_refused(grid_home, tmp_path):
+    from praatio import textgrid
+
+    proj = grid_home / "out" / "dub.vdub"
+    n_before = len(Project.load(proj).events)
+    outside = textgrid.Textgrid()
+    outside.addTier(textgrid.IntervalTier("events", [(10.0, 10.1, "bilabial")], 0, 11))
+    outside.save(str(tmp_path / "outside.TextGrid"), format="long_textgrid", includeBlankSpaces=True)
+    points = textgrid.Textgrid()
+    points.addTier(textgrid.PointTier("events", [(1.0, "bilabial")], 0, 3))
+    points.save(str(tmp_path / "points.TextGrid"), format="long_textgrid", includeBlankSpaces=True)
+    before = snapshot(grid_home)
+    for tg, word in (("outside", "outside"), ("points", "no events interval tier")):
+        code, err, _ = run("events", proj, "--import", tmp_path / f"{tg}.TextGrid", cwd=grid_home)
+        one_line_error(code, err, word)
+    assert_only(before, snapshot(grid_home))
+    assert len(Project.load(proj).events) == n_before
+
+
+def test_textgrid_from_a_pipe_and_one_line_usage_errors(grid_home, tmp_path):
+    proj = grid_home / "out" / "dub.vdub"
+    tg = tmp_path / "ev.TextGrid"
+    code, err, _ = run("events", proj, "--export", tg, cwd=tmp_path)
+    assert code == 0, err
+    code, err, out = run(cwd=tmp_path, shell=f'{sys.executable} -m vdub_studio events "{proj}" --import <(cat "{tg}")')
+    assert code == 0, err
+    assert "imported" in out
+    code, err, _ = run("render", proj, cwd=tmp_path)  # no -o
+    one_line_error(code, err, "-o")
+    code, err, _ = run("contact-sheet", proj, "-o", "s.png", "--columns", "abc", cwd=tmp_path)
+    one_line_error(code, err, "--columns")

@@ -72,6 +72,27 @@ def test_png_sequence_folder_rules(tmp_path):
     (seq / "notes.txt").write_text("mine")
     with pytest.raises(OutputError, match="other files"):
         check_outputs([Output(seq, folder=True)], overwrite=True)
+    web = tmp_path / "webapp"  # names a sequence may hold, but no frame: not an earlier sequence
+    web.mkdir()
+    (web / "manifest.json").write_text("{}")
+    (web / "audio.wav").write_text("a recording")
+    with pytest.raises(OutputError, match="other files"):
+        check_outputs([Output(web, folder=True)], overwrite=True)
+
+
+def test_publish_without_replace_keeps_a_file_that_appeared(tmp_path):
+    from vdub_studio.core.atomic import publish_file
+
+    target = tmp_path / "out.mp4"
+    with pytest.raises(OutputError, match="appeared while this run was writing"):
+        with atomic_path(target, replace=False) as tmp:
+            tmp.write_text("ours")
+            target.write_text("another run's")
+    assert target.read_text() == "another run's" and [p.name for p in tmp_path.iterdir()] == ["out.mp4"]
+    t2 = tmp_path / "t.part"
+    t2.write_text("x")
+    publish_file(t2, tmp_path / "new.mp4", replace=False)
+    assert (tmp_path / "new.mp4").read_text() == "x" and not t2.exists()
 
 
 def test_png_writer_never_replaces_a_folder_with_other_content(tmp_path):
@@ -102,11 +123,33 @@ def test_ledger_removes_only_what_it_created(tmp_path):
     ledger = CreatedPaths()
     ledger.mkdir(tmp_path / "mine" / "new" / "deeper")
     before = os.listdir(tmp_path / "mine")
-    (tmp_path / "mine" / "made.txt").write_text("made by the run")
+    (tmp_path / "mine" / "made").mkdir()
+    (tmp_path / "mine" / "made" / "x.npz").write_text("made by the run")
     ledger.add_new_entries(tmp_path / "mine", before)
     assert (tmp_path / "mine" / "new") in ledger and (tmp_path / "mine") not in ledger
     ledger.remove()
     assert sorted(os.listdir(tmp_path / "mine")) == ["keep.txt"]
+
+
+def test_ledger_keeps_what_others_put_into_a_folder_it_made(tmp_path):
+    ledger = CreatedPaths()
+    proj = ledger.mkdir(tmp_path / "shared" / "p.vdub")
+    ledger.add_project_entries(proj)
+    (proj / "arrays").mkdir()
+    (proj / "arrays" / "t.npz").write_text("ours")
+    (proj / "project.json").write_text("{}")
+    (tmp_path / "shared" / "theirs.mp4").write_text("another run's output")
+    ledger.remove()
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["shared", "theirs.mp4"]
+    ledger = CreatedPaths()
+    proj = ledger.mkdir(tmp_path / "alone" / "p.vdub")
+    ledger.add_project_entries(proj)
+    (proj / "cache").mkdir()
+    (proj / "cache" / "k.npz").write_text("ours")
+    (proj / "notes.txt").write_text("the user's, written during the run")
+    ledger.remove()
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in (tmp_path / "alone").rglob("*")) == [
+        "alone/p.vdub", "alone/p.vdub/notes.txt"]
 
 
 def test_atomic_path_failure_removes_its_temporary_file_and_new_folders(tmp_path):
@@ -151,11 +194,11 @@ def test_read_text_input_reads_pipes_and_refuses_non_utf8(tmp_path):
 #: Every place in the code that deletes or renames a file, with what it removes. A new one must be
 #: reviewed against the rule (only what this run created, or the program's own disposable results).
 DELETION_SITES = {
-    "vdub_studio/core/safety.py": 4,        # the ledger and stale temporary files of dead processes
-    "vdub_studio/core/atomic.py": 1,        # the rename of a finished temporary file onto its target
+    "vdub_studio/core/safety.py": 6,        # the ledger and stale temporary files of dead processes
+    "vdub_studio/core/atomic.py": 3,        # the rename (or link) of a finished temporary file onto its target
     "vdub_studio/core/project.py": 1,       # the autosave, replaced by the save the user asked for
     "vdub_studio/media/encode.py": 6,       # the PNG sequence's temporary folder, an earlier sequence (checked)
-    "vdub_studio/pipeline/cache.py": 2,     # damaged or cleared stage-cache entries (cache/ is disposable)
+    "vdub_studio/pipeline/cache.py": 3,     # damaged or cleared stage-cache entries (cache/ is disposable)
     "vdub_studio/pipeline/motion.py": 2,    # damaged face-model and alignment cache entries
     "vdub_studio/pipeline/stages.py": 1,    # an older capture of the same role in arrays/
     "vdub_studio/capture/models.py": 5,     # the model cache's own temporary and corrupt files

@@ -22,10 +22,38 @@ from vdub_studio import __version__
 from vdub_studio.core.errors import Cancelled, VdubError
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error said in one line like every other error."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(2, f"vdub-studio: error: {message} (see `{self.prog} --help`)\n")
+
+
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP: stop as Ctrl-C does (clean up, one line), with the signal's exit status."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _stop_on_signals() -> None:
+    import signal
+
+    def stop(signum, _frame):
+        raise _Stopped(signum)
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            signal.signal(sig, stop)
+        except (ValueError, OSError):  # not the main thread, or not on this platform
+            pass
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vdub-studio", description="Visual dubbing: make an actor speak the dub.")
+    p = _Parser(prog="vdub-studio", description="Visual dubbing: make an actor speak the dub.")
     p.add_argument("--version", action="version", version=f"vdub-studio {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     g = sub.add_parser("gui", help="open the editor (the default with no command)")
     g.add_argument("project", nargs="?", type=Path, help="a NAME.vdub project folder to open")
@@ -146,19 +174,19 @@ def _cmd_models(args) -> int:
     if args.models_command == "path":
         print(face_landmarker_path(fetch=False))
         return 0
-    print("usage: vdub-studio models {fetch,path}", file=sys.stderr)
-    return 2
+    raise VdubError("say what to do with the models: `vdub-studio models fetch` or `vdub-studio models path`")
 
 
 def _parse_range(text: str | None) -> tuple[int, int | None] | None:
     if not text:
         return None
-    try:
-        a, _, b = text.partition(":")
-        start = int(a) if a else 0
-        stop = int(b) if b else None
-    except ValueError:
-        raise VdubError(f"--range must look like START:STOP (frames), got {text!r}") from None
+    import re
+
+    m = re.fullmatch(r"([0-9]*):([0-9]*)", text.strip(), flags=re.ASCII)
+    if m is None:
+        raise VdubError(f"--range must look like START:STOP (frames), got {text!r}")
+    start = int(m.group(1)) if m.group(1) else 0
+    stop = int(m.group(2)) if m.group(2) else None
     if start < 0 or (stop is not None and stop <= start):
         raise VdubError(f"--range {text!r} is empty or negative")
     return start, stop
@@ -228,7 +256,8 @@ def _cmd_render(args) -> int:
     if note:
         _warn(note)
     with progress_bar("rendering", quiet=args.quiet) as prog:
-        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog)
+        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog,
+                           overwrite=args.overwrite)
     print(f"wrote {args.output} ({n} frames)")
     return 0
 
@@ -265,7 +294,7 @@ def _cmd_contact_sheet(args) -> int:
                       projects=[session.project.folder], overwrite=args.overwrite)
         with progress_bar("contact sheet", quiet=args.quiet) as prog:
             out = contact_sheet(session, args.output, columns=columns, cell=cell,
-                                max_events=max_events, progress=prog)
+                                max_events=max_events, progress=prog, overwrite=args.overwrite)
     finally:
         session.close()
     print(f"wrote {out}")
@@ -287,7 +316,7 @@ def _cmd_events(args) -> int:
         n = import_events(proj, args.import_, warn=_warn)
         print(f"imported {n} events from {args.import_}")
     if args.export is not None:
-        export_events(proj, args.export)
+        export_events(proj, args.export, overwrite=args.overwrite)
         print(f"wrote {args.export}")
     if args.import_ is None and args.export is None:
         for ev in proj.events:
@@ -359,6 +388,7 @@ def _cmd_gui(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
+    _stop_on_signals()
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
                 "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events,
                 "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui}
@@ -369,15 +399,20 @@ def main(argv: list[str] | None = None) -> int:
     except VdubError as exc:
         print(f"vdub-studio: error: {exc}", file=sys.stderr)
         return 2
+    except _Stopped as exc:
+        import signal
+
+        print(f"vdub-studio: stopped by {signal.Signals(exc.signum).name}; nothing was left half-written",
+              file=sys.stderr)
+        return 128 + exc.signum
     except (Cancelled, KeyboardInterrupt):
         print("vdub-studio: cancelled", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `vdub-studio info P | head`: the reader has what it wanted
         _silence_stdout()
         return 141
-    except OSError as exc:  # disk full, read-only folder, name too long: the system's own words, and the file
-        where = f" {exc.filename}" if exc.filename else ""
-        print(f"vdub-studio: error: cannot write or read{where}: {exc.strerror or exc}", file=sys.stderr)
+    except OSError as exc:  # disk full, read-only folder, name too long: the system's words, the file, the fix
+        print(f"vdub-studio: error: {_os_error_sentence(exc, args)}", file=sys.stderr)
         return 2
     except MemoryError:
         print("vdub-studio: error: not enough memory for this job; try a shorter range or smaller sizes",
@@ -388,6 +423,27 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vdub-studio: internal error ({type(exc).__name__}: {exc}); details in {log}; please report it",
               file=sys.stderr)
         return 1
+
+
+#: What to do about the system errors a user can fix.
+_OS_FIXES = {
+    "ENOSPC": "free some space or write to another disk", "EDQUOT": "free some space or write to another disk",
+    "EROFS": "the disk is read-only; choose another folder",
+    "EACCES": "choose a folder you may write to", "EPERM": "choose a folder you may write to",
+    "ENAMETOOLONG": "choose a shorter name (for dub, or a shorter --project)",
+}
+
+
+def _os_error_sentence(exc: OSError, args) -> str:
+    """One sentence for a system error: which file (the output the user named, not our temporary), why, and the fix."""
+    import errno
+
+    name = str(exc.filename) if exc.filename else ""
+    output = getattr(args, "output", None) or getattr(args, "export", None)
+    if output is not None and (not name or ".part" in Path(name).name):
+        name = str(output)
+    fix = _OS_FIXES.get(errno.errorcode.get(exc.errno or 0, ""), "")
+    return f"cannot write {name or 'a file'}: {exc.strerror or exc}" + (f"; {fix}" if fix else "")
 
 
 def _silence_stdout() -> None:

@@ -8,7 +8,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from vdub_studio.core.safety import CreatedPaths, part_name, remove_stale_parts
+from vdub_studio.core.safety import CreatedPaths, OutputError, part_name, remove_stale_parts
 
 
 def _umask() -> int:
@@ -24,7 +24,7 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]:
+def atomic_path(target: str | Path, suffix: str | None = None, *, replace: bool = True) -> Iterator[Path]:
     """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
 
     On any exception the temporary file (and any folder made for it) is removed
@@ -38,6 +38,10 @@ def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]
     suffix : str, optional
         Suffix of the temporary name (defaults to the target's, so that tools
         that pick a format from the extension, such as FFmpeg muxers, still work).
+    replace : bool
+        Whether a ``target`` that exists by the end may be replaced. With False a
+        file that appeared meanwhile (another run writing the same output) is kept
+        and :class:`~vdub_studio.core.safety.OutputError` says so.
 
     Examples
     --------
@@ -64,10 +68,29 @@ def atomic_path(target: str | Path, suffix: str | None = None) -> Iterator[Path]
     try:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a saved file gets the usual mode
         yield tmp
-        os.replace(tmp, target)
+        publish_file(tmp, target, replace=replace)
     except BaseException:
         created.remove()  # the temporary file, and the folders made for it
         raise
+
+
+def publish_file(tmp: Path, target: Path, *, replace: bool = True) -> None:
+    """Rename the finished ``tmp`` onto ``target``; without ``replace``, never over an existing file."""
+    if replace:
+        os.replace(tmp, target)
+        return
+    try:
+        os.link(tmp, target)  # atomic, and fails if the name exists
+    except FileExistsError:
+        raise OutputError(f"{target} appeared while this run was writing it (another run?); it was kept and "
+                          "nothing was written; pass --overwrite to replace it") from None
+    except OSError:  # a file system without hard links: the check and the rename are as close as they get
+        if target.exists():
+            raise OutputError(f"{target} appeared while this run was writing it (another run?); it was kept and "
+                              "nothing was written; pass --overwrite to replace it") from None
+        os.replace(tmp, target)
+        return
+    tmp.unlink()
 
 
 def atomic_write_text(target: str | Path, text: str) -> None:

@@ -95,6 +95,8 @@ class MediaRef:
     def problem(self, project_dir: str | Path) -> str | None:
         """A sentence describing what is wrong with the file now, or None if it is intact."""
         p = self.resolve(project_dir)
+        if p.exists() and not p.is_file():
+            return f"{p} is not a regular file (a folder or a device); relink the project to the clip"
         if not p.is_file():
             return f"{p} is missing (was it moved or renamed?)"
         if p.stat().st_size != self.size or file_sha256(p) != self.sha256:
@@ -199,10 +201,26 @@ def _typed(d: dict[str, Any], key: str, kind: type, default: Any = ...) -> Any:
     return v
 
 
+def _checked_override(d: Any) -> dict[str, Any]:
+    """A saved curve override, checked to be ``{"name": str, "keys": [[frame, value], ...]}``."""
+    def number(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if not isinstance(d, dict) or not isinstance(d.get("name"), str) or not isinstance(d.get("keys"), list):
+        raise ValueError(f"a curve override must have a name and keys, got {str(d)[:60]}")
+    for k in d["keys"]:
+        if not (isinstance(k, list) and len(k) == 2 and number(k[0]) and float(k[0]).is_integer() and k[0] >= 0
+                and number(k[1])):
+            raise ValueError(f"the keys of the curve override {d['name']!r} must be [frame, value] pairs, got {k!r}")
+    if not isinstance(d.get("interpolation", "linear"), str):
+        raise ValueError(f"the interpolation of the curve override {d['name']!r} must be text")
+    return d
+
+
 def _migrate(data: dict[str, Any]) -> dict[str, Any]:
     version = data.get("schema_version")
     if not isinstance(version, int):
-        raise ProjectError("project.json has no integer schema_version; it is not a VDub Studio project")
+        raise ProjectError("no integer schema_version; it is not a VDub Studio project file")
     if version > SCHEMA_VERSION:
         raise ProjectError(
             f"project.json has schema version {version}; this VDub Studio reads up to {SCHEMA_VERSION}: update it"
@@ -332,11 +350,15 @@ class Project:
             raise ProjectError(f"{folder} is not a VDub Studio project (no {file.name})")
         try:
             data = json.loads(file.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ProjectError(f"{file} is damaged and cannot be read: {exc}") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+            what = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
+            raise ProjectError(f"{file} is damaged and cannot be read ({what}); restore it from a backup") from None
         if not isinstance(data, dict):
             raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not a project")
-        data = _migrate(data)
+        try:
+            data = _migrate(data)
+        except ProjectError as exc:
+            raise ProjectError(f"{file}: {exc}") from None
         try:
             proj = cls._from_dict(folder, data)
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -392,7 +414,7 @@ class Project:
             script=script,
             params=MethodParams.from_dict(_typed(data, "params", dict, {})),
             events=events,
-            curve_overrides=list(_typed(data, "curve_overrides", list, [])),
+            curve_overrides=[_checked_override(d) for d in _typed(data, "curve_overrides", list, [])],
             extra=dict(_typed(data, "extra", dict, {})),
         )
 

@@ -123,11 +123,13 @@ def _short(p: Path, n: int = 60) -> str:
 
 
 def _is_sequence_folder(folder: Path) -> bool:
-    """Whether ``folder`` holds only the files of a PNG sequence VDub Studio writes."""
+    """Whether ``folder`` holds an earlier PNG sequence (frames, and nothing but the names of one)."""
     try:
-        return all(e.is_file() and PNG_SEQUENCE_NAME.match(e.name) for e in folder.iterdir())
+        entries = list(folder.iterdir())
     except OSError:
         return False
+    return (any(e.name.startswith("frame_") for e in entries)
+            and all(e.is_file() and PNG_SEQUENCE_NAME.match(e.name) for e in entries))
 
 
 def _check_writable_parent(out: Output) -> None:
@@ -343,28 +345,38 @@ def remove_stale_parts(target: Path, suffix: str = "") -> list[Path]:
 class CreatedPaths:
     """The folders and files one run created, so that a failed run removes exactly those.
 
+    Three kinds of record, each removed its own way:
+
+    - a file (:meth:`add`): unlinked;
+    - a folder made by :meth:`mkdir`: removed only if it is empty by then, so that
+      anything another run or the user put in it meanwhile stays;
+    - a tree the program owns whole (:meth:`add_tree`, such as a new project's
+      ``arrays/`` and ``cache/``): removed with its content.
+
     Examples
     --------
     >>> import tempfile, pathlib
     >>> d = pathlib.Path(tempfile.mkdtemp())
     >>> ledger = CreatedPaths()
     >>> _ = ledger.mkdir(d / "a" / "b")
-    >>> (d / "keep.txt").write_text("mine") and None
+    >>> (d / "a" / "theirs.txt").write_text("put there meanwhile") and None
     >>> ledger.remove()
-    >>> sorted(p.name for p in d.iterdir())
-    ['keep.txt']
+    >>> sorted(p.name for p in (d / "a").iterdir())
+    ['theirs.txt']
     """
 
     def __init__(self) -> None:
-        self._paths: list[Path] = []
+        self._records: list[tuple[str, Path]] = []
 
     def __contains__(self, path: object) -> bool:
-        return any(same_path(path, p) for p in self._paths) if isinstance(path, (str, os.PathLike)) else False
+        if not isinstance(path, (str, os.PathLike)):
+            return False
+        return any(same_path(path, p) for _, p in self._records)
 
     @property
     def paths(self) -> tuple[Path, ...]:
         """What was recorded, oldest first."""
-        return tuple(self._paths)
+        return tuple(p for _, p in self._records)
 
     def mkdir(self, folder: str | os.PathLike) -> Path:
         """Create ``folder`` and its missing parents, recording each one created."""
@@ -377,35 +389,58 @@ class CreatedPaths:
                 continue
             except OSError as exc:
                 raise OutputError(f"cannot create the folder {a}: {exc.strerror or exc}") from None
-            self._paths.append(a)
+            self._records.append(("dir", a))
         return folder
 
     def add(self, path: str | os.PathLike) -> None:
-        """Record a file or folder that this run has just created."""
-        self._paths.append(Path(path))
+        """Record a file (or an empty folder) that this run has just created."""
+        self._records.append(("file", Path(path)))
 
-    def add_new_entries(self, folder: str | os.PathLike, before: Iterable[str]) -> None:
-        """Record the entries of ``folder`` that were not in ``before`` (names listed before the run)."""
+    def add_tree(self, path: str | os.PathLike) -> None:
+        """Record a folder this run created whose whole content is the program's own."""
+        self._records.append(("tree", Path(path)))
+
+    def add_new_entries(self, folder: str | os.PathLike, before: Iterable[str] = ()) -> None:
+        """Record, as the program's own trees, the entries of ``folder`` not named in ``before``.
+
+        For a folder only this run writes into (a shot folder of ``--cuts split``);
+        call it at the moment of clean-up, with the names listed before the run.
+        """
         old = set(before)
-        for e in sorted(Path(folder).iterdir()):
-            if e.name not in old:
-                self._paths.append(e)
+        with contextlib.suppress(OSError):
+            for e in sorted(Path(folder).iterdir()):
+                if e.name not in old:
+                    self._records.append(("tree", e))
+
+    def add_project_entries(self, folder: str | os.PathLike, before: Iterable[str] = ()) -> None:
+        """Record the entries of a project folder (:data:`PROJECT_ENTRIES`) this run will create.
+
+        Entries named in ``before`` (listed before the run) are left alone; the
+        others are removed on failure even when they appear only later in the run.
+        """
+        old = set(before)
+        for name in PROJECT_ENTRIES:
+            if name not in old:
+                self._records.append(("entry", Path(folder) / name))
 
     def remove(self) -> None:
         """Delete what was recorded, newest first; never anything else.
 
-        A recorded folder is deleted with its content (everything in it was
-        made by this run, since it did not exist before); errors are ignored
-        so that clean-up never hides the error that caused it.
+        Errors are ignored, so that clean-up never hides the error that caused it.
         """
-        for p in reversed(self._paths):
-            with contextlib.suppress(FileNotFoundError, OSError):
-                if p.is_dir() and not p.is_symlink():
-                    shutil.rmtree(p)
-                else:
+        for kind, p in reversed(self._records):
+            with contextlib.suppress(OSError):
+                if kind == "dir":
+                    p.rmdir()  # only when empty: what others put there stays
+                elif p.is_dir() and not p.is_symlink():
+                    if kind == "file":
+                        p.rmdir()
+                    else:
+                        shutil.rmtree(p)
+                elif p.exists() or p.is_symlink():
                     p.unlink()
-        self._paths.clear()
+        self._records.clear()
 
     def forget(self) -> None:
         """Keep everything (the run succeeded)."""
-        self._paths.clear()
+        self._records.clear()

@@ -222,6 +222,10 @@ class VideoWriter:
         to stereo), except that AAC resamples rates it does not support to 48 kHz.
     threads : int, optional
         Encoder threads (``0`` = FFmpeg's choice).
+    overwrite : bool
+        Whether an output that exists when the file is finished may be replaced (see
+        :func:`~vdub_studio.core.atomic.atomic_path`); a folder holding anything but an
+        earlier PNG sequence is never replaced.
 
     Raises
     ------
@@ -253,8 +257,10 @@ class VideoWriter:
         preset: str = "medium",
         audio: AudioLike | None = None,
         threads: int | None = None,
+        overwrite: bool = True,
     ) -> None:
         self.path = Path(path)
+        self._overwrite = bool(overwrite)
         self.format = format_for(self.path) if format is None else format
         if self.format not in FORMATS:
             raise ValueError(f"format must be one of {FORMATS}, got {format!r}")
@@ -306,7 +312,8 @@ class VideoWriter:
         if self.format == "png":
             self._open_png(source)
             return
-        tmp = self._stack.enter_context(atomic_path(self.path, suffix=".mp4" if self.format == "mp4" else ".mov"))
+        tmp = self._stack.enter_context(atomic_path(self.path, suffix=".mp4" if self.format == "mp4" else ".mov",
+                                                       replace=self._overwrite))
         os.chmod(tmp, _umask_mode(0o666))
         muxer = "mp4" if self.format == "mp4" else "mov"
         options = {"movflags": "+faststart"} if muxer == "mp4" else {}
@@ -433,8 +440,12 @@ class VideoWriter:
                 raise MediaError(f"Cannot write a PNG sequence to {self.path}: it is a file, not a folder.")
             entries = [e.name for e in self.path.iterdir()]
             if entries:
-                if not all(PNG_SEQUENCE_NAME.match(n) for n in entries):
+                if not all(PNG_SEQUENCE_NAME.match(n) for n in entries) or not any(
+                        n.startswith("frame_") for n in entries):
                     raise MediaError(f"Cannot write a PNG sequence to {self.path}: the folder holds other files.")
+                if not self._overwrite:
+                    raise MediaError(f"Cannot write a PNG sequence to {self.path}: a sequence appeared there while "
+                                     "this run was writing (another run?); it was kept; pass --overwrite.")
                 old = Path(tempfile.mkdtemp(prefix=part_name(self.path), suffix=".part", dir=self.path.parent))
                 os.replace(self.path, old / "previous")
         try:

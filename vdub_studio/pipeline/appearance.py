@@ -75,6 +75,9 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     cache = StageCache(project.cache_dir)
     key = stage_key("estimate_appearance", APPEARANCE_VERSION, inputs=[track_key, weight])
     hit = cache.get(key)
+    if hit is not None and not _usable_appearance(hit, weight):
+        cache.drop(key)  # damaged (values, shapes, missing arrays): estimated again below
+        hit = None
     if hit is not None:
         ts = TextureSpace.build(mesh.uv, mesh.triangles, size=int(hit["albedo"].shape[0]))
         progress.update(1.0, message="appearance: cached")
@@ -86,6 +89,19 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     cache.put(key, {"albedo": app.albedo, "sh": app.sh, "mouth_weight": app.mouth_weight,
                     "rms": np.array(app.rms)})
     return app
+
+
+def _usable_appearance(hit: dict, weight: np.ndarray) -> bool:
+    """Whether cached appearance arrays have the names, shapes and finite values the renderer needs."""
+    try:
+        albedo, sh, mw, rms = hit["albedo"], hit["sh"], hit["mouth_weight"], hit["rms"]
+    except KeyError:
+        return False
+    arrays = (albedo, sh, mw, rms)
+    if any(not np.issubdtype(a.dtype, np.number) or not np.isfinite(a).all() for a in arrays):
+        return False
+    return (albedo.ndim == 3 and albedo.shape[0] == albedo.shape[1] and albedo.shape[2] == 3 and albedo.shape[0] > 0
+            and sh.ndim == 2 and sh.shape[0] == 9 and mw.shape == np.shape(weight) and rms.size == 1)
 
 
 @dataclass(frozen=True)

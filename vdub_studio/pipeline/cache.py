@@ -97,12 +97,24 @@ class StageCache:
             a.setflags(write=False)
         return out
 
-    def put(self, key: str, arrays: dict[str, np.ndarray]) -> None:
-        """Store ``arrays`` under ``key`` (atomically)."""
-        self.folder.mkdir(parents=True, exist_ok=True)
-        with atomic_path(self.path(key)) as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
+    def put(self, key: str, arrays: dict[str, np.ndarray]) -> bool:
+        """Store ``arrays`` under ``key`` (atomically); return whether it was stored.
+
+        The cache is disposable: a folder that cannot be written (read-only, disk
+        full) leaves the result uncached, the work goes on, and nothing half-written stays.
+        """
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            with atomic_path(self.path(key)) as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **arrays)
+        except OSError:
+            return False
+        return True
+
+    def drop(self, key: str) -> None:
+        """Forget the result stored under ``key`` (a damaged one, to be computed again)."""
+        self.path(key).unlink(missing_ok=True)
 
     def clear(self) -> int:
         """Delete every cached result; return how many files were removed."""

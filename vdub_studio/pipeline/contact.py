@@ -63,7 +63,7 @@ def _crop_box(session, t: int, role: str = "target") -> tuple[int, int, int, int
 
 
 def contact_sheet(session, output: str | Path, *, columns: int = 5, cell: int = 160,
-                  max_events: int = 12, progress: Progress | None = None) -> Path:
+                  max_events: int = 12, progress: Progress | None = None, overwrite: bool = True) -> Path:
     """Write a contact sheet PNG of the closures of ``session`` to ``output``.
 
     Parameters
@@ -126,6 +126,6 @@ def contact_sheet(session, output: str | Path, *, columns: int = 5, cell: int = 
     ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
     if not ok:
         raise VdubError(f"cannot encode the contact sheet for {output}")
-    with atomic_path(output, suffix=".png") as tmp:
+    with atomic_path(output, suffix=".png", replace=overwrite) as tmp:
         tmp.write_bytes(png.tobytes())  # Python's write says why it failed (disk full), imwrite only "False"
     return output

@@ -215,7 +215,7 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
-                   progress: Progress | None = None) -> int:
+                   progress: Progress | None = None, overwrite: bool = True) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -236,6 +236,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         Write a side-by-side review render instead: original | dubber | result,
         each labelled, the dubber scaled to the target's height.
     progress : Progress, optional
+    overwrite : bool
+        Whether ``output`` may replace a file that exists when it is finished (the
+        command line's ``--overwrite``; it checks before any work, this at the end).
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
 
@@ -245,9 +248,10 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     info.check_complete()
     start, stop = frame_range or (0, None)
     n_total = info.timeline_frames
+    asked = f"{start}:{'' if stop is None else stop}"
     stop = n_total if stop is None else min(stop, n_total)
     if start >= stop:
-        raise VdubError(f"frame range {start}:{stop} is outside the shot (0:{n_total})")
+        raise VdubError(f"frame range {asked} is outside the shot, which has frames 0:{n_total}")
     width, height = info.display_size
     out_width = review_width(project, width, height) if review else width
     audio = dub_audio_source(project, start / float(info.fps))
@@ -258,7 +262,8 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
     try:
-        with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio) as writer:
+        with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
+                         overwrite=overwrite) as writer:
             # decode, render and encode overlap on three threads (bounded queues: streamed)
             with BackgroundSink(writer.write) as sink:
                 for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):
@@ -468,7 +473,7 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
                 existed = out.exists()
                 with step("review render" if is_review else "rendering") as p:
                     frames_written = render_project(proj, out, fmt="mp4" if is_review else fmt, renderer=renderer,
-                                                    review=is_review, progress=p)
+                                                    review=is_review, progress=p, overwrite=overwrite)
                 if not existed:
                     created.add(out)
                 if not is_review:
@@ -486,17 +491,13 @@ def _open_or_create_recorded(project_dir: Path, target: Path, dubber: Path, *, d
     """:func:`open_or_create`, recording in ``created`` what a new project added to the disk."""
     if (project_dir / PROJECT_FILE).is_file():
         return open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)[0]
-    before = os.listdir(project_dir) if project_dir.is_dir() else None
+    before = os.listdir(project_dir) if project_dir.is_dir() else []
     if before:  # refused by Project.create too; said here before anything is made
         raise ProjectError(f"cannot create a project in {project_dir}: the folder holds other files and no "
                            "project; choose a new or empty folder with --project")
-    created.mkdir(project_dir)
-    try:
-        proj, _ = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
-    finally:
-        if before is not None:  # an empty folder of the user's: only what we put in it is ours
-            created.add_new_entries(project_dir, before)
-    return proj
+    created.mkdir(project_dir)  # removed at the end of a failed run only if nothing else is in it
+    created.add_project_entries(project_dir)  # project.json, arrays/, cache/ of this run
+    return open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)[0]
 
 
 def size_note(width: int, height: int, fmt: str) -> str | None:
@@ -568,7 +569,7 @@ def project_info(folder: Path) -> dict:
         from vdub_studio.pipeline.shots import project_cuts
 
         for role in ("target", "dubber"):
-            frames = project_cuts(proj, role)
+            frames = project_cuts(proj, role, store=False)
             out[role]["cuts"] = frames if frames else "none"
     out["events"] = {}
     for e in proj.events:

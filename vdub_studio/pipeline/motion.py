@@ -120,8 +120,11 @@ def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progre
         except (OSError, ValueError, KeyError):
             path.unlink(missing_ok=True)
     model = fit_face_model(track, progress=progress)
-    cache.folder.mkdir(parents=True, exist_ok=True)
-    model.save(path)
+    try:  # the cache is disposable: a read-only or full disk leaves the model uncached
+        cache.folder.mkdir(parents=True, exist_ok=True)
+        model.save(path)
+    except OSError:
+        pass
     return model
 
 
@@ -181,12 +184,15 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     al = align_speech(samples, rate, script=_alignment_script(project), fallback=True, progress=progress)
-    atomic_write_text(_alignment_file(project), json.dumps({
-        "words": [[s.start, s.end, s.label] for s in al.words],
-        "phones": [[s.start, s.end, s.label] for s in al.phones],
-        "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
-        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word),
-        "fit": al.fit, "warnings": list(al.warnings)}))
+    try:  # the cache is disposable: a read-only or full disk leaves the alignment uncached
+        atomic_write_text(_alignment_file(project), json.dumps({
+            "words": [[s.start, s.end, s.label] for s in al.words],
+            "phones": [[s.start, s.end, s.label] for s in al.phones],
+            "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
+            "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word),
+            "fit": al.fit, "warnings": list(al.warnings)}))
+    except OSError:
+        pass
     return al
 
 

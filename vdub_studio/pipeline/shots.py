@@ -45,8 +45,11 @@ def check_cuts(target: Path, dubber: Path, *, policy: str = "refuse", progress=N
     return cuts
 
 
-def project_cuts(project: Project, role: str) -> list[int]:
-    """First frames of the shots after each cut in the project's ``role`` clip (cached by content)."""
+def project_cuts(project: Project, role: str, *, store: bool = True) -> list[int]:
+    """First frames of the shots after each cut in the project's ``role`` clip (cached by content).
+
+    ``store=False`` reads the cache but never writes it (``info`` only reads).
+    """
     import numpy as np
 
     from vdub_studio.media.cuts import detect_cuts
@@ -59,7 +62,8 @@ def project_cuts(project: Project, role: str) -> list[int]:
         return [int(f) for f in hit["frames"]]
     path = project.target_path() if role == "target" else project.dubber_path()
     frames = [c.frame for c in detect_cuts(path)]
-    cache.put(key, {"frames": np.asarray(frames, dtype=np.int64)})
+    if store:
+        cache.put(key, {"frames": np.asarray(frames, dtype=np.int64)})
     return frames
 
 
@@ -221,8 +225,7 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
             {"schema_version": SHOTS_SCHEMA, "target": str(Path(target).resolve()), "target_sha256": target_sha,
              "cuts": [a for a, _ in parts[1:]], "shots": shots}, indent=2))
     except BaseException:
-        if before is not None:
-            created.add_new_entries(folder, before)
+        created.add_new_entries(folder, before or ())  # media/, the shot projects, shots.json of this run
         created.remove()
         raise
     return DubResult(first, Path(output), info.timeline_frames, tuple(shots))

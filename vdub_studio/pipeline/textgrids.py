@@ -31,7 +31,7 @@ def _shifted_alignment(project: Project):
     return shift(al.words), shift(al.phones)
 
 
-def export_events(project: Project, path: str | Path) -> Path:
+def export_events(project: Project, path: str | Path, *, overwrite: bool = True) -> Path:
     """Write the project's words, phones and events to a TextGrid (atomically)."""
     from vdub_studio.media import probe
     from vdub_studio.speech.textgrid import write_textgrid
@@ -39,7 +39,7 @@ def export_events(project: Project, path: str | Path) -> Path:
     words, phones = _shifted_alignment(project)
     duration = probe(project.target_path()).duration
     duration = max([duration] + [s.end for s in words + phones] + [e.end for e in project.events])
-    write_textgrid(path, words=words, phones=phones, events=project.events, duration=duration)
+    write_textgrid(path, words=words, phones=phones, events=project.events, duration=duration, replace=overwrite)
     return Path(path)
 
 
@@ -64,6 +64,9 @@ def import_events(project: Project, path: str | Path, *, warn=None) -> int:
             clipped += 1
         else:
             kept.append(ev)
+    if not kept:  # importing would wipe every event of the project
+        where = f"; all {dropped} lie outside the {duration:.3f} s shot" if dropped else ""
+        raise SpeechError(f"{path} holds no events to import{where}; the project's events were kept")
     if (dropped or clipped) and warn is not None:
         warn(f"{path}: {dropped} event(s) outside the {duration:.3f} s shot were dropped and {clipped} clipped to it")
     project.events = sorted(kept, key=lambda e: (e.start, e.end))

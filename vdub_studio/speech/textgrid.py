@@ -14,6 +14,7 @@ without a source are marked IMPORTED; without a status, EDITED (a person made th
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -112,8 +113,9 @@ def write_textgrid(
     phones: Sequence[Segment] = (),
     events: Sequence[LipEvent] = (),
     duration: float,
+    replace: bool = True,
 ) -> None:
-    """Write words, phones and lip events to a Praat TextGrid (atomically).
+    """Write words, phones and lip events to a Praat TextGrid (atomically; ``replace``: over an existing file).
 
     Parameters
     ----------
@@ -141,7 +143,7 @@ def write_textgrid(
         name = EVENTS_TIER if k == 0 else f"{EVENTS_TIER} {k + 1}"
         segs = [(e.start, e.end, encode_event_label(e)) for e in layer]
         tg.addTier(IntervalTier(name, _tier_entries(segs, "event", duration), 0.0, duration))
-    with atomic_path(Path(path)) as tmp:
+    with atomic_path(Path(path), replace=replace) as tmp:
         tg.save(str(tmp), format="long_textgrid", includeBlankSpaces=True, reportingMode="silence")
 
 
@@ -168,11 +170,20 @@ def read_textgrid(path: str | Path, *, require_events: bool = False,
     from praatio import textgrid
 
     p = Path(path)
-    if not p.exists() or p.is_dir():
+    if not p.exists():
         raise SpeechError(f"TextGrid file not found: {p}")
+    if p.is_dir():
+        raise SpeechError(f"{p} is a folder, not a TextGrid file")
     try:
-        tg = textgrid.openTextgrid(str(p), includeEmptyIntervals=False, reportingMode="silence",
-                                   duplicateNamesMode="rename")
+        if p.is_file():
+            tg = textgrid.openTextgrid(str(p), includeEmptyIntervals=False, reportingMode="silence",
+                                       duplicateNamesMode="rename")
+        else:  # a pipe or process substitution: praatio reads a file by name, more than once
+            with tempfile.TemporaryDirectory() as d:
+                copy = Path(d) / "piped.TextGrid"
+                copy.write_bytes(p.read_bytes())
+                tg = textgrid.openTextgrid(str(copy), includeEmptyIntervals=False, reportingMode="silence",
+                                           duplicateNamesMode="rename")
     except Exception:  # praatio raises assorted errors (IndexError, ValueError, ...) on malformed files
         raise SpeechError(f"{p} is not a readable TextGrid: Praat's long or short text format is expected "
                           "(File type = \"ooTextFile\", Object class = \"TextGrid\")") from None
@@ -191,8 +202,9 @@ def read_textgrid(path: str | Path, *, require_events: bool = False,
             phones = [Segment(s, e, lab) for s, e, lab in entries if lab]
         elif low.startswith("event"):
             events.extend(decode_event_label(lab, s, e) for s, e, lab in entries if lab)
-    if require_events and not any(n.strip().lower().startswith("event") for n in tg.tierNames):
+    interval_tiers = [n for n in tg.tierNames if getattr(tg.getTier(n), "tierType", "") == "IntervalTier"]
+    if require_events and not any(n.strip().lower().startswith("event") for n in interval_tiers):
         names = ", ".join(repr(n) for n in tg.tierNames) or "none"
-        raise SpeechError(f"{p} has no events tier (its tiers: {names}); nothing was imported")
+        raise SpeechError(f"{p} has no events interval tier (its tiers: {names}); nothing was imported")
     events.sort(key=lambda e: (e.start, e.kind.value))
     return words, phones, events
