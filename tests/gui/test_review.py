@@ -56,7 +56,7 @@ def test_layout_modes(qtbot, session):
     view.show()
     model.set_frame(17)  # inside event a: closed
     r = view.last
-    assert view.panels["composite"].badge.toPlainText() == "CLOSED"
+    assert view.panels["composite"].badge.text() == "CLOSED"
     view.set_mode("ab")
     assert view.panels["target"].isHidden() and np.array_equal(view.main_image(), r.composite)
     view.flip()

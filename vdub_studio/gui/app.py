@@ -47,7 +47,7 @@ def main(project: str | Path | None = None, *, argv: list[str] | None = None) ->
 
     settings = AppSettings.load()
     win = MainWindow(settings)
-    win.show()
+    win.show_restored()
     if project is not None:
         win.open_project(Path(project))
     code = app.exec()

@@ -10,9 +10,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from PySide6.QtCore import QByteArray, Qt, QThreadPool, QTimer, Signal
+from PySide6.QtCore import Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QKeySequence
-from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
+from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QScrollArea,
+                               QWidget)
 from superqt.utils import qdebounced
 
 from vdub_studio.core.errors import ProjectError, VdubError
@@ -33,6 +34,7 @@ from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
+from vdub_studio.gui import window_layout
 from vdub_studio.gui.window_menus import build_menus
 from vdub_studio.gui.workers import background_worker
 
@@ -92,12 +94,11 @@ class MainWindow(QMainWindow):
             dock.setWidget(self.jobs if name == "Jobs" else QLabel("no project"))
             self.addDockWidget(area, dock)
             self.docks[name] = dock
-        self._sized = bool(settings.window_state)
-        if not self._sized:
-            # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
-            # then the docks that will be tabs stay hidden so they do not stretch the window.
-            for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
-                self.docks[name].hide()
+        self._sized = False   # the default layout is applied at the first show unless a saved one fits
+        # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
+        # then the docks that will be tabs stay hidden so they do not stretch the window.
+        for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
+            self.docks[name].hide()
 
         self.frame_label = QLabel("")
         self.play_label = QLabel("")
@@ -118,10 +119,7 @@ class MainWindow(QMainWindow):
         self.autosave_timer.setInterval(max(int(settings.autosave_s), 1) * 1000)
         self.autosave_timer.timeout.connect(self.autosave)
         self.autosave_timer.start()
-        if settings.window_geometry:
-            self.restoreGeometry(QByteArray(settings.window_geometry))
-        if settings.window_state:
-            self.restoreState(QByteArray(settings.window_state))
+        self._sized = window_layout.restore_saved(self, settings.window_geometry, settings.window_state)
         self._update_title()
 
     def showEvent(self, ev) -> None:
@@ -132,15 +130,19 @@ class MainWindow(QMainWindow):
 
     def _default_layout(self) -> None:
         """First-run layout: tabbed docks, review area large."""
-        self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
-        for name in ("Pre-flight", "Jobs", "Metrics", "3D"):
-            self.tabifyDockWidget(self.docks["Inspector"], self.docks[name])
-        for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
-            self.docks[name].show()
-        self.docks["Timeline"].raise_()
-        self.docks["Inspector"].raise_()
-        self.resizeDocks([self.docks["Timeline"]], [max(int(self.height() * 0.4), 300)], Qt.Orientation.Vertical)
-        self.resizeDocks([self.docks["Inspector"]], [min(360, self.width() // 4)], Qt.Orientation.Horizontal)
+        window_layout.default_layout(self)
+
+    def reset_layout(self) -> None:
+        """View > Reset layout: every dock back in place, at the default sizes."""
+        window_layout.default_layout(self)
+        window_layout.ensure_viewer_room(self)
+
+    def show_restored(self) -> None:
+        """Show the window as it was left: maximised when it was."""
+        if self.settings.window_maximised:
+            self.showMaximized()
+        else:
+            self.show()
 
     def _set_enabled(self, on: bool) -> None:
         for act in (self.act_save, self.act_save_as, self.act_analyse, self.act_export, self.act_tg_import,
@@ -277,6 +279,10 @@ class MainWindow(QMainWindow):
         self.speech_label.setText(f"speech: {note}" if note else "")
         self.curves = CurvesPanel(session, self.controller, self.model)
         self.inspector = InspectorPanel(self.controller, model=self.model)
+        inspector_scroll = QScrollArea()   # a long form scrolls instead of widening the dock column
+        inspector_scroll.setWidget(self.inspector)
+        inspector_scroll.setWidgetResizable(True)
+        inspector_scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.preflight = PreflightPanel()
         self.preflight.update_from(session)
         self.preflight.face_chosen.connect(self.choose_face)
@@ -288,7 +294,7 @@ class MainWindow(QMainWindow):
         self.metrics.compute_requested.connect(self.compute_metrics)
         self.mesh_view = make_mesh_view(session, self.model, prefer_vtk=self.settings.vtk_3d)
         for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
-                             ("Inspector", self.inspector), ("Pre-flight", self.preflight),
+                             ("Inspector", inspector_scroll), ("Pre-flight", self.preflight),
                              ("Metrics", self.metrics), ("3D", self.mesh_view)):
             old = self.docks[name].widget()
             self.docks[name].setWidget(widget)
@@ -315,6 +321,9 @@ class MainWindow(QMainWindow):
         self._show_frame(0.0)
         self.preview.request(0)
         self.timeline.setFocus()
+        # the new views' size hints must not squeeze the picture: now, and after the layout settled
+        window_layout.ensure_viewer_room(self)
+        QTimer.singleShot(0, lambda: window_layout.ensure_viewer_room(self))
 
     def _teardown(self) -> None:
         if self.session is None:
@@ -710,6 +719,7 @@ class MainWindow(QMainWindow):
         self.jobs.cancel_all()
         self.settings.window_geometry = bytes(self.saveGeometry().data())
         self.settings.window_state = bytes(self.saveState().data())
+        self.settings.window_maximised = self.isMaximized()
         self._teardown()
         # Workers still running (a face search, a spectrogram) finish before the
         # window goes: a worker that outlives the interpreter's shutdown raises.

@@ -25,6 +25,7 @@ class AppSettings:
     vtk_3d: bool = True                  #: shaded pyvista 3D view when OpenGL works (else pyqtgraph wireframes)
     window_geometry: bytes = b""
     window_state: bytes = b""
+    window_maximised: bool = False       #: the window was maximised when it closed
     organisation: str = field(default="VDub Studio", repr=False)
     application: str = field(default="VDub Studio", repr=False)
 

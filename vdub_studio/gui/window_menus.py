@@ -65,6 +65,7 @@ def build_menus(win) -> None:
     v.addSeparator()
     for dock in win.docks.values():
         v.addAction(dock.toggleViewAction())
+    win.act_reset_layout = add_action(win, v, "Reset layout", win.reset_layout)
 
     p = mb.addMenu("&Playback")
     win.act_play = add_action(win, p, "Play / pause", lambda: win.transport and win.transport.toggle(),

@@ -82,21 +82,29 @@ class TimelineView(QWidget):
         lay.addWidget(self.graphics)
 
         self.plots: dict[str, pg.PlotItem] = {}
-        for row, (name, height) in enumerate((("waveform", 70), ("spectrogram", 90), ("words", 32),
-                                              ("phones", 32), ("events", 56))):
+        # (tier, preferred height, least height): at 1280x720 the timeline dock is ~220 px tall,
+        # and every tier must still show its labels (the events tier carries the time axis)
+        for row, (name, height, least) in enumerate((("waveform", 70, 26), ("spectrogram", 90, 34),
+                                                     ("words", 32, 18), ("phones", 32, 18), ("events", 64, 60))):
             vb = TierViewBox(select_by_drag=name in ("waveform", "spectrogram"))
             vb.span_dragged.connect(lambda a, b: self.model.set_selection(a, b))
             self.graphics.addLabel(name, row=row, col=0, color="#bbb", size="8pt")
             plot = self.graphics.addPlot(row=row, col=1, viewBox=vb)
             plot.setPreferredHeight(height)
-            plot.setMinimumHeight(18)
+            plot.setMinimumHeight(least)
             plot.hideButtons()
             plot.setMenuEnabled(False)
             plot.getAxis("left").setWidth(42)
-            plot.getAxis("left").setStyle(showValues=name in ("waveform", "spectrogram"))
-            if name not in ("waveform", "spectrogram"):
+            # amplitude numbers say nothing to an editor (and overlap when the tier is short)
+            plot.getAxis("left").setStyle(showValues=name == "spectrogram")
+            if name != "spectrogram":
                 plot.getAxis("left").setTicks([[]])
+            else:
+                plot.getAxis("left").setTicks([[(0, "0"), (max_hz / 2, f"{max_hz / 2000:g}k"),
+                                                (max_hz, f"{max_hz / 1000:g}k Hz")]])
             plot.showAxis("bottom", name == "events")
+            if name == "events":
+                plot.getAxis("bottom").setHeight(26)
             if name not in ("waveform", "spectrogram"):
                 plot.setYRange(0, 1, padding=0)
             vb.setLimits(xMin=0.0, xMax=model.duration, minXRange=model.MIN_SPAN)

@@ -1,0 +1,134 @@
+"""The main window's layout: the picture first, docks at sizes that leave it room.
+
+An editor judges lips by eye, so the review area gets most of the window
+(:data:`VIEWER_FRACTION` of its width at least) after every project open,
+whatever the dock widgets of the new project would ask for. A saved layout is
+restored only when the saved window still fits the screen it opens on; View >
+Reset layout puts everything back.
+"""
+
+from __future__ import annotations
+
+from PySide6.QtCore import QByteArray, QDataStream, QRect, Qt
+
+#: The least share of the window's width the viewers get after a project opens.
+VIEWER_FRACTION = 0.6
+#: The right dock column's share of the window width, and its bounds in pixels.
+RIGHT_FRACTION, RIGHT_MIN, RIGHT_MAX = 0.24, 240, 420
+#: The timeline's share of the window height, and its bounds in pixels.
+BOTTOM_FRACTION, BOTTOM_MIN, BOTTOM_MAX = 0.34, 200, 380
+RIGHT_DOCKS = ("Inspector", "Pre-flight", "Jobs", "Metrics", "3D")
+BOTTOM_DOCKS = ("Timeline", "Events", "Curves")
+
+
+def dock_sizes(width: int, height: int) -> tuple[int, int]:
+    """(right column width, timeline height) for a window of ``width`` x ``height``."""
+    right = int(min(max(width * RIGHT_FRACTION, RIGHT_MIN), RIGHT_MAX, width * (1 - VIEWER_FRACTION) - 8))
+    bottom = int(min(max(height * BOTTOM_FRACTION, BOTTOM_MIN), BOTTOM_MAX))
+    return right, bottom
+
+
+def viewer_fraction(win) -> float:
+    """The share of the window's width the review area has (0 without a project)."""
+    review = getattr(win, "review", None)
+    if review is None or win.width() <= 0:
+        return 0.0
+    return review.width() / float(win.width())
+
+
+def fits_screen(geometry: QRect, available: QRect, *, margin: int = 16) -> bool:
+    """Whether a saved window frame lies on the available screen area (a few pixels of slack)."""
+    grown = available.adjusted(-margin, -margin, margin, margin)
+    return grown.contains(geometry) and geometry.width() > 200 and geometry.height() > 150
+
+
+def size_docks(win) -> None:
+    """Give the docks their default sizes for the window's current size."""
+    right, bottom = dock_sizes(win.width(), win.height())
+    win.resizeDocks([win.docks["Inspector"]], [right], Qt.Orientation.Horizontal)
+    win.resizeDocks([win.docks["Timeline"]], [bottom], Qt.Orientation.Vertical)
+
+
+def default_layout(win) -> None:
+    """Docks where a new user expects them: tabs on the right and below, the picture in the middle."""
+    for name, dock in win.docks.items():
+        dock.setFloating(False)
+        area = Qt.DockWidgetArea.RightDockWidgetArea if name in RIGHT_DOCKS else Qt.DockWidgetArea.BottomDockWidgetArea
+        win.addDockWidget(area, dock)
+    bottom = [n for n in BOTTOM_DOCKS if n in win.docks]
+    for name in bottom[1:]:
+        win.tabifyDockWidget(win.docks[bottom[0]], win.docks[name])
+    for name in RIGHT_DOCKS[1:]:
+        win.tabifyDockWidget(win.docks["Inspector"], win.docks[name])
+    for dock in win.docks.values():
+        dock.show()
+    win.docks["Timeline"].raise_()
+    win.docks["Inspector"].raise_()
+    size_docks(win)
+
+
+def ensure_viewer_room(win) -> None:
+    """After a project opened: shrink the docks when the viewers got less than :data:`VIEWER_FRACTION`."""
+    if win.review is None:
+        return
+    layout = win.layout()
+    if layout is not None:
+        layout.activate()
+    if viewer_fraction(win) < VIEWER_FRACTION:
+        size_docks(win)
+        if layout is not None:
+            layout.activate()
+
+
+def saved_frame(geometry: bytes) -> tuple[QRect, bool] | None:
+    """The window frame and the maximised flag recorded in ``QWidget.saveGeometry`` bytes (None: unreadable).
+
+    Read before restoring: ``restoreGeometry`` itself shrinks a frame that is
+    too large for the screen, which would hide that the layout was made for
+    another monitor.
+    """
+    stream = QDataStream(QByteArray(geometry))
+    stream.setByteOrder(QDataStream.ByteOrder.BigEndian)
+    magic = stream.readUInt32()
+    if magic != 0x1D9D0CB:
+        return None
+    stream.readUInt16()
+    stream.readUInt16()
+    frame = QRect()
+    stream >> frame
+    normal = QRect()
+    stream >> normal
+    stream.readInt32()   # screen number
+    maximised = stream.readUInt8() != 0
+    return frame, maximised
+
+
+def restore_saved(win, geometry: bytes, state: bytes) -> bool:
+    """Restore a saved window geometry and dock state when the window still fits its screen."""
+    if not geometry:
+        return False
+    saved = saved_frame(geometry)
+    screen = win.screen()
+    if saved is None or screen is None:
+        return False
+    frame, maximised = saved
+    if not maximised and not fits_screen(frame, screen.availableGeometry()):
+        fit_to_screen(win)
+        return False
+    if not win.restoreGeometry(QByteArray(geometry)):
+        return False
+    if state:
+        win.restoreState(QByteArray(state))
+    return True
+
+
+def fit_to_screen(win) -> None:
+    """Shrink the window to the screen's available area when it is larger."""
+    screen = win.screen()
+    if screen is None:
+        return
+    avail = screen.availableGeometry()
+    w, h = min(win.width(), avail.width()), min(win.height(), avail.height())
+    if (w, h) != (win.width(), win.height()):
+        win.resize(w, h)
+        win.move(avail.topLeft())
