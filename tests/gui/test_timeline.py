@@ -84,7 +84,10 @@ def test_double_click_adds_and_keys_edit(qtbot, timeline):
     click(g, view_point(g, plot, 0.7, 0.3))
     assert model.selected_event == "a"
     view.setFocus()
-    qtbot.keyClick(view, Qt.Key.Key_K)
+    for key in (Qt.Key.Key_K, Qt.Key.Key_J, Qt.Key.Key_L):   # an NLE user's stop and shuttle keys
+        qtbot.keyClick(view, key)
+    assert doc.event("a").kind is EventKind.BILABIAL and ctl.stack.count() == 1
+    qtbot.keyClick(view, Qt.Key.Key_2, Qt.KeyboardModifier.AltModifier)
     assert doc.event("a").kind is EventKind.LABIODENTAL
     qtbot.keyClick(view, Qt.Key.Key_V)
     assert doc.event("a").status is EventStatus.VERIFIED

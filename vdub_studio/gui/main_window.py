@@ -36,6 +36,7 @@ from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_te
 from vdub_studio.gui.undo import EditController
 from vdub_studio.gui import window_layout
 from vdub_studio.gui.window_menus import build_menus
+from vdub_studio.gui.window_transport import TransportActions
 from vdub_studio.gui.workers import background_worker
 
 APP_NAME = "VDub Studio"
@@ -50,7 +51,7 @@ def default_session_factory(project: Project):
     return Session(project)
 
 
-class MainWindow(QMainWindow):
+class MainWindow(TransportActions, QMainWindow):
     """The editor's window."""
 
     project_opened = Signal(str)
@@ -271,6 +272,8 @@ class MainWindow(QMainWindow):
         self.transport = Transport(self.model, audio=audio, rate=rate, audio_enabled=self.settings.audio_enabled,
                                    parent=self)
         self.timeline.play_range_requested.connect(self.transport.play_range)
+        self.timeline.status_message.connect(lambda m: self.statusBar().showMessage(m, 5000))
+        self.model.tc_start = self._start_timecode(session)
         self.transport.playing_changed.connect(lambda _on: self._show_play_state())
         self.transport.speed_changed.connect(lambda _s: self._show_play_state())
         self._show_play_state()
@@ -318,12 +321,23 @@ class MainWindow(QMainWindow):
         self.refresh_motion()
         self._set_enabled(True)
         self._update_title()
-        self._show_frame(0.0)
+        self.set_time_display(self.settings.time_display)
         self.preview.request(0)
         self.timeline.setFocus()
         # the new views' size hints must not squeeze the picture: now, and after the layout settled
         window_layout.ensure_viewer_room(self)
         QTimer.singleShot(0, lambda: window_layout.ensure_viewer_room(self))
+
+    @staticmethod
+    def _start_timecode(session) -> int:
+        """The target clip's start timecode as a frame count (0 when it has none)."""
+        from vdub_studio.gui.time_display import start_frame_of
+
+        path = getattr(session.project, "target_path", None)
+        try:
+            return start_frame_of(path()) if callable(path) else 0
+        except (OSError, ValueError):
+            return 0
 
     def _teardown(self) -> None:
         if self.session is None:
@@ -455,10 +469,6 @@ class MainWindow(QMainWindow):
                 self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
                 self.analyse(restart=True)
 
-    def _show_frame(self, t: float) -> None:
-        if self.model is not None:
-            self.frame_label.setText(f"frame {self.model.frame} / {self.model.timebase.n_frames}   {t:7.3f} s")
-
     def _show_play_state(self) -> None:
         t = self.transport
         if t is None:
@@ -466,6 +476,8 @@ class MainWindow(QMainWindow):
             return
         speed = getattr(t, "speed", 1.0)
         state = "playing" if t.playing else "paused"
+        if t.playing and t.direction < 0:
+            state = "playing backward"
         self.play_label.setText(state + (f" {speed:g}x" if speed != 1.0 else ""))
 
     def _toggle_loop(self, on: bool) -> None:

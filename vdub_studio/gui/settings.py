@@ -23,6 +23,7 @@ class AppSettings:
     boundary_context_s: float = 0.5      #: "play around boundary" span
     jobs_in_process: bool = True         #: run analysis/export in a child process (no GIL stalls)
     vtk_3d: bool = True                  #: shaded pyvista 3D view when OpenGL works (else pyqtgraph wireframes)
+    time_display: str = "timecode"       #: positions as "timecode", "frames" or "seconds"
     window_geometry: bytes = b""
     window_state: bytes = b""
     window_maximised: bool = False       #: the window was maximised when it closed

@@ -1,7 +1,9 @@
 """The main window's menus, actions and toolbar (declarative: every slot is a window method).
 
-Keyboard habits: Praat and Aegisub for the timeline keys (its Timeline menu),
-NLEs for the transport (Space, Left/Right, Shift for 10 frames, L to loop).
+Keyboard habits: an NLE's (DaVinci Resolve, Avid) for the transport and
+marks - Space, J/K/L shuttle, I/O, Home/End, Up/Down to the previous/next
+event edge, Ctrl+G go to timecode - and Praat / Aegisub for the timeline's
+event keys (its Timeline menu), which stay off every key of the transport.
 Every shortcut is a window shortcut, so it works wherever the focus is except
 inside a text field, which keeps its own keys.
 """
@@ -9,9 +11,10 @@ inside a text field, which keeps its own keys.
 from __future__ import annotations
 
 from PySide6.QtCore import Qt
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 
 from vdub_studio.gui.review.viewers import MODES
+from vdub_studio.gui.time_display import TIME_MODES
 from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
 
 
@@ -67,18 +70,43 @@ def build_menus(win) -> None:
         v.addAction(dock.toggleViewAction())
     win.act_reset_layout = add_action(win, v, "Reset layout", win.reset_layout)
 
+    v.addSeparator()
+    tm = v.addMenu("&Time display")
+    group = QActionGroup(win)
+    win.time_actions = {}
+    for mode, text in TIME_MODES:
+        act = add_action(win, tm, text, lambda _=False, m=mode: win.set_time_display(m), checkable=True)
+        group.addAction(act)
+        win.time_actions[mode] = act
+    win.time_actions.get(win.settings.time_display, win.time_actions["timecode"]).setChecked(True)
+
     p = mb.addMenu("&Playback")
-    win.act_play = add_action(win, p, "Play / pause", lambda: win.transport and win.transport.toggle(),
-                              Qt.Key.Key_Space)
-    win.act_next = add_action(win, p, "Next frame", lambda: win.transport and win.transport.step(1),
-                              Qt.Key.Key_Right)
-    win.act_prev = add_action(win, p, "Previous frame", lambda: win.transport and win.transport.step(-1),
-                              Qt.Key.Key_Left)
-    add_action(win, p, "Forward 10 frames", lambda: win.transport and win.transport.step(10), "Shift+Right")
-    add_action(win, p, "Back 10 frames", lambda: win.transport and win.transport.step(-10), "Shift+Left")
-    win.act_loop = add_action(win, p, "Loop selection", win._toggle_loop, "L", checkable=True)
+    tr = win.transport_call
+    win.act_play = add_action(win, p, "Play / pause", lambda: tr("toggle"), "Space")
+    add_action(win, p, "Play backward (again: faster)", lambda: tr("shuttle", -1), "J")
+    add_action(win, p, "Stop", lambda: tr("pause"), "K")
+    add_action(win, p, "Play forward (again: faster)", lambda: tr("shuttle", 1), "L")
+    p.addSeparator()
+    win.act_next = add_action(win, p, "Next frame", lambda: tr("step", 1), "Right")
+    win.act_prev = add_action(win, p, "Previous frame", lambda: tr("step", -1), "Left")
+    add_action(win, p, "Forward 10 frames", lambda: tr("step", 10), "Shift+Right")
+    add_action(win, p, "Back 10 frames", lambda: tr("step", -10), "Shift+Left")
+    add_action(win, p, "First frame", lambda: win.go_to_frame(0), "Home")
+    add_action(win, p, "Last frame", lambda: win.go_to_frame(-1), "End")
+    add_action(win, p, "Previous event edge", lambda: win.go_to_edit(-1), ("Up", "Alt+Left"))
+    add_action(win, p, "Next event edge", lambda: win.go_to_edit(1), ("Down", "Alt+Right"))
+    add_action(win, p, "Go to timecode...", win.go_to_dialog, "Ctrl+G")
+    p.addSeparator()
+    add_action(win, p, "Mark in", lambda: win.model and win.model.set_in(), "I")
+    add_action(win, p, "Mark out", lambda: win.model and win.model.set_out(), "O")
+    add_action(win, p, "Go to in", lambda: win.go_to_mark("in"), "Shift+I")
+    add_action(win, p, "Go to out", lambda: win.go_to_mark("out"), "Shift+O")
+    add_action(win, p, "Clear in and out", lambda: win.model and win.model.clear_marks(), "Alt+X")
+    win.act_play_marked = add_action(win, p, "Play in to out", win.play_marked, "Alt+/")
+    win.act_loop = add_action(win, p, "Loop selection", win._toggle_loop, "Ctrl+/", checkable=True)
+    p.addSeparator()
     for speed in (1.0, 0.5, 0.25):
-        add_action(win, p, f"Speed {speed:g}x", lambda _=False, s=speed: win.transport and win.transport.set_speed(s))
+        add_action(win, p, f"Speed {speed:g}x", lambda _=False, s=speed: tr("set_speed", s))
 
     t = mb.addMenu("&Timeline")
     win.timeline_actions = {}
@@ -87,6 +115,9 @@ def build_menus(win) -> None:
             win, t, text, lambda _=False, m=method: win.timeline and getattr(win.timeline, m)(), keys)
     t.addSeparator()
     add_action(win, t, "Zoom to whole shot", lambda: win.model and win.model.set_window(0, win.model.duration))
+
+    h = mb.addMenu("&Help")
+    add_action(win, h, "&Keyboard shortcuts", win.show_shortcuts, "F1")
 
     tb = win.addToolBar("Main")
     tb.setObjectName("toolbar_main")

@@ -50,11 +50,9 @@ def timecode(frame: int, fps: float) -> str:
     >>> timecode(1501, 25.0)
     '00:01:00:01.000'
     """
-    whole = int(round(fps))
-    secs, ff = divmod(int(frame), whole)
-    hh, rem = divmod(secs, 3600)
-    mm, ss = divmod(rem, 60)
-    return f"{hh:02d}:{mm:02d}:{ss:02d}:{ff:02d}.000"
+    from vdub_studio.core.timecode import frame_to_timecode
+
+    return frame_to_timecode(int(frame), fps, drop_frame=False) + ".000"
 
 
 def head_angles(rotation: np.ndarray) -> np.ndarray:

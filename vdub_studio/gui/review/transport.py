@@ -1,6 +1,8 @@
 """Playback: one clock drives the playhead, with or without an audio device.
 
-The clock is wall time scaled by the speed. When an output device exists the
+J/K/L shuttle as in an NLE: L plays forward, J backward, and pressing the same
+key again doubles the speed (up to 8x); K stops. The clock is wall time scaled
+by the speed (negative backward). When an output device exists the
 dubbed audio is started at the same position through ``sounddevice``; with
 no device (a server, CI) playback still runs, silently, on the same clock.
 At 0.5x and 0.25x the audio is not played (pitch-shifted speech helps no one).
@@ -17,6 +19,8 @@ from PySide6.QtCore import QObject, QTimer, Signal
 from vdub_studio.gui.timeline.model import TimeSelectionModel
 
 SPEEDS = (1.0, 0.5, 0.25)
+#: J/L shuttle speeds: each further press of the same key plays faster (an NLE's 1x, 2x, 4x, 8x).
+SHUTTLE_SPEEDS = (1.0, 2.0, 4.0, 8.0)
 
 
 class PlaybackClock:
@@ -115,6 +119,44 @@ class Transport(QObject):
         if was:
             self.play()
 
+    @property
+    def direction(self) -> int:
+        """1 playing forward, -1 backward, 0 stopped."""
+        return 0 if not self.playing else (1 if self.clock.speed > 0 else -1)
+
+    def shuttle(self, direction: int) -> None:
+        """L (``direction`` 1) or J (-1): play that way; again the same way: faster."""
+        if direction not in (1, -1):
+            raise ValueError(f"direction must be 1 or -1, got {direction}")
+        if self.direction == direction:
+            now = abs(self.clock.speed)
+            faster = [s for s in SHUTTLE_SPEEDS if s > now + 1e-9]
+            speed = faster[0] if faster else SHUTTLE_SPEEDS[-1]
+        else:
+            speed = 1.0
+        self.pause()
+        self.speed = speed
+        self.speed_changed.emit(speed * direction)
+        if direction > 0:
+            self.play()
+            return
+        self.range = None
+        pos = self.model.playhead
+        if pos <= 1e-9:
+            pos = self.model.last_frame_start
+            self.model.set_playhead(pos)
+        self.clock.start(pos, -speed)
+        self.timer.start()
+        self.playing_changed.emit(True)
+
+    def play_marked(self) -> bool:
+        """Play from the in mark to the out mark (either may be missing: the shot's end stands in)."""
+        rng = self.model.marked_range()
+        if rng is None:
+            return False
+        self.play_range(*rng)
+        return True
+
     def play(self, start: float | None = None, end: float | None = None) -> None:
         """Play from ``start`` (default: the playhead) to ``end`` (default: the shot end or the loop)."""
         if self.loop and start is None:
@@ -128,8 +170,8 @@ class Transport(QObject):
         else:
             self.range = None
         pos = self.model.playhead if start is None else start
-        if pos >= self.model.duration - 1e-6:
-            pos = 0.0
+        if pos >= self.model.last_frame_start - 1e-6 and start is None:
+            pos = 0.0     # at the last frame: play from the start, as an NLE does
         self.model.set_playhead(pos)
         self.clock.start(pos, self.speed)
         if self.speed == 1.0:
@@ -146,8 +188,14 @@ class Transport(QObject):
         self.playing_changed.emit(False)
 
     def toggle(self) -> None:
-        """Space."""
-        self.pause() if self.playing else self.play()
+        """Space: pause, or play forward (at the menu speed; a shuttle's 2x-8x falls back to 1x)."""
+        if self.playing:
+            self.pause()
+            return
+        if self.speed not in SPEEDS:
+            self.speed = 1.0
+            self.speed_changed.emit(1.0)
+        self.play()
 
     def play_range(self, start: float, end: float) -> None:
         """Play ``[start, end]`` once (a selection, or 500 ms around a boundary)."""
@@ -162,6 +210,13 @@ class Transport(QObject):
     def tick(self) -> None:
         """Move the playhead to the clock; stop or loop at the end of the range."""
         pos = self.clock.position()
+        if self.clock.speed < 0:
+            if pos <= 0.0:
+                self.model.set_playhead(0.0)
+                self.pause()
+            else:
+                self.model.set_playhead(pos)
+            return
         end = self.range[1] if self.range else self.model.duration
         if pos >= end:
             if self.loop and self.range:

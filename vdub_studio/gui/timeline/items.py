@@ -70,6 +70,46 @@ class TierViewBox(pg.ViewBox):
         (self.double_clicked if ev.double() else self.clicked).emit(float(x))
 
 
+class RulerAxisItem(pg.AxisItem):
+    """The time ruler under the tiers: a click puts the playhead on a frame, a drag scrubs.
+
+    Labels are the model's time display (timecode, frames or seconds) through
+    ``formatter``; pyqtgraph's own drag on an axis (a pan) is replaced.
+    """
+
+    def __init__(self, *, on_scrub: Callable[[float], None], formatter: Callable[[float], str] | None = None) -> None:
+        super().__init__("bottom")
+        self.on_scrub = on_scrub
+        self.formatter = formatter
+
+    def tickStrings(self, values, scale, spacing):
+        if self.formatter is None:
+            return super().tickStrings(values, scale, spacing)
+        return [self.formatter(v) for v in values]
+
+    def _time(self, ev) -> float | None:
+        vb = self.linkedView()
+        return None if vb is None else float(vb.mapSceneToView(ev.scenePos()).x())
+
+    def mouseClickEvent(self, ev) -> None:
+        if ev.button() != Qt.MouseButton.LeftButton:
+            ev.ignore()
+            return
+        ev.accept()
+        t = self._time(ev)
+        if t is not None:
+            self.on_scrub(t)
+
+    def mouseDragEvent(self, ev) -> None:
+        if ev.button() != Qt.MouseButton.LeftButton:
+            ev.ignore()
+            return
+        ev.accept()
+        t = self._time(ev)
+        if t is not None:
+            self.on_scrub(t)
+
+
 class BoundaryItem(pg.InfiniteLine):
     """One draggable edge of a lip event, clamped between its neighbours and snapped to frames."""
 

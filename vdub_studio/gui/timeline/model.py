@@ -19,6 +19,7 @@ class TimeSelectionModel(QObject):
     playhead_moved = Signal(float)
     selection_changed = Signal(float, float)   #: (start, end); equal values mean "none"
     event_selected = Signal(str)               #: "" when none
+    marks_changed = Signal(float, float)       #: (in, out) in seconds; -1 where a mark is not set
 
     MIN_SPAN = 0.05
 
@@ -30,6 +31,12 @@ class TimeSelectionModel(QObject):
         self.playhead = 0.0
         self.selection = (0.0, 0.0)
         self.selected_event = ""
+        #: In and out marks (I / O): the in mark is a frame's start, the out mark the end of the
+        #: frame it was set on (NLE marks include their frame); None when not set.
+        self.mark_in: float | None = None
+        self.mark_out: float | None = None
+        #: The timecode label of frame 0, as a frame count (the clip's start timecode; 0: 00:00:00:00).
+        self.tc_start = 0
 
     # -------------------------------------------------------------- frames
     @property
@@ -40,6 +47,11 @@ class TimeSelectionModel(QObject):
     def frame(self) -> int:
         """The frame under the playhead."""
         return self.timebase.frame_at(self.playhead + 1e-6)
+
+    @property
+    def last_frame_start(self) -> float:
+        """Where the playhead stands on the last frame (the shot's end is one frame later)."""
+        return self.timebase.time_of(max(self.timebase.n_frames - 1, 0))
 
     def snap(self, seconds: float) -> float:
         """``seconds`` moved to the nearest frame boundary."""
@@ -68,8 +80,8 @@ class TimeSelectionModel(QObject):
         self.set_window(a + d, b + d)
 
     def set_playhead(self, seconds: float) -> None:
-        """Move the playhead; the window follows when it leaves the view."""
-        seconds = min(max(seconds, 0.0), self.duration)
+        """Move the playhead (at most to the last frame's start); the window follows when it leaves the view."""
+        seconds = min(max(seconds, 0.0), self.last_frame_start)
         if abs(seconds - self.playhead) < 1e-9:
             return
         self.playhead = seconds
@@ -86,6 +98,35 @@ class TimeSelectionModel(QObject):
     def step(self, frames: int) -> None:
         """Move the playhead by whole frames."""
         self.set_frame(self.frame + frames)
+
+    def set_in(self) -> None:
+        """Mark in at the playhead's frame (I)."""
+        self.mark_in = self.timebase.time_of(self.frame)
+        if self.mark_out is not None and self.mark_out <= self.mark_in:
+            self.mark_out = None
+        self._marks_changed()
+
+    def set_out(self) -> None:
+        """Mark out at the end of the playhead's frame (O)."""
+        self.mark_out = self.timebase.time_of(self.frame + 1)
+        if self.mark_in is not None and self.mark_in >= self.mark_out:
+            self.mark_in = None
+        self._marks_changed()
+
+    def clear_marks(self) -> None:
+        """Forget both marks (Alt+X)."""
+        self.mark_in = self.mark_out = None
+        self._marks_changed()
+
+    def marked_range(self) -> tuple[float, float] | None:
+        """``(in, out)`` with the shot's ends standing in for a missing mark; None when neither is set."""
+        if self.mark_in is None and self.mark_out is None:
+            return None
+        return (self.mark_in or 0.0, self.duration if self.mark_out is None else self.mark_out)
+
+    def _marks_changed(self) -> None:
+        self.marks_changed.emit(-1.0 if self.mark_in is None else self.mark_in,
+                                -1.0 if self.mark_out is None else self.mark_out)
 
     def set_selection(self, start: float, end: float) -> None:
         """Select the span ``[start, end]`` (in any order)."""

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QKeyEvent
+from PySide6.QtGui import QColor, QKeyEvent, QKeySequence
 from PySide6.QtWidgets import QGraphicsItem, QVBoxLayout, QWidget
 from superqt.utils import qdebounced
 
@@ -29,7 +29,8 @@ from vdub_studio.core.commands import (
     SplitEventCommand,
 )
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
-from vdub_studio.gui.timeline.items import BoundaryItem, BoundarySignals, EventItem, SegmentTierItem, TierViewBox
+from vdub_studio.gui.timeline.items import (BoundaryItem, BoundarySignals, EventItem, RulerAxisItem, SegmentTierItem,
+                                            TierViewBox)
 from vdub_studio.gui.timeline.model import TimeSelectionModel
 from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, SpectrogramResult
 
@@ -63,6 +64,7 @@ class TimelineView(QWidget):
     event_kind_requested = Signal(str, str)
     event_status_requested = Signal(str, str)
     play_range_requested = Signal(float, float)
+    status_message = Signal(str)   #: a one-line note for the status bar (nothing to do, none left)
 
     def __init__(self, model: TimeSelectionModel, doc: Document, *, audio: np.ndarray | None = None,
                  rate: int = 16000, words: Sequence[Any] = (), phones: Sequence[Any] = (),
@@ -89,7 +91,8 @@ class TimelineView(QWidget):
             vb = TierViewBox(select_by_drag=name in ("waveform", "spectrogram"))
             vb.span_dragged.connect(lambda a, b: self.model.set_selection(a, b))
             self.graphics.addLabel(name, row=row, col=0, color="#bbb", size="8pt")
-            plot = self.graphics.addPlot(row=row, col=1, viewBox=vb)
+            axes = {"bottom": RulerAxisItem(on_scrub=self.scrub_to)} if name == "events" else None
+            plot = self.graphics.addPlot(row=row, col=1, viewBox=vb, axisItems=axes)
             plot.setPreferredHeight(height)
             plot.setMinimumHeight(least)
             plot.hideButtons()
@@ -125,6 +128,16 @@ class TimelineView(QWidget):
         self.selection_region = pg.LinearRegionItem((0, 0), movable=False,
                                                     brush=pg.mkBrush(QColor(255, 255, 255, 30)))
         self.plots["waveform"].addItem(self.selection_region, ignoreBounds=True)
+        #: The in/out marks, shaded on every tier (hidden until a mark is set).
+        self.mark_regions = []
+        for plot in self.plots.values():
+            region = pg.LinearRegionItem((0, 0), movable=False, brush=pg.mkBrush(QColor(80, 140, 255, 40)),
+                                         pen=pg.mkPen(QColor(80, 160, 255), width=2))
+            region.setZValue(-5)
+            region.hide()
+            plot.addItem(region, ignoreBounds=True)
+            self.mark_regions.append(region)
+        self.ruler = self.plots["events"].getAxis("bottom")
 
         self.wave_item = pg.PlotDataItem(pen=pg.mkPen((120, 200, 255)))
         self.wave_item.setDownsampling(auto=True, method="peak")
@@ -170,6 +183,7 @@ class TimelineView(QWidget):
         model.playhead_moved.connect(self._playhead_moved)
         model.selection_changed.connect(lambda a, b: self.selection_region.setRegion((a, b)))
         model.event_selected.connect(self._event_selected)
+        model.marks_changed.connect(self._marks_changed)
         self._model_window_changed(*model.window)
         self._request_spectrogram_later = qdebounced(self._request_spectrogram, 120)
 
@@ -292,13 +306,24 @@ class TimelineView(QWidget):
         for line in self.playheads:
             line.setValue(t)
 
+    def _marks_changed(self, a: float, b: float) -> None:
+        rng = self.model.marked_range()
+        for region in self.mark_regions:
+            region.setVisible(rng is not None)
+            if rng is not None:
+                region.setRegion(rng)
+
+    def scrub_to(self, t: float) -> None:
+        """The ruler was clicked or dragged: the playhead goes to the frame under the pointer."""
+        self.model.set_frame(self.model.timebase.frame_at(t))
+
     def _event_selected(self, event_id: str) -> None:
         for eid, item in self.event_items.items():
             item.set_selected(eid == event_id)
 
     # ------------------------------------------------------------- clicks
     def _tier_clicked(self, tier: str, x: float) -> None:
-        self.model.set_playhead(x)
+        self.model.set_frame(self.model.timebase.frame_at(x))   # on a frame, as the previews are
         segs = self.words if tier == "words" else self.phones if tier == "phones" else []
         for a, b, _ in segs:
             if a <= x < b:
@@ -349,20 +374,44 @@ class TimelineView(QWidget):
         except KeyError:
             return None
 
-    def next_unverified(self) -> str:
-        """Select the first unverified event after the playhead (wrapping); returns its id."""
+    def first_frame_of(self, e: LipEvent) -> int:
+        """The first frame whose centre lies in ``e`` (where the viewers show its badge)."""
+        fps = self.model.fps
+        return min(max(int(np.ceil(e.start * fps - 0.5 - 1e-9)), 0), max(self.model.timebase.n_frames - 1, 0))
+
+    def _walk_unverified(self, direction: int) -> str:
         events = sorted(self.doc.events, key=lambda e: e.start)
         pending = [e for e in events if e.status is not EventStatus.VERIFIED]
         if not pending:
+            self.status_message.emit(f"all {len(events)} events are verified" if events else "there are no events")
             return ""
-        after = [e for e in pending if e.start > self.model.playhead + 1e-6]
-        e = (after or pending)[0]
-        self.model.set_playhead(e.start)
+        here = self.model.frame
+        if direction > 0:
+            later = [e for e in pending if self.first_frame_of(e) > here]
+            e = (later or pending)[0]
+        else:
+            earlier = [e for e in pending if self.first_frame_of(e) < here]
+            e = (earlier or pending)[-1]
+        self.model.set_frame(self.first_frame_of(e))
         self.model.select_event(e.id, e.start, e.end)
         a, b = self.model.window
         if not (a <= e.start and e.end <= b):
             self.model.set_window(e.start - (b - a) / 2, e.start + (b - a) / 2)
+        left = len(pending) - (1 if e.status is not EventStatus.VERIFIED else 0)
+        self.status_message.emit(f"{len(pending)} unverified: V marks this one verified"
+                                 + ("" if left else " (the last one)"))
         return e.id
+
+    def next_unverified(self) -> str:
+        """Select the next unverified event after the playhead (wrapping); returns its id (N)."""
+        return self._walk_unverified(1)
+
+    def previous_unverified(self) -> str:
+        """Select the previous unverified event before the playhead (wrapping; Shift+N)."""
+        return self._walk_unverified(-1)
+
+    def _need_selection(self, what: str) -> None:
+        self.status_message.emit(f"{what}: select an event first (click it, or N for the next unverified)")
 
     # ------------------------------------------------------- key actions
     def delete_selected(self) -> bool:
@@ -370,6 +419,8 @@ class TimelineView(QWidget):
         e = self.selected()
         if e:
             self.event_delete_requested.emit(e.id)
+        else:
+            self._need_selection("Delete")
         return bool(e)
 
     def split_selected(self) -> bool:
@@ -377,12 +428,15 @@ class TimelineView(QWidget):
         e = self.selected()
         if e:
             self.event_split_requested.emit(e.id, self.model.snap(self.model.playhead))
+        else:
+            self._need_selection("Split")
         return bool(e)
 
     def merge_selected(self) -> bool:
         """Merge the selected event with the next one, when that starts within :data:`MERGE_GAP_S` (M)."""
         e = self.selected()
         if not e:
+            self._need_selection("Merge")
             return False
         later = sorted((x for x in self.doc.events if x.start >= e.end - 1e-9 and x.id != e.id),
                        key=lambda x: x.start)
@@ -392,15 +446,36 @@ class TimelineView(QWidget):
         return True
 
     def cycle_kind(self) -> bool:
-        """Give the selected event the next kind (K)."""
+        """Give the selected event the next kind (menu only: a blind key must never change an event)."""
         e = self.selected()
         if e:
             self.event_kind_requested.emit(e.id, _KINDS[(_KINDS.index(e.kind) + 1) % len(_KINDS)].value)
         return bool(e)
 
+    def set_selected_kind(self, kind: EventKind) -> bool:
+        """Make the selected event a closure, labiodental, rounding or mix (Alt+1..4)."""
+        e = self.selected()
+        if e and e.kind is not kind:
+            self.event_kind_requested.emit(e.id, kind.value)
+        return bool(e)
+
+    def kind_bilabial(self) -> bool:
+        return self.set_selected_kind(EventKind.BILABIAL)
+
+    def kind_labiodental(self) -> bool:
+        return self.set_selected_kind(EventKind.LABIODENTAL)
+
+    def kind_rounding(self) -> bool:
+        return self.set_selected_kind(EventKind.ROUNDING)
+
+    def kind_mix(self) -> bool:
+        return self.set_selected_kind(EventKind.MIX)
+
     def toggle_verified(self) -> bool:
         """Mark the selected event verified, or a verified one back to edited (V)."""
         e = self.selected()
+        if not e:
+            self._need_selection("Verify")
         if e:
             new = EventStatus.EDITED if e.status is EventStatus.VERIFIED else EventStatus.VERIFIED
             self.event_status_requested.emit(e.id, new.value)
@@ -434,7 +509,7 @@ class TimelineView(QWidget):
     def keyPressEvent(self, ev: QKeyEvent) -> None:
         # the same keys are window shortcuts (MainWindow's Timeline menu); this keeps the
         # widget usable on its own (tests, embedding)
-        name = _KEY_ACTIONS.get(ev.key())
+        name = _KEY_ACTIONS.get(ev.keyCombination().toCombined())
         if name is None:
             super().keyPressEvent(ev)
             return
@@ -442,24 +517,29 @@ class TimelineView(QWidget):
         ev.accept()
 
 
-#: The timeline's key actions: (menu text, keys, method of TimelineView). Praat / Aegisub habits.
-K = Qt.Key
+#: The timeline's key actions: (menu text, keys, method of TimelineView). Praat / Aegisub habits,
+#: kept off the keys an NLE user presses without looking (J K L I O, Space, arrows, Home/End):
+#: those are the transport's. The event kinds are Alt+1..4, never a single letter.
 KEY_ACTIONS = (
-    ("Next unverified event", (K.Key_N,), "next_unverified"),
-    ("Delete event", (K.Key_Delete, K.Key_Backspace), "delete_selected"),
-    ("Split event at playhead", (K.Key_S,), "split_selected"),
-    ("Merge with next event", (K.Key_M,), "merge_selected"),
-    ("Next event kind", (K.Key_K,), "cycle_kind"),
-    ("Toggle verified", (K.Key_V,), "toggle_verified"),
-    ("Play selection", (K.Key_P,), "play_selection"),
-    ("Play around boundary", (K.Key_B,), "play_around_boundary"),
-    ("Zoom in", (K.Key_Plus, K.Key_Equal), "zoom_in"),
-    ("Zoom out", (K.Key_Minus,), "zoom_out"),
+    ("Next unverified event", ("N",), "next_unverified"),
+    ("Previous unverified event", ("Shift+N",), "previous_unverified"),
+    ("Delete event", ("Delete", "Backspace"), "delete_selected"),
+    ("Split event at playhead", ("S",), "split_selected"),
+    ("Merge with next event", ("M",), "merge_selected"),
+    ("Kind: closure (bilabial)", ("Alt+1",), "kind_bilabial"),
+    ("Kind: labiodental", ("Alt+2",), "kind_labiodental"),
+    ("Kind: rounding", ("Alt+3",), "kind_rounding"),
+    ("Kind: mix", ("Alt+4",), "kind_mix"),
+    ("Next event kind", (), "cycle_kind"),
+    ("Toggle verified", ("V",), "toggle_verified"),
+    ("Play selection", ("P",), "play_selection"),
+    ("Play around boundary", ("B",), "play_around_boundary"),
+    ("Zoom in", ("+", "="), "zoom_in"),
+    ("Zoom out", ("-",), "zoom_out"),
 )
-del K
 #: Longest gap (s) between two events that Merge joins; farther apart it is a mistake, not a merge.
 MERGE_GAP_S = 0.25
-_KEY_ACTIONS = {key: method for _text, keys, method in KEY_ACTIONS for key in keys}
+_KEY_ACTIONS = {QKeySequence(key)[0].toCombined(): method for _text, keys, method in KEY_ACTIONS for key in keys}
 
 
 def connect_timeline_edits(view: TimelineView, controller) -> None:
