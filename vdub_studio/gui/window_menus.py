@@ -65,6 +65,15 @@ def build_menus(win) -> None:
         win.overlay_actions[name] = add_action(
             win, v, text, lambda on, n=name: win.review and win.review.set_overlay(n, on), checkable=True)
     win.act_landmarks = win.overlay_actions["landmarks"]
+    z = v.addMenu("Viewer &zoom")
+    rv = win.review_call
+    add_action(win, z, "Frame the mouth (follows it)", win.frame_mouth, "Z")
+    add_action(win, z, "Fit whole frame", lambda: rv("fit"), "Shift+Z")
+    add_action(win, z, "Zoom in", lambda: rv("zoom_by", 1.5), ("Ctrl++", "Ctrl+="))
+    add_action(win, z, "Zoom out", lambda: rv("zoom_by", 1 / 1.5), "Ctrl+-")
+    for ratio in (1, 2, 4):
+        add_action(win, z, f"{ratio}:1 pixels", lambda _=False, r=ratio: rv("set_pixel_ratio", float(r)),
+                   f"Ctrl+Alt+{ratio}")
     v.addSeparator()
     for dock in win.docks.values():
         v.addAction(dock.toggleViewAction())

@@ -22,6 +22,16 @@ class TransportActions:
         if self.transport is not None:
             getattr(self.transport, name)(*args)
 
+    def review_call(self, name: str, *args) -> None:
+        """Call a ReviewView method when a project is open."""
+        if self.review is not None:
+            getattr(self.review, name)(*args)
+
+    def frame_mouth(self) -> None:
+        """Z: frame the tracked mouth in every viewer (and follow it); say so when nothing is tracked yet."""
+        if self.review is not None and not self.review.frame_mouth():
+            self.statusBar().showMessage("no tracked mouth in this frame yet (analyse first, Ctrl+R)", 4000)
+
     def go_to_frame(self, frame: int) -> None:
         """Home (0) / End (-1: the last frame), with playback stopped."""
         if self.model is None:
