@@ -135,7 +135,7 @@ def test_reset_layout_and_dock_sizes(qtbot, tmp_path):
     assert not win.docks["Inspector"].isFloating() and win.docks["Timeline"].isVisible()
     assert viewer_fraction(win) >= VIEWER_FRACTION
     right, bottom = dock_sizes(1600, 1000)
-    assert abs(win.docks["Inspector"].width() - right) <= 12
+    assert abs(win.docks["Events"].width() - right) <= 12
     assert abs(win.docks["Timeline"].height() - bottom) <= 40, (win.docks["Timeline"].height(), bottom)
     assert "Reset layout" in [a.text() for a in win.menuBar().actions()[2].menu().actions()]
     close_window(win)

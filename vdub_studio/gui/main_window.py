@@ -20,6 +20,7 @@ from vdub_studio.core.errors import ProjectError, VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
 from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
+from vdub_studio.gui.event_list import EventListPanel
 from vdub_studio.gui.export_dialog import ExportDialog
 from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, default_face_finder, roles_to_scan, scan_faces
 from vdub_studio.gui.inspector import InspectorPanel
@@ -85,6 +86,7 @@ class MainWindow(TransportActions, QMainWindow):
         self.docks: dict[str, QDockWidget] = {}
         for name, area in (("Timeline", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Curves", Qt.DockWidgetArea.BottomDockWidgetArea),
+                           ("Events", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea),
@@ -98,15 +100,18 @@ class MainWindow(TransportActions, QMainWindow):
         self._sized = False   # the default layout is applied at the first show unless a saved one fits
         # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
         # then the docks that will be tabs stay hidden so they do not stretch the window.
-        for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
+        for name in ("Curves", "Inspector", "Pre-flight", "Jobs", "Metrics", "3D"):
             self.docks[name].hide()
 
         self.frame_label = QLabel("")
         self.play_label = QLabel("")
         self.play_label.setToolTip("Playback state and speed (Space plays, Playback menu sets the speed)")
         self.audio_label = QLabel("")
+        self.verified_label = QLabel("")
+        self.verified_label.setToolTip("How many lip events a person has verified (N walks the unverified ones)")
         self.speech_label = QLabel("")
         self.speech_label.setToolTip("How reliable the speech analysis of the dub is")
+        self.statusBar().addPermanentWidget(self.verified_label)
         self.statusBar().addPermanentWidget(self.speech_label)
         self.statusBar().addPermanentWidget(self.audio_label)
         self.statusBar().addPermanentWidget(self.play_label)
@@ -296,7 +301,11 @@ class MainWindow(TransportActions, QMainWindow):
         self.metrics.set_available(self._metrics_fn() is not None)
         self.metrics.compute_requested.connect(self.compute_metrics)
         self.mesh_view = make_mesh_view(session, self.model, prefer_vtk=self.settings.vtk_3d)
-        for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
+        self.event_list = EventListPanel(self.controller, self.model)
+        self.event_list.message.connect(lambda m: self.statusBar().showMessage(m, 6000))
+        self.controller.events_changed.connect(self._show_verified)
+        self._show_verified()
+        for name, widget in (("Timeline", self.timeline), ("Events", self.event_list), ("Curves", self.curves),
                              ("Inspector", inspector_scroll), ("Pre-flight", self.preflight),
                              ("Metrics", self.metrics), ("3D", self.mesh_view)):
             old = self.docks[name].widget()
@@ -468,6 +477,12 @@ class MainWindow(TransportActions, QMainWindow):
                 # the detected closures sit on the dub's phones: re-place them with the audio
                 self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
                 self.analyse(restart=True)
+
+    def _show_verified(self) -> None:
+        from vdub_studio.gui.event_list import event_counts
+
+        v, n = event_counts(self.session.project.events) if self.session is not None else (0, 0)
+        self.verified_label.setText(f"{v} of {n} verified" if n else "no events yet")
 
     def _show_play_state(self) -> None:
         t = self.transport

@@ -24,3 +24,10 @@ def next_edit(events, frame: int, direction: int, fps: float, n_frames: int) -> 
         return later[0] if later else None
     earlier = [f for f in points if f < frame]
     return earlier[-1] if earlier else None
+
+
+def first_frame_in(start: float, fps: float, n_frames: int) -> int:
+    """The first frame whose centre lies at or after ``start``: where an event's badge first shows."""
+    import math
+
+    return min(max(int(math.ceil(start * fps - 0.5 - 1e-9)), 0), max(n_frames - 1, 0))

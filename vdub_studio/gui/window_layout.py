@@ -17,8 +17,8 @@ VIEWER_FRACTION = 0.6
 RIGHT_FRACTION, RIGHT_MIN, RIGHT_MAX = 0.24, 240, 420
 #: The timeline's share of the window height, and its bounds in pixels.
 BOTTOM_FRACTION, BOTTOM_MIN, BOTTOM_MAX = 0.34, 200, 380
-RIGHT_DOCKS = ("Inspector", "Pre-flight", "Jobs", "Metrics", "3D")
-BOTTOM_DOCKS = ("Timeline", "Events", "Curves")
+RIGHT_DOCKS = ("Events", "Inspector", "Pre-flight", "Jobs", "Metrics", "3D")
+BOTTOM_DOCKS = ("Timeline", "Curves")
 
 
 def dock_sizes(width: int, height: int) -> tuple[int, int]:
@@ -45,7 +45,7 @@ def fits_screen(geometry: QRect, available: QRect, *, margin: int = 16) -> bool:
 def size_docks(win) -> None:
     """Give the docks their default sizes for the window's current size."""
     right, bottom = dock_sizes(win.width(), win.height())
-    win.resizeDocks([win.docks["Inspector"]], [right], Qt.Orientation.Horizontal)
+    win.resizeDocks([win.docks[RIGHT_DOCKS[0]]], [right], Qt.Orientation.Horizontal)
     win.resizeDocks([win.docks["Timeline"]], [bottom], Qt.Orientation.Vertical)
 
 
@@ -59,11 +59,11 @@ def default_layout(win) -> None:
     for name in bottom[1:]:
         win.tabifyDockWidget(win.docks[bottom[0]], win.docks[name])
     for name in RIGHT_DOCKS[1:]:
-        win.tabifyDockWidget(win.docks["Inspector"], win.docks[name])
+        win.tabifyDockWidget(win.docks[RIGHT_DOCKS[0]], win.docks[name])
     for dock in win.docks.values():
         dock.show()
     win.docks["Timeline"].raise_()
-    win.docks["Inspector"].raise_()
+    win.docks[RIGHT_DOCKS[0]].raise_()   # the review queue first: parameters are touched rarely
     size_docks(win)
 
 

@@ -273,13 +273,20 @@ class SegmentTierItem(pg.GraphicsObject):
 
 
 class EventItem(IntervalItem):
-    """A lip event: colour by kind, outline by status; a click selects it."""
+    """A lip event: colour by kind; status by style (hatched automatic, solid edited, ticked verified).
+
+    The three statuses differ in fill *and* outline so they read apart at a
+    glance (and without colour vision); the selected event gets a white frame.
+    """
 
     def __init__(self, event: LipEvent, on_click: Callable[[str], None]) -> None:
         super().__init__(event.start, event.end, "", KIND_COLOURS[event.kind])
         self.event_id = event.id
         self._on_click = on_click
         self.selected = False
+        self.status = event.status
+        self._select_pen = pg.mkPen(QColor(255, 255, 255), width=3)
+        self._select_pen.setCosmetic(True)
         self.set_event(event)
 
     def set_event(self, event: LipEvent) -> None:
@@ -287,8 +294,10 @@ class EventItem(IntervalItem):
         colour, style, width = STATUS_PENS[event.status]
         self._pen = pg.mkPen(colour, width=width, style=style)
         self._pen.setCosmetic(True)
+        self.status = event.status
         label = event.label.split(" ")[0] if event.label else event.kind.value[:3]
-        self.label = f"{label} [{event.source.value[:3]}]"
+        tick = "\u2713 " if event.status is EventStatus.VERIFIED else ""
+        self.label = f"{tick}{label} [{event.source.value[:3]}]"
         self.setToolTip(f"{event.kind.value}, {event.status.value}, from {event.source.value}"
                         + (f": {event.label}" if event.label else ""))
         self._base = KIND_COLOURS[event.kind]
@@ -297,14 +306,38 @@ class EventItem(IntervalItem):
             self.start, self.end = event.start, event.end
         self.set_selected(self.selected)
 
+    def preview(self, edge: str, t: float) -> None:
+        """Follow a boundary being dragged (the event itself changes only when the drag ends)."""
+        a, b = (t, self.end) if edge == "start" else (self.start, t)
+        if b > a and (a, b) != (self.start, self.end):
+            self.prepareGeometryChange()
+            self.start, self.end = a, b
+            self.update()
+
     def set_selected(self, on: bool) -> None:
         """Highlight the selected event."""
         self.selected = on
         c = QColor(self._base)
-        if on:
-            c.setAlpha(200)
-        self._brush.setColor(c)
+        c.setAlpha(230 if on else (70 if self.status is EventStatus.AUTOMATIC else 150))
+        self._brush = QBrush(c)
         self.update()
+
+    def paint(self, p: QPainter, *args) -> None:
+        rect = self.boundingRect()
+        p.setPen(self._pen)
+        p.setBrush(self._brush)
+        p.drawRect(rect)
+        if self.status is EventStatus.AUTOMATIC and not self.selected:
+            hatch = QBrush(QColor(255, 255, 255, 90), Qt.BrushStyle.BDiagPattern)
+            hatch.setTransform(p.transform().inverted()[0])   # the hatch in screen pixels, not seconds
+            p.setPen(Qt.PenStyle.NoPen)
+            p.setBrush(hatch)
+            p.drawRect(rect)
+        if self.selected:
+            p.setPen(self._select_pen)
+            p.setBrush(Qt.BrushStyle.NoBrush)
+            p.drawRect(rect)
+        paint_label(p, rect, self.label, self._font)
 
     def mouseClickEvent(self, ev) -> None:
         if ev.button() == Qt.MouseButton.LeftButton and not ev.double():
@@ -312,4 +345,3 @@ class EventItem(IntervalItem):
             self._on_click(self.event_id)
         else:
             ev.ignore()
-

@@ -31,6 +31,7 @@ from vdub_studio.core.commands import (
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
 from vdub_studio.gui.timeline.items import (BoundaryItem, BoundarySignals, EventItem, RulerAxisItem, SegmentTierItem,
                                             TierViewBox)
+from vdub_studio.gui.navigation import first_frame_in
 from vdub_studio.gui.timeline.model import TimeSelectionModel
 from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, SpectrogramResult
 
@@ -266,6 +267,9 @@ class TimelineView(QWidget):
         self.boundary_items = [b for e in events for b in self._edges[e.id]]
         if self.model.selected_event and self.model.selected_event not in self.event_items:
             self.model.select_event("")
+        elif self.model.selected_event:   # a moved or merged event: the selection shading follows it
+            e = current[self.model.selected_event]
+            self.model.set_selection(e.start, e.end)
 
     def boundary(self, event_id: str, edge: str) -> BoundaryItem:
         """The boundary item of one event edge."""
@@ -363,8 +367,13 @@ class TimelineView(QWidget):
         self.model.set_playhead(t)
 
     def _boundary_touched(self, event_id: str, edge: str, t: float) -> None:
-        """A boundary being dragged (or dropped) becomes the one B plays around."""
+        """A boundary being dragged (or dropped) becomes the one B plays around; its event follows the drag."""
         self.last_boundary = (event_id, edge, t)
+        item = self.event_items.get(event_id)
+        if item is not None:
+            item.preview(edge, t)
+            if self.model.selected_event == event_id:
+                self.selection_region.setRegion((item.start, item.end))
 
     # --------------------------------------------------------------- keys
     def selected(self) -> LipEvent | None:
@@ -376,8 +385,7 @@ class TimelineView(QWidget):
 
     def first_frame_of(self, e: LipEvent) -> int:
         """The first frame whose centre lies in ``e`` (where the viewers show its badge)."""
-        fps = self.model.fps
-        return min(max(int(np.ceil(e.start * fps - 0.5 - 1e-9)), 0), max(self.model.timebase.n_frames - 1, 0))
+        return first_frame_in(e.start, self.model.fps, self.model.timebase.n_frames)
 
     def _walk_unverified(self, direction: int) -> str:
         events = sorted(self.doc.events, key=lambda e: e.start)
