@@ -73,16 +73,19 @@ def test_jobs_list_keeps_only_the_newest_finished(qtbot):
 
 
 def test_new_project_form_says_what_is_missing(qtbot, tmp_path):
+    from tests.clips import write_clip
+
     dlg = NewProjectDialog()
     qtbot.addWidget(dlg)
     dlg.accept()
     assert dlg.result() == 0 and "target" in dlg.error.text()
-    (tmp_path / "t.mp4").write_bytes(b"t")
-    dlg.fields["target"].setText(str(tmp_path / "t.mp4"))
+    write_clip(tmp_path / "t.mov")
+    dlg.fields["target"].setText(str(tmp_path / "t.mov"))
     dlg.fields["dubber"].setText(str(tmp_path / "missing.mp4"))
+    dlg.fields["folder"].setText(str(tmp_path / "new.vdub"))
     dlg.accept()
     assert dlg.result() == 0 and "missing.mp4 does not exist" in dlg.error.text()
-    dlg.fields["dubber"].setText(str(tmp_path / "t.mp4"))
+    dlg.fields["dubber"].setText(str(tmp_path / "t.mov"))
     dlg.fields["folder"].setText(str(tmp_path))                    # exists already
     dlg.accept()
     assert dlg.result() == 0 and "already exists" in dlg.error.text()

@@ -21,14 +21,14 @@ def media_project(tmp_path: Path, name: str) -> Path:
     return Project.create(tmp_path / name, tmp_path / "target.mp4", tmp_path / "dubber.mp4").folder
 
 
-def fake_window(qtbot, *, synchronous: bool = True, discard: bool = True) -> MainWindow:
+def fake_window(qtbot, *, synchronous: bool = True, discard: bool = True, analyse_on_create: bool = False) -> MainWindow:
     """A shown window whose sessions are :class:`FakeSession` (kept in ``win.sessions``).
 
     ``discard`` answers the save-or-discard prompt with Discard (tests replace it to check it).
     """
     sessions: list[FakeSession] = []
     win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,
-                                 jobs_in_process=False),
+                                 jobs_in_process=False, analyse_on_create=analyse_on_create),
                      session_factory=lambda p: sessions.append(FakeSession(p)) or sessions[-1],
                      synchronous=synchronous)
     win.sessions = sessions

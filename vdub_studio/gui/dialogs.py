@@ -7,6 +7,8 @@ from pathlib import Path
 from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel,
                                QLineEdit, QPlainTextEdit, QPushButton, QWidget)
 
+from vdub_studio.gui.project_flow import audio_problem, video_problem
+
 VIDEO_FILTER = "Video (*.mp4 *.mov *.mkv *.avi *.mpg *.webm);;All files (*)"
 AUDIO_FILTER = "Audio or video (*.wav *.flac *.mp3 *.m4a *.aac *.mp4 *.mov);;All files (*)"
 
@@ -57,23 +59,35 @@ class NewProjectDialog(QDialog):
                 self.fields["folder"].setText(str(Path(p).with_suffix(".vdub")))
 
     def problem(self) -> str:
-        """What keeps the dialog from creating a project ("" when nothing does)."""
+        """What keeps the dialog from creating a project ("" when nothing does).
+
+        The videos are probed and the audio's first chunk decoded here, so a
+        text file chosen by mistake is said in the form, which stays open
+        with what was typed; nothing is written on disk.
+        """
         f = {k: e.text().strip() for k, e in self.fields.items()}
         for key, name in (("target", "the target (actor) video"), ("dubber", "the dubber video")):
             if not f[key]:
                 return f"Choose {name}."
-            if not Path(f[key]).is_file():
-                return f"{name.capitalize()} {f[key]} does not exist."
-        if f["audio"] and not Path(f["audio"]).is_file():
-            return f"The dub audio {f['audio']} does not exist."
         if not f["folder"]:
             return "Choose where to keep the project (a .vdub folder)."
-        if Path(f["folder"]).exists():
+        folder = Path(f["folder"])
+        if folder.exists():
             return f"{f['folder']} already exists; choose a new project folder."
+        if not folder.parent.is_dir():
+            return f"The folder {folder.parent} does not exist; choose where the project folder goes."
+        for key, name in (("target", "the target (actor) video"), ("dubber", "the dubber video")):
+            problem = video_problem(f[key], name)
+            if problem:
+                return problem
+        if f["audio"]:
+            return audio_problem(f["audio"])
         return ""
 
     def accept(self) -> None:
-        """Create only from complete, existing inputs; otherwise say what is missing and stay open."""
+        """Create only from complete, usable inputs; otherwise say what is wrong and stay open."""
+        self.error.setText("checking the files...")
+        self.error.repaint()
         problem = self.problem()
         self.error.setText(problem)
         if not problem:

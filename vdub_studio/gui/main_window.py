@@ -37,6 +37,7 @@ from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_te
 from vdub_studio.gui.undo import EditController
 from vdub_studio.gui import window_layout
 from vdub_studio.gui.window_menus import build_menus
+from vdub_studio.gui.window_status import StatusActions
 from vdub_studio.gui.window_transport import TransportActions
 from vdub_studio.gui.workers import background_worker
 
@@ -52,7 +53,7 @@ def default_session_factory(project: Project):
     return Session(project)
 
 
-class MainWindow(TransportActions, QMainWindow):
+class MainWindow(TransportActions, StatusActions, QMainWindow):
     """The editor's window."""
 
     project_opened = Signal(str)
@@ -111,6 +112,7 @@ class MainWindow(TransportActions, QMainWindow):
         self.verified_label.setToolTip("How many lip events a person has verified (N walks the unverified ones)")
         self.speech_label = QLabel("")
         self.speech_label.setToolTip("How reliable the speech analysis of the dub is")
+        self.build_progress()
         self.statusBar().addPermanentWidget(self.verified_label)
         self.statusBar().addPermanentWidget(self.speech_label)
         self.statusBar().addPermanentWidget(self.audio_label)
@@ -244,15 +246,40 @@ class MainWindow(TransportActions, QMainWindow):
         """Create a new project folder and open it (after asking about unsaved edits)."""
         if not self.may_close_project():
             return False
+        folder = Path(folder)
+        existed = folder.exists()
         try:
             Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
         except VdubError as exc:
+            self._remove_new_folder(folder, existed)
             self.report_error(str(exc))
             return False
         self._recovered = False
         if self.controller is not None:
             self.controller.stack.setClean()  # the user has just chosen: don't ask twice
-        return self.open_project(folder, recover=False)
+        if not self.open_project(folder, recover=False):
+            self._remove_new_folder(folder, existed)   # a project that cannot open is not left behind
+            return False
+        if self.settings.analyse_on_create:
+            self.analyse()     # nothing to review before it: start it rather than wait for Ctrl+R
+        return True
+
+    @staticmethod
+    def _remove_new_folder(folder: Path, existed: bool) -> None:
+        """Delete a project folder this call created (never one that was there before)."""
+        if existed or not folder.is_dir():
+            return
+        from vdub_studio.core.project import PROJECT_FILE
+
+        for name in (PROJECT_FILE, AUTOSAVE_FILE):
+            (folder / name).unlink(missing_ok=True)
+        try:
+            for sub in sorted(folder.rglob("*"), key=lambda p: len(p.parts), reverse=True):
+                if sub.is_dir():
+                    sub.rmdir()      # only empty folders the project layout made
+            folder.rmdir()
+        except OSError:
+            pass
 
     def set_session(self, session) -> None:
         """Build every view for ``session`` (replacing the previous one)."""
@@ -478,31 +505,6 @@ class MainWindow(TransportActions, QMainWindow):
                 self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
                 self.analyse(restart=True)
 
-    def _show_verified(self) -> None:
-        from vdub_studio.gui.event_list import event_counts
-
-        v, n = event_counts(self.session.project.events) if self.session is not None else (0, 0)
-        self.verified_label.setText(f"{v} of {n} verified" if n else "no events yet")
-
-    def _show_play_state(self) -> None:
-        t = self.transport
-        if t is None:
-            self.play_label.setText("")
-            return
-        speed = getattr(t, "speed", 1.0)
-        state = "playing" if t.playing else "paused"
-        if t.playing and t.direction < 0:
-            state = "playing backward"
-        self.play_label.setText(state + (f" {speed:g}x" if speed != 1.0 else ""))
-
-    def _toggle_loop(self, on: bool) -> None:
-        if self.transport is not None:
-            self.transport.loop = bool(on)
-
-    def set_review_mode(self, mode: str) -> None:
-        if self.review is not None:
-            self.review.set_mode(mode)
-
     # -------------------------------------------------------------- state
     @property
     def dirty(self) -> bool:
@@ -608,6 +610,7 @@ class MainWindow(TransportActions, QMainWindow):
         else:
             fn = load
         self._analysis_job = self.jobs.start("analysis", fn, on_done=done)
+        self.show_analysis_progress(self._analysis_job)
         return self._analysis_job
 
     def _run_steps(self, session, steps) -> None:

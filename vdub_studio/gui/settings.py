@@ -22,6 +22,7 @@ class AppSettings:
     spectrogram_max_hz: float = 5000.0
     boundary_context_s: float = 0.5      #: "play around boundary" span
     jobs_in_process: bool = True         #: run analysis/export in a child process (no GIL stalls)
+    analyse_on_create: bool = True      #: a new project starts its analysis by itself
     vtk_3d: bool = True                  #: shaded pyvista 3D view when OpenGL works (else pyqtgraph wireframes)
     time_display: str = "timecode"       #: positions as "timecode", "frames" or "seconds"
     window_geometry: bytes = b""

@@ -10,6 +10,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import QDialog, QHeaderView, QTableWidget, QTableWidgetItem, QVBoxLayout
 
+from vdub_studio.gui.event_list import event_counts
 from vdub_studio.gui.navigation import next_edit
 from vdub_studio.gui.time_display import ask_position, format_seconds, position_text
 
@@ -146,3 +147,26 @@ class TransportActions:
         dlg.open()
         self.shortcuts_dialog = dlg
         return dlg
+
+    def _show_verified(self) -> None:
+        v, n = event_counts(self.session.project.events) if self.session is not None else (0, 0)
+        self.verified_label.setText(f"{v} of {n} verified" if n else "no events yet")
+
+    def _show_play_state(self) -> None:
+        t = self.transport
+        if t is None:
+            self.play_label.setText("")
+            return
+        speed = getattr(t, "speed", 1.0)
+        state = "playing" if t.playing else "paused"
+        if t.playing and t.direction < 0:
+            state = "playing backward"
+        self.play_label.setText(state + (f" {speed:g}x" if speed != 1.0 else ""))
+
+    def _toggle_loop(self, on: bool) -> None:
+        if self.transport is not None:
+            self.transport.loop = bool(on)
+
+    def set_review_mode(self, mode: str) -> None:
+        if self.review is not None:
+            self.review.set_mode(mode)

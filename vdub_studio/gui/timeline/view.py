@@ -15,7 +15,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QKeyEvent, QKeySequence
-from PySide6.QtWidgets import QGraphicsItem, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QGraphicsItem, QLabel, QVBoxLayout, QWidget
 from superqt.utils import qdebounced
 
 from vdub_studio.core.commands import (
@@ -83,6 +83,11 @@ class TimelineView(QWidget):
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(self.graphics)
+        #: "analysing... 40 %" over the tiers while the analysis runs (hidden otherwise)
+        self.busy_label = QLabel("", self.graphics)
+        self.busy_label.setStyleSheet("color: #fff; background: rgba(40, 90, 170, 210); padding: 2px 8px;")
+        self.busy_label.move(48, 4)
+        self.busy_label.hide()
 
         self.plots: dict[str, pg.PlotItem] = {}
         # (tier, preferred height, least height): at 1280x720 the timeline dock is ~220 px tall,
@@ -189,6 +194,13 @@ class TimelineView(QWidget):
         self._request_spectrogram_later = qdebounced(self._request_spectrogram, 120)
 
     # ---------------------------------------------------------------- data
+    def set_busy(self, text: str) -> None:
+        """Say what is being computed over the tiers ("" hides it)."""
+        self.busy_label.setText(text)
+        self.busy_label.adjustSize()
+        self.busy_label.setVisible(bool(text))
+        self.busy_label.raise_()
+
     def set_audio(self, audio: np.ndarray | None, rate: int, *, max_hz: float = 5000.0) -> None:
         """Show a mono waveform (float samples) and prepare its spectrogram."""
         old = getattr(self, "spectrogram", None)
