@@ -125,7 +125,8 @@ def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window, tmp_path
     qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
     assert job.state == "done", job.error
     names = [win.metrics.table.item(i, 0).text() for i in range(win.metrics.table.rowCount())]
-    assert "closure_hit_rate" in names and "outside_mask_identical" in names
+    assert "Closures that close" in names and "Picture untouched outside the mouth" in names
+    assert win.metrics.verdicts["outside_mask_identical"] == "pass"
     # every export format is offered once analysed; a data export and the review render run as jobs
     from vdub_studio.gui.export_dialog import FORMATS, ExportDialog
     from vdub_studio.media import probe

@@ -36,8 +36,9 @@ def test_interior_mode_rerenders_without_motion_update(qtbot, window):
     win.model.set_frame(12)
     rendered, invalidated = len(session.rendered), len(session.invalidated)
     combo = win.inspector.widgets["interior_mode"]
-    assert [combo.itemText(i) for i in range(combo.count())] == ["retrieved", "proxies"]
-    combo.setCurrentText("proxies")
+    assert [combo.itemData(i) for i in range(combo.count())] == ["retrieved", "proxies"]
+    assert [combo.itemText(i) for i in range(combo.count())] == ["actor's own frames", "built teeth (proxies)"]
+    combo.setCurrentIndex(combo.findData("proxies"))
     assert session.project.params.interior_mode == "proxies"
     assert session.invalidated[invalidated:] and 12 in session.rendered[rendered:]
-    assert "interior" in combo.toolTip()
+    assert "Teeth" in combo.toolTip()

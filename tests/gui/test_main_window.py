@@ -151,8 +151,9 @@ def test_inspector_and_curves_edit_through_commands(qtbot, window):
     w = win.inspector.widgets["w_f"]
     w.setValue(500.0)
     assert doc.project.params.w_f == 500.0
-    assert "frame-jump" in w.toolTip()
-    win.inspector.widgets["length_policy"].setCurrentText("trim")
+    assert "jumping between distant actor frames" in w.toolTip()
+    box = win.inspector.widgets["length_policy"]
+    box.setCurrentIndex(box.findData("trim"))
     assert doc.project.params.length_policy == "trim"
     win.inspector.widgets["dubber_offset_s"].auto.setChecked(False)
     assert doc.project.params.dubber_offset_s == 0.0
@@ -331,7 +332,8 @@ def test_mesh_view_and_metrics_panel(qtbot, window):
     session.metrics = lambda progress=None: {"closure_hit_rate": 0.9, "psnr_db": 31.5}
     job = win.compute_metrics()
     qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
-    assert win.metrics.table.rowCount() == 2 and win.metrics.table.item(0, 0).text() == "closure_hit_rate"
+    assert win.metrics.table.rowCount() == 2 and win.metrics.table.item(0, 0).text() == "Closures that close"
+    assert win.metrics.verdicts == {"closure_hit_rate": "pass"}
 
 
 def test_dub_sits_on_the_target_timeline_at_the_dubber_offset(qtbot, window):

@@ -1,7 +1,9 @@
-"""The inspector: the method parameters, each with a tooltip saying what it does.
+"""The inspector: the method parameters, each with a plain label, its unit and a one-line tip.
 
-Tooltips are the ``#:`` comments of :class:`~vdub_studio.core.project.MethodParams`,
-so the documentation lives in one place. Every change is a command.
+The words are :data:`vdub_studio.gui.labels.PARAMS` (the code's names and the
+paper's equations stay in the docs); the choices of a drop-down come from
+the ``#:`` comments of :class:`~vdub_studio.core.project.MethodParams`, so a
+new choice appears without touching the window. Every change is a command.
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout
 
 from vdub_studio.core.commands import SetParamCommand
 from vdub_studio.core.project import MethodParams
+from vdub_studio.gui.labels import PARAMS, Param
 from vdub_studio.gui.undo import GestureClock, SetTeethFrameCommand
 
-TEETH_TIP = ("The target frame the teeth proxies (interior_mode = proxies) are built from: "
-             "auto picks the frame that shows the teeth best; 'use current' takes the playhead's frame")
+TEETH_TIP = ("The shot frame the built teeth are made from (Mouth interior: built teeth): "
+             "Auto picks the frame that shows the teeth best; 'Use current frame' takes the playhead's frame")
 
 RANGES = {"w_b": (0.0, 1e4), "w_m": (0.0, 1e4), "w_f": (0.0, 1e5), "expressiveness": (0.0, 3.0),
           "extrapolation": (0.0, 5.0), "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0),
@@ -56,25 +59,27 @@ class InspectorPanel(QWidget):
         form = QFormLayout(self)
         for f in fields(MethodParams):
             value = getattr(controller.doc.project.params, f.name)
-            tip = docs.get(f.name, "")
-            w = self._make(f.name, value, tip)
-            w.setToolTip(tip)
-            form.addRow(f.name, w)
-            form.labelForField(w).setToolTip(tip)
-        form.addRow("teeth frame", self._teeth_row())
+            words = PARAMS.get(f.name) or Param(f.name.replace("_", " ").capitalize(), "", docs.get(f.name, ""))
+            w = self._make(f.name, value, docs.get(f.name, ""), words)
+            w.setToolTip(words.tip)
+            label = words.label + (f" ({words.unit})" if words.unit and words.unit != "weight" else "")
+            form.addRow(label, w)
+            form.labelForField(w).setToolTip(words.tip)
+        form.addRow("Teeth from frame", self._teeth_row())
         form.labelForField(self.teeth_label.parentWidget()).setToolTip(TEETH_TIP)
         controller.params_changed.connect(self.refresh)
         self.refresh()
 
-    def _make(self, name: str, value, tip: str) -> QWidget:
-        choices = _choices(tip)
+    def _make(self, name: str, value, doc: str, words: Param) -> QWidget:
+        choices = _choices(doc)
         if isinstance(value, bool):
             w = QCheckBox()
             w.toggled.connect(lambda v, n=name: self._edit(n, bool(v)))
         elif choices:
             w = QComboBox()
-            w.addItems(choices)
-            w.currentTextChanged.connect(lambda v, n=name: self._edit(n, v))
+            for c in choices:
+                w.addItem((words.choices or {}).get(c, c.replace("_", " ")), c)
+            w.currentIndexChanged.connect(lambda i, n=name, box=w: self._edit(n, box.itemData(i)))
         elif isinstance(value, int):
             lo, hi = RANGES.get(name, (0, 1000))
             w = QSpinBox(minimum=int(lo), maximum=int(hi), singleStep=int(STEPS.get(name, 1)))
@@ -143,7 +148,7 @@ class InspectorPanel(QWidget):
                 if isinstance(w, QCheckBox):
                     w.setChecked(bool(v))
                 elif isinstance(w, QComboBox):
-                    w.setCurrentText(str(v))
+                    w.setCurrentIndex(max(w.findData(str(v)), 0))
                 elif name == "dubber_offset_s":
                     w.auto.setChecked(v is None)
                     w.spin.setEnabled(v is not None)

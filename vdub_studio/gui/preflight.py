@@ -98,6 +98,11 @@ class PreflightPanel(QWidget):
         self.table.verticalHeader().hide()
         lay = QVBoxLayout(self)
         lay.addWidget(self.table, 1)
+        legend = QLabel("<span style='color:#5ac86e'>green: fine</span> &nbsp; "
+                        "<span style='color:#f0be3c'>amber: check it</span> &nbsp; "
+                        "<span style='color:#e65046'>red: the shot cannot be dubbed as it is</span>")
+        legend.setWordWrap(True)
+        lay.addWidget(legend)
         self.faces_layout = QVBoxLayout()
         lay.addLayout(self.faces_layout)
         self.checks: list[Check] = []

@@ -12,11 +12,32 @@ from vdub_studio.core.commands import AddEventCommand, DeleteEventCommand
 from vdub_studio.core.progress import Progress, null_progress
 
 
+def textgrid_problem(path: Path, exc: Exception) -> str:
+    """One sentence for the editor about a TextGrid that could not be imported (the parser's words stay out)."""
+    name = Path(path).name
+    text = str(exc)
+    if "not a readable TextGrid" in text:
+        return f"{name} could not be read as a TextGrid: it is damaged or not a Praat TextGrid. Nothing was changed."
+    if "not found" in text:
+        return f"{name} was not found. Nothing was changed."
+    return f"{name} could not be imported: {text.rstrip('.')}. Nothing was changed."
+
+
 def import_textgrid(path: Path, controller) -> tuple[list, list]:
-    """Read ``path``; replace the project's events through ``controller``; return (words, phones)."""
+    """Read ``path``; replace the project's events through ``controller``; return (words, phones).
+
+    Raises
+    ------
+    VdubError
+        With a sentence for the editor (:func:`textgrid_problem`) when the file cannot be read.
+    """
+    from vdub_studio.core.errors import VdubError
     from vdub_studio.speech.textgrid import read_textgrid
 
-    words, phones, events = read_textgrid(path)
+    try:
+        words, phones, events = read_textgrid(path)
+    except VdubError as exc:
+        raise type(exc)(textgrid_problem(path, exc)) from None
     stack = controller.stack
     stack.beginMacro(f"Import {Path(path).name}")
     try:
