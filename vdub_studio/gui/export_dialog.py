@@ -1,4 +1,8 @@
-"""The export dialog: what to write, and where; the Session writes it as a job.
+"""The export dialog: what to write, which part, at what quality, and where; the Session writes it as a job.
+
+The range is the whole shot, the in/out marks (I/O) or the selected span;
+the quality applies to the H.264 formats (ProRes and PNG are fixed by their
+format).
 
 The Session writes under a temporary name and renames when complete, so a
 cancelled export leaves no half file behind. The suggested names never are the
@@ -12,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
-                               QLineEdit, QMessageBox, QPushButton, QWidget)
+                               QLabel, QLineEdit, QMessageBox, QPushButton, QWidget)
 
 #: suffix added to the project name in the suggested output name, per format
 NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "png": "_frames", "review": "_review", "curves_csv": "_curves",
@@ -30,11 +34,24 @@ FORMATS = (
 )
 
 
+#: (quality id, label, H.264 CRF: lower is better and larger)
+QUALITIES = (("high", "High (master, CRF 18)", 18), ("review", "Review (smaller, CRF 23)", 23),
+             ("draft", "Draft (smallest, CRF 28)", 28))
+#: formats whose quality the dialog sets (the H.264 ones)
+QUALITY_FORMATS = {"mp4", "review"}
+#: formats that are video frames (a range applies to them)
+RANGE_FORMATS = {"mp4", "prores", "png", "review"}
+
+
 class ExportDialog(QDialog):
-    """Pick a format and an output path."""
+    """Pick a format, a range, a quality and an output path.
+
+    ``ranges`` maps "in_out" and "selection" to target frames ``(start, stop)``
+    when the editor has marks or a selection; the whole shot is always offered.
+    """
 
     def __init__(self, default_dir: Path, name: str, parent: QWidget | None = None, *,
-                 available: set[str] | None = None) -> None:
+                 available: set[str] | None = None, ranges: dict | None = None) -> None:
         super().__init__(parent)
         self.setWindowTitle("Export")
         self.default_dir, self.name = Path(default_dir), name
@@ -47,6 +64,19 @@ class ExportDialog(QDialog):
                 item.setEnabled(False)
                 item.setToolTip("the pipeline of this version cannot write this format yet")
         self.path = QLineEdit()
+        self.path.setMinimumWidth(560)    # the whole path, not its last 30 characters
+        self.range = QComboBox()
+        self.range.addItem("Whole shot", None)
+        labels = {"in_out": "In to out (I/O marks)", "selection": "Selected span"}
+        for key, rng in (ranges or {}).items():
+            if rng is not None and key in labels:
+                self.range.addItem(f"{labels[key]}: frames {rng[0]}-{rng[1] - 1}", tuple(rng))
+        self.range.setToolTip("Which frames to write: the whole shot, between the in and out marks, or the selection")
+        self.quality = QComboBox()
+        for qid, label, crf in QUALITIES:
+            self.quality.addItem(label, crf)
+        self.quality.setToolTip("H.264 quality: lower CRF is better and larger; ProRes and PNG are fixed")
+        self.range_note = QLabel("")
         browse = QPushButton("Browse...")
         browse.clicked.connect(self._browse)
         row = QHBoxLayout()
@@ -54,6 +84,8 @@ class ExportDialog(QDialog):
         row.addWidget(browse)
         form = QFormLayout(self)
         form.addRow("format", self.format)
+        form.addRow("range", self.range)
+        form.addRow("quality", self.quality)
         form.addRow("output", row)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
         buttons.accepted.connect(self.accept)
@@ -61,10 +93,27 @@ class ExportDialog(QDialog):
         form.addRow(buttons)
         self.format.currentIndexChanged.connect(self._suggest)
         self._suggest()
+        self.resize(760, self.sizeHint().height())
 
     def chosen(self) -> tuple[Path, str]:
         """(output path, format id)."""
         return Path(self.path.text()), str(self.format.currentData())
+
+    def options(self) -> dict:
+        """``frame_range`` (None: the whole shot) and ``crf`` (None: not an H.264 format) for the export."""
+        fmt = str(self.format.currentData())
+        rng = self.range.currentData() if fmt in RANGE_FORMATS else None
+        return {"frame_range": tuple(rng) if rng else None,
+                "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None}
+
+    def select_range(self, which: str) -> bool:
+        """Pick "whole", "in_out" or "selection" (False when that range is not offered)."""
+        prefix = {"whole": "Whole", "in_out": "In to out", "selection": "Selected"}[which]
+        for i in range(self.range.count()):
+            if self.range.itemText(i).startswith(prefix):
+                self.range.setCurrentIndex(i)
+                return True
+        return False
 
     def select(self, fmt: str, path: Path | None = None) -> None:
         """Preselect a format (and a path), as a user would."""
@@ -88,6 +137,8 @@ class ExportDialog(QDialog):
 
     def _suggest(self) -> None:
         fid, _, suffix = FORMATS[self.format.currentIndex()]
+        self.quality.setEnabled(fid in QUALITY_FORMATS)
+        self.range.setEnabled(fid in RANGE_FORMATS)
         self.path.setText(str(self.default_dir / f"{self.name}{NAME_TAGS.get(fid, '_export')}{suffix}"))
 
     def _browse(self) -> None:

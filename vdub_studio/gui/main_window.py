@@ -32,6 +32,7 @@ from vdub_studio.gui.process_jobs import quality_figures, run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
 from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
+from vdub_studio.gui.start_panel import StartPanel
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
@@ -80,8 +81,10 @@ class MainWindow(TransportActions, StatusActions, QMainWindow):
         warm_up_kernels()
         self.setDockOptions(QMainWindow.DockOption.AllowTabbedDocks | QMainWindow.DockOption.AnimatedDocks)
 
-        self.placeholder = QLabel("Open a project (Ctrl+O) or create one (Ctrl+N).")
-        self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.placeholder = StartPanel(settings.recent_projects)
+        self.placeholder.new_requested.connect(lambda: self.new_project_dialog())
+        self.placeholder.open_requested.connect(lambda: self.open_dialog())
+        self.placeholder.recent_requested.connect(lambda p: self.open_project(Path(p)))
         self.setCentralWidget(self.placeholder)
         self.jobs = JobsPanel()
         self.docks: dict[str, QDockWidget] = {}
@@ -153,8 +156,9 @@ class MainWindow(TransportActions, StatusActions, QMainWindow):
             self.show()
 
     def _set_enabled(self, on: bool) -> None:
+        """Actions that need an open project (file, transport, timeline, zoom) follow whether one is."""
         for act in (self.act_save, self.act_save_as, self.act_analyse, self.act_export, self.act_tg_import,
-                    self.act_tg_export):
+                    self.act_tg_export, *self.project_actions):
             act.setEnabled(on)
 
     def _rebuild_recent(self) -> None:
@@ -163,6 +167,8 @@ class MainWindow(TransportActions, StatusActions, QMainWindow):
             act = self.recent_menu.addAction(p)
             act.triggered.connect(lambda _=False, path=p: self.open_project(Path(path)))
         self.recent_menu.setEnabled(bool(self.settings.recent_projects))
+        if self.session is None:    # the start page is replaced (and deleted) once a project is open
+            self.placeholder.set_recent(self.settings.recent_projects)
 
     # ----------------------------------------------------------- projects
     review: ReviewView | None = None
@@ -670,25 +676,32 @@ class MainWindow(TransportActions, StatusActions, QMainWindow):
         fmts = getattr(self.session, "export_formats", ("mp4", "prores", "png"))
         return set(fmts() if callable(fmts) else fmts) | {"textgrid"}
 
-    def start_export(self, out: Path, fmt: str):
-        """Export as a job (TextGrid is written here, every video format by the Session)."""
+    def start_export(self, out: Path, fmt: str, *, frame_range: tuple[int, int] | None = None,
+                     crf: int | None = None):
+        """Export as a job (TextGrid is written here, every video format by the Session).
+
+        ``frame_range`` limits a video to target frames ``[start, stop)``;
+        ``crf`` sets an MP4's quality. A finished export says so, with a
+        button that shows the file in its folder.
+        """
         if self.session is None:
             return None
         session = self.session
         if fmt == "textgrid":
             words, phones = session_alignment(session)
             return self.jobs.start("export TextGrid", lambda p: export_textgrid(
-                out, session.project.events, words, phones, session.timebase.duration, p))
+                out, session.project.events, words, phones, session.timebase.duration, p),
+                on_done=lambda j: self._export_ended(j, out))
+        options = {"frame_range": frame_range, "crf": crf}
         if self.settings.jobs_in_process:
             project, unsaved = session.project, self.dirty
 
             def fn(p):
-                return run_in_process("export", project, (str(out), fmt), p, unsaved=unsaved)
+                return run_in_process("export", project, (str(out), fmt, frame_range, crf), p, unsaved=unsaved)
         else:
             def fn(p):
-                return session.export(out, fmt, p)
-        return self.jobs.start(f"export {fmt}", fn,
-                               on_done=lambda j: j.state == "failed" and self.report_error(j.error))
+                return session.export(out, fmt, p, **options)
+        return self.jobs.start(f"export {fmt}", fn, on_done=lambda j: self._export_ended(j, out))
 
     # ------------------------------------------------------------ dialogs
     def new_project_dialog(self) -> None:
@@ -711,9 +724,9 @@ class MainWindow(TransportActions, StatusActions, QMainWindow):
         if self.session is None:
             return
         dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self,
-                           available=self.export_formats())
+                           available=self.export_formats(), ranges=self.export_ranges())
         if dlg.exec():
-            self.start_export(*dlg.chosen())
+            self.start_export(*dlg.chosen(), **dlg.options())
 
     def import_textgrid_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Import TextGrid", "", "TextGrid (*.TextGrid *.textgrid)")

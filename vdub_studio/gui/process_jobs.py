@@ -43,8 +43,8 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
             session.analyse(prog, apply_events=False)
             q.put(("done", None))
         elif kind == "export":
-            out, fmt = args
-            q.put(("done", session.export(Path(out), fmt, prog)))
+            out, fmt, frame_range, crf = (tuple(args) + (None, None))[:4]
+            q.put(("done", session.export(Path(out), fmt, prog, frame_range=frame_range, crf=crf)))
         elif kind == "metrics":
             q.put(("done", quality_figures(session, prog)))
         else:

@@ -128,15 +128,39 @@ def build_menus(win) -> None:
     h = mb.addMenu("&Help")
     add_action(win, h, "&Keyboard shortcuts", win.show_shortcuts, "F1")
 
+    # every action of these menus needs an open project
+    win.project_actions = [a for m in (p, t, z, tm) for a in m.actions() if not a.isSeparator()]
+    win.project_actions += list(win.layout_actions.values()) + list(win.overlay_actions.values())
+
     tb = win.addToolBar("Main")
     tb.setObjectName("toolbar_main")
+    tb.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextBesideIcon)
+    style = win.style()
+    SP = style.StandardPixmap
+    icons = {win.act_open: SP.SP_DialogOpenButton, win.act_save: SP.SP_DialogSaveButton,
+             win.act_analyse: SP.SP_BrowserReload, win.act_export: SP.SP_ArrowForward,
+             win.act_prev: SP.SP_MediaSkipBackward, win.act_play: SP.SP_MediaPlay,
+             win.act_next: SP.SP_MediaSkipForward, win.act_loop: SP.SP_BrowserReload}
+    for act, pixmap in icons.items():
+        act.setIcon(style.standardIcon(pixmap))
     for act in (win.act_open, win.act_save, win.act_analyse, win.act_export):
         tb.addAction(act)
     tb.addSeparator()
     for act in (win.act_prev, win.act_play, win.act_next, win.act_loop):
         tb.addAction(act)
+        tb.widgetForAction(act).setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonIconOnly)
     tb.addSeparator()
     for mode in MODES:
         tb.addAction(win.layout_actions[mode])
+        tb.widgetForAction(win.layout_actions[mode]).setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
+    for act in tb.actions():
+        set_tip_with_keys(act)
     win._rebuild_recent()
     win._set_enabled(False)
+
+
+def set_tip_with_keys(act: QAction) -> None:
+    """The action's tooltip: its name and its keys ("Play / pause (Space)")."""
+    keys = ", ".join(k.toString(QKeySequence.SequenceFormat.NativeText) for k in act.shortcuts())
+    text = act.text().replace("&", "")
+    act.setToolTip(f"{text}  ({keys})" if keys else text)

@@ -1,4 +1,4 @@
-"""The analysis's progress in the window: a bar in the status bar and "analysing..." over the tiers.
+"""Progress and endings in the window: the analysis's bar and "analysing..." over the tiers, the export's notice.
 
 A new project has nothing to show in its tiers until the analysis ends;
 saying so (with how far it is) keeps the editor from wondering whether
@@ -7,7 +7,11 @@ anything is happening.
 
 from __future__ import annotations
 
-from PySide6.QtWidgets import QProgressBar
+from pathlib import Path
+
+from PySide6.QtCore import Qt, QUrl
+from PySide6.QtGui import QDesktopServices
+from PySide6.QtWidgets import QMessageBox, QProgressBar
 
 
 class StatusActions:
@@ -46,3 +50,41 @@ class StatusActions:
         job.state_changed.connect(lambda st: st != "running" and ended(st))
         if job.state != "running":
             ended(job.state)
+
+    # ------------------------------------------------------------ exports
+    def export_ranges(self) -> dict:
+        """The in/out marks and the selected span as target frames ``(start, stop)`` for the export dialog."""
+        if self.model is None:
+            return {}
+        tb = self.model.timebase
+        out = {}
+        marks = self.model.marked_range()
+        a, b = self.model.selection
+        for key, rng in (("in_out", marks), ("selection", (a, b) if b > a else None)):
+            if rng is not None:
+                start = tb.frame_at(rng[0] + 1e-6)
+                stop = min(tb.frame_at(rng[1] - 1e-6) + 1, tb.n_frames)
+                out[key] = (start, stop) if stop > start else None
+        return out
+
+    def _export_ended(self, job, out: Path) -> None:
+        """A finished export says so, with "Show in folder"; a failed one says why."""
+        if job.state == "failed":
+            self.report_error(job.error)
+            return
+        if job.state != "done":
+            return
+        box = QMessageBox(QMessageBox.Icon.Information, "Export finished", f"Done: {Path(out).name}", parent=self)
+        box.setInformativeText(str(out))
+        show = box.addButton("Show in folder", QMessageBox.ButtonRole.ActionRole)
+        box.addButton(QMessageBox.StandardButton.Close)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        show.clicked.connect(lambda: self.show_in_folder(Path(out)))
+        self.export_notice = box
+        self.statusBar().showMessage(f"export done: {out}", 10000)
+        box.open()
+
+    def show_in_folder(self, path: Path) -> bool:
+        """Open the folder holding ``path`` in the desktop's file manager."""
+        folder = path if path.is_dir() else path.parent
+        return QDesktopServices.openUrl(QUrl.fromLocalFile(str(folder)))

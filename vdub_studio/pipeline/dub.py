@@ -228,7 +228,7 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
-                   progress: Progress | None = None) -> int:
+                   progress: Progress | None = None, crf: int | None = None) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -249,6 +249,8 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         Write a side-by-side review render instead: original | dubber | result,
         each labelled, the dubber scaled to the target's height.
     progress : Progress, optional
+    crf : int, optional
+        H.264 quality of an MP4 (lower is better and larger); None: the writer's default.
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
 
@@ -270,7 +272,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
     try:
-        with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio) as writer:
+        quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
+        with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
+                         **quality) as writer:
             # decode, render and encode overlap on three threads (bounded queues: streamed)
             with BackgroundSink(writer.write) as sink:
                 for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):

@@ -282,12 +282,13 @@ class Session:
         return self.EXPORT_FORMATS if self.analysed else ("mp4", "prores", "png", "review")
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
-               frame_range: tuple[int, int | None] | None = None) -> int:
+               frame_range: tuple[int, int | None] | None = None, crf: int | None = None) -> int:
         """Write the shot (or its curves) to ``output``; return the number of frames written.
 
         Video is written under a temporary name and renamed when complete.
         ``fmt`` is one of :data:`EXPORT_FORMATS`; ``review`` is the side-by-side
-        render (original | dubber | result) as MP4.
+        render (original | dubber | result) as MP4. ``frame_range`` limits a
+        video to target frames ``[start, stop)``; ``crf`` sets an MP4's quality.
         """
         from vdub_studio.pipeline.dub import check_output_writable, render_project
 
@@ -314,7 +315,7 @@ class Session:
         check_output_writable(Path(output), video_fmt, self.project)
         return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
-                              progress=progress)
+                              progress=progress, crf=crf)
 
     def metrics(self, progress: Progress | None = None) -> dict:
         """Quality figures of the current composite (re-tracked) against the untouched target."""
