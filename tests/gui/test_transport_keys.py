@@ -67,7 +67,6 @@ def test_jkl_shuttle_and_space(qtbot, win):
 
 
 def test_reverse_playback_runs_to_the_first_frame():
-    import numpy as np  # noqa: F401
     from fractions import Fraction
 
     from vdub_studio.core.timebase import Timebase

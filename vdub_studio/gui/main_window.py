@@ -22,7 +22,7 @@ from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.event_list import EventListPanel
 from vdub_studio.gui.export_dialog import ExportDialog
-from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, default_face_finder, roles_to_scan, scan_faces
+from vdub_studio.gui.face_picker import default_face_finder
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.mesh_view import make_mesh_view
@@ -38,6 +38,7 @@ from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_te
 from vdub_studio.gui.undo import EditController
 from vdub_studio.gui import window_layout
 from vdub_studio.gui.window_menus import build_menus
+from vdub_studio.gui.window_faces import FaceActions
 from vdub_studio.gui.window_status import StatusActions
 from vdub_studio.gui.window_transport import TransportActions
 from vdub_studio.gui.workers import background_worker
@@ -54,7 +55,7 @@ def default_session_factory(project: Project):
     return Session(project)
 
 
-class MainWindow(TransportActions, StatusActions, QMainWindow):
+class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
     """The editor's window."""
 
     project_opened = Signal(str)
@@ -453,50 +454,6 @@ class MainWindow(TransportActions, StatusActions, QMainWindow):
         words, phones = session_alignment(self.session)
         if words or phones:
             self.timeline.set_alignment(words, phones)
-
-    # ------------------------------------------------------------ faces
-    def _face_choices(self) -> dict:
-        extra = self.session.project.extra
-        return {role: extra.get(f"{role}_face") for role in ROLES}
-
-    def scan_faces(self):
-        """Find the faces in the first frames in a worker; show pickers where there are several."""
-        session, finder = self.session, self.face_finder
-
-        def done(result) -> None:
-            if session is not self.session:
-                return
-            several = self.preflight.show_faces(result, self._face_choices())
-            unchosen = [r for r in several if self._face_choices()[r] is None]
-            if unchosen:
-                self.docks["Pre-flight"].show()
-                self.docks["Pre-flight"].raise_()
-                self.statusBar().showMessage(
-                    f"several faces in the {' and the '.join(unchosen)}: choose the one to dub in Pre-flight", 10000)
-
-        roles = roles_to_scan(session)   # a clip tracked with one face needs no picker
-        if not roles:
-            return None
-        worker = background_worker(scan_faces, session, finder, roles, _ignore_errors=True)
-        worker.returned.connect(done)
-        worker.errored.connect(lambda exc: self.statusBar().showMessage(f"face search failed: {exc}", 6000))
-        worker.finished.connect(lambda: setattr(self, "_face_worker", None))
-        self._face_worker = worker
-        worker.start()
-        return worker
-
-    def choose_face(self, role: str, index: int) -> None:
-        """Follow face ``index`` (from the left) of the ``role`` clip; one undo step, then re-analyse."""
-        if self._face_choices().get(role) != index:
-            self.controller.push(SetFaceChoiceCommand(role, int(index)))
-
-    def _faces_changed(self) -> None:
-        faces = self._face_choices()
-        if faces == self._last_faces:
-            return
-        self._last_faces = faces
-        self.preflight.set_choices(faces)
-        self.analyse(restart=True)
 
     def _params_changed(self) -> None:
         if self.session is None:   # a spin box committing its value while the window closes
