@@ -15,7 +15,15 @@ Figures:
 - ``playback_frames_shown``: the fraction of the frames passed during 4 s of 1x
   playback from frame 0, with no preview cached, that the composite view showed
   (1.0: the preview kept up with every frame); ``max_stall_ms_playback`` the
-  longest stall meanwhile.
+  longest stall meanwhile;
+- ``viewer_width_fraction_1600`` / ``viewer_width_fraction_1280``: the review
+  area's share of the window width after opening the project at 1600x1000, and
+  after reopening it at 1280x720 (aim at least 0.6), from the widgets' geometry;
+  ``status_bar_visible_1280``: the window really is 720 px tall and its status
+  bar lies inside it;
+- ``zoom_latency_ms``: from a zoom step (``ReviewView.zoom_by``) to all three
+  viewers repainted (median of repeats, after the analysis, framing the
+  tracked mouth first; aim at most 50).
 
 It lives under ``gui`` (not ``bench``) because it drives Qt; the registry in
 ``vdub_studio.bench`` names it by module path only.
@@ -81,6 +89,47 @@ def _clips(testdata: Path) -> tuple[Path, Path, str | None]:
     return v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg", "place white in j three please"
 
 
+def layout_figures(app, win, folder: Path) -> dict:
+    """The viewers' share of the width at 1600x1000 (as opened) and after reopening at 1280x720."""
+    from vdub_studio.gui.window_layout import viewer_fraction
+
+    win.layout().activate()
+    at_1600 = viewer_fraction(win)
+    win.resize(1280, 720)
+    _spin(app, lambda: False, 0.3)
+    if not win.open_project(folder, recover=False):
+        raise RuntimeError(f"could not reopen the bench project: {win.errors}")
+    _spin(app, lambda: False, 1.0)
+    win.layout().activate()
+    bar = win.statusBar()
+    visible = bool(win.height() <= 720 and bar.isVisible() and bar.geometry().bottom() < win.height())
+    out = {"viewer_width_fraction_1600": round(at_1600, 3), "viewer_width_fraction_1280": round(viewer_fraction(win), 3),
+           "status_bar_visible_1280": visible, "window_1280": [win.width(), win.height()]}
+    win.resize(1600, 1000)
+    _spin(app, lambda: False, 0.3)
+    return out
+
+
+def zoom_latency(app, win, repeats: int = 11) -> float | None:
+    """Median ms from a zoom step to the three viewers repainted (mouth framed first when tracked)."""
+    review = win.review
+    if review is None or review.last is None:
+        return None
+    review.frame_mouth()
+    app.processEvents()
+    times = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        review.zoom_by(1.5 if i % 2 == 0 else 1 / 1.5)
+        for panel in review.panels.values():
+            if panel.isVisible():
+                panel.view.viewport().repaint()
+        times.append((time.perf_counter() - start) * 1000)
+        app.processEvents()
+    review.fit()
+    return round(statistics.median(times), 2)
+
+
 def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -> dict:
     """Measure the editor's responsiveness; returns JSON-ready figures."""
     progress = progress or null_progress()
@@ -101,13 +150,14 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
         Project.create(folder, target, dubber, script=script)
         win = MainWindow(AppSettings(organisation="VDub Studio", application="bench-ui", audio_enabled=False))
         win.confirm_discard = lambda: True
-        win.resize(1400, 900)
+        win.resize(1600, 1000)
         win.show()
         if not win.open_project(folder, recover=False):
             raise RuntimeError(f"could not open the bench project: {win.errors}")
+        _spin(app, lambda: False, 1.5)  # let the first layout and paints happen before measuring
+        layout = layout_figures(app, win, folder)
         session = win.session
         heart = _Heartbeat()
-        _spin(app, lambda: False, 1.5)  # let the first layout and paints happen before measuring
 
         progress.update(0.05, message="analysis")
         with heart:
@@ -145,6 +195,8 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
             session.composite_frame(frame)
             direct.append((time.perf_counter() - s) * 1000)
             session.invalidate(None)
+
+        zoom_ms = zoom_latency(app, win)
 
         progress.update(0.65, message="playback")
         session.invalidate(None)
@@ -199,6 +251,8 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
         "playback_frames_shown": round(playback_fraction, 3),
         "max_stall_ms_playback": round(stall_playback, 1),
         "cancel_ms": round(cancel_ms, 1) if cancel_ms is not None else None,
+        **layout,
+        "zoom_latency_ms": zoom_ms,
         "states": {"analysis": analysis_state, "export": export_state, "cancel": cancel_state},
         "repeats": len(latencies),
     }

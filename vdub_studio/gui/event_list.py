@@ -45,6 +45,7 @@ class EventTableModel(QAbstractTableModel):
     """The events sorted by start, as rows; edits leave as commands through ``push``."""
 
     edit_refused = Signal(str)
+    filled = Signal()   #: the first rows arrived (the columns are sized to them once)
 
     def __init__(self, doc, model, push, parent=None) -> None:
         super().__init__(parent)
@@ -53,10 +54,20 @@ class EventTableModel(QAbstractTableModel):
         self.reload()
 
     def reload(self) -> None:
-        """Read the events again (after any command)."""
+        """Read the events again (after any command): changed rows in place, a reset only when rows come or go."""
+        rows = sorted(self.doc.events, key=lambda e: e.start)
+        if [e.id for e in rows] == [e.id for e in self.rows]:
+            changed = [i for i, (a, b) in enumerate(zip(self.rows, rows)) if a != b]
+            self.rows = rows
+            if changed:
+                self.dataChanged.emit(self.index(min(changed), 0), self.index(max(changed), len(COLUMNS) - 1))
+            return
+        first = not self.rows
         self.beginResetModel()
-        self.rows = sorted(self.doc.events, key=lambda e: e.start)
+        self.rows = rows
         self.endResetModel()
+        if first and rows:
+            self.filled.emit()
 
     def rowCount(self, parent=QModelIndex()) -> int:
         return 0 if parent.isValid() else len(self.rows)
@@ -211,8 +222,11 @@ class EventListPanel(QWidget):
         self.view.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.view.verticalHeader().hide()
         self.view.setMinimumWidth(160)   # the columns scroll; the picture keeps its width
-        self.view.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeMode.ResizeToContents)
+        # sized to the contents once (and when rows come), not on every edit: ResizeToContents asks every
+        # cell again on each change, which cost the GUI thread ~10 ms per edit with 20 events
+        self.view.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeMode.Interactive)
         self.view.horizontalHeader().setStretchLastSection(True)
+        self.table_model.filled.connect(self.view.resizeColumnsToContents)
         self.view.setStyleSheet("QTableView::item:selected { background: rgb(60, 110, 200); color: white; }")
         self.view.setItemDelegateForColumn(COLUMNS.index("kind"), _ChoiceDelegate(
             {k.value: KIND_LABELS[k] for k in EventKind}, self.view))
@@ -239,6 +253,7 @@ class EventListPanel(QWidget):
         model.event_selected.connect(self.select_event)
         controller.events_changed.connect(self.refresh)
         self.refresh()
+        self.view.resizeColumnsToContents()
 
     def refresh(self) -> None:
         """Re-read the events, keep the selected one selected, update the count."""
