@@ -17,11 +17,12 @@ SOURCE_LABELS = {EventSource.ALIGNMENT: "script", EventSource.RECOGNITION: "reco
                  EventSource.VISUAL: "dubber's lips", EventSource.MANUAL: "by hand",
                  EventSource.IMPORTED: "TextGrid"}
 STATUS_LABELS = {EventStatus.AUTOMATIC: "automatic", EventStatus.EDITED: "edited", EventStatus.VERIFIED: "verified"}
-#: The timeline's status legend (the same drawing rules as ``timeline.items.STATUS_PENS``).
-STATUS_LEGEND_HTML = ("<span style='color:#c8c8c8'>&#9639; automatic: hatched, dashed outline</span> &nbsp; "
-                      "<span style='color:#fad25a'>&#9632; edited: solid, yellow outline</span> &nbsp; "
-                      "<span style='color:#5adc78'>&#10003; verified: solid, thick green outline</span> &nbsp; "
-                      "<span style='color:#ffffff'>&#9633; selected: white frame</span>")
+#: The timeline's status legend (the same drawing rules as ``timeline.items.STATUS_PENS``): coloured
+#: swatches, the words in the palette's text colour (legible on a light or a dark theme).
+STATUS_LEGEND_HTML = ("<b style='color:#8a8a8a'>&#9639;</b> automatic (hatched, dashed) &nbsp; "
+                      "<b style='color:#d9a400'>&#9632;</b> edited (solid, yellow edge) &nbsp; "
+                      "<b style='color:#2aa84a'>&#10003;</b> verified (solid, thick green edge) &nbsp; "
+                      "<b style='color:#3c6ec8'>&#9633;</b> selected (white frame)")
 
 
 @dataclass(frozen=True)

@@ -94,7 +94,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
                            ("Events", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
-                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("Jobs", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Metrics", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("3D", Qt.DockWidgetArea.RightDockWidgetArea)):  # tabbed once shown
             dock = QDockWidget(name, self)

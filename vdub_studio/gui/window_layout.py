@@ -17,8 +17,8 @@ VIEWER_FRACTION = 0.6
 RIGHT_FRACTION, RIGHT_MIN, RIGHT_MAX = 0.24, 240, 420
 #: The timeline's share of the window height, and its bounds in pixels.
 BOTTOM_FRACTION, BOTTOM_MIN, BOTTOM_MAX = 0.34, 200, 380
-RIGHT_DOCKS = ("Events", "Inspector", "Pre-flight", "Jobs", "Metrics", "3D")
-BOTTOM_DOCKS = ("Timeline", "Curves")
+RIGHT_DOCKS = ("Events", "Inspector", "Pre-flight", "Metrics", "3D")
+BOTTOM_DOCKS = ("Timeline", "Curves", "Jobs")
 
 
 def dock_sizes(width: int, height: int) -> tuple[int, int]:
