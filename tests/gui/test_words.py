@@ -68,3 +68,21 @@ def test_a_bad_textgrid_is_said_in_a_sentence(qtbot, tmp_path):
     assert "index" not in msg and "(" not in msg
     assert win.session.project.events == events
     close_window(win)
+
+
+def test_a_textgrid_of_words_only_keeps_the_events(qtbot, tmp_path):
+    from vdub_studio.core.commands import AddEventCommand
+    from vdub_studio.core.events import LipEvent
+    from vdub_studio.speech.align import Segment
+    from vdub_studio.speech.textgrid import write_textgrid
+
+    win = fake_window(qtbot)
+    assert win.open_project(media_project(tmp_path, "a.vdub"), recover=False)
+    win.controller.push(AddEventCommand(LipEvent(0.6, 0.8, id="a")))
+    tg = tmp_path / "aligned.TextGrid"
+    write_textgrid(tg, words=[Segment(0.2, 0.9, "place")], phones=[Segment(0.2, 0.3, "P")], events=[], duration=3.0)
+    steps = win.controller.stack.count()
+    assert win.import_textgrid(tg)
+    assert [e.id for e in win.session.project.events] == ["a"] and win.controller.stack.count() == steps
+    assert [w[2] for w in win.timeline.words] == ["place"]
+    close_window(win)

@@ -253,40 +253,27 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         """Create a new project folder and open it (after asking about unsaved edits)."""
         if not self.may_close_project():
             return False
+        from vdub_studio.core.safety import CreatedPaths
+
         folder = Path(folder)
-        existed = folder.exists()
+        created = CreatedPaths()   # what this call creates, and only that, goes again on failure
         try:
+            created.mkdir(folder)
             Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
         except VdubError as exc:
-            self._remove_new_folder(folder, existed)
+            created.remove()
             self.report_error(str(exc))
             return False
         self._recovered = False
         if self.controller is not None:
             self.controller.stack.setClean()  # the user has just chosen: don't ask twice
         if not self.open_project(folder, recover=False):
-            self._remove_new_folder(folder, existed)   # a project that cannot open is not left behind
+            created.remove()   # a project that cannot open is not left behind
             return False
+        created.forget()
         if self.settings.analyse_on_create:
             self.analyse()     # nothing to review before it: start it rather than wait for Ctrl+R
         return True
-
-    @staticmethod
-    def _remove_new_folder(folder: Path, existed: bool) -> None:
-        """Delete a project folder this call created (never one that was there before)."""
-        if existed or not folder.is_dir():
-            return
-        from vdub_studio.core.project import PROJECT_FILE
-
-        for name in (PROJECT_FILE, AUTOSAVE_FILE):
-            (folder / name).unlink(missing_ok=True)
-        try:
-            for sub in sorted(folder.rglob("*"), key=lambda p: len(p.parts), reverse=True):
-                if sub.is_dir():
-                    sub.rmdir()      # only empty folders the project layout made
-            folder.rmdir()
-        except OSError:
-            pass
 
     def set_session(self, session) -> None:
         """Build every view for ``session`` (replacing the previous one)."""
@@ -516,7 +503,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             return False
         try:
             self.session.project.autosave()
-        except OSError as exc:
+        except (OSError, VdubError) as exc:
             self.statusBar().showMessage(f"autosave failed: {exc}", 6000)
             return False
         return True

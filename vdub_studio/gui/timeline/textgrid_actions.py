@@ -26,6 +26,8 @@ def textgrid_problem(path: Path, exc: Exception) -> str:
 def import_textgrid(path: Path, controller) -> tuple[list, list]:
     """Read ``path``; replace the project's events through ``controller``; return (words, phones).
 
+    A TextGrid without events (an aligner's words and phones) leaves the events as they are.
+
     Raises
     ------
     VdubError
@@ -38,6 +40,8 @@ def import_textgrid(path: Path, controller) -> tuple[list, list]:
         words, phones, events = read_textgrid(path)
     except VdubError as exc:
         raise type(exc)(textgrid_problem(path, exc)) from None
+    if not events:   # words and phones only (an aligner's output): the events stay as they are
+        return list(words), list(phones)
     stack = controller.stack
     stack.beginMacro(f"Import {Path(path).name}")
     try:
