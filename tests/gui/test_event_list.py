@@ -116,3 +116,24 @@ def test_status_styles_differ_and_selection_is_clear(qtbot, win):
     win.controller.push(MoveBoundaryCommand("a", "end", 0.96))
     assert win.model.selection == pytest.approx((0.6, 0.96))
     assert win.timeline.selection_region.getRegion() == pytest.approx((0.6, 0.96))
+
+
+def test_menus_show_the_active_mode_and_speed_and_long_closures_are_said(qtbot, win):
+    win.set_review_mode("wipe")
+    assert win.layout_actions["wipe"].isChecked() and not win.layout_actions["side_by_side"].isChecked()
+    win.set_review_mode("side_by_side")
+    widths = {p.width() for p in win.review.panels.values()}
+    assert max(widths) - min(widths) <= 2          # equal again after switching modes
+    win.transport.set_speed(0.5)
+    assert win.speed_actions[0.5].isChecked() and not win.speed_actions[1.0].isChecked()
+    assert win.audio_label.text().startswith("sound: off")
+    # a closure dragged to 600 ms is accepted, and said
+    win.timeline.signals.boundary_move_requested.emit("a", "end", 1.2)
+    assert win.session.document.event("a").end == pytest.approx(1.2)
+    assert "lasts 600 ms" in win.statusBar().currentMessage()
+    panel = win.event_list
+    win.statusBar().clearMessage()
+    assert panel.proxy.setData(cell(panel, 0, "end"), "0.72")       # 120 ms: nothing to say
+    assert win.statusBar().currentMessage() == ""
+    assert panel.proxy.setData(cell(panel, 2, "end"), "2.6")        # c: 600 ms, typed in the table
+    assert "lasts 600 ms" in win.statusBar().currentMessage()

@@ -18,7 +18,8 @@ from vdub_studio.core.commands import MoveBoundaryCommand, SetEventKindCommand, 
 from vdub_studio.core.events import EventKind, EventStatus
 from vdub_studio.core.timecode import frame_to_timecode, parse_position
 from vdub_studio.gui.navigation import first_frame_in
-from vdub_studio.gui.labels import KIND_LABELS, SOURCE_LABELS, STATUS_LABELS, STATUS_LEGEND_HTML
+from vdub_studio.gui.labels import (KIND_LABELS, SOURCE_LABELS, STATUS_LABELS, STATUS_LEGEND_HTML,
+                                    long_closure_note)
 
 COLUMNS = ("start", "end", "timecode", "kind", "source", "status", "note")
 EDITABLE = {"start", "end", "kind", "status"}
@@ -44,7 +45,7 @@ def event_counts(events) -> tuple[int, int]:
 class EventTableModel(QAbstractTableModel):
     """The events sorted by start, as rows; edits leave as commands through ``push``."""
 
-    edit_refused = Signal(str)
+    edit_refused = Signal(str)   #: why an edit was refused, or a warning about one that was made
     filled = Signal()   #: the first rows arrived (the columns are sized to them once)
 
     def __init__(self, doc, model, push, parent=None) -> None:
@@ -165,6 +166,10 @@ class EventTableModel(QAbstractTableModel):
             return False
         if abs(t - getattr(e, edge)) > 1e-9:
             self.push(MoveBoundaryCommand(e.id, edge, t))
+            a, b = (t, e.end) if edge == "start" else (e.start, t)
+            note = long_closure_note(e.kind, a, b)
+            if note:
+                self.edit_refused.emit(note)
         return True
 
 

@@ -11,6 +11,18 @@ from dataclasses import dataclass
 
 from vdub_studio.core.events import EventKind, EventSource, EventStatus
 
+#: A closure longer than this (s) is said in the status bar (a bilabial spans 60-200 ms in speech).
+LONG_CLOSURE_S = 0.3
+
+
+def long_closure_note(kind: EventKind, start: float, end: float) -> str:
+    """A warning for a closure stretched past :data:`LONG_CLOSURE_S` ("" otherwise): allowed, but said."""
+    if kind is not EventKind.BILABIAL or end - start <= LONG_CLOSURE_S:
+        return ""
+    return (f"this closure lasts {(end - start) * 1000:.0f} ms: lips rarely stay closed over "
+            f"{LONG_CLOSURE_S * 1000:.0f} ms (across a vowel?); check it or split it (S)")
+
+
 KIND_LABELS = {EventKind.BILABIAL: "closure (p b m)", EventKind.LABIODENTAL: "lip to teeth (f v)",
                EventKind.ROUNDING: "rounding (oo w)", EventKind.MIX: "keep original (mix)"}
 SOURCE_LABELS = {EventSource.ALIGNMENT: "script", EventSource.RECOGNITION: "recognised speech",

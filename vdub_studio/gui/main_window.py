@@ -303,7 +303,8 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.transport.playing_changed.connect(lambda _on: self._show_play_state())
         self.transport.speed_changed.connect(lambda _s: self._show_play_state())
         self._show_play_state()
-        self.audio_label.setText("audio: " + ("device" if self.transport.audio.available else "silent clock"))
+        self.audio_label.setText("sound: on" if self.transport.audio.available
+                                 else "sound: off (no output device; playback runs silently)")
         note = session.project.extra.get("analysis", {}).get("speech_message", "")
         self.speech_label.setText(f"speech: {note}" if note else "")
         self.curves = CurvesPanel(session, self.controller, self.model)

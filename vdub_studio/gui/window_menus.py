@@ -54,10 +54,13 @@ def build_menus(win) -> None:
 
     v = mb.addMenu("&View")
     win.layout_actions = {}
+    modes = QActionGroup(win)   # the menu and the toolbar show which layout is on
     for i, mode in enumerate(MODES, start=1):
         label = "A/B" if mode == "ab" else mode.replace("_", " ").capitalize()
         win.layout_actions[mode] = add_action(win, v, label, lambda _=False, m=mode: win.set_review_mode(m),
-                                              f"Ctrl+{i}")
+                                              f"Ctrl+{i}", checkable=True)
+        modes.addAction(win.layout_actions[mode])
+    win.layout_actions[MODES[0]].setChecked(True)
     add_action(win, v, "A/B flip", lambda: win.review and win.review.flip(), "F")
     win.overlay_actions = {}
     for name, text in (("landmarks", "Landmarks overlay"), ("mesh", "Mesh wire overlay"),
@@ -114,8 +117,13 @@ def build_menus(win) -> None:
     win.act_play_marked = add_action(win, p, "Play in to out", win.play_marked, "Alt+/")
     win.act_loop = add_action(win, p, "Loop selection", win._toggle_loop, "Ctrl+/", checkable=True)
     p.addSeparator()
+    speeds = QActionGroup(win)
+    win.speed_actions = {}
     for speed in (1.0, 0.5, 0.25):
-        add_action(win, p, f"Speed {speed:g}x", lambda _=False, s=speed: tr("set_speed", s))
+        act = add_action(win, p, f"Speed {speed:g}x", lambda _=False, s=speed: tr("set_speed", s), checkable=True)
+        speeds.addAction(act)
+        win.speed_actions[speed] = act
+    win.speed_actions[1.0].setChecked(True)
 
     t = mb.addMenu("&Timeline")
     win.timeline_actions = {}

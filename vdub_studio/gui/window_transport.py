@@ -158,6 +158,9 @@ class TransportActions:
             self.play_label.setText("")
             return
         speed = getattr(t, "speed", 1.0)
+        act = getattr(self, "speed_actions", {}).get(speed)
+        if act is not None and not act.isChecked():
+            act.setChecked(True)     # the Playback menu shows the speed in use
         state = "playing" if t.playing else "paused"
         if t.playing and t.direction < 0:
             state = "playing backward"
@@ -170,3 +173,6 @@ class TransportActions:
     def set_review_mode(self, mode: str) -> None:
         if self.review is not None:
             self.review.set_mode(mode)
+        act = self.layout_actions.get(mode)
+        if act is not None and not act.isChecked():
+            act.setChecked(True)

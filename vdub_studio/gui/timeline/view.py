@@ -31,6 +31,7 @@ from vdub_studio.core.commands import (
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
 from vdub_studio.gui.timeline.items import (BoundaryItem, BoundarySignals, EventItem, RulerAxisItem, SegmentTierItem,
                                             TierViewBox)
+from vdub_studio.gui.labels import long_closure_note
 from vdub_studio.gui.navigation import first_frame_in
 from vdub_studio.gui.timeline.model import TimeSelectionModel
 from vdub_studio.gui.timeline.spectrogram import SpectrogramLoader, SpectrogramResult
@@ -160,6 +161,7 @@ class TimelineView(QWidget):
         self.signals.boundary_previewed.connect(self.boundary_previewed)
         self.signals.boundary_previewed.connect(self._boundary_touched)
         self.signals.boundary_move_requested.connect(self._boundary_touched)
+        self.signals.boundary_move_requested.connect(self._warn_long_closure)
         self.signals.boundary_clicked.connect(self._boundary_clicked)
         self.event_items: dict[str, EventItem] = {}
         self.boundary_items: list[BoundaryItem] = []
@@ -377,6 +379,17 @@ class TimelineView(QWidget):
     def _boundary_clicked(self, event_id: str, edge: str, t: float) -> None:
         self.last_boundary = (event_id, edge, t)
         self.model.set_playhead(t)
+
+    def _warn_long_closure(self, event_id: str, edge: str, t: float) -> None:
+        """A closure stretched past ``labels.LONG_CLOSURE_S`` is allowed, and said: lips rarely stay shut that long."""
+        try:
+            e = self.doc.event(event_id)
+        except KeyError:
+            return
+        a, b = (t, e.end) if edge == "start" else (e.start, t)
+        note = long_closure_note(e.kind, a, b)
+        if note:
+            self.status_message.emit(note)
 
     def _boundary_touched(self, event_id: str, edge: str, t: float) -> None:
         """A boundary being dragged (or dropped) becomes the one B plays around; its event follows the drag."""
