@@ -16,7 +16,7 @@ PY="${PYTHON:-python3.11}"
 command -v "$PY" >/dev/null 2>&1 || PY=python3
 
 SYSTEM_PACKAGES=(
-  ffmpeg xvfb xauth espeak-ng libportaudio2 imagemagick
+  ffmpeg xvfb xauth espeak-ng libportaudio2 imagemagick pulseaudio libasound2-plugins
   libxcb-cursor0 libxcb-icccm4 libxcb-keysyms1 libxcb-image0 libxcb-render-util0
   libxkbcommon-x11-0 libxcb-xinerama0 libxcb-randr0 libxcb-shape0 libxcb-xfixes0 libxcb-xkb1
   libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libfontconfig1 libdbus-1-3

@@ -182,3 +182,55 @@ def make_project(folder: Path) -> Project:
 @pytest.fixture
 def session(tmp_path) -> FakeSession:
     return FakeSession(make_project(tmp_path / "t.vdub"))
+
+
+@pytest.fixture
+def null_sink(tmp_path_factory, monkeypatch):
+    """A real PulseAudio server with a null sink, private to the test (scripts/dev.sh installs pulseaudio).
+
+    PortAudio (under sounddevice) reaches it through ALSA's pulse plugin; the
+    sink consumes the samples at the real rate, so the sound card's clock is
+    real. The server is stopped by its process id when the test ends.
+    """
+    import shutil
+    import subprocess
+    import time
+
+    exe = shutil.which("pulseaudio")
+    if exe is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail("pulseaudio is not installed (scripts/dev.sh installs it)")
+        pytest.skip("pulseaudio is not installed")
+    run = tmp_path_factory.mktemp("pulse")
+    socket = run / "native"
+    env = dict(os.environ, XDG_RUNTIME_DIR=str(run), HOME=str(run))
+    proc = subprocess.Popen([exe, "-n", "--daemonize=no", "--exit-idle-time=-1", "--use-pid-file=no",
+                             "--system=false", "--disable-shm=yes",
+                             "-L", "module-null-sink sink_name=vdub_null rate=48000",
+                             "-L", f"module-native-protocol-unix socket={socket} auth-anonymous=1"],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 10
+        while not socket.exists():
+            if proc.poll() is not None or time.monotonic() > deadline:
+                pytest.fail("the PulseAudio test server did not start")
+            time.sleep(0.05)
+        monkeypatch.setenv("PULSE_SERVER", f"unix:{socket}")
+        # ALSA's pulse plugin (PortAudio's way to PulseAudio) stalls after its first blocks with the
+        # server's default 2 ms-scale buffer on a loaded machine; 200 ms of buffer keeps it streaming
+        # (the latency is reported to PortAudio, and the position the picture follows accounts for it)
+        monkeypatch.setenv("PULSE_LATENCY_MSEC", "200")
+        import sounddevice as sd
+
+        sd._terminate()      # PortAudio lists devices when it starts: start it again with the server up
+        sd._initialize()
+        yield f"unix:{socket}"
+        sd._terminate()
+        sd._initialize()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)

@@ -21,6 +21,11 @@ Figures:
   after reopening it at 1280x720 (aim at least 0.6), from the widgets' geometry;
   ``status_bar_visible_1280``: the window really is 720 px tall and its status
   bar lies inside it;
+- ``av_offset_ms``: with an output device, during 3 s of 1x playback with
+  sound, the median of (the dub's time being heard when a frame is shown)
+  minus (that frame's centre), from PortAudio's output times (aim within one
+  frame); None without a device (run it against a PulseAudio null sink:
+  ``docs/benchmarks.md``);
 - ``zoom_latency_ms``: from a zoom step (``ReviewView.zoom_by``) to all three
   viewers repainted (median of repeats, after the analysis, framing the
   tracked mouth first; aim at most 50).
@@ -130,6 +135,38 @@ def zoom_latency(app, win, repeats: int = 11) -> float | None:
     return round(statistics.median(times), 2)
 
 
+def av_offset(app, win, seconds: float = 3.0) -> float | None:
+    """Median ms between the sound heard and the centre of the frame shown, over 1x playback with sound."""
+    from vdub_studio.gui.review.transport import AudioOut
+
+    tr = win.transport
+    old = tr.audio
+    tr.audio = AudioOut(old.samples, old.rate, enabled=True)
+    if not tr.audio.available:
+        tr.audio = old
+        return None
+    tb = win.session.timebase
+    fps = float(tb.fps)
+    offsets: list[float] = []
+
+    def shown(r) -> None:
+        heard = tr.audio.position()
+        if heard is not None and tr.playing:
+            offsets.append((heard - (tb.time_of(r.frame) + 0.5 / fps)) * 1000)
+
+    win.preview.frame_ready.connect(shown)
+    try:
+        win.model.set_frame(0)
+        tr.play()
+        _spin(app, lambda: False, min(seconds, tb.duration - 0.2))
+        tr.pause()
+    finally:
+        win.preview.frame_ready.disconnect(shown)
+        tr.audio.stop()
+        tr.audio = old
+    return round(statistics.median(offsets), 1) if offsets else None
+
+
 def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -> dict:
     """Measure the editor's responsiveness; returns JSON-ready figures."""
     progress = progress or null_progress()
@@ -197,6 +234,7 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
             session.invalidate(None)
 
         zoom_ms = zoom_latency(app, win)
+        av_ms = av_offset(app, win)
 
         progress.update(0.65, message="playback")
         session.invalidate(None)
@@ -253,6 +291,7 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
         "cancel_ms": round(cancel_ms, 1) if cancel_ms is not None else None,
         **layout,
         "zoom_latency_ms": zoom_ms,
+        "av_offset_ms": av_ms,
         "states": {"analysis": analysis_state, "export": export_state, "cancel": cancel_state},
         "repeats": len(latencies),
     }

@@ -303,7 +303,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.transport.playing_changed.connect(lambda _on: self._show_play_state())
         self.transport.speed_changed.connect(lambda _s: self._show_play_state())
         self._show_play_state()
-        self.audio_label.setText("sound: on" if self.transport.audio.available
+        self.audio_label.setText("sound: on (the picture follows the sound card)" if self.transport.audio.available
                                  else "sound: off (no output device; playback runs silently)")
         note = session.project.extra.get("analysis", {}).get("speech_message", "")
         self.speech_label.setText(f"speech: {note}" if note else "")

@@ -1,8 +1,10 @@
-"""Playback: one clock drives the playhead, with or without an audio device.
+"""Playback: one clock drives the playhead: the sound card's when the dub plays, else the wall's.
 
 J/K/L shuttle as in an NLE: L plays forward, J backward, and pressing the same
-key again doubles the speed (up to 8x); K stops. The clock is wall time scaled
-by the speed (negative backward). When an output device exists the
+key again doubles the speed (up to 8x); K stops. At 1x forward with an output
+device the playhead follows the sample being heard (``AudioOut.position``),
+so the picture cannot drift from the sound; otherwise the clock is wall time
+scaled by the speed (negative backward). When an output device exists the
 dubbed audio is started at the same position through ``sounddevice``; with
 no device (a server, CI) playback still runs, silently, on the same clock.
 At 0.5x and 0.25x the audio is not played (pitch-shifted speech helps no one).
@@ -10,6 +12,7 @@ At 0.5x and 0.25x the audio is not played (pitch-shifted speech helps no one).
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 
@@ -42,6 +45,10 @@ class PlaybackClock:
         self._pos0 = pos
         return pos
 
+    def hold(self, position: float) -> None:
+        """While stopped: stand at ``position`` (where the sound was when playback stopped)."""
+        self._pos0 = position
+
     def position(self) -> float:
         if not self.running:
             return self._pos0
@@ -49,13 +56,25 @@ class PlaybackClock:
 
 
 class AudioOut:
-    """The dub through sounddevice, or nothing when no output device exists."""
+    """The dub through a sounddevice ``OutputStream``, whose clock the picture follows; or nothing.
+
+    The stream's callback copies the next block of samples and notes when its
+    first sample reaches the output (PortAudio's ``outputBufferDacTime``), so
+    :meth:`position` says which sample is being heard now. With no output
+    device (a server, CI) ``available`` is False and playback runs on the wall
+    clock, silently.
+    """
 
     def __init__(self, samples: np.ndarray | None, rate: int, *, enabled: bool = True) -> None:
         self.samples = None if samples is None else np.asarray(samples, dtype=np.float32)
         self.rate = int(rate)
         self.available = False
         self._sd = None
+        self._stream = None
+        self._lock = threading.Lock()
+        self._next = 0                 #: the next sample the callback copies
+        self._end = 0
+        self._anchor: tuple[float, int] | None = None   #: (DAC time of a block's first sample, its index)
         if enabled and self.samples is not None and len(self.samples):
             try:
                 import sounddevice as sd
@@ -65,20 +84,62 @@ class AudioOut:
             except Exception:  # no PortAudio, no device: play silently
                 self.available = False
 
+    def _callback(self, outdata, frames, time_info, status) -> None:
+        with self._lock:
+            i = self._next
+            n = max(min(frames, self._end - i), 0)
+            outdata[:n, 0] = self.samples[i:i + n]
+            outdata[n:] = 0.0
+            self._next = i + n
+            self._anchor = (float(time_info.outputBufferDacTime), i)
+        if n < frames:
+            raise self._sd.CallbackStop()
+
     def play(self, start: float, end: float | None) -> None:
+        """Start the sound at ``start`` seconds (to ``end``, default the end of the dub)."""
         if not self.available:
             return
-        a = int(start * self.rate)
-        b = len(self.samples) if end is None else int(end * self.rate)
+        self.stop()
+        a = min(max(int(round(start * self.rate)), 0), len(self.samples))
+        b = len(self.samples) if end is None else min(int(round(end * self.rate)), len(self.samples))
+        with self._lock:
+            self._next, self._end, self._anchor = a, b, None
         try:
-            self._sd.play(self.samples[a:b], self.rate)
-        except Exception:
+            self._stream = self._sd.OutputStream(samplerate=self.rate, channels=1, dtype="float32",
+                                                 callback=self._callback, latency="low")
+            self._stream.start()
+        except Exception:  # the device went away: play silently from now on
+            self._stream = None
             self.available = False
 
+    def position(self) -> float | None:
+        """Seconds of the dub being heard now (None: no sound running, or no block out yet)."""
+        stream = self._stream
+        if stream is None:
+            return None
+        with self._lock:
+            anchor = self._anchor
+        if anchor is None:
+            return None
+        try:
+            now = float(stream.time)
+        except Exception:
+            return None
+        dac, index = anchor
+        return max(index + (now - dac) * self.rate, 0.0) / self.rate
+
+    @property
+    def running(self) -> bool:
+        """Whether the sound is playing (the stream is active)."""
+        stream = self._stream
+        return stream is not None and bool(getattr(stream, "active", False))
+
     def stop(self) -> None:
-        if self.available:
+        stream, self._stream = self._stream, None
+        if stream is not None:
             try:
-                self._sd.stop()
+                stream.abort()
+                stream.close()
             except Exception:
                 self.available = False
 
@@ -179,10 +240,22 @@ class Transport(QObject):
         self.timer.start()
         self.playing_changed.emit(True)
 
+    @property
+    def clock_source(self) -> str:
+        """"sound" while the picture follows the sound card, else "wall"."""
+        return "sound" if self.audio.position() is not None else "wall"
+
+    def position(self) -> float:
+        """Where playback is now: the sound being heard when there is sound, else the wall clock."""
+        heard = self.audio.position() if self.clock.speed == 1.0 else None
+        return self.clock.position() if heard is None else heard
+
     def pause(self) -> None:
         if not self.playing:
             return
+        pos = self.position()
         self.clock.stop()
+        self.clock.hold(pos)
         self.audio.stop()
         self.timer.stop()
         self.playing_changed.emit(False)
@@ -208,8 +281,8 @@ class Transport(QObject):
         self.model.step(frames)
 
     def tick(self) -> None:
-        """Move the playhead to the clock; stop or loop at the end of the range."""
-        pos = self.clock.position()
+        """Move the playhead to the clock (the sound's when it plays); stop or loop at the end of the range."""
+        pos = self.position()
         if self.clock.speed < 0:
             if pos <= 0.0:
                 self.model.set_playhead(0.0)
