@@ -1,5 +1,9 @@
 """SMPTE timecode of frames on the target timeline: ``HH:MM:SS:FF``, drop-frame where the rate needs it.
 
+The arithmetic is OpenTimelineIO's (``opentime.to_timecode`` / ``from_timecode``); this module
+adds what the editor needs around it: the default drop-frame choice, checked
+fields and what Go to accepts.
+
 A timecode counts whole frames at the *nominal* rate (25 for 25 fps, 30 for
 29.97). At 29.97 and 59.94 fps the count drifts from the clock by 3.6 s an
 hour, so SMPTE drop-frame timecode skips the labels ``;00`` and ``;01``
@@ -36,12 +40,12 @@ def is_drop_frame_rate(fps: float | Fraction) -> bool:
     return any(abs(f - r * 1000 / 1001) < 1e-3 for r in (30, 60))
 
 
-def _dropped(fps: float | Fraction) -> int:
-    return 2 * nominal_rate(fps) // 30
+def _rate(fps: float | Fraction) -> float:
+    return float(Fraction(fps).limit_denominator(100000))
 
 
 def frame_to_timecode(frame: int, fps: float | Fraction, *, drop_frame: bool | None = None) -> str:
-    """The timecode label of ``frame`` (a frame count from 00:00:00:00).
+    """The timecode label of ``frame`` (a frame count from 00:00:00:00), by OpenTimelineIO.
 
     Parameters
     ----------
@@ -64,27 +68,19 @@ def frame_to_timecode(frame: int, fps: float | Fraction, *, drop_frame: bool | N
     >>> frame_to_timecode(1800, Fraction(30000, 1001))
     '00:01:00;02'
     """
+    from opentimelineio import opentime
+
     if frame < 0:
         raise ValueError(f"frame must be >= 0, got {frame}")
-    nom = nominal_rate(fps)
+    rate = _rate(fps)
     df = is_drop_frame_rate(fps) if drop_frame is None else bool(drop_frame)
-    n = int(frame)
-    if df:
-        d = _dropped(fps)
-        per_min = nom * 60 - d
-        per_10 = nom * 600 - 9 * d
-        tens, rem = divmod(n, per_10)
-        n += 9 * d * tens + (d * ((rem - d) // per_min) if rem > d else 0)
-    ff = n % nom
-    secs = n // nom
-    hh, mm, ss = (secs // 3600) % 24, (secs // 60) % 60, secs % 60
-    return f"{hh:02d}:{mm:02d}:{ss:02d}{';' if df else ':'}{ff:02d}"
+    return opentime.to_timecode(opentime.RationalTime(int(frame), rate), rate, df and is_drop_frame_rate(fps))
 
 
-def timecode_to_frame(text: str, fps: float | Fraction, *, drop_frame: bool | None = None) -> int:
+def timecode_to_frame(text: str, fps: float | Fraction) -> int:
     """The frame count of a timecode label (the inverse of :func:`frame_to_timecode`).
 
-    ``;`` before the frames means drop-frame; otherwise the rate decides.
+    ``;`` before the frames means drop-frame, ``:`` non-drop (SMPTE's convention).
 
     Raises
     ------
@@ -98,19 +94,18 @@ def timecode_to_frame(text: str, fps: float | Fraction, *, drop_frame: bool | No
     >>> timecode_to_frame("00:01:00;02", Fraction(30000, 1001))
     1800
     """
+    from opentimelineio import opentime
+
     m = _TC.match(text or "")
     if m is None:
         raise ValueError(f"{text!r} is not a timecode (HH:MM:SS:FF)")
-    hh, mm, ss, sep, ff = int(m[1]), int(m[2]), int(m[3]), m[4], int(m[5])
-    nom = nominal_rate(fps)
-    if mm > 59 or ss > 59 or ff >= nom:
+    if int(m[2]) > 59 or int(m[3]) > 59 or int(m[5]) >= nominal_rate(fps):
         raise ValueError(f"{text!r} is not a valid timecode at {float(fps):g} fps")
-    df = (sep == ";" or is_drop_frame_rate(fps)) if drop_frame is None else bool(drop_frame)
-    n = ((hh * 60 + mm) * 60 + ss) * nom + ff
-    if df:
-        minutes = hh * 60 + mm
-        n -= _dropped(fps) * (minutes - minutes // 10)
-    return n
+    label = f"{int(m[1]):02d}:{int(m[2]):02d}:{int(m[3]):02d}{';' if m[4] == ';' else ':'}{int(m[5]):02d}"
+    try:
+        return int(round(opentime.from_timecode(label, _rate(fps)).value))
+    except ValueError as exc:
+        raise ValueError(f"{text!r} is not a valid timecode at {float(fps):g} fps ({exc})") from None
 
 
 def parse_position(text: str, fps: float | Fraction, *, start_frame: int = 0) -> int:

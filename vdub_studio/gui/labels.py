@@ -65,7 +65,8 @@ PARAMS: dict[str, Param] = {
     "detail_window": Param("Detail smoothing", "frames", "Frames over which fine mouth detail is smoothed"),
     "feather_radius": Param("Blend edge softness", "px", "Width of the soft edge where the new mouth meets the shot"),
     "dubber_offset_s": Param("Dubber delay", "s",
-                             "Where the dubber clip starts against the shot; 'estimate' finds it from the audio"),
+                             "Where the dubber clip starts in the shot; auto: its place in the dub stem, "
+                             "or 0 without one"),
     "length_policy": Param("Unequal lengths", "", "What to do when the dub is longer or shorter than the shot",
                            {"pad_actor": "hold the actor's last frame", "hold": "hold the dubber's last frame",
                             "trim": "cut to the shorter"}),
