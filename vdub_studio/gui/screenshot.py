@@ -6,7 +6,7 @@ Usage::
         [--size 1280x720] [--saved-layout 1600x1000]
 
 ``cv2`` is imported first on purpose: it is what sets the Qt 5 plugin path
-that broke real windows (DESIGN.md section 5). With ``--analyse`` the
+that broke real windows (docs/method.md section 8). With ``--analyse`` the
 analysis (from the stage cache when it ran before) places the tiers and the
 events; without it, a project with a script but no events has its script
 aligned by the speech layer so that the tiers show something worth looking at.

@@ -1,7 +1,7 @@
 """The motion half of the method over a project: models, transfer, events, enforcement, retrieval.
 
 :func:`synthesise_motion` turns the two captured performances and the dubbed
-audio into the actor's new mouth motion (DESIGN.md 1.2-1.5), reading the
+audio into the actor's new mouth motion (docs/method.md sections 2-5), reading the
 editor's choices (parameters, gains, curve overrides, edited events) from the
 project. The slow pieces (face models, speech alignment, retrieval) are cached
 by content; the rest is recomputed in well under a second.
@@ -10,6 +10,7 @@ by content; the rest is recomputed in well under a second.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,8 +21,15 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
+if TYPE_CHECKING:  # for the annotations only: the stages are imported where they run
+    from vdub_studio.speech.align import SpeechAlignment
+    from vdub_studio.synthesis.enforce import EnforcementResult
+    from vdub_studio.synthesis.face_model import FaceModel
+    from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
+    from vdub_studio.synthesis.transfer import TransferResult
+
 MODEL_VERSION = 2
-ALIGN_VERSION = 2
+ALIGN_VERSION = 3
 RETRIEVAL_VERSION = 1
 
 
@@ -61,24 +69,28 @@ class MotionResult:
     dub_start_s : float
         Where the dub's sample 0 sits on the target timeline (its words, phones
         and silences are placed by it; a stem is never moved).
+    warnings : tuple of str
+        Sentences the user must see: why a script given was not used, or why the
+        dub audio could not be analysed, and where the lip events came from instead.
     """
 
-    target_model: object
-    dubber_model: object
+    target_model: FaceModel
+    dubber_model: FaceModel
     offset_s: float
     offset_estimated: bool
     offset_confidence: float
-    transfer: object
-    alignment: object
+    transfer: TransferResult
+    alignment: SpeechAlignment | None
     speech_message: str
-    events: list
-    enforcement: object
-    retrieval: object
-    pca: object = None
+    events: list[LipEvent]
+    enforcement: EnforcementResult
+    retrieval: RetrievalResult | None
+    pca: MouthPCA | None = None
     target_features: np.ndarray | None = None
-    detected: tuple = ()
+    detected: tuple[LipEvent, ...] = ()
     synth_features: np.ndarray | None = None
     dub_start_s: float = 0.0
+    warnings: tuple = ()
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -131,7 +143,7 @@ def _alignment_script(project: Project) -> str | None:
 def _alignment_file(project: Project):
     ref = project.dub_audio or project.dubber
     key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256],
-                    params={"script": _alignment_script(project) or ""})
+                    params={"script": _alignment_script(project)})   # "" (an empty script) is not None
     return StageCache(project.cache_dir).folder / f"{key}.json"
 
 
@@ -149,7 +161,8 @@ def cached_alignment(project: Project):
         return SpeechAlignment(
             words=tuple(Segment(*w) for w in d["words"]), phones=tuple(Segment(*p) for p in d["phones"]),
             source=d["source"], reliable=d["reliable"], unknown_words=tuple(map(tuple, d["unknown_words"])),
-            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]))
+            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]),
+            fit=d["fit"], warnings=tuple(d["warnings"]))
     except (OSError, ValueError, KeyError, TypeError):
         path.unlink(missing_ok=True)
         return None
@@ -167,12 +180,13 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
     if hit is not None:
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
-    al = align_speech(samples, rate, script=_alignment_script(project), progress=progress)
+    al = align_speech(samples, rate, script=_alignment_script(project), fallback=True, progress=progress)
     atomic_write_text(_alignment_file(project), json.dumps({
         "words": [[s.start, s.end, s.label] for s in al.words],
         "phones": [[s.start, s.end, s.label] for s in al.phones],
         "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
-        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word)}))
+        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word),
+        "fit": al.fit, "warnings": list(al.warnings)}))
     return al
 
 
@@ -199,7 +213,8 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
         audio_events = shift_events(audio_events, dub_start_s - offset_s)
     visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
                                    rate=rate if project.dub_audio is None else None)
-    english = bool(project.params.english_dub and project.script)
+    # a script that was given but not used (alignment.warnings says why) counts as none
+    english = bool(project.params.english_dub and getattr(alignment, "source", None) == "alignment")
     if not english:   # recognised phones are less reliable: the dubber's lips may overrule an /f v/
         audio_events = drop_open_mouth_labiodentals(audio_events, dubber_track)
     merged = merge_event_sources(audio_events, visual, language_is_english=english) if audio_events else visual
@@ -284,6 +299,7 @@ def summary(motion: MotionResult) -> dict:
         "placement_confidence": round(motion.offset_confidence, 3),
         "speech_source": getattr(motion.alignment, "source", "none"),
         "speech_message": motion.speech_message,
+        "warnings": list(motion.warnings),
         "events_by_kind": counts,
         "enforced_frames": int(np.asarray(enf.enforced, dtype=bool).sum()),
         "closure_frames": int(inside.sum()),
@@ -336,14 +352,19 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                          dubber_fps=float(dubber_info.fps))
     progress.update(0.3, message="curves transferred")
 
-    alignment, message = None, ""
+    alignment, message, warnings = None, "", ()
     if detect:
         try:
             alignment = _alignment(cache, project, progress.sub(0.3, 0.5, "aligning the dub"))
-            if not alignment.reliable:
+            warnings = alignment.warnings
+            if alignment.warnings:
+                message = alignment.warnings[0]
+            elif not alignment.reliable:
                 message = "no script: phones were recognised, which is less reliable"
         except SpeechError as exc:
             message = str(exc)
+            warnings = (f"the dub audio could not be analysed ({exc}): the lip events come from the "
+                        "dubber's lips alone",)
         from vdub_studio.core.commands import suppressed_spans
 
         detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t, dub_start_s=dub_start))
@@ -362,7 +383,7 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
                                        progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
                         events, enforcement, retrieval, pca, np.asarray(pca.features), detected,
-                        np.asarray(synth), dub_start)
+                        np.asarray(synth), dub_start, tuple(warnings))
 
 
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
