@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-#: MediaPipe face-mesh landmarks: mouth corners (61, 291), upper lip top (0), lower lip bottom (17).
-MOUTH_POINTS = (61, 291, 0, 17)
+from vdub_studio.core.face_geometry import MOUTH_CENTRE, MOUTH_CORNERS
+
+#: The landmarks the framing follows: the mouth corners, then the lips' centre pair (core.face_geometry).
+MOUTH_POINTS: tuple[int, ...] = tuple(MOUTH_CORNERS) + tuple(MOUTH_CENTRE)
 #: The mouth framing shows this many mouth widths across.
 MOUTH_SPAN = 3.0
 #: The pixel-ratio presets of the View menu (screen pixels per image pixel).
