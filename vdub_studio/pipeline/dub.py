@@ -215,7 +215,7 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
-                   progress: Progress | None = None, overwrite: bool = True) -> int:
+                   progress: Progress | None = None, crf: int | None = None, overwrite: bool = True) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -236,6 +236,8 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         Write a side-by-side review render instead: original | dubber | result,
         each labelled, the dubber scaled to the target's height.
     progress : Progress, optional
+    crf : int, optional
+        H.264 quality of an MP4 (lower is better and larger); None: the writer's default.
     overwrite : bool
         Whether ``output`` may replace a file that exists when it is finished (the
         command line's ``--overwrite``; it checks before any work, this at the end).
@@ -262,8 +264,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
     try:
+        quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
-                         overwrite=overwrite) as writer:
+                         overwrite=overwrite, **quality) as writer:
             # decode, render and encode overlap on three threads (bounded queues: streamed)
             with BackgroundSink(writer.write) as sink:
                 for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):
