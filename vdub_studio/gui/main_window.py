@@ -259,6 +259,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         created = CreatedPaths()   # what this call creates, and only that, goes again on failure
         try:
             created.mkdir(folder)
+            created.add_project_entries(folder)   # project.json, arrays/, cache/: this call's own
             Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
         except VdubError as exc:
             created.remove()
