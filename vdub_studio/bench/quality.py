@@ -25,6 +25,12 @@ dubbed audio (DESIGN.md section 4):
     The change region lies below the eyes in every frame (lower face and neck only).
 ``flicker_ratio``
     Mean absolute frame-to-frame change in the mouth box of the composite over the input's.
+``seam_contrast_ratio``
+    Mean absolute intensity step across the inner-lip contour of the composite
+    (its rendered contour) over the same across the original frames' (their
+    tracked contour), :func:`~vdub_studio.pipeline.metrics.seam_step`: above 1,
+    the seam between the rendered lips and the interior is harsher than the
+    original's lip edge (aim at most 1.15).
 """
 
 from __future__ import annotations

@@ -97,10 +97,14 @@ class RenderedFrame:
     frame : ndarray, shape (h, w, 3), uint8
     change_region : ndarray, shape (h, w), bool, or None
         Where the frame may differ from the original (None: it is the original).
+    inner_lip_px : ndarray, shape (20, 2), or None
+        The rendered mouth's inner-lip contour in pixels (where the drawn lips
+        meet the interior; None where nothing was rendered).
     """
 
     frame: np.ndarray
     change_region: np.ndarray | None
+    inner_lip_px: np.ndarray | None = None
 
 
 class ShotRenderer:
@@ -427,7 +431,7 @@ class ShotRenderer:
     # --------------------------------------------------------------- frame
     def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:
         """Frame ``t`` with the synthesised mouth (the original where nothing changes)."""
-        from vdub_studio.render.mouth import camera_normals, project, render_mouth
+        from vdub_studio.render.mouth import INNER_LIPS, camera_normals, project, render_mouth
 
         driven = self.driven
         strength = self.strength_at(t)
@@ -454,4 +458,8 @@ class ShotRenderer:
             color_match=None if self.project.params.seam_color_match == "none" else self.project.params.seam_color_match,
             interior=self.interior(t, sv, x),
         )
-        return RenderedFrame(out.frame, out.change_region)
+        lips = list(INNER_LIPS)
+        ov = np.asarray(tr.landmarks[t, lips, :2], np.float64)
+        # render_mouth moves the geometry ``strength`` of the way
+        poly = ov + strength * (np.asarray(sv[lips, :2], np.float64) - ov)
+        return RenderedFrame(out.frame, out.change_region, poly)

@@ -149,6 +149,108 @@ def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
     return float("inf") if mse == 0 else float(10 * np.log10(255.0 ** 2 / mse))
 
 
+#: Reach (px) of the seam figure's profiles on each side of the inner-lip contour: it holds the 1-2 px
+#: seam and the tracker's error of about 1 px (docs/benchmarks.md) and as little of the teeth as it can.
+SEAM_HALF_WIDTH_PX = 1.5
+
+
+def seam_step(frame: np.ndarray, contour_px: np.ndarray, *, half_width_px: float = SEAM_HALF_WIDTH_PX,
+              spacing_px: float = 0.5) -> float:
+    """Mean absolute intensity step across a closed contour (the inner lips), in luma levels.
+
+    At points every ``spacing_px`` along the contour, the luma profile along
+    the contour's normal is sampled every ``spacing_px`` over
+    ``+-half_width_px`` (bilinear); the step at a point is the profile's total
+    variation (the sum of absolute differences of neighbouring samples). For a clean edge that is
+    the intensity difference across it; a dark or light line along the edge
+    adds twice its depth. The seam figure divides this on the composite (its
+    rendered contour) by the same on the original frames (their tracked
+    contour): above 1, the composite's inner-lip edge is harsher than the
+    original's.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+    contour_px : ndarray, shape (n, 2)
+        The contour's vertices in pixels, in loop order.
+    half_width_px : float, default :data:`SEAM_HALF_WIDTH_PX`
+        Reach of the profile on each side of the contour.
+    spacing_px : float, default 0.5
+        Distance between contour points and between profile samples.
+
+    Returns
+    -------
+    float
+        NaN when the contour has no length or lies outside the frame.
+
+    Examples
+    --------
+    >>> img = np.zeros((40, 40, 3), np.uint8); img[10:30, 10:30] = 200
+    >>> sq = np.array([[9.5, 9.5], [29.5, 9.5], [29.5, 29.5], [9.5, 29.5]])
+    >>> abs(seam_step(img, sq) - 200.0) < 5  # a step of 200 (the corners cut it a little)
+    True
+    """
+    import cv2
+
+    from vdub_studio.render.interior_warp import luma
+
+    img = np.asarray(frame)
+    p = np.asarray(contour_px, np.float64)[:, :2]
+    if p.ndim != 2 or len(p) < 2 or not np.all(np.isfinite(p)):
+        return float("nan")
+    r = float(half_width_px)
+    if not (r > 0 and spacing_px > 0):
+        raise ValueError(f"half_width_px and spacing_px must be positive, got {half_width_px} and {spacing_px}")
+    a, b = p, np.roll(p, -1, axis=0)
+    seg = b - a
+    length = np.linalg.norm(seg, axis=1)
+    keep = length > 1e-6
+    if not keep.any():
+        return float("nan")
+    a, seg, length = a[keep], seg[keep], length[keep]
+    n = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / length[:, None]
+    k = np.maximum(np.ceil(length / float(spacing_px)).astype(int), 1)
+    e = np.repeat(np.arange(len(a)), k)
+    u = (np.arange(int(k.sum())) - np.repeat(np.cumsum(k) - k, k) + 0.5) / np.repeat(k, k)
+    pts = a[e] + u[:, None] * seg[e]
+    m = int(np.floor(r / float(spacing_px) + 1e-9))
+    offs = np.arange(-m, m + 1) * float(spacing_px)
+    xy = pts[:, None, :] + offs[None, :, None] * n[e][:, None, :]
+    h, w = img.shape[:2]
+    inside = np.all((xy[..., 0] >= 0) & (xy[..., 0] <= w - 1) & (xy[..., 1] >= 0) & (xy[..., 1] <= h - 1), axis=1)
+    if not inside.any():
+        return float("nan")
+    xy = xy[inside].astype(np.float32)
+    lum = luma(img[..., :3]).astype(np.float32)
+    prof = cv2.remap(lum, np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1]), cv2.INTER_LINEAR)
+    return float(np.abs(np.diff(prof, axis=1)).sum(axis=1).mean())
+
+
+class SeamMeter:
+    """:func:`seam_step` of the composite and of the original, accumulated frame by frame."""
+
+    def __init__(self) -> None:
+        self.composite: list[float] = []
+        self.original: list[float] = []
+
+    def add(self, composite: np.ndarray, composite_contour: np.ndarray | None, original: np.ndarray,
+            original_contour: np.ndarray | None) -> None:
+        """Add one rendered frame (skipped unless both contours are known and measurable)."""
+        if composite_contour is None or original_contour is None:
+            return
+        c, o = seam_step(composite, composite_contour), seam_step(original, original_contour)
+        if np.isfinite(c) and np.isfinite(o):
+            self.composite.append(c)
+            self.original.append(o)
+
+    @property
+    def ratio(self) -> float:
+        """Mean step of the composite over the original's (NaN before a frame)."""
+        if not self.original or np.mean(self.original) <= 0:
+            return float("nan")
+        return float(np.mean(self.composite) / np.mean(self.original))
+
+
 class FlickerMeter:
     """Mean absolute frame-to-frame change inside a box, accumulated frame by frame."""
 
@@ -199,6 +301,8 @@ def render_and_retrack(proj, track, renderer, progress=None) -> dict:
     info = probe(proj.target_path())
     state = {"identical": True, "below_eyes": True, "psnr_sq": [], "changed_frames": 0}
     flick_in, flick_out = FlickerMeter(), FlickerMeter()
+    seam = SeamMeter()
+    from vdub_studio.render.mouth import INNER_LIPS
 
     def frames():
         for t, rgb in iter_frames(proj.target_path()):
@@ -216,6 +320,8 @@ def render_and_retrack(proj, track, renderer, progress=None) -> dict:
                     state["psnr_sq"].append(psnr(out.frame, rgb, region))
             elif not np.array_equal(out.frame, rgb):
                 state["identical"] = False
+            if region is not None and track.valid[t]:
+                seam.add(out.frame, out.inner_lip_px, rgb, track.landmarks[t, list(INNER_LIPS), :2])
             box = mouth_box(track, t)
             flick_in.add(rgb, box)
             flick_out.add(out.frame, box)
@@ -225,6 +331,7 @@ def render_and_retrack(proj, track, renderer, progress=None) -> dict:
                             n_frames=info.timeline_frames, source="the composite", progress=progress)
     state["retracked"] = retracked
     state["flicker_ratio"] = flick_out.value / flick_in.value if flick_in.value > 0 else float("nan")
+    state["seam_contrast_ratio"] = seam.ratio
     return state
 
 
@@ -267,4 +374,5 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
         "changed_frames": st["changed_frames"], "frames": len(open_orig),
         "retracked_valid_fraction": float(st["retracked"].valid_fraction),
         "flicker_ratio": st["flicker_ratio"],
+        "seam_contrast_ratio": st["seam_contrast_ratio"],
     }

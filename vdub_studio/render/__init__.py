@@ -12,6 +12,8 @@ Modules
 - :mod:`~vdub_studio.render.composite`: feathered blend, bit-identical outside
   the change region.
 - :mod:`~vdub_studio.render.mouth`: the per-frame render-mouth stage.
+- :mod:`~vdub_studio.render.seam`: the anti-aliased inner-lip seam between the
+  rendered lips and the mouth interior.
 - :mod:`~vdub_studio.render.shot`: appearance estimation and streamed rendering
   of a whole shot.
 """

@@ -27,6 +27,7 @@ from vdub_studio.render.raster import rasterise
 __all__ = [
     "polygon_area",
     "polygon_mask",
+    "fill_polygon",
     "fan_triangles",
     "polygon_box",
     "warp_polygon",
@@ -138,7 +139,7 @@ def polygon_mask(polygon: np.ndarray, shape: tuple[int, int], *, dilate_px: int 
     centre = p.mean(axis=0)
     if _is_star(p, centre, strict=True):
         # the fan of a star-shaped loop covers exactly its closed inside: fill that by scanlines
-        m = _fill_closed(p - [x0, y0], x1 - x0, y1 - y0)
+        m = fill_polygon(p - [x0, y0], x1 - x0, y1 - y0)
     else:
         v = np.concatenate([p, centre[None]]) - np.array([x0, y0])
         m = rasterise(v, fan_triangles(len(p)), width=x1 - x0, height=y1 - y0).mask
@@ -158,9 +159,10 @@ def polygon_mask(polygon: np.ndarray, shape: tuple[int, int], *, dilate_px: int 
 _EDGE_EPS = 1e-9
 
 
-def _fill_closed(p: np.ndarray, w: int, h: int) -> np.ndarray:
+def fill_polygon(p: np.ndarray, w: int, h: int) -> np.ndarray:
     """Pixel centres inside or on a simple polygon (even-odd spans per row, plus the boundary itself).
 
+    ``p`` is an (n, 2) array of vertices in pixels; returns an (h, w) bool mask.
     The same pixels as rasterising the polygon's fan around its centroid when
     the polygon is star-shaped (an edge-on pixel centre belongs to a fan
     triangle too), at the cost of a few array operations per row instead of a

@@ -36,6 +36,7 @@ from vdub_studio.render.composite import composite, feather_mask
 from vdub_studio.render.jaw import JAW_CONTOUR, warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
+from vdub_studio.render.seam import blend_opening, extend_lips, polygon_coverage, rim_width_px, settle_rim
 from vdub_studio.render.texture import TextureSpace, unwrap
 
 __all__ = [
@@ -303,6 +304,51 @@ def _roi(points: np.ndarray, margin: float, w: int, h: int) -> tuple[int, int, i
     return x0, y0, x1, y1
 
 
+def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray, background: np.ndarray,
+                  sv: np.ndarray, ov: np.ndarray, off: np.ndarray, face_w: float, interior, interior_mask,
+                  cavity_rgb) -> np.ndarray:
+    """Draw the mouth opening into ``rendered`` (in place), anti-aliased against the lips; return the blend region.
+
+    The interior is the filled background (a callable ``interior``), or for
+    ``"auto"``/``"original"`` the (warped) original where the original mouth
+    was open too and a dark cavity where the new mouth opens wider (no ghost of
+    the old lips). The lips' inner rim is settled between the lips and the new
+    interior, and the two are mixed by the opening's sub-pixel coverage
+    (:mod:`vdub_studio.render.seam`).
+    """
+    rh, rw = covered.shape
+    cover = polygon_coverage(sv[list(INNER_LIPS), :2] - off[:2], (rh, rw))
+    opening = cover > 0
+    if not opening.any():
+        return inside
+    rim = rim_width_px(face_w)
+    pad = int(np.ceil(rim)) + 6
+    rows, cols = np.flatnonzero(opening.any(axis=1)), np.flatnonzero(opening.any(axis=0))
+    ob = np.s_[max(rows[0] - pad, 0):rows[-1] + 1 + pad, max(cols[0] - pad, 0):cols[-1] + 1 + pad]
+    op = opening[ob]
+    inner = background[ob].astype(np.float32) * np.float32(1.0 / 255.0)
+    if callable(interior):
+        inner_known = interior_mask[ob] & op
+    else:
+        inner_known = op
+        if interior == "auto":
+            hole = (cover >= 0.5) & ~covered
+            was_open = _polygon_mask(ov[list(INNER_LIPS), :2] - off[:2], rw, rh)
+            if hole.sum() < 0.6 * was_open.sum():
+                cavity = op  # a much smaller opening: the old teeth would be a ghost
+            else:
+                was_open = cv2.dilate(was_open.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+                cavity = op & ~was_open[ob]
+            inner[cavity] = np.asarray(cavity_rgb, np.float32)
+    lips = settle_rim(rendered[ob], covered[ob], op, inner, inner_known, rim_px=rim)
+    lips, lips_known = extend_lips(lips, covered[ob], op)
+    colour, drawn = blend_opening(lips, inner, cover[ob], lips_known, inner_known)
+    rendered[ob][drawn] = colour[drawn]
+    out = inside.copy()
+    out[ob] |= drawn & op
+    return out
+
+
 def render_mouth(
     frame: np.ndarray,
     *,
@@ -469,24 +515,9 @@ def render_mouth(
         covered[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask
         inside = np.zeros((rh, rw), bool)
         inside[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask & (r.attributes[..., 5] >= 0.5)
-        # the mouth opening: the (warped) original where the original mouth was open
-        # too, a dark cavity where the new mouth opens wider (no ghost of the old lips)
-        hole = np.zeros_like(inside)
         if interior != "none":
-            hole = _polygon_mask(sv[list(INNER_LIPS), :2] - off[:2], rw, rh) & ~covered
-        if hole.any():
-            hb = _box_of(hole)  # the opening is small: index within its box only
-            sub = hole[hb]
-            rendered[hb][sub] = background[hb][sub].astype(np.float32) * (1.0 / 255.0)
-            if interior == "auto":
-                was_open = _polygon_mask(ov[list(INNER_LIPS), :2] - off[:2], rw, rh)
-                if hole.sum() < 0.6 * was_open.sum():
-                    cavity = hole  # a much smaller opening: the old teeth would be a ghost
-                else:
-                    was_open = cv2.dilate(was_open.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-                    cavity = hole & ~was_open
-                rendered[cavity] = np.asarray(cavity_rgb, np.float32)
-            inside = inside | hole
+            inside = _draw_opening(rendered, covered, inside, background, sv, ov, off, face_w, interior,
+                                   interior_mask, cavity_rgb)
         alpha = feather_mask(inside, radius_px=feather)
     region = _change_region(alpha, warp_support if interior_mask is None else warp_support | interior_mask)
     patch = composite(crop, rendered, alpha, change_region=region, background=background,
