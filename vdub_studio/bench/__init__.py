@@ -32,6 +32,7 @@ BENCHMARKS["render"] = "vdub_studio.bench.render"
 BENCHMARKS["retrieval-validation"] = "vdub_studio.bench.retrieval_validation"
 BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
 BENCHMARKS["quality"] = "vdub_studio.bench.quality"
+BENCHMARKS["picture"] = "vdub_studio.bench.picture"
 
 
 def testdata_dir() -> Path:

@@ -95,16 +95,33 @@ class RenderedFrame:
     Attributes
     ----------
     frame : ndarray, shape (h, w, 3), uint8
-    change_region : ndarray, shape (h, w), bool, or None
-        Where the frame may differ from the original (None: it is the original).
+    roi : (x0, y0, x1, y1), or None
+        The box the render worked in; nothing outside it differs from the
+        original (None: the frame is the original).
+    roi_region : ndarray, shape (y1 - y0, x1 - x0), bool, or None
+        Where, inside ``roi``, the frame may differ from the original.
     inner_lip_px : ndarray, shape (20, 2), or None
         The rendered mouth's inner-lip contour in pixels (where the drawn lips
         meet the interior; None where nothing was rendered).
     """
 
     frame: np.ndarray
-    change_region: np.ndarray | None
+    roi: tuple[int, int, int, int] | None = None
+    roi_region: np.ndarray | None = None
     inner_lip_px: np.ndarray | None = None
+
+    @property
+    def change_region(self) -> np.ndarray | None:
+        """Where the frame may differ from the original, shape (h, w), bool (None: it is the original).
+
+        Made on request (an export does not need it; it grows with the frame).
+        """
+        if self.roi is None or self.roi_region is None:
+            return None
+        x0, y0, x1, y1 = self.roi
+        out = np.zeros(self.frame.shape[:2], bool)
+        out[y0:y1, x0:x1] = self.roi_region
+        return out
 
 
 class ShotRenderer:
@@ -143,6 +160,7 @@ class ShotRenderer:
         self._interiors: OrderedDict[int, tuple[np.ndarray, np.ndarray, float]] = OrderedDict()
         self._own_weights: np.ndarray | None = None
         self._own_weights_model = None
+        self._detail_cap, self._interior_cap = DETAIL_CACHE, INTERIOR_CACHE
 
     @property
     def strength(self) -> float:
@@ -279,7 +297,7 @@ class ShotRenderer:
         from vdub_studio.render.lighting import normalize
         from vdub_studio.render.mouth import camera_normals, detail_ratio, mouth_opening
         from vdub_studio.render.raster import rasterise
-        from vdub_studio.render.texture import unwrap
+        from vdub_studio.render.texture import face_crop, unwrap
 
         with self._lock:
             hit = self._details.get(j)
@@ -292,18 +310,19 @@ class ShotRenderer:
         ts = self.appearance.texture_space
         with self._lock:
             rgb = self._reader.frame(j)
-        v_px = tr.landmarks[j, :len(ts.uv)]
-        raster = rasterise(v_px, ts.triangles, width=rgb.shape[1], height=rgb.shape[0])
+        # unwrap from the face's box only: the cost follows the face, not the frame
+        face, v_box = face_crop(rgb, tr.landmarks[j, :len(ts.uv)])
+        raster = rasterise(v_box, ts.triangles, width=face.shape[1], height=face.shape[0])
         box = self._detail_box()
         x0, y0, x1, y1 = box
         sl = np.s_[y0:y1, x0:x1]
-        tex, valid = unwrap(rgb, v_px, ts, raster=raster, box=box)
+        tex, valid = unwrap(face, v_box, ts, raster=raster, box=box)
         valid &= ~np.isin(ts.triangle[sl], np.flatnonzero(mouth_opening(ts.triangles)))
         nrm = normalize(ts.sample(camera_normals(tr.canonical[j], ts.triangles, tr.rotation[j]), box=box))
         d = detail_ratio(tex, valid, self.appearance.albedo[sl], nrm, self.appearance.lighting(j))
         with self._lock:
             self._details[j] = d
-            while len(self._details) > DETAIL_CACHE:
+            while len(self._details) > self._detail_cap:
                 self._details.popitem(last=False)
         return d
 
@@ -424,9 +443,69 @@ class ShotRenderer:
         value = (crop, poly, surround_luma(crop, poly))
         with self._lock:
             self._interiors[j] = value
-            while len(self._interiors) > INTERIOR_CACHE:
+            while len(self._interiors) > self._interior_cap:
                 self._interiors.popitem(last=False)
         return value
+
+    def prepare(self, start: int = 0, stop: int | None = None, *, progress: Progress | None = None) -> int:
+        """Read, in one forward pass, every target frame that rendering frames ``[start, stop)`` draws on.
+
+        The retrieved frames' detail and interior crops (:meth:`detail`,
+        :meth:`interior`) come from target frames anywhere in the shot. Read
+        one by one while rendering, each is a random access: a seek and a
+        decode from the keyframe before it, of a whole frame, often several
+        times over (at 1080p this cost more than the render and the encode
+        together; docs/benchmarks.md). Here they are read in increasing order
+        (the reader decodes forward, and converts only the frames wanted), and
+        what the render takes from them is kept for the export: the detail in
+        the mouth's texel box and the interior's mouth crop, not the frames.
+
+        Parameters
+        ----------
+        start, stop : int
+            The frames to be rendered (``stop=None``: to the end of the shot).
+        progress : Progress, optional
+
+        Returns
+        -------
+        int
+            The number of target frames read.
+        """
+        progress = progress or null_progress()
+        n = self.track.n_frames
+        stop = n if stop is None else min(int(stop), n)
+        driven = self.driven
+        retrieved = self.project.params.interior_mode != "proxies"
+        need_detail: set[int] = set()
+        need_interior: set[int] = set()
+        for t in range(max(int(start), 0), stop):
+            if not driven[t] or self.strength_at(t) <= 0:
+                continue
+            x = self.synth(t)
+            if x is None:
+                continue
+            need_detail.update(j for j in self._window(t)[0] if j >= 0)
+            if retrieved:
+                need_interior.add(self.interior_source(t, x))
+        with self._lock:
+            self._detail_cap = max(DETAIL_CACHE, len(need_detail))
+            self._interior_cap = max(INTERIOR_CACHE, len(need_interior))
+        order = sorted(need_detail | need_interior)
+        for k, j in enumerate(order):
+            if j in need_detail:
+                self._detail_of(j)
+            if j in need_interior:
+                self._interior_of(j)
+            progress.update(k + 1, len(order), "reading the retrieved frames")
+        return len(order)
+
+    def drop_prepared(self) -> None:
+        """Forget what :meth:`prepare` read (the caches shrink back to their usual size)."""
+        with self._lock:
+            self._details.clear()
+            self._interiors.clear()
+            self._smoothed_key = self._smoothed = None
+            self._detail_cap, self._interior_cap = DETAIL_CACHE, INTERIOR_CACHE
 
     # --------------------------------------------------------------- frame
     def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:
@@ -436,10 +515,10 @@ class ShotRenderer:
         driven = self.driven
         strength = self.strength_at(t)
         if strength <= 0 or not (0 <= t < len(driven)) or not driven[t]:
-            return RenderedFrame(rgb, None)
+            return RenderedFrame(rgb)
         x = self.synth(t)
         if x is None:
-            return RenderedFrame(rgb, None)
+            return RenderedFrame(rgb)
         tr = self.track
         tris = self.appearance.texture_space.triangles
         sv = project(x, tr.rotation[t], tr.scale[t], tr.translation[t])
@@ -462,4 +541,4 @@ class ShotRenderer:
         ov = np.asarray(tr.landmarks[t, lips, :2], np.float64)
         # render_mouth moves the geometry ``strength`` of the way
         poly = ov + strength * (np.asarray(sv[lips, :2], np.float64) - ov)
-        return RenderedFrame(out.frame, out.change_region, poly)
+        return RenderedFrame(out.frame, out.roi, out.roi_region, poly)

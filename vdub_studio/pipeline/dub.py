@@ -270,6 +270,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
     try:
+        if renderer is not None:
+            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
+            renderer.prepare(start, stop, progress=progress.sub(0.0, 0.02, "reading the retrieved frames"))
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio) as writer:
             # decode, render and encode overlap on three threads (bounded queues: streamed)
             with BackgroundSink(writer.write) as sink:

@@ -37,7 +37,7 @@ from vdub_studio.render.jaw import JAW_CONTOUR, warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
 from vdub_studio.render.seam import blend_opening, extend_lips, polygon_coverage, rim_width_px, settle_rim
-from vdub_studio.render.texture import TextureSpace, unwrap
+from vdub_studio.render.texture import TextureSpace, face_crop, unwrap
 
 __all__ = [
     "MOUTH_CENTRE",
@@ -224,9 +224,10 @@ def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrac
     for t, rgb in frames:
         if t >= track.n_frames or not track.valid[t] or track.interpolated[t]:
             continue
-        v_px = track.landmarks[t, : len(texture_space.uv)]
-        raster = rasterise(v_px, tris, width=rgb.shape[1], height=rgb.shape[0])
-        tex, valid = unwrap(rgb, v_px, texture_space, raster=raster)
+        # the face's box only: the cost follows the face, not the frame
+        face, v_px = face_crop(rgb, track.landmarks[t, : len(texture_space.uv)])
+        raster = rasterise(v_px, tris, width=face.shape[1], height=face.shape[0])
+        tex, valid = unwrap(face, v_px, texture_space, raster=raster)
         if hole_texels is not None:
             valid &= ~hole_texels
             tex[hole_texels] = 0.0
@@ -266,18 +267,38 @@ class MouthRender:
     ----------
     frame : ndarray, shape (h, w, 3), uint8
         The composited frame; bit-identical to the input outside ``change_region``.
-    change_region : ndarray, shape (h, w), bool
-        Blend support plus jaw-warp support.
-    alpha : ndarray, shape (h, w), float32
-        Blend weight of the rendered face.
     roi : tuple of int
-        ``(x0, y0, x1, y1)`` of the region that was processed.
+        ``(x0, y0, x1, y1)`` of the region that was processed; nothing outside it changed.
+    roi_region : ndarray, shape (y1 - y0, x1 - x0), bool
+        The change region inside ``roi`` (blend support plus jaw-warp support).
+    roi_alpha : ndarray, shape (y1 - y0, x1 - x0), float32
+        The blend weight of the rendered face inside ``roi``.
+
+    The whole-frame ``change_region`` and ``alpha`` are made on request: an
+    export never needs them, and at 1080p or more they cost more than the
+    mouth (they grow with the frame, the mouth does not).
     """
 
     frame: np.ndarray
-    change_region: np.ndarray
-    alpha: np.ndarray
     roi: tuple[int, int, int, int]
+    roi_region: np.ndarray
+    roi_alpha: np.ndarray
+
+    def _full(self, part: np.ndarray) -> np.ndarray:
+        x0, y0, x1, y1 = self.roi
+        out = np.zeros(self.frame.shape[:2], part.dtype)
+        out[y0:y1, x0:x1] = part
+        return out
+
+    @property
+    def change_region(self) -> np.ndarray:
+        """Blend support plus jaw-warp support, shape (h, w), bool."""
+        return self._full(self.roi_region)
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """Blend weight of the rendered face, shape (h, w), float32."""
+        return self._full(self.roi_alpha)
 
 
 def _polygon_mask(points: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -524,8 +545,4 @@ def render_mouth(
                       strength=s, color_match=color_match)
     out = f.copy()
     out[y0:y1, x0:x1] = patch
-    full_region = np.zeros((h, w), bool)
-    full_region[y0:y1, x0:x1] = region
-    full_alpha = np.zeros((h, w), np.float32)
-    full_alpha[y0:y1, x0:x1] = alpha * s
-    return MouthRender(frame=out, change_region=full_region, alpha=full_alpha, roi=(x0, y0, x1, y1))
+    return MouthRender(frame=out, roi=(x0, y0, x1, y1), roi_region=region, roi_alpha=alpha * np.float32(s))

@@ -21,7 +21,7 @@ from vdub_studio.core.arrays import readonly
 
 from vdub_studio.render.raster import RasterBuffers, rasterise
 
-__all__ = ["TextureSpace", "unwrap", "render_texture", "facing_triangles"]
+__all__ = ["TextureSpace", "unwrap", "render_texture", "facing_triangles", "face_crop"]
 
 
 @dataclass(frozen=True)
@@ -237,6 +237,44 @@ def _check_frame(frame: np.ndarray) -> np.ndarray:
     if f.ndim not in (2, 3) or f.shape[0] < 1 or f.shape[1] < 1:
         raise ValueError(f"frame must be an (h, w) or (h, w, c) image, got shape {f.shape}")
     return f
+
+
+def face_crop(frame: np.ndarray, vertices_px: np.ndarray, *, margin: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """The part of a frame a projected mesh covers (grown by ``margin``), and the mesh in its pixels.
+
+    Unwrapping or rasterising the crop gives the texels of the whole frame
+    (bilinear sampling reads at most one pixel beyond the mesh), at a cost
+    that follows the face, not the frame.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, ...)
+    vertices_px : ndarray, shape (v, 2) or (v, 3)
+        Finite pixel positions.
+    margin : int, default 3
+
+    Returns
+    -------
+    crop : ndarray
+        A view of ``frame``.
+    vertices : ndarray, float32
+        ``vertices_px`` shifted to the crop (depth unchanged).
+
+    Examples
+    --------
+    >>> crop, v = face_crop(np.zeros((100, 200, 3), np.uint8), np.array([[50.5, 20.0], [80.0, 40.2]]), margin=2)
+    >>> crop.shape, v[0].tolist()
+    ((26, 35, 3), [2.5, 2.0])
+    """
+    v = np.asarray(vertices_px, np.float32)
+    h, w = frame.shape[:2]
+    x0 = max(int(np.floor(v[:, 0].min())) - margin, 0)
+    y0 = max(int(np.floor(v[:, 1].min())) - margin, 0)
+    x1 = min(int(np.ceil(v[:, 0].max())) + margin + 1, w)
+    y1 = min(int(np.ceil(v[:, 1].max())) + margin + 1, h)
+    shift = np.zeros(v.shape[1], np.float32)
+    shift[:2] = (x0, y0)
+    return frame[y0:y1, x0:x1], v - shift
 
 
 def unwrap(

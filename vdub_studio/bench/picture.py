@@ -1,0 +1,163 @@
+"""``picture`` benchmark: production-sized pictures, timed against a plain ffmpeg transcode.
+
+The test clips are 512 x 512 at most; delivery masters are 1080p or UHD. This
+benchmark makes a 1080p shot from the shared 512 x 512 clip (scaled to
+700 x 700 and placed in a black 1920 x 1080 frame, ``ffmpeg`` ``libx264`` crf 12)
+and measures, side by side in one run (alternating, best of ``repeats``):
+
+``render_ratio_vs_ffmpeg_1080p``
+    Wall time of :func:`~vdub_studio.pipeline.dub.render_project` of the analysed
+    project (decode, synthesised mouth, encode: libx264 crf 18 preset medium
+    yuv420p, AAC) over that of ``ffmpeg -i SHOT -c:v libx264 -crf 18 -preset
+    medium -pix_fmt yuv420p -c:a aac`` (its ``-benchmark`` real time). Aim: at
+    most 1.15 (the mouth is a small part of the frame).
+``dub_ratio_vs_ffmpeg_1080p``
+    Wall time of the whole ``vdub-studio dub SHOT DUBBER -o OUT.mp4`` in a fresh
+    process (tracking, analysis, appearance, render) over the same ffmpeg
+    transcode. Aim: at most 1.5.
+``tracking_fps_512``
+    Frames/s of :func:`~vdub_studio.capture.track_clip` (decode + tracking, the
+    whole call) on the 512 x 512 clip, for reference beside the 1080p figures
+    (``tracking_fps_1080p``).
+
+CPU figures (``*_cpu_ratio_*``, user + system of the process or child over
+ffmpeg's) are reported beside the wall-clock ratios: on a machine shared with
+other jobs they vary less.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from vdub_studio.core.errors import MediaError
+from vdub_studio.core.progress import Progress, null_progress
+
+TARGET = "sadtalker_WDA_KatieHill_000.mp4"
+DUBBER = "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4"
+#: Side of the face clip inside the 1080p frame, and the frame.
+PLACED = 700
+FRAME_1080P = (1920, 1080)
+
+
+def make_placed_clip(clip: Path, out: Path, *, side: int = PLACED, frame: tuple[int, int] = FRAME_1080P) -> Path:
+    """Write ``clip`` scaled to ``side`` x ``side`` and centred in a black ``frame`` (audio copied)."""
+    w, h = frame
+    x, y = (w - side) // 2, (h - side) // 2
+    cmd = ["ffmpeg", "-nostdin", "-hide_banner", "-loglevel", "error", "-y", "-i", str(clip),
+           "-vf", f"scale={side}:{side}:flags=bicubic,pad={w}:{h}:{x}:{y}", "-c:v", "libx264", "-crf", "12",
+           "-preset", "fast", "-pix_fmt", "yuv420p", "-c:a", "copy", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        raise MediaError(f"ffmpeg could not make the {w}x{h} test shot: {tail}")
+    return out
+
+
+def _ffmpeg(clip: Path, out: Path, threads: int) -> tuple[float, float]:
+    from vdub_studio.bench.render import _ffmpeg as transcode
+
+    return transcode(clip, out, threads)
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _dub_subprocess(target: Path, dubber: Path, out: Path) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of ``vdub-studio dub`` end to end in a fresh process."""
+    env = dict(os.environ)
+    c0, t0 = _children_cpu(), time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "vdub_studio", "dub", str(target), str(dubber), "-o", str(out),
+                           "--quiet"], capture_output=True, text=True, env=env)
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        raise MediaError(f"the picture benchmark's dub run failed: {tail}")
+    return wall, cpu
+
+
+def _tracking_fps(clip: Path) -> float:
+    from vdub_studio.capture import track_clip
+
+    t0 = time.perf_counter()
+    track = track_clip(clip)
+    return track.n_frames / (time.perf_counter() - t0)
+
+
+def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, repeats: int = 2,
+        dub: bool = True) -> dict:
+    """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512 and 1080p.
+
+    Returns
+    -------
+    dict
+        See the module docstring; also the per-side seconds (``*_s``), frames and the machine's load.
+    """
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.dub import analyse, build_renderer, render_project
+
+    progress = progress or null_progress()
+    if shutil.which("ffmpeg") is None:
+        raise MediaError("ffmpeg is not on PATH; the picture benchmark needs it as its baseline.")
+    video = Path(testdata) / "video"
+    target, dubber = video / TARGET, video / DUBBER
+    for p in (target, dubber):
+        if not p.is_file():
+            raise MediaError(f"The picture benchmark needs {p}.")
+    load0 = os.getloadavg()
+    out: dict = {"benchmark": "picture", "threads": threads}
+    with tempfile.TemporaryDirectory(prefix="vdub-bench-picture-") as tmp:
+        tmp = Path(tmp)
+        shot = make_placed_clip(target, tmp / "shot1080.mp4")
+        progress.update(0.05, message="1080p shot made")
+        out["tracking_fps_512"] = _tracking_fps(target)
+        out["tracking_fps_1080p"] = _tracking_fps(shot)
+        out["tracking_ratio_1080p"] = out["tracking_fps_1080p"] / out["tracking_fps_512"]
+        progress.update(0.15, message="tracking measured")
+        proj = Project.create(tmp / "shot.vdub", shot, dubber)
+        res = analyse(proj)
+        renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
+        progress.update(0.4, message="analysed")
+        ours, ours_cpu, ff, ff_cpu, n = [], [], [], [], 0
+        try:
+            for k in range(repeats):
+                renderer.drop_prepared()
+                t0, c0 = time.perf_counter(), time.process_time()
+                n = render_project(proj, tmp / "ours.mp4", renderer=renderer)
+                ours.append(time.perf_counter() - t0)
+                ours_cpu.append(time.process_time() - c0)
+                wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
+                ff.append(wall)
+                ff_cpu.append(cpu)
+                progress.update(0.4 + 0.3 * (k + 1) / repeats, message="render vs ffmpeg")
+        finally:
+            renderer.close()
+        out.update(frames=n, render_s=min(ours), ffmpeg_s=min(ff), render_cpu_s=min(ours_cpu),
+                   ffmpeg_cpu_s=min(ff_cpu), render_ratio_vs_ffmpeg_1080p=min(ours) / min(ff),
+                   render_cpu_ratio_vs_ffmpeg_1080p=min(ours_cpu) / min(ff_cpu))
+        if dub:
+            dubs, dubs_cpu, ff2, ff2_cpu = [], [], [], []
+            for k in range(repeats):
+                wall, cpu = _dub_subprocess(shot, dubber, tmp / f"dub{k}.mp4")
+                dubs.append(wall)
+                dubs_cpu.append(cpu)
+                wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
+                ff2.append(wall)
+                ff2_cpu.append(cpu)
+                progress.update(0.7 + 0.3 * (k + 1) / repeats, message="dub vs ffmpeg")
+            out.update(dub_s=min(dubs), dub_cpu_s=min(dubs_cpu), ffmpeg_dub_side_s=min(ff2),
+                       dub_ratio_vs_ffmpeg_1080p=min(dubs) / min(ff2),
+                       dub_cpu_ratio_vs_ffmpeg_1080p=min(dubs_cpu) / min(ff2_cpu))
+    out["load_average_before_after"] = [round(load0[0], 2), round(os.getloadavg()[0], 2)]
+    out["method"] = ("1080p: the 512x512 clip scaled to 700x700 in a black 1920x1080 frame; ours: render_project / "
+                     "`vdub-studio dub` subprocess; ffmpeg: libx264 crf 18 medium yuv420p + aac, -benchmark rtime; "
+                     "alternating, best of repeats")
+    return out
