@@ -46,11 +46,16 @@ PLACED = 700
 FRAME_1080P = (1920, 1080)
 
 
-def make_placed_clip(clip: Path, out: Path, *, side: int = PLACED, frame: tuple[int, int] = FRAME_1080P) -> Path:
-    """Write ``clip`` scaled to ``side`` x ``side`` and centred in a black ``frame`` (audio copied)."""
+def make_placed_clip(clip: Path, out: Path, *, side: int = PLACED, frame: tuple[int, int] = FRAME_1080P,
+                     seconds: float | None = None) -> Path:
+    """Write ``clip`` scaled to ``side`` x ``side`` and centred in a black ``frame`` (audio copied).
+
+    ``seconds`` keeps only the clip's beginning.
+    """
     w, h = frame
     x, y = (w - side) // 2, (h - side) // 2
-    cmd = ["ffmpeg", "-nostdin", "-hide_banner", "-loglevel", "error", "-y", "-i", str(clip),
+    cut = [] if seconds is None else ["-t", f"{float(seconds):.3f}"]
+    cmd = ["ffmpeg", "-nostdin", "-hide_banner", "-loglevel", "error", "-y", "-i", str(clip), *cut,
            "-vf", f"scale={side}:{side}:flags=bicubic,pad={w}:{h}:{x}:{y}", "-c:v", "libx264", "-crf", "12",
            "-preset", "fast", "-pix_fmt", "yuv420p", "-c:a", "copy", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
