@@ -31,6 +31,7 @@ class DubResult:
     project: Project
     output: Path
     frames: int
+    shots: tuple = ()   #: with ``cuts="split"``: one record per shot (see :func:`~vdub_studio.pipeline.shots.dub_parts`)
 
 
 #: File suffixes of every format a project is rendered or exported in.
@@ -144,7 +145,12 @@ def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = Tr
     motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
                                dubber_info=probe(project.dubber_path()), apply_events=apply_events,
                                progress=progress)
-    project.extra["analysis"] = summary(motion)
+    from vdub_studio.pipeline.timing import placement_summary, suggestion_summary
+
+    from vdub_studio.pipeline.shots import project_cuts
+
+    project.extra["analysis"] = {**summary(motion), **placement_summary(project), **suggestion_summary(project),
+                                 "target_cuts": project_cuts(project, "target")}
     if save:
         project.save()
     return motion
@@ -181,34 +187,29 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
 
 
 def dubber_offset(project: Project) -> float:
-    """Where the dubber clip (and the dubbed audio) starts on the target timeline, in seconds."""
-    if project.params.dubber_offset_s is not None:
-        return float(project.params.dubber_offset_s)
-    return float(project.extra.get("analysis", {}).get("dubber_offset_s", 0.0))
+    """Where the dubber clip starts on the target timeline, in seconds (see :mod:`vdub_studio.pipeline.timing`)."""
+    from vdub_studio.pipeline.timing import placement
+
+    return float(placement(project).dubber_start_s)
+
+
+def dub_start(project: Project) -> float:
+    """Where the dub's sample 0 sits on the target timeline, in seconds (a stem is never moved)."""
+    from vdub_studio.pipeline import timing
+
+    return float(timing.dub_start(project)[0])
 
 
 def dub_audio_source(project: Project, start_s: float = 0.0):
     """The dubbed audio as it sounds in the output from ``start_s`` on the target timeline.
 
-    The dub is delayed by the dubber offset (silence before it) or, for a
-    negative offset, its beginning is cut, so that it stays in sync with the
-    mouth motion taken from the dubber.
+    The file is streamed as it is, its samples untouched: where the dub starts
+    later than ``start_s`` silence comes first, where it started earlier its
+    samples before ``start_s`` are not played (docs/architecture.md, "Timing").
     """
-    from vdub_studio.media import AudioSource, read_audio
+    from vdub_studio.media import AudioSource
 
-    shift = dubber_offset(project) - start_s
-    if abs(shift) < 1e-6:
-        return AudioSource.from_file(project.dub_audio_path())
-    samples, rate = read_audio(project.dub_audio_path(), rate=None, mono=False)
-    k = int(round(abs(shift) * rate))
-    if shift > 0:
-        pad = np.zeros((k,) + samples.shape[1:], samples.dtype)
-        samples = np.concatenate([pad, samples])
-    else:
-        samples = samples[k:]
-    if len(samples) == 0:
-        return None
-    return AudioSource.from_samples(samples, rate)
+    return AudioSource.from_file(project.dub_audio_path(), skip_s=start_s - dub_start(project))
 
 
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
@@ -328,6 +329,11 @@ def review_frame(original: np.ndarray, dubber: np.ndarray | None, result: np.nda
     return out
 
 
+def _default_project_dir(output: Path) -> Path:
+    """``OUTPUT.vdub`` beside the output."""
+    return output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
+
+
 @contextlib.contextmanager
 def _silent_step(label: str):
     yield null_progress()
@@ -336,7 +342,7 @@ def _silent_step(label: str):
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
         review: Path | None = None, overwrite: bool = False, script_path: Path | None = None,
-        step=None, warn=None) -> DubResult:
+        offset: float | str | None = None, cuts: str = "refuse", step=None, warn=None) -> DubResult:
     """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
 
     Nothing of the user's is touched: every output is checked before any work
@@ -371,6 +377,14 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         Existing output files may be replaced (else they are refused before any work).
     script_path : Path, optional
         The file the script was read from (it must not be an output).
+    offset : float or "auto", optional
+        Place the dubber clip at this many seconds on the target timeline
+        (``"auto"``: the suggestion that lines the dub up with the actor's
+        speech, refused at low confidence). None: the take's place in the stem,
+        or 0 without a stem (:mod:`vdub_studio.pipeline.timing`).
+    cuts : {"refuse", "split"}
+        What to do with a hard cut in the target (:mod:`vdub_studio.pipeline.shots`);
+        a cut in the dubber's take is always refused.
     step : callable, optional
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
@@ -388,8 +402,15 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     target, dubber, output = Path(target), Path(dubber), Path(output)
     dub_audio = Path(dub_audio) if dub_audio else None
     check_inputs(target, dubber, dub_audio)
+    if dub_audio is not None:
+        from vdub_studio.pipeline.timing import check_take
+
+        if offset == "auto":
+            raise VdubError("--offset auto: the dub stem is conformed to the picture and is not moved; "
+                            "the take is placed in it (or give --offset SECONDS to place the take by hand)")
+        check_take(target, dubber, dub_audio, match=offset is None)   # before any work
     if project_dir is None:
-        project_dir = output.with_name(output.stem + SUFFIX) if output.suffix else output.parent / (output.name + SUFFIX)
+        project_dir = _default_project_dir(output)
     project_dir = Path(project_dir)
     inputs = [("target clip", target), ("dubber clip", dubber), ("dub audio", dub_audio)]
     if script_path is not None and script_path.is_file():
@@ -399,6 +420,17 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     for out in outputs:
         if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
             raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")
+    from vdub_studio.pipeline.shots import check_cuts
+
+    found = check_cuts(target, dubber, policy=cuts)   # one continuous shot each, before any work
+    if found:   # cuts="split": each part is a shot of its own
+        from vdub_studio.pipeline.shots import dub_parts
+
+        if review is not None:
+            raise VdubError("--review renders one shot; with --cuts split render a shot's project with "
+                            "`render --review`")
+        return dub_parts(target, dubber, found, output=output, script=script, dub_audio=dub_audio,
+                         folder=project_dir, fmt=fmt, faces=faces, english=english, offset=offset, step=step)
     created = CreatedPaths()
     try:
         proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
@@ -409,6 +441,13 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         for key, choice in (faces or {}).items():
             if choice is not None and proj.extra.get(key) != (list(choice) if isinstance(choice, tuple) else choice):
                 proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
+                proj.save()
+        if offset is not None:
+            from vdub_studio.pipeline.timing import apply_offset_request
+
+            before = proj.params.dubber_offset_s
+            apply_offset_request(proj, offset)
+            if proj.params.dubber_offset_s != before:
                 proj.save()
         for out in outputs:
             created.mkdir(out.path.parent)
@@ -484,6 +523,23 @@ def _say_faces(track, role: str, choice, warn) -> None:
          f"counting from 0 from the left, or {flag} X,Y)")
 
 
+def timing_info(proj: Project) -> dict:
+    """Where the dub and the dubber clip sit, and the (never applied) suggestion, for ``info``."""
+    from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE, placement_summary, suggest_offset
+
+    try:
+        out = placement_summary(proj)
+    except MediaError as exc:
+        out = {"placement": f"cannot place the dubber: {exc}"}
+    out["offset_source"] = "set by the editor" if proj.params.dubber_offset_s is not None else "automatic"
+    s = suggest_offset(proj)
+    out["suggested_offset_s"] = "none" if s.offset_s is None else s.offset_s
+    out["suggestion_confidence"] = s.confidence
+    out["suggestion"] = s.note or (f"apply with --offset auto (confidence at least {MIN_SUGGESTION_CONFIDENCE})"
+                                   if s.usable else "")
+    return out
+
+
 def project_info(folder: Path) -> dict:
     """A summary of what a project holds, for ``vdub-studio info``."""
     from vdub_studio.media import probe
@@ -510,13 +566,13 @@ def project_info(folder: Path) -> dict:
         out[role] = sec
     if "analysis" in proj.extra:
         out["analysis"] = dict(proj.extra["analysis"])
-    p = proj.params
-    if p.dubber_offset_s is not None:
-        out["offsets"] = {"dubber_offset_s": p.dubber_offset_s, "source": "set by the editor"}
-    else:
-        est = out.get("analysis", {}).get("dubber_offset_s")
-        out["offsets"] = {"dubber_offset_s": "not estimated yet" if est is None else est,
-                          "source": "estimated from the voice activity"}
+    out["timing"] = timing_info(proj) if not problems else {"placement": "media missing"}
+    if not problems:
+        from vdub_studio.pipeline.shots import project_cuts
+
+        for role in ("target", "dubber"):
+            frames = project_cuts(proj, role)
+            out[role]["cuts"] = frames if frames else "none"
     out["events"] = {}
     for e in proj.events:
         out["events"][e.kind.value] = out["events"].get(e.kind.value, 0) + 1

@@ -1,7 +1,7 @@
 """The motion half of the method over a project: models, transfer, events, enforcement, retrieval.
 
 :func:`synthesise_motion` turns the two captured performances and the dubbed
-audio into the actor's new mouth motion (DESIGN.md 1.2-1.5), reading the
+audio into the actor's new mouth motion (docs/method.md sections 2-5), reading the
 editor's choices (parameters, gains, curve overrides, edited events) from the
 project. The slow pieces (face models, speech alignment, retrieval) are cached
 by content; the rest is recomputed in well under a second.
@@ -10,6 +10,7 @@ by content; the rest is recomputed in well under a second.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,8 +21,15 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
+if TYPE_CHECKING:  # for the annotations only: the stages are imported where they run
+    from vdub_studio.speech.align import SpeechAlignment
+    from vdub_studio.synthesis.enforce import EnforcementResult
+    from vdub_studio.synthesis.face_model import FaceModel
+    from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
+    from vdub_studio.synthesis.transfer import TransferResult
+
 MODEL_VERSION = 2
-ALIGN_VERSION = 2
+ALIGN_VERSION = 3
 RETRIEVAL_VERSION = 1
 
 
@@ -34,10 +42,13 @@ class MotionResult:
     target_model, dubber_model : FaceModel
         The personalised blendshape models (with their held-out R^2).
     offset_s : float
-        Where the dubber clip starts on the target timeline (seconds).
+        Where the dubber clip starts on the target timeline (seconds; see
+        :mod:`vdub_studio.pipeline.timing`).
     offset_estimated : bool
-        Whether ``offset_s`` was estimated from the audio (else set by the editor).
+        Whether ``offset_s`` was measured (the take's audio found in the dub
+        stem), rather than set by the editor or the default 0.
     offset_confidence : float
+        The measure's normalised correlation (0 when nothing was measured).
     transfer : TransferResult
         The dubber's raw, corrected and final curves on the target timeline.
     alignment : SpeechAlignment or None
@@ -55,23 +66,31 @@ class MotionResult:
     synth_features : ndarray, shape (f, k), optional
         Retrieval features of the synthesised mouth per frame (so that a local
         update recomputes only the frames an edit changed).
+    dub_start_s : float
+        Where the dub's sample 0 sits on the target timeline (its words, phones
+        and silences are placed by it; a stem is never moved).
+    warnings : tuple of str
+        Sentences the user must see: why a script given was not used, or why the
+        dub audio could not be analysed, and where the lip events came from instead.
     """
 
-    target_model: object
-    dubber_model: object
+    target_model: FaceModel
+    dubber_model: FaceModel
     offset_s: float
     offset_estimated: bool
     offset_confidence: float
-    transfer: object
-    alignment: object
+    transfer: TransferResult
+    alignment: SpeechAlignment | None
     speech_message: str
-    events: list
-    enforcement: object
-    retrieval: object
-    pca: object = None
+    events: list[LipEvent]
+    enforcement: EnforcementResult
+    retrieval: RetrievalResult | None
+    pca: MouthPCA | None = None
     target_features: np.ndarray | None = None
-    detected: tuple = ()
+    detected: tuple[LipEvent, ...] = ()
     synth_features: np.ndarray | None = None
+    dub_start_s: float = 0.0
+    warnings: tuple = ()
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -106,23 +125,14 @@ def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progre
     return model
 
 
-def _audio_offset(project: Project, target_info, progress: Progress) -> tuple[float, bool, float]:
-    from vdub_studio.media import read_audio
-    from vdub_studio.synthesis.timeline import estimate_offset
+def _placement(project: Project, progress: Progress) -> tuple[float, bool, float, float]:
+    """Dubber offset, whether it was measured, the measure's confidence, and where the dub starts."""
+    from vdub_studio.pipeline.timing import placement
 
-    if project.params.dubber_offset_s is not None:
-        return float(project.params.dubber_offset_s), False, 1.0
-    if not target_info.has_audio:
-        return 0.0, True, 0.0
-    tgt, rate = read_audio(project.target_path(), rate=16000)
-    dub, _ = read_audio(project.dub_audio_path(), rate=16000)
-    max_offset = 2.0
-    est = estimate_offset(tgt, dub, rate, max_offset_s=max_offset)
-    if abs(est.seconds) >= 0.95 * max_offset:
-        # the best lag sits on the search bound: the envelopes do not pin the offset down
-        return 0.0, True, 0.0
-    progress.update(1.0, message=f"dubber offset {est.seconds:+.2f} s")
-    return float(est.seconds), True, float(est.confidence)
+    p = placement(project)
+    progress.update(1.0, message=f"dubber at {p.dubber_start_s:+.3f} s: {p.how}")
+    measured = p.confidence is not None
+    return float(p.dubber_start_s), measured, float(p.confidence or 0.0), float(p.dub_start_s)
 
 
 def _alignment_script(project: Project) -> str | None:
@@ -133,7 +143,7 @@ def _alignment_script(project: Project) -> str | None:
 def _alignment_file(project: Project):
     ref = project.dub_audio or project.dubber
     key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256],
-                    params={"script": _alignment_script(project) or ""})
+                    params={"script": _alignment_script(project)})   # "" (an empty script) is not None
     return StageCache(project.cache_dir).folder / f"{key}.json"
 
 
@@ -151,7 +161,8 @@ def cached_alignment(project: Project):
         return SpeechAlignment(
             words=tuple(Segment(*w) for w in d["words"]), phones=tuple(Segment(*p) for p in d["phones"]),
             source=d["source"], reliable=d["reliable"], unknown_words=tuple(map(tuple, d["unknown_words"])),
-            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]))
+            duration=d["duration"], refined=d["refined"], phone_word=tuple(d["phone_word"]),
+            fit=d["fit"], warnings=tuple(d["warnings"]))
     except (OSError, ValueError, KeyError, TypeError):
         path.unlink(missing_ok=True)
         return None
@@ -169,18 +180,24 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
     if hit is not None:
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
-    al = align_speech(samples, rate, script=_alignment_script(project), progress=progress)
+    al = align_speech(samples, rate, script=_alignment_script(project), fallback=True, progress=progress)
     atomic_write_text(_alignment_file(project), json.dumps({
         "words": [[s.start, s.end, s.label] for s in al.words],
         "phones": [[s.start, s.end, s.label] for s in al.phones],
         "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
-        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word)}))
+        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word),
+        "fit": al.fit, "warnings": list(al.warnings)}))
     return al
 
 
 def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s: float,
-                  duration: float) -> list[LipEvent]:
-    """Automatic lip events on the target timeline from the audio and the dubber's lips."""
+                  duration: float, *, dub_start_s: float | None = None) -> list[LipEvent]:
+    """Automatic lip events on the target timeline from the audio and the dubber's lips.
+
+    ``offset_s`` places the dubber clip, ``dub_start_s`` (default: the same) the
+    dub audio: events found in the audio are brought onto the dubber's clock
+    before the two sources are merged.
+    """
     from vdub_studio.media import read_audio
     from vdub_studio.speech.events import (
         drop_open_mouth_labiodentals,
@@ -192,9 +209,12 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
 
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     audio_events = lip_events(alignment, samples=samples, rate=rate) if alignment is not None else []
+    if dub_start_s is not None and dub_start_s != offset_s:
+        audio_events = shift_events(audio_events, dub_start_s - offset_s)
     visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
                                    rate=rate if project.dub_audio is None else None)
-    english = bool(project.params.english_dub and project.script)
+    # a script that was given but not used (alignment.warnings says why) counts as none
+    english = bool(project.params.english_dub and getattr(alignment, "source", None) == "alignment")
     if not english:   # recognised phones are less reliable: the dubber's lips may overrule an /f v/
         audio_events = drop_open_mouth_labiodentals(audio_events, dubber_track)
     merged = merge_event_sources(audio_events, visual, language_is_english=english) if audio_events else visual
@@ -273,11 +293,13 @@ def summary(motion: MotionResult) -> dict:
         "r2_lips_dubber": round(float(motion.dubber_model.r2_lips), 4),
         "r2_all_target": round(float(motion.target_model.r2_all), 4),
         "r2_all_dubber": round(float(motion.dubber_model.r2_all), 4),
-        "dubber_offset_s": round(motion.offset_s, 4),
-        "offset_estimated": motion.offset_estimated,
-        "offset_confidence": round(motion.offset_confidence, 3),
+        "dubber_offset_s": round(motion.offset_s, 6),
+        "dub_start_s": round(motion.dub_start_s, 6),
+        "offset_measured": motion.offset_estimated,
+        "placement_confidence": round(motion.offset_confidence, 3),
         "speech_source": getattr(motion.alignment, "source", "none"),
         "speech_message": motion.speech_message,
+        "warnings": list(motion.warnings),
         "events_by_kind": counts,
         "enforced_frames": int(np.asarray(enf.enforced, dtype=bool).sum()),
         "closure_frames": int(inside.sum()),
@@ -324,23 +346,28 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     fps_t = float(target_info.fps)
     target_model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
     dubber_model = _model(cache, dubber_track, project.dubber.sha256, progress.sub(0.1, 0.2, "dubber model"))
-    offset, estimated, conf = _audio_offset(project, target_info, progress.sub(0.2, 0.25, "dubber offset"))
+    offset, estimated, conf, dub_start = _placement(project, progress.sub(0.2, 0.25, "placing the dubber"))
 
     transfer = _transfer(project, target_track, dubber_track, offset=offset, target_fps=fps_t,
                          dubber_fps=float(dubber_info.fps))
     progress.update(0.3, message="curves transferred")
 
-    alignment, message = None, ""
+    alignment, message, warnings = None, "", ()
     if detect:
         try:
             alignment = _alignment(cache, project, progress.sub(0.3, 0.5, "aligning the dub"))
-            if not alignment.reliable:
+            warnings = alignment.warnings
+            if alignment.warnings:
+                message = alignment.warnings[0]
+            elif not alignment.reliable:
                 message = "no script: phones were recognised, which is less reliable"
         except SpeechError as exc:
             message = str(exc)
+            warnings = (f"the dub audio could not be analysed ({exc}): the lip events come from the "
+                        "dubber's lips alone",)
         from vdub_studio.core.commands import suppressed_spans
 
-        detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t))
+        detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t, dub_start_s=dub_start))
         events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
         if apply_events:
             project.events = events
@@ -351,12 +378,12 @@ def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: F
     enforcement = enforce_events(target_model, transfer.final, events, fps=fps_t, window_frames=p.closure_window,
                                  progress=progress.sub(0.55, 0.7, "enforcing closures"))
     partial = MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                           events, enforcement, None)
+                           events, enforcement, None, dub_start_s=dub_start)
     retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
                                        progress.sub(0.7, 1.0, "retrieving target frames"))
     return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
                         events, enforcement, retrieval, pca, np.asarray(pca.features), detected,
-                        np.asarray(synth))
+                        np.asarray(synth), dub_start, tuple(warnings))
 
 
 def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,

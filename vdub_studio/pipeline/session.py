@@ -55,6 +55,8 @@ class Session:
         self._preview_lock = threading.Lock()
         self._renderer = None
         self._renderer_lock = threading.Lock()
+        #: The last analysis's motion and the inputs it was computed from, until the renderer takes it.
+        self._analysed_motion: tuple[object, str] | None = None
         self.revision = 0
 
     # ------------------------------------------------------------ opening
@@ -91,10 +93,23 @@ class Session:
             return reader.frame(int(np.clip(t, 0, len(reader) - 1)))
 
     def dubber_offset(self) -> float:
-        """Where the dubber clip starts on the target timeline, in seconds (set or estimated)."""
+        """Where the dubber clip starts on the target timeline, in seconds (matched, set, or 0).
+
+        A take that cannot be placed shows from 0 here; the analysis reports why.
+        """
+        from vdub_studio.core.errors import MediaError
         from vdub_studio.pipeline.dub import dubber_offset
 
-        return dubber_offset(self.project)
+        try:
+            return dubber_offset(self.project)
+        except MediaError:
+            return 0.0
+
+    def dub_start(self) -> float:
+        """Where the dub's sample 0 sits on the target timeline, in seconds (a stem never moves)."""
+        from vdub_studio.pipeline.dub import dub_start
+
+        return dub_start(self.project)
 
     def dubber_index(self, t: int) -> int:
         """The dubber frame shown at target frame ``t`` (clamped to the dubber clip)."""
@@ -168,7 +183,7 @@ class Session:
     def alignment(self):
         """Words and phones of the dubbed audio on the dub's own clock (None before the analysis).
 
-        Shift them by :meth:`dubber_offset` to place them on the target timeline.
+        Shift them by :meth:`dub_start` to place them on the target timeline.
         """
         from vdub_studio.pipeline.motion import cached_alignment
 
@@ -227,14 +242,25 @@ class Session:
         return frame
 
     def renderer(self):
-        """The shot renderer, built on first use once both faces are captured (else None)."""
+        """The shot renderer, built on first use once both faces are captured (else None).
+
+        It takes the motion of the last :meth:`analyse` when the project still
+        holds what that motion was computed from (the same parameters, curve
+        edits and gains, and the analysis's events, for instance once the editor
+        has applied its detections); otherwise the motion is computed afresh from
+        the cached stages.
+        """
         if not self.analysed:
             return None
         with self._renderer_lock:
             if self._renderer is None:
                 from vdub_studio.pipeline.dub import build_renderer
 
-                self._renderer = build_renderer(self.project, target=self.target_track, dubber=self.dubber_track)
+                motion, self._analysed_motion = self._analysed_motion, None
+                if motion is not None and motion[1] != _motion_inputs(self.project, self.project.events):
+                    motion = None
+                self._renderer = build_renderer(self.project, target=self.target_track, dubber=self.dubber_track,
+                                                motion=None if motion is None else motion[0])
             return self._renderer
 
     def _drop_renderer(self) -> None:
@@ -242,6 +268,7 @@ class Session:
             if self._renderer is not None:
                 self._renderer.close()
             self._renderer = None
+            self._analysed_motion = None
 
     def _render(self, t: int) -> np.ndarray:
         from vdub_studio.pipeline.dub import composite_frame
@@ -260,13 +287,55 @@ class Session:
         """
         from vdub_studio.pipeline.dub import analyse
 
+        before = _motion_inputs(self.project, ())
         results = analyse(self.project, save=False, apply_events=apply_events,
                           progress=progress or null_progress())
         self.target_track = results["target_track"]
         self.dubber_track = results["dubber_track"]
         self._drop_renderer()
+        motion = results["motion"]
+        # handed to the renderer (not computed again) unless the project was edited during the run
+        self._analysed_motion = ((motion, _motion_inputs(self.project, motion.events))
+                                 if _motion_inputs(self.project, ()) == before else None)
         self.invalidate()
-        return tuple(results["motion"].detected)
+        return tuple(motion.detected)
+
+    def motion_key(self) -> str:
+        """A key of what the motion is computed from now, events aside (taken before an analysis elsewhere)."""
+        return _motion_inputs(self.project, ())
+
+    def analysis_handoff(self) -> dict:
+        """What this session's last :meth:`analyse` hands to another session (picklable).
+
+        The editor runs the analysis in a child process; the child returns this
+        and the editor's session adopts it (:meth:`adopt_analysis`) instead of
+        computing the motion again.
+        """
+        pending = self._analysed_motion
+        return {"motion": None if pending is None else pending[0], "analysis": self.project.extra.get("analysis")}
+
+    def adopt_analysis(self, handoff: dict, key_before: str, progress: Progress | None = None) -> tuple:
+        """Take the results of an analysis run elsewhere on this project; returns the detected events.
+
+        The tracks come from the project's arrays (where the other run left
+        them), the motion and its summary from ``handoff``. The motion is kept
+        for the renderer only when this project was not edited meanwhile
+        (``key_before``, :meth:`motion_key` taken when that run started);
+        otherwise it is computed again here. Without a usable hand-off this is
+        :meth:`analyse`.
+        """
+        motion = handoff.get("motion") if isinstance(handoff, dict) else None
+        target, dubber = self._load_track("target"), self._load_track("dubber")
+        if motion is None or target is None or dubber is None:
+            return self.analyse(progress, apply_events=False)
+        self.target_track, self.dubber_track = target, dubber
+        self._drop_renderer()
+        if handoff.get("analysis") is not None:
+            self.project.extra["analysis"] = handoff["analysis"]
+        if self.motion_key() == key_before:
+            self._analysed_motion = (motion, _motion_inputs(self.project, motion.events))
+        self.invalidate()
+        return tuple(motion.detected)
 
     #: What :meth:`export` can write.
     EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
@@ -334,3 +403,14 @@ class Session:
             for r in self._readers.values():
                 r.close()
             self._readers.clear()
+
+
+def _motion_inputs(project: Project, events) -> str:
+    """What the motion of ``project`` is computed from besides the tracks, with ``events``, as a key."""
+    import json
+    from dataclasses import asdict
+
+    return json.dumps({"params": asdict(project.params), "overrides": project.curve_overrides,
+                       "gains": project.extra.get("gains"),
+                       "events": sorted(json.dumps(e.to_dict(), sort_keys=True) for e in events)},
+                      sort_keys=True, default=str)
