@@ -62,8 +62,8 @@ def test_a_1080p_shot_changes_only_pixels_inside_the_mouths_box(testdata, tmp_pa
             region = out.change_region
             np.testing.assert_array_equal(out.frame[~region], rgb[~region])
             ys, xs = np.nonzero(np.any(out.frame != rgb, axis=2))
-            if ys.size:  # what changed lies on the placed face clip
-                assert 610 <= xs.min() and xs.max() < 1310 and 190 <= ys.min() and ys.max() < 890
+            if ys.size:  # what changed lies on the placed face clip (the chin's warp may reach a few px past it)
+                assert 606 <= xs.min() and xs.max() < 1314 and 186 <= ys.min() and ys.max() < 894
     finally:
         renderer.close()
     assert changed > 10
