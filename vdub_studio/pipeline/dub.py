@@ -264,6 +264,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
     try:
+        if renderer is not None:
+            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
+            renderer.prepare(start, stop, progress=progress.sub(0.0, 0.02, "reading the retrieved frames"))
         quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
                          overwrite=overwrite, **quality) as writer:
