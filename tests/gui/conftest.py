@@ -157,12 +157,12 @@ class FakeSession:
         self.analyse_calls += 1
         return None
 
-    def export(self, output, fmt="mp4", progress=None, frame_range=None, crf=None) -> int:
+    def export(self, output, fmt="mp4", progress=None, frame_range=None, crf=None, burn_in=False) -> int:
         for i in range(5):
             progress.update(i, 5, "exporting")
         Path(output).write_bytes(b"ok")
         self.exported.append((Path(output), fmt))
-        self.export_options = {"frame_range": frame_range, "crf": crf}
+        self.export_options = {"frame_range": frame_range, "crf": crf, "burn_in": burn_in}
         return 5
 
     def save(self) -> None:

@@ -27,21 +27,21 @@ def test_export_range_quality_and_done_notice(qtbot, tmp_path):
     assert dlg.path.minimumWidth() >= 500
     assert [dlg.range.itemText(i) for i in range(dlg.range.count())] == [
         "Whole shot", "In to out (I/O marks): frames 10-29", "Selected span: frames 30-39"]
-    assert dlg.options() == {"frame_range": None, "crf": 18}
+    assert dlg.options() == {"frame_range": None, "crf": 18, "burn_in": False}
     assert dlg.select_range("in_out")
     dlg.quality.setCurrentIndex(1)
-    assert dlg.options() == {"frame_range": (10, 30), "crf": 23}
+    assert dlg.options() == {"frame_range": (10, 30), "crf": 23, "burn_in": False}
     dlg.select("prores")
-    assert not dlg.quality.isEnabled() and dlg.options() == {"frame_range": (10, 30), "crf": None}
+    assert not dlg.quality.isEnabled() and dlg.options() == {"frame_range": (10, 30), "crf": None, "burn_in": False}
     dlg.select("curves_csv")
-    assert not dlg.range.isEnabled() and dlg.options() == {"frame_range": None, "crf": None}
+    assert not dlg.range.isEnabled() and dlg.options() == {"frame_range": None, "crf": None, "burn_in": False}
     dlg.select("mp4", tmp_path / "cut.mp4")
     shown = []
     win.show_in_folder = lambda path: shown.append(path) or True
     job = win.start_export(*dlg.chosen(), **dlg.options())
     qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
     assert job.state == "done"
-    assert win.session.export_options == {"frame_range": (10, 30), "crf": 23}
+    assert win.session.export_options == {"frame_range": (10, 30), "crf": 23, "burn_in": False}
     box = win.export_notice
     assert box.isVisible() and box.text() == "Done: cut.mp4" and str(tmp_path / "cut.mp4") in box.informativeText()
     show = next(b for b in box.buttons() if b.text() == "Show in folder")
@@ -82,3 +82,25 @@ def test_toolbar_tips_name_the_keys(qtbot):
     assert tips["Loop selection"].endswith("(Ctrl+/)")
     assert all(not a.icon().isNull() for a in (win.act_play, win.act_open, win.act_save))
     win.close()
+
+
+def test_burn_in_checkbox_reaches_session_export(qtbot, tmp_path):
+    win = fake_window(qtbot)
+    assert win.open_project(media_project(tmp_path, "b.vdub"), recover=False)
+    dlg = ExportDialog(tmp_path, "b", win, available=win.export_formats())
+    qtbot.addWidget(dlg)
+    assert not dlg.burn_in.isChecked()                 # MP4 master: off by default
+    dlg.select("review", tmp_path / "rev.mp4")
+    assert dlg.burn_in.isEnabled() and dlg.burn_in.isChecked()   # review: on by default
+    job = win.start_export(*dlg.chosen(), **dlg.options())
+    qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
+    assert job.state == "done" and win.session.exported[-1] == (tmp_path / "rev.mp4", "review")
+    assert win.session.export_options["burn_in"] is True
+    dlg.select("review", tmp_path / "rev2.mp4")
+    dlg.burn_in.setChecked(False)                      # the user turns it off
+    job = win.start_export(*dlg.chosen(), **dlg.options())
+    qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
+    assert job.state == "done" and win.session.export_options["burn_in"] is False
+    dlg.select("curves_csv")
+    assert not dlg.burn_in.isEnabled() and dlg.options()["burn_in"] is False
+    close_window(win)

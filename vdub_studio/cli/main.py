@@ -83,6 +83,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="a hard cut in the target: refuse the clip (default), or dub its parts as separate shots "
                         "(shot projects in the project folder, one output)")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render (.mp4)")
+    d.add_argument("--burn-in", action="store_true",
+                   help="draw each frame's timecode and frame number on the --review render")
     d.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -92,6 +94,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--format", choices=("mp4", "prores", "png"))
     r.add_argument("--range", help="frames START:STOP of the target to render (STOP exclusive)")
     r.add_argument("--review", action="store_true", help="side-by-side review render: original | dubber | result")
+    r.add_argument("--burn-in", action="store_true",
+                   help="draw each frame's SMPTE timecode (the target's own, else from 00:00:00:00) and frame "
+                        "number at the foot of each panel; meant for review renders, allowed for any format")
     r.add_argument("--overwrite", action="store_true", help="replace the output if it already exists")
     r.add_argument("--quiet", action="store_true")
 
@@ -224,7 +229,7 @@ def _cmd_dub(args) -> int:
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
                  project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
-                 overwrite=args.overwrite, script_path=args.script, offset=offset, cuts=args.cuts,
+                 burn_in=args.burn_in, overwrite=args.overwrite, script_path=args.script, offset=offset, cuts=args.cuts,
                  step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn)
     if result.shots:
         for shot in result.shots:
@@ -257,7 +262,7 @@ def _cmd_render(args) -> int:
         _warn(note)
     with progress_bar("rendering", quiet=args.quiet) as prog:
         n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog,
-                           overwrite=args.overwrite)
+                           overwrite=args.overwrite, burn_in=args.burn_in)
     print(f"wrote {args.output} ({n} frames)")
     return 0
 

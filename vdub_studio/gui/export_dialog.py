@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
                                QLabel, QLineEdit, QMessageBox, QPushButton, QWidget)
 
 #: suffix added to the project name in the suggested output name, per format
@@ -76,6 +76,10 @@ class ExportDialog(QDialog):
         for qid, label, crf in QUALITIES:
             self.quality.addItem(label, crf)
         self.quality.setToolTip("H.264 quality: lower CRF is better and larger; ProRes and PNG are fixed")
+        # a reviewer's note names a frame by its timecode: on by default for the review render
+        self.burn_in = QCheckBox("Burn in timecode")
+        self.burn_in.setToolTip("Draw each frame's timecode and frame number at the foot of each panel "
+                                "(meant for review renders)")
         self.range_note = QLabel("")
         browse = QPushButton("Browse...")
         browse.clicked.connect(self._browse)
@@ -86,6 +90,7 @@ class ExportDialog(QDialog):
         form.addRow("format", self.format)
         form.addRow("range", self.range)
         form.addRow("quality", self.quality)
+        form.addRow("", self.burn_in)
         form.addRow("output", row)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
         buttons.accepted.connect(self.accept)
@@ -100,11 +105,12 @@ class ExportDialog(QDialog):
         return Path(self.path.text()), str(self.format.currentData())
 
     def options(self) -> dict:
-        """``frame_range`` (None: the whole shot) and ``crf`` (None: not an H.264 format) for the export."""
+        """``frame_range`` (None: the whole shot), ``crf`` (None: not an H.264 format) and ``burn_in`` for the export."""
         fmt = str(self.format.currentData())
         rng = self.range.currentData() if fmt in RANGE_FORMATS else None
         return {"frame_range": tuple(rng) if rng else None,
-                "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None}
+                "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None,
+                "burn_in": fmt in RANGE_FORMATS and self.burn_in.isChecked()}
 
     def select_range(self, which: str) -> bool:
         """Pick "whole", "in_out" or "selection" (False when that range is not offered)."""
@@ -139,6 +145,8 @@ class ExportDialog(QDialog):
         fid, _, suffix = FORMATS[self.format.currentIndex()]
         self.quality.setEnabled(fid in QUALITY_FORMATS)
         self.range.setEnabled(fid in RANGE_FORMATS)
+        self.burn_in.setEnabled(fid in RANGE_FORMATS)
+        self.burn_in.setChecked(fid == "review")
         self.path.setText(str(self.default_dir / f"{self.name}{NAME_TAGS.get(fid, '_export')}{suffix}"))
 
     def _browse(self) -> None:

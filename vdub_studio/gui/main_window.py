@@ -625,11 +625,11 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         return set(fmts() if callable(fmts) else fmts) | {"textgrid"}
 
     def start_export(self, out: Path, fmt: str, *, frame_range: tuple[int, int] | None = None,
-                     crf: int | None = None):
+                     crf: int | None = None, burn_in: bool = False):
         """Export as a job (TextGrid is written here, every video format by the Session).
 
         ``frame_range`` limits a video to target frames ``[start, stop)``;
-        ``crf`` sets an MP4's quality. A finished export says so, with a
+        ``crf`` sets an MP4's quality; ``burn_in`` draws the timecode on each frame. A finished export says so, with a
         button that shows the file in its folder.
         """
         if self.session is None:
@@ -640,12 +640,13 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             return self.jobs.start("export TextGrid", lambda p: export_textgrid(
                 out, session.project.events, words, phones, session.timebase.duration, p),
                 on_done=lambda j: self._export_ended(j, out))
-        options = {"frame_range": frame_range, "crf": crf}
+        options = {"frame_range": frame_range, "crf": crf, "burn_in": burn_in}
         if self.settings.jobs_in_process:
             project, unsaved = session.project, self.dirty
 
             def fn(p):
-                return run_in_process("export", project, (str(out), fmt, frame_range, crf), p, unsaved=unsaved)
+                return run_in_process("export", project, (str(out), fmt, frame_range, crf, burn_in), p,
+                                      unsaved=unsaved)
         else:
             def fn(p):
                 return session.export(out, fmt, p, **options)

@@ -43,8 +43,9 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
             session.analyse(prog, apply_events=False)
             q.put(("done", session.analysis_handoff()))
         elif kind == "export":
-            out, fmt, frame_range, crf = (tuple(args) + (None, None))[:4]
-            q.put(("done", session.export(Path(out), fmt, prog, frame_range=frame_range, crf=crf)))
+            out, fmt, frame_range, crf, burn_in = (tuple(args) + (None, None, False))[:5]
+            q.put(("done", session.export(Path(out), fmt, prog, frame_range=frame_range, crf=crf,
+                                          burn_in=bool(burn_in))))
         elif kind == "metrics":
             q.put(("done", quality_figures(session, prog)))
         else:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QInputDialog, QWidget
 
-from vdub_studio.core.timecode import frame_to_timecode, parse_position, timecode_to_frame
+from vdub_studio.core.timecode import frame_to_timecode, parse_position
 
 #: (id, menu text) of the time displays.
 TIME_MODES = (("timecode", "Timecode"), ("frames", "Frames"), ("seconds", "Seconds"))
@@ -19,14 +19,10 @@ TIME_MODES = (("timecode", "Timecode"), ("frames", "Frames"), ("seconds", "Secon
 def start_frame_of(path) -> int:
     """The timecode label of a clip's first frame as a frame count (0 when it carries none or is unreadable)."""
     from vdub_studio.core.errors import VdubError
-    from vdub_studio.media.probe import probe
-    from vdub_studio.media.timecode import source_timecode
+    from vdub_studio.pipeline.burnin import start_frame
 
     try:
-        tc = source_timecode(path)
-        if not tc:
-            return 0
-        return timecode_to_frame(tc, probe(path).fps)
+        return start_frame(path)
     except (VdubError, ValueError, OSError):
         return 0
 

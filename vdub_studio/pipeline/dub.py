@@ -215,7 +215,8 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
-                   progress: Progress | None = None, crf: int | None = None, overwrite: bool = True) -> int:
+                   progress: Progress | None = None, crf: int | None = None, overwrite: bool = True,
+                   burn_in: bool = False) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -241,8 +242,12 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     overwrite : bool
         Whether ``output`` may replace a file that exists when it is finished (the
         command line's ``--overwrite``; it checks before any work, this at the end).
+    burn_in : bool
+        Draw each frame's SMPTE timecode (the target's source timecode, else from
+        00:00:00:00) and frame number at the foot of each panel (:mod:`vdub_studio.pipeline.burnin`).
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
+    from vdub_studio.pipeline import burnin
 
     progress = progress or null_progress()
     check_output_not_input(output, project)
@@ -263,6 +268,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         progress = progress.sub(0.3, 1.0, "rendering")
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
+    tc_start = burnin.start_frame(project.target_path()) if burn_in else 0
+    dw = out_width - 2 * width
+    panels = [(0, width), (width, dw), (width + dw, width)] if review else None
     try:
         if renderer is not None:
             # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
@@ -275,7 +283,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                 for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):
                     result = rgb if renderer is None else renderer.render(t, rgb).frame
                     if review:
-                        result = review_frame(rgb, dubber_frames.at(t), result, out_width - 2 * width)
+                        result = review_frame(rgb, dubber_frames.at(t), result, dw)
+                    if burn_in:
+                        result = burnin.burn_in(result, burnin.caption(t, info.fps, tc_start), panels)
                     sink.put(result)
                     n += 1
                     progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
@@ -349,7 +359,7 @@ def _silent_step(label: str):
 
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
-        review: Path | None = None, overwrite: bool = False, script_path: Path | None = None,
+        review: Path | None = None, burn_in: bool = False, overwrite: bool = False, script_path: Path | None = None,
         offset: float | str | None = None, cuts: str = "refuse", step=None, warn=None) -> DubResult:
     """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
 
@@ -381,6 +391,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         in a clip with several (an index from the left, counting from 0, or an ``(x, y)`` pixel).
     review : Path, optional
         Also write a side-by-side review render (MP4) there.
+    burn_in : bool
+        Burn each frame's timecode and frame number into the review render.
     overwrite : bool
         Existing output files may be replaced (else they are refused before any work).
     script_path : Path, optional
@@ -479,7 +491,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
                 existed = out.exists()
                 with step("review render" if is_review else "rendering") as p:
                     frames_written = render_project(proj, out, fmt="mp4" if is_review else fmt, renderer=renderer,
-                                                    review=is_review, progress=p, overwrite=overwrite)
+                                                    review=is_review, progress=p, overwrite=overwrite,
+                                                    burn_in=burn_in and is_review)
                 if not existed:
                     created.add(out)
                 if not is_review:

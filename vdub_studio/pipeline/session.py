@@ -346,7 +346,7 @@ class Session:
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
-               crf: int | None = None) -> int:
+               crf: int | None = None, burn_in: bool = False) -> int:
         """Write the shot (or its curves) to ``output``; return the number of frames written.
 
         Video is written under a temporary name and renamed when complete.
@@ -354,7 +354,8 @@ class Session:
         render (original | dubber | result) as MP4. ``overwrite`` lets an existing
         file be replaced (the editor asks first); an input, a project file or a
         folder with other content is refused whatever it says. ``frame_range``
-        limits a video to target frames ``[start, stop)``; ``crf`` sets an MP4's quality.
+        limits a video to target frames ``[start, stop)``; ``crf`` sets an MP4's quality;
+        ``burn_in`` draws each frame's timecode and frame number (``pipeline.burnin``).
         """
         from vdub_studio.pipeline.dub import check_output_writable, render_project
 
@@ -381,7 +382,7 @@ class Session:
         check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
         return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
-                              progress=progress, crf=crf)
+                              progress=progress, crf=crf, burn_in=burn_in)
 
     def metrics(self, progress: Progress | None = None) -> dict:
         """Quality figures of the current composite (re-tracked) against the untouched target."""

@@ -1,0 +1,84 @@
+"""Timecode burn-in for review renders: each frame's SMPTE timecode and frame number at the foot of each panel.
+
+The timecode is the target's own where it carries a start timecode
+(:func:`vdub_studio.media.timecode.source_timecode`), else counted from
+00:00:00:00; drop-frame at 29.97 and 59.94 (:mod:`vdub_studio.core.timecode`),
+so a reviewer's note names the same frame as the editor and the edit suite
+(docs/user_guide.md, "Export").
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+
+from vdub_studio.core.timecode import frame_to_timecode, timecode_to_frame
+
+
+def start_frame(path) -> int:
+    """The target's first frame as a timecode frame count (0 when it carries no timecode or a malformed one).
+
+    Raises
+    ------
+    MediaError
+        If the file cannot be opened as media.
+    """
+    from vdub_studio.media import probe
+    from vdub_studio.media.timecode import source_timecode
+
+    tc = source_timecode(path)
+    if not tc:
+        return 0
+    try:
+        return timecode_to_frame(tc, probe(path).fps)
+    except ValueError:
+        return 0
+
+
+def caption(t: int, fps: float | Fraction, tc_start: int = 0) -> str:
+    """The burn-in text of target frame ``t``: its timecode and its frame number.
+
+    Examples
+    --------
+    >>> caption(30, 25, 90000)
+    '01:00:01:05  frame 30'
+    """
+    return f"{frame_to_timecode(int(tc_start) + int(t), fps)}  frame {int(t)}"
+
+
+def caption_scale(height: int) -> float:
+    """Font scale of the burn-in: legible from a 360-line proxy up (about 1/40 of the height)."""
+    return max(0.45, height / 900.0)
+
+
+def band_rows(height: int) -> tuple[int, int]:
+    """Rows ``[y0, y1)`` the burn-in may touch at the foot of a frame ``height`` high."""
+    import cv2
+
+    scale = caption_scale(height)
+    (_, th), base = cv2.getTextSize("00:00:00:00", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    y = height - max(base, 4) - 4
+    return max(y - th - 3, 0), height
+
+
+def burn_in(frame: np.ndarray, text: str, panels: list[tuple[int, int]] | None = None) -> np.ndarray:
+    """A copy of ``frame`` with ``text`` drawn at the foot of each panel ``(x, width)`` (default: the whole frame).
+
+    White letters with a dark outline (:func:`vdub_studio.pipeline.contact.draw_label`),
+    6 px from the panel's left edge, inside :func:`band_rows`.
+    """
+    from vdub_studio.pipeline.contact import draw_label
+
+    out = np.array(frame, copy=True)
+    h, w = out.shape[:2]
+    scale = caption_scale(h)
+    import cv2
+
+    (_, _), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    y = h - max(base, 4) - 4
+    for x, pw in panels or [(0, w)]:
+        sub = out[:, x:x + pw]
+        drawn = draw_label(sub, text, (6, y), scale)
+        out[:, x:x + pw] = drawn
+    return out
