@@ -156,6 +156,32 @@ def test_failed_dub_in_an_empty_folder_keeps_the_folder_and_removes_only_its_own
     assert (home / "empty").is_dir() and not any((home / "empty").iterdir())
 
 
+def test_render_review_burn_in_on_a_real_project(grid_home, tmp_path):
+    """``render --review --burn-in`` draws the timecode and frame number at the foot of each panel, nothing else."""
+    import cv2
+
+    from vdub_studio.pipeline.burnin import band_rows
+
+    proj = grid_home / "out" / "dub.vdub"
+    for name, extra in (("burnt", ["--burn-in"]), ("plain", [])):
+        code, err, out = run("render", proj, "-o", tmp_path / name, "--format", "png", "--review", "--range", "0:30",
+                             "--quiet", *extra, cwd=grid_home)
+        assert code == 0, err
+        assert "wrote" in out and "(30 frames)" in out
+    read = {k: [cv2.imread(str(tmp_path / k / f"frame_{i:06d}.png")) for i in (0, 25)] for k in ("burnt", "plain")}
+    h = read["plain"][0].shape[0]
+    y0, _ = band_rows(h)
+    for burnt, plain in zip(read["burnt"], read["plain"]):
+        assert burnt.shape == plain.shape
+        assert np.array_equal(burnt[:y0], plain[:y0])          # lossless PNG: only the band changed
+        changed = (burnt != plain).any(axis=2)
+        third = burnt.shape[1] // 3
+        assert all(changed[y0:, x:x + third].sum() > 100 for x in (0, third, 2 * third))   # each panel's label
+    # frames 0 and 25 (one second apart at 25 fps) carry different text: the label's footprints differ
+    drawn = [(b[y0:] != p[y0:]).any(axis=2) for b, p in zip(read["burnt"], read["plain"])]
+    assert (drawn[0] != drawn[1]).sum() > 30
+
+
 def test_png_export_never_replaces_a_folder_with_other_content(grid_home):
     proj = grid_home / "out" / "dub.vdub"
     before = snapshot(grid_home)
