@@ -52,13 +52,17 @@ def caption_scale(height: int) -> float:
     return max(0.45, height / 900.0)
 
 
-def band_rows(height: int) -> tuple[int, int]:
-    """Rows ``[y0, y1)`` the burn-in may touch at the foot of a frame ``height`` high."""
+def _baseline(height: int) -> tuple[int, int]:
+    """(baseline row, text height) of the burn-in in a frame ``height`` high."""
     import cv2
 
-    scale = caption_scale(height)
-    (_, th), base = cv2.getTextSize("00:00:00:00", cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    y = height - max(base, 4) - 4
+    (_, th), base = cv2.getTextSize("00:00:00:00", cv2.FONT_HERSHEY_SIMPLEX, caption_scale(height), 1)
+    return height - max(base, 4) - 4, th
+
+
+def band_rows(height: int) -> tuple[int, int]:
+    """Rows ``[y0, y1)`` the burn-in may touch at the foot of a frame ``height`` high."""
+    y, th = _baseline(height)
     return max(y - th - 3, 0), height
 
 
@@ -72,13 +76,7 @@ def burn_in(frame: np.ndarray, text: str, panels: list[tuple[int, int]] | None =
 
     out = np.array(frame, copy=True)
     h, w = out.shape[:2]
-    scale = caption_scale(h)
-    import cv2
-
-    (_, _), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    y = h - max(base, 4) - 4
+    y, _ = _baseline(h)
     for x, pw in panels or [(0, w)]:
-        sub = out[:, x:x + pw]
-        drawn = draw_label(sub, text, (6, y), scale)
-        out[:, x:x + pw] = drawn
+        out[:, x:x + pw] = draw_label(out[:, x:x + pw], text, (6, y), caption_scale(h))
     return out
