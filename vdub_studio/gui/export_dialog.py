@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
-                               QLabel, QLineEdit, QMessageBox, QPushButton, QWidget)
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout,
+                               QHBoxLayout, QLabel, QLineEdit, QMessageBox, QPushButton, QWidget)
 
 #: suffix added to the project name in the suggested output name, per format
 NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "png": "_frames", "review": "_review", "curves_csv": "_curves",
@@ -105,7 +105,7 @@ class ExportDialog(QDialog):
         return Path(self.path.text()), str(self.format.currentData())
 
     def options(self) -> dict:
-        """``frame_range`` (None: the whole shot), ``crf`` (None: not an H.264 format) and ``burn_in`` for the export."""
+        """``frame_range`` (None: the whole shot), ``crf`` (None: not H.264) and ``burn_in`` for the export."""
         fmt = str(self.format.currentData())
         rng = self.range.currentData() if fmt in RANGE_FORMATS else None
         return {"frame_range": tuple(rng) if rng else None,
