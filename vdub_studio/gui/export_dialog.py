@@ -2,7 +2,8 @@
 
 The range is the whole shot, the in/out marks (I/O) or the selected span;
 the quality applies to the H.264 formats (ProRes and PNG are fixed by their
-format).
+format). Burn in timecode (the video formats, on by default for the review
+render) draws each frame's timecode and frame number (``pipeline.burnin``).
 
 The Session writes under a temporary name and renames when complete, so a
 cancelled export leaves no half file behind. The suggested names never are the
