@@ -73,3 +73,21 @@ def test_the_child_hands_its_motion_to_the_editor_session(testdata, tmp_path, mo
         assert session.renderer().motion.events == merged
     finally:
         session.close()
+
+
+@pytest.mark.integration
+def test_the_export_child_burns_in_the_timecode_when_asked(testdata, tmp_path):
+    import cv2
+    import numpy as np
+
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.burnin import band_rows
+
+    v = testdata / "video"
+    proj = Project.create(tmp_path / "p.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg")
+    for name, burn in (("burnt", True), ("plain", False)):
+        n = run_in_process("export", proj, (str(tmp_path / name), "png", (0, 2), None, burn), Progress(), unsaved=False)
+        assert n == 2
+    burnt, plain = (cv2.imread(str(tmp_path / k / "frame_000001.png")) for k in ("burnt", "plain"))
+    y0, _ = band_rows(plain.shape[0])
+    assert np.array_equal(burnt[:y0], plain[:y0]) and (burnt[y0:] != plain[y0:]).any(axis=2).sum() > 100
