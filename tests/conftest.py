@@ -34,3 +34,14 @@ def require(path: Path) -> Path:
             pytest.fail(f"missing test clip {path}")
         pytest.skip(f"missing test clip {path}")
     return path
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_config_dir(tmp_path_factory):
+    """Keep the local signing certificate the exports make out of the user's own config folder.
+
+    Set in the environment, so that the command-line runs in subprocesses use it too.
+    """
+    if "VDUB_CONFIG_DIR" not in os.environ:
+        os.environ["VDUB_CONFIG_DIR"] = str(tmp_path_factory.mktemp("vdub-config"))
+    yield

@@ -161,6 +161,8 @@ DELETION_SITES = {
     "vdub_studio/capture/models.py": 5,     # the model cache's own temporary and corrupt files
     "vdub_studio/render/detail.py": 1,      # the detail store's own temporary memory map
     "vdub_studio/gui/main_window.py": 1,    # the autosave, after the user discards or saves
+    "vdub_studio/pipeline/provenance.py": 3,  # an export of this run whose signing failed; its half-written index
+    "vdub_studio/pipeline/signing.py": 2,   # the local certificate's own temporary folder, renamed into place
 }
 
 

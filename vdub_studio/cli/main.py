@@ -19,6 +19,8 @@ os.environ.setdefault("GLOG_minloglevel", "2")  # silence MediaPipe's C++ log on
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 
 from vdub_studio import __version__
+from vdub_studio.cli.provenance import NO_PROVENANCE_HELP, cmd_consent, cmd_provenance, say_provenance
+from vdub_studio.cli.provenance import add_parsers as add_provenance_parsers
 from vdub_studio.core.errors import Cancelled, VdubError
 
 
@@ -47,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow (as --target-face)")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render (.mp4)")
     d.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
+    d.add_argument("--no-provenance", action="store_true", help=NO_PROVENANCE_HELP)
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
     r = sub.add_parser("render", help="render a project to a video")
@@ -56,6 +59,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--range", help="frames START:STOP of the target to render (STOP exclusive)")
     r.add_argument("--review", action="store_true", help="side-by-side review render: original | dubber | result")
     r.add_argument("--overwrite", action="store_true", help="replace the output if it already exists")
+    r.add_argument("--no-provenance", action="store_true", help=NO_PROVENANCE_HELP)
     r.add_argument("--quiet", action="store_true")
 
     i = sub.add_parser("info", help="print what a project holds")
@@ -85,6 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--testdata", type=Path, help="test material folder (default: $VDUB_TESTDATA or ../shared/testdata)")
+
+    add_provenance_parsers(sub)
 
     m = sub.add_parser("models", help="manage the model files")
     msub = m.add_subparsers(dest="models_command", metavar="ACTION")
@@ -176,10 +182,12 @@ def _cmd_dub(args) -> int:
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
                  project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
                  overwrite=args.overwrite, script_path=args.script,
-                 step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn)
+                 step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn,
+                 provenance=not args.no_provenance)
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:
         print(f"wrote {args.review}")
+    say_provenance(not args.no_provenance, _warn)
     return 0
 
 
@@ -195,12 +203,17 @@ def _cmd_render(args) -> int:
     from vdub_studio.media import probe
     from vdub_studio.pipeline.dub import size_note
 
+    from vdub_studio.core.consent import consent_warning
+
     note = size_note(*probe(proj.target_path()).display_size, fmt)
-    if note:
-        _warn(note)
+    for sentence in (note, consent_warning(proj.consent)):
+        if sentence:
+            _warn(sentence)
     with progress_bar("rendering", quiet=args.quiet) as prog:
-        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog)
+        n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog,
+                           provenance=not args.no_provenance)
     print(f"wrote {args.output} ({n} frames)")
+    say_provenance(not args.no_provenance, _warn)
     return 0
 
 
@@ -314,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
-                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events, "gui": _cmd_gui, None: _cmd_gui}
+                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events, "gui": _cmd_gui, None: _cmd_gui,
+                "consent": cmd_consent, "provenance": cmd_provenance}
     try:
         status = handlers[args.command](args)
         sys.stdout.flush()  # a closed pipe is found here, not in the interpreter's exit

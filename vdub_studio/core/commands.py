@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Protocol
 
+from vdub_studio.core.consent import ConsentRecord
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent, new_event_id
 from vdub_studio.core.project import MethodParams, Project
 from vdub_studio.core.timebase import Timebase
@@ -584,6 +585,33 @@ class SetCurveKeyCommand(_Base):
         before = self._span(doc)
         self._write(doc, self._old)
         return before.union(self._span(doc))
+
+
+# ------------------------------------------------------------------ consent
+@dataclass
+class SetConsentCommand(_Base):
+    """Replace the project's consent records (an add, an edit or a removal is one undo step).
+
+    No frame changes: consent is carried by the exports' content credentials
+    (``docs/provenance.md``), not drawn.
+    """
+
+    records: tuple[ConsentRecord, ...]
+    _old: tuple[ConsentRecord, ...] | None = field(default=None, repr=False)
+    text = "Edit consent records"
+
+    def __post_init__(self) -> None:
+        self.records = tuple(r.validated() for r in self.records)
+
+    def do(self, doc: Document) -> FrameRange:
+        if self._old is None:
+            self._old = tuple(doc.project.consent)
+        doc.project.consent = list(self.records)
+        return FrameRange.empty()
+
+    def undo(self, doc: Document) -> FrameRange:
+        doc.project.consent = list(self._old or ())
+        return FrameRange.empty()
 
 
 # ------------------------------------------------------------------- stack

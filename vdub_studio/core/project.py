@@ -3,7 +3,8 @@
 Layout::
 
     NAME.vdub/
-        project.json     schema_version, media references, parameters, events, curve edits
+        project.json     schema_version, media references, parameters, events, curve edits,
+                         consent records (``core/consent.py``)
         arrays/          captured tracks and other results worth keeping (.npz / .npy)
         cache/           disposable stage results, keyed by content hash
         autosave.json    written by the editor between saves; used for crash recovery
@@ -25,11 +26,12 @@ from pathlib import Path
 from typing import Any
 
 from vdub_studio.core.atomic import atomic_write_text
+from vdub_studio.core.consent import ConsentRecord
 from vdub_studio.core.errors import ProjectError
 from vdub_studio.core.events import LipEvent
 
 #: Current version of ``project.json``. Bump it and add a step to ``_MIGRATIONS``.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 PROJECT_FILE = "project.json"
 AUTOSAVE_FILE = "autosave.json"
 SUFFIX = ".vdub"
@@ -213,8 +215,17 @@ def _migrate(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
+    """Version 2 adds the consent records (none in a version-1 project).
+
+    The bump keeps an older VDub Studio from opening, and on save silently
+    dropping, a project's consent records.
+    """
+    return {**data, "consent": [], "schema_version": 2}
+
+
 #: ``_MIGRATIONS[n]`` turns a version-n dictionary into a version-(n+1) one.
-_MIGRATIONS: dict[int, Any] = {}
+_MIGRATIONS: dict[int, Any] = {1: _v1_to_v2}
 
 
 @dataclass
@@ -234,6 +245,7 @@ class Project:
     events: list[LipEvent] = field(default_factory=list)
     curve_overrides: list[dict[str, Any]] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
+    consent: list[ConsentRecord] = field(default_factory=list)
 
     # ----------------------------------------------------------------- paths
     @property
@@ -375,6 +387,7 @@ class Project:
             "events": [e.to_dict() for e in self.events],
             "curve_overrides": list(self.curve_overrides),
             "extra": dict(self.extra),
+            "consent": [r.to_dict() for r in self.consent],
         }
 
     @classmethod
@@ -394,6 +407,7 @@ class Project:
             events=events,
             curve_overrides=list(_typed(data, "curve_overrides", list, [])),
             extra=dict(_typed(data, "extra", dict, {})),
+            consent=[ConsentRecord.from_dict(r) for r in _typed(data, "consent", list, [])],
         )
 
     def save(self) -> None:
@@ -443,7 +457,8 @@ class Project:
 
         new = replace(self, folder=folder, target=rebase(self.target), dubber=rebase(self.dubber),
                       dub_audio=rebase(self.dub_audio), events=list(self.events),
-                      curve_overrides=list(self.curve_overrides), extra=dict(self.extra))
+                      curve_overrides=list(self.curve_overrides), extra=dict(self.extra),
+                      consent=list(self.consent))
         # the tracks and the stage cache come along, so the copy needs no re-analysis
         for src, dst in ((self.arrays_dir, new.arrays_dir), (self.cache_dir, new.cache_dir)):
             if src.is_dir():

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import MediaError, ProjectError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
@@ -21,6 +22,8 @@ from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_no
                                      same_path)
 from vdub_studio.media.encode import FORMAT_SUFFIXES
 from vdub_studio.pipeline import stages
+from vdub_studio.pipeline.provenance import publish_provenance
+from vdub_studio.pipeline.signing import credentials as signing_credentials
 from vdub_studio.pipeline.streams import BackgroundSink, prefetch
 
 
@@ -214,7 +217,7 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
-                   progress: Progress | None = None) -> int:
+                   progress: Progress | None = None, provenance: bool = True) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -235,6 +238,10 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         Write a side-by-side review render instead: original | dubber | result,
         each labelled, the dubber scaled to the target's height.
     progress : Progress, optional
+    provenance : bool
+        Sign the finished output with its content credentials
+        (:mod:`~vdub_studio.pipeline.provenance`); False only when the user
+        asked for an unsigned export (``--no-provenance``).
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
 
@@ -249,6 +256,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         raise VdubError(f"frame range {start}:{stop} is outside the shot (0:{n_total})")
     width, height = info.display_size
     out_width = review_width(project, width, height) if review else width
+    creds = signing_credentials() if provenance else None  # a bad certificate is said before any work
     audio = dub_audio_source(project, start / float(info.fps))
     own = False
     if renderer is None and not passthrough:
@@ -272,6 +280,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
             renderer.close()
         if dubber_frames is not None:
             dubber_frames.close()
+    if creds is not None:
+        publish_provenance(project, output, fmt, frames=(start, start + n), altered=renderer is not None,
+                           review=review, x_offset=out_width - width, creds=creds)
     return n
 
 
@@ -333,7 +344,7 @@ def _silent_step(label: str):
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
         review: Path | None = None, overwrite: bool = False, script_path: Path | None = None,
-        step=None, warn=None) -> DubResult:
+        step=None, warn=None, provenance: bool = True) -> DubResult:
     """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
 
     Nothing of the user's is touched: every output is checked before any work
@@ -372,7 +383,10 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
     warn : callable, optional
-        ``warn(sentence)`` is told what the user should know (several faces, an unused script).
+        ``warn(sentence)`` is told what the user should know (several faces, an unused script,
+        no consent record).
+    provenance : bool
+        Sign the outputs with their content credentials (False: ``--no-provenance``).
 
     Returns
     -------
@@ -412,6 +426,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         note = size_note(*probe(target).display_size, fmt)
         if note:
             warn(note)
+        if consent_warning(proj.consent):
+            warn(consent_warning(proj.consent))
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)
         _say_faces(target_track, "target", (faces or {}).get("target_face"), warn)
@@ -429,7 +445,7 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
                 existed = out.exists()
                 with step("review render" if is_review else "rendering") as p:
                     frames_written = render_project(proj, out, fmt="mp4" if is_review else fmt, renderer=renderer,
-                                                    review=is_review, progress=p)
+                                                    review=is_review, progress=p, provenance=provenance)
                 if not existed:
                     created.add(out)
                 if not is_review:

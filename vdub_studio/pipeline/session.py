@@ -276,14 +276,17 @@ class Session:
         return self.EXPORT_FORMATS if self.analysed else ("mp4", "prores", "png", "review")
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
-               frame_range: tuple[int, int | None] | None = None, overwrite: bool = True) -> int:
+               frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
+               provenance: bool = True) -> int:
         """Write the shot (or its curves) to ``output``; return the number of frames written.
 
         Video is written under a temporary name and renamed when complete.
         ``fmt`` is one of :data:`EXPORT_FORMATS`; ``review`` is the side-by-side
         render (original | dubber | result) as MP4. ``overwrite`` lets an existing
         file be replaced (the editor asks first); an input, a project file or a
-        folder with other content is refused whatever it says.
+        folder with other content is refused whatever it says. Video carries its
+        content credentials (:mod:`~vdub_studio.pipeline.provenance`) unless
+        ``provenance`` is False (the user asked for an unsigned export).
         """
         from vdub_studio.pipeline.dub import check_output_writable, render_project
 
@@ -310,7 +313,7 @@ class Session:
         check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
         return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
-                              progress=progress)
+                              progress=progress, provenance=provenance)
 
     def metrics(self, progress: Progress | None = None) -> dict:
         """Quality figures of the current composite (re-tracked) against the untouched target."""
