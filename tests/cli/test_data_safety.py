@@ -186,7 +186,8 @@ def test_png_sequence_into_an_empty_folder_and_over_its_own_sequence(grid_home):
     before = snapshot(grid_home)
     code, err, _ = run("render", proj, "-o", seq, "--range", "0:5", "--quiet", cwd=grid_home)
     assert code == 0, err
-    assert sorted(p.name for p in seq.iterdir()) == ["audio.wav"] + [f"frame_{i:06d}.png" for i in range(5)]
+    assert sorted(p.name for p in seq.iterdir()) == (["audio.wav"] + [f"frame_{i:06d}.png" for i in range(5)]
+                                                     + ["manifest.c2pa", "manifest.json"])  # docs/provenance.md
     assert_only(before, snapshot(grid_home), may_change=("seq", "out/dub.vdub/cache"))
     code, err, _ = run("render", proj, "-o", seq, "--range", "0:3", "--quiet", cwd=grid_home)
     one_line_error(code, err, "--overwrite")

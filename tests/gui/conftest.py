@@ -102,6 +102,7 @@ class FakeSession:
         self.rendered: list[int] = []
         self.invalidated: list = []
         self.exported: list[tuple[Path, str]] = []
+        self.provenance: list[bool] = []
         self.analyse_calls = 0
         self.closed = False
 
@@ -157,11 +158,12 @@ class FakeSession:
         self.analyse_calls += 1
         return None
 
-    def export(self, output, fmt="mp4", progress=None) -> int:
+    def export(self, output, fmt="mp4", progress=None, provenance=True) -> int:
         for i in range(5):
             progress.update(i, 5, "exporting")
         Path(output).write_bytes(b"ok")
         self.exported.append((Path(output), fmt))
+        self.provenance.append(provenance)
         return 5
 
     def save(self) -> None:

@@ -206,13 +206,14 @@ def _cmd_render(args) -> int:
     from vdub_studio.core.consent import consent_warning
 
     note = size_note(*probe(proj.target_path()).display_size, fmt)
-    for sentence in (note, consent_warning(proj.consent)):
-        if sentence:
-            _warn(sentence)
+    if note:
+        _warn(note)
     with progress_bar("rendering", quiet=args.quiet) as prog:
         n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog,
                            provenance=not args.no_provenance)
     print(f"wrote {args.output} ({n} frames)")
+    if consent_warning(proj.consent):
+        _warn(consent_warning(proj.consent))
     say_provenance(not args.no_provenance, _warn)
     return 0
 

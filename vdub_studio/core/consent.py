@@ -118,4 +118,4 @@ def consent_warning(records: tuple[ConsentRecord, ...] | list[ConsentRecord]) ->
         return None
     return ("the project holds no consent record of the performer whose face is altered; record it with "
             "`vdub-studio consent PROJECT --add --performer NAME --agreement REF --recorded-by WHO` "
-            "or in the editor (Project > Consent)")
+            "or in the editor (File > Consent records)")

@@ -4,15 +4,22 @@ The Session writes under a temporary name and renames when complete, so a
 cancelled export leaves no half file behind. The suggested names never are the
 clips themselves (the project folder is named after the target: ``clip.mp4``
 -> ``clip.vdub``, so the video suggestion is ``clip_dub.mp4``), and OK asks
-before replacing an existing file.
+before replacing an existing file. The dialog says how a video export will be
+signed (its content credentials, ``docs/provenance.md``); leaving them out
+takes an explicit tick.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout, QHBoxLayout,
-                               QLineEdit, QMessageBox, QPushButton, QWidget)
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout,
+                               QHBoxLayout, QLabel, QLineEdit, QMessageBox, QPushButton, QWidget)
+
+from vdub_studio.pipeline.signing import signing_state
+
+#: Formats that carry content credentials (the data exports do not show a face).
+SIGNED_FORMATS = ("mp4", "prores", "png", "review")
 
 #: suffix added to the project name in the suggested output name, per format
 NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "png": "_frames", "review": "_review", "curves_csv": "_curves",
@@ -55,6 +62,13 @@ class ExportDialog(QDialog):
         form = QFormLayout(self)
         form.addRow("format", self.format)
         form.addRow("output", row)
+        usable, sentence = signing_state()
+        self.signing = QLabel(("Content credentials: " if usable else "Cannot sign: ") + sentence)
+        self.signing.setWordWrap(True)
+        self.signing_usable = usable
+        self.unsigned = QCheckBox("Export without content credentials (nothing in the file says the face was altered)")
+        form.addRow("provenance", self.signing)
+        form.addRow("", self.unsigned)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
         buttons.accepted.connect(self.accept)
         buttons.rejected.connect(self.reject)
@@ -65,6 +79,10 @@ class ExportDialog(QDialog):
     def chosen(self) -> tuple[Path, str]:
         """(output path, format id)."""
         return Path(self.path.text()), str(self.format.currentData())
+
+    def provenance(self) -> bool:
+        """Whether the export carries content credentials (False only when the user ticked it off)."""
+        return not self.unsigned.isChecked()
 
     def select(self, fmt: str, path: Path | None = None) -> None:
         """Preselect a format (and a path), as a user would."""
@@ -88,6 +106,8 @@ class ExportDialog(QDialog):
 
     def _suggest(self) -> None:
         fid, _, suffix = FORMATS[self.format.currentIndex()]
+        for w in (self.signing, self.unsigned):
+            w.setVisible(fid in SIGNED_FORMATS)
         self.path.setText(str(self.default_dir / f"{self.name}{NAME_TAGS.get(fid, '_export')}{suffix}"))
 
     def _browse(self) -> None:

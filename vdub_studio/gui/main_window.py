@@ -631,8 +631,8 @@ class MainWindow(QMainWindow):
         fmts = getattr(self.session, "export_formats", ("mp4", "prores", "png"))
         return set(fmts() if callable(fmts) else fmts) | {"textgrid"}
 
-    def start_export(self, out: Path, fmt: str):
-        """Export as a job (TextGrid is written here, every video format by the Session)."""
+    def start_export(self, out: Path, fmt: str, provenance: bool = True):
+        """Export as a job (TextGrid is written here, every video format by the Session, signed unless told not)."""
         if self.session is None:
             return None
         session = self.session
@@ -644,10 +644,10 @@ class MainWindow(QMainWindow):
             project, unsaved = session.project, self.dirty
 
             def fn(p):
-                return run_in_process("export", project, (str(out), fmt), p, unsaved=unsaved)
+                return run_in_process("export", project, (str(out), fmt, provenance), p, unsaved=unsaved)
         else:
             def fn(p):
-                return session.export(out, fmt, p)
+                return session.export(out, fmt, p, provenance=provenance)
         return self.jobs.start(f"export {fmt}", fn,
                                on_done=lambda j: j.state == "failed" and self.report_error(j.error))
 
@@ -674,7 +674,7 @@ class MainWindow(QMainWindow):
         dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self,
                            available=self.export_formats())
         if dlg.exec():
-            self.start_export(*dlg.chosen())
+            self.start_export(*dlg.chosen(), provenance=dlg.provenance())
 
     def import_textgrid_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Import TextGrid", "", "TextGrid (*.TextGrid *.textgrid)")

@@ -82,6 +82,13 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
     return rows
 
 
+def consent_check(records) -> Check:
+    """The consent row: exports name the performer's agreement, so a missing record is a warning."""
+    if records:
+        return Check("consent records", f"{len(records)} ({', '.join(r.performer for r in records)})")
+    return Check("consent records", "none: record the performer's consent (File > Consent records)", "warn")
+
+
 LEVEL_COLOURS = {"ok": QColor(90, 200, 110), "warn": QColor(240, 190, 60), "bad": QColor(230, 80, 70)}
 
 
@@ -159,6 +166,8 @@ class PreflightPanel(QWidget):
         info = getattr(session, "dubber_info", None)
         dubber_fps = float(info.fps) if info is not None and getattr(info, "fps", None) else None
         dubber_s = float(info.duration) if info is not None and getattr(info, "duration", None) else None
+        consent = getattr(getattr(session, "project", None), "consent", None)
         self.show_checks(preflight_checks(target=tracks["target"], dubber=tracks["dubber"],
                                           target_fps=float(tb.fps), dubber_fps=dubber_fps,
-                                          target_s=tb.duration, dubber_s=dubber_s))
+                                          target_s=tb.duration, dubber_s=dubber_s)
+                         + ([] if consent is None else [consent_check(consent)]))

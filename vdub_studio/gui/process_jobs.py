@@ -43,8 +43,8 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
             session.analyse(prog, apply_events=False)
             q.put(("done", None))
         elif kind == "export":
-            out, fmt = args
-            q.put(("done", session.export(Path(out), fmt, prog)))
+            out, fmt, provenance = args
+            q.put(("done", session.export(Path(out), fmt, prog, provenance=provenance)))
         elif kind == "metrics":
             q.put(("done", quality_figures(session, prog)))
         else:

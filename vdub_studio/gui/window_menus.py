@@ -11,6 +11,7 @@ from __future__ import annotations
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 
+from vdub_studio.gui.consent_dialog import edit_consent
 from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
 
@@ -43,6 +44,7 @@ def build_menus(win) -> None:
     win.act_export = add_action(win, f, "&Export...", win.export_dialog, "Ctrl+E")
     win.act_tg_import = add_action(win, f, "Import TextGrid...", win.import_textgrid_dialog)
     win.act_tg_export = add_action(win, f, "Export TextGrid...", win.export_textgrid_dialog)
+    win.act_consent = add_action(win, f, "&Consent records...", lambda: edit_consent(win))
     f.addSeparator()
     add_action(win, f, "&Quit", win.close, QKeySequence.StandardKey.Quit)
     win.edit_menu = mb.addMenu("&Edit")

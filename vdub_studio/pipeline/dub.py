@@ -426,8 +426,6 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         note = size_note(*probe(target).display_size, fmt)
         if note:
             warn(note)
-        if consent_warning(proj.consent):
-            warn(consent_warning(proj.consent))
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)
         _say_faces(target_track, "target", (faces or {}).get("target_face"), warn)
@@ -455,6 +453,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     except BaseException:
         created.remove()
         raise
+    if consent_warning(proj.consent):  # said once the outputs exist, so that an error stays one line
+        warn(consent_warning(proj.consent))
     return DubResult(proj, output, frames)
 
 

@@ -236,3 +236,24 @@ def _create_local(folder: Path) -> None:
         raise SigningError(f"cannot create the local signing certificate in {folder}: {exc.strerror or exc}") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def signing_state() -> tuple[bool, str]:
+    """What an export would say about its signature now, without making anything: ``(usable, sentence)``.
+
+    For the editor's export dialog; ``usable`` is False when a configured
+    certificate cannot sign (the sentence says why).
+    """
+    if os.environ.get(ENV_CERT) or os.environ.get(ENV_KEY):
+        try:
+            return True, credentials(create=False).describe()
+        except SigningError as exc:
+            return False, str(exc)
+    folder = local_certificate_dir()
+    if (folder / LOCAL_CHAIN).is_file() and (folder / LOCAL_KEY).is_file():
+        try:
+            return True, credentials(create=False).describe()
+        except SigningError as exc:
+            return False, str(exc)
+    return True, (f"signed with a local certificate VDub Studio makes on the first export ({folder}): unverified, "
+                  f"no one vouches for it; set {ENV_CERT} and {ENV_KEY} to sign with your organisation's certificate")

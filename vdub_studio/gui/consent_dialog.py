@@ -1,0 +1,103 @@
+"""The consent records dialog: who agreed that their face may be altered (``docs/provenance.md``).
+
+The dialog edits a copy; OK turns the rows into one ``SetConsentCommand`` on
+the undo stack, so adding, editing or removing records is one undoable step
+and the project is dirty until saved. A row that is incomplete keeps the
+dialog open and says which field is wrong.
+"""
+
+from __future__ import annotations
+
+from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QHBoxLayout, QLabel, QPushButton, QTableWidget,
+                               QTableWidgetItem, QVBoxLayout, QWidget)
+
+from vdub_studio.core.commands import SetConsentCommand
+from vdub_studio.core.consent import FIELDS, ConsentRecord, now_utc
+
+HEADERS = ("performer (name or role)", "agreement (reference)", "recorded by", "recorded at (ISO 8601)")
+
+
+class ConsentDialog(QDialog):
+    """A table of consent records with Add and Remove."""
+
+    def __init__(self, records, parent: QWidget | None = None, *, recorder: str = "") -> None:
+        super().__init__(parent)
+        self.setWindowTitle("Consent records")
+        self.recorder = recorder
+        self.table = QTableWidget(0, len(FIELDS))
+        self.table.setHorizontalHeaderLabels(HEADERS)
+        self.table.horizontalHeader().setStretchLastSection(True)
+        for r in records:
+            self._append(r.to_dict())
+        intro = QLabel("One record per performer whose face this project alters. Every export carries them in "
+                       "its content credentials.")
+        intro.setWordWrap(True)
+        self.error = QLabel()
+        self.error.setStyleSheet("color: #e05040")
+        self.error.setWordWrap(True)
+        add, remove = QPushButton("Add"), QPushButton("Remove")
+        add.clicked.connect(lambda: self._append({"recorded_by": self.recorder, "recorded_at": now_utc()}))
+        remove.clicked.connect(self._remove_selected)
+        row = QHBoxLayout()
+        row.addWidget(add)
+        row.addWidget(remove)
+        row.addStretch(1)
+        buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
+        buttons.accepted.connect(self.accept)
+        buttons.rejected.connect(self.reject)
+        lay = QVBoxLayout(self)
+        for w in (intro, self.table):
+            lay.addWidget(w)
+        lay.addLayout(row)
+        lay.addWidget(self.error)
+        lay.addWidget(buttons)
+        self.resize(760, 300)
+
+    def _append(self, values: dict) -> None:
+        i = self.table.rowCount()
+        self.table.insertRow(i)
+        for j, name in enumerate(FIELDS):
+            self.table.setItem(i, j, QTableWidgetItem(str(values.get(name, ""))))
+
+    def _remove_selected(self) -> None:
+        for i in sorted({ix.row() for ix in self.table.selectedIndexes()}, reverse=True):
+            self.table.removeRow(i)
+
+    def records(self) -> tuple[ConsentRecord, ...]:
+        """The rows as validated records (``ValueError`` naming the first bad row)."""
+        out = []
+        for i in range(self.table.rowCount()):
+            values = [(self.table.item(i, j).text() if self.table.item(i, j) else "") for j in range(len(FIELDS))]
+            try:
+                out.append(ConsentRecord(*values).validated())
+            except ValueError as exc:
+                raise ValueError(f"row {i + 1}: {exc}") from None
+        return tuple(out)
+
+    def accept(self) -> None:
+        """Close only when every row is a complete record."""
+        try:
+            self.records()
+        except ValueError as exc:
+            self.error.setText(str(exc))
+            return
+        super().accept()
+
+
+def edit_consent(win) -> None:
+    """Open the dialog on the window's project; OK pushes one undoable command when something changed."""
+    import getpass
+
+    session = getattr(win, "session", None)
+    if session is None:
+        return
+    try:
+        recorder = getpass.getuser()
+    except (KeyError, OSError):
+        recorder = ""
+    dlg = ConsentDialog(session.project.consent, win, recorder=recorder)
+    if dlg.exec() and list(dlg.records()) != list(session.project.consent):
+        win.controller.push(SetConsentCommand(dlg.records()))
+        preflight = getattr(win, "preflight", None)
+        if preflight is not None:
+            preflight.update_from(session)
