@@ -4,6 +4,8 @@
 #   scripts/dev.sh run [ARGS...]   set up if needed, then run `vdub-studio ARGS...`
 #   scripts/dev.sh test [PYTEST ARGS...]   set up if needed, then run the test suite
 #   scripts/dev.sh setup           only set up
+#   scripts/dev.sh bundle          set up, build the desktop bundle (packaging/build.sh) and run its
+#                                  smoke test (pytest -m bundle); heavy, so only when asked
 #
 # Set-up is idempotent and quick when nothing changed: Debian packages are
 # installed only when missing, the virtual environment is rebuilt only when
@@ -76,5 +78,12 @@ case "$cmd" in
     "$VENV/bin/lint-imports" --no-cache
     exec "$VENV/bin/python" -m pytest "$@"
     ;;
-  *) echo "usage: scripts/dev.sh {run [ARGS...]|test [PYTEST ARGS...]|setup}" >&2; exit 2 ;;
+  bundle)
+    setup
+    "$VENV/bin/python" -c "import PyInstaller" 2>/dev/null || "$VENV/bin/python" -m pip install -q -e "$ROOT[bundle]"
+    "$ROOT/packaging/build.sh"
+    cd "$ROOT"
+    exec "$VENV/bin/python" -m pytest -m bundle --run-bundle tests/bundle "$@"
+    ;;
+  *) echo "usage: scripts/dev.sh {run [ARGS...]|test [PYTEST ARGS...]|setup|bundle}" >&2; exit 2 ;;
 esac

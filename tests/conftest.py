@@ -45,3 +45,17 @@ def _private_config_dir(tmp_path_factory):
     if "VDUB_CONFIG_DIR" not in os.environ:
         os.environ["VDUB_CONFIG_DIR"] = str(tmp_path_factory.mktemp("vdub-config"))
     yield
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-bundle", action="store_true", default=False,
+                     help="run the smoke tests of the built desktop bundle (marker: bundle)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--run-bundle"):
+        return
+    skip = pytest.mark.skip(reason="the desktop bundle is tested only when asked: --run-bundle (scripts/dev.sh bundle)")
+    for item in items:
+        if "bundle" in item.keywords:
+            item.add_marker(skip)

@@ -69,3 +69,15 @@ def test_export_dialog_says_when_the_configured_certificate_cannot_sign(qtbot, t
     dlg = ExportDialog(tmp_path, "shot")
     qtbot.addWidget(dlg)
     assert dlg.signing.text().startswith("Cannot sign: the signing certificate") and not dlg.signing_usable
+
+
+def test_about_dialog_shows_the_version_commit_and_model_hashes(qtbot):
+    from vdub_studio.capture.models import MODEL_SHA256
+    from vdub_studio.gui.about_dialog import AboutDialog
+    from vdub_studio.pipeline.about import version_text
+
+    dlg = AboutDialog()
+    qtbot.addWidget(dlg)
+    text = dlg.text.text()
+    assert text == version_text() and text.startswith("vdub-studio 0.")
+    assert MODEL_SHA256 in text and "commit: " in text and "speech model: pocketsphinx en-us sha256 " in text

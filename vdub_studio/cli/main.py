@@ -24,9 +24,22 @@ from vdub_studio.cli.provenance import add_parsers as add_provenance_parsers
 from vdub_studio.core.errors import Cancelled, VdubError
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the version, the source commit and the model hashes (``pipeline/about.py``)."""
+
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from vdub_studio.pipeline.about import version_text
+
+        print(version_text())
+        parser.exit()
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="vdub-studio", description="Visual dubbing: make an actor speak the dub.")
-    p.add_argument("--version", action="version", version=f"vdub-studio {__version__}")
+    p.add_argument("--version", action=_VersionAction, help="print the version, the commit and the model hashes")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     g = sub.add_parser("gui", help="open the editor (the default with no command)")

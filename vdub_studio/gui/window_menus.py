@@ -11,6 +11,7 @@ from __future__ import annotations
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
 
+from vdub_studio.gui.about_dialog import show_about
 from vdub_studio.gui.consent_dialog import edit_consent
 from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
@@ -88,6 +89,8 @@ def build_menus(win) -> None:
             win, t, text, lambda _=False, m=method: win.timeline and getattr(win.timeline, m)(), keys)
     t.addSeparator()
     add_action(win, t, "Zoom to whole shot", lambda: win.model and win.model.set_window(0, win.model.duration))
+
+    win.act_about = add_action(win, mb.addMenu("&Help"), "&About VDub Studio", lambda: show_about(win))
 
     tb = win.addToolBar("Main")
     tb.setObjectName("toolbar_main")
