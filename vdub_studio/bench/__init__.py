@@ -28,6 +28,7 @@ BENCHMARKS["capture"] = "vdub_studio.bench.capture"
 BENCHMARKS["io"] = "vdub_studio.bench.io"
 BENCHMARKS["ui"] = "vdub_studio.gui.bench_ui"  # drives Qt, so it lives in the gui layer
 BENCHMARKS["motion"] = "vdub_studio.bench.motion"
+BENCHMARKS["provenance"] = "vdub_studio.bench.provenance"
 BENCHMARKS["render"] = "vdub_studio.bench.render"
 BENCHMARKS["retrieval-validation"] = "vdub_studio.bench.retrieval_validation"
 BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
