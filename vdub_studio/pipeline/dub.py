@@ -407,6 +407,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         inputs.append(("script", script_path))
     outputs = [output_spec(output, fmt, "-o")] + ([output_spec(review, "mp4", "--review")] if review else [])
     check_outputs(outputs, inputs=inputs, projects=[project_dir], overwrite=overwrite)
+    if provenance:
+        signing_credentials()  # a configured certificate that cannot sign is said before any work
     for out in outputs:
         if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
             raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")

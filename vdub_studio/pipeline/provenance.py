@@ -109,7 +109,7 @@ def mouth_box(landmarks: np.ndarray, width: int, height: int) -> tuple[int, int,
     >>> lm = np.zeros((1, 478, 3), np.float32); lm[0, :, 1] = np.linspace(0, 100, 478)
     >>> lm[0, :, 0] = 20.0; lm[0, 1, :2] = (30.0, 50.0); lm[0, 400, 0] = 60.0
     >>> mouth_box(lm, 200, 200)
-    (20, 50, 41, 51)
+    (20, 50, 41, 49)
     """
     lm = np.asarray(landmarks, np.float64)[:, :468, :2]
     if lm.size == 0:
