@@ -8,13 +8,16 @@ dialog open and says which field is wrong.
 
 from __future__ import annotations
 
-from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QHBoxLayout, QLabel, QPushButton, QTableWidget,
-                               QTableWidgetItem, QVBoxLayout, QWidget)
+from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QHBoxLayout, QHeaderView, QLabel, QPushButton,
+                               QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
 from vdub_studio.core.commands import SetConsentCommand
 from vdub_studio.core.consent import FIELDS, ConsentRecord, now_utc
 
-HEADERS = ("performer (name or role)", "agreement (reference)", "recorded by", "recorded at (ISO 8601)")
+HEADERS = ("performer", "agreement", "recorded by", "recorded at")
+TIPS = ("the performer's name, or their role when the name is confidential",
+        "a reference to the signed agreement: contract number, document id, URL",
+        "who records the consent in this project", "when, as ISO 8601 (2026-12-18 or 2026-12-18T09:30:00Z)")
 
 
 class ConsentDialog(QDialog):
@@ -26,7 +29,11 @@ class ConsentDialog(QDialog):
         self.recorder = recorder
         self.table = QTableWidget(0, len(FIELDS))
         self.table.setHorizontalHeaderLabels(HEADERS)
-        self.table.horizontalHeader().setStretchLastSection(True)
+        header = self.table.horizontalHeader()
+        for j, tip in enumerate(TIPS):
+            self.table.horizontalHeaderItem(j).setToolTip(tip)
+            header.setSectionResizeMode(j, QHeaderView.ResizeMode.Stretch if j < 2
+                                        else QHeaderView.ResizeMode.ResizeToContents)
         for r in records:
             self._append(r.to_dict())
         intro = QLabel("One record per performer whose face this project alters. Every export carries them in "
