@@ -5,7 +5,8 @@
 #   packaging/build.sh            (or: scripts/dev.sh bundle)
 #
 # Needs the project's virtual environment with PyInstaller (pip install -e '.[bundle]') and the
-# verified face model (vdub-studio models fetch). Heavy: a few minutes of both cores.
+# verified face model (vdub-studio models fetch). Heavy: about 11 minutes on a busy 2-core machine.
+# PyInstaller's caches in build/ are kept between builds; VDUB_BUNDLE_CLEAN=1 clears them first.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -37,7 +38,7 @@ if [ -e "$OUT" ] && [ ! -x "$OUT/vdub-studio" ]; then
 fi
 log "building vdub-studio $VERSION ($(cat "$COMMIT_FILE")) into $OUT"
 VDUB_BUNDLE_FACE_MODEL="$FACE_MODEL" VDUB_BUNDLE_COMMIT_FILE="$COMMIT_FILE" \
-  "$PY" -m PyInstaller --noconfirm --clean --log-level WARN \
+  "$PY" -m PyInstaller --noconfirm ${VDUB_BUNDLE_CLEAN:+--clean} --log-level WARN \
   --distpath "$DIST" --workpath "$WORK" "$ROOT/packaging/vdub-studio.spec"
 
 TAR="$DIST/vdub-studio-$VERSION-linux-x86_64.tar.gz"

@@ -39,8 +39,11 @@ excludes = [
     "matplotlib.backends.backend_tkagg", "matplotlib.backends._backend_tk",
 ]
 
+# vdub_studio ships its .py beside the archive: the inspector reads the parameters' #: comments
+# (inspect.getsource), which a frozen module without source cannot give
 a = Analysis([str(ROOT / "packaging" / "launcher.py")], pathex=[str(ROOT)], binaries=binaries, datas=datas,
-             hiddenimports=hiddenimports, excludes=excludes, noarchive=False)
+             hiddenimports=hiddenimports, excludes=excludes, noarchive=False,
+             module_collection_mode={"vdub_studio": "pyz+py"})
 pyz = PYZ(a.pure)
 exe = EXE(pyz, a.scripts, [], exclude_binaries=True, name="vdub-studio", console=True, strip=False, upx=False)
 coll = COLLECT(exe, a.binaries, a.datas, strip=False, upx=False, name="vdub-studio")

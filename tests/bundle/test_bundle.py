@@ -9,6 +9,7 @@ caches or their configuration. Build first: ``packaging/build.sh`` (or
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import time
@@ -33,11 +34,13 @@ def exe():
 
 
 def run_clean(argv, home: Path, timeout: float = 900, xvfb: bool = False) -> subprocess.CompletedProcess:
-    """Run ``argv`` with an empty environment but PATH (system folders), HOME and, for Qt, offscreen hints."""
+    """Run ``argv`` with an empty environment but PATH (system folders), HOME, LANG and (``xvfb``) the display."""
     env = ["env", "-i", f"PATH={SYSTEM_PATH}", f"HOME={home}", "LANG=C.UTF-8"]
     cmd = env + [str(a) for a in argv]
-    if xvfb:
-        cmd = ["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24"] + cmd
+    if xvfb:  # only the display xvfb-run made passes through env -i
+        inner = " ".join(shlex.quote(c) for c in cmd[:2]) + ' DISPLAY="$DISPLAY" XAUTHORITY="$XAUTHORITY" ' + \
+            " ".join(shlex.quote(c) for c in cmd[2:])
+        cmd = ["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", "sh", "-c", "exec " + inner]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 
@@ -57,32 +60,38 @@ def test_version_prints_version_commit_and_model_hashes(exe, tmp_path):
     print(f"--version in {time.perf_counter() - t0:.2f} s")
 
 
-def test_dub_of_the_grid_pair_runs_from_the_bundle(exe, tmp_path, testdata):
+@pytest.fixture(scope="module")
+def dubbed(exe, testdata, tmp_path_factory):
+    """One dub of the GRID pair by the bundle: (home, output, seconds)."""
     target = require(testdata / "video" / "grid_bbaf2n.mpg")
     dubber = require(testdata / "video" / "grid_pwij3p.mpg")
-    out = tmp_path / "work" / "dub.mp4"
+    home = tmp_path_factory.mktemp("bundle-home")
+    out = home / "work" / "dub.mp4"
     t0 = time.perf_counter()
-    r = run_clean([exe, "dub", target, dubber, "-o", out, "--quiet"], tmp_path)
+    r = run_clean([exe, "dub", target, dubber, "-o", out, "--quiet"], home)
     elapsed = time.perf_counter() - t0
     assert r.returncode == 0, r.stderr
-    assert "wrote" in r.stdout and out.is_file()
+    assert "wrote" in r.stdout
+    return home, out, elapsed
+
+
+def test_dub_of_the_grid_pair_runs_from_the_bundle(exe, dubbed, testdata):
     from vdub_studio.media import probe
 
+    home, out, elapsed = dubbed
+    target = testdata / "video" / "grid_bbaf2n.mpg"
     assert probe(out).timeline_frames == probe(target).timeline_frames
-    r = run_clean([exe, "provenance", out], tmp_path)
+    r = run_clean([exe, "provenance", out], home)
     assert r.returncode == 0 and "compositeWithTrainedAlgorithmicMedia" in r.stdout, r.stdout + r.stderr
     print(f"bundle dub in {elapsed:.1f} s")
 
 
-def test_editor_opens_a_project_in_a_real_window(exe, tmp_path, testdata):
+def test_editor_opens_a_project_in_a_real_window(exe, dubbed):
     if shutil.which("xvfb-run") is None:
         pytest.skip("xvfb-run is not installed")
-    target = require(testdata / "video" / "grid_bbaf2n.mpg")
-    dubber = require(testdata / "video" / "grid_pwij3p.mpg")
-    r = run_clean([exe, "dub", target, dubber, "-o", tmp_path / "shot.mp4", "--quiet"], tmp_path)
-    assert r.returncode == 0, r.stderr
-    shot = tmp_path / "editor.png"
-    r = run_clean([exe, "--gui-screenshot", tmp_path / "shot.vdub", shot], tmp_path, xvfb=True, timeout=300)
+    home, out, _ = dubbed
+    shot = home / "editor.png"
+    r = run_clean([exe, "--gui-screenshot", out.with_suffix(".vdub"), shot], home, xvfb=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     from PIL import Image
 
