@@ -96,10 +96,10 @@ def test_closing_during_an_export_asks_first(qtbot, win, tmp_path):
     session = win.session
     original = session.export
 
-    def slow_export(output, fmt="mp4", progress=None):
+    def slow_export(output, fmt="mp4", progress=None, provenance=True):
         while not gate.wait(0.02):
             progress.update(0, 1, "exporting")
-        return original(output, fmt, progress)
+        return original(output, fmt, progress, provenance=provenance)
 
     session.export = slow_export
     job = win.start_export(tmp_path / "out.mp4", "mp4")
