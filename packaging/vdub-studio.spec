@@ -12,7 +12,7 @@ COMMIT_FILE = os.environ["VDUB_BUNDLE_COMMIT_FILE"]
 datas = [
     (FACE_MODEL, "models"),
     (COMMIT_FILE, "vdub_studio"),
-    (str(ROOT / "packaging" / "vdub-studio.svg"), "share"),
+    (str(ROOT / "resources"), "resources"),   # icon, default preferences (core/resources.py reads it there)
     (str(ROOT / "packaging" / "vdub-studio.desktop"), "share"),
 ]
 # the speech model (the aligner's US English model); the 27 MB trigram LM is never loaded

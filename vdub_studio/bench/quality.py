@@ -4,11 +4,11 @@ For each pair (the GRID pair with its script, the 512 x 512 pair without one)
 a project is made in a temporary folder and analysed with the real pipeline.
 Then every frame is rendered (before encoding) and re-tracked with the same
 tracker as the input, and compared with the untouched target under the same
-dubbed audio (DESIGN.md section 4):
+dubbed audio (docs/method.md section 7):
 
 ``closure_hit_rate`` / ``closure_hit_rate_untouched``
     Fraction of the dub's bilabial events in which the re-tracked inner-lip gap
-    falls to :data:`~vdub_studio.pipeline.metrics.HIT_GAP` of the mouth width
+    falls to :data:`~vdub_studio.core.face_geometry.TRACKED_CLOSED_RATIO` of the mouth width
     (one frame of slack each side).
 ``open_corr`` / ``open_corr_untouched``
     Pearson correlation of the mouth-opening curve with the dubber's, mapped

@@ -49,7 +49,9 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("target", type=Path, help="the actor's shot (video)")
     d.add_argument("dubber", type=Path, help="the dubber's recording (video with the dubbed voice)")
     d.add_argument("--script", type=Path, help="text file with the dubbed script (improves lip events)")
-    d.add_argument("--dub-audio", type=Path, help="dubbed audio to use instead of the dubber clip's")
+    d.add_argument("--dub-audio", type=Path, metavar="STEM",
+                   help="the dub stem, conformed to the picture (sample 0 = the target's first frame, or placed "
+                        "by timecode when both carry one); it is never moved, the dubber take is placed in it")
     d.add_argument("--language", default="en", metavar="CODE",
                    help="language of the dub (default en). The speech model is US English: for any other "
                         "language the lip events come from the dubber's lips first")
@@ -60,6 +62,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="which face to dub when the shot shows several: N counts from 0 from the left, "
                         "X,Y is a pixel on it")
     d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow (as --target-face)")
+    d.add_argument("--offset", metavar="SECONDS|auto",
+                   help="place the dubber clip at SECONDS on the target timeline, or 'auto': where the dub lines "
+                        "up with the actor's own speech (refused at low confidence). Default: the take's place "
+                        "in the --dub-audio stem, or 0 without a stem. A stem itself is never moved")
+    d.add_argument("--cuts", choices=("refuse", "split"), default="refuse",
+                   help="a hard cut in the target: refuse the clip (default), or dub its parts as separate shots "
+                        "(shot projects in the project folder, one output)")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render (.mp4)")
     d.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     d.add_argument("--no-provenance", action="store_true", help=NO_PROVENANCE_HELP)
@@ -97,6 +106,13 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--import", dest="import_", type=Path, metavar="FILE",
                    help="replace the project's events with those of a TextGrid's events tier (marked imported)")
     e.add_argument("--overwrite", action="store_true", help="replace the exported TextGrid if it already exists")
+
+    x = sub.add_parser("export-mesh", help="write the actor's blendshape model and the synthesised meshes (.glb/.obj/.ply)")
+    x.add_argument("project", type=Path)
+    x.add_argument("-o", "--output", type=Path, required=True, help="FILE.glb, FILE.obj or FILE.ply")
+    x.add_argument("--frames", metavar="A:B", help="target frames A (included) to B (excluded); all by default")
+    x.add_argument("--overwrite", action="store_true", help="replace the output if it already exists")
+    x.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("bench", help="run a named benchmark and print its figures")
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
@@ -191,12 +207,26 @@ def _cmd_dub(args) -> int:
     if args.script is not None:
         script = read_text_input(args.script, "script file").strip()
     faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
+    from vdub_studio.pipeline.timing import parse_offset_request
+
+    offset = parse_offset_request(args.offset)
+    if args.review is not None and args.cuts == "split":
+        raise VdubError("--review renders one shot; with --cuts split render a shot's project with `render --review`")
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
                  project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
-                 overwrite=args.overwrite, script_path=args.script,
+                 overwrite=args.overwrite, script_path=args.script, offset=offset, cuts=args.cuts,
                  step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn,
                  provenance=not args.no_provenance)
+    if result.shots:
+        for shot in result.shots:
+            a, b = shot["frames"]
+            print(f"shot {shot['name']}: frames {a}-{b - 1} {shot['status']}" +
+                  (f" ({shot['reason']})" if shot.get("reason") else ""))
+        print(f"wrote {result.output} ({result.frames} frames, {len(result.shots)} shots); "
+              f"shot projects in {result.project.folder.parent}")
+        say_provenance(not args.no_provenance, _warn)
+        return 0
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:
         print(f"wrote {args.review}")
@@ -329,6 +359,23 @@ def _print_figures(figures: dict, indent: str = "") -> None:
             print(f"{indent}{key}: {value}")
 
 
+def _cmd_export_mesh(args) -> int:
+    from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.mesh_export import export_mesh
+
+    try:
+        frames = _parse_range(args.frames)
+    except VdubError:
+        raise VdubError(f"--frames must look like A:B (target frames, A included, B excluded), "
+                        f"got {args.frames!r}") from None
+    proj = Project.load(args.project)
+    with progress_bar("export mesh", quiet=args.quiet) as prog:
+        out = export_mesh(proj, args.output, frames=frames, overwrite=args.overwrite, progress=prog)
+    print(f"wrote {out}")
+    return 0
+
+
 def _cmd_gui(args) -> int:
     try:
         from vdub_studio.gui.app import main as gui_main
@@ -341,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
-                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events, "gui": _cmd_gui, None: _cmd_gui,
+                "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events,
+                "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui,
                 "consent": cmd_consent, "provenance": cmd_provenance}
     try:
         status = handlers[args.command](args)

@@ -553,7 +553,8 @@ class MainWindow(QMainWindow):
             self.speech_label.setText(f"speech: {note}" if note else "")
             # each view update in its own turn of the event loop: together they would
             # hold it for tens of milliseconds
-            steps = [self.reload_audio, lambda: self.preflight.update_from(session), self.timeline.refresh_events,
+            steps = [self.reload_audio, lambda: self.preflight.update_from(session), self.inspector.refresh,
+                     self.timeline.refresh_events,
                      self.refresh_motion, lambda: self.preview.invalidate(0, session.timebase.n_frames)]
             if self._analysis_again:
                 self._analysis_again = False
@@ -567,8 +568,9 @@ class MainWindow(QMainWindow):
             project, unsaved = session.project, self.dirty
 
             def fn(p):
-                run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
-                return load(p.sub(0.9, 1.0, "loading results"))  # from the stage cache
+                key = session.motion_key()
+                handoff = run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
+                return session.adopt_analysis(handoff, key, p.sub(0.9, 1.0, "loading results"))
         else:
             fn = load
         self._analysis_job = self.jobs.start("analysis", fn, on_done=done)

@@ -8,7 +8,9 @@ Frame exactness
 Audio
     The audio is cut to the video: samples ``[0, n_frames / fps)`` of the source are
     written; a longer source is trimmed, a shorter one is padded with silence. It is
-    streamed in step with the video frames (interleaved), never read whole.
+    streamed in step with the video frames (interleaved), never read whole. PCM outputs keep
+    an integer PCM source's depth and samples bit for bit (:func:`pcm_codec_for`): the
+    samples are converted back with the exact inverse of the decoder's ``x / 2**(bits-1)``.
     AAC encoders prepend 1024 samples of "priming"; FFmpeg's AAC encoder stamps the first
     packet at ``-1024`` and the MP4 muxer writes an edit list that skips them, so decoded
     audio starts at 0 in sync with the first frame (the tests check the output with ffprobe).
@@ -84,13 +86,52 @@ def format_for(path: str | os.PathLike) -> str:
                      "name for a PNG sequence")
 
 
+#: PCM codec and sample format written for a source's sample format (PCM delivery keeps the source's bits).
+_PCM_FOR = {"u8": ("pcm_s16le", "s16"), "s16": ("pcm_s16le", "s16"), "s24": ("pcm_s24le", "s32"),
+            "s32": ("pcm_s32le", "s32"), "flt": ("pcm_s16le", "s16"), "dbl": ("pcm_s16le", "s16")}
+_PCM_SCALE = {"s16": (32768.0, np.int16), "s32": (2147483648.0, np.int32)}
+
+
+def pcm_codec_for(source: AudioSource) -> tuple[str, str]:
+    """The PCM codec and sample format that carry ``source`` without losing bits.
+
+    Integer PCM keeps its depth (16, 24 or 32 bits); float or compressed sources
+    are written as 16-bit PCM.
+    """
+    if source.samples is not None:
+        return "pcm_s16le", "s16"
+    return _PCM_FOR.get(source.sample_format, ("pcm_s16le", "s16"))
+
+
+#: Most channels a PCM output keeps as they are (7.1); a source with more is mixed to stereo.
+PCM_MAX_CHANNELS = 8
+
+
+def pcm_layout_for(source: AudioSource) -> tuple[int, str]:
+    """Channel count and layout name of a PCM output of ``source``.
+
+    Mono and stereo are kept; a multichannel file track (up to 7.1) keeps its
+    channels and layout, so a surround stem comes out as it went in; anything
+    else is mixed to stereo.
+    """
+    n = max(int(source.channels), 1)
+    if n <= 2:
+        return n, "mono" if n == 1 else "stereo"
+    layout = source.layout
+    if n <= PCM_MAX_CHANNELS and layout:
+        return n, layout
+    return 2, "stereo"
+
+
 class _AudioTrack:
     """Encodes the samples of an audio source in step with the video frames."""
 
-    def __init__(self, source: AudioSource, container, codec: str, fmt: str, rate: int, channels: int) -> None:
+    def __init__(self, source: AudioSource, container, codec: str, fmt: str, rate: int, channels: int,
+                 layout: str | None = None) -> None:
         self._container = container
         self._stream = container.add_stream(codec, rate=rate)
-        self._stream.layout = "mono" if channels == 1 else "stereo"
+        self._layout = layout or ("mono" if channels == 1 else "stereo")
+        self._stream.layout = self._layout
         if codec == "aac":
             self._stream.bit_rate = 96000 * channels
         self._format, self._rate, self._channels = fmt, rate, channels
@@ -121,9 +162,12 @@ class _AudioTrack:
         if n <= 0:
             return
         data = np.clip(self._take(n), -1.0, 1.0)
-        layout = "mono" if self._channels == 1 else "stereo"
-        if self._format == "s16":
-            arr = np.round(data * 32767.0).astype(np.int16).reshape(1, -1)
+        layout = self._layout
+        if self._format in _PCM_SCALE:
+            # the inverse of the decoder's int -> float (x / 2**(bits-1)): a PCM source comes back bit for bit
+            scale, dtype = _PCM_SCALE[self._format]
+            ints = np.clip(np.round(data.astype(np.float64) * scale), -scale, scale - 1)
+            arr = ints.astype(dtype).reshape(1, -1)
         else:  # fltp: one plane per channel
             arr = np.ascontiguousarray(data.T)
         frame = av.AudioFrame.from_ndarray(arr, format=self._format, layout=layout)
@@ -162,8 +206,10 @@ class VideoWriter:
         sizes: an odd width or height is padded by repeating the last column or row.
     format : {"mp4", "prores", "png"}, optional
         ``"mp4"``: H.264 (libx264, yuv420p) + AAC. ``"prores"``: ProRes 422 HQ
-        (prores_ks, yuv422p10le) + PCM s16le in a ``.mov``. ``"png"``: a folder of
-        ``frame_000000.png`` ... plus ``audio.wav`` (PCM s16le) inside it. Default: from
+        (prores_ks, yuv422p10le) + PCM in a ``.mov``. ``"png"``: a folder of
+        ``frame_000000.png`` ... plus ``audio.wav`` (PCM) inside it. PCM keeps an integer
+        PCM source's depth (16, 24 or 32 bit) and its samples bit for bit (see
+        :func:`pcm_codec_for`); other sources are written as 16-bit. Default: from
         the suffix of ``path`` (see :func:`format_for`).
     crf : int
         x264 constant rate factor (0-51, lower is better); mp4 only.
@@ -171,8 +217,9 @@ class VideoWriter:
         x264 preset; mp4 only.
     audio : AudioSource, path, (path, stream) or (samples, rate), optional
         The audio track to mux, cut or padded with silence to the video's length. Its
-        sample rate and channel count (mono or stereo; more are mixed to stereo) are
-        kept, except that AAC resamples rates it does not support to 48 kHz.
+        sample rate and channels are kept: mono and stereo always, a file's surround
+        layout (up to 7.1) in PCM (:func:`pcm_layout_for`; AAC and other counts are mixed
+        to stereo), except that AAC resamples rates it does not support to 48 kHz.
     threads : int, optional
         Encoder threads (``0`` = FFmpeg's choice).
 
@@ -284,12 +331,14 @@ class VideoWriter:
         vs.codec_context.thread_count = threads
         self._video = vs
         if source is not None:
-            rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
+            rate = source.sample_rate
             if self.format == "mp4":
                 rate = rate if rate in AAC_RATES else 48000
+                channels = min(max(source.channels, 1), 2)
                 self._audio = _AudioTrack(source, self._container, "aac", "fltp", rate, channels)
             else:
-                self._audio = _AudioTrack(source, self._container, "pcm_s16le", "s16", rate, channels)
+                channels, layout = pcm_layout_for(source)
+                self._audio = _AudioTrack(source, self._container, *pcm_codec_for(source), rate, channels, layout)
             self._stack.callback(self._audio.close)
 
     def _open_png(self, source: AudioSource | None) -> None:
@@ -307,8 +356,8 @@ class VideoWriter:
         if source is not None:
             self._wav = av.open(str(tmp / PNG_AUDIO), mode="w", format="wav")
             self._stack.callback(self._wav.close)
-            rate, channels = source.sample_rate, min(max(source.channels, 1), 2)
-            self._audio = _AudioTrack(source, self._wav, "pcm_s16le", "s16", rate, channels)
+            channels, layout = pcm_layout_for(source)
+            self._audio = _AudioTrack(source, self._wav, *pcm_codec_for(source), source.sample_rate, channels, layout)
             self._stack.callback(self._audio.close)
 
     def _discard_tmpdir(self) -> None:

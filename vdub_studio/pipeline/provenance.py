@@ -151,6 +151,17 @@ def altered_regions(project: Project, start: int, stop: int, *, x_offset: int = 
     return changes
 
 
+def shift_changes(changes: list[dict], frames: int) -> list[dict]:
+    """``changes`` with their frame ranges moved by ``frames`` (a shot placed later in a joined output)."""
+    out = []
+    for ch in changes:
+        region = [({**r, "frame": {"start": r["frame"]["start"] + frames, "end": r["frame"]["end"] + frames}}
+                   if r.get("type") == "frame" else r) for r in ch["region"]]
+        a = next(r["frame"] for r in region if r.get("type") == "frame")
+        out.append({"description": f"mouth region re-synthesised, frames {a['start']}-{a['end']}", "region": region})
+    return out
+
+
 def _ingredient(label: str, title: str, path: Path, sha256: str, size: int, relationship: str, role: str) -> dict:
     return {"title": title, "format": _mime(path), "relationship": relationship, "label": label,
             "instance_id": f"sha256:{sha256}", "description": role,
@@ -230,7 +241,8 @@ def _signer(creds: Credentials):
 
 
 def attach_provenance(project: Project, output: Path, fmt: str, *, frames: tuple[int, int], altered: bool = True,
-                      review: bool = False, x_offset: int = 0, creds: Credentials | None = None) -> ProvenanceResult:
+                      review: bool = False, x_offset: int = 0, creds: Credentials | None = None,
+                      changes: list[dict] | None = None) -> ProvenanceResult:
     """Sign a published export with its content credentials (in the file, or beside a PNG sequence).
 
     Parameters
@@ -247,6 +259,9 @@ def attach_provenance(project: Project, output: Path, fmt: str, *, frames: tuple
         A side-by-side review render; ``x_offset`` is the left edge of its result panel.
     creds : Credentials, optional
         :func:`~vdub_studio.pipeline.signing.credentials` when omitted.
+    changes : list of dict, optional
+        The regions of interest, when the caller knows them better than
+        :func:`altered_regions` of ``project`` (an output joined from several shots).
 
     Raises
     ------
@@ -257,7 +272,8 @@ def attach_provenance(project: Project, output: Path, fmt: str, *, frames: tuple
 
     creds = creds or credentials()
     output = Path(output)
-    changes = altered_regions(project, *frames, x_offset=x_offset) if altered else []
+    if changes is None:
+        changes = altered_regions(project, *frames, x_offset=x_offset) if altered else []
     manifest = build_manifest(project, output.name, changes=changes, creds=creds, review=review)
     signer = _signer(creds)
     try:

@@ -1,4 +1,4 @@
-"""Personalised linear blendshape model fitted to one person's captured video (DESIGN.md 1.2).
+"""Personalised linear blendshape model fitted to one person's captured video (docs/method.md section 2).
 
 In the canonical face frame every valid frame is explained as
 ``X_t ~ n + sum_j beta_tj B_j``: ``n`` (468, 3) is the person's rest shape and
@@ -29,13 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from vdub_studio.core.arrays import readonly
-
 from vdub_studio.core.errors import NoFaceError
+from vdub_studio.core.face_geometry import LIP_INDICES, N_VERTICES, NOSE_TIP, mouth_width
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.synthesis.lips import LIP_INDICES, MOUTH_CORNERS, NOSE_TIP
 
-N_VERTICES = 468
 MODEL_FORMAT = 1
 
 #: A curve whose standard deviation over the clip is below this is treated as constant.
@@ -100,7 +98,7 @@ class FaceModel:
 
     @property
     def mouth_names(self) -> tuple[str, ...]:
-        """The mouth set :data:`MOUTH_NAMES` (DESIGN.md 1.2) as present in the model."""
+        """The mouth set :data:`MOUTH_NAMES` (docs/method.md section 2) as present in the model."""
         return tuple(n for n in MOUTH_NAMES if n in self.names)
 
     @property
@@ -275,7 +273,7 @@ def synthesise_geometry(model: FaceModel, beta: np.ndarray) -> np.ndarray:
 
 
 def mouth_mask(model: FaceModel, *, mouth: tuple[str, ...] = MOUTH_NAMES, nose_sigma: float = 0.15) -> np.ndarray:
-    """Per-vertex mouth mask in [0, 1] (paper 4.2, DESIGN.md 1.2).
+    """Per-vertex mouth mask in [0, 1] (paper 4.2, docs/method.md section 2).
 
     Each vertex gets ``s_v = sum_{j in mouth} ||B_j[v]||``; the mask is
     ``clip(s_v / median_v(s_v), 0, 1)``: 0 where the mouth shapes do not move the
@@ -301,7 +299,7 @@ def mouth_mask(model: FaceModel, *, mouth: tuple[str, ...] = MOUTH_NAMES, nose_s
     med = float(np.median(s))
     mask = np.clip(s / med, 0.0, 1.0) if med > 0 else (s > 0).astype(np.float64)
     n = model.neutral
-    width = float(np.linalg.norm(n[MOUTH_CORNERS[1]] - n[MOUTH_CORNERS[0]]))
+    width = mouth_width(n)
     sigma = max(nose_sigma * width, 1e-9)
     d = np.min([np.linalg.norm(n - n[i], axis=1) for i in NOSE_TIP], axis=0)
     mask = np.maximum(mask, np.exp(-0.5 * (d / sigma) ** 2))
