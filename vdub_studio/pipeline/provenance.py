@@ -152,7 +152,14 @@ def altered_regions(project: Project, start: int, stop: int, *, x_offset: int = 
 
 
 def shift_changes(changes: list[dict], frames: int) -> list[dict]:
-    """``changes`` with their frame ranges moved by ``frames`` (a shot placed later in a joined output)."""
+    """``changes`` with their frame ranges moved by ``frames`` (a shot placed later in a joined output).
+
+    Examples
+    --------
+    >>> ch = [{"description": "", "region": [{"type": "frame", "frame": {"start": 0, "end": 9}}]}]
+    >>> shift_changes(ch, 40)[0]["region"][0]["frame"]
+    {'start': 40, 'end': 49}
+    """
     out = []
     for ch in changes:
         region = [({**r, "frame": {"start": r["frame"]["start"] + frames, "end": r["frame"]["end"] + frames}}
