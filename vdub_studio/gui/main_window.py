@@ -10,17 +10,19 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from PySide6.QtCore import QByteArray, Qt, QThreadPool, QTimer, Signal
+from PySide6.QtCore import Qt, QThreadPool, QTimer, Signal
 from PySide6.QtGui import QKeySequence
-from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QWidget
+from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QMessageBox, QScrollArea,
+                               QWidget)
 from superqt.utils import qdebounced
 
 from vdub_studio.core.errors import ProjectError, VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
 from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
+from vdub_studio.gui.event_list import EventListPanel
 from vdub_studio.gui.export_dialog import ExportDialog
-from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, default_face_finder, roles_to_scan, scan_faces
+from vdub_studio.gui.face_picker import default_face_finder
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.mesh_view import make_mesh_view
@@ -30,10 +32,15 @@ from vdub_studio.gui.process_jobs import quality_figures, run_in_process
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
 from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
+from vdub_studio.gui.start_panel import StartPanel
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
+from vdub_studio.gui import window_layout
 from vdub_studio.gui.window_menus import build_menus
+from vdub_studio.gui.window_faces import FaceActions
+from vdub_studio.gui.window_status import StatusActions
+from vdub_studio.gui.window_transport import TransportActions
 from vdub_studio.gui.workers import background_worker
 
 APP_NAME = "VDub Studio"
@@ -48,7 +55,7 @@ def default_session_factory(project: Project):
     return Session(project)
 
 
-class MainWindow(QMainWindow):
+class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
     """The editor's window."""
 
     project_opened = Signal(str)
@@ -75,16 +82,19 @@ class MainWindow(QMainWindow):
         warm_up_kernels()
         self.setDockOptions(QMainWindow.DockOption.AllowTabbedDocks | QMainWindow.DockOption.AnimatedDocks)
 
-        self.placeholder = QLabel("Open a project (Ctrl+O) or create one (Ctrl+N).")
-        self.placeholder.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.placeholder = StartPanel(settings.recent_projects)
+        self.placeholder.new_requested.connect(lambda: self.new_project_dialog())
+        self.placeholder.open_requested.connect(lambda: self.open_dialog())
+        self.placeholder.recent_requested.connect(lambda p: self.open_project(Path(p)))
         self.setCentralWidget(self.placeholder)
         self.jobs = JobsPanel()
         self.docks: dict[str, QDockWidget] = {}
         for name, area in (("Timeline", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Curves", Qt.DockWidgetArea.BottomDockWidgetArea),
+                           ("Events", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
-                           ("Jobs", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("Jobs", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Metrics", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("3D", Qt.DockWidgetArea.RightDockWidgetArea)):  # tabbed once shown
             dock = QDockWidget(name, self)
@@ -92,19 +102,22 @@ class MainWindow(QMainWindow):
             dock.setWidget(self.jobs if name == "Jobs" else QLabel("no project"))
             self.addDockWidget(area, dock)
             self.docks[name] = dock
-        self._sized = bool(settings.window_state)
-        if not self._sized:
-            # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
-            # then the docks that will be tabs stay hidden so they do not stretch the window.
-            for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
-                self.docks[name].hide()
+        self._sized = False   # the default layout is applied at the first show unless a saved one fits
+        # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
+        # then the docks that will be tabs stay hidden so they do not stretch the window.
+        for name in ("Curves", "Inspector", "Pre-flight", "Jobs", "Metrics", "3D"):
+            self.docks[name].hide()
 
         self.frame_label = QLabel("")
         self.play_label = QLabel("")
         self.play_label.setToolTip("Playback state and speed (Space plays, Playback menu sets the speed)")
         self.audio_label = QLabel("")
+        self.verified_label = QLabel("")
+        self.verified_label.setToolTip("How many lip events a person has verified (N walks the unverified ones)")
         self.speech_label = QLabel("")
         self.speech_label.setToolTip("How reliable the speech analysis of the dub is")
+        self.build_progress()
+        self.statusBar().addPermanentWidget(self.verified_label)
         self.statusBar().addPermanentWidget(self.speech_label)
         self.statusBar().addPermanentWidget(self.audio_label)
         self.statusBar().addPermanentWidget(self.play_label)
@@ -118,10 +131,7 @@ class MainWindow(QMainWindow):
         self.autosave_timer.setInterval(max(int(settings.autosave_s), 1) * 1000)
         self.autosave_timer.timeout.connect(self.autosave)
         self.autosave_timer.start()
-        if settings.window_geometry:
-            self.restoreGeometry(QByteArray(settings.window_geometry))
-        if settings.window_state:
-            self.restoreState(QByteArray(settings.window_state))
+        self._sized = window_layout.restore_saved(self, settings.window_geometry, settings.window_state)
         self._update_title()
 
     def showEvent(self, ev) -> None:
@@ -132,19 +142,24 @@ class MainWindow(QMainWindow):
 
     def _default_layout(self) -> None:
         """First-run layout: tabbed docks, review area large."""
-        self.tabifyDockWidget(self.docks["Timeline"], self.docks["Curves"])
-        for name in ("Pre-flight", "Jobs", "Metrics", "3D"):
-            self.tabifyDockWidget(self.docks["Inspector"], self.docks[name])
-        for name in ("Curves", "Pre-flight", "Jobs", "Metrics", "3D"):
-            self.docks[name].show()
-        self.docks["Timeline"].raise_()
-        self.docks["Inspector"].raise_()
-        self.resizeDocks([self.docks["Timeline"]], [max(int(self.height() * 0.4), 300)], Qt.Orientation.Vertical)
-        self.resizeDocks([self.docks["Inspector"]], [min(360, self.width() // 4)], Qt.Orientation.Horizontal)
+        window_layout.default_layout(self)
+
+    def reset_layout(self) -> None:
+        """View > Reset layout: every dock back in place, at the default sizes."""
+        window_layout.default_layout(self)
+        window_layout.ensure_viewer_room(self)
+
+    def show_restored(self) -> None:
+        """Show the window as it was left: maximised when it was."""
+        if self.settings.window_maximised:
+            self.showMaximized()
+        else:
+            self.show()
 
     def _set_enabled(self, on: bool) -> None:
+        """Actions that need an open project (file, transport, timeline, zoom) follow whether one is."""
         for act in (self.act_save, self.act_save_as, self.act_analyse, self.act_export, self.act_tg_import,
-                    self.act_tg_export):
+                    self.act_tg_export, *self.project_actions):
             act.setEnabled(on)
 
     def _rebuild_recent(self) -> None:
@@ -153,6 +168,8 @@ class MainWindow(QMainWindow):
             act = self.recent_menu.addAction(p)
             act.triggered.connect(lambda _=False, path=p: self.open_project(Path(path)))
         self.recent_menu.setEnabled(bool(self.settings.recent_projects))
+        if self.session is None:    # the start page is replaced (and deleted) once a project is open
+            self.placeholder.set_recent(self.settings.recent_projects)
 
     # ----------------------------------------------------------- projects
     review: ReviewView | None = None
@@ -236,15 +253,28 @@ class MainWindow(QMainWindow):
         """Create a new project folder and open it (after asking about unsaved edits)."""
         if not self.may_close_project():
             return False
+        from vdub_studio.core.safety import CreatedPaths
+
+        folder = Path(folder)
+        created = CreatedPaths()   # what this call creates, and only that, goes again on failure
         try:
+            created.mkdir(folder)
+            created.add_project_entries(folder)   # project.json, arrays/, cache/: this call's own
             Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
         except VdubError as exc:
+            created.remove()
             self.report_error(str(exc))
             return False
         self._recovered = False
         if self.controller is not None:
             self.controller.stack.setClean()  # the user has just chosen: don't ask twice
-        return self.open_project(folder, recover=False)
+        if not self.open_project(folder, recover=False):
+            created.remove()   # a project that cannot open is not left behind
+            return False
+        created.forget()
+        if self.settings.analyse_on_create:
+            self.analyse()     # nothing to review before it: start it rather than wait for Ctrl+R
+        return True
 
     def set_session(self, session) -> None:
         """Build every view for ``session`` (replacing the previous one)."""
@@ -269,14 +299,21 @@ class MainWindow(QMainWindow):
         self.transport = Transport(self.model, audio=audio, rate=rate, audio_enabled=self.settings.audio_enabled,
                                    parent=self)
         self.timeline.play_range_requested.connect(self.transport.play_range)
+        self.timeline.status_message.connect(lambda m: self.statusBar().showMessage(m, 5000))
+        self.model.tc_start = self._start_timecode(session)
         self.transport.playing_changed.connect(lambda _on: self._show_play_state())
         self.transport.speed_changed.connect(lambda _s: self._show_play_state())
         self._show_play_state()
-        self.audio_label.setText("audio: " + ("device" if self.transport.audio.available else "silent clock"))
+        self.audio_label.setText("sound: on (the picture follows the sound card)" if self.transport.audio.available
+                                 else "sound: off (no output device; playback runs silently)")
         note = session.project.extra.get("analysis", {}).get("speech_message", "")
         self.speech_label.setText(f"speech: {note}" if note else "")
         self.curves = CurvesPanel(session, self.controller, self.model)
         self.inspector = InspectorPanel(self.controller, model=self.model)
+        inspector_scroll = QScrollArea()   # a long form scrolls instead of widening the dock column
+        inspector_scroll.setWidget(self.inspector)
+        inspector_scroll.setWidgetResizable(True)
+        inspector_scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         self.preflight = PreflightPanel()
         self.preflight.update_from(session)
         self.preflight.face_chosen.connect(self.choose_face)
@@ -287,8 +324,12 @@ class MainWindow(QMainWindow):
         self.metrics.set_available(self._metrics_fn() is not None)
         self.metrics.compute_requested.connect(self.compute_metrics)
         self.mesh_view = make_mesh_view(session, self.model, prefer_vtk=self.settings.vtk_3d)
-        for name, widget in (("Timeline", self.timeline), ("Curves", self.curves),
-                             ("Inspector", self.inspector), ("Pre-flight", self.preflight),
+        self.event_list = EventListPanel(self.controller, self.model)
+        self.event_list.message.connect(lambda m: self.statusBar().showMessage(m, 6000))
+        self.controller.events_changed.connect(self._show_verified)
+        self._show_verified()
+        for name, widget in (("Timeline", self.timeline), ("Events", self.event_list), ("Curves", self.curves),
+                             ("Inspector", inspector_scroll), ("Pre-flight", self.preflight),
                              ("Metrics", self.metrics), ("3D", self.mesh_view)):
             old = self.docks[name].widget()
             self.docks[name].setWidget(widget)
@@ -312,9 +353,23 @@ class MainWindow(QMainWindow):
         self.refresh_motion()
         self._set_enabled(True)
         self._update_title()
-        self._show_frame(0.0)
+        self.set_time_display(self.settings.time_display)
         self.preview.request(0)
         self.timeline.setFocus()
+        # the new views' size hints must not squeeze the picture: now, and after the layout settled
+        window_layout.ensure_viewer_room(self)
+        QTimer.singleShot(0, lambda: window_layout.ensure_viewer_room(self))
+
+    @staticmethod
+    def _start_timecode(session) -> int:
+        """The target clip's start timecode as a frame count (0 when it has none)."""
+        from vdub_studio.gui.time_display import start_frame_of
+
+        path = getattr(session.project, "target_path", None)
+        try:
+            return start_frame_of(path()) if callable(path) else 0
+        except (OSError, ValueError):
+            return 0
 
     def _teardown(self) -> None:
         if self.session is None:
@@ -389,50 +444,6 @@ class MainWindow(QMainWindow):
         if words or phones:
             self.timeline.set_alignment(words, phones)
 
-    # ------------------------------------------------------------ faces
-    def _face_choices(self) -> dict:
-        extra = self.session.project.extra
-        return {role: extra.get(f"{role}_face") for role in ROLES}
-
-    def scan_faces(self):
-        """Find the faces in the first frames in a worker; show pickers where there are several."""
-        session, finder = self.session, self.face_finder
-
-        def done(result) -> None:
-            if session is not self.session:
-                return
-            several = self.preflight.show_faces(result, self._face_choices())
-            unchosen = [r for r in several if self._face_choices()[r] is None]
-            if unchosen:
-                self.docks["Pre-flight"].show()
-                self.docks["Pre-flight"].raise_()
-                self.statusBar().showMessage(
-                    f"several faces in the {' and the '.join(unchosen)}: choose the one to dub in Pre-flight", 10000)
-
-        roles = roles_to_scan(session)   # a clip tracked with one face needs no picker
-        if not roles:
-            return None
-        worker = background_worker(scan_faces, session, finder, roles, _ignore_errors=True)
-        worker.returned.connect(done)
-        worker.errored.connect(lambda exc: self.statusBar().showMessage(f"face search failed: {exc}", 6000))
-        worker.finished.connect(lambda: setattr(self, "_face_worker", None))
-        self._face_worker = worker
-        worker.start()
-        return worker
-
-    def choose_face(self, role: str, index: int) -> None:
-        """Follow face ``index`` (from the left) of the ``role`` clip; one undo step, then re-analyse."""
-        if self._face_choices().get(role) != index:
-            self.controller.push(SetFaceChoiceCommand(role, int(index)))
-
-    def _faces_changed(self) -> None:
-        faces = self._face_choices()
-        if faces == self._last_faces:
-            return
-        self._last_faces = faces
-        self.preflight.set_choices(faces)
-        self.analyse(restart=True)
-
     def _params_changed(self) -> None:
         if self.session is None:   # a spin box committing its value while the window closes
             return
@@ -445,27 +456,6 @@ class MainWindow(QMainWindow):
                 # the detected closures sit on the dub's phones: re-place them with the audio
                 self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
                 self.analyse(restart=True)
-
-    def _show_frame(self, t: float) -> None:
-        if self.model is not None:
-            self.frame_label.setText(f"frame {self.model.frame} / {self.model.timebase.n_frames}   {t:7.3f} s")
-
-    def _show_play_state(self) -> None:
-        t = self.transport
-        if t is None:
-            self.play_label.setText("")
-            return
-        speed = getattr(t, "speed", 1.0)
-        state = "playing" if t.playing else "paused"
-        self.play_label.setText(state + (f" {speed:g}x" if speed != 1.0 else ""))
-
-    def _toggle_loop(self, on: bool) -> None:
-        if self.transport is not None:
-            self.transport.loop = bool(on)
-
-    def set_review_mode(self, mode: str) -> None:
-        if self.review is not None:
-            self.review.set_mode(mode)
 
     # -------------------------------------------------------------- state
     @property
@@ -574,6 +564,7 @@ class MainWindow(QMainWindow):
         else:
             fn = load
         self._analysis_job = self.jobs.start("analysis", fn, on_done=done)
+        self.show_analysis_progress(self._analysis_job)
         return self._analysis_job
 
     def _run_steps(self, session, steps) -> None:
@@ -633,25 +624,33 @@ class MainWindow(QMainWindow):
         fmts = getattr(self.session, "export_formats", ("mp4", "prores", "png"))
         return set(fmts() if callable(fmts) else fmts) | {"textgrid"}
 
-    def start_export(self, out: Path, fmt: str, provenance: bool = True):
-        """Export as a job (TextGrid is written here, every video format by the Session, signed unless told not)."""
+    def start_export(self, out: Path, fmt: str, *, frame_range: tuple[int, int] | None = None,
+                     crf: int | None = None, provenance: bool = True):
+        """Export as a job (TextGrid is written here, every video format by the Session).
+
+        ``frame_range`` limits a video to target frames ``[start, stop)``;
+        ``crf`` sets an MP4's quality. A finished export says so, with a
+        button that shows the file in its folder. A video is signed with its
+        content credentials unless ``provenance`` is False (docs/provenance.md).
+        """
         if self.session is None:
             return None
         session = self.session
         if fmt == "textgrid":
             words, phones = session_alignment(session)
             return self.jobs.start("export TextGrid", lambda p: export_textgrid(
-                out, session.project.events, words, phones, session.timebase.duration, p))
+                out, session.project.events, words, phones, session.timebase.duration, p),
+                on_done=lambda j: self._export_ended(j, out))
+        options = {"frame_range": frame_range, "crf": crf, "provenance": provenance}
         if self.settings.jobs_in_process:
             project, unsaved = session.project, self.dirty
 
             def fn(p):
-                return run_in_process("export", project, (str(out), fmt, provenance), p, unsaved=unsaved)
+                return run_in_process("export", project, (str(out), fmt, frame_range, crf, provenance), p, unsaved=unsaved)
         else:
             def fn(p):
-                return session.export(out, fmt, p, provenance=provenance)
-        return self.jobs.start(f"export {fmt}", fn,
-                               on_done=lambda j: j.state == "failed" and self.report_error(j.error))
+                return session.export(out, fmt, p, **options)
+        return self.jobs.start(f"export {fmt}", fn, on_done=lambda j: self._export_ended(j, out))
 
     # ------------------------------------------------------------ dialogs
     def new_project_dialog(self) -> None:
@@ -674,9 +673,9 @@ class MainWindow(QMainWindow):
         if self.session is None:
             return
         dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self,
-                           available=self.export_formats())
+                           available=self.export_formats(), ranges=self.export_ranges())
         if dlg.exec():
-            self.start_export(*dlg.chosen(), provenance=dlg.provenance())
+            self.start_export(*dlg.chosen(), **dlg.options())
 
     def import_textgrid_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Import TextGrid", "", "TextGrid (*.TextGrid *.textgrid)")
@@ -712,6 +711,7 @@ class MainWindow(QMainWindow):
         self.jobs.cancel_all()
         self.settings.window_geometry = bytes(self.saveGeometry().data())
         self.settings.window_state = bytes(self.saveState().data())
+        self.settings.window_maximised = self.isMaximized()
         self._teardown()
         # Workers still running (a face search, a spectrogram) finish before the
         # window goes: a worker that outlives the interpreter's shutdown raises.

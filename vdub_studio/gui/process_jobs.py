@@ -43,8 +43,9 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
             session.analyse(prog, apply_events=False)
             q.put(("done", session.analysis_handoff()))
         elif kind == "export":
-            out, fmt, provenance = args
-            q.put(("done", session.export(Path(out), fmt, prog, provenance=provenance)))
+            out, fmt, frame_range, crf, provenance = (tuple(args) + (None, None, True))[:5]
+            q.put(("done", session.export(Path(out), fmt, prog, frame_range=frame_range, crf=crf,
+                                          provenance=provenance)))
         elif kind == "metrics":
             q.put(("done", quality_figures(session, prog)))
         else:

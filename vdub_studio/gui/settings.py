@@ -28,9 +28,12 @@ class AppSettings:
     spectrogram_max_hz: float = float(_DEFAULTS["spectrogram_max_hz"])
     boundary_context_s: float = float(_DEFAULTS["boundary_context_s"])  #: "play around boundary" span
     jobs_in_process: bool = bool(_DEFAULTS["jobs_in_process"])     #: run analysis/export in a child process (no GIL stalls)
+    analyse_on_create: bool = bool(_DEFAULTS["analyse_on_create"])  #: a new project starts its analysis by itself
     vtk_3d: bool = bool(_DEFAULTS["vtk_3d"])                       #: shaded pyvista 3D view when OpenGL works
+    time_display: str = str(_DEFAULTS["time_display"])             #: positions as "timecode", "frames" or "seconds"
     window_geometry: bytes = b""
     window_state: bytes = b""
+    window_maximised: bool = bool(_DEFAULTS["window_maximised"])   #: the window was maximised when it closed
     organisation: str = field(default="VDub Studio", repr=False)
     application: str = field(default="VDub Studio", repr=False)
 

@@ -1,7 +1,9 @@
 """The main window's menus, actions and toolbar (declarative: every slot is a window method).
 
-Keyboard habits: Praat and Aegisub for the timeline keys (its Timeline menu),
-NLEs for the transport (Space, Left/Right, Shift for 10 frames, L to loop).
+Keyboard habits: an NLE's (DaVinci Resolve, Avid) for the transport and
+marks - Space, J/K/L shuttle, I/O, Home/End, Up/Down to the previous/next
+event edge, Ctrl+G go to timecode - and Praat / Aegisub for the timeline's
+event keys (its Timeline menu), which stay off every key of the transport.
 Every shortcut is a window shortcut, so it works wherever the focus is except
 inside a text field, which keeps its own keys.
 """
@@ -9,11 +11,12 @@ inside a text field, which keeps its own keys.
 from __future__ import annotations
 
 from PySide6.QtCore import Qt
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 
 from vdub_studio.gui.about_dialog import show_about
 from vdub_studio.gui.consent_dialog import edit_consent
 from vdub_studio.gui.review.viewers import MODES
+from vdub_studio.gui.time_display import TIME_MODES
 from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
 
 
@@ -54,10 +57,13 @@ def build_menus(win) -> None:
 
     v = mb.addMenu("&View")
     win.layout_actions = {}
+    modes = QActionGroup(win)   # the menu and the toolbar show which layout is on
     for i, mode in enumerate(MODES, start=1):
         label = "A/B" if mode == "ab" else mode.replace("_", " ").capitalize()
         win.layout_actions[mode] = add_action(win, v, label, lambda _=False, m=mode: win.set_review_mode(m),
-                                              f"Ctrl+{i}")
+                                              f"Ctrl+{i}", checkable=True)
+        modes.addAction(win.layout_actions[mode])
+    win.layout_actions[MODES[0]].setChecked(True)
     add_action(win, v, "A/B flip", lambda: win.review and win.review.flip(), "F")
     win.overlay_actions = {}
     for name, text in (("landmarks", "Landmarks overlay"), ("mesh", "Mesh wire overlay"),
@@ -65,22 +71,62 @@ def build_menus(win) -> None:
         win.overlay_actions[name] = add_action(
             win, v, text, lambda on, n=name: win.review and win.review.set_overlay(n, on), checkable=True)
     win.act_landmarks = win.overlay_actions["landmarks"]
+    z = v.addMenu("Viewer &zoom")
+    rv = win.review_call
+    add_action(win, z, "Frame the mouth (follows it)", win.frame_mouth, "Z")
+    add_action(win, z, "Fit whole frame", lambda: rv("fit"), "Shift+Z")
+    add_action(win, z, "Zoom in", lambda: rv("zoom_by", 1.5), ("Ctrl++", "Ctrl+="))
+    add_action(win, z, "Zoom out", lambda: rv("zoom_by", 1 / 1.5), "Ctrl+-")
+    for ratio in (1, 2, 4):
+        add_action(win, z, f"{ratio}:1 pixels", lambda _=False, r=ratio: rv("set_pixel_ratio", float(r)),
+                   f"Ctrl+Alt+{ratio}")
     v.addSeparator()
     for dock in win.docks.values():
         v.addAction(dock.toggleViewAction())
+    win.act_reset_layout = add_action(win, v, "Reset layout", win.reset_layout)
+
+    v.addSeparator()
+    tm = v.addMenu("&Time display")
+    group = QActionGroup(win)
+    win.time_actions = {}
+    for mode, text in TIME_MODES:
+        act = add_action(win, tm, text, lambda _=False, m=mode: win.set_time_display(m), checkable=True)
+        group.addAction(act)
+        win.time_actions[mode] = act
+    win.time_actions.get(win.settings.time_display, win.time_actions["timecode"]).setChecked(True)
 
     p = mb.addMenu("&Playback")
-    win.act_play = add_action(win, p, "Play / pause", lambda: win.transport and win.transport.toggle(),
-                              Qt.Key.Key_Space)
-    win.act_next = add_action(win, p, "Next frame", lambda: win.transport and win.transport.step(1),
-                              Qt.Key.Key_Right)
-    win.act_prev = add_action(win, p, "Previous frame", lambda: win.transport and win.transport.step(-1),
-                              Qt.Key.Key_Left)
-    add_action(win, p, "Forward 10 frames", lambda: win.transport and win.transport.step(10), "Shift+Right")
-    add_action(win, p, "Back 10 frames", lambda: win.transport and win.transport.step(-10), "Shift+Left")
-    win.act_loop = add_action(win, p, "Loop selection", win._toggle_loop, "L", checkable=True)
+    tr = win.transport_call
+    win.act_play = add_action(win, p, "Play / pause", lambda: tr("toggle"), "Space")
+    add_action(win, p, "Play backward (again: faster)", lambda: tr("shuttle", -1), "J")
+    add_action(win, p, "Stop", lambda: tr("pause"), "K")
+    add_action(win, p, "Play forward (again: faster)", lambda: tr("shuttle", 1), "L")
+    p.addSeparator()
+    win.act_next = add_action(win, p, "Next frame", lambda: tr("step", 1), "Right")
+    win.act_prev = add_action(win, p, "Previous frame", lambda: tr("step", -1), "Left")
+    add_action(win, p, "Forward 10 frames", lambda: tr("step", 10), "Shift+Right")
+    add_action(win, p, "Back 10 frames", lambda: tr("step", -10), "Shift+Left")
+    add_action(win, p, "First frame", lambda: win.go_to_frame(0), "Home")
+    add_action(win, p, "Last frame", lambda: win.go_to_frame(-1), "End")
+    add_action(win, p, "Previous event edge", lambda: win.go_to_edit(-1), ("Up", "Alt+Left"))
+    add_action(win, p, "Next event edge", lambda: win.go_to_edit(1), ("Down", "Alt+Right"))
+    add_action(win, p, "Go to timecode...", win.go_to_dialog, "Ctrl+G")
+    p.addSeparator()
+    add_action(win, p, "Mark in", lambda: win.model and win.model.set_in(), "I")
+    add_action(win, p, "Mark out", lambda: win.model and win.model.set_out(), "O")
+    add_action(win, p, "Go to in", lambda: win.go_to_mark("in"), "Shift+I")
+    add_action(win, p, "Go to out", lambda: win.go_to_mark("out"), "Shift+O")
+    add_action(win, p, "Clear in and out", lambda: win.model and win.model.clear_marks(), "Alt+X")
+    win.act_play_marked = add_action(win, p, "Play in to out", win.play_marked, "Alt+/")
+    win.act_loop = add_action(win, p, "Loop selection", win._toggle_loop, "Ctrl+/", checkable=True)
+    p.addSeparator()
+    speeds = QActionGroup(win)
+    win.speed_actions = {}
     for speed in (1.0, 0.5, 0.25):
-        add_action(win, p, f"Speed {speed:g}x", lambda _=False, s=speed: win.transport and win.transport.set_speed(s))
+        act = add_action(win, p, f"Speed {speed:g}x", lambda _=False, s=speed: tr("set_speed", s), checkable=True)
+        speeds.addAction(act)
+        win.speed_actions[speed] = act
+    win.speed_actions[1.0].setChecked(True)
 
     t = mb.addMenu("&Timeline")
     win.timeline_actions = {}
@@ -90,17 +136,43 @@ def build_menus(win) -> None:
     t.addSeparator()
     add_action(win, t, "Zoom to whole shot", lambda: win.model and win.model.set_window(0, win.model.duration))
 
-    win.act_about = add_action(win, mb.addMenu("&Help"), "&About VDub Studio", lambda: show_about(win))
+    h = mb.addMenu("&Help")
+    add_action(win, h, "&Keyboard shortcuts", win.show_shortcuts, "F1")
+    win.act_about = add_action(win, h, "&About VDub Studio", lambda: show_about(win))
+
+    # every action of these menus needs an open project
+    win.project_actions = [a for m in (p, t, z, tm) for a in m.actions() if not a.isSeparator()]
+    win.project_actions += list(win.layout_actions.values()) + list(win.overlay_actions.values())
 
     tb = win.addToolBar("Main")
     tb.setObjectName("toolbar_main")
+    tb.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextBesideIcon)
+    style = win.style()
+    SP = style.StandardPixmap
+    icons = {win.act_open: SP.SP_DialogOpenButton, win.act_save: SP.SP_DialogSaveButton,
+             win.act_analyse: SP.SP_BrowserReload, win.act_export: SP.SP_ArrowForward,
+             win.act_prev: SP.SP_MediaSkipBackward, win.act_play: SP.SP_MediaPlay,
+             win.act_next: SP.SP_MediaSkipForward, win.act_loop: SP.SP_BrowserReload}
+    for act, pixmap in icons.items():
+        act.setIcon(style.standardIcon(pixmap))
     for act in (win.act_open, win.act_save, win.act_analyse, win.act_export):
         tb.addAction(act)
     tb.addSeparator()
     for act in (win.act_prev, win.act_play, win.act_next, win.act_loop):
         tb.addAction(act)
+        tb.widgetForAction(act).setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonIconOnly)
     tb.addSeparator()
     for mode in MODES:
         tb.addAction(win.layout_actions[mode])
+        tb.widgetForAction(win.layout_actions[mode]).setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonTextOnly)
+    for act in tb.actions():
+        set_tip_with_keys(act)
     win._rebuild_recent()
     win._set_enabled(False)
+
+
+def set_tip_with_keys(act: QAction) -> None:
+    """The action's tooltip: its name and its keys ("Play / pause (Space)")."""
+    keys = ", ".join(k.toString(QKeySequence.SequenceFormat.NativeText) for k in act.shortcuts())
+    text = act.text().replace("&", "")
+    act.setToolTip(f"{text}  ({keys})" if keys else text)

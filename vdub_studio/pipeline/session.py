@@ -346,14 +346,15 @@ class Session:
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
-               provenance: bool = True) -> int:
+               crf: int | None = None, provenance: bool = True) -> int:
         """Write the shot (or its curves) to ``output``; return the number of frames written.
 
         Video is written under a temporary name and renamed when complete.
         ``fmt`` is one of :data:`EXPORT_FORMATS`; ``review`` is the side-by-side
         render (original | dubber | result) as MP4. ``overwrite`` lets an existing
         file be replaced (the editor asks first); an input, a project file or a
-        folder with other content is refused whatever it says. Video carries its
+        folder with other content is refused whatever it says. ``frame_range``
+        limits a video to target frames ``[start, stop)``; ``crf`` sets an MP4's quality. Video carries its
         content credentials (:mod:`~vdub_studio.pipeline.provenance`) unless
         ``provenance`` is False (the user asked for an unsigned export).
         """
@@ -382,7 +383,7 @@ class Session:
         check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
         return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
-                              progress=progress, provenance=provenance)
+                              progress=progress, crf=crf, provenance=provenance)
 
     def metrics(self, progress: Progress | None = None) -> dict:
         """Quality figures of the current composite (re-tracked) against the untouched target."""

@@ -39,7 +39,8 @@ from vdub_studio.render.composite import composite, feather_mask
 from vdub_studio.render.jaw import warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
-from vdub_studio.render.texture import TextureSpace, unwrap
+from vdub_studio.render.seam import blend_opening, extend_lips, polygon_coverage, rim_width_px, settle_rim
+from vdub_studio.render.texture import TextureSpace, face_crop, unwrap
 
 __all__ = [
     "mouth_opening",
@@ -219,9 +220,10 @@ def track_observations(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrac
     for t, rgb in frames:
         if t >= track.n_frames or not track.valid[t] or track.interpolated[t]:
             continue
-        v_px = track.landmarks[t, : len(texture_space.uv)]
-        raster = rasterise(v_px, tris, width=rgb.shape[1], height=rgb.shape[0])
-        tex, valid = unwrap(rgb, v_px, texture_space, raster=raster)
+        # the face's box only: the cost follows the face, not the frame
+        face, v_px = face_crop(rgb, track.landmarks[t, : len(texture_space.uv)])
+        raster = rasterise(v_px, tris, width=face.shape[1], height=face.shape[0])
+        tex, valid = unwrap(face, v_px, texture_space, raster=raster)
         if hole_texels is not None:
             valid &= ~hole_texels
             tex[hole_texels] = 0.0
@@ -261,18 +263,38 @@ class MouthRender:
     ----------
     frame : ndarray, shape (h, w, 3), uint8
         The composited frame; bit-identical to the input outside ``change_region``.
-    change_region : ndarray, shape (h, w), bool
-        Blend support plus jaw-warp support.
-    alpha : ndarray, shape (h, w), float32
-        Blend weight of the rendered face.
     roi : tuple of int
-        ``(x0, y0, x1, y1)`` of the region that was processed.
+        ``(x0, y0, x1, y1)`` of the region that was processed; nothing outside it changed.
+    roi_region : ndarray, shape (y1 - y0, x1 - x0), bool
+        The change region inside ``roi`` (blend support plus jaw-warp support).
+    roi_alpha : ndarray, shape (y1 - y0, x1 - x0), float32
+        The blend weight of the rendered face inside ``roi``.
+
+    The whole-frame ``change_region`` and ``alpha`` are made on request: an
+    export never needs them, and at 1080p or more they cost more than the
+    mouth (they grow with the frame, the mouth does not).
     """
 
     frame: np.ndarray
-    change_region: np.ndarray
-    alpha: np.ndarray
     roi: tuple[int, int, int, int]
+    roi_region: np.ndarray
+    roi_alpha: np.ndarray
+
+    def _full(self, part: np.ndarray) -> np.ndarray:
+        x0, y0, x1, y1 = self.roi
+        out = np.zeros(self.frame.shape[:2], part.dtype)
+        out[y0:y1, x0:x1] = part
+        return out
+
+    @property
+    def change_region(self) -> np.ndarray:
+        """Blend support plus jaw-warp support, shape (h, w), bool."""
+        return self._full(self.roi_region)
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """Blend weight of the rendered face, shape (h, w), float32."""
+        return self._full(self.roi_alpha)
 
 
 def _polygon_mask(points: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -297,6 +319,51 @@ def _roi(points: np.ndarray, margin: float, w: int, h: int) -> tuple[int, int, i
     x1 = min(int(np.ceil(p[:, 0].max() + margin)) + 1, w)
     y1 = min(int(np.ceil(p[:, 1].max() + margin)) + 1, h)
     return x0, y0, x1, y1
+
+
+def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray, background: np.ndarray,
+                  sv: np.ndarray, ov: np.ndarray, off: np.ndarray, face_w: float, interior, interior_mask,
+                  cavity_rgb) -> np.ndarray:
+    """Draw the mouth opening into ``rendered`` (in place), anti-aliased against the lips; return the blend region.
+
+    The interior is the filled background (a callable ``interior``), or for
+    ``"auto"``/``"original"`` the (warped) original where the original mouth
+    was open too and a dark cavity where the new mouth opens wider (no ghost of
+    the old lips). The lips' inner rim is settled between the lips and the new
+    interior, and the two are mixed by the opening's sub-pixel coverage
+    (:mod:`vdub_studio.render.seam`).
+    """
+    rh, rw = covered.shape
+    cover = polygon_coverage(sv[list(INNER_LIPS), :2] - off[:2], (rh, rw))
+    opening = cover > 0
+    if not opening.any():
+        return inside
+    rim = rim_width_px(face_w)
+    pad = int(np.ceil(rim)) + 6
+    rows, cols = np.flatnonzero(opening.any(axis=1)), np.flatnonzero(opening.any(axis=0))
+    ob = np.s_[max(rows[0] - pad, 0):rows[-1] + 1 + pad, max(cols[0] - pad, 0):cols[-1] + 1 + pad]
+    op = opening[ob]
+    inner = background[ob].astype(np.float32) * np.float32(1.0 / 255.0)
+    if callable(interior):
+        inner_known = interior_mask[ob] & op
+    else:
+        inner_known = op
+        if interior == "auto":
+            hole = (cover >= 0.5) & ~covered
+            was_open = _polygon_mask(ov[list(INNER_LIPS), :2] - off[:2], rw, rh)
+            if hole.sum() < 0.6 * was_open.sum():
+                cavity = op  # a much smaller opening: the old teeth would be a ghost
+            else:
+                was_open = cv2.dilate(was_open.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+                cavity = op & ~was_open[ob]
+            inner[cavity] = np.asarray(cavity_rgb, np.float32)
+    lips = settle_rim(rendered[ob], covered[ob], op, inner, inner_known, rim_px=rim)
+    lips, lips_known = extend_lips(lips, covered[ob], op)
+    colour, drawn = blend_opening(lips, inner, cover[ob], lips_known, inner_known)
+    rendered[ob][drawn] = colour[drawn]
+    out = inside.copy()
+    out[ob] |= drawn & op
+    return out
 
 
 def render_mouth(
@@ -465,32 +532,13 @@ def render_mouth(
         covered[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask
         inside = np.zeros((rh, rw), bool)
         inside[fy0:fy0 + fh, fx0:fx0 + fw] = r.mask & (r.attributes[..., 5] >= 0.5)
-        # the mouth opening: the (warped) original where the original mouth was open
-        # too, a dark cavity where the new mouth opens wider (no ghost of the old lips)
-        hole = np.zeros_like(inside)
         if interior != "none":
-            hole = _polygon_mask(sv[list(INNER_LIPS), :2] - off[:2], rw, rh) & ~covered
-        if hole.any():
-            hb = _box_of(hole)  # the opening is small: index within its box only
-            sub = hole[hb]
-            rendered[hb][sub] = background[hb][sub].astype(np.float32) * (1.0 / 255.0)
-            if interior == "auto":
-                was_open = _polygon_mask(ov[list(INNER_LIPS), :2] - off[:2], rw, rh)
-                if hole.sum() < 0.6 * was_open.sum():
-                    cavity = hole  # a much smaller opening: the old teeth would be a ghost
-                else:
-                    was_open = cv2.dilate(was_open.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-                    cavity = hole & ~was_open
-                rendered[cavity] = np.asarray(cavity_rgb, np.float32)
-            inside = inside | hole
+            inside = _draw_opening(rendered, covered, inside, background, sv, ov, off, face_w, interior,
+                                   interior_mask, cavity_rgb)
         alpha = feather_mask(inside, radius_px=feather)
     region = _change_region(alpha, warp_support if interior_mask is None else warp_support | interior_mask)
     patch = composite(crop, rendered, alpha, change_region=region, background=background,
                       strength=s, color_match=color_match)
     out = f.copy()
     out[y0:y1, x0:x1] = patch
-    full_region = np.zeros((h, w), bool)
-    full_region[y0:y1, x0:x1] = region
-    full_alpha = np.zeros((h, w), np.float32)
-    full_alpha[y0:y1, x0:x1] = alpha * s
-    return MouthRender(frame=out, change_region=full_region, alpha=full_alpha, roi=(x0, y0, x1, y1))
+    return MouthRender(frame=out, roi=(x0, y0, x1, y1), roi_region=region, roi_alpha=alpha * np.float32(s))
