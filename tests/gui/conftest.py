@@ -102,6 +102,7 @@ class FakeSession:
         self.rendered: list[int] = []
         self.invalidated: list = []
         self.exported: list[tuple[Path, str]] = []
+        self.provenance: list[bool] = []
         self.analyse_calls = 0
         self.closed = False
 
@@ -157,12 +158,14 @@ class FakeSession:
         self.analyse_calls += 1
         return None
 
-    def export(self, output, fmt="mp4", progress=None, frame_range=None, crf=None, burn_in=False) -> int:
+    def export(self, output, fmt="mp4", progress=None, frame_range=None, crf=None, burn_in=False,
+               provenance=True) -> int:
         for i in range(5):
             progress.update(i, 5, "exporting")
         Path(output).write_bytes(b"ok")
         self.exported.append((Path(output), fmt))
         self.export_options = {"frame_range": frame_range, "crf": crf, "burn_in": burn_in}
+        self.provenance.append(provenance)
         return 5
 
     def save(self) -> None:

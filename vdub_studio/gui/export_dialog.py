@@ -9,7 +9,9 @@ The Session writes under a temporary name and renames when complete, so a
 cancelled export leaves no half file behind. The suggested names never are the
 clips themselves (the project folder is named after the target: ``clip.mp4``
 -> ``clip.vdub``, so the video suggestion is ``clip_dub.mp4``), and OK asks
-before replacing an existing file.
+before replacing an existing file. The dialog says how a video export will be
+signed (its content credentials, ``docs/provenance.md``); leaving them out
+takes an explicit tick.
 """
 
 from __future__ import annotations
@@ -18,6 +20,11 @@ from pathlib import Path
 
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, QFileDialog, QFormLayout,
                                QHBoxLayout, QLabel, QLineEdit, QMessageBox, QPushButton, QWidget)
+
+from vdub_studio.pipeline.signing import signing_state
+
+#: Formats that carry content credentials (the data exports do not show a face).
+SIGNED_FORMATS = ("mp4", "prores", "png", "review")
 
 #: suffix added to the project name in the suggested output name, per format
 NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "png": "_frames", "review": "_review", "curves_csv": "_curves",
@@ -93,6 +100,13 @@ class ExportDialog(QDialog):
         form.addRow("quality", self.quality)
         form.addRow("", self.burn_in)
         form.addRow("output", row)
+        usable, sentence = signing_state()
+        self.signing = QLabel(("Content credentials: " if usable else "Cannot sign: ") + sentence)
+        self.signing.setWordWrap(True)
+        self.signing_usable = usable
+        self.unsigned = QCheckBox("Export without content credentials (nothing in the file says the face was altered)")
+        form.addRow("provenance", self.signing)
+        form.addRow("", self.unsigned)
         buttons = QDialogButtonBox(QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel)
         buttons.accepted.connect(self.accept)
         buttons.rejected.connect(self.reject)
@@ -105,13 +119,20 @@ class ExportDialog(QDialog):
         """(output path, format id)."""
         return Path(self.path.text()), str(self.format.currentData())
 
+    def provenance(self) -> bool:
+        """Whether the export carries content credentials (False only when the user ticked it off)."""
+        return not self.unsigned.isChecked()
     def options(self) -> dict:
-        """``frame_range`` (None: the whole shot), ``crf`` (None: not H.264) and ``burn_in`` for the export."""
+        """``frame_range`` (None: the whole shot), ``crf`` (None: not H.264), ``burn_in``, and ``provenance``
+        for a format that carries content credentials."""
         fmt = str(self.format.currentData())
         rng = self.range.currentData() if fmt in RANGE_FORMATS else None
-        return {"frame_range": tuple(rng) if rng else None,
-                "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None,
-                "burn_in": fmt in RANGE_FORMATS and self.burn_in.isChecked()}
+        out = {"frame_range": tuple(rng) if rng else None,
+               "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None,
+               "burn_in": fmt in RANGE_FORMATS and self.burn_in.isChecked()}
+        if fmt in SIGNED_FORMATS:
+            out["provenance"] = self.provenance()
+        return out
 
     def select_range(self, which: str) -> bool:
         """Pick "whole", "in_out" or "selection" (False when that range is not offered)."""
@@ -148,6 +169,8 @@ class ExportDialog(QDialog):
         self.range.setEnabled(fid in RANGE_FORMATS)
         self.burn_in.setEnabled(fid in RANGE_FORMATS)
         self.burn_in.setChecked(fid == "review")
+        for w in (self.signing, self.unsigned):
+            w.setVisible(fid in SIGNED_FORMATS)
         self.path.setText(str(self.default_dir / f"{self.name}{NAME_TAGS.get(fid, '_export')}{suffix}"))
 
     def _browse(self) -> None:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import MediaError, ProjectError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
@@ -21,6 +22,8 @@ from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_no
                                      same_path)
 from vdub_studio.media.encode import FORMAT_SUFFIXES
 from vdub_studio.pipeline import stages
+from vdub_studio.pipeline.provenance import publish_provenance
+from vdub_studio.pipeline.signing import credentials as signing_credentials
 from vdub_studio.pipeline.streams import BackgroundSink, prefetch
 
 
@@ -216,7 +219,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
                    progress: Progress | None = None, crf: int | None = None, overwrite: bool = True,
-                   burn_in: bool = False) -> int:
+                   burn_in: bool = False, provenance: bool = True) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -245,6 +248,10 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     burn_in : bool
         Draw each frame's SMPTE timecode (the target's source timecode, else from
         00:00:00:00) and frame number at the foot of each panel (:mod:`vdub_studio.pipeline.burnin`).
+    provenance : bool
+        Sign the finished output with its content credentials
+        (:mod:`~vdub_studio.pipeline.provenance`); False only when the user
+        asked for an unsigned export (``--no-provenance``).
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
     from vdub_studio.pipeline import burnin
@@ -261,6 +268,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         raise VdubError(f"frame range {asked} is outside the shot, which has frames 0:{n_total}")
     width, height = info.display_size
     out_width = review_width(project, width, height) if review else width
+    creds = signing_credentials() if provenance else None  # a bad certificate is said before any work
     audio = dub_audio_source(project, start / float(info.fps))
     own = False
     if renderer is None and not passthrough:
@@ -294,6 +302,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
             renderer.close()
         if dubber_frames is not None:
             dubber_frames.close()
+    if creds is not None:
+        publish_provenance(project, output, fmt, frames=(start, start + n), altered=renderer is not None,
+                           review=review, x_offset=out_width - width, creds=creds)
     return n
 
 
@@ -360,7 +371,8 @@ def _silent_step(label: str):
 def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
         review: Path | None = None, burn_in: bool = False, overwrite: bool = False, script_path: Path | None = None,
-        offset: float | str | None = None, cuts: str = "refuse", step=None, warn=None) -> DubResult:
+        offset: float | str | None = None, cuts: str = "refuse", step=None, warn=None,
+        provenance: bool = True) -> DubResult:
     """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
 
     Nothing of the user's is touched: every output is checked before any work
@@ -409,7 +421,10 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
     warn : callable, optional
-        ``warn(sentence)`` is told what the user should know (several faces, an unused script).
+        ``warn(sentence)`` is told what the user should know (several faces, an unused script,
+        no consent record).
+    provenance : bool
+        Sign the outputs with their content credentials (False: ``--no-provenance``).
 
     Returns
     -------
@@ -437,6 +452,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         inputs.append(("script", script_path))
     outputs = [output_spec(output, fmt, "-o")] + ([output_spec(review, "mp4", "--review")] if review else [])
     check_outputs(outputs, inputs=inputs, projects=[project_dir], overwrite=overwrite)
+    if provenance:
+        signing_credentials()  # a configured certificate that cannot sign is said before any work
     for out in outputs:
         if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
             raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")
@@ -450,7 +467,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
             raise VdubError("--review renders one shot; with --cuts split render a shot's project with "
                             "`render --review`")
         return dub_parts(target, dubber, found, output=output, script=script, dub_audio=dub_audio,
-                         folder=project_dir, fmt=fmt, faces=faces, english=english, offset=offset, step=step)
+                         folder=project_dir, fmt=fmt, faces=faces, english=english, offset=offset, step=step,
+                         provenance=provenance)
     created = CreatedPaths()
     try:
         proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
@@ -492,7 +510,7 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
                 with step("review render" if is_review else "rendering") as p:
                     frames_written = render_project(proj, out, fmt="mp4" if is_review else fmt, renderer=renderer,
                                                     review=is_review, progress=p, overwrite=overwrite,
-                                                    burn_in=burn_in and is_review)
+                                                    burn_in=burn_in and is_review, provenance=provenance)
                 if not existed:
                     created.add(out)
                 if not is_review:
@@ -502,6 +520,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     except BaseException:
         created.remove()
         raise
+    if consent_warning(proj.consent):  # said once the outputs exist, so that an error stays one line
+        warn(consent_warning(proj.consent))
     return DubResult(proj, output, frames)
 
 
