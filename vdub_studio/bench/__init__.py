@@ -32,6 +32,8 @@ BENCHMARKS["render"] = "vdub_studio.bench.render"
 BENCHMARKS["retrieval-validation"] = "vdub_studio.bench.retrieval_validation"
 BENCHMARKS["retrieval"] = "vdub_studio.bench.retrieval"
 BENCHMARKS["quality"] = "vdub_studio.bench.quality"
+BENCHMARKS["viseme-table"] = "vdub_studio.bench.visemes"
+BENCHMARKS["audio-driven"] = "vdub_studio.bench.audio_driven"
 
 
 def testdata_dir() -> Path:

@@ -1,0 +1,183 @@
+"""Audio-driven motion: frame labelling, unit selection, the fallback table, the silence rule."""
+
+import numpy as np
+import pytest
+
+from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
+from vdub_studio.speech.align import Segment
+from vdub_studio.synthesis.audio_drive import (
+    MOUTH_COLUMNS,
+    SILENCE,
+    VISEME_TABLE,
+    VISEMES,
+    drive_from_audio,
+    fallback_weights,
+    follow_loudness,
+    frame_phones,
+    select_units,
+    speech_mask,
+    viseme,
+)
+
+JAW = ARKIT_NAMES.index("jawOpen")
+PUCKER = ARKIT_NAMES.index("mouthPucker")
+
+
+def _actor(n=60, seed=0):
+    """Smooth random weights of a few mouth shapes (as a tracked mouth: most shapes near 0)."""
+    rng = np.random.default_rng(seed)
+    w = np.zeros((n, 52))
+    for c in [ARKIT_NAMES.index(k) for k in ("jawOpen", "mouthClose", "mouthFunnel", "mouthPucker",
+                                                "mouthSmileLeft", "mouthSmileRight", "mouthLowerDownLeft")]:
+        w[:, c] = np.clip(np.convolve(rng.uniform(0, 0.6, n + 6), np.ones(7) / 7, mode="valid"), 0, 1)
+    return w
+
+
+def _labels(spec, fps=25.0):
+    """Frame labels from ``[(phone, frames), ...]``."""
+    segs, t = [], 0.0
+    for ph, k in spec:
+        if ph != SILENCE:
+            segs.append(Segment(t, t + k / fps, ph))
+        t += k / fps
+    n = int(round(t * fps))
+    return frame_phones(segs, n, fps), segs
+
+
+SENTENCE = [(SILENCE, 8), ("B", 2), ("IH", 3), ("N", 2), ("B", 2), ("L", 2), ("UW", 4), (SILENCE, 3),
+            ("AE", 4), ("T", 2), ("F", 3), ("T", 2), ("UW", 3), ("N", 2), ("AW", 5), (SILENCE, 12)]
+
+
+def test_frame_phones_labels_frame_centres_on_the_frame_clock():
+    segs = [Segment(0.09, 0.17, "B"), Segment(0.17, 0.29, "AA1")]
+    lab = frame_phones(segs, 10, 25.0)
+    # frame t covers [t/25, (t+1)/25): centres 0.02, 0.06, 0.10, 0.14, ...
+    assert lab.tolist() == ["SIL", "SIL", "B", "B", "AA", "AA", "AA", "SIL", "SIL", "SIL"]
+    # audio that starts 2 frames into the shot moves the labels 2 frames later
+    assert frame_phones(segs, 10, 25.0, offset_s=0.08).tolist()[4:9] == ["B", "B", "AA", "AA", "AA"]
+    with pytest.raises(ValueError):
+        frame_phones(segs, 5, 0.0)
+
+
+def test_the_actor_saying_the_dub_reproduces_the_actors_own_weights():
+    labels, _ = _labels(SENTENCE)
+    w = _actor(len(labels))
+    sel = select_units(labels, labels, w, dub_speech=speech_mask(labels, 25.0))
+    spoken = labels != SILENCE
+    np.testing.assert_array_equal(sel.indices[spoken], np.flatnonzero(spoken))
+    assert sel.target_cost == 0.0 and sel.join_cost == 0.0
+    drive = drive_from_audio(labels, labels, w, fps=25.0)
+    # away from the silence edges (where the motion blends into the rest pose) the weights are the actor's
+    mask = speech_mask(labels, 25.0)
+    inner = mask.copy()
+    for s in range(1, 4):
+        inner[s:] &= mask[:-s]
+        inner[:-s] &= mask[s:]
+    assert inner.sum() >= 25
+    np.testing.assert_allclose(drive.weights[inner], w[inner], atol=1e-12)
+
+
+def test_a_new_order_of_the_actors_phones_uses_the_actors_frames_for_each_phone():
+    actor_labels, _ = _labels(SENTENCE)
+    w = _actor(len(actor_labels), seed=3)
+    dub_labels, _ = _labels([(SILENCE, 6), ("F", 3), ("UW", 4), ("B", 2), ("AE", 4), ("N", 2), (SILENCE, 6)])
+    sel = select_units(dub_labels, actor_labels, w)
+    spoken = np.flatnonzero(dub_labels != SILENCE)
+    assert (sel.indices[spoken] >= 0).all()
+    # every spoken frame shows an actor frame of the same viseme, mostly of the same phone
+    shown = actor_labels[sel.indices[spoken]]
+    assert [viseme(p) for p in shown] == [viseme(p) for p in dub_labels[spoken]]
+    assert np.mean(shown == dub_labels[spoken]) >= 0.8
+    # inside a phone the actor's own frames run on (joins only at phone changes)
+    assert sel.natural[spoken[1:]].sum() >= len(spoken) - 6
+
+
+def test_smoothness_prefers_continuing_the_actors_motion_to_jumping():
+    # the actor says "AA" twice; the dub's 4-frame AA should play one take through, not alternate
+    actor, _ = _labels([(SILENCE, 4), ("AA", 4), (SILENCE, 4), ("AA", 4), (SILENCE, 4)])
+    w = _actor(len(actor), seed=5)
+    dub, _ = _labels([(SILENCE, 4), ("AA", 4), (SILENCE, 4)])
+    sel = select_units(dub, actor, w)
+    idx = sel.indices[4:8]
+    assert np.all(np.diff(idx) == 1)
+
+
+def test_phones_the_actor_never_says_take_the_fallback_viseme_shape():
+    actor, _ = _labels([(SILENCE, 4), ("AA", 6), ("T", 3), (SILENCE, 4)])
+    w = _actor(len(actor), seed=7)
+    dub, _ = _labels([(SILENCE, 4), ("OW", 6), (SILENCE, 4)])
+    rest = np.zeros(52)
+    sel = select_units(dub, actor, w, rest=rest)
+    assert (sel.indices[4:10] == -1).all() and sel.fallback_fraction == 1.0
+    np.testing.assert_allclose(sel.weights[6], fallback_weights(rest)["O"])
+    # a phone of a viseme the actor does say (AH is an "A" like AA) uses the actor's frames instead
+    dub2, _ = _labels([(SILENCE, 4), ("AH", 6), (SILENCE, 4)])
+    sel2 = select_units(dub2, actor, w, rest=rest)
+    assert (sel2.indices[4:10] >= 0).all()
+
+
+def test_fallback_table_is_measured_data_in_arkit_space_and_covers_every_class():
+    classes = set(VISEMES.values()) - {SILENCE}
+    rest = np.full(52, 0.05)
+    fb = fallback_weights(rest)
+    assert set(fb) == classes | {SILENCE}
+    for cls, shape in VISEME_TABLE.items():
+        assert cls in classes
+        assert set(shape) <= set(MOUTH_NAMES)          # only mouth weights
+        assert all(-1.0 < v < 1.0 for v in shape.values())
+    # open vowels open the jaw more than bilabials; rounded vowels pucker
+    assert fb["A"][JAW] > fb["PBM"][JAW] + 0.05
+    assert fb["O"][PUCKER] > fb["I"][PUCKER] + 0.1 and fb["W"][PUCKER] > fb["A"][PUCKER]
+    np.testing.assert_array_equal(fb[SILENCE], rest)
+    assert ((fb["A"] >= 0) & (fb["A"] <= 1)).all()
+    # non-mouth weights are the rest pose
+    other = [i for i in range(52) if i not in MOUTH_COLUMNS]
+    np.testing.assert_array_equal(fb["A"][other], rest[other])
+    assert viseme("b") == "PBM" and viseme("UW1") == "W" and viseme("XX") == "TDN"
+
+
+def test_silence_in_the_dub_is_a_still_rest_pose():
+    actor, _ = _labels(SENTENCE)
+    w = _actor(len(actor), seed=11)
+    dub, _ = _labels([(SILENCE, 15), ("B", 2), ("AE", 4), ("T", 2), (SILENCE, 20), ("N", 2), ("AW", 5), (SILENCE, 15)])
+    drive = drive_from_audio(dub, actor, w, fps=25.0)
+    mask = speech_mask(dub, 25.0)
+    rest = drive.weights[0]
+    quiet = ~mask
+    # one frame next to speech blends; every other silent frame is the rest pose exactly: no motion
+    edge = np.zeros_like(quiet)
+    edge[1:] |= mask[:-1]
+    edge[:-1] |= mask[1:]
+    still = quiet & ~edge
+    assert still.sum() >= 35
+    np.testing.assert_array_equal(drive.weights[still], np.tile(rest, (still.sum(), 1)))
+    # the rest pose is the actor's most neutral mouth
+    assert np.linalg.norm(rest[list(MOUTH_COLUMNS)]) <= np.linalg.norm(w[:, MOUTH_COLUMNS], axis=1).min() + 1e-12
+    # and the speech moves
+    assert np.abs(np.diff(drive.weights[mask][:, JAW])).sum() > 0.05
+    # short pauses inside speech are not silences; the lips lead and trail the voice by 2 frames
+    m = speech_mask([SILENCE] * 5 + ["AA"] * 3 + [SILENCE] * 3 + ["AA"] * 3 + [SILENCE] * 5, 25.0)
+    assert m.astype(int).tolist() == [0, 0, 0, 1, 1] + [1] * 9 + [1, 1, 0, 0, 0]
+
+
+def test_jaw_follows_the_dubs_loudness():
+    w = np.full((3, 52), 0.3)
+    rest = np.full(52, 0.1)
+    out = follow_loudness(w, np.array([0.9, 0.3, 0.9]), np.array([0.3, 0.9, np.nan]), rest=rest)
+    assert out[0, JAW] > 0.3 > out[1, JAW] > 0.1
+    assert out[2, JAW] == pytest.approx(0.3)            # a fallback shape (no source loudness) is unscaled
+    np.testing.assert_array_equal(np.delete(out, JAW, axis=1), np.delete(w, JAW, axis=1))
+
+
+def test_acoustics_alone_choose_frames_for_a_dub_in_another_language():
+    actor, _ = _labels([(SILENCE, 4), ("AA", 5), ("M", 3), ("AA", 5), (SILENCE, 4)])
+    w = _actor(len(actor), seed=13)
+    ac_actor = np.zeros((len(actor), 3))
+    ac_actor[actor == "AA", 0] = 1.0   # loud vowels
+    ac_actor[actor == "M", 0] = -1.0   # quiet murmur
+    dub = np.array([SILENCE] * 3 + ["X"] * 6 + [SILENCE] * 3)
+    ac_dub = np.zeros((len(dub), 3))
+    ac_dub[3:6, 0] = 1.0
+    ac_dub[6:9, 0] = -1.0
+    sel = select_units(dub, actor, w, dub_acoustic=ac_dub, actor_acoustic=ac_actor, use_phones=False)
+    assert (actor[sel.indices[3:6]] == "AA").all() and (actor[sel.indices[6:9]] == "M").all()
