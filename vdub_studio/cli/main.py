@@ -30,11 +30,17 @@ def _parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gui", help="open the editor (the default with no command)")
     g.add_argument("project", nargs="?", type=Path, help="a NAME.vdub project folder to open")
 
-    d = sub.add_parser("dub", help="run the whole pipeline on a target shot and a dubber clip")
+    d = sub.add_parser("dub", help="run the whole pipeline on a target shot and a dubber clip (or a dub stem)")
     d.add_argument("target", type=Path, help="the actor's shot (video)")
-    d.add_argument("dubber", type=Path, help="the dubber's recording (video with the dubbed voice)")
+    d.add_argument("dubber", type=Path, nargs="?",
+                   help="the dubber's recording (video with the dubbed voice); without it, --dub-audio alone "
+                        "moves the mouth (audio-driven, from the actor's own footage)")
     d.add_argument("--script", type=Path, help="text file with the dubbed script (improves lip events)")
-    d.add_argument("--dub-audio", type=Path, help="dubbed audio to use instead of the dubber clip's")
+    d.add_argument("--dub-audio", type=Path, help="dubbed audio to use instead of the dubber clip's (the stem, "
+                   "conformed to the picture)")
+    d.add_argument("--target-script", type=Path, metavar="FILE",
+                   help="text file with what the actor says in the shot (audio-driven dubs: aligns the actor's "
+                        "own phones instead of recognising them)")
     d.add_argument("--language", default="en", metavar="CODE",
                    help="language of the dub (default en). The speech model is US English: for any other "
                         "language the lip events come from the dubber's lips first")
@@ -168,14 +174,19 @@ def _cmd_dub(args) -> int:
     from vdub_studio.pipeline.dub import dub
 
     fmt = _format_for(args.output, args.format)
-    script = None
+    script = target_script = None
+    if args.dubber is None and args.dub_audio is None:
+        raise VdubError("give the dubber clip, or the dub audio alone with --dub-audio (audio-driven dub)")
     if args.script is not None:
         script = read_text_input(args.script, "script file").strip()
+    if args.target_script is not None:
+        target_script = read_text_input(args.target_script, "target script file").strip()
     faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
                  project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
-                 overwrite=args.overwrite, script_path=args.script,
+                 overwrite=args.overwrite, script_path=args.script, target_script=target_script,
+                 target_script_path=args.target_script,
                  step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn)
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:

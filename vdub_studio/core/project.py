@@ -227,13 +227,14 @@ class Project:
 
     folder: Path
     target: MediaRef
-    dubber: MediaRef
+    dubber: MediaRef | None  #: None: an audio-driven project (the stem alone drives the mouth)
     dub_audio: MediaRef | None = None
     script: str | None = None
     params: MethodParams = field(default_factory=MethodParams)
     events: list[LipEvent] = field(default_factory=list)
     curve_overrides: list[dict[str, Any]] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
+    target_script: str | None = None  #: what the actor says in the shot (aligns the actor's own phones)
 
     # ----------------------------------------------------------------- paths
     @property
@@ -255,9 +256,9 @@ class Project:
         """Absolute path of the target (actor) clip."""
         return self.target.resolve(self.folder)
 
-    def dubber_path(self) -> Path:
-        """Absolute path of the dubber clip."""
-        return self.dubber.resolve(self.folder)
+    def dubber_path(self) -> Path | None:
+        """Absolute path of the dubber clip (None in an audio-driven project)."""
+        return None if self.dubber is None else self.dubber.resolve(self.folder)
 
     def dub_audio_path(self) -> Path:
         """The dubbed audio: its own file if given, otherwise the dubber clip's audio."""
@@ -269,13 +270,16 @@ class Project:
         cls,
         folder: str | Path,
         target: str | Path,
-        dubber: str | Path,
+        dubber: str | Path | None,
         *,
         dub_audio: str | Path | None = None,
         script: str | None = None,
         params: MethodParams | None = None,
+        target_script: str | None = None,
     ) -> "Project":
         """Create a new project folder and save it.
+
+        Without a ``dubber`` clip the project is audio-driven and needs ``dub_audio``.
 
         Raises
         ------
@@ -283,6 +287,8 @@ class Project:
             If a media file is missing or ``folder`` holds another project.
         """
         folder = Path(folder)
+        if dubber is None and not dub_audio:
+            raise ProjectError("a project needs a dubber clip or a dub audio file (or both)")
         if (folder / PROJECT_FILE).exists():
             raise ProjectError(f"{folder} already holds a project; open it instead")
         if folder.exists() and not folder.is_dir():
@@ -297,10 +303,11 @@ class Project:
         proj = cls(
             folder=folder,
             target=MediaRef.of(target, folder),
-            dubber=MediaRef.of(dubber, folder),
+            dubber=MediaRef.of(dubber, folder) if dubber is not None else None,
             dub_audio=MediaRef.of(dub_audio, folder) if dub_audio else None,
             script=script,
             params=params or MethodParams(),
+            target_script=target_script,
         )
         proj.save()
         return proj
@@ -350,7 +357,7 @@ class Project:
 
     def media_problems(self) -> list[str]:
         """Sentences naming each missing or changed media file (empty when all are intact)."""
-        refs = [("target", self.target), ("dubber", self.dubber)]
+        refs = [("target", self.target)] + ([("dubber", self.dubber)] if self.dubber is not None else [])
         if self.dub_audio is not None:
             refs.append(("dub audio", self.dub_audio))
         return [f"{role} {msg}" for role, ref in refs if (msg := ref.problem(self.folder))]
@@ -367,10 +374,11 @@ class Project:
             "schema_version": SCHEMA_VERSION,
             "media": {
                 "target": asdict(self.target),
-                "dubber": asdict(self.dubber),
+                "dubber": asdict(self.dubber) if self.dubber else None,
                 "dub_audio": asdict(self.dub_audio) if self.dub_audio else None,
             },
             "script": self.script,
+            **({"target_script": self.target_script} if self.target_script is not None else {}),
             "params": asdict(self.params),
             "events": [e.to_dict() for e in self.events],
             "curve_overrides": list(self.curve_overrides),
@@ -383,17 +391,23 @@ class Project:
         script = data.get("script")
         if script is not None and not isinstance(script, str):
             raise ValueError("script must be text")
+        target_script = data.get("target_script")
+        if target_script is not None and not isinstance(target_script, str):
+            raise ValueError("target_script must be text")
+        if not media.get("dubber") and not media.get("dub_audio"):
+            raise ValueError("the project has neither a dubber clip nor a dub audio file")
         events = [LipEvent.from_dict(_typed({"event": e}, "event", dict)) for e in _typed(data, "events", list, [])]
         return cls(
             folder=folder,
             target=MediaRef.from_dict(_typed(media, "target", dict)),
-            dubber=MediaRef.from_dict(_typed(media, "dubber", dict)),
+            dubber=MediaRef.from_dict(_typed(media, "dubber", dict)) if media.get("dubber") else None,
             dub_audio=MediaRef.from_dict(_typed(media, "dub_audio", dict)) if media.get("dub_audio") else None,
             script=script,
             params=MethodParams.from_dict(_typed(data, "params", dict, {})),
             events=events,
             curve_overrides=list(_typed(data, "curve_overrides", list, [])),
             extra=dict(_typed(data, "extra", dict, {})),
+            target_script=target_script,
         )
 
     def save(self) -> None:

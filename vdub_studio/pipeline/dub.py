@@ -44,7 +44,9 @@ def output_spec(path: Path, fmt: str, label: str = "output") -> Output:
 
 def project_inputs(project: Project) -> list[tuple[str, Path]]:
     """The media a project reads, as ``(role, path)`` pairs."""
-    refs = [("target clip", project.target_path()), ("dubber clip", project.dubber_path())]
+    refs = [("target clip", project.target_path())]
+    if project.dubber is not None:
+        refs.append(("dubber clip", project.dubber_path()))
     if project.dub_audio is not None:
         refs.append(("dub audio", project.dub_audio_path()))
     return refs
@@ -76,13 +78,19 @@ def check_output_writable(output: Path, fmt: str, inputs=(), *, overwrite: bool 
     check_outputs([output_spec(output, fmt, label)], inputs=inputs, projects=projects, overwrite=overwrite)
 
 
-def check_inputs(target: Path, dubber: Path, dub_audio: Path | None) -> None:
-    """Probe every input and raise a clear :class:`MediaError` for the first unusable one."""
+def check_inputs(target: Path, dubber: Path | None, dub_audio: Path | None) -> None:
+    """Probe every input and raise a clear :class:`MediaError` for the first unusable one.
+
+    Without a ``dubber`` clip (an audio-driven dub) the ``dub_audio`` stem is required.
+    """
     from vdub_studio.media import probe
 
     probe(target).check_complete()
-    dub_info = probe(dubber)
-    dub_info.check_complete()
+    if dubber is None and dub_audio is None:
+        raise MediaError("give the dubber clip, or the dub audio alone with --dub-audio (audio-driven dub)")
+    dub_info = probe(dubber) if dubber is not None else None
+    if dub_info is not None:
+        dub_info.check_complete()
     if dub_audio is not None:
         from vdub_studio.media import read_audio
 
@@ -93,17 +101,20 @@ def check_inputs(target: Path, dubber: Path, dub_audio: Path | None) -> None:
         raise MediaError(f"the dubber clip {dubber} has no audio track; give the dubbed audio with --dub-audio")
 
 
-def open_or_create(project_dir: Path, target: Path, dubber: Path, *, dub_audio: Path | None,
-                   script: str | None) -> tuple[Project, bool]:
+def open_or_create(project_dir: Path, target: Path, dubber: Path | None, *, dub_audio: Path | None,
+                   script: str | None, target_script: str | None = None) -> tuple[Project, bool]:
     """Open ``project_dir`` if it holds a project for the same media, else create it.
 
     Returns the project and whether it was created now.
     """
     if (project_dir / PROJECT_FILE).is_file():
         proj = Project.load(project_dir)
-        if proj.target_path() != Path(target).resolve() or proj.dubber_path() != Path(dubber).resolve():
+        if proj.target_path() != Path(target).resolve() or proj.dubber_path() != (
+                None if dubber is None else Path(dubber).resolve()):
             raise VdubError(f"{project_dir} is a project for other media; choose another --project folder")
         changed = False
+        if target_script is not None and target_script != proj.target_script:
+            proj.target_script, changed = target_script, True
         if script is not None and script != proj.script:
             proj.script, changed = script, True
         if dub_audio is not None and proj.dub_audio_path() != Path(dub_audio).resolve():
@@ -112,7 +123,8 @@ def open_or_create(project_dir: Path, target: Path, dubber: Path, *, dub_audio: 
         if changed:
             proj.save()
         return proj, False
-    return Project.create(project_dir, target, dubber, dub_audio=dub_audio, script=script), True
+    return Project.create(project_dir, target, dubber, dub_audio=dub_audio, script=script,
+                          target_script=target_script), True
 
 
 def analyse(project: Project, *, save: bool = True, apply_events: bool = True,
@@ -123,7 +135,8 @@ def analyse(project: Project, *, save: bool = True, apply_events: bool = True,
     """
     progress = progress or null_progress()
     target = stages.capture(project, "target", progress=progress.sub(0.0, 0.35, "tracking the actor"))
-    dubber = stages.capture(project, "dubber", progress=progress.sub(0.35, 0.7, "tracking the dubber"))
+    dubber = None if project.dubber is None else stages.capture(
+        project, "dubber", progress=progress.sub(0.35, 0.7, "tracking the dubber"))
     motion = synthesise_motion_stage(project, target, dubber, save=save, apply_events=apply_events,
                                      progress=progress.sub(0.7, 1.0, "motion"))
     return {"target_track": target, "dubber_track": dubber, "motion": motion}
@@ -141,10 +154,17 @@ def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = Tr
     from vdub_studio.media import probe
     from vdub_studio.pipeline.motion import summary, synthesise_motion
 
-    motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
-                               dubber_info=probe(project.dubber_path()), apply_events=apply_events,
-                               progress=progress)
-    project.extra["analysis"] = summary(motion)
+    if project.dubber is None:  # audio-driven: the stem alone
+        from vdub_studio.pipeline.audio_motion import audio_summary, synthesise_audio_motion
+
+        motion = synthesise_audio_motion(project, target, target_info=probe(project.target_path()),
+                                         apply_events=apply_events, progress=progress)
+        project.extra["analysis"] = audio_summary(motion)
+    else:
+        motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
+                                   dubber_info=probe(project.dubber_path()), apply_events=apply_events,
+                                   progress=progress)
+        project.extra["analysis"] = summary(motion)
     if save:
         project.save()
     return motion
@@ -170,6 +190,11 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
 
     progress = progress or null_progress()
     target = target or stages.capture(project, "target", progress=progress.sub(0.0, 0.2, "tracking the actor"))
+    if motion is None and project.dubber is None:
+        from vdub_studio.pipeline.audio_motion import synthesise_audio_motion
+
+        motion = synthesise_audio_motion(project, target, target_info=probe(project.target_path()), detect=False,
+                                         progress=progress.sub(0.4, 0.6, "motion"))
     if motion is None:
         dubber = dubber or stages.capture(project, "dubber", progress=progress.sub(0.2, 0.4, "tracking the dubber"))
         motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
@@ -281,25 +306,33 @@ class _DubberFrames:
     def __init__(self, project: Project, target_info) -> None:
         from vdub_studio.media import VideoReader, probe
 
+        self._reader = None
+        if project.dubber is None:  # audio-driven: no dubber picture (a black panel)
+            return
         self._reader = VideoReader(project.dubber_path())
         self._info = probe(project.dubber_path())
         self._fps_t = float(target_info.fps)
         self._offset = dubber_offset(project)
 
     def at(self, t: int) -> np.ndarray | None:
+        if self._reader is None:
+            return None
         k = int(round((t / self._fps_t - self._offset) * float(self._info.fps)))
         if not 0 <= k < len(self._reader):
             return None
         return self._reader.frame(k)
 
     def close(self) -> None:
-        self._reader.close()
+        if self._reader is not None:
+            self._reader.close()
 
 
 def review_width(project: Project, width: int, height: int) -> int:
     """Width of a side-by-side review frame: target | dubber scaled to the target height | result."""
     from vdub_studio.media import probe
 
+    if project.dubber is None:
+        return 3 * width
     d = probe(project.dubber_path())
     dw, dh = d.display_size
     return 2 * width + int(round(dw * height / dh))
@@ -330,10 +363,10 @@ def _silent_step(label: str):
     yield null_progress()
 
 
-def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
+def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
         review: Path | None = None, overwrite: bool = False, script_path: Path | None = None,
-        step=None, warn=None) -> DubResult:
+        step=None, warn=None, target_script: str | None = None, target_script_path: Path | None = None) -> DubResult:
     """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
 
     Nothing of the user's is touched: every output is checked before any work
@@ -345,7 +378,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     Parameters
     ----------
     target, dubber : Path
-        The actor's shot and the dubber's clip.
+        The actor's shot and the dubber's clip. Without a dubber clip (None) the dub
+        is audio-driven: ``dub_audio`` alone moves the mouth (:mod:`vdub_studio.pipeline.audio_motion`).
     output : Path
         The rendered shot.
     script : str, optional
@@ -368,6 +402,9 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         Existing output files may be replaced (else they are refused before any work).
     script_path : Path, optional
         The file the script was read from (it must not be an output).
+    target_script, target_script_path : str and Path, optional
+        What the actor says in the shot, and the file it was read from: an
+        audio-driven dub aligns the actor's own phones with it.
     step : callable, optional
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
@@ -382,7 +419,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
 
     step = step or _silent_step
     warn = warn or (lambda _msg: None)
-    target, dubber, output = Path(target), Path(dubber), Path(output)
+    target, output = Path(target), Path(output)
+    dubber = Path(dubber) if dubber is not None else None
     dub_audio = Path(dub_audio) if dub_audio else None
     check_inputs(target, dubber, dub_audio)
     if project_dir is None:
@@ -391,6 +429,8 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     inputs = [("target clip", target), ("dubber clip", dubber), ("dub audio", dub_audio)]
     if script_path is not None and script_path.is_file():
         inputs.append(("script", script_path))
+    if target_script_path is not None and target_script_path.is_file():
+        inputs.append(("target script", target_script_path))
     outputs = [output_spec(output, fmt, "-o")] + ([output_spec(review, "mp4", "--review")] if review else [])
     check_outputs(outputs, inputs=inputs, projects=[project_dir], overwrite=overwrite)
     for out in outputs:
@@ -399,7 +439,7 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     created = CreatedPaths()
     try:
         proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
-                                        created=created)
+                                        created=created, target_script=target_script)
         if proj.params.english_dub != english:
             proj.params = replace(proj.params, english_dub=english)
             proj.save()
@@ -415,9 +455,11 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)
         _say_faces(target_track, "target", (faces or {}).get("target_face"), warn)
-        with step("tracking the dubber") as p:
-            dubber_track = stages.capture(proj, "dubber", progress=p)
-        _say_faces(dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
+        dubber_track = None
+        if proj.dubber is not None:
+            with step("tracking the dubber") as p:
+                dubber_track = stages.capture(proj, "dubber", progress=p)
+            _say_faces(dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
         with step("synthesising the motion") as p:
             motion = synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
         for sentence in proj.extra.get("analysis", {}).get("warnings", []):
@@ -442,18 +484,20 @@ def dub(target: Path, dubber: Path, *, output: Path, script: str | None = None, 
     return DubResult(proj, output, frames)
 
 
-def _open_or_create_recorded(project_dir: Path, target: Path, dubber: Path, *, dub_audio, script,
-                             created: CreatedPaths) -> Project:
+def _open_or_create_recorded(project_dir: Path, target: Path, dubber: Path | None, *, dub_audio, script,
+                             created: CreatedPaths, target_script: str | None = None) -> Project:
     """:func:`open_or_create`, recording in ``created`` what a new project added to the disk."""
     if (project_dir / PROJECT_FILE).is_file():
-        return open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)[0]
+        return open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script,
+                              target_script=target_script)[0]
     before = os.listdir(project_dir) if project_dir.is_dir() else None
     if before:  # refused by Project.create too; said here before anything is made
         raise ProjectError(f"cannot create a project in {project_dir}: the folder holds other files and no "
                            "project; choose a new or empty folder with --project")
     created.mkdir(project_dir)
     try:
-        proj, _ = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script)
+        proj, _ = open_or_create(project_dir, target, dubber, dub_audio=dub_audio, script=script,
+                                 target_script=target_script)
     finally:
         if before is not None:  # an empty folder of the user's: only what we put in it is ours
             created.add_new_entries(project_dir, before)
@@ -486,12 +530,19 @@ def project_info(folder: Path) -> dict:
     from vdub_studio.media import probe
 
     proj = Project.load(folder, check_media=False)
-    out: dict = {"project": str(proj.folder), "target": str(proj.target_path()), "dubber": str(proj.dubber_path()),
+    out: dict = {"project": str(proj.folder), "target": str(proj.target_path()),
+                 "dubber": str(proj.dubber_path()) if proj.dubber is not None else "none (audio-driven)",
                  "dub_audio": str(proj.dub_audio_path()), "script": proj.script or ""}
+    if proj.dubber is None:
+        an = proj.extra.get("analysis", {})
+        out["motion"] = {"source": "audio-driven (the dub stem alone moves the mouth)",
+                         "phones": an.get("audio_phones", "not analysed yet"),
+                         "reliability": an.get("audio_reliability", "not analysed yet"),
+                         "target_script": proj.target_script or ""}
     problems = proj.media_problems()
     if problems:
         out["media_problems"] = problems
-    for role in ("target", "dubber"):
+    for role in ("target", "dubber") if proj.dubber is not None else ("target",):
         sec: dict = {}
         path = proj.target_path() if role == "target" else proj.dubber_path()
         if path.is_file():
@@ -508,7 +559,9 @@ def project_info(folder: Path) -> dict:
     if "analysis" in proj.extra:
         out["analysis"] = dict(proj.extra["analysis"])
     p = proj.params
-    if p.dubber_offset_s is not None:
+    if proj.dubber is None:
+        out["offsets"] = {"dubber_offset_s": 0.0, "source": "the stem is conformed to the picture (never shifted)"}
+    elif p.dubber_offset_s is not None:
         out["offsets"] = {"dubber_offset_s": p.dubber_offset_s, "source": "set by the editor"}
     else:
         est = out.get("analysis", {}).get("dubber_offset_s")

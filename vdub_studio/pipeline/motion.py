@@ -72,6 +72,10 @@ class MotionResult:
     target_features: np.ndarray | None = None
     detected: tuple = ()
     synth_features: np.ndarray | None = None
+    #: audio-driven projects (:mod:`vdub_studio.pipeline.audio_motion`): the mouth weights
+    #: chosen from the stem, used where the dubber's curves go, and how reliable they are
+    driving: np.ndarray | None = None
+    audio: dict | None = None
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -137,13 +141,12 @@ def _alignment_file(project: Project):
     return StageCache(project.cache_dir).folder / f"{key}.json"
 
 
-def cached_alignment(project: Project):
-    """The stored alignment of the project's dubbed audio (on the dub's clock), or None; never computes."""
+def read_alignment(path):
+    """A :class:`SpeechAlignment` stored by :func:`write_alignment`, or None (a damaged file is removed)."""
     import json
 
     from vdub_studio.speech.align import Segment, SpeechAlignment
 
-    path = _alignment_file(project)
     if not path.is_file():
         return None
     try:
@@ -157,11 +160,26 @@ def cached_alignment(project: Project):
         return None
 
 
-def _alignment(cache: StageCache, project: Project, progress: Progress | None):
-    """Speech alignment of the dubbed audio, cached by audio content and script."""
+def write_alignment(path, al) -> None:
+    """Store a :class:`SpeechAlignment` as JSON (atomically)."""
     import json
 
     from vdub_studio.core.atomic import atomic_write_text
+
+    atomic_write_text(path, json.dumps({
+        "words": [[s.start, s.end, s.label] for s in al.words],
+        "phones": [[s.start, s.end, s.label] for s in al.phones],
+        "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
+        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word)}))
+
+
+def cached_alignment(project: Project):
+    """The stored alignment of the project's dubbed audio (on the dub's clock), or None; never computes."""
+    return read_alignment(_alignment_file(project))
+
+
+def _alignment(cache: StageCache, project: Project, progress: Progress | None):
+    """Speech alignment of the dubbed audio, cached by audio content and script."""
     from vdub_studio.media import read_audio
     from vdub_studio.speech.align import align_speech
 
@@ -170,11 +188,7 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     al = align_speech(samples, rate, script=_alignment_script(project), progress=progress)
-    atomic_write_text(_alignment_file(project), json.dumps({
-        "words": [[s.start, s.end, s.label] for s in al.words],
-        "phones": [[s.start, s.end, s.label] for s in al.phones],
-        "source": al.source, "reliable": al.reliable, "unknown_words": [list(u) for u in al.unknown_words],
-        "duration": al.duration, "refined": al.refined, "phone_word": list(al.phone_word)}))
+    write_alignment(_alignment_file(project), al)
     return al
 
 
@@ -406,8 +420,13 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
 
     p = project.params
     n = target_track.n_frames
-    transfer = _transfer(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
-                         dubber_fps=dubber_fps)
+    if previous.driving is not None:  # audio-driven: the stem's curves stand where the dubber's go
+        from vdub_studio.pipeline.audio_motion import audio_transfer
+
+        transfer = audio_transfer(project, target_track, previous.driving)
+    else:
+        transfer = _transfer(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
+                             dubber_fps=dubber_fps)
     events = list(project.events)
     a, b = (0, n) if frames is None else (max(int(frames[0]), 0), min(int(frames[1]), n))
     if b <= a:

@@ -1,0 +1,279 @@
+"""The motion stage of an audio-driven project: no dubber video, only the dub stem (docs/audio_driven.md).
+
+:func:`synthesise_audio_motion` is the counterpart of
+:func:`~vdub_studio.pipeline.motion.synthesise_motion` for a project without a
+dubber clip. The mouth curves come from the actor's own frames, chosen for the
+stem's phones (:func:`~vdub_studio.synthesis.audio_drive.drive_from_audio`);
+from there on everything is shared with the video-driven path: the curves go
+where the transferred dubber curves go (gains, expressiveness, overrides,
+range limit), then the lip events are enforced and the detail is retrieved.
+
+Timing: the stem is conformed to the picture, sample 0 at the target's first
+frame; it is never shifted (the offset is 0).
+
+Phones: the actor's shot is labelled from its own audio (forced alignment with
+``project.target_script`` when given, phone recognition otherwise); the stem
+from the dub's alignment (the dub script, English) or recognition. For a dub in
+another language the phones are not used: the acoustic features of the two
+recordings choose the frames, and only acoustically confirmed recognised events
+are kept (:func:`~vdub_studio.speech.acoustic_events.confirmed_by_acoustics`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from vdub_studio.core.errors import SpeechError
+from vdub_studio.core.performance import FaceTrack
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.project import Project
+from vdub_studio.pipeline.cache import StageCache, stage_key
+
+#: Bump when the audio-driven motion changes for the same inputs.
+AUDIO_MOTION_VERSION = 1
+ANALYSIS_RATE = 16000
+
+
+def is_audio_driven(project: Project) -> bool:
+    """Whether the project's motion comes from the dub stem alone (it has no dubber clip)."""
+    return project.dubber is None
+
+
+def _target_alignment_file(project: Project):
+    from vdub_studio.pipeline.motion import ALIGN_VERSION
+
+    key = stage_key("align_target_speech", ALIGN_VERSION, inputs=[project.target.sha256],
+                    params={"script": project.target_script or ""})
+    return StageCache(project.cache_dir).folder / f"{key}.json"
+
+
+def target_alignment(project: Project, progress: Progress | None = None):
+    """Phones of the actor's own dialogue in the target shot (cached), or None when the shot has no speech.
+
+    Returns
+    -------
+    (SpeechAlignment or None, str)
+        The alignment and a sentence for the user when there is none.
+    """
+    from vdub_studio.core.errors import MediaError
+    from vdub_studio.media import read_audio
+    from vdub_studio.pipeline.motion import read_alignment, write_alignment
+    from vdub_studio.speech.align import align_speech
+
+    path = _target_alignment_file(project)
+    hit = read_alignment(path)
+    if hit is not None:
+        return hit, ""
+    try:
+        samples, rate = read_audio(project.target_path(), rate=ANALYSIS_RATE)
+        al = align_speech(samples, rate, script=project.target_script, progress=progress)
+    except MediaError:
+        return None, "the target shot has no audio: every phone takes the fallback viseme shape"
+    except SpeechError as exc:
+        return None, f"the actor's speech could not be analysed ({exc}): every phone takes the fallback viseme shape"
+    write_alignment(path, al)
+    return al, ""
+
+
+def _samples(path, n: int, fps: float) -> tuple[np.ndarray, int]:
+    """Mono analysis audio of ``path`` covering exactly ``n`` frames (cut or padded with silence)."""
+    from vdub_studio.media import read_audio
+
+    try:
+        x, rate = read_audio(path, rate=ANALYSIS_RATE)
+    except Exception:  # no audio track: silence
+        x, rate = np.zeros(0, np.float32), ANALYSIS_RATE
+    m = int(round(n * rate / fps))
+    out = np.zeros(m, np.float32)
+    out[:min(m, x.size)] = x[:m]
+    return out, rate
+
+
+def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, duration: float):
+    """Lip events of the stem on the target timeline (the stem is not shifted).
+
+    With an English script they come from the forced alignment (the precise
+    source). Otherwise recognised events are kept only where the acoustics
+    confirm them.
+    """
+    from vdub_studio.speech.acoustic_events import confirmed_by_acoustics
+    from vdub_studio.speech.events import lip_events
+    from vdub_studio.synthesis.timeline import shift_events
+
+    if alignment is None:
+        return []
+    events = lip_events(alignment, samples=samples, rate=rate)
+    if not (project.params.english_dub and project.script and alignment.reliable):
+        events = confirmed_by_acoustics(events, samples, rate)
+    return shift_events(events, 0.0, duration=duration)
+
+
+def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, str]:
+    """How the audio-driven motion was found: ``(phones, sentence)``.
+
+    ``phones`` is ``"aligned"`` (both recordings force-aligned with their
+    scripts), ``"recognised"`` (phones recognised on at least one side: less
+    reliable), ``"acoustic"`` (a dub in another language: acoustics only) or
+    ``"fallback"`` (no speech found in the actor's shot: viseme table only).
+    """
+    if not project.params.english_dub:
+        return "acoustic", ("audio-driven from the stem's acoustics (the dub is not in English): opening from "
+                            "loudness and spectrum, closures only where a stop or murmur is heard; check the events")
+    if actor_alignment is None:
+        return "fallback", "audio-driven from the fallback viseme table: the actor's own speech was not found"
+    if dub_alignment is None:
+        return "acoustic", "audio-driven from the stem's acoustics: its phones could not be analysed"
+    if dub_alignment.reliable and actor_alignment.reliable:
+        return "aligned", "audio-driven from aligned phones of the stem and of the actor's shot (scripts given)"
+    missing = [w for w, ok in (("--script", dub_alignment.reliable), ("--target-script", actor_alignment.reliable))
+               if not ok]
+    return "recognised", (f"audio-driven from recognised phones (less reliable; give {' and '.join(missing)} "
+                          "for aligned phones)")
+
+
+def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignment, actor_alignment,
+          dub_samples: np.ndarray, rate: int):
+    """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`)."""
+    from vdub_studio.synthesis.audio_drive import acoustic_frames, drive_from_audio, frame_phones, loudness
+
+    n = target_track.n_frames
+    actor_samples, _ = _samples(project.target_path(), n, fps)
+    use_phones = bool(project.params.english_dub and dub_alignment is not None and actor_alignment is not None)
+    dub_labels = frame_phones(dub_alignment.phones if dub_alignment is not None else (), n, fps)
+    actor_labels = frame_phones(actor_alignment.phones if actor_alignment is not None else (), n, fps)
+    if not use_phones:
+        # acoustics choose the frames; the phones only say where speech is
+        from vdub_studio.synthesis.audio_drive import SILENCE
+        from vdub_studio.speech.events import speech_activity
+
+        times = (np.arange(n) + 0.5) / fps
+        dub_speech = speech_activity(dub_samples, rate, times) if dub_samples.any() else np.zeros(n, bool)
+        dub_labels = np.where(dub_speech, "X", SILENCE)
+        act_speech = speech_activity(actor_samples, rate, times) if actor_samples.any() else np.zeros(n, bool)
+        actor_labels = np.where(act_speech, "X", SILENCE)
+    return drive_from_audio(
+        dub_labels, actor_labels, np.asarray(target_track.blendshapes, dtype=np.float64), fps=fps,
+        dub_loudness=loudness(dub_samples, rate, n, fps), actor_loudness=loudness(actor_samples, rate, n, fps),
+        actor_valid=np.asarray(target_track.valid), use_phones=use_phones,
+        dub_acoustic=acoustic_frames(dub_samples, rate, n, fps),
+        actor_acoustic=acoustic_frames(actor_samples, rate, n, fps))
+
+
+def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray):
+    """The audio-driven curves through the editor's controls (as the transferred dubber curves are).
+
+    The driving weights are the actor's own, so the rest-pose correction is the
+    identity (the actor's rest is both rests); expressiveness, gains, overrides
+    and the range limit act as in the video-driven path.
+    """
+    from vdub_studio.core.performance import MOUTH_NAMES
+    from vdub_studio.synthesis.transfer import CurveOverride, limit_to_actor_range, rest_weights, transfer_weights
+
+    p = project.params
+    actor = np.asarray(target_track.blendshapes, dtype=np.float64)
+    names = target_track.blendshape_names
+    valid = np.asarray(target_track.valid)
+    mapped = np.asarray(driving, dtype=np.float64)
+    if p.extrapolation > 0:
+        cols = [names.index(n) for n in MOUTH_NAMES if n in names]
+        mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation, actor_valid=valid)
+    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
+    rest = rest_weights(np.where(np.isfinite(actor), actor, 0.0), names=names, valid=valid)
+    return transfer_weights(actor, mapped, names=names, expressiveness=p.expressiveness,
+                            gains=project.extra.get("gains") or None, overrides=overrides,
+                            actor_valid=valid, dubber_rest=rest)
+
+
+def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target_info, detect: bool = True,
+                            apply_events: bool = True, progress: Progress | None = None):
+    """Run the motion stages of an audio-driven project (no dubber clip).
+
+    Parameters
+    ----------
+    project : Project
+        A project whose ``dubber`` is None and whose ``dub_audio`` is the stem.
+    target_track : FaceTrack
+    target_info : MediaInfo
+    detect, apply_events : bool
+        As :func:`~vdub_studio.pipeline.motion.synthesise_motion`.
+    progress : Progress, optional
+
+    Returns
+    -------
+    MotionResult
+        ``dubber_model`` is None, ``offset_s`` 0, ``driving`` the audio-driven
+        weights, ``audio`` a dict saying how reliable they are.
+    """
+    from vdub_studio.core.commands import suppressed_spans
+    from vdub_studio.pipeline.motion import (MotionResult, _alignment, _model, _retrieval, merge_with_edits)
+    from vdub_studio.synthesis.enforce import enforce_events
+
+    progress = progress or null_progress()
+    cache = StageCache(project.cache_dir)
+    p = project.params
+    n = target_track.n_frames
+    fps = float(target_info.fps)
+    model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
+    dub_samples, rate = _samples(project.dub_audio_path(), n, fps)
+    message = ""
+    try:
+        dub_al = _alignment(cache, project, progress.sub(0.1, 0.3, "aligning the dub"))
+        if not dub_al.reliable:
+            message = "no script: phones were recognised, which is less reliable"
+    except SpeechError as exc:
+        dub_al, message = None, str(exc)
+    actor_al, actor_message = target_alignment(project, progress.sub(0.3, 0.45, "the actor's phones"))
+    phones, sentence = reliability(project, dub_al, actor_al)
+    audio = {"phones": phones, "message": sentence, "actor_speech": actor_message}
+    key = stage_key("audio_drive", AUDIO_MOTION_VERSION,
+                    inputs=[project.target.sha256, project.dub_audio.sha256, np.asarray(target_track.blendshapes)],
+                    params={"script": project.script or "", "target_script": project.target_script or "",
+                            "english": bool(p.english_dub)})
+    hit = cache.get(key)
+    if hit is not None:
+        driving, indices, silent = np.asarray(hit["weights"]), np.asarray(hit["indices"]), np.asarray(hit["silent"])
+    else:
+        d = drive(project, target_track, fps=fps, dub_alignment=dub_al, actor_alignment=actor_al,
+                  dub_samples=dub_samples, rate=rate)
+        driving, indices, silent = d.weights, d.selection.indices, d.selection.silent
+        cache.put(key, {"weights": driving, "indices": indices, "silent": silent})
+    spoken = ~silent.astype(bool)
+    audio["moving_frames"] = int(spoken.sum())
+    audio["fallback_fraction"] = round(float(np.mean(indices[spoken] < 0)) if spoken.any() else 0.0, 4)
+    audio["actor_frames_used"] = int(np.unique(indices[indices >= 0]).size)
+    progress.update(0.55, message="audio-driven curves")
+    transfer = audio_transfer(project, target_track, driving)
+    if detect:
+        detected = tuple(audio_events(project, dub_al, dub_samples, rate, n / fps))
+        events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
+        if apply_events:
+            project.events = events
+    else:
+        detected, events = (), list(project.events)
+    enforcement = enforce_events(model, transfer.final, events, fps=fps, window_frames=p.closure_window,
+                                 progress=progress.sub(0.6, 0.7, "enforcing closures"))
+    partial = MotionResult(model, None, 0.0, False, 1.0, transfer, dub_al, message, events, enforcement, None)
+    retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
+                                       progress.sub(0.7, 1.0, "retrieving target frames"))
+    return replace(partial, retrieval=retrieval, pca=pca, target_features=np.asarray(pca.features),
+                   detected=detected, synth_features=np.asarray(synth), driving=driving, audio=audio)
+
+
+def audio_summary(motion) -> dict:
+    """:func:`~vdub_studio.pipeline.motion.summary` of an audio-driven motion (no dubber figures)."""
+    from vdub_studio.pipeline.motion import summary
+
+    out = summary(replace(motion, dubber_model=motion.target_model))
+    for k in ("r2_lips_dubber", "r2_all_dubber", "offset_estimated", "offset_confidence"):
+        out.pop(k, None)
+    out["dubber_offset_s"] = 0.0
+    out["motion_source"] = "audio"
+    out["audio_phones"] = motion.audio["phones"]
+    out["audio_reliability"] = motion.audio["message"]
+    out["audio_fallback_fraction"] = motion.audio["fallback_fraction"]
+    out["audio_actor_frames_used"] = motion.audio["actor_frames_used"]
+    if motion.audio.get("actor_speech"):
+        out["warnings"] = [motion.audio["actor_speech"]]
+    return out
