@@ -155,9 +155,9 @@ def test_silence_in_the_dub_is_a_still_rest_pose():
     assert np.linalg.norm(rest[list(MOUTH_COLUMNS)]) <= np.linalg.norm(w[:, MOUTH_COLUMNS], axis=1).min() + 1e-12
     # and the speech moves
     assert np.abs(np.diff(drive.weights[mask][:, JAW])).sum() > 0.05
-    # short pauses inside speech are not silences; the lips lead and trail the voice by 2 frames
+    # short pauses inside speech are not silences; the lips lead and trail the voice by a frame
     m = speech_mask([SILENCE] * 5 + ["AA"] * 3 + [SILENCE] * 3 + ["AA"] * 3 + [SILENCE] * 5, 25.0)
-    assert m.astype(int).tolist() == [0, 0, 0, 1, 1] + [1] * 9 + [1, 1, 0, 0, 0]
+    assert m.astype(int).tolist() == [0, 0, 0, 0, 1] + [1] * 9 + [1, 0, 0, 0, 0]
 
 
 def test_jaw_follows_the_dubs_loudness():

@@ -134,8 +134,11 @@ def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, 
 
 
 def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignment, actor_alignment,
-          dub_samples: np.ndarray, rate: int):
-    """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`)."""
+          dub_samples: np.ndarray, rate: int, **options):
+    """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`).
+
+    ``options`` go to :func:`~vdub_studio.synthesis.audio_drive.drive_from_audio` (costs, jaw strength).
+    """
     from vdub_studio.synthesis.audio_drive import acoustic_frames, drive_from_audio, frame_phones, loudness
 
     n = target_track.n_frames
@@ -158,15 +161,18 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
         dub_loudness=loudness(dub_samples, rate, n, fps), actor_loudness=loudness(actor_samples, rate, n, fps),
         actor_valid=np.asarray(target_track.valid), use_phones=use_phones,
         dub_acoustic=acoustic_frames(dub_samples, rate, n, fps),
-        actor_acoustic=acoustic_frames(actor_samples, rate, n, fps))
+        actor_acoustic=acoustic_frames(actor_samples, rate, n, fps), **options)
 
 
-def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray):
+def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray, still: np.ndarray | None = None):
     """The audio-driven curves through the editor's controls (as the transferred dubber curves are).
 
     The driving weights are the actor's own, so the rest-pose correction is the
     identity (the actor's rest is both rests); expressiveness, gains, overrides
-    and the range limit act as in the video-driven path.
+    and the range limit act as in the video-driven path. In the ``still``
+    frames (the stem's silences) the curves the transfer takes from the actor
+    (cheeks, nose, eyes) are held at the rest frame's too: the personalised
+    model lets them move the lips a little, and a silence does not move.
     """
     from vdub_studio.core.performance import MOUTH_NAMES
     from vdub_studio.synthesis.transfer import CurveOverride, limit_to_actor_range, rest_weights, transfer_weights
@@ -181,6 +187,10 @@ def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarra
         mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation, actor_valid=valid)
     overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
     rest = rest_weights(np.where(np.isfinite(actor), actor, 0.0), names=names, valid=valid)
+    if still is not None and np.any(still):
+        actor = actor.copy()
+        rows = np.asarray(still, bool) & np.isfinite(actor).all(axis=1)
+        actor[rows] = rest
     return transfer_weights(actor, mapped, names=names, expressiveness=p.expressiveness,
                             gains=project.extra.get("gains") or None, overrides=overrides,
                             actor_valid=valid, dubber_rest=rest)
@@ -244,7 +254,8 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     audio["fallback_fraction"] = round(float(np.mean(indices[spoken] < 0)) if spoken.any() else 0.0, 4)
     audio["actor_frames_used"] = int(np.unique(indices[indices >= 0]).size)
     progress.update(0.55, message="audio-driven curves")
-    transfer = audio_transfer(project, target_track, driving)
+    audio["still"] = silent.astype(bool)
+    transfer = audio_transfer(project, target_track, driving, still=silent)
     if detect:
         detected = tuple(audio_events(project, dub_al, dub_samples, rate, n / fps))
         events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))

@@ -423,7 +423,7 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
     if previous.driving is not None:  # audio-driven: the stem's curves stand where the dubber's go
         from vdub_studio.pipeline.audio_motion import audio_transfer
 
-        transfer = audio_transfer(project, target_track, previous.driving)
+        transfer = audio_transfer(project, target_track, previous.driving, still=(previous.audio or {}).get("still"))
     else:
         transfer = _transfer(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
                              dubber_fps=dubber_fps)

@@ -202,7 +202,8 @@ class SelectionCosts:
     acoustic : float
         Target cost per unit of acoustic-feature distance (z-scores).
     fallback : float
-        Target cost of the fallback viseme shape.
+        Target cost of the fallback viseme shape (offered only for a viseme
+        class the actor never shows in the shot).
     hold, skip : float
         Join cost of showing the same actor frame again, or skipping one.
     jump : float
@@ -388,6 +389,7 @@ def select_units(dub_labels: Sequence[str], actor_labels: Sequence[str], actor_w
     ok[:-1] = valid[1:]
     succ[ok] += 1
     Am = A[:, cols]
+    actor_visemes = {viseme(p) for p in act_l[valid]}
     total_target = total_join = 0.0
     for a, b in _runs(speech):
         tc = target_costs(
@@ -404,8 +406,10 @@ def select_units(dub_labels: Sequence[str], actor_labels: Sequence[str], actor_w
         Nx = np.concatenate([Am[succ[cand]], fb[:, None, cols]], axis=1)  # natural successors
         V = Nx - W
         ids = np.concatenate([cand, np.full((L, 1), -1)], axis=1)
+        # the fallback shape stands in only for visemes the actor never shows in the shot
+        never = np.array([viseme(p) not in actor_visemes for p in dub_l[a:b]])
         unary = np.concatenate([np.take_along_axis(tc, cand, axis=1),
-                                np.full((L, 1), costs.fallback if use_phones else np.inf)], axis=1)
+                                np.where(never & use_phones, costs.fallback, np.inf)[:, None]], axis=1)
         C = unary[0].copy()
         back = np.zeros((L, m + 1), dtype=np.int64)
         for t in range(1, L):
@@ -588,7 +592,7 @@ def follow_loudness(weights: np.ndarray, dub_loudness: np.ndarray, source_loudne
     return out
 
 
-def speech_mask(labels: Sequence[str], fps: float, *, min_silence_s: float = 0.2, lead_frames: int = 2) -> np.ndarray:
+def speech_mask(labels: Sequence[str], fps: float, *, min_silence_s: float = 0.2, lead_frames: int = 1) -> np.ndarray:
     """Dub frames that move: the spoken ones, pauses shorter than ``min_silence_s``, and
     ``lead_frames`` on each side of speech (the lips move before the voice starts and after it ends).
 
