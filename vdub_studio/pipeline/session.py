@@ -43,11 +43,12 @@ class Session:
 
         self.project = project
         self.target_info = probe(project.target_path())
-        self.dubber_info = probe(project.dubber_path())
+        # an audio-driven project has no dubber clip (pipeline/audio_motion.py)
+        self.dubber_info = probe(project.dubber_path()) if project.dubber is not None else None
         self.timebase: Timebase = self.target_info.timebase
         self.document = Document(project, self.timebase)
         self.target_track: FaceTrack | None = self._load_track("target")
-        self.dubber_track: FaceTrack | None = self._load_track("dubber")
+        self.dubber_track: FaceTrack | None = self._load_track("dubber") if project.dubber is not None else None
         self._readers: dict[str, object] = {}
         self._reader_lock = threading.Lock()
         self._audio: dict[int | None, tuple[np.ndarray, int]] = {}
@@ -68,8 +69,8 @@ class Session:
 
     @property
     def analysed(self) -> bool:
-        """Whether both faces have been captured."""
-        return self.target_track is not None and self.dubber_track is not None
+        """Whether both faces have been captured (the actor's alone in an audio-driven project)."""
+        return self.target_track is not None and (self.dubber_track is not None or self.project.dubber is None)
 
     # ------------------------------------------------------------ media
     def reader(self, role: str):
@@ -83,7 +84,12 @@ class Session:
             return self._readers[role]
 
     def source_frame(self, role: str, t: int) -> np.ndarray:
-        """Frame ``t`` of the target, or the dubber frame shown at target frame ``t``."""
+        """Frame ``t`` of the target, or the dubber frame shown at target frame ``t``.
+
+        An audio-driven project has no dubber picture: its dubber frame is black.
+        """
+        if role == "dubber" and self.project.dubber is None:
+            return np.zeros((self.target_info.height, self.target_info.width, 3), np.uint8)
         reader = self.reader(role)
         if role == "dubber":
             t = self.dubber_index(t)
@@ -97,7 +103,9 @@ class Session:
         return dubber_offset(self.project)
 
     def dubber_index(self, t: int) -> int:
-        """The dubber frame shown at target frame ``t`` (clamped to the dubber clip)."""
+        """The dubber frame shown at target frame ``t`` (clamped to the dubber clip; ``t`` without one)."""
+        if self.dubber_info is None:
+            return int(t)
         tt = t / float(self.timebase.fps) - self.dubber_offset()
         return int(np.clip(round(tt * float(self.dubber_info.fps)), 0, self.dubber_info.timeline_frames - 1))
 
@@ -156,7 +164,8 @@ class Session:
             else:
                 motion, (a, b) = update_motion(renderer.motion, self.project, self.target_track, self.dubber_track,
                                                target_fps=float(self.timebase.fps),
-                                               dubber_fps=float(self.dubber_info.fps),
+                                               dubber_fps=float(self.dubber_info.fps) if self.dubber_info
+                                               else float(self.timebase.fps),
                                                frames=None if whole else (changed.start, changed.stop))
                 renderer.set_motion(motion)
                 half = max(int(after.detail_window), 1) // 2
@@ -320,6 +329,9 @@ class Session:
         renderer = self.renderer()
         if renderer is None:
             raise VdubError("the metrics need the analysed shot: run the analysis first")
+        if self.dubber_track is None:
+            raise VdubError("the metrics compare the mouth with the dubber's video, which an audio-driven project "
+                            "does not have (`vdub-studio bench audio-driven` measures the audio-driven motion)")
         return composite_quality(self.project, self.target_track, self.dubber_track, renderer.motion, renderer,
                                  dubber_fps=float(self.dubber_info.fps), progress=progress)
 
