@@ -1,4 +1,7 @@
-"""The new-project dialog: target, dubber, optional dub audio and script, and where to keep it."""
+"""The new-project dialog: target, dubber, optional dub audio and script, and where to keep it.
+
+A dub audio without a dubber video makes an audio-driven project (docs/audio_driven.md).
+"""
 
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ class NewProjectDialog(QDialog):
         self.fields: dict[str, QLineEdit] = {}
         form = QFormLayout(self)
         for key, label, flt in (("target", "target (actor) video", VIDEO_FILTER),
-                                ("dubber", "dubber video", VIDEO_FILTER),
+                                ("dubber", "dubber video (optional with a dub audio)", VIDEO_FILTER),
                                 ("audio", "dub audio (optional)", AUDIO_FILTER),
                                 ("folder", "project folder (.vdub)", None)):
             edit = QLineEdit()
@@ -60,8 +63,10 @@ class NewProjectDialog(QDialog):
         """What keeps the dialog from creating a project ("" when nothing does)."""
         f = {k: e.text().strip() for k, e in self.fields.items()}
         for key, name in (("target", "the target (actor) video"), ("dubber", "the dubber video")):
+            if key == "dubber" and not f[key] and f["audio"]:
+                continue  # a stem alone: the motion comes from the audio
             if not f[key]:
-                return f"Choose {name}."
+                return f"Choose {name}." if key == "target" else "Choose the dubber video, or a dub audio alone."
             if not Path(f[key]).is_file():
                 return f"{name.capitalize()} {f[key]} does not exist."
         if f["audio"] and not Path(f["audio"]).is_file():
@@ -79,8 +84,9 @@ class NewProjectDialog(QDialog):
         if not problem:
             super().accept()
 
-    def values(self) -> tuple[Path, Path, Path, Path | None, str | None]:
-        """(folder, target, dubber, dub audio or None, script or None)."""
+    def values(self) -> tuple[Path, Path, Path | None, Path | None, str | None]:
+        """(folder, target, dubber or None, dub audio or None, script or None)."""
         f = {k: e.text().strip() for k, e in self.fields.items()}
         script = self.script.toPlainText().strip() or None
-        return Path(f["folder"]), Path(f["target"]), Path(f["dubber"]), (Path(f["audio"]) if f["audio"] else None), script
+        dubber = Path(f["dubber"]) if f["dubber"] else None
+        return Path(f["folder"]), Path(f["target"]), dubber, (Path(f["audio"]) if f["audio"] else None), script

@@ -231,7 +231,7 @@ class MainWindow(QMainWindow):
         self.project_opened.emit(str(folder))
         return True
 
-    def create_project(self, folder: Path, target: Path, dubber: Path, *, dub_audio: Path | None = None,
+    def create_project(self, folder: Path, target: Path, dubber: Path | None, *, dub_audio: Path | None = None,
                        script: str | None = None) -> bool:
         """Create a new project folder and open it (after asking about unsaved edits)."""
         if not self.may_close_project():

@@ -1,0 +1,28 @@
+"""The New Project form accepts a dub audio without a dubber video (an audio-driven project)."""
+
+from pathlib import Path
+
+import pytest
+
+from vdub_studio.core.project import Project
+from vdub_studio.gui.dialogs import NewProjectDialog
+
+pytestmark = pytest.mark.gui
+
+
+def test_a_stem_alone_is_enough_and_makes_an_audio_driven_project(qtbot, tmp_path):
+    (tmp_path / "t.mp4").write_bytes(b"t" * 10)
+    (tmp_path / "stem.wav").write_bytes(b"a" * 10)
+    dlg = NewProjectDialog()
+    qtbot.addWidget(dlg)
+    dlg.fields["target"].setText(str(tmp_path / "t.mp4"))
+    dlg.fields["folder"].setText(str(tmp_path / "new.vdub"))
+    dlg.accept()
+    assert dlg.result() == 0 and "dub audio alone" in dlg.error.text()   # neither dubber nor stem
+    dlg.fields["audio"].setText(str(tmp_path / "stem.wav"))
+    dlg.accept()
+    assert dlg.result() == 1 and dlg.error.text() == ""
+    folder, target, dubber, audio, script = dlg.values()
+    assert dubber is None and audio == Path(tmp_path / "stem.wav")
+    proj = Project.create(folder, target, dubber, dub_audio=audio, script=script)
+    assert Project.load(proj.folder).dubber is None
