@@ -32,7 +32,7 @@ from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 #: Bump when the audio-driven motion changes for the same inputs.
-AUDIO_MOTION_VERSION = 1
+AUDIO_MOTION_VERSION = 2
 ANALYSIS_RATE = 16000
 
 
@@ -159,9 +159,33 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
     return drive_from_audio(
         dub_labels, actor_labels, np.asarray(target_track.blendshapes, dtype=np.float64), fps=fps,
         dub_loudness=loudness(dub_samples, rate, n, fps), actor_loudness=loudness(actor_samples, rate, n, fps),
-        actor_valid=np.asarray(target_track.valid), use_phones=use_phones,
+        actor_valid=np.asarray(target_track.valid), use_phones=use_phones, rest=closed_rest(target_track),
         dub_acoustic=acoustic_frames(dub_samples, rate, n, fps),
         actor_acoustic=acoustic_frames(actor_samples, rate, n, fps), **options)
+
+
+def closed_rest(target_track: FaceTrack) -> np.ndarray:
+    """The actor's rest pose for silences: the most neutral mouth among the frames with closed lips.
+
+    The most neutral frame overall (least norm of the mouth weights) may have
+    parted lips; a parted mouth held still renders and re-tracks less steadily
+    than a closed one, and a silent mouth is closed. Frames whose tracked
+    inner-lip gap is at most :data:`~vdub_studio.synthesis.lips.CLOSED_RATIO`
+    are preferred (the tenth of the frames with the smallest gap when none is).
+    """
+    from vdub_studio.core.performance import MOUTH_NAMES
+    from vdub_studio.synthesis.lips import CLOSED_RATIO, inner_lip_gap
+
+    w = np.asarray(target_track.blendshapes, dtype=np.float64)
+    valid = np.asarray(target_track.valid, bool) & np.isfinite(w).all(axis=1)
+    gap = np.full(len(w), np.inf)
+    gap[valid] = inner_lip_gap(np.asarray(target_track.canonical, dtype=np.float64)[valid])
+    closed = valid & (gap <= CLOSED_RATIO)
+    if not closed.any():
+        closed = valid & (gap <= np.percentile(gap[valid], 10))
+    cols = [target_track.blendshape_names.index(n) for n in MOUTH_NAMES if n in target_track.blendshape_names]
+    norms = np.where(closed, np.linalg.norm(np.where(np.isfinite(w), w, 0.0)[:, cols], axis=1), np.inf)
+    return w[int(np.argmin(norms))].copy()
 
 
 def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray, still: np.ndarray | None = None):
@@ -171,7 +195,7 @@ def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarra
     identity (the actor's rest is both rests); expressiveness, gains, overrides
     and the range limit act as in the video-driven path. In the ``still``
     frames (the stem's silences) the curves the transfer takes from the actor
-    (cheeks, nose, eyes) are held at the rest frame's too: the personalised
+    (cheeks, nose, eyes) are held at the driving rest pose too: the personalised
     model lets them move the lips a little, and a silence does not move.
     """
     from vdub_studio.core.performance import MOUTH_NAMES
@@ -190,7 +214,7 @@ def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarra
     if still is not None and np.any(still):
         actor = actor.copy()
         rows = np.asarray(still, bool) & np.isfinite(actor).all(axis=1)
-        actor[rows] = rest
+        actor[rows] = mapped[rows]
     return transfer_weights(actor, mapped, names=names, expressiveness=p.expressiveness,
                             gains=project.extra.get("gains") or None, overrides=overrides,
                             actor_valid=valid, dubber_rest=rest)
