@@ -114,9 +114,9 @@ def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, 
     """How the audio-driven motion was found: ``(phones, sentence)``.
 
     ``phones`` is ``"aligned"`` (both recordings force-aligned with their
-    scripts), ``"recognised"`` (phones recognised on at least one side: less
-    reliable), ``"acoustic"`` (a dub in another language: acoustics only) or
-    ``"fallback"`` (no speech found in the actor's shot: viseme table only).
+    scripts), ``"recognised"`` (the actor's phones recognised: less reliable),
+    ``"acoustic"`` (no dub script, or a dub in another language: the acoustics
+    choose the frames) or ``"fallback"`` (no speech found in the actor's shot).
     """
     if not project.params.english_dub:
         return "acoustic", ("audio-driven from the stem's acoustics (the dub is not in English): opening from "
@@ -125,12 +125,13 @@ def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, 
         return "fallback", "audio-driven from the fallback viseme table: the actor's own speech was not found"
     if dub_alignment is None:
         return "acoustic", "audio-driven from the stem's acoustics: its phones could not be analysed"
-    if dub_alignment.reliable and actor_alignment.reliable:
+    if not dub_alignment.reliable:
+        return "acoustic", ("audio-driven from the stem's acoustics (no --script: recognised phones are too "
+                            "unreliable to choose the frames; closures only where a stop or murmur is heard)")
+    if actor_alignment.reliable:
         return "aligned", "audio-driven from aligned phones of the stem and of the actor's shot (scripts given)"
-    missing = [w for w, ok in (("--script", dub_alignment.reliable), ("--target-script", actor_alignment.reliable))
-               if not ok]
-    return "recognised", (f"audio-driven from recognised phones (less reliable; give {' and '.join(missing)} "
-                          "for aligned phones)")
+    return "recognised", ("audio-driven from the stem's aligned phones and the actor's recognised ones (less "
+                          "reliable; give --target-script for aligned phones)")
 
 
 def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignment, actor_alignment,
@@ -143,7 +144,10 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
 
     n = target_track.n_frames
     actor_samples, _ = _samples(project.target_path(), n, fps)
-    use_phones = bool(project.params.english_dub and dub_alignment is not None and actor_alignment is not None)
+    # recognised dub phones choose worse frames than the acoustics do (bench audio-driven, 512x512 pair:
+    # opening correlation 0.15-0.23 with them, 0.30 without): only aligned ones are used
+    use_phones = bool(project.params.english_dub and dub_alignment is not None and dub_alignment.reliable
+                      and actor_alignment is not None)
     dub_labels = frame_phones(dub_alignment.phones if dub_alignment is not None else (), n, fps)
     actor_labels = frame_phones(actor_alignment.phones if actor_alignment is not None else (), n, fps)
     if not use_phones:
