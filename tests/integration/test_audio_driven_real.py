@@ -76,3 +76,18 @@ def test_a_dub_needs_a_dubber_clip_or_a_stem(testdata, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--dub-audio" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_contact_sheet_of_an_audio_driven_project_has_a_black_dubber_row(audio_dub, tmp_path):
+    import cv2
+
+    _, _, _, out = audio_dub
+    png = tmp_path / "sheet.png"
+    assert main(["contact-sheet", str(out.with_suffix(".vdub")), "-o", str(png), "--columns", "3", "--cell", "64",
+                 "--quiet"]) == 0
+    sheet = cv2.imread(str(png))
+    block = 20 + 3 * 64                                          # header and three rows per closure
+    assert sheet.shape[0] == 2 * block
+    dubber_row = sheet[20 + 64 + 16:20 + 128, :]                 # below the cell labels
+    assert dubber_row.max() == 0
+    assert sheet[20:20 + 64].mean() > 40 and sheet[20 + 128:block].mean() > 40

@@ -47,7 +47,7 @@ def draw_label(img: np.ndarray, text: str, origin: tuple[int, int] = (4, 14), sc
 
 def _crop_box(session, t: int, role: str = "target") -> tuple[int, int, int, int]:
     """A square around the lower face in frame ``t`` of ``role`` (the centre square without a track)."""
-    info = session.target_info if role == "target" else session.dubber_info
+    info = session.target_info if role == "target" else (session.dubber_info or session.target_info)  # audio-driven: none
     h, w = info.height, info.width
     tr = session.target_track if role == "target" else session.dubber_track
     if tr is None or not (0 <= t < tr.n_frames) or not tr.valid[t]:
