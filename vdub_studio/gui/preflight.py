@@ -63,9 +63,18 @@ def _track_checks(role: str, tr) -> list[Check]:
 
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
                      dubber_fps: float | None = None, target_s: float | None = None,
-                     dubber_s: float | None = None) -> list[Check]:
-    """Rows of the pre-flight panel from two FaceTracks (either may be None) and clip facts."""
+                     dubber_s: float | None = None, audio_driven: dict | None = None) -> list[Check]:
+    """Rows of the pre-flight panel from two FaceTracks (either may be None) and clip facts.
+
+    ``audio_driven`` (a project without a dubber clip) is the analysis summary or
+    ``{}``: the panel says the motion comes from the stem, and how reliably.
+    """
     rows: list[Check] = []
+    if audio_driven is not None:
+        phones = audio_driven.get("audio_phones")
+        rows.append(Check("motion", audio_driven.get("audio_reliability")
+                          or "audio-driven from the dub stem (not analysed yet)",
+                          "ok" if phones == "aligned" else "warn"))
     if target_fps:
         rows.append(Check("target fps", f"{target_fps:.3f}"))
     if dubber_fps:
@@ -75,6 +84,8 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
         d = dubber_s - target_s
         rows.append(Check("length mismatch", f"{d:+.2f} s", "warn" if abs(d) > 0.5 else "ok"))
     for role, tr in (("target", target), ("dubber", dubber)):
+        if role == "dubber" and audio_driven is not None:
+            continue  # no dubber clip to track
         if tr is None:
             rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
         else:
@@ -161,4 +172,13 @@ class PreflightPanel(QWidget):
         dubber_s = float(info.duration) if info is not None and getattr(info, "duration", None) else None
         self.show_checks(preflight_checks(target=tracks["target"], dubber=tracks["dubber"],
                                           target_fps=float(tb.fps), dubber_fps=dubber_fps,
-                                          target_s=tb.duration, dubber_s=dubber_s))
+                                          target_s=tb.duration, dubber_s=dubber_s,
+                                          audio_driven=_audio_driven(session)))
+
+
+def _audio_driven(session) -> dict | None:
+    """The analysis summary of an audio-driven project (``{}`` before the analysis), None otherwise."""
+    project = getattr(session, "project", None)
+    if project is None or getattr(project, "dubber", True) is not None:
+        return None
+    return dict(project.extra.get("analysis", {}))
