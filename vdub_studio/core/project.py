@@ -126,6 +126,7 @@ class MethodParams:
     interpolation: float = 1.0       #: global mix of synthesised (1) and original (0) mouth
     seam_color_match: str = "none"   #: colour matching at the blend seam: none | mean_std | poisson
     english_dub: bool = True         #: the dub is in English (forced alignment can lead)
+    motion_source: str = "video"     #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
@@ -184,6 +185,7 @@ _PARAM_CHOICES: dict[str, tuple[str, ...]] = {
     "length_policy": ("pad_actor", "hold", "trim"),
     "interior_mode": ("retrieved", "proxies"),
     "seam_color_match": ("none", "mean_std", "poisson"),
+    "motion_source": ("video", "audio"),
 }
 
 

@@ -37,8 +37,9 @@ ANALYSIS_RATE = 16000
 
 
 def is_audio_driven(project: Project) -> bool:
-    """Whether the project's motion comes from the dub stem alone (it has no dubber clip)."""
-    return project.dubber is None
+    """Whether the project's motion comes from the dub audio alone: it has no dubber clip, or the
+    editor chose ``motion_source = "audio"`` to compare with the video-driven motion."""
+    return project.dubber is None or project.params.motion_source == "audio"
 
 
 def _target_alignment_file(project: Project):
@@ -266,7 +267,8 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     phones, sentence = reliability(project, dub_al, actor_al)
     audio = {"phones": phones, "message": sentence, "actor_speech": actor_message}
     key = stage_key("audio_drive", AUDIO_MOTION_VERSION,
-                    inputs=[project.target.sha256, project.dub_audio.sha256, np.asarray(target_track.blendshapes)],
+                    inputs=[project.target.sha256, (project.dub_audio or project.dubber).sha256,
+                            np.asarray(target_track.blendshapes)],
                     params={"script": project.script or "", "target_script": project.target_script or "",
                             "english": bool(p.english_dub)})
     hit = cache.get(key)

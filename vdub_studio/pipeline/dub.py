@@ -154,7 +154,9 @@ def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = Tr
     from vdub_studio.media import probe
     from vdub_studio.pipeline.motion import summary, synthesise_motion
 
-    if project.dubber is None:  # audio-driven: the stem alone
+    from vdub_studio.pipeline.audio_motion import is_audio_driven
+
+    if is_audio_driven(project):  # the stem alone moves the mouth
         from vdub_studio.pipeline.audio_motion import audio_summary, synthesise_audio_motion
 
         motion = synthesise_audio_motion(project, target, target_info=probe(project.target_path()),
@@ -190,7 +192,9 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
 
     progress = progress or null_progress()
     target = target or stages.capture(project, "target", progress=progress.sub(0.0, 0.2, "tracking the actor"))
-    if motion is None and project.dubber is None:
+    from vdub_studio.pipeline.audio_motion import is_audio_driven
+
+    if motion is None and is_audio_driven(project):
         from vdub_studio.pipeline.audio_motion import synthesise_audio_motion
 
         motion = synthesise_audio_motion(project, target, target_info=probe(project.target_path()), detect=False,

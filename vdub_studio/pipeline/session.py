@@ -149,7 +149,7 @@ class Session:
         return self._after_edit(params_before, changed)
 
     #: Parameters whose change needs the whole motion recomputed (not a local update).
-    GLOBAL_PARAMS = ("dubber_offset_s", "length_policy", "w_b", "w_m", "w_f", "closure_window")
+    GLOBAL_PARAMS = ("dubber_offset_s", "length_policy", "w_b", "w_m", "w_f", "closure_window", "motion_source")
 
     def _after_edit(self, before, changed: FrameRange) -> FrameRange:
         renderer = self._renderer
@@ -158,7 +158,8 @@ class Session:
 
             after = self.project.params
             whole = any(getattr(before, k) != getattr(after, k) for k in self.GLOBAL_PARAMS)
-            if whole and before.dubber_offset_s != after.dubber_offset_s:
+            if whole and (before.dubber_offset_s != after.dubber_offset_s
+                          or before.motion_source != after.motion_source):  # another motion: rebuild
                 self._drop_renderer()  # the offset moves every curve: rebuild from the cached stages
                 changed = FrameRange(0, self.timebase.n_frames)
             else:
