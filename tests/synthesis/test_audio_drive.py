@@ -181,3 +181,20 @@ def test_acoustics_alone_choose_frames_for_a_dub_in_another_language():
     ac_dub[6:9, 0] = -1.0
     sel = select_units(dub, actor, w, dub_acoustic=ac_dub, actor_acoustic=ac_actor, use_phones=False)
     assert (actor[sel.indices[3:6]] == "AA").all() and (actor[sel.indices[6:9]] == "M").all()
+
+
+def test_long_runs_are_solved_in_blocks_with_the_same_result():
+    import vdub_studio.synthesis.audio_drive as ad
+
+    labels, _ = _labels(SENTENCE * 3)
+    w = _actor(len(labels), seed=17)
+    dub, _ = _labels([(SILENCE, 3)] + SENTENCE[1:-1] * 2 + [(SILENCE, 3)])
+    whole = select_units(dub, labels, w)
+    old = ad._BLOCK
+    try:
+        ad._BLOCK = 7
+        blocked = select_units(dub, labels, w)
+    finally:
+        ad._BLOCK = old
+    np.testing.assert_array_equal(whole.indices, blocked.indices)
+    assert whole.target_cost == pytest.approx(blocked.target_cost)

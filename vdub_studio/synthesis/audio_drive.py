@@ -306,6 +306,10 @@ class UnitSelection:
         return float(np.mean(self.indices[spoken] < 0)) if spoken.any() else 0.0
 
 
+#: Dub frames whose target costs are computed at once (bounds the memory on long shots).
+_BLOCK = 256
+
+
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     padded = np.concatenate([[False], np.asarray(mask, bool), [False]])
     d = np.diff(padded.astype(int))
@@ -391,14 +395,22 @@ def select_units(dub_labels: Sequence[str], actor_labels: Sequence[str], actor_w
     Am = A[:, cols]
     actor_visemes = {viseme(p) for p in act_l[valid]}
     total_target = total_join = 0.0
+    m = min(int(costs.candidates), int(valid.sum()))
     for a, b in _runs(speech):
-        tc = target_costs(
-            FrameContext(dub_ctx.phone[a:b], dub_ctx.prev[a:b], dub_ctx.next[a:b], dub_ctx.position[a:b]),
-            act_ctx, costs, dub_acoustic=None if dub_acoustic is None else np.asarray(dub_acoustic)[a:b],
-            actor_acoustic=actor_acoustic, use_phones=use_phones)
-        tc[:, ~valid] = np.inf
-        m = min(int(costs.candidates), int(valid.sum()))
-        cand = np.argsort(tc, axis=1, kind="stable")[:, :m]          # (L, m) actor frames
+        # target costs in blocks of dub frames, keeping the m best per frame: memory O(block x n)
+        cand_parts, unary_parts = [], []
+        for c0 in range(a, b, _BLOCK):
+            c1 = min(c0 + _BLOCK, b)
+            tc = target_costs(
+                FrameContext(dub_ctx.phone[c0:c1], dub_ctx.prev[c0:c1], dub_ctx.next[c0:c1],
+                             dub_ctx.position[c0:c1]),
+                act_ctx, costs, dub_acoustic=None if dub_acoustic is None else np.asarray(dub_acoustic)[c0:c1],
+                actor_acoustic=actor_acoustic, use_phones=use_phones)
+            tc[:, ~valid] = np.inf
+            part = np.argsort(tc, axis=1, kind="stable")[:, :m]
+            cand_parts.append(part)
+            unary_parts.append(np.take_along_axis(tc, part, axis=1))
+        cand = np.concatenate(cand_parts, axis=0)                     # (L, m) actor frames
         L = b - a
         # candidate weights: actor frames, then the fallback (column m)
         fb = np.stack([np.asarray(fallback.get(viseme(p), rest), float) for p in dub_l[a:b]])
@@ -408,7 +420,7 @@ def select_units(dub_labels: Sequence[str], actor_labels: Sequence[str], actor_w
         ids = np.concatenate([cand, np.full((L, 1), -1)], axis=1)
         # the fallback shape stands in only for visemes the actor never shows in the shot
         never = np.array([viseme(p) not in actor_visemes for p in dub_l[a:b]])
-        unary = np.concatenate([np.take_along_axis(tc, cand, axis=1),
+        unary = np.concatenate([np.concatenate(unary_parts, axis=0),
                                 np.where(never & use_phones, costs.fallback, np.inf)[:, None]], axis=1)
         C = unary[0].copy()
         back = np.zeros((L, m + 1), dtype=np.int64)
