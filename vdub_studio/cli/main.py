@@ -36,8 +36,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="the dubber's recording (video with the dubbed voice); without it, --dub-audio alone "
                         "moves the mouth (audio-driven, from the actor's own footage)")
     d.add_argument("--script", type=Path, help="text file with the dubbed script (improves lip events)")
-    d.add_argument("--dub-audio", type=Path, help="dubbed audio to use instead of the dubber clip's (the stem, "
-                   "conformed to the picture)")
+    d.add_argument("--dub-audio", type=Path, metavar="STEM",
+                   help="the dub stem, conformed to the picture (sample 0 = the target's first frame, or placed "
+                        "by timecode when both carry one); it is never moved, the dubber take is placed in it. "
+                        "Without a dubber clip the stem alone moves the mouth (audio-driven)")
     d.add_argument("--target-script", type=Path, metavar="FILE",
                    help="text file with what the actor says in the shot (audio-driven dubs: aligns the actor's "
                         "own phones instead of recognising them)")
@@ -51,6 +53,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="which face to dub when the shot shows several: N counts from 0 from the left, "
                         "X,Y is a pixel on it")
     d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow (as --target-face)")
+    d.add_argument("--offset", metavar="SECONDS|auto",
+                   help="place the dubber clip at SECONDS on the target timeline, or 'auto': where the dub lines "
+                        "up with the actor's own speech (refused at low confidence). Default: the take's place "
+                        "in the --dub-audio stem, or 0 without a stem. A stem itself is never moved")
+    d.add_argument("--cuts", choices=("refuse", "split"), default="refuse",
+                   help="a hard cut in the target: refuse the clip (default), or dub its parts as separate shots "
+                        "(shot projects in the project folder, one output)")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render (.mp4)")
     d.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -182,12 +191,25 @@ def _cmd_dub(args) -> int:
     if args.target_script is not None:
         target_script = read_text_input(args.target_script, "target script file").strip()
     faces = {"target_face": _parse_face(args.target_face), "dubber_face": _parse_face(args.dubber_face)}
+    from vdub_studio.pipeline.timing import parse_offset_request
+
+    offset = parse_offset_request(args.offset)
+    if args.review is not None and args.cuts == "split":
+        raise VdubError("--review renders one shot; with --cuts split render a shot's project with `render --review`")
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
                  project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
-                 overwrite=args.overwrite, script_path=args.script, target_script=target_script,
-                 target_script_path=args.target_script,
+                 overwrite=args.overwrite, script_path=args.script, offset=offset, cuts=args.cuts,
+                 target_script=target_script, target_script_path=args.target_script,
                  step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn)
+    if result.shots:
+        for shot in result.shots:
+            a, b = shot["frames"]
+            print(f"shot {shot['name']}: frames {a}-{b - 1} {shot['status']}" +
+                  (f" ({shot['reason']})" if shot.get("reason") else ""))
+        print(f"wrote {result.output} ({result.frames} frames, {len(result.shots)} shots); "
+              f"shot projects in {result.project.folder.parent}")
+        return 0
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:
         print(f"wrote {args.review}")

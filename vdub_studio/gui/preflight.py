@@ -61,10 +61,39 @@ def _track_checks(role: str, tr) -> list[Check]:
     return out
 
 
+def timing_checks(analysis: dict | None) -> list[Check]:
+    """Cuts in the target, where the dubber sits and the suggested offset (shown, never applied here),
+    from the analysis summary."""
+    from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
+
+    a = analysis or {}
+    if "dubber_offset_s" not in a:
+        return [Check("dubber placement", "not analysed yet", "warn")]
+    cuts = a.get("target_cuts")
+    out = [] if cuts is None else [Check("target: cuts", "none" if not cuts else
+                                         "at frame " + ", ".join(map(str, cuts)) + ": dub each shot on its own",
+                                         "bad" if cuts else "ok")]
+    how = a.get("placement", "")
+    conf = a.get("placement_confidence")
+    rows = [Check("dubber placement", f"{a['dubber_offset_s']:+.3f} s" + (f" (match {conf:.2f})" if conf else "")
+                  + (f": {how}" if how else ""))]
+    sug, sc = a.get("suggested_offset_s"), float(a.get("suggestion_confidence") or 0.0)
+    if sug is None:
+        rows.append(Check("suggested offset", a.get("suggestion_note") or "none"))
+    else:
+        usable = sc >= MIN_SUGGESTION_CONFIDENCE
+        far = usable and abs(sug - a["dubber_offset_s"]) > 0.02
+        rows.append(Check("suggested offset", f"{sug:+.3f} s, confidence {sc:.2f}"
+                          + ("" if usable else " (low: not offered)") + (", not applied" if far else ""),
+                          "warn" if far else "ok"))
+    return out + rows
+
+
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
                      dubber_fps: float | None = None, target_s: float | None = None,
-                     dubber_s: float | None = None, audio_driven: dict | None = None) -> list[Check]:
-    """Rows of the pre-flight panel from two FaceTracks (either may be None) and clip facts.
+                     dubber_s: float | None = None, analysis: dict | None = None,
+                     audio_driven: dict | None = None) -> list[Check]:
+    """Rows of the pre-flight panel from two FaceTracks (either may be None), clip facts and the analysis summary.
 
     ``audio_driven`` (a project without a dubber clip) is the analysis summary or
     ``{}``: the panel says the motion comes from the stem, and how reliably.
@@ -90,6 +119,8 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
             rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
         else:
             rows.extend(_track_checks(role, tr))
+    if audio_driven is None:  # an audio-driven stem is never placed: nothing to check
+        rows.extend(timing_checks(analysis))
     return rows
 
 
@@ -173,6 +204,7 @@ class PreflightPanel(QWidget):
         self.show_checks(preflight_checks(target=tracks["target"], dubber=tracks["dubber"],
                                           target_fps=float(tb.fps), dubber_fps=dubber_fps,
                                           target_s=tb.duration, dubber_s=dubber_s,
+                                          analysis=getattr(getattr(session, "project", None), "extra", {}).get("analysis"),
                                           audio_driven=_audio_driven(session)))
 
 

@@ -9,7 +9,8 @@ where the transferred dubber curves go (gains, expressiveness, overrides,
 range limit), then the lip events are enforced and the detail is retrieved.
 
 Timing: the stem is conformed to the picture, sample 0 at the target's first
-frame; it is never shifted (the offset is 0).
+frame (or where the two timecodes put it: :func:`~vdub_studio.pipeline.dub.dub_start`);
+it is never shifted.
 
 Phones: the actor's shot is labelled from its own audio (forced alignment with
 ``project.target_script`` when given, phone recognition otherwise); the stem
@@ -78,22 +79,31 @@ def target_alignment(project: Project, progress: Progress | None = None):
     return al, ""
 
 
-def _samples(path, n: int, fps: float) -> tuple[np.ndarray, int]:
-    """Mono analysis audio of ``path`` covering exactly ``n`` frames (cut or padded with silence)."""
+def _samples(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
+    """Mono analysis audio of ``path`` on the target's frames: ``n`` frames from target time 0, with
+    the file's sample 0 at ``start_s`` (cut or padded with silence)."""
+    from vdub_studio.core.errors import MediaError
     from vdub_studio.media import read_audio
 
     try:
         x, rate = read_audio(path, rate=ANALYSIS_RATE)
-    except Exception:  # no audio track: silence
+    except MediaError:  # no audio track: silence
         x, rate = np.zeros(0, np.float32), ANALYSIS_RATE
     m = int(round(n * rate / fps))
+    k = int(round(start_s * rate))
     out = np.zeros(m, np.float32)
-    out[:min(m, x.size)] = x[:m]
+    src = x[max(-k, 0):]
+    dst = out[max(k, 0):]
+    dst[:min(dst.size, src.size)] = src[:dst.size]
     return out, rate
 
 
-def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, duration: float):
-    """Lip events of the stem on the target timeline (the stem is not shifted).
+def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, duration: float,
+                 start_s: float = 0.0):
+    """Lip events of the stem on the target timeline.
+
+    ``samples`` are the stem's own (sample 0 = the alignment's time 0), which
+    sits at ``start_s`` on the target timeline.
 
     With an English script they come from the forced alignment (the precise
     source). Otherwise recognised events are kept only where the acoustics
@@ -108,7 +118,7 @@ def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, du
     events = lip_events(alignment, samples=samples, rate=rate)
     if not (project.params.english_dub and project.script and alignment.reliable):
         events = confirmed_by_acoustics(events, samples, rate)
-    return shift_events(events, 0.0, duration=duration)
+    return shift_events(events, start_s, duration=duration)
 
 
 def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, str]:
@@ -136,9 +146,11 @@ def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, 
 
 
 def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignment, actor_alignment,
-          dub_samples: np.ndarray, rate: int, **options):
+          dub_samples: np.ndarray, rate: int, start_s: float = 0.0, **options):
     """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`).
 
+    ``dub_samples`` are on the target's frames (:func:`_samples`); the dub's
+    alignment is on the stem's clock, whose sample 0 is at ``start_s``.
     ``options`` go to :func:`~vdub_studio.synthesis.audio_drive.drive_from_audio` (costs, jaw strength).
     """
     from vdub_studio.synthesis.audio_drive import acoustic_frames, drive_from_audio, frame_phones, loudness
@@ -149,7 +161,7 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
     # opening correlation 0.15-0.23 with them, 0.30 without): only aligned ones are used
     use_phones = bool(project.params.english_dub and dub_alignment is not None and dub_alignment.reliable
                       and actor_alignment is not None)
-    dub_labels = frame_phones(dub_alignment.phones if dub_alignment is not None else (), n, fps)
+    dub_labels = frame_phones(dub_alignment.phones if dub_alignment is not None else (), n, fps, offset_s=start_s)
     actor_labels = frame_phones(actor_alignment.phones if actor_alignment is not None else (), n, fps)
     if not use_phones:
         # acoustics choose the frames; the phones only say where speech is
@@ -255,14 +267,21 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     n = target_track.n_frames
     fps = float(target_info.fps)
     model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
-    dub_samples, rate = _samples(project.dub_audio_path(), n, fps)
+    from vdub_studio.pipeline.dub import dub_start
+
+    start = dub_start(project)
+    dub_samples, rate = _samples(project.dub_audio_path(), n, fps, start)
     message = ""
     try:
         dub_al = _alignment(cache, project, progress.sub(0.1, 0.3, "aligning the dub"))
-        if not dub_al.reliable:
+        warnings = tuple(dub_al.warnings)
+        if warnings:
+            message = warnings[0]
+        elif not dub_al.reliable:
             message = "no script: phones were recognised, which is less reliable"
     except SpeechError as exc:
         dub_al, message = None, str(exc)
+        warnings = (f"the dub audio could not be analysed ({exc}): the mouth follows its acoustics only",)
     actor_al, actor_message = target_alignment(project, progress.sub(0.3, 0.45, "the actor's phones"))
     phones, sentence = reliability(project, dub_al, actor_al)
     audio = {"phones": phones, "message": sentence, "actor_speech": actor_message}
@@ -270,13 +289,13 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
                     inputs=[project.target.sha256, (project.dub_audio or project.dubber).sha256,
                             np.asarray(target_track.blendshapes)],
                     params={"script": project.script or "", "target_script": project.target_script or "",
-                            "english": bool(p.english_dub)})
+                            "english": bool(p.english_dub), "start": round(float(start), 6)})
     hit = cache.get(key)
     if hit is not None:
         driving, indices, silent = np.asarray(hit["weights"]), np.asarray(hit["indices"]), np.asarray(hit["silent"])
     else:
         d = drive(project, target_track, fps=fps, dub_alignment=dub_al, actor_alignment=actor_al,
-                  dub_samples=dub_samples, rate=rate)
+                  dub_samples=dub_samples, rate=rate, start_s=start)
         driving, indices, silent = d.weights, d.selection.indices, d.selection.silent
         cache.put(key, {"weights": driving, "indices": indices, "silent": silent})
     spoken = ~silent.astype(bool)
@@ -287,7 +306,10 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     audio["still"] = silent.astype(bool)
     transfer = audio_transfer(project, target_track, driving, still=silent)
     if detect:
-        detected = tuple(audio_events(project, dub_al, dub_samples, rate, n / fps))
+        from vdub_studio.media import read_audio
+
+        stem, stem_rate = read_audio(project.dub_audio_path(), rate=ANALYSIS_RATE)
+        detected = tuple(audio_events(project, dub_al, stem, stem_rate, n / fps, start))
         events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
         if apply_events:
             project.events = events
@@ -298,8 +320,9 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     partial = MotionResult(model, None, 0.0, False, 1.0, transfer, dub_al, message, events, enforcement, None)
     retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
                                        progress.sub(0.7, 1.0, "retrieving target frames"))
-    return replace(partial, retrieval=retrieval, pca=pca, target_features=np.asarray(pca.features),
-                   detected=detected, synth_features=np.asarray(synth), driving=driving, audio=audio)
+    return replace(partial, offset_s=start, retrieval=retrieval, pca=pca, target_features=np.asarray(pca.features),
+                   detected=detected, synth_features=np.asarray(synth), driving=driving, audio=audio,
+                   dub_start_s=start, warnings=warnings + ((actor_message,) if actor_message else ()))
 
 
 def audio_summary(motion) -> dict:
@@ -309,12 +332,10 @@ def audio_summary(motion) -> dict:
     out = summary(replace(motion, dubber_model=motion.target_model))
     for k in ("r2_lips_dubber", "r2_all_dubber", "offset_estimated", "offset_confidence"):
         out.pop(k, None)
-    out["dubber_offset_s"] = 0.0
+    out["dubber_offset_s"] = float(motion.dub_start_s)
     out["motion_source"] = "audio"
     out["audio_phones"] = motion.audio["phones"]
     out["audio_reliability"] = motion.audio["message"]
     out["audio_fallback_fraction"] = motion.audio["fallback_fraction"]
     out["audio_actor_frames_used"] = motion.audio["actor_frames_used"]
-    if motion.audio.get("actor_speech"):
-        out["warnings"] = [motion.audio["actor_speech"]]
     return out
