@@ -73,16 +73,19 @@ def test_jobs_list_keeps_only_the_newest_finished(qtbot):
 
 
 def test_new_project_form_says_what_is_missing(qtbot, tmp_path):
+    from tests.clips import write_clip
+
     dlg = NewProjectDialog()
     qtbot.addWidget(dlg)
     dlg.accept()
     assert dlg.result() == 0 and "target" in dlg.error.text()
-    (tmp_path / "t.mp4").write_bytes(b"t")
-    dlg.fields["target"].setText(str(tmp_path / "t.mp4"))
+    write_clip(tmp_path / "t.mov")
+    dlg.fields["target"].setText(str(tmp_path / "t.mov"))
     dlg.fields["dubber"].setText(str(tmp_path / "missing.mp4"))
+    dlg.fields["folder"].setText(str(tmp_path / "new.vdub"))
     dlg.accept()
     assert dlg.result() == 0 and "missing.mp4 does not exist" in dlg.error.text()
-    dlg.fields["dubber"].setText(str(tmp_path / "t.mp4"))
+    dlg.fields["dubber"].setText(str(tmp_path / "t.mov"))
     dlg.fields["folder"].setText(str(tmp_path))                    # exists already
     dlg.accept()
     assert dlg.result() == 0 and "already exists" in dlg.error.text()
@@ -96,10 +99,10 @@ def test_closing_during_an_export_asks_first(qtbot, win, tmp_path):
     session = win.session
     original = session.export
 
-    def slow_export(output, fmt="mp4", progress=None):
+    def slow_export(output, fmt="mp4", progress=None, **options):
         while not gate.wait(0.02):
             progress.update(0, 1, "exporting")
-        return original(output, fmt, progress)
+        return original(output, fmt, progress, **options)
 
     session.export = slow_export
     job = win.start_export(tmp_path / "out.mp4", "mp4")

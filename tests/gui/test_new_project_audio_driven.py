@@ -10,12 +10,15 @@ from vdub_studio.gui.dialogs import NewProjectDialog
 pytestmark = pytest.mark.gui
 
 
-def test_a_stem_alone_is_enough_and_makes_an_audio_driven_project(qtbot, tmp_path):
-    (tmp_path / "t.mp4").write_bytes(b"t" * 10)
-    (tmp_path / "stem.wav").write_bytes(b"a" * 10)
+def test_a_stem_alone_is_enough_and_makes_an_audio_driven_project(qtbot, tmp_path, testdata):
+    from tests.conftest import require
+    from vdub_studio.bench.audio_driven import write_stem
+
+    target = require(testdata / "video" / "grid_bbaf2n.mpg")
+    write_stem(require(testdata / "video" / "grid_pwij3p.mpg"), tmp_path / "stem.wav")
     dlg = NewProjectDialog()
     qtbot.addWidget(dlg)
-    dlg.fields["target"].setText(str(tmp_path / "t.mp4"))
+    dlg.fields["target"].setText(str(target))
     dlg.fields["folder"].setText(str(tmp_path / "new.vdub"))
     dlg.accept()
     assert dlg.result() == 0 and "dub audio alone" in dlg.error.text()   # neither dubber nor stem

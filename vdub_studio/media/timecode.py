@@ -68,3 +68,26 @@ def start_of_day(path: str | os.PathLike) -> float | None:
             rate = container.streams.audio[0].rate
             return samples / float(rate) if rate else None
     return None
+
+
+def source_timecode(path: str | os.PathLike) -> str | None:
+    """The start timecode label a video carries (``"01:00:00:00"``), or None when it has none.
+
+    The editor shows positions from this label (``core.timecode``); the
+    ``timecode`` tag of the first stream that has one, else of the container.
+
+    Raises
+    ------
+    MediaError
+        If the file cannot be opened as media.
+
+    Examples
+    --------
+    >>> source_timecode("missing.mov")
+    Traceback (most recent call last):
+    ...
+    vdub_studio.core.errors.MediaError: Media file not found: missing.mov.
+    """
+    with open_input(path) as container:
+        tc = _video_timecode(container)
+    return None if tc is None else str(tc[0]).strip()

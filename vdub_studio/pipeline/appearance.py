@@ -5,7 +5,7 @@ shot (cached by content). A :class:`ShotRenderer` then draws any target frame
 with the synthesised mouth: the synthesised mesh of that frame, posed like the
 original, textured with ``albedo x shading x detail`` where the detail ratio
 comes from the retrieved target frames ``i(t)`` smoothed over a short Gaussian
-window (DESIGN.md 1.5 detail transfer, 1.6). Export and preview both render
+window (docs/method.md sections 5 and 6). Export and preview both render
 through it, so the preview is exactly what the export writes.
 """
 
@@ -34,7 +34,7 @@ INTERIOR_CACHE = 64
 def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
     """Per-vertex blend weight: the face model's mouth mask within the lower face.
 
-    The mouth mask (DESIGN.md 1.2) is large wherever the mouth shapes move a
+    The mouth mask (docs/method.md section 2) is large wherever the mouth shapes move a
     vertex, which on a video-fitted model includes some motion far from the
     mouth; multiplying it by a smooth lower-face prior keeps the changed region
     on the mouth, chin and cheeks.
@@ -75,6 +75,9 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     cache = StageCache(project.cache_dir)
     key = stage_key("estimate_appearance", APPEARANCE_VERSION, inputs=[track_key, weight])
     hit = cache.get(key)
+    if hit is not None and not _usable_appearance(hit, weight):
+        cache.drop(key)  # damaged (values, shapes, missing arrays): estimated again below
+        hit = None
     if hit is not None:
         ts = TextureSpace.build(mesh.uv, mesh.triangles, size=int(hit["albedo"].shape[0]))
         progress.update(1.0, message="appearance: cached")
@@ -86,6 +89,19 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     cache.put(key, {"albedo": app.albedo, "sh": app.sh, "mouth_weight": app.mouth_weight,
                     "rms": np.array(app.rms)})
     return app
+
+
+def _usable_appearance(hit: dict, weight: np.ndarray) -> bool:
+    """Whether cached appearance arrays have the names, shapes and finite values the renderer needs."""
+    try:
+        albedo, sh, mw, rms = hit["albedo"], hit["sh"], hit["mouth_weight"], hit["rms"]
+    except KeyError:
+        return False
+    arrays = (albedo, sh, mw, rms)
+    if any(not np.issubdtype(a.dtype, np.number) or not np.isfinite(a).all() for a in arrays):
+        return False
+    return (albedo.ndim == 3 and albedo.shape[0] == albedo.shape[1] and albedo.shape[2] == 3 and albedo.shape[0] > 0
+            and sh.ndim == 2 and sh.shape[0] == 9 and mw.shape == np.shape(weight) and rms.size == 1)
 
 
 @dataclass(frozen=True)
@@ -249,7 +265,7 @@ class ShotRenderer:
         The residual of each retrieved target frame (its tracked mesh minus the
         model's mesh for its own weights, :func:`~vdub_studio.render.detail.model_residual`),
         Gaussian-weighted over the detail window like the appearance detail
-        (DESIGN.md 1.5: the detail the model does not explain, in geometry and
+        (docs/method.md section 5: the detail the model does not explain, in geometry and
         in appearance), without its part along the inner-lip gap
         (:func:`~vdub_studio.render.detail.keep_opening`): the opening stays the
         synthesised one, so closures stay closed and the mouth opens as the dubber's.
@@ -361,7 +377,7 @@ class ShotRenderer:
         synthesised one: the retrieval keeps the choice coherent over time, the
         local search makes the teeth and tongue fit the new opening.
         """
-        from vdub_studio.render.mouth import INNER_LIPS
+        from vdub_studio.core.face_geometry import INNER_LIPS
 
         tr = self.track
         i = int(self.motion.retrieval.indices[t])
@@ -385,7 +401,7 @@ class ShotRenderer:
         """
         from vdub_studio.render.interior import interior_fill
         from vdub_studio.render.interior_teeth import inner_lip_polygon
-        from vdub_studio.synthesis.lips import inner_lip_gap
+        from vdub_studio.core.face_geometry import inner_lip_gap
 
         tr = self.track
         mode = self.project.params.interior_mode

@@ -1,7 +1,7 @@
 """The motion half of the method over a project: models, transfer, events, enforcement, retrieval.
 
 :func:`synthesise_motion` turns the two captured performances and the dubbed
-audio into the actor's new mouth motion (DESIGN.md 1.2-1.5), reading the
+audio into the actor's new mouth motion (docs/method.md sections 2-5), reading the
 editor's choices (parameters, gains, curve overrides, edited events) from the
 project. The slow pieces (face models, speech alignment, retrieval) are cached
 by content; the rest is recomputed in well under a second.
@@ -10,6 +10,7 @@ by content; the rest is recomputed in well under a second.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,13 @@ from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
+
+if TYPE_CHECKING:  # for the annotations only: the stages are imported where they run
+    from vdub_studio.speech.align import SpeechAlignment
+    from vdub_studio.synthesis.enforce import EnforcementResult
+    from vdub_studio.synthesis.face_model import FaceModel
+    from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
+    from vdub_studio.synthesis.transfer import TransferResult
 
 MODEL_VERSION = 2
 ALIGN_VERSION = 3
@@ -66,20 +74,20 @@ class MotionResult:
         dub audio could not be analysed, and where the lip events came from instead.
     """
 
-    target_model: object
-    dubber_model: object
+    target_model: FaceModel
+    dubber_model: FaceModel
     offset_s: float
     offset_estimated: bool
     offset_confidence: float
-    transfer: object
-    alignment: object
+    transfer: TransferResult
+    alignment: SpeechAlignment | None
     speech_message: str
-    events: list
-    enforcement: object
-    retrieval: object
-    pca: object = None
+    events: list[LipEvent]
+    enforcement: EnforcementResult
+    retrieval: RetrievalResult | None
+    pca: MouthPCA | None = None
     target_features: np.ndarray | None = None
-    detected: tuple = ()
+    detected: tuple[LipEvent, ...] = ()
     synth_features: np.ndarray | None = None
     dub_start_s: float = 0.0
     warnings: tuple = ()
@@ -116,8 +124,11 @@ def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progre
         except (OSError, ValueError, KeyError):
             path.unlink(missing_ok=True)
     model = fit_face_model(track, progress=progress)
-    cache.folder.mkdir(parents=True, exist_ok=True)
-    model.save(path)
+    try:  # the cache is disposable: a read-only or full disk leaves the model uncached
+        cache.folder.mkdir(parents=True, exist_ok=True)
+        model.save(path)
+    except OSError:
+        pass
     return model
 
 
@@ -192,7 +203,10 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
         return hit
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     al = align_speech(samples, rate, script=_alignment_script(project), fallback=True, progress=progress)
-    write_alignment(_alignment_file(project), al)
+    try:  # the cache is disposable: a read-only or full disk leaves the alignment uncached
+        write_alignment(_alignment_file(project), al)
+    except OSError:
+        pass
     return al
 
 
