@@ -51,7 +51,8 @@ def test_audio_driven_motion_follows_the_hidden_dubbers_mouth_and_is_still_in_si
     from vdub_studio.media import read_audio
     from vdub_studio.pipeline import stages
     from vdub_studio.pipeline.dub import build_renderer
-    from vdub_studio.pipeline.metrics import correlation, mouth_opening, opening_of_vertices, silence_motion, silences
+    from vdub_studio.core.face_geometry import inner_lip_gap, track_lip_gap
+    from vdub_studio.pipeline.metrics import correlation, silence_motion, silences
 
     _, dubber, stem, out = audio_dub
     proj = Project.load(out.with_suffix(".vdub"))
@@ -61,13 +62,13 @@ def test_audio_driven_motion_follows_the_hidden_dubbers_mouth_and_is_still_in_si
         motion = renderer.motion
     finally:
         renderer.close()
-    synth = opening_of_vertices(motion.synthesised_geometry())
-    real = mouth_opening(tracked(dubber.name))
-    assert correlation(synth, real) > correlation(mouth_opening(target_track), real) + 0.2
+    synth = inner_lip_gap(motion.synthesised_geometry())
+    real = track_lip_gap(tracked(dubber.name))
+    assert correlation(synth, real) > correlation(track_lip_gap(target_track), real) + 0.2
     audio, rate = read_audio(stem, rate=16000)
     quiet = silences(audio, rate)
     assert quiet
-    assert silence_motion(synth, quiet, 25.0) <= silence_motion(mouth_opening(target_track), quiet, 25.0)
+    assert silence_motion(synth, quiet, 25.0) <= silence_motion(track_lip_gap(target_track), quiet, 25.0)
 
 
 def test_a_dub_needs_a_dubber_clip_or_a_stem(testdata, tmp_path, capsys):

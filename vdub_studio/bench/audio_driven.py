@@ -74,7 +74,8 @@ def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
     from vdub_studio.capture import track_clip
     from vdub_studio.core.project import MethodParams, Project
     from vdub_studio.media import probe
-    from vdub_studio.pipeline.metrics import correlation, mouth_opening, opening_of_vertices
+    from vdub_studio.core.face_geometry import inner_lip_gap, track_lip_gap
+    from vdub_studio.pipeline.metrics import correlation
 
     tname, dname, script = PAIRS[name]
     target, dubber = testdata / "video" / tname, testdata / "video" / dname
@@ -87,8 +88,8 @@ def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
     proj_v = Project.create(work / f"{name}-video.vdub", target, dubber, dub_audio=stem, script=script,
                             params=MethodParams(dubber_offset_s=0.0))
     fig_v, _ = _figures(proj_v, progress.sub(0.55, 1.0, "video-driven"), dubber_track, dfps)
-    mesh_open = opening_of_vertices(motion_a.synthesised_geometry())
-    real_open = mouth_opening(dubber_track)
+    mesh_open = inner_lip_gap(motion_a.synthesised_geometry())
+    real_open = track_lip_gap(dubber_track)
     n = min(len(mesh_open), len(real_open))
     return {
         "target": tname, "dubber_audio_only": dname, "script": bool(script),

@@ -187,11 +187,11 @@ def closed_rest(target_track: FaceTrack) -> np.ndarray:
     The most neutral frame overall (least norm of the mouth weights) may have
     parted lips; a parted mouth held still renders and re-tracks less steadily
     than a closed one, and a silent mouth is closed. Frames whose tracked
-    inner-lip gap is at most :data:`~vdub_studio.synthesis.lips.CLOSED_RATIO`
+    inner-lip gap is at most :data:`~vdub_studio.core.face_geometry.CLOSED_RATIO`
     are preferred (the tenth of the frames with the smallest gap when none is).
     """
     from vdub_studio.core.performance import MOUTH_NAMES
-    from vdub_studio.synthesis.lips import CLOSED_RATIO, inner_lip_gap
+    from vdub_studio.core.face_geometry import CLOSED_RATIO, inner_lip_gap
 
     w = np.asarray(target_track.blendshapes, dtype=np.float64)
     valid = np.asarray(target_track.valid, bool) & np.isfinite(w).all(axis=1)

@@ -336,7 +336,7 @@ class Session:
         """
         motion = handoff.get("motion") if isinstance(handoff, dict) else None
         target, dubber = self._load_track("target"), self._load_track("dubber")
-        if motion is None or target is None or dubber is None:
+        if motion is None or target is None or (dubber is None and self.project.dubber is not None):
             return self.analyse(progress, apply_events=False)
         self.target_track, self.dubber_track = target, dubber
         self._drop_renderer()

@@ -40,7 +40,10 @@ def track_tag(project: Project, role: str) -> str:
 
 
 def load_track(project: Project, role: str) -> FaceTrack | None:
-    """The kept track of ``role``, or None when there is none or it is damaged or not this role's."""
+    """The kept track of ``role``, or None when there is none or it is damaged or not this role's
+    (and for the dubber of an audio-driven project, which has no dubber clip)."""
+    if role == "dubber" and project.dubber is None:
+        return None
     path = track_path(project, role)
     if not path.is_file():
         return None
