@@ -78,6 +78,10 @@ PARAMS: dict[str, Param] = {
                                "poisson": "seamless blend (slower)"}),
     "english_dub": Param("The dub is in English", "",
                          "Lets the script's forced alignment place the closures (more precise than recognition)"),
+    "motion_source": Param("Mouth moved by", "",
+                           "The dubber's video, or the dub audio alone (built from the actor's own frames; "
+                           "always so without a dubber video)",
+                           {"video": "the dubber's video", "audio": "the dub audio alone"}),
 }
 
 
