@@ -36,6 +36,8 @@ BENCHMARKS["quality"] = "vdub_studio.bench.quality"
 BENCHMARKS["picture"] = "vdub_studio.bench.picture"
 BENCHMARKS["script-fit"] = "vdub_studio.bench.script_fit"
 BENCHMARKS["timing"] = "vdub_studio.bench.timing"
+BENCHMARKS["viseme-table"] = "vdub_studio.bench.visemes"
+BENCHMARKS["audio-driven"] = "vdub_studio.bench.audio_driven"
 
 
 def testdata_dir() -> Path:

@@ -34,7 +34,7 @@ def check_cuts(target: Path, dubber: Path, *, policy: str = "refuse", progress=N
 
     if policy not in CUT_POLICIES:
         raise ValueError(f"policy must be one of {CUT_POLICIES}, got {policy!r}")
-    take = detect_cuts(dubber)
+    take = detect_cuts(dubber) if dubber is not None else None   # None: an audio-driven dub
     if take:
         raise MediaError(f"the dubber take {Path(dubber).name} has a hard cut at {_where(take)}: "
                          "give one continuous take")
