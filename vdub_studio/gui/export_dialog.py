@@ -117,15 +117,11 @@ class ExportDialog(QDialog):
         """Whether the export carries content credentials (False only when the user ticked it off)."""
         return not self.unsigned.isChecked()
     def options(self) -> dict:
-        """``frame_range`` (None: the whole shot) and ``crf`` (None: not an H.264 format) for the export, and ``provenance``
-        for a format that carries content credentials."""
+        """``frame_range`` (None: the whole shot) and ``crf`` (None: not an H.264 format) for the export."""
         fmt = str(self.format.currentData())
         rng = self.range.currentData() if fmt in RANGE_FORMATS else None
-        out = {"frame_range": tuple(rng) if rng else None,
-               "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None}
-        if fmt in SIGNED_FORMATS:
-            out["provenance"] = self.provenance()
-        return out
+        return {"frame_range": tuple(rng) if rng else None,
+                "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None}
 
     def select_range(self, which: str) -> bool:
         """Pick "whole", "in_out" or "selection" (False when that range is not offered)."""
