@@ -123,16 +123,13 @@ class ExportDialog(QDialog):
         """Whether the export carries content credentials (False only when the user ticked it off)."""
         return not self.unsigned.isChecked()
     def options(self) -> dict:
-        """``frame_range`` (None: the whole shot), ``crf`` (None: not H.264), ``burn_in``, and ``provenance``
-        for a format that carries content credentials."""
+        """``frame_range`` (None: the whole shot), ``crf`` (None: not H.264) and ``burn_in`` for the export
+        (whether it is signed is :meth:`provenance`)."""
         fmt = str(self.format.currentData())
         rng = self.range.currentData() if fmt in RANGE_FORMATS else None
-        out = {"frame_range": tuple(rng) if rng else None,
-               "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None,
-               "burn_in": fmt in RANGE_FORMATS and self.burn_in.isChecked()}
-        if fmt in SIGNED_FORMATS:
-            out["provenance"] = self.provenance()
-        return out
+        return {"frame_range": tuple(rng) if rng else None,
+                "crf": int(self.quality.currentData()) if fmt in QUALITY_FORMATS else None,
+                "burn_in": fmt in RANGE_FORMATS and self.burn_in.isChecked()}
 
     def select_range(self, which: str) -> bool:
         """Pick "whole", "in_out" or "selection" (False when that range is not offered)."""

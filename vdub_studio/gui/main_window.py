@@ -676,7 +676,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self,
                            available=self.export_formats(), ranges=self.export_ranges())
         if dlg.exec():
-            self.start_export(*dlg.chosen(), **dlg.options())
+            self.start_export(*dlg.chosen(), **dlg.options(), provenance=dlg.provenance())
 
     def import_textgrid_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Import TextGrid", "", "TextGrid (*.TextGrid *.textgrid)")
