@@ -5,11 +5,12 @@
 dubber clip. The mouth curves come from the actor's own frames, chosen for the
 stem's phones (:func:`~vdub_studio.synthesis.audio_drive.drive_from_audio`);
 from there on everything is shared with the video-driven path: the curves go
-where the transferred dubber curves go (gains, expressiveness, overrides,
-range limit), then the lip events are enforced and the detail is retrieved.
+where the transferred dubber curves go
+(:func:`~vdub_studio.pipeline.audio_transfer.audio_transfer`: gains,
+expressiveness, overrides, range limit), then the lip events are enforced and the detail is retrieved.
 
 Timing: the stem is conformed to the picture, sample 0 at the target's first
-frame (or where the two timecodes put it: :func:`~vdub_studio.pipeline.dub.dub_start`);
+frame (or where the two timecodes put it: :func:`~vdub_studio.pipeline.timing.dub_start`);
 it is never shifted.
 
 Phones: the actor's shot is labelled from its own audio (forced alignment with
@@ -205,38 +206,6 @@ def closed_rest(target_track: FaceTrack) -> np.ndarray:
     return w[int(np.argmin(norms))].copy()
 
 
-def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray, still: np.ndarray | None = None):
-    """The audio-driven curves through the editor's controls (as the transferred dubber curves are).
-
-    The driving weights are the actor's own, so the rest-pose correction is the
-    identity (the actor's rest is both rests); expressiveness, gains, overrides
-    and the range limit act as in the video-driven path. In the ``still``
-    frames (the stem's silences) the curves the transfer takes from the actor
-    (cheeks, nose, eyes) are held at the driving rest pose too: the personalised
-    model lets them move the lips a little, and a silence does not move.
-    """
-    from vdub_studio.core.performance import MOUTH_NAMES
-    from vdub_studio.synthesis.transfer import CurveOverride, limit_to_actor_range, rest_weights, transfer_weights
-
-    p = project.params
-    actor = np.asarray(target_track.blendshapes, dtype=np.float64)
-    names = target_track.blendshape_names
-    valid = np.asarray(target_track.valid)
-    mapped = np.asarray(driving, dtype=np.float64)
-    if p.extrapolation > 0:
-        cols = [names.index(n) for n in MOUTH_NAMES if n in names]
-        mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation, actor_valid=valid)
-    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
-    rest = rest_weights(np.where(np.isfinite(actor), actor, 0.0), names=names, valid=valid)
-    if still is not None and np.any(still):
-        actor = actor.copy()
-        rows = np.asarray(still, bool) & np.isfinite(actor).all(axis=1)
-        actor[rows] = mapped[rows]
-    return transfer_weights(actor, mapped, names=names, expressiveness=p.expressiveness,
-                            gains=project.extra.get("gains") or None, overrides=overrides,
-                            actor_valid=valid, dubber_rest=rest)
-
-
 def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target_info, detect: bool = True,
                             apply_events: bool = True, progress: Progress | None = None):
     """Run the motion stages of an audio-driven project (no dubber clip).
@@ -267,9 +236,10 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     n = target_track.n_frames
     fps = float(target_info.fps)
     model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
-    from vdub_studio.pipeline.dub import dub_start
+    from vdub_studio.pipeline.audio_transfer import audio_transfer
+    from vdub_studio.pipeline.timing import dub_start
 
-    start = dub_start(project)
+    start = float(dub_start(project)[0])
     dub_samples, rate = _samples(project.dub_audio_path(), n, fps, start)
     message = ""
     try:

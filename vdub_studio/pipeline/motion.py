@@ -454,7 +454,7 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
     p = project.params
     n = target_track.n_frames
     if previous.driving is not None:  # audio-driven: the stem's curves stand where the dubber's go
-        from vdub_studio.pipeline.audio_motion import audio_transfer
+        from vdub_studio.pipeline.audio_transfer import audio_transfer
 
         transfer = audio_transfer(project, target_track, previous.driving, still=(previous.audio or {}).get("still"))
     else:
