@@ -34,3 +34,28 @@ def require(path: Path) -> Path:
             pytest.fail(f"missing test clip {path}")
         pytest.skip(f"missing test clip {path}")
     return path
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_config_dir(tmp_path_factory):
+    """Keep the local signing certificate the exports make out of the user's own config folder.
+
+    Set in the environment, so that the command-line runs in subprocesses use it too.
+    """
+    if "VDUB_CONFIG_DIR" not in os.environ:
+        os.environ["VDUB_CONFIG_DIR"] = str(tmp_path_factory.mktemp("vdub-config"))
+    yield
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-bundle", action="store_true", default=False,
+                     help="run the smoke tests of the built desktop bundle (marker: bundle)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--run-bundle"):
+        return
+    skip = pytest.mark.skip(reason="the desktop bundle is tested only when asked: --run-bundle (scripts/dev.sh bundle)")
+    for item in items:
+        if "bundle" in item.keywords:
+            item.add_marker(skip)

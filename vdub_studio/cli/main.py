@@ -19,7 +19,22 @@ os.environ.setdefault("GLOG_minloglevel", "2")  # silence MediaPipe's C++ log on
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 
 from vdub_studio import __version__
+from vdub_studio.cli.provenance import NO_PROVENANCE_HELP, cmd_consent, cmd_provenance, say_provenance
+from vdub_studio.cli.provenance import add_parsers as add_provenance_parsers
 from vdub_studio.core.errors import Cancelled, VdubError
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the version, the source commit and the model hashes (``pipeline/about.py``)."""
+
+    def __init__(self, option_strings, dest, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from vdub_studio.pipeline.about import version_text
+
+        print(version_text())
+        parser.exit()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,7 +67,7 @@ def _stop_on_signals() -> None:
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="vdub-studio", description="Visual dubbing: make an actor speak the dub.")
-    p.add_argument("--version", action="version", version=f"vdub-studio {__version__}")
+    p.add_argument("--version", action=_VersionAction, help="print the version, the commit and the model hashes")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     g = sub.add_parser("gui", help="open the editor (the default with no command)")
@@ -89,7 +104,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="a hard cut in the target: refuse the clip (default), or dub its parts as separate shots "
                         "(shot projects in the project folder, one output)")
     d.add_argument("--review", type=Path, metavar="FILE", help="also write a side-by-side review render (.mp4)")
+    d.add_argument("--burn-in", action="store_true",
+                   help="draw each frame's timecode and frame number on the --review render")
     d.add_argument("--overwrite", action="store_true", help="replace output files that already exist")
+    d.add_argument("--no-provenance", action="store_true", help=NO_PROVENANCE_HELP)
     d.add_argument("--quiet", action="store_true", help="no progress bars")
 
     r = sub.add_parser("render", help="render a project to a video")
@@ -98,7 +116,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--format", choices=("mp4", "prores", "png"))
     r.add_argument("--range", help="frames START:STOP of the target to render (STOP exclusive)")
     r.add_argument("--review", action="store_true", help="side-by-side review render: original | dubber | result")
+    r.add_argument("--burn-in", action="store_true",
+                   help="draw each frame's SMPTE timecode (the target's own, else from 00:00:00:00) and frame "
+                        "number at the foot of each panel; meant for review renders, allowed for any format")
     r.add_argument("--overwrite", action="store_true", help="replace the output if it already exists")
+    r.add_argument("--no-provenance", action="store_true", help=NO_PROVENANCE_HELP)
     r.add_argument("--quiet", action="store_true")
 
     i = sub.add_parser("info", help="print what a project holds")
@@ -135,6 +157,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--testdata", type=Path, help="test material folder (default: $VDUB_TESTDATA or ../shared/testdata)")
+
+    add_provenance_parsers(sub)
 
     m = sub.add_parser("models", help="manage the model files")
     msub = m.add_subparsers(dest="models_command", metavar="ACTION")
@@ -234,9 +258,10 @@ def _cmd_dub(args) -> int:
     english = args.language.lower().replace("_", "-").split("-")[0] == "en"
     result = dub(args.target, args.dubber, output=args.output, script=script, dub_audio=args.dub_audio,
                  project_dir=args.project, fmt=fmt, faces=faces, english=english, review=args.review,
-                 overwrite=args.overwrite, script_path=args.script, offset=offset, cuts=args.cuts,
+                 burn_in=args.burn_in, overwrite=args.overwrite, script_path=args.script, offset=offset, cuts=args.cuts,
                  target_script=target_script, target_script_path=args.target_script,
-                 step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn)
+                 step=lambda label: progress_bar(label, quiet=args.quiet), warn=_warn,
+                 provenance=not args.no_provenance)
     if result.shots:
         for shot in result.shots:
             a, b = shot["frames"]
@@ -244,10 +269,12 @@ def _cmd_dub(args) -> int:
                   (f" ({shot['reason']})" if shot.get("reason") else ""))
         print(f"wrote {result.output} ({result.frames} frames, {len(result.shots)} shots); "
               f"shot projects in {result.project.folder.parent}")
+        say_provenance(not args.no_provenance, _warn)
         return 0
     print(f"wrote {result.output} ({result.frames} frames); project {result.project.folder}")
     if args.review is not None:
         print(f"wrote {args.review}")
+    say_provenance(not args.no_provenance, _warn)
     return 0
 
 
@@ -263,13 +290,18 @@ def _cmd_render(args) -> int:
     from vdub_studio.media import probe
     from vdub_studio.pipeline.dub import size_note
 
+    from vdub_studio.core.consent import consent_warning
+
     note = size_note(*probe(proj.target_path()).display_size, fmt)
     if note:
         _warn(note)
     with progress_bar("rendering", quiet=args.quiet) as prog:
         n = render_project(proj, args.output, fmt=fmt, frame_range=frame_range, review=args.review, progress=prog,
-                           overwrite=args.overwrite)
+                           overwrite=args.overwrite, burn_in=args.burn_in, provenance=not args.no_provenance)
     print(f"wrote {args.output} ({n} frames)")
+    if consent_warning(proj.consent):
+        _warn(consent_warning(proj.consent))
+    say_provenance(not args.no_provenance, _warn)
     return 0
 
 
@@ -402,7 +434,8 @@ def main(argv: list[str] | None = None) -> int:
     _stop_on_signals()
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
                 "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events,
-                "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui}
+                "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui,
+                "consent": cmd_consent, "provenance": cmd_provenance}
     try:
         status = handlers[args.command](args)
         sys.stdout.flush()  # a closed pipe is found here, not in the interpreter's exit

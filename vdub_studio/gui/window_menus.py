@@ -13,6 +13,8 @@ from __future__ import annotations
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 
+from vdub_studio.gui.about_dialog import show_about
+from vdub_studio.gui.consent_dialog import edit_consent
 from vdub_studio.gui.review.viewers import MODES
 from vdub_studio.gui.time_display import TIME_MODES
 from vdub_studio.gui.timeline.view import KEY_ACTIONS as TIMELINE_KEYS
@@ -46,6 +48,7 @@ def build_menus(win) -> None:
     win.act_export = add_action(win, f, "&Export...", win.export_dialog, "Ctrl+E")
     win.act_tg_import = add_action(win, f, "Import TextGrid...", win.import_textgrid_dialog)
     win.act_tg_export = add_action(win, f, "Export TextGrid...", win.export_textgrid_dialog)
+    win.act_consent = add_action(win, f, "&Consent records...", lambda: edit_consent(win))
     f.addSeparator()
     add_action(win, f, "&Quit", win.close, QKeySequence.StandardKey.Quit)
     win.edit_menu = mb.addMenu("&Edit")
@@ -135,6 +138,7 @@ def build_menus(win) -> None:
 
     h = mb.addMenu("&Help")
     add_action(win, h, "&Keyboard shortcuts", win.show_shortcuts, "F1")
+    win.act_about = add_action(win, h, "&About VDub Studio", lambda: show_about(win))
 
     # every action of these menus needs an open project
     win.project_actions = [a for m in (p, t, z, tm) for a in m.actions() if not a.isSeparator()]

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import MediaError, ProjectError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
@@ -21,6 +22,8 @@ from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_no
                                      same_path)
 from vdub_studio.media.encode import FORMAT_SUFFIXES
 from vdub_studio.pipeline import stages
+from vdub_studio.pipeline.provenance import publish_provenance
+from vdub_studio.pipeline.signing import credentials as signing_credentials
 from vdub_studio.pipeline.streams import BackgroundSink, prefetch
 
 
@@ -245,7 +248,8 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
 def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                    frame_range: tuple[int, int | None] | None = None,
                    renderer=None, passthrough: bool = False, review: bool = False,
-                   progress: Progress | None = None, crf: int | None = None, overwrite: bool = True) -> int:
+                   progress: Progress | None = None, crf: int | None = None, overwrite: bool = True,
+                   burn_in: bool = False, provenance: bool = True) -> int:
     """Render the project's shot with the dubbed audio; return the number of frames written.
 
     Frames are streamed: decoded, rendered and encoded one at a time. The
@@ -271,8 +275,16 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     overwrite : bool
         Whether ``output`` may replace a file that exists when it is finished (the
         command line's ``--overwrite``; it checks before any work, this at the end).
+    burn_in : bool
+        Draw each frame's SMPTE timecode (the target's source timecode, else from
+        00:00:00:00) and frame number at the foot of each panel (:mod:`vdub_studio.pipeline.burnin`).
+    provenance : bool
+        Sign the finished output with its content credentials
+        (:mod:`~vdub_studio.pipeline.provenance`); False only when the user
+        asked for an unsigned export (``--no-provenance``).
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
+    from vdub_studio.pipeline import burnin
 
     progress = progress or null_progress()
     check_output_not_input(output, project)
@@ -286,6 +298,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         raise VdubError(f"frame range {asked} is outside the shot, which has frames 0:{n_total}")
     width, height = info.display_size
     out_width = review_width(project, width, height) if review else width
+    creds = signing_credentials() if provenance else None  # a bad certificate is said before any work
     audio = dub_audio_source(project, start / float(info.fps))
     own = False
     if renderer is None and not passthrough:
@@ -293,7 +306,13 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         progress = progress.sub(0.3, 1.0, "rendering")
     n = 0
     dubber_frames = _DubberFrames(project, info) if review else None
+    tc_start = burnin.start_frame(project.target_path()) if burn_in else 0
+    dw = out_width - 2 * width
+    panels = [(0, width), (width, dw), (width + dw, width)] if review else None
     try:
+        if renderer is not None:
+            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
+            renderer.prepare(start, stop, progress=progress.sub(0.0, 0.02, "reading the retrieved frames"))
         quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
                          overwrite=overwrite, **quality) as writer:
@@ -302,7 +321,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                 for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):
                     result = rgb if renderer is None else renderer.render(t, rgb).frame
                     if review:
-                        result = review_frame(rgb, dubber_frames.at(t), result, out_width - 2 * width)
+                        result = review_frame(rgb, dubber_frames.at(t), result, dw)
+                    if burn_in:
+                        result = burnin.burn_in(result, burnin.caption(t, info.fps, tc_start), panels)
                     sink.put(result)
                     n += 1
                     progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
@@ -311,6 +332,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
             renderer.close()
         if dubber_frames is not None:
             dubber_frames.close()
+    if creds is not None:
+        publish_provenance(project, output, fmt, frames=(start, start + n), altered=renderer is not None,
+                           review=review, x_offset=out_width - width, creds=creds)
     return n
 
 
@@ -384,9 +408,10 @@ def _silent_step(label: str):
 
 def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None = None, dub_audio: Path | None = None,
         project_dir: Path | None = None, fmt: str = "mp4", faces: dict | None = None, english: bool = True,
-        review: Path | None = None, overwrite: bool = False, script_path: Path | None = None,
+        review: Path | None = None, burn_in: bool = False, overwrite: bool = False, script_path: Path | None = None,
         offset: float | str | None = None, cuts: str = "refuse", step=None, warn=None,
-        target_script: str | None = None, target_script_path: Path | None = None) -> DubResult:
+        provenance: bool = True, target_script: str | None = None,
+        target_script_path: Path | None = None) -> DubResult:
     """Run the whole pipeline: check inputs and outputs, create the project, analyse, render.
 
     Nothing of the user's is touched: every output is checked before any work
@@ -418,6 +443,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         in a clip with several (an index from the left, counting from 0, or an ``(x, y)`` pixel).
     review : Path, optional
         Also write a side-by-side review render (MP4) there.
+    burn_in : bool
+        Burn each frame's timecode and frame number into the review render.
     overwrite : bool
         Existing output files may be replaced (else they are refused before any work).
     script_path : Path, optional
@@ -437,7 +464,10 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         ``step(label)`` returns a context manager yielding a :class:`Progress`
         for one step (the command line draws a bar per step).
     warn : callable, optional
-        ``warn(sentence)`` is told what the user should know (several faces, an unused script).
+        ``warn(sentence)`` is told what the user should know (several faces, an unused script,
+        no consent record).
+    provenance : bool
+        Sign the outputs with their content credentials (False: ``--no-provenance``).
 
     Returns
     -------
@@ -470,6 +500,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         inputs.append(("target script", target_script_path))
     outputs = [output_spec(output, fmt, "-o")] + ([output_spec(review, "mp4", "--review")] if review else [])
     check_outputs(outputs, inputs=inputs, projects=[project_dir], overwrite=overwrite)
+    if provenance:
+        signing_credentials()  # a configured certificate that cannot sign is said before any work
     for out in outputs:
         if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
             raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")
@@ -483,7 +515,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
             raise VdubError("--review renders one shot; with --cuts split render a shot's project with "
                             "`render --review`")
         return dub_parts(target, dubber, found, output=output, script=script, dub_audio=dub_audio,
-                         folder=project_dir, fmt=fmt, faces=faces, english=english, offset=offset, step=step)
+                         folder=project_dir, fmt=fmt, faces=faces, english=english, offset=offset, step=step,
+                         provenance=provenance)
     created = CreatedPaths()
     try:
         proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
@@ -526,7 +559,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
                 existed = out.exists()
                 with step("review render" if is_review else "rendering") as p:
                     frames_written = render_project(proj, out, fmt="mp4" if is_review else fmt, renderer=renderer,
-                                                    review=is_review, progress=p, overwrite=overwrite)
+                                                    review=is_review, progress=p, overwrite=overwrite,
+                                                    burn_in=burn_in and is_review, provenance=provenance)
                 if not existed:
                     created.add(out)
                 if not is_review:
@@ -536,6 +570,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     except BaseException:
         created.remove()
         raise
+    if consent_warning(proj.consent):  # said once the outputs exist, so that an error stays one line
+        warn(consent_warning(proj.consent))
     return DubResult(proj, output, frames)
 
 

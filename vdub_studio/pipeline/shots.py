@@ -105,7 +105,7 @@ def _shot_folder(folder: Path, target_sha: str) -> None:
 
 
 def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | None, dub_audio: Path | None,
-              folder: Path, fmt: str, faces: dict | None, english: bool, offset, step):
+              folder: Path, fmt: str, faces: dict | None, english: bool, offset, step, provenance: bool = True):
     """Dub the parts of a target with cuts as separate shots and write them as one output.
 
     Each part is copied losslessly (:func:`~vdub_studio.media.lossless.copy_range_lossless`)
@@ -115,6 +115,8 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
     start. The output holds every part in order with the whole dub (the stem
     untouched, or the dubber clip's audio from the clip's first frame). A part
     without a face is left as it is and marked skipped in ``folder/shots.json``.
+    With ``provenance`` the output is signed (``docs/provenance.md``): the
+    re-synthesised frames of every dubbed shot, on the output's frame numbers.
 
     Returns
     -------
@@ -162,6 +164,7 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
     first = None
     width, height = info.display_size
     created = CreatedPaths()
+    changes: list[dict] = []
     # a folder that exists (empty, or these shots from an earlier run) keeps what it had
     before = os.listdir(folder) if folder.is_dir() else None
     try:
@@ -208,6 +211,10 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
                         renderer = build_renderer(proj, target=target_track, motion=motion,
                                                   progress=p.sub(0.75, 0.85, "estimating the appearance"))
                         first = first or proj
+                        if provenance:
+                            from vdub_studio.pipeline.provenance import altered_regions, shift_changes
+
+                            changes += shift_changes(altered_regions(proj, 0, b - a), a)
                     try:
                         out = p.sub(0.85, 1.0, "rendering")
                         for t, rgb in prefetch(iter_frames(clip)):
@@ -221,6 +228,10 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
                 raise NoFaceError(f"no shot of {Path(target).name} shows a face")
         if not existed:
             created.add(output)
+        if provenance:
+            from vdub_studio.pipeline.provenance import publish_provenance
+
+            publish_provenance(first, Path(output), fmt, frames=(0, info.timeline_frames), changes=changes)
         atomic_write_text(folder / SHOTS_FILE, json.dumps(
             {"schema_version": SHOTS_SCHEMA, "target": str(Path(target).resolve()), "target_sha256": target_sha,
              "cuts": [a for a, _ in parts[1:]], "shots": shots}, indent=2))
