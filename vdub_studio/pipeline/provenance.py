@@ -193,10 +193,11 @@ def build_manifest(project: Project, title: str, *, changes: list[dict], creds: 
     """
     agent = {"name": TOOL, "version": __version__}
     ingredients = [_ingredient("target", project.target_path().name, project.target_path(), project.target.sha256,
-                               project.target.size, "parentOf", "the target shot (the actor's performance)"),
-                   _ingredient("dubber", project.dubber_path().name, project.dubber_path(), project.dubber.sha256,
-                               project.dubber.size, "componentOf",
-                               "the dubber's recording: its mouth motion drives the re-synthesis")]
+                               project.target.size, "parentOf", "the target shot (the actor's performance)")]
+    if project.dubber is not None:
+        ingredients.append(_ingredient("dubber", project.dubber_path().name, project.dubber_path(),
+                                       project.dubber.sha256, project.dubber.size, "componentOf",
+                                       "the dubber's recording: its mouth motion drives the re-synthesis"))
     dub_id = "dubber"
     if project.dub_audio is not None:
         ingredients.append(_ingredient("dub", project.dub_audio_path().name, project.dub_audio_path(),
@@ -212,9 +213,12 @@ def build_manifest(project: Project, title: str, *, changes: list[dict], creds: 
     if changes:
         actions.append({"action": "c2pa.edited", "softwareAgent": agent, "digitalSourceType": COMPOSITE_TRAINED,
                         "description": "visual dubbing: the performer's mouth region was re-synthesised from a "
-                                       "model fitted to their own footage, driven by the dubber's performance, "
-                                       "so that the lips match the dubbed audio",
-                        "parameters": {"ingredientIds": ["dubber"]}, "changes": changes})
+                                       "model fitted to their own footage, driven by "
+                                       + ("the dubber's performance" if project.dubber is not None else
+                                          "the dubbed audio alone (the performer's own frames chosen for its "
+                                          "sounds)") + ", so that the lips match the dubbed audio",
+                        "parameters": {"ingredientIds": ["dubber" if project.dubber is not None else dub_id]},
+                        "changes": changes})
     if review:
         actions.append({"action": "c2pa.edited", "softwareAgent": agent,
                         "description": "side-by-side review render: original | dubber | result"})
