@@ -11,7 +11,8 @@ from PySide6.QtCore import QThreadPool, Qt
 
 from vdub_studio.core.project import Project
 from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.gui.preflight import head_angles, preflight_checks
+from vdub_studio.gui.preflight import preflight_checks
+from vdub_studio.pipeline.footage import head_angles
 from vdub_studio.gui.settings import AppSettings
 
 from conftest import FakeSession
@@ -259,6 +260,7 @@ def test_preflight_checks():
     tr = SimpleNamespace(n_frames=n, face_count=np.array([1] * 9 + [2]), valid=valid, rotation=rot, landmarks=lm)
     rows = {c.name: c for c in preflight_checks(target=tr, target_fps=25.0, dubber_fps=30.0, target_s=3.0, dubber_s=4.0)}
     assert rows["target: yaw range"].level == "warn"
+    assert rows["target: head turn"].value.startswith("1 frames beyond 42 deg yaw") and rows["target: head turn"].level == "warn"
     assert rows["target: frames without a face"].value == "3 of 10"
     assert rows["target: faces seen"].level == "warn"
     assert rows["target: mouth width"].value == "60 px"

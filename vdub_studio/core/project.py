@@ -131,6 +131,10 @@ class MethodParams:
     seam_color_match: str = "none"   #: colour matching at the blend seam: none | mean_std | poisson
     english_dub: bool = True         #: the dub is in English (forced alignment can lead)
     motion_source: str = "video"     #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
+    max_yaw_deg: float = 42.0        #: head yaw (degrees either way) beyond which the synthesis fades to the original (measured default: pipeline/footage.py)
+    max_pitch_deg: float = 25.0      #: head pitch (degrees either way) beyond which the synthesis fades to the original
+    fade_frames: int = 4             #: frames over which the synthesis fades out before, and back in after, frames kept original
+    keep_occluders: bool = True      #: a hand or microphone in front of the mouth keeps its original pixels (render/occlusion.py)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
@@ -164,7 +168,7 @@ class MethodParams:
         for name, allowed in _PARAM_CHOICES.items():
             if getattr(self, name) not in allowed:
                 out.append(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("match_distribution", "english_dub"):
+        for name in ("match_distribution", "english_dub", "keep_occluders"):
             if not isinstance(getattr(self, name), bool):
                 out.append(f"{name} must be true or false, got {getattr(self, name)!r}")
         return out
@@ -182,9 +186,9 @@ _PARAM_RANGES: dict[str, tuple[float, float]] = {
     "w_b": (0.0, math.inf), "w_m": (0.0, math.inf), "w_f": (0.0, math.inf),
     "expressiveness": (0.0, 10.0), "extrapolation": (0.0, 100.0), "closure_window": (0, 100),
     "detail_window": (1, 101), "feather_radius": (0.0, 500.0), "dubber_offset_s": (-3600.0, 3600.0),
-    "interpolation": (0.0, 1.0),
+    "interpolation": (0.0, 1.0), "max_yaw_deg": (0.0, 90.0), "max_pitch_deg": (0.0, 90.0), "fade_frames": (0, 100),
 }
-_INT_PARAMS = ("closure_window", "detail_window")
+_INT_PARAMS = ("closure_window", "detail_window", "fade_frames")
 _PARAM_CHOICES: dict[str, tuple[str, ...]] = {
     "length_policy": ("pad_actor", "hold", "trim"),
     "interior_mode": ("retrieved", "proxies"),

@@ -30,13 +30,14 @@ SUGGESTION_TIP = ("Where the dubber clip would line up the dub with the actor's 
 
 RANGES = {"w_b": (0.0, 1e4), "w_m": (0.0, 1e4), "w_f": (0.0, 1e5), "expressiveness": (0.0, 3.0),
           "extrapolation": (0.0, 5.0), "feather_radius": (0.0, 64.0), "dubber_offset_s": (-30.0, 30.0),
-          "interpolation": (0.0, 1.0), "closure_window": (0, 25), "detail_window": (1, 25)}
+          "interpolation": (0.0, 1.0), "closure_window": (0, 25), "detail_window": (1, 25),
+          "max_yaw_deg": (0.0, 90.0), "max_pitch_deg": (0.0, 90.0), "fade_frames": (0, 25)}
 
 #: One arrow step of each number field, in the parameter's unit (defaults: w_b 1, w_m 10, w_f 1000;
 #: the windows are in frames, the feather in pixels, the offset in seconds).
 STEPS = {"w_b": 0.1, "w_m": 1.0, "w_f": 50.0, "expressiveness": 0.05, "extrapolation": 0.05,
          "feather_radius": 0.5, "interpolation": 0.05, "dubber_offset_s": 0.01,
-         "closure_window": 1, "detail_window": 1}
+         "closure_window": 1, "detail_window": 1, "max_yaw_deg": 1.0, "max_pitch_deg": 1.0, "fade_frames": 1}
 
 
 def param_docs() -> dict[str, str]:

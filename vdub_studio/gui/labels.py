@@ -82,6 +82,17 @@ PARAMS: dict[str, Param] = {
                            "The dubber's video, or the dub audio alone (built from the actor's own frames; "
                            "always so without a dubber video)",
                            {"video": "the dubber's video", "audio": "the dub audio alone"}),
+    "max_yaw_deg": Param("Keep original beyond head turn", "degrees",
+                         "Frames where the head turns further sideways than this keep the original mouth "
+                         "(the synthesis fades out and back in around them)"),
+    "max_pitch_deg": Param("Keep original beyond head tilt", "degrees",
+                           "Frames where the head looks further up or down than this keep the original mouth"),
+    "keep_occluders": Param("Keep hands and microphones in front", "",
+                            "Something in front of the mouth (a hand, a microphone) keeps its original pixels; "
+                            "a frame whose mouth is mostly covered keeps the original whole"),
+    "fade_frames": Param("Fade to the original over", "frames",
+                         "How gradually the synthesis gives way to the original picture around frames it must "
+                         "not touch (head turned, mouth covered, face at the frame edge)"),
 }
 
 
@@ -139,6 +150,13 @@ METRICS: dict[str, Metric] = {
                                     "The actor driven by their own performance, against the original",
                                     "at least 30 dB", _at_least(30.0)),
     "dubber_offset_s": Metric("Dubber delay", "s", "Where the dubber clip starts against the shot"),
+    "head_turn_frames": Metric("Frames with the head turned too far", "frames",
+                               "Frames beyond the head-turn limits: they keep the original mouth"),
+    "kept_original_frames": Metric("Frames kept original", "frames",
+                                   "Frames the real-footage checks keep entirely original (head turn, mouth covered, "
+                                   "face at the frame edge)"),
+    "faded_frames": Metric("Frames faded toward the original", "frames",
+                           "Frames where the synthesis is weakened around the frames kept original"),
 }
 
 

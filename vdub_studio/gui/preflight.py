@@ -17,9 +17,7 @@ from vdub_studio.core.face_geometry import mouth_width
 from vdub_studio.gui.face_picker import ROLES, FacePicker, chosen_index
 
 from vdub_studio.gui.session_access import session_tracks
-
-#: Head yaw beyond which the frontal face model degrades (docs/method.md section 8).
-YAW_WARN_DEG = 45.0
+from vdub_studio.pipeline.footage import FADE_FRAMES, MAX_PITCH_DEG, MAX_YAW_DEG, footage_policy
 
 
 @dataclass(frozen=True)
@@ -31,16 +29,18 @@ class Check:
     level: str = "ok"
 
 
-def head_angles(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Yaw and pitch in degrees from per-frame rotations (f, 3, 3) of the canonical face."""
-    fwd = rotation[:, :, 2]  # where the canonical face's forward axis points
-    depth = np.abs(fwd[:, 2]) + 1e-9
-    yaw = np.degrees(np.arctan2(fwd[:, 0], depth))
-    pitch = np.degrees(np.arctan2(fwd[:, 1], depth))
-    return yaw, pitch
+def _footage_checks(tr, params) -> list[Check]:
+    """The target's real-footage policies (pipeline/footage.py): how many frames keep the original, and why."""
+    pol = footage_policy(tr, params)
+    s = pol.summary()
+    rows = [Check("target: head turn", f"{s['turned_frames']} frames beyond {pol.max_yaw_deg:g} deg yaw / "
+                  f"{pol.max_pitch_deg:g} deg pitch keep the original"
+                  + (f" (faded over {pol.fade_frames} frames)" if s["turned_frames"] else ""),
+                  "warn" if s["turned_frames"] else "ok")]
+    return rows
 
 
-def _track_checks(role: str, tr) -> list[Check]:
+def _track_checks(role: str, tr, params=None) -> list[Check]:
     out = []
     n = tr.n_frames
     faces = int(np.max(tr.face_count)) if n else 0
@@ -50,14 +50,23 @@ def _track_checks(role: str, tr) -> list[Check]:
                      "bad" if missing == n else "warn" if missing else "ok"))
     v = tr.valid
     if v.any():
-        yaw, pitch = head_angles(np.asarray(tr.rotation)[v])
+        pol = footage_policy(tr, _Limits() if params is None else params)
+        yaw, pitch = pol.yaw[v], pol.pitch[v]
         out.append(Check(f"{role}: yaw range", f"{yaw.min():.0f}..{yaw.max():.0f} deg",
-                         "warn" if np.abs(yaw).max() > YAW_WARN_DEG else "ok"))
+                         "warn" if np.abs(yaw).max() > pol.max_yaw_deg else "ok"))
         out.append(Check(f"{role}: pitch range", f"{pitch.min():.0f}..{pitch.max():.0f} deg",
-                         "warn" if np.abs(pitch).max() > YAW_WARN_DEG else "ok"))
+                         "warn" if np.abs(pitch).max() > pol.max_pitch_deg else "ok"))
         width = float(np.median(mouth_width(np.asarray(tr.landmarks)[v][:, :, :2])))
         out.append(Check(f"{role}: mouth width", f"{width:.0f} px", "warn" if width < 40 else "ok"))
+        if role == "target":
+            out.extend(_footage_checks(tr, _Limits() if params is None else params))
     return out
+
+
+class _Limits:
+    """The policies' default parameters, for a pre-flight without a project."""
+
+    max_yaw_deg, max_pitch_deg, fade_frames = MAX_YAW_DEG, MAX_PITCH_DEG, FADE_FRAMES
 
 
 def timing_checks(analysis: dict | None) -> list[Check]:
@@ -91,11 +100,12 @@ def timing_checks(analysis: dict | None) -> list[Check]:
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
                      dubber_fps: float | None = None, target_s: float | None = None,
                      dubber_s: float | None = None, analysis: dict | None = None,
-                     audio_driven: dict | None = None) -> list[Check]:
+                     audio_driven: dict | None = None, params=None) -> list[Check]:
     """Rows of the pre-flight panel from two FaceTracks (either may be None), clip facts and the analysis summary.
 
     ``audio_driven`` (a project without a dubber clip) is the analysis summary or
     ``{}``: the panel says the motion comes from the stem, and how reliably.
+    ``params`` (the project's MethodParams) sets the real-footage limits (their defaults without it).
     """
     rows: list[Check] = []
     if audio_driven is not None:
@@ -117,7 +127,7 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
         if tr is None:
             rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
         else:
-            rows.extend(_track_checks(role, tr))
+            rows.extend(_track_checks(role, tr, params))
     if audio_driven is None:  # an audio-driven stem is never placed: nothing to check
         rows.extend(timing_checks(analysis))
     return rows
@@ -217,7 +227,8 @@ class PreflightPanel(QWidget):
                                           target_fps=float(tb.fps), dubber_fps=dubber_fps,
                                           target_s=tb.duration, dubber_s=dubber_s,
                                           analysis=getattr(getattr(session, "project", None), "extra", {}).get("analysis"),
-                                          audio_driven=_audio_driven(session))
+                                          audio_driven=_audio_driven(session),
+                                          params=getattr(getattr(session, "project", None), "params", None))
                          + ([] if consent is None else [consent_check(consent)]))
 
 

@@ -157,9 +157,10 @@ class ShotRenderer:
     """
 
     def __init__(self, project: Project, track: FaceTrack, motion, appearance, *,
-                 geometry_detail: bool = True) -> None:
+                 geometry_detail: bool = True, footage=None) -> None:
         from vdub_studio.media import VideoReader
 
+        self.footage = footage   #: the real-footage policies (pipeline/footage.py: ShotFootage), or None
         self.project = project
         self.track = track
         self.motion = motion
@@ -205,6 +206,8 @@ class ShotRenderer:
             if d < ramp:
                 w = 1.0 - d / ramp if d > 0 else 1.0
                 s *= 1.0 - w * (1.0 - float(e.strength))
+        if self.footage is not None and s > 0:   # head turn, occlusion, frame edge: fade to the original
+            s *= self.footage.weight_at(t, self.project.params)
         return float(np.clip(s, 0.0, 1.0))
 
     @property
@@ -558,4 +561,9 @@ class ShotRenderer:
         ov = np.asarray(tr.landmarks[t, lips, :2], np.float64)
         # render_mouth moves the geometry ``strength`` of the way
         poly = ov + strength * (np.asarray(sv[lips, :2], np.float64) - ov)
-        return RenderedFrame(out.frame, out.roi, out.roi_region, poly)
+        frame = out.frame
+        if self.footage is not None:   # a hand or a microphone in front of the mouth stays in front
+            from vdub_studio.render.occlusion import keep_original
+
+            frame = keep_original(frame, rgb, self.footage.occluder(t, rgb, self.project.params))
+        return RenderedFrame(frame, out.roi, out.roi_region, poly)

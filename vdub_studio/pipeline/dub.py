@@ -213,8 +213,12 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
                                    dubber_info=probe(project.dubber_path()), detect=False,
                                    progress=progress.sub(0.4, 0.6, "motion"))
     app = appearance_stage(project, target, motion.target_model, track_key=stages.capture_key(project, "target"),
-                           progress=progress.sub(0.6, 1.0, "appearance"))
-    return ShotRenderer(project, target, motion, app)
+                           progress=progress.sub(0.6, 0.9, "appearance"))
+    from vdub_studio.pipeline.footage import ShotFootage, occlusion_stage
+
+    occlusion = occlusion_stage(project, target, app, track_key=stages.capture_key(project, "target"),
+                                progress=progress.sub(0.9, 1.0, "occlusion"))
+    return ShotRenderer(project, target, motion, app, footage=ShotFootage(target, occlusion, app))
 
 
 def dubber_offset(project: Project) -> float:
@@ -660,6 +664,11 @@ def project_info(folder: Path) -> dict:
         else:
             sec["tracked"] = False
         out[role] = sec
+    target_track = stages.load_track(proj, "target") if not problems else None
+    if target_track is not None:
+        from vdub_studio.pipeline.footage import footage_info
+
+        out["footage"] = footage_info(proj, target_track)
     if "analysis" in proj.extra:
         out["analysis"] = dict(proj.extra["analysis"])
     if proj.dubber is None:

@@ -351,4 +351,15 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
         "retracked_valid_fraction": float(st["retracked"].valid_fraction),
         "flicker_ratio": st["flicker_ratio"],
         "seam_contrast_ratio": st["seam_contrast_ratio"],
+        **footage_figures(project, renderer),
     }
+
+
+def footage_figures(project, renderer) -> dict:
+    """The real-footage policies' figures of the composite (pipeline/footage.py): frames each kept original."""
+    footage = getattr(renderer, "footage", None)
+    if footage is None:
+        return {}
+    s = footage.policy(project.params).summary()
+    return {"head_turn_frames": s["turned_frames"], "kept_original_frames": s["kept_original_frames"],
+            "faded_frames": s["faded_frames"]}
