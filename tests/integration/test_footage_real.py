@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import require
-from tests.integration.footage_clips import FLAG, TALKER, with_occluder
+from vdub_studio.bench.footage import FLAG, TALKER, with_occluder
 from vdub_studio.media import AudioSource, VideoWriter, iter_frames
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

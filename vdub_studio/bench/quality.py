@@ -31,6 +31,11 @@ dubbed audio (docs/method.md section 7):
     tracked contour), :func:`~vdub_studio.pipeline.metrics.seam_step`: above 1,
     the seam between the rendered lips and the interior is harsher than the
     original's lip edge (aim at most 1.15).
+
+Beside the pairs, ``footage`` holds the real-footage figures
+(:mod:`vdub_studio.bench.footage`): ``occluder_identical`` (a pasted occluder
+comes out bit for bit) and ``cut_detected`` (a joined clip's hard cut is found
+and refused); both are also copied to the top level.
 """
 
 from __future__ import annotations
@@ -92,12 +97,20 @@ def _pair_figures(testdata: Path, name: str, work: Path, progress: Progress) -> 
     return fig
 
 
-def run(*, testdata: Path, progress: Progress | None = None, pairs=tuple(PAIRS)) -> dict:
-    """Run the quality benchmark; return one object per pair (see the module docstring)."""
+def run(*, testdata: Path, progress: Progress | None = None, pairs=tuple(PAIRS), footage: bool = True) -> dict:
+    """Run the quality benchmark; return one object per pair and the real-footage figures (see the module docstring)."""
+    from vdub_studio.bench.footage import cut_detected, occluder_identical
+
     progress = progress or null_progress()
     out: dict = {"benchmark": "quality"}
+    n = len(pairs) + (1 if footage else 0)
     with tempfile.TemporaryDirectory(prefix="vdub-quality-") as tmp:
         for k, name in enumerate(pairs):
             out[name] = _pair_figures(Path(testdata), name, Path(tmp),
-                                      progress.sub(k / len(pairs), (k + 1) / len(pairs), name))
+                                      progress.sub(k / n, (k + 1) / n, name))
+        if footage:
+            fig = {**cut_detected(Path(testdata), Path(tmp) / "cut"),
+                   **occluder_identical(Path(testdata), Path(tmp) / "occluder", progress.sub((n - 1) / n, 1.0))}
+            out["footage"] = fig
+            out["occluder_identical"], out["cut_detected"] = fig["occluder_identical"], fig["cut_detected"]
     return out
