@@ -92,3 +92,35 @@ def test_info_reports_the_policies(rendered, capsys):
     footage = json.loads(capsys.readouterr().out)["footage"]
     assert footage["max_yaw_deg"] == 15.0 and footage["turned_frames"] == int(rendered[1].turned.sum())
     assert footage["occluded_frames"] == len(OCCLUDED) and footage["covered_frames"] == 0
+
+
+def test_a_face_leaving_the_frame_is_left_original(testdata, tmp_path):
+    """The talker's first 50 frames sliding down out of the frame (black rows on top): her chin, then her mouth, leave."""
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.dub import analyse, build_renderer
+
+    clip, flag = require(testdata / "video" / TALKER), require(testdata / "video" / FLAG)
+    n = 50
+    with VideoWriter(tmp_path / "pan.mp4", fps=25, width=512, height=512, audio=AudioSource.from_file(clip)) as w:
+        for t, rgb in iter_frames(clip, stop=n):
+            pad = int(round(140 * t / (n - 1)))
+            w.write(np.concatenate([np.zeros((pad, 512, 3), np.uint8), rgb[:512 - pad]]))
+    with VideoWriter(tmp_path / "dubber.mp4", fps=25, width=512, height=512, audio=AudioSource.from_file(flag)) as w:
+        for _, rgb in iter_frames(flag, stop=n):
+            w.write(rgb)
+    proj = Project.create(tmp_path / "p.vdub", tmp_path / "pan.mp4", tmp_path / "dubber.mp4")
+    res = analyse(proj)
+    renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
+    try:
+        edge = renderer.footage.policy(proj.params).at_edge
+        valid = res["target_track"].valid
+        assert 0 < edge.sum() < n and not edge[:10].any() and (edge | ~valid)[-5:].all()
+        changed = {}
+        for t, rgb in iter_frames(tmp_path / "pan.mp4"):
+            out = renderer.render(t, rgb).frame
+            changed[t] = int(np.count_nonzero(np.any(out != rgb, axis=2)))
+            if edge[t]:
+                assert changed[t] == 0, f"frame {t}: the face is cut by the edge but was changed"
+        assert sum(changed[t] > 1000 for t in range(10)) >= 8   # the whole face is dubbed before
+    finally:
+        renderer.close()

@@ -54,3 +54,23 @@ def test_the_defaults_are_the_measured_limits_of_the_face_model():
     assert ok(MAX_YAW_DEG, 0) and ok(-MAX_YAW_DEG, 0) and not ok(MAX_YAW_DEG + 1, 0)
     assert ok(0, MAX_PITCH_DEG) and ok(0, -MAX_PITCH_DEG) and not ok(0, MAX_PITCH_DEG + 1)
     assert MethodParams().max_yaw_deg == MAX_YAW_DEG and MethodParams().max_pitch_deg == MAX_PITCH_DEG
+
+
+def test_a_face_cut_by_the_frame_edge_is_left_original():
+    from vdub_studio.capture import canonical_mesh
+    from vdub_studio.pipeline.footage import at_frame_edge
+
+    v = canonical_mesh().vertices
+    face = np.zeros((478, 3))
+    face[:468, 0] = 200 + 6 * v[:, 0]
+    face[:468, 1] = 120 - 6 * v[:, 1]
+    shifts = np.arange(0, 150, 5.0)            # the face slides down out of a 400 x 300 frame
+    lm = np.stack([face + [0, s, 0] for s in shifts])
+    lm[5] = np.nan                              # no face: not at the edge
+    edge = at_frame_edge(lm, 400, 300)
+    assert not edge[5]
+    first = int(np.argmax(edge))
+    assert 0 < first and edge[first:].all() and not edge[:first][np.arange(first) != 5].any()
+    track = SimpleNamespace(rotation=np.stack([_turned(0, 0)] * len(lm)), landmarks=lm, width=400, height=300)
+    pol = footage_policy(track, MethodParams())
+    assert (pol.weight[first:] == 0).all() and pol.weight[0] == 1 and pol.summary()["edge_frames"] == len(lm) - first

@@ -9,6 +9,8 @@ per frame in [0, 1] that fades smoothly (a raised-cosine ramp over
 mix by that weight (:meth:`~vdub_studio.pipeline.appearance.ShotRenderer.strength_at`):
 at 0 the frame is the original, bit for bit.
 
+A face cut by the frame edge (:func:`at_frame_edge`) is left original the same way.
+
 Head turn
 ---------
 :func:`head_angles` reads yaw and pitch from the capture's per-frame pose.
@@ -172,6 +174,9 @@ class FootagePolicy:
         Head angles in degrees (NaN where the face is not tracked).
     turned : ndarray, shape (f,), bool
         Frames beyond the pose limits.
+    at_edge : ndarray, shape (f,), bool, or None
+        Frames where part of the rendered region (the mouth, chin and cheeks)
+        is within :data:`EDGE_MARGIN_PX` of the frame edge or beyond it: left original.
     covered, occluded : ndarray, shape (f,), bool, or None
         Frames whose mouth is mostly covered (kept original whole), and frames
         where something covers part of it (its pixels kept); None without the test.
@@ -189,6 +194,7 @@ class FootagePolicy:
     max_yaw_deg: float
     max_pitch_deg: float
     fade_frames: int
+    at_edge: np.ndarray | None = None   #: frames whose rendered region reaches the frame edge
     covered: np.ndarray | None = None   #: frames whose mouth region is covered over :data:`COVERED_SHARE`
     occluded: np.ndarray | None = None  #: frames where an occluder's pixels are kept original
 
@@ -207,11 +213,38 @@ class FootagePolicy:
             if known.any() else None,
             "max_yaw_deg": self.max_yaw_deg, "max_pitch_deg": self.max_pitch_deg, "fade_frames": self.fade_frames,
             "turned_frames": int(self.turned.sum()),
+            "edge_frames": None if self.at_edge is None else int(self.at_edge.sum()),
             "occluded_frames": None if self.occluded is None else int(self.occluded.sum()),
             "covered_frames": None if self.covered is None else int(self.covered.sum()),
             "kept_original_frames": int(np.count_nonzero(self.weight <= 0.0)),
             "faded_frames": int(np.count_nonzero(self.faded)),
         }
+
+
+#: A rendered region closer than this (pixels) to the frame edge counts as cut by it.
+EDGE_MARGIN_PX = 2.0
+
+
+def rendered_vertices() -> np.ndarray:
+    """Ids of the mesh vertices the mouth render may move (weight at least 0.5: mouth, chin, cheeks)."""
+    from vdub_studio.capture import canonical_mesh
+    from vdub_studio.render.mouth import default_mouth_weight
+
+    return np.flatnonzero(default_mouth_weight(canonical_mesh().vertices) >= 0.5)
+
+
+def at_frame_edge(landmarks: np.ndarray, width: int, height: int, *, margin: float = EDGE_MARGIN_PX) -> np.ndarray:
+    """Frames whose rendered region (:func:`rendered_vertices`) reaches within ``margin`` of the frame edge.
+
+    A face cut by the frame edge is left original (faded): the mouth render and
+    the jaw warp need the whole lower face, and a blend cut by the edge would show.
+    Frames without a face (NaN landmarks) are not at the edge.
+    """
+    pts = np.asarray(landmarks)[:, rendered_vertices(), :2]
+    with np.errstate(invalid="ignore"):
+        x, y = pts[..., 0], pts[..., 1]
+        out = (x < margin) | (x > width - 1 - margin) | (y < margin) | (y > height - 1 - margin)
+    return out.any(axis=1)
 
 
 def footage_policy(track, params, occlusion: "Occlusion | None" = None) -> FootagePolicy:
@@ -235,6 +268,11 @@ def footage_policy(track, params, occlusion: "Occlusion | None" = None) -> Foota
         turned = (np.abs(yaw) > float(params.max_yaw_deg)) | (np.abs(pitch) > float(params.max_pitch_deg))
     fade = int(params.fade_frames)
     unusable = turned.copy()
+    at_edge = None
+    lm = getattr(track, "landmarks", None)
+    if lm is not None:
+        at_edge = at_frame_edge(np.asarray(lm), int(track.width), int(track.height))
+        unusable |= at_edge
     covered = occluded = None
     if occlusion is not None and getattr(params, "keep_occluders", True):
         occluded = np.asarray(occlusion.share) > 0
@@ -242,7 +280,7 @@ def footage_policy(track, params, occlusion: "Occlusion | None" = None) -> Foota
         unusable |= covered
     return FootagePolicy(yaw=yaw, pitch=pitch, turned=turned, weight=synthesis_weight(unusable, fade),
                          max_yaw_deg=float(params.max_yaw_deg), max_pitch_deg=float(params.max_pitch_deg),
-                         fade_frames=fade, covered=covered, occluded=occluded)
+                         fade_frames=fade, at_edge=at_edge, covered=covered, occluded=occluded)
 
 
 class ShotFootage:
