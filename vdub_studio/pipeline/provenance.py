@@ -45,6 +45,7 @@ from vdub_studio.core.atomic import atomic_path, atomic_write_text
 from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.project import Project, file_sha256
+from vdub_studio.core.safety import PNG_SEQUENCE_NAME
 from vdub_studio.pipeline.signing import Credentials, credentials
 
 TOOL = "VDub Studio"
@@ -317,10 +318,15 @@ def publish_provenance(project: Project, output: Path, fmt: str, **kwargs) -> Pr
         return attach_provenance(project, output, fmt, **kwargs)
     except BaseException:
         with contextlib.suppress(OSError):
-            if Path(output).is_dir() and not Path(output).is_symlink():
-                shutil.rmtree(output)
+            out = Path(output)
+            if out.is_dir() and not out.is_symlink():
+                # the run's own frames go; the folder may be the user's (an empty folder they
+                # named as the output), so it stays
+                for entry in out.iterdir():
+                    if PNG_SEQUENCE_NAME.match(entry.name) and entry.is_file() and not entry.is_symlink():
+                        entry.unlink()
             else:
-                Path(output).unlink()
+                out.unlink()
         raise
 
 
