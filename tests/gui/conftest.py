@@ -43,6 +43,21 @@ def no_dangling_threads(request):
 
 
 @pytest.fixture(autouse=True)
+def garbage_collected_in_gui_thread(qapp):
+    """Collect cycles only in the GUI thread during a GUI test, as the application does.
+
+    Without this, a worker thread of a later test may run the collector on the
+    widgets of an earlier test's window and deadlock with the GUI thread
+    (``vdub_studio/gui/app.py``).
+    """
+    from vdub_studio.gui.app import collect_in_gui_thread
+
+    collector = collect_in_gui_thread(0.5)
+    yield collector
+    collector.stop()
+
+
+@pytest.fixture(autouse=True)
 def drag_rate_limit_off():
     """Scene drags arrive at once (pyqtgraph's own tests do the same)."""
     import pyqtgraph as pg

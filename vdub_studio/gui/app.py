@@ -4,10 +4,19 @@
 ``QT_QPA_PLATFORM_PLUGIN_PATH`` at its own Qt 5 plugins when imported; Qt 6
 then fails to load ``xcb`` in a real window. :func:`qt_plugin_hygiene` removes
 that value before the QApplication exists (docs/method.md section 8).
+
+Python's cyclic garbage collector runs in whichever thread happens to allocate.
+When it frees a Qt widget from a render or analysis worker, the worker holds a
+Qt lock and waits for the GIL while the GUI thread holds the GIL and waits for
+that lock: the editor freezes for good (seen in CI: a worker collecting the
+widgets of a closed window). :func:`collect_in_gui_thread` turns automatic
+collection off and collects from a timer in the GUI thread instead
+(pyqtgraph's ``GarbageCollector``).
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from pathlib import Path
@@ -36,7 +45,37 @@ def ensure_app(argv: list[str] | None = None):
         app.setOrganizationName("VDub Studio")
         app.setApplicationName("VDub Studio")
         app.setWindowIcon(app_icon())
+        app._vdub_gc = collect_in_gui_thread()
     return app
+
+
+class GuiThreadCollector:
+    """Cyclic garbage collection only in the GUI thread, while this object is started.
+
+    A thin owner of pyqtgraph's ``GarbageCollector`` (which disables automatic
+    collection and collects on a timer) that can also be stopped: ``stop``
+    collects once more and gives automatic collection back.
+    """
+
+    def __init__(self, interval_s: float = 1.0) -> None:
+        from pyqtgraph.util.garbage_collector import GarbageCollector
+
+        self._was_enabled = gc.isenabled()
+        self._collector = GarbageCollector(interval=interval_s)
+
+    def stop(self) -> None:
+        """Collect now (in the calling thread: the GUI thread) and restore automatic collection."""
+        if not self._collector.timer.isActive():
+            return
+        self._collector.timer.stop()
+        gc.collect()
+        if self._was_enabled:
+            gc.enable()
+
+
+def collect_in_gui_thread(interval_s: float = 1.0) -> GuiThreadCollector:
+    """Start collecting garbage from the GUI thread only; call from the GUI thread."""
+    return GuiThreadCollector(interval_s)
 
 
 def app_icon():
