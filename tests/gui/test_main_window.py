@@ -257,13 +257,22 @@ def test_preflight_checks():
     lm[:, 291, 0] = 60.0
     valid = np.ones(n, bool)
     valid[7:] = False
-    tr = SimpleNamespace(n_frames=n, face_count=np.array([1] * 9 + [2]), valid=valid, rotation=rot, landmarks=lm)
+    lm[:, :468] += [300.0, 200.0, 0.0]   # inside the 640 x 480 frame, away from its edges
+    tr = SimpleNamespace(n_frames=n, face_count=np.array([1] * 9 + [2]), valid=valid, rotation=rot, landmarks=lm,
+                         width=640, height=480)
     rows = {c.name: c for c in preflight_checks(target=tr, target_fps=25.0, dubber_fps=30.0, target_s=3.0, dubber_s=4.0)}
     assert rows["target: yaw range"].level == "warn"
     assert rows["target: head turn"].value.startswith("1 frames beyond 42 deg yaw") and rows["target: head turn"].level == "warn"
     assert rows["target: frames without a face"].value == "3 of 10"
     assert rows["target: faces seen"].level == "warn"
     assert rows["target: mouth width"].value == "60 px"
+    assert rows["target: face at the frame edge"].level == "ok"
+    assert rows["target: mouth covered"].value == "not checked yet (the first render checks it)"
+    share = np.zeros(n)
+    share[2:4] = 0.2
+    covered = {c.name: c for c in preflight_checks(target=tr, occlusion=SimpleNamespace(share=share))}
+    assert covered["target: mouth covered"].value.startswith("2 frames")
+    assert covered["target: mouth covered"].level == "warn"
     assert rows["length mismatch"].value == "+1.00 s" and rows["length mismatch"].level == "warn"
     assert rows["dubber fps"].level == "warn" and rows["dubber: face track"].value == "not analysed yet"
 

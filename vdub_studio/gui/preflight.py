@@ -29,18 +29,31 @@ class Check:
     level: str = "ok"
 
 
-def _footage_checks(tr, params) -> list[Check]:
-    """The target's real-footage policies (pipeline/footage.py): how many frames keep the original, and why."""
-    pol = footage_policy(tr, params)
+def _footage_checks(tr, params, occlusion=None) -> list[Check]:
+    """The target's real-footage policies (pipeline/footage.py): how many frames keep the original, and why.
+
+    Each is amber when it keeps frames: the editor should look at them.
+    """
+    pol = footage_policy(tr, params, occlusion)
     s = pol.summary()
+    fade = f" (faded over {pol.fade_frames} frames)"
     rows = [Check("target: head turn", f"{s['turned_frames']} frames beyond {pol.max_yaw_deg:g} deg yaw / "
-                  f"{pol.max_pitch_deg:g} deg pitch keep the original"
-                  + (f" (faded over {pol.fade_frames} frames)" if s["turned_frames"] else ""),
+                  f"{pol.max_pitch_deg:g} deg pitch keep the original" + (fade if s["turned_frames"] else ""),
                   "warn" if s["turned_frames"] else "ok")]
+    edge = s["edge_frames"] or 0
+    rows.append(Check("target: face at the frame edge", f"{edge} frames keep the original" + (fade if edge else ""),
+                      "warn" if edge else "ok"))
+    if occlusion is None:
+        rows.append(Check("target: mouth covered", "not checked yet (the first render checks it)"))
+    else:
+        n, whole = s["occluded_frames"] or 0, s["covered_frames"] or 0
+        rows.append(Check("target: mouth covered", f"{n} frames: what covers the mouth keeps its pixels"
+                          + (f"; {whole} mostly covered keep the original" if whole else ""),
+                          "warn" if n else "ok"))
     return rows
 
 
-def _track_checks(role: str, tr, params=None) -> list[Check]:
+def _track_checks(role: str, tr, params=None, occlusion=None) -> list[Check]:
     out = []
     n = tr.n_frames
     faces = int(np.max(tr.face_count)) if n else 0
@@ -59,14 +72,14 @@ def _track_checks(role: str, tr, params=None) -> list[Check]:
         width = float(np.median(mouth_width(np.asarray(tr.landmarks)[v][:, :, :2])))
         out.append(Check(f"{role}: mouth width", f"{width:.0f} px", "warn" if width < 40 else "ok"))
         if role == "target":
-            out.extend(_footage_checks(tr, _Limits() if params is None else params))
+            out.extend(_footage_checks(tr, _Limits() if params is None else params, occlusion))
     return out
 
 
 class _Limits:
     """The policies' default parameters, for a pre-flight without a project."""
 
-    max_yaw_deg, max_pitch_deg, fade_frames = MAX_YAW_DEG, MAX_PITCH_DEG, FADE_FRAMES
+    max_yaw_deg, max_pitch_deg, fade_frames, keep_occluders = MAX_YAW_DEG, MAX_PITCH_DEG, FADE_FRAMES, True
 
 
 def timing_checks(analysis: dict | None) -> list[Check]:
@@ -100,12 +113,13 @@ def timing_checks(analysis: dict | None) -> list[Check]:
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
                      dubber_fps: float | None = None, target_s: float | None = None,
                      dubber_s: float | None = None, analysis: dict | None = None,
-                     audio_driven: dict | None = None, params=None) -> list[Check]:
+                     audio_driven: dict | None = None, params=None, occlusion=None) -> list[Check]:
     """Rows of the pre-flight panel from two FaceTracks (either may be None), clip facts and the analysis summary.
 
     ``audio_driven`` (a project without a dubber clip) is the analysis summary or
     ``{}``: the panel says the motion comes from the stem, and how reliably.
-    ``params`` (the project's MethodParams) sets the real-footage limits (their defaults without it).
+    ``params`` (the project's MethodParams) sets the real-footage limits (their defaults without it);
+    ``occlusion`` is the target's occlusion test (pipeline/footage.py ``cached_occlusion``), None before it ran.
     """
     rows: list[Check] = []
     if audio_driven is not None:
@@ -127,7 +141,7 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
         if tr is None:
             rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
         else:
-            rows.extend(_track_checks(role, tr, params))
+            rows.extend(_track_checks(role, tr, params, occlusion if role == "target" else None))
     if audio_driven is None:  # an audio-driven stem is never placed: nothing to check
         rows.extend(timing_checks(analysis))
     return rows
@@ -228,7 +242,8 @@ class PreflightPanel(QWidget):
                                           target_s=tb.duration, dubber_s=dubber_s,
                                           analysis=getattr(getattr(session, "project", None), "extra", {}).get("analysis"),
                                           audio_driven=_audio_driven(session),
-                                          params=getattr(getattr(session, "project", None), "params", None))
+                                          params=getattr(getattr(session, "project", None), "params", None),
+                                          occlusion=_occlusion(session, tracks["target"]))
                          + ([] if consent is None else [consent_check(consent)]))
 
 
@@ -238,3 +253,16 @@ def _audio_driven(session) -> dict | None:
     if project is None or getattr(project, "dubber", True) is not None:
         return None
     return dict(project.extra.get("analysis", {}))
+
+
+def _occlusion(session, track):
+    """The target's occlusion test if a render has run it (read from the cache, never computed here)."""
+    project = getattr(session, "project", None)
+    if project is None or track is None or not hasattr(project, "cache_dir"):
+        return None
+    from vdub_studio.pipeline.footage import cached_occlusion
+
+    try:
+        return cached_occlusion(project, track)
+    except (OSError, ValueError, AttributeError):
+        return None
