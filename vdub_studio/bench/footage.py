@@ -119,3 +119,23 @@ def cut_detected(testdata: Path, work: Path) -> dict:
     except MediaError:
         refused = True
     return {"cut_detected": cuts == [40] and refused, "cuts_found": cuts, "cut_refused": refused}
+
+
+def two_people(out: Path, testdata: Path, *, speaker: str = "grid_bbaf2n.mpg", other: str = "grid_pwij3p.mpg",
+               n: int = 75) -> int:
+    """Two GRID speakers side by side: ``other`` on the left (its audio discarded), ``speaker`` on the right,
+    shown at 85 % (the smaller face, so that "the largest face" would be the wrong one), with its own audio.
+
+    Returns the x where the right half begins.
+    """
+    w, h = 360, 288
+    small = (int(w * 0.85) // 2 * 2, int(h * 0.85) // 2 * 2)
+    left = iter_frames(testdata / "video" / other, stop=n)
+    with VideoWriter(out, fps=25, width=2 * w, height=h,
+                     audio=AudioSource.from_file(testdata / "video" / speaker)) as writer:
+        for (_, a), (_, b) in zip(left, iter_frames(testdata / "video" / speaker, stop=n)):
+            right = np.zeros((h, w, 3), np.uint8)
+            y0, x0 = (h - small[1]) // 2, (w - small[0]) // 2
+            right[y0:y0 + small[1], x0:x0 + small[0]] = cv2.resize(b, small, interpolation=cv2.INTER_AREA)
+            writer.write(np.concatenate([a, right], axis=1))
+    return w

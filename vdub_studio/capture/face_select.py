@@ -3,11 +3,11 @@
 In a shot with several people, the face to dub is the one whose mouth moves
 with the shot's own dialogue. :func:`choose_speaker` scores each face by the
 Pearson correlation of its mouth-opening series with the loudness envelope of
-the original audio (:func:`loudness_envelope`), both on the picture's frames,
-taking the best over a small lag (lips lead the sound they make by up to a
-few frames) and returns the face with the highest score. A face that is
-silent, or speaks other words, scores near 0 (measured in docs/user_guide.md,
-"Several faces").
+the original audio (:func:`loudness_envelope`), both on the picture's frames
+and both with their slow part removed (:data:`DETREND_FRAMES`), taking the best
+over a small lag (the lips lead the sound they make) and returns the face with
+the highest score. A still face scores 0; one that speaks other words scores
+lower than the speaker (measured in docs/user_guide.md, "Several faces").
 
 The function is plain NumPy over per-face series, so the shot pipeline (the
 capture stage) and the reel's per-shot choice use the same one.
@@ -20,8 +20,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-#: Frames of lag tried each way between mouth and sound (0.12 s at 25 fps).
-MAX_LAG_FRAMES = 3
+#: Frames of lag tried each way between mouth and sound (0.08 s at 25 fps).
+MAX_LAG_FRAMES = 2
+#: Both series lose their moving average over this many frames (0.2 s at 25 fps) before they are compared:
+#: what is left is the syllable rhythm. Without it, two people who talk over the same stretch (and pause
+#: together) score alike; measured on the shared clips in docs/user_guide.md, "Several faces".
+DETREND_FRAMES = 5
 #: Fewest frames where both a face's opening and the envelope are known for it to be scored.
 MIN_FRAMES = 8
 
@@ -93,18 +97,40 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
 
 
+def detrend(series: np.ndarray, frames: int = DETREND_FRAMES) -> np.ndarray:
+    """``series`` minus its centred moving average over ``frames`` (NaN frames stay NaN and are skipped).
+
+    Examples
+    --------
+    >>> detrend(np.array([1.0, 1.0, 4.0, 1.0, 1.0]), 3).round(2).tolist()
+    [0.0, -1.0, 2.0, -1.0, 0.0]
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    x = np.asarray(series, np.float64).ravel()
+    ok = np.isfinite(x)
+    if int(frames) <= 1 or not ok.any():
+        return x.copy()
+    w = int(frames)
+    num = uniform_filter1d(np.where(ok, x, 0.0), w, mode="nearest")
+    den = uniform_filter1d(ok.astype(np.float64), w, mode="nearest")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ok, x - num / den, np.nan)
+
+
 def speaker_scores(openings: Sequence[np.ndarray] | np.ndarray, envelope: np.ndarray, *,
-                   max_lag: int = MAX_LAG_FRAMES) -> np.ndarray:
+                   max_lag: int = MAX_LAG_FRAMES, detrend_frames: int = DETREND_FRAMES) -> np.ndarray:
     """Each face's score: the best correlation of its opening with the envelope over lags ``-max_lag..max_lag``.
 
-    A positive lag compares the mouth at frame ``t`` with the sound at ``t + lag``
-    (the mouth opens before the sound). NaN frames are left out; a face known on
-    fewer than :data:`MIN_FRAMES` frames scores NaN, a still mouth 0.
+    Both are :func:`detrend`-ed over ``detrend_frames`` first (1: compared as
+    they are). A positive lag compares the mouth at frame ``t`` with the sound
+    at ``t + lag`` (the mouth opens before the sound). NaN frames are left out;
+    a face known on fewer than :data:`MIN_FRAMES` frames scores NaN, a still mouth 0.
     """
-    env = np.asarray(envelope, np.float64).ravel()
+    env = detrend(envelope, detrend_frames)
     out = []
     for op in openings:
-        op = np.asarray(op, np.float64).ravel()
+        op = detrend(op, detrend_frames)
         m = min(len(op), len(env))
         best = float("nan")
         for lag in range(-int(max_lag), int(max_lag) + 1):
@@ -119,7 +145,7 @@ def speaker_scores(openings: Sequence[np.ndarray] | np.ndarray, envelope: np.nda
 
 
 def choose_speaker(openings: Sequence[np.ndarray] | np.ndarray, envelope: np.ndarray, *,
-                   max_lag: int = MAX_LAG_FRAMES) -> SpeakerChoice:
+                   max_lag: int = MAX_LAG_FRAMES, detrend_frames: int = DETREND_FRAMES) -> SpeakerChoice:
     """The face whose mouth opening follows the dialogue's loudness best.
 
     Parameters
@@ -132,6 +158,8 @@ def choose_speaker(openings: Sequence[np.ndarray] | np.ndarray, envelope: np.nda
         The original dialogue's loudness per frame (:func:`loudness_envelope`).
     max_lag : int
         Frames of lag tried each way.
+    detrend_frames : int
+        Width of the moving average removed from both series (:func:`detrend`).
 
     Returns
     -------
@@ -155,7 +183,53 @@ def choose_speaker(openings: Sequence[np.ndarray] | np.ndarray, envelope: np.nda
     """
     if len(openings) == 0:
         raise ValueError("choose_speaker needs at least one face")
-    scores = speaker_scores(openings, envelope, max_lag=max_lag)
+    scores = speaker_scores(openings, envelope, max_lag=max_lag, detrend_frames=detrend_frames)
     if not np.isfinite(scores).any():
         return SpeakerChoice(0, scores)
     return SpeakerChoice(int(np.nanargmax(scores)), scores)
+
+
+def face_openings(boxes: Sequence[np.ndarray], landmarks: Sequence[np.ndarray | None]) -> tuple[np.ndarray, list]:
+    """Each face's mouth opening through a clip, from the tracker's per-frame faces.
+
+    The faces are those of the first frame with the most of them, ordered
+    left to right (the order of an index :data:`~vdub_studio.capture.select.FaceChoice`);
+    each is followed through the clip by :func:`~vdub_studio.capture.select.choose_face`.
+
+    Parameters
+    ----------
+    boxes : sequence of ndarray, each (k_t, 4)
+        Per frame, the boxes of the faces seen.
+    landmarks : sequence of ndarray (k_t, >=468, >=2) or None
+        Per frame, their pixel landmarks (None or empty where no face).
+
+    Returns
+    -------
+    openings : ndarray, shape (k, f)
+        The inner-lip gap over the mouth width (:func:`~vdub_studio.core.face_geometry.inner_lip_gap`
+        in pixels), NaN where the face is not seen.
+    choices : list of (int, float, float)
+        For each face, a ``(frame, x, y)`` choice that names it (its box centre at the reference frame).
+    """
+    from vdub_studio.capture.select import choose_face
+    from vdub_studio.core.face_geometry import inner_lip_gap
+
+    counts = np.array([len(b) for b in boxes])
+    f = len(boxes)
+    if not counts.any():
+        return np.zeros((0, f)), []
+    t0 = int(np.argmax(counts))
+    order = np.argsort((boxes[t0][:, 0] + boxes[t0][:, 2]) / 2, kind="stable")
+    openings = np.full((len(order), f), np.nan)
+    choices = []
+    for k, j in enumerate(order):
+        b = boxes[t0][j]
+        centre = (t0, float((b[0] + b[2]) / 2), float((b[1] + b[3]) / 2))
+        choices.append(centre)
+        idx = choose_face(boxes, face=centre)
+        for t in np.flatnonzero(idx >= 0):
+            lm = np.asarray(landmarks[t][idx[t]], np.float64)
+            xyz = np.zeros((lm.shape[0], 3))
+            xyz[:, :2] = lm[:, :2]
+            openings[k, t] = inner_lip_gap(xyz, up=(0.0, -1.0, 0.0))
+    return openings, choices

@@ -4,7 +4,9 @@ Per frame, MediaPipe's FaceLandmarker (VIDEO mode) gives every face's 478
 landmarks, 52 blendshape scores and a facial transformation matrix. The stage
 then
 
-1. keeps one face (:func:`~vdub_studio.capture.select.choose_face`);
+1. keeps one face (:func:`~vdub_studio.capture.select.choose_face`): the one
+   asked for, else the speaking one when the clip's dialogue is given
+   (:func:`~vdub_studio.capture.face_select.choose_speaker`), else the largest;
 2. rates each frame's face with a confidence in [0, 1] and marks frames
    below ``min_confidence`` (or without the face) invalid;
 3. interpolates gaps of at most ``max_gap_s`` and leaves longer ones invalid
@@ -195,6 +197,8 @@ def track_faces(
     min_confidence: float = 0.5,
     n_frames: int | None = None,
     source: str = "the frames",
+    speech: np.ndarray | None = None,
+    speaker: dict | None = None,
     progress: Progress | None = None,
 ) -> FaceTrack:
     """Capture one face through a clip.
@@ -228,6 +232,14 @@ def track_faces(
         with invalid frames to this length.
     source : str
         Name of the input in error messages.
+    speech : ndarray, shape (f,), optional
+        The clip's own dialogue loudness per frame
+        (:func:`~vdub_studio.capture.face_select.loudness_envelope`). With it and
+        ``face=None``, a clip showing several faces follows the speaking one
+        (:func:`~vdub_studio.capture.face_select.choose_speaker`) instead of the largest.
+    speaker : dict, optional
+        Filled, when the speaking face was chosen, with ``face`` (its index from
+        the left), ``scores`` (every face's) and ``choice`` (the ``(frame, x, y)`` followed).
     progress : Progress, optional
         Updated once per frame.
 
@@ -262,9 +274,31 @@ def track_faces(
     with VideoLandmarker(model, max_faces=max_faces) as lm:
         indices, dets = _collect(frames, lm, float(fps), int(width), int(height), n_frames, progress)
     f = max((indices[-1] + 1) if indices else 0, int(n_frames or 0))
+    if face is None and speech is not None:
+        face = _speaking_face(indices, dets, f, np.asarray(speech, np.float64), speaker)
     return assemble_track(indices, dets, n_frames=f, fps=float(fps), width=int(width), height=int(height),
                           mesh=mesh, face=face, max_gap_s=max_gap_s, filter=filter,
                           min_confidence=min_confidence, source=source)
+
+
+def _speaking_face(indices: list[int], dets: list[Detections], n_frames: int, speech: np.ndarray,
+                   report: dict | None) -> FaceChoice:
+    """The ``(frame, x, y)`` choice of the speaking face, or None (the largest) with fewer than two faces."""
+    from vdub_studio.capture.face_select import choose_speaker, face_openings
+
+    per_frame: list[Detections | None] = [None] * n_frames
+    for i, d in zip(indices, dets):
+        per_frame[i] = d
+    empty = np.zeros((0, 4))
+    boxes = [boxes_of(d.landmarks[:, :N_VERTICES]) if d is not None and d.count else empty for d in per_frame]
+    if max((len(b) for b in boxes), default=0) < 2:
+        return None
+    openings, choices = face_openings(boxes, [d.landmarks if d is not None and d.count else None for d in per_frame])
+    pick = choose_speaker(openings, speech)
+    if report is not None:
+        report.update(face=int(pick.index), scores=[None if not np.isfinite(v) else round(float(v), 4)
+                                                     for v in pick.scores], choice=list(choices[pick.index]))
+    return choices[pick.index]
 
 
 def assemble_track(

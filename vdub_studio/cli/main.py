@@ -94,7 +94,8 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--format", choices=("mp4", "prores", "png"), help="output format (default: from the extension)")
     d.add_argument("--target-face", metavar="N|X,Y",
                    help="which face to dub when the shot shows several: N counts from 0 from the left, "
-                        "X,Y is a pixel on it")
+                        "X,Y is a pixel on it (default: the face whose mouth follows the shot's own dialogue; "
+                        "the largest in a shot without sound)")
     d.add_argument("--dubber-face", metavar="N|X,Y", help="which face of the dubber clip to follow (as --target-face)")
     d.add_argument("--offset", metavar="SECONDS|auto",
                    help="place the dubber clip at SECONDS on the target timeline, or 'auto': where the dub lines "

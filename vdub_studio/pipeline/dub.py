@@ -546,12 +546,12 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
             warn(note)
         with step("tracking the actor") as p:
             target_track = stages.capture(proj, "target", progress=p)
-        _say_faces(target_track, "target", (faces or {}).get("target_face"), warn)
+        _say_faces(target_track, "target", (faces or {}).get("target_face"), warn, proj.extra.get("target_speaker"))
         dubber_track = None
         if proj.dubber is not None:
             with step("tracking the dubber") as p:
                 dubber_track = stages.capture(proj, "dubber", progress=p)
-            _say_faces(dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
+            _say_faces(dubber_track, "dubber", (faces or {}).get("dubber_face"), warn, proj.extra.get("dubber_speaker"))
         with step("synthesising the motion") as p:
             motion = synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
         for sentence in proj.extra.get("analysis", {}).get("warnings", []):
@@ -604,13 +604,18 @@ def size_note(width: int, height: int, fmt: str) -> str | None:
             f"{width}x{height}")
 
 
-def _say_faces(track, role: str, choice, warn) -> None:
-    """Tell the user which face is dubbed when the clip shows several."""
+def _say_faces(track, role: str, choice, warn, speaker: dict | None = None) -> None:
+    """Tell the user which face is dubbed when the clip shows several (the speaking one, found how clearly)."""
     n = int(track.face_count.max(initial=0))
     if n < 2:
         return
-    which = "the largest face" if choice is None else (
-        f"face {choice} from the left" if isinstance(choice, int) else f"the face at {choice[0]:g},{choice[1]:g}")
+    if choice is None and speaker:
+        scores = ", ".join("?" if v is None else f"{v:.2f}" for v in speaker.get("scores", []))
+        which = (f"the speaking face, face {speaker['face']} from the left (its mouth against the clip's own "
+                 f"dialogue; correlation of each face from the left: {scores})")
+    else:
+        which = "the largest face" if choice is None else (
+            f"face {choice} from the left" if isinstance(choice, int) else f"the face at {choice[0]:g},{choice[1]:g}")
     flag = "--target-face" if role == "target" else "--dubber-face"
     warn(f"the {role} clip shows up to {n} faces; following {which} (choose another with {flag} N, "
          f"counting from 0 from the left, or {flag} X,Y)")
@@ -663,6 +668,8 @@ def project_info(folder: Path) -> dict:
                        interpolated_frames=int(tr.interpolated.sum()), max_faces=int(tr.face_count.max(initial=0)))
         else:
             sec["tracked"] = False
+        if proj.extra.get(f"{role}_speaker"):
+            sec["speaker"] = dict(proj.extra[f"{role}_speaker"])   # the face chosen as speaking, and every score
         out[role] = sec
     target_track = stages.load_track(proj, "target") if not problems else None
     if target_track is not None:

@@ -16,8 +16,8 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import stage_key
 
-#: Bump when the capture stage's output changes for the same input.
-CAPTURE_VERSION = 1
+#: Bump when the capture stage's output changes for the same input (2: the speaking face among several).
+CAPTURE_VERSION = 2
 
 
 def capture_key(project: Project, role: str) -> str:
@@ -86,8 +86,30 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
             pass
     media = project.target_path() if role == "target" else project.dubber_path()
     face = project.extra.get(f"{role}_face")
-    track = track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress)
+    speaker: dict = {}
+    track = track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress,
+                       speech=None if face is not None else _speech(media), speaker=speaker)
+    if speaker:
+        project.extra[f"{role}_speaker"] = speaker   # which face spoke, and how clearly (saved with the project)
+    else:
+        project.extra.pop(f"{role}_speaker", None)
     for old in project.arrays_dir.glob(f"{role}_track.*.npz"):
         old.unlink(missing_ok=True)
     track.save(path, tag=track_tag(project, role))
     return track
+
+
+def _speech(media: Path):
+    """The clip's own dialogue loudness per frame (None without an audio track): it picks the speaking face."""
+    from vdub_studio.capture.face_select import loudness_envelope
+    from vdub_studio.core.errors import MediaError
+    from vdub_studio.media import probe, read_audio
+
+    info = probe(media)
+    if not info.has_audio:
+        return None
+    try:
+        samples, rate = read_audio(media, rate=16000)
+    except MediaError:
+        return None
+    return loudness_envelope(samples, rate, fps=float(info.fps), n_frames=info.timeline_frames)
