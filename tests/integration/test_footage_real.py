@@ -79,7 +79,7 @@ def test_a_turned_head_keeps_the_original_and_the_synthesis_fades(rendered):
     assert all(0 < policy.weight[t] < 1 for t in out_ramp + back_ramp)
     # weights 0.9, 0.65, 0.35, 0.1: the change shrinks (it also follows how far the dub's mouth is from the actor's)
     assert change(out_ramp[0] - 1) > change(out_ramp[0]) > change(out_ramp[-1]) > 0
-    assert change(out_ramp[-1]) < 0.5 * change(out_ramp[0] - 1)
+    assert change(out_ramp[-1]) < 0.25 * change(out_ramp[0] - 1)   # the interior shrinks with the lips too
     assert change(back_ramp[-1]) > change(back_ramp[0]) > 0
 
 

@@ -542,6 +542,13 @@ class ShotRenderer:
         tr = self.track
         tris = self.appearance.texture_space.triangles
         sv = project(x, tr.rotation[t], tr.scale[t], tr.translation[t])
+        # render_mouth moves the lips ``strength`` of the way: the interior fills that opening, not the full one
+        sv_mix, x_mix = sv, x
+        if strength < 1.0:
+            ov_all = np.asarray(tr.landmarks[t, :len(x)], np.float64)
+            sv_mix = ov_all + strength * (np.asarray(sv, np.float64) - ov_all)
+            cx = np.asarray(tr.canonical[t], np.float64)
+            x_mix = cx + strength * (np.asarray(x, np.float64) - cx)
         out = render_mouth(
             rgb,
             original_vertices_px=tr.landmarks[t, :len(x)],
@@ -555,7 +562,7 @@ class ShotRenderer:
             feather_px=float(self.project.params.feather_radius),
             strength=strength,
             color_match=None if self.project.params.seam_color_match == "none" else self.project.params.seam_color_match,
-            interior=self.interior(t, sv, x),
+            interior=self.interior(t, sv_mix, x_mix),
         )
         lips = list(INNER_LIPS)
         ov = np.asarray(tr.landmarks[t, lips, :2], np.float64)
