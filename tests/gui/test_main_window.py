@@ -273,6 +273,10 @@ def test_preflight_checks():
     covered = {c.name: c for c in preflight_checks(target=tr, occlusion=SimpleNamespace(share=share))}
     assert covered["target: mouth covered"].value.startswith("2 frames")
     assert covered["target: mouth covered"].level == "warn"
+    spk = {c.name: c for c in preflight_checks(target=tr, speakers={"target": {"face": 1, "scores": [0.05, 0.43]}})}
+    assert spk["target: speaking face"].value.startswith("face 2 from the left") and spk["target: speaking face"].level == "ok"
+    close = {c.name: c for c in preflight_checks(target=tr, speakers={"target": {"face": 0, "scores": [0.3, 0.25]}})}
+    assert close["target: speaking face"].level == "warn"
     assert rows["length mismatch"].value == "+1.00 s" and rows["length mismatch"].level == "warn"
     assert rows["dubber fps"].level == "warn" and rows["dubber: face track"].value == "not analysed yet"
 

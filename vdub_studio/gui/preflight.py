@@ -113,13 +113,15 @@ def timing_checks(analysis: dict | None) -> list[Check]:
 def preflight_checks(*, target=None, dubber=None, target_fps: float | None = None,
                      dubber_fps: float | None = None, target_s: float | None = None,
                      dubber_s: float | None = None, analysis: dict | None = None,
-                     audio_driven: dict | None = None, params=None, occlusion=None) -> list[Check]:
+                     audio_driven: dict | None = None, params=None, occlusion=None,
+                     speakers: dict | None = None) -> list[Check]:
     """Rows of the pre-flight panel from two FaceTracks (either may be None), clip facts and the analysis summary.
 
     ``audio_driven`` (a project without a dubber clip) is the analysis summary or
     ``{}``: the panel says the motion comes from the stem, and how reliably.
     ``params`` (the project's MethodParams) sets the real-footage limits (their defaults without it);
-    ``occlusion`` is the target's occlusion test (pipeline/footage.py ``cached_occlusion``), None before it ran.
+    ``occlusion`` is the target's occlusion test (pipeline/footage.py ``cached_occlusion``), None before it ran;
+    ``speakers`` maps a role to the capture's speaking-face record (``project.extra["target_speaker"]``).
     """
     rows: list[Check] = []
     if audio_driven is not None:
@@ -142,6 +144,14 @@ def preflight_checks(*, target=None, dubber=None, target_fps: float | None = Non
             rows.append(Check(f"{role}: face track", "not analysed yet", "warn"))
         else:
             rows.extend(_track_checks(role, tr, params, occlusion if role == "target" else None))
+            spk = (speakers or {}).get(role)
+            if spk:
+                scores = ", ".join("?" if v is None else f"{v:.2f}" for v in spk.get("scores", []))
+                ranked = sorted((v for v in spk.get("scores", []) if v is not None), reverse=True)
+                clear = len(ranked) < 2 or ranked[0] - ranked[1] >= 0.1
+                rows.append(Check(f"{role}: speaking face", f"face {spk['face'] + 1} from the left (mouth against "
+                                  f"the dialogue: {scores})" + ("" if clear else "; close: check it"),
+                                  "ok" if clear else "warn"))
     if audio_driven is None:  # an audio-driven stem is never placed: nothing to check
         rows.extend(timing_checks(analysis))
     return rows
@@ -243,7 +253,9 @@ class PreflightPanel(QWidget):
                                           analysis=getattr(getattr(session, "project", None), "extra", {}).get("analysis"),
                                           audio_driven=_audio_driven(session),
                                           params=getattr(getattr(session, "project", None), "params", None),
-                                          occlusion=_occlusion(session, tracks["target"]))
+                                          occlusion=_occlusion(session, tracks["target"]),
+                                          speakers={r: getattr(getattr(session, "project", None), "extra", {})
+                                                    .get(f"{r}_speaker") for r in ("target", "dubber")})
                          + ([] if consent is None else [consent_check(consent)]))
 
 
