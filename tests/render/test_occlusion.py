@@ -65,3 +65,21 @@ def test_an_occluder_is_found_kept_and_nothing_else():
     composite = np.full_like(hand, 7)
     out = keep_original(composite, hand, occ)
     assert np.array_equal(out[blob], hand[blob]) and (out[~kept] == 7).all()
+
+
+def test_lips_rolled_in_show_the_actors_own_skin_and_are_no_occluder():
+    skin = _skin()
+    lips = skin.copy()
+    lips[15:27, 8:32] = [0.62, 0.16, 0.2]   # a red lip band in the actor's usual look
+    look = MouthLook(box=(100, 200, 140, 240), median=lips, spread=np.full((40, 40), 0.01, np.float32),
+                     known=np.ones((40, 40), bool), frames=10)
+    v, tex, tris = _square()
+    frame = np.zeros((64, 64, 3), np.uint8)
+    frame[10:50, 10:50] = np.round(lips * 255).astype(np.uint8)
+    assert find_occluder(frame, v, tex, tris, look).share == 0.0
+    pressed = frame.copy()
+    pressed[25:37, 18:42] = np.round(skin[15:27, 8:32] * 255).astype(np.uint8)   # the band shows skin now
+    assert find_occluder(pressed, v, tex, tris, look).share == 0.0
+    covered = frame.copy()
+    covered[25:37, 18:42] = [40, 40, 160]                                         # something blue in front
+    assert find_occluder(covered, v, tex, tris, look).share > 0.1

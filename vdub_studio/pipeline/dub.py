@@ -214,11 +214,12 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
                                    progress=progress.sub(0.4, 0.6, "motion"))
     app = appearance_stage(project, target, motion.target_model, track_key=stages.capture_key(project, "target"),
                            progress=progress.sub(0.6, 0.9, "appearance"))
-    from vdub_studio.pipeline.footage import ShotFootage, occlusion_stage
+    from vdub_studio.pipeline.footage import ShotFootage, disturbed_frames, occlusion_stage
 
     occlusion = occlusion_stage(project, target, app, track_key=stages.capture_key(project, "target"),
                                 progress=progress.sub(0.9, 1.0, "occlusion"))
-    return ShotRenderer(project, target, motion, app, footage=ShotFootage(target, occlusion, app))
+    footage = ShotFootage(target, occlusion, app, disturbed=disturbed_frames(target, motion.target_model))
+    return ShotRenderer(project, target, motion, app, footage=footage)
 
 
 def dubber_offset(project: Project) -> float:

@@ -197,6 +197,7 @@ class FootagePolicy:
     at_edge: np.ndarray | None = None   #: frames whose rendered region reaches the frame edge
     covered: np.ndarray | None = None   #: frames whose mouth region is covered over :data:`COVERED_SHARE`
     occluded: np.ndarray | None = None  #: frames where an occluder's pixels are kept original
+    disturbed: np.ndarray | None = None  #: frames whose tracking was disturbed (the model's residual)
 
     @property
     def faded(self) -> np.ndarray:
@@ -216,9 +217,48 @@ class FootagePolicy:
             "edge_frames": None if self.at_edge is None else int(self.at_edge.sum()),
             "occluded_frames": None if self.occluded is None else int(self.occluded.sum()),
             "covered_frames": None if self.covered is None else int(self.covered.sum()),
+            "disturbed_frames": None if self.disturbed is None else int(self.disturbed.sum()),
             "kept_original_frames": int(np.count_nonzero(self.weight <= 0.0)),
             "faded_frames": int(np.count_nonzero(self.faded)),
         }
+
+
+#: A frame whose lips the face model explains this many robust deviations worse than the shot's usual
+#: (docs/user_guide.md, "Real footage": the clean shared clips reach at most 5.3) had its tracking disturbed.
+RESIDUAL_Z = 8.0
+
+
+def disturbed_frames(track, model) -> np.ndarray:
+    """Frames whose tracked lips the actor's face model cannot explain: something disturbed the tracking.
+
+    Per frame, the RMS over the lip vertices of the model's residual
+    (:func:`~vdub_studio.render.detail.model_residual`, the tracked mesh minus
+    the model's mesh for the frame's own weights); a frame is disturbed when it
+    lies more than :data:`RESIDUAL_Z` robust deviations (1.4826 MAD) above the
+    shot's median and over twice it. A hand that pulls the landmarks off the
+    lips shows here even where its colour matches the skin.
+
+    Returns
+    -------
+    ndarray, shape (f,), bool
+        False on frames that are not tracked (or interpolated).
+    """
+    from vdub_studio.core.face_geometry import LIP_INDICES
+    from vdub_studio.render.detail import model_residual
+
+    ok = np.asarray(track.valid, bool) & ~np.asarray(track.interpolated, bool)
+    out = np.zeros(len(ok), bool)
+    if ok.sum() < 10:
+        return out
+    idx = np.flatnonzero(ok)
+    res = model_residual(np.asarray(track.canonical)[idx], np.asarray(track.weights(model.names))[idx], model)
+    rms = np.sqrt((np.asarray(res, np.float64)[:, list(LIP_INDICES)] ** 2).sum(-1).mean(-1))
+    med = float(np.median(rms))
+    mad = 1.4826 * float(np.median(np.abs(rms - med)))
+    if not mad > 0:
+        return out
+    out[idx] = (rms > med + RESIDUAL_Z * mad) & (rms > 2.0 * med)
+    return out
 
 
 #: A rendered region closer than this (pixels) to the frame edge counts as cut by it.
@@ -247,7 +287,8 @@ def at_frame_edge(landmarks: np.ndarray, width: int, height: int, *, margin: flo
     return out.any(axis=1)
 
 
-def footage_policy(track, params, occlusion: "Occlusion | None" = None) -> FootagePolicy:
+def footage_policy(track, params, occlusion: "Occlusion | None" = None,
+                   disturbed: np.ndarray | None = None) -> FootagePolicy:
     """The real-footage policies of a shot for the current parameters.
 
     Parameters
@@ -258,6 +299,8 @@ def footage_policy(track, params, occlusion: "Occlusion | None" = None) -> Foota
         ``max_yaw_deg``, ``max_pitch_deg``, ``fade_frames`` and ``keep_occluders``.
     occlusion : Occlusion, optional
         The shot's occlusion test (:func:`occlusion_stage`); without it no frame is occluded.
+    disturbed : ndarray, shape (f,), bool, optional
+        Frames whose tracking something disturbed (:func:`disturbed_frames`): kept original with the occluders.
 
     Returns
     -------
@@ -278,9 +321,12 @@ def footage_policy(track, params, occlusion: "Occlusion | None" = None) -> Foota
         occluded = np.asarray(occlusion.share) > 0
         covered = np.asarray(occlusion.share) > COVERED_SHARE
         unusable |= covered
+    if disturbed is not None and getattr(params, "keep_occluders", True):
+        unusable |= np.asarray(disturbed, bool)
     return FootagePolicy(yaw=yaw, pitch=pitch, turned=turned, weight=synthesis_weight(unusable, fade),
                          max_yaw_deg=float(params.max_yaw_deg), max_pitch_deg=float(params.max_pitch_deg),
-                         fade_frames=fade, at_edge=at_edge, covered=covered, occluded=occluded)
+                         fade_frames=fade, at_edge=at_edge, covered=covered, occluded=occluded,
+                         disturbed=None if disturbed is None else np.asarray(disturbed, bool))
 
 
 class ShotFootage:
@@ -295,11 +341,13 @@ class ShotFootage:
         The target's capture.
     """
 
-    def __init__(self, track, occlusion: "Occlusion | None" = None, appearance=None) -> None:
+    def __init__(self, track, occlusion: "Occlusion | None" = None, appearance=None,
+                 disturbed: np.ndarray | None = None) -> None:
         import threading
 
         self.track = track
         self.occlusion = occlusion
+        self.disturbed = disturbed
         self._region = None if appearance is None else _mouth_region(appearance)
         self._lock = threading.Lock()
         self._key: tuple | None = None
@@ -311,7 +359,7 @@ class ShotFootage:
                bool(params.keep_occluders))
         with self._lock:
             if key != self._key:
-                self._policy, self._key = footage_policy(self.track, params, self.occlusion), key
+                self._policy, self._key = footage_policy(self.track, params, self.occlusion, self.disturbed), key
             return self._policy
 
     def weight_at(self, t: int, params) -> float:
@@ -356,7 +404,7 @@ def cached_occlusion(project, track) -> "Occlusion | None":
 
 # ---------------------------------------------------------------- occlusion
 #: Bump when the occlusion stage gives another result for the same input.
-OCCLUSION_VERSION = 1
+OCCLUSION_VERSION = 2
 #: Frames sampled (evenly over the shot's tracked frames) to learn the actor's mouth look.
 LEARN_FRAMES = 40
 #: A frame whose mouth region is covered over this share keeps the original whole (faded like a head turn).
@@ -438,7 +486,29 @@ def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occ
         if 0 <= t < n and track.valid[t]:
             share[t] = find_occluder(rgb, track.landmarks[t, :len(ts.uv)], ts.texel_coords, tris, look).share
         progress.update(min(t + 1, n), n, "looking for hands in front of the mouth")
-    return Occlusion(look=look, share=share)
+    return Occlusion(look=look, share=persistent(share))
+
+
+#: Something in front of the mouth stays at least this many frames (0.12 s at 25 fps): shorter runs of
+#: frames that look different are the actor's own (lips rolled in, teeth where the tracker put a lip).
+MIN_OCCLUDED_FRAMES = 3
+
+
+def persistent(share: np.ndarray, min_frames: int = MIN_OCCLUDED_FRAMES) -> np.ndarray:
+    """``share`` with runs of fewer than ``min_frames`` covered frames set to 0.
+
+    Examples
+    --------
+    >>> persistent(np.array([0, 0.2, 0, 0.1, 0.3, 0.2, 0]), 3).tolist()
+    [0.0, 0.0, 0.0, 0.1, 0.3, 0.2, 0.0]
+    """
+    from vdub_studio.capture.temporal import runs
+
+    out = np.asarray(share, np.float64).copy()
+    for a, b in runs(out > 0):
+        if b - a < min_frames:
+            out[a:b] = 0.0
+    return out
 
 
 def occlusion_stage(project, track, appearance, *, track_key: str, progress=None) -> Occlusion:

@@ -8,7 +8,9 @@ re-learns them without the frames where much of the mouth region looked
 different (so the look is that of the unoccluded frames). :func:`find_occluder`
 then compares a frame's pixels over the tracked mouth region with that look
 (after a per-frame gain for the light): pixels far outside their texel's usual
-range belong to something else. Each such blob (after removing specks) is
+range belong to something else, unless they are mostly colours the actor's
+mouth region shows elsewhere (lips rolled in show skin; a short run of such
+frames is the actor's too, pipeline/footage.py). Each such blob (after removing specks) is
 replaced by its convex hull, which also covers the occluder's own texture
 and most of its part over the mouth opening (no texel there to compare
 with); the pixels next to the hull that the test cannot judge (the opening,
@@ -137,6 +139,27 @@ def learn_mouth_look(samples: Iterable[tuple[np.ndarray, np.ndarray]], box: tupl
                      frames=int(clean.sum()) if clean.sum() >= min(min_frames, len(tex)) else len(tex))
 
 
+#: Colour bins per channel of the actor's palette (:func:`_palette`), and how far (bins) a colour may lie.
+PALETTE_BINS, PALETTE_REACH = 32, 2
+#: A blob whose pixels are mostly colours of the actor's own mouth region is the actor's (not an occluder).
+OWN_COLOURS_SHARE = 0.5
+
+
+def _palette(look: MouthLook) -> np.ndarray:
+    """Which colours the actor's mouth region shows anywhere: a (bins, bins, bins) bool grid, grown by the reach."""
+    from scipy.ndimage import binary_dilation
+
+    grid = np.zeros((PALETTE_BINS,) * 3, bool)
+    c = np.clip((look.median[look.known] * PALETTE_BINS).astype(int), 0, PALETTE_BINS - 1)
+    grid[c[:, 0], c[:, 1], c[:, 2]] = True
+    return binary_dilation(grid, np.ones((2 * PALETTE_REACH + 1,) * 3, bool))
+
+
+def _in_palette(palette: np.ndarray, colours: np.ndarray) -> np.ndarray:
+    c = np.clip((np.asarray(colours) * PALETTE_BINS).astype(int), 0, PALETTE_BINS - 1)
+    return palette[c[:, 0], c[:, 1], c[:, 2]]
+
+
 @dataclass(frozen=True)
 class Occluder:
     """What :func:`find_occluder` saw in one frame.
@@ -226,11 +249,17 @@ def find_occluder(rgb: np.ndarray, vertices_px: np.ndarray, texel_coords: np.nda
     min_area = MIN_BLOB_SHARE * known.sum()
     keep = np.zeros(off.shape, np.uint8)
     covered = 0
+    own = None
     for k in range(1, n):
         if stats[k, cv2.CC_STAT_AREA] < min_area:
             continue
-        if np.median(dist[labels == k]) < BLOB_DISTANCE:   # the actor's own variation (a shadow, the teeth)
+        blob = labels == k
+        if np.median(dist[blob]) < BLOB_DISTANCE:   # the actor's own variation (a shadow, the teeth)
             continue
+        if own is None:
+            own = _palette(look)
+        if _in_palette(own, crop[blob] / np.maximum(gain, 1e-3)).mean() >= OWN_COLOURS_SHARE:
+            continue   # the actor's own colours moved (lips rolled in show skin): not something in front
         covered += int(stats[k, cv2.CC_STAT_AREA])
         # the hull of its clearly different pixels: its fringe of marginal ones (where the
         # occluder touches a wide-open mouth, say) would stretch the hull over the actor's own mouth
