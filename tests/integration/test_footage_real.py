@@ -62,6 +62,7 @@ def test_the_occluder_stays_in_front_pixel_for_pixel(rendered):
         # the rest of the mouth is dubbed
         assert np.count_nonzero(np.any(outputs[t] != inputs[t], axis=2)) > 2000
     assert figures["kept_original_frames"] == int(policy.turned.sum()) and figures["head_turn_frames"] > 20
+    assert figures["occluded_frames"] == len(OCCLUDED) and figures["edge_frames"] == 0
 
 
 def test_a_turned_head_keeps_the_original_and_the_synthesis_fades(rendered):

@@ -152,6 +152,10 @@ METRICS: dict[str, Metric] = {
     "dubber_offset_s": Metric("Dubber delay", "s", "Where the dubber clip starts against the shot"),
     "head_turn_frames": Metric("Frames with the head turned too far", "frames",
                                "Frames beyond the head-turn limits: they keep the original mouth"),
+    "edge_frames": Metric("Frames with the face at the frame edge", "frames",
+                          "Frames where the frame edge cuts the mouth region: they keep the original"),
+    "occluded_frames": Metric("Frames with something in front of the mouth", "frames",
+                              "Frames where a hand or a microphone covers part of the mouth: it keeps its pixels"),
     "kept_original_frames": Metric("Frames kept original", "frames",
                                    "Frames the real-footage checks keep entirely original (head turn, mouth covered, "
                                    "face at the frame edge)"),

@@ -361,5 +361,6 @@ def footage_figures(project, renderer) -> dict:
     if footage is None:
         return {}
     s = footage.policy(project.params).summary()
-    return {"head_turn_frames": s["turned_frames"], "kept_original_frames": s["kept_original_frames"],
+    return {"head_turn_frames": s["turned_frames"], "edge_frames": s["edge_frames"] or 0,
+            "occluded_frames": s["occluded_frames"] or 0, "kept_original_frames": s["kept_original_frames"],
             "faded_frames": s["faded_frames"]}
