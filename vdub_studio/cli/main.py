@@ -21,6 +21,8 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 from vdub_studio import __version__
 from vdub_studio.cli.provenance import NO_PROVENANCE_HELP, cmd_consent, cmd_provenance, say_provenance
 from vdub_studio.cli.provenance import add_parsers as add_provenance_parsers
+from vdub_studio.cli.reel import add_parsers as add_reel_parsers
+from vdub_studio.cli.reel import cmd_reel
 from vdub_studio.core.errors import Cancelled, VdubError
 
 
@@ -159,6 +161,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--testdata", type=Path, help="test material folder (default: $VDUB_TESTDATA or ../shared/testdata)")
 
     add_provenance_parsers(sub)
+    add_reel_parsers(sub)
 
     m = sub.add_parser("models", help="manage the model files")
     msub = m.add_subparsers(dest="models_command", metavar="ACTION")
@@ -435,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
                 "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events,
                 "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui,
-                "consent": cmd_consent, "provenance": cmd_provenance}
+                "consent": cmd_consent, "provenance": cmd_provenance, "reel": cmd_reel}
     try:
         status = handlers[args.command](args)
         sys.stdout.flush()  # a closed pipe is found here, not in the interpreter's exit

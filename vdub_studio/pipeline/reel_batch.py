@@ -1,0 +1,462 @@
+"""Analysing and rendering a reel's shots in parallel on Ray (docs/reels.md, "Batch").
+
+Each shot is one task: a plain, picklable :class:`ShotJob` (the shot project's
+folder and what to do) runs :func:`run_shot` on a worker, which opens the shot
+project, runs the existing per-shot entry (:func:`~vdub_studio.pipeline.dub.analyse`,
+or :func:`~vdub_studio.pipeline.dub.render_project`) with the project's own stage
+cache, and returns a :class:`ShotOutcome`. The driver (:func:`run_reel`) is the
+only writer of ``reel.json``: it records each outcome as it arrives and saves.
+
+- One shot's failure is recorded on that shot (status "needs review", its
+  error sentence) and never stops the others.
+- An interrupted run resumes: a shot whose analysis is complete for its
+  current inputs (:func:`analysis_done`: the fingerprint of the inputs stored
+  in its project when the analysis finished, and its kept face tracks) is not
+  sent again; a shot that was half done finds its finished stages in its cache.
+- Ctrl-C (or a cancelled :class:`~vdub_studio.core.progress.Progress`) cancels the
+  running tasks (their workers are stopped) and shuts down the Ray runtime this
+  run started; what finished is saved.
+- By default a local Ray runtime is started for the run (``ray.init`` with one
+  CPU per worker, no dashboard) and shut down at the end; ``address`` joins an
+  existing cluster instead, whose nodes see the reel at the same path.
+- ``workers=0`` runs the same jobs in this process, one after another (the
+  benchmark's baseline, and a machine without Ray).
+
+Progress reaches the driver through a Ray queue: per shot (fraction and the
+stage's words) and per reel (shots finished), as :class:`ReelEvent` objects
+handed to the caller's ``on_event``; the command line draws them, the editor
+can subscribe the same way.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vdub_studio.core.errors import Cancelled, NoFaceError, VdubError
+from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.reel import Reel, ShotStatus
+
+#: Bump when a complete analysis of the same inputs would differ (then every shot is analysed again).
+BATCH_VERSION = 1
+#: How often the driver looks at the queue and its tasks (seconds).
+POLL_S = 0.1
+#: Memory for Ray's object store (results are small: outcomes, never frames).
+OBJECT_STORE_BYTES = 128 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class ShotJob:
+    """One shot's work, as sent to a worker (plain data).
+
+    Parameters
+    ----------
+    shot : str
+        The shot's name.
+    project : str
+        Absolute path of the shot project folder.
+    kind : {"analyse", "render"}
+    output : str, optional
+        For ``render``: the file or folder to write.
+    fmt : str
+        For ``render``: ``"mp4"``, ``"prores"`` or ``"png"``.
+    provenance : bool
+        For ``render``: sign the output (``docs/provenance.md``).
+    """
+
+    shot: str
+    project: str
+    kind: str = "analyse"
+    output: str | None = None
+    fmt: str = "png"
+    provenance: bool = True
+
+
+@dataclass(frozen=True)
+class ShotOutcome:
+    """What a shot's task did.
+
+    Attributes
+    ----------
+    shot : str
+    ok : bool
+    status : ShotStatus
+        The shot's status afterwards.
+    error : str
+        One sentence when it failed ("" otherwise).
+    skip_reason : str
+        Set when the full analysis found no face to dub.
+    seconds : float
+        Wall time of the task on its worker.
+    pid : int
+        The process that ran it.
+    frames : int
+        Frames rendered (``render``).
+    """
+
+    shot: str
+    ok: bool
+    status: ShotStatus
+    error: str = ""
+    skip_reason: str = ""
+    seconds: float = 0.0
+    pid: int = 0
+    frames: int = 0
+
+
+@dataclass(frozen=True)
+class ReelEvent:
+    """A progress report of a reel run.
+
+    Attributes
+    ----------
+    shot : str or None
+        The shot it is about (None: the reel as a whole).
+    kind : {"progress", "started", "done", "failed", "kept"}
+        ``kept``: the shot's results were valid and it was not run again.
+    fraction : float
+        The shot's progress (``progress``), or the reel's (shots finished / shots to do).
+    message : str
+    outcome : ShotOutcome or None
+    """
+
+    shot: str | None
+    kind: str
+    fraction: float = 0.0
+    message: str = ""
+    outcome: ShotOutcome | None = None
+
+
+@dataclass
+class RunSummary:
+    """What :func:`run_reel` did."""
+
+    ran: list[str] = field(default_factory=list)        #: shots sent to a worker
+    kept: list[str] = field(default_factory=list)       #: shots whose results were valid (not run again)
+    failed: list[str] = field(default_factory=list)
+    outcomes: dict[str, ShotOutcome] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+# ----------------------------------------------------------------- validity
+
+
+def analysis_fingerprint(project) -> str:
+    """Content hash of everything a shot's analysis depends on (media, parameters, script, face, placement)."""
+    from dataclasses import asdict
+
+    doc = {
+        "version": BATCH_VERSION,
+        "target": project.target.sha256,
+        "dubber": None if project.dubber is None else project.dubber.sha256,
+        "dub_audio": None if project.dub_audio is None else project.dub_audio.sha256,
+        "script": project.script, "target_script": project.target_script,
+        "params": asdict(project.params),
+        "faces": [project.extra.get("target_face"), project.extra.get("dubber_face")],
+        "shot": project.extra.get("shot"),
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+def analysis_done(project) -> bool:
+    """Whether the shot project holds a complete analysis of its current inputs.
+
+    The fingerprint stored when its analysis finished must equal the current one,
+    and the kept face tracks it made must still be there and readable.
+    """
+    from vdub_studio.pipeline import stages
+
+    mark = project.extra.get("reel_analysis") or {}
+    if mark.get("fingerprint") != analysis_fingerprint(project) or "analysis" not in project.extra:
+        return False
+    if stages.load_track(project, "target") is None:
+        return False
+    return project.dubber is None or stages.load_track(project, "dubber") is not None
+
+
+# ----------------------------------------------------------------- one shot
+
+
+def _sentence(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if isinstance(exc, VdubError) else f"internal error ({type(exc).__name__}: {text[:300]})"
+
+
+def run_shot(job: ShotJob, report: Callable[[str, float, str], None] | None = None) -> ShotOutcome:
+    """Run one shot's job in this process and say how it went (never raises for the shot's own failure).
+
+    Parameters
+    ----------
+    job : ShotJob
+    report : callable, optional
+        ``report(shot, fraction, message)`` as the stages progress.
+
+    Returns
+    -------
+    ShotOutcome
+    """
+    from vdub_studio.core.project import Project
+
+    t0 = time.perf_counter()
+    pid = os.getpid()
+    prog = Progress((lambda f, m: report(job.shot, f, m)) if report is not None else None)
+    try:
+        proj = Project.load(job.project)
+        if job.kind == "analyse":
+            return _analyse(proj, job, prog, t0)
+        if job.kind == "render":
+            from vdub_studio.pipeline.dub import render_project
+
+            n = render_project(proj, Path(job.output), fmt=job.fmt, progress=prog, overwrite=True,
+                               provenance=job.provenance)
+            return ShotOutcome(job.shot, True, ShotStatus.ANALYSED, seconds=time.perf_counter() - t0, pid=pid, frames=n)
+        raise ValueError(f"unknown job kind {job.kind!r}")
+    except (Cancelled, KeyboardInterrupt):
+        raise
+    except NoFaceError as exc:
+        return ShotOutcome(job.shot, False, ShotStatus.SKIPPED, skip_reason=_sentence(exc),
+                           seconds=time.perf_counter() - t0, pid=pid)
+    except Exception as exc:  # noqa: BLE001 - one shot's failure is recorded on it, never stops the reel
+        return ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW, error=_sentence(exc),
+                           seconds=time.perf_counter() - t0, pid=pid)
+
+
+def _analyse(proj, job: ShotJob, prog: Progress, t0: float) -> ShotOutcome:
+    from vdub_studio.pipeline.dub import analyse
+
+    analyse(proj, progress=prog)
+    warnings = list(proj.extra.get("analysis", {}).get("warnings", []))
+    proj.extra["reel_analysis"] = {"fingerprint": analysis_fingerprint(proj)}
+    proj.save()
+    status = ShotStatus.NEEDS_REVIEW if warnings else ShotStatus.ANALYSED
+    return ShotOutcome(job.shot, True, status, error="", seconds=time.perf_counter() - t0, pid=os.getpid())
+
+
+# ----------------------------------------------------------------- Ray
+
+
+def _remote_run(job: ShotJob, queue) -> ShotOutcome:
+    """The Ray task: :func:`run_shot`, its progress put on the driver's queue (throttled)."""
+    last = {"f": -1.0, "t": 0.0}
+
+    def report(shot: str, f: float, message: str) -> None:
+        now = time.monotonic()
+        if f - last["f"] >= 0.02 or now - last["t"] >= 1.0:
+            last.update(f=f, t=now)
+            try:
+                queue.put_nowait((shot, f, message))
+            except Exception:  # noqa: BLE001 - a full or closed queue costs a progress line, never the shot
+                pass
+
+    return run_shot(job, report)
+
+
+class RayRuntime:
+    """A Ray runtime for one run: started here (and shut down at the end), joined, or already running.
+
+    Parameters
+    ----------
+    workers : int
+        CPUs of a local runtime (one task per CPU).
+    address : str, optional
+        Join this cluster (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``) instead.
+
+    Use as a context manager. A runtime that was already initialised in this
+    process (a test's, the editor's) is used as it is and left running.
+    """
+
+    def __init__(self, workers: int, address: str | None = None) -> None:
+        self.workers, self.address, self.started, self.start_s = int(workers), address, False, 0.0
+
+    def __enter__(self) -> "RayRuntime":
+        import ray
+
+        if ray.is_initialized():
+            return self
+        t0 = time.perf_counter()
+        opts = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+        try:
+            if self.address:
+                ray.init(address=self.address, **opts)
+            else:
+                ray.init(num_cpus=self.workers, object_store_memory=OBJECT_STORE_BYTES, **opts)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            where = f"the Ray cluster at {self.address}" if self.address else "a local Ray runtime"
+            raise VdubError(f"cannot start {where}: {' '.join(str(exc).split())[:200]}") from None
+        self.started = True
+        self.start_s = time.perf_counter() - t0
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.started:
+            import ray
+
+            ray.shutdown()
+            self.started = False
+
+
+def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
+    import ray
+    from ray.util.queue import Empty, Queue
+
+    queue = Queue(maxsize=10000, actor_options={"num_cpus": 0})
+    task = ray.remote(num_cpus=1, max_retries=0)(_remote_run)
+    refs = {task.remote(job, queue): job for job in jobs}
+    try:
+        while refs:
+            cancel.check()
+            done, _ = ray.wait(list(refs), num_returns=1, timeout=POLL_S)
+            while True:
+                try:
+                    shot, f, message = queue.get_nowait()
+                except Empty:
+                    break
+                on_event(ReelEvent(shot, "progress", f, message))
+            for ref in done:
+                job = refs.pop(ref)
+                try:
+                    outcome = ray.get(ref)
+                except ray.exceptions.RayError as exc:  # the worker died (killed, out of memory)
+                    outcome = ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW,
+                                          error=f"its worker stopped: {' '.join(str(exc).split())[:200]}")
+                on_outcome(outcome)
+    finally:
+        for ref in refs:  # cancelled or failed driver: stop what still runs
+            ray.cancel(ref, force=True)
+        ray.kill(queue.actor)
+
+
+def _run_local(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
+    for job in jobs:
+        cancel.check()
+        on_outcome(run_shot(job, lambda s, f, m: on_event(ReelEvent(s, "progress", f, m))))
+
+
+# ----------------------------------------------------------------- the reel
+
+
+def analysis_jobs(reel: Reel, shots: list[str] | None = None) -> tuple[list[ShotJob], list[str]]:
+    """The shots of ``reel`` to analyse (all but the skipped ones, or those named), and those already done."""
+    from vdub_studio.core.project import Project
+
+    todo, kept = [], []
+    for s in reel.shots:
+        if (shots is not None and s.name not in shots) or s.status is ShotStatus.SKIPPED:
+            continue
+        folder = reel.shot_project(s)
+        try:
+            done = analysis_done(Project.load(folder, check_media=False))
+        except VdubError:
+            done = False
+        (kept if done else todo).append(s.name)
+    jobs = [ShotJob(name, str(reel.shot_project(name).resolve())) for name in todo]
+    return jobs, kept
+
+
+def run_reel(reel: Reel, jobs: list[ShotJob], *, workers: int = 2, address: str | None = None,
+             kept: list[str] = (), on_event: Callable[[ReelEvent], None] | None = None,
+             progress: Progress | None = None) -> RunSummary:
+    """Run ``jobs`` on Ray (or in this process with ``workers=0``), recording each outcome in the reel.
+
+    Parameters
+    ----------
+    reel : Reel
+        Saved after every outcome.
+    jobs : list of ShotJob
+    workers : int
+        Parallel tasks of a local runtime; 0 runs the jobs here, in order.
+    address : str, optional
+        An existing Ray cluster to run on.
+    kept : list of str
+        Shots whose results are already valid (reported, not run).
+    on_event : callable, optional
+        Receives every :class:`ReelEvent`.
+    progress : Progress, optional
+        Its cancellation stops the run.
+
+    Returns
+    -------
+    RunSummary
+
+    Raises
+    ------
+    Cancelled, KeyboardInterrupt
+        After the running tasks were stopped and the finished ones saved.
+    """
+    on_event = on_event or (lambda _e: None)
+    cancel = progress or null_progress()
+    summary = RunSummary(ran=[j.shot for j in jobs], kept=list(kept))
+    total = len(jobs)
+    t0 = time.perf_counter()
+    for name in kept:
+        on_event(ReelEvent(name, "kept", 1.0, "its results are valid: not run again"))
+
+    kinds = {j.shot: j.kind for j in jobs}
+
+    def on_outcome(outcome: ShotOutcome) -> None:
+        summary.outcomes[outcome.shot] = outcome
+        changes: dict = {"error": outcome.error}
+        if kinds[outcome.shot] == "analyse" or not outcome.ok:   # a render that worked leaves the status
+            changes["status"] = outcome.status
+        if outcome.skip_reason:
+            changes["skip_reason"] = outcome.skip_reason
+        reel.update_shot(outcome.shot, **changes)
+        reel.save()
+        if not outcome.ok and outcome.status is not ShotStatus.SKIPPED:
+            summary.failed.append(outcome.shot)
+        finished = len(summary.outcomes)
+        on_event(ReelEvent(outcome.shot, "done" if outcome.ok else "failed", 1.0,
+                           outcome.error or outcome.skip_reason or outcome.status.value, outcome))
+        on_event(ReelEvent(None, "progress", finished / total if total else 1.0, f"{finished} of {total} shots"))
+
+    for job in jobs:
+        on_event(ReelEvent(job.shot, "started", 0.0, "queued"))
+    if jobs:
+        if workers <= 0 and address is None:
+            _run_local(jobs, on_outcome, on_event, cancel)
+        else:
+            with RayRuntime(max(workers, 1), address):
+                _run_ray(jobs, on_outcome, on_event, cancel)
+    summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def analyse_reel(reel: Reel, *, workers: int = 2, address: str | None = None, shots: list[str] | None = None,
+                 on_event=None, progress: Progress | None = None) -> RunSummary:
+    """Analyse every shot of the reel that is not skipped and not already analysed (see :func:`run_reel`)."""
+    jobs, kept = analysis_jobs(reel, shots)
+    return run_reel(reel, jobs, workers=workers, address=address, kept=kept, on_event=on_event, progress=progress)
+
+
+def render_path(reel: Reel, shot: str, fmt: str) -> Path:
+    """Where a shot's render in ``fmt`` goes: ``renders/NAME`` (a PNG sequence folder), ``.mov`` or ``.mp4``."""
+    from vdub_studio.media.encode import FORMAT_SUFFIXES
+
+    return reel.shot_render(shot, FORMAT_SUFFIXES[fmt][0] if fmt != "png" else "")
+
+
+def render_jobs(reel: Reel, *, fmt: str = "png", provenance: bool = True, shots: list[str] | None = None) -> list[ShotJob]:
+    """A render job for every shot that is analysed (or approved, or needs review but has no error)."""
+    jobs = []
+    for s in reel.shots:
+        if shots is not None and s.name not in shots:
+            continue
+        if s.status in (ShotStatus.SKIPPED, ShotStatus.PENDING) or s.error:
+            continue
+        jobs.append(ShotJob(s.name, str(reel.shot_project(s).resolve()), "render",
+                            str(render_path(reel, s.name, fmt).resolve()), fmt, provenance))
+    return jobs
+
+
+def render_reel(reel: Reel, *, fmt: str = "png", workers: int = 2, address: str | None = None,
+                provenance: bool = True, shots: list[str] | None = None, on_event=None,
+                progress: Progress | None = None) -> RunSummary:
+    """Render every analysed shot into ``renders/`` of the reel, in parallel (see :func:`run_reel`)."""
+    (reel.folder / "renders").mkdir(exist_ok=True)
+    jobs = render_jobs(reel, fmt=fmt, provenance=provenance, shots=shots)
+    return run_reel(reel, jobs, workers=workers, address=address, on_event=on_event, progress=progress)
