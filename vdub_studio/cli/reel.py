@@ -149,9 +149,15 @@ def _new(args) -> int:
     return 0
 
 
+def _face_text(face) -> str:
+    if face is None or face == "largest":
+        return "largest"
+    return str(face) if isinstance(face, int) else ",".join(f"{v:g}" for v in face)
+
+
 def _print_shots(reel) -> None:
     for s in reel.shots:
-        face = "largest" if s.face is None else ",".join(f"{v:g}" for v in s.face)
+        face = _face_text(s.face)
         extra = f" ({s.skip_reason})" if s.skip_reason else ""
         extra += f" error: {s.error}" if s.error else ""
         score = "" if s.face_score is None else f" (mouth follows the dialogue: {s.face_score:.2f})"
@@ -176,7 +182,7 @@ def _info(args) -> int:
                                            else ""))
     print("shots:")
     for s in summary["shots"]:
-        face = s["face"] if isinstance(s["face"], str) else ",".join(f"{v:g}" for v in s["face"])
+        face = _face_text(s["face"])
         line = (f"  {s['name']}: frames {s['frames'][0]}-{s['frames'][1] - 1}, {s['record_in']}, {s['status']}, "
                 f"take {s['take']}, face {face} ({s['face_chosen']})")
         for key in ("skip_reason", "error", "notes"):
@@ -197,7 +203,7 @@ def _set_face(args) -> int:
     except KeyError as exc:
         raise VdubError(str(exc.args[0])) from None
     shot = set_face(reel, args.shot, face)
-    print(f"{shot.name}: face {'largest' if shot.face is None else shot.face} "
+    print(f"{shot.name}: face {_face_text(shot.face)} "
           f"({'automatic' if shot.face_auto else 'chosen by the editor'}); status {shot.status.value}")
     return 0
 

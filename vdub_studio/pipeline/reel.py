@@ -41,6 +41,8 @@ from vdub_studio.core.safety import CreatedPaths, Output, OutputError, check_nam
 
 #: Least dub speech (seconds, by :func:`~vdub_studio.speech.events.speech_activity`) for a shot to be dubbed.
 MIN_SPEECH_S = 0.3
+#: Least part of a shot a take must cover to drive it (a take's tail in the next shot does not).
+MIN_TAKE_COVER = 0.5
 #: Timeline suffixes and the OpenTimelineIO adapter that reads each.
 TIMELINE_ADAPTERS = {".otio": "otio_json", ".edl": "cmx_3600"}
 
@@ -64,8 +66,9 @@ def read_timeline(path: Path, *, fps: Fraction, frames: int, start_timecode: str
 
     The clips of the first video track are the shots, in record order; gaps
     between them are not shots. A clip's record position is its place in the
-    track, moved by the timeline's global start time less the picture's start
-    timecode when the timeline has one.
+    track, moved by the timeline's start (an EDL's first record timecode, which
+    the CMX 3600 adapter keeps as the track's start; an OTIO timeline's global
+    start time) less the picture's start timecode.
 
     Parameters
     ----------
@@ -101,11 +104,14 @@ def read_timeline(path: Path, *, fps: Fraction, frames: int, start_timecode: str
     tracks = list(tl.video_tracks()) if hasattr(tl, "video_tracks") else []
     if not tracks:
         raise VdubError(f"the timeline {path.name} has no video track")
+    track = tracks[0]
     shift = 0
-    if tl.global_start_time is not None:
+    if track.source_range is not None:  # CMX 3600: the first event's record timecode, kept as the track's start
+        shift = -int(round(track.source_range.start_time.rescaled_to(rate).value)) - timecode_to_frame(start_timecode, fps)
+    elif tl.global_start_time is not None:
         shift = int(round(tl.global_start_time.rescaled_to(rate).value)) - timecode_to_frame(start_timecode, fps)
     shots = []
-    for clip in tracks[0].find_clips():
+    for clip in track.find_clips():
         rng = clip.range_in_parent()
         a = int(round(rng.start_time.rescaled_to(rate).value)) + shift
         b = a + int(round(rng.duration.rescaled_to(rate).value))
@@ -113,7 +119,8 @@ def read_timeline(path: Path, *, fps: Fraction, frames: int, start_timecode: str
             continue
         if a < 0 or b > frames:
             raise VdubError(f"the timeline {path.name} places clip {clip.name!r} at frames {a}-{b - 1}, outside the "
-                            f"picture's {frames} frames: is it the timeline of this picture?")
+                            f"picture's {frames} frames: is it the timeline of this picture (and does the picture carry its start "
+                           "timecode)?")
         src = clip.source_range.start_time if clip.source_range is not None else None
         source_in = otio.opentime.to_timecode(src.rescaled_to(rate), rate) if src is not None else ""
         shots.append(TimelineShot(a, b, source_in, clip.name or ""))
@@ -176,17 +183,18 @@ def take_spans(takes: list[Take], *, stem_start_s: float, durations: dict[str, f
 
 
 def assign_takes(shots: list[TimelineShot], spans: dict[str, tuple[float, float]], fps: Fraction) -> list[str | None]:
-    """Per shot, the take that covers most of it (None when no take reaches it).
+    """Per shot, the take that covers most of it, if it covers at least :data:`MIN_TAKE_COVER` of it (else None).
 
     Examples
     --------
-    >>> assign_takes([TimelineShot(0, 25), TimelineShot(25, 50)], {"a": (0.1, 0.9), "b": (0.8, 2.0)}, Fraction(25))
-    ['a', 'b']
+    >>> assign_takes([TimelineShot(0, 25), TimelineShot(25, 50), TimelineShot(50, 75)],
+    ...              {"a": (0.1, 0.9), "b": (0.8, 2.1)}, Fraction(25))
+    ['a', 'b', None]
     """
     out = []
     for s in shots:
         a, b = s.start / float(fps), s.stop / float(fps)
-        best, cover = None, 0.0
+        best, cover = None, MIN_TAKE_COVER * (b - a)
         for name, (t0, t1) in spans.items():
             c = min(b, t1) - max(a, t0)
             if c > cover:
