@@ -189,6 +189,7 @@ def killed(made):
     return folder
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_does_not_recompute_finished_shots(killed):
     from vdub_studio.pipeline.reel_batch import analyse_reel, analysis_jobs
 
