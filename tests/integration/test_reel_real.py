@@ -204,8 +204,8 @@ def test_resume_after_a_kill_does_not_recompute_finished_shots(killed):
     assert _tree_mtimes(reel.shot_project("shot_01")) == before   # not one file of the finished shot rewritten
 
 
-def _descendants() -> set[int]:
-    """Every live process below this one (from /proc)."""
+def _descendants(root: int | None = None) -> set[int]:
+    """Every live process below ``root`` (default: this one), from /proc."""
     parent: dict[int, int] = {}
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
@@ -213,7 +213,7 @@ def _descendants() -> set[int]:
                 parent[int(d.name)] = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
             except (OSError, IndexError, ValueError):
                 pass
-    out, todo = set(), [os.getpid()]
+    out, todo = set(), [os.getpid() if root is None else root]
     while todo:
         p = todo.pop()
         kids = [c for c, pp in parent.items() if pp == p]
@@ -314,3 +314,64 @@ def test_a_shot_from_a_worker_is_bit_identical_to_one_made_in_process(on_ray, ki
         assert np.array_equal(iw, ih), fw.name
         changed += not np.array_equal(cv2.cvtColor(iw, cv2.COLOR_BGR2RGB), original)
     assert changed > 30        # the shot was dubbed, not passed through
+
+
+def _start_times(pids) -> dict[int, str]:
+    """Each live process's start time (so that a reused pid is not taken for the old process)."""
+    out = {}
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z":
+            out[pid] = fields[19]
+    return out
+
+
+def _alive(seen: dict[int, str]) -> dict[int, str]:
+    now = _start_times(seen)
+    return {pid: t for pid, t in now.items() if seen[pid] == t}
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:120]
+    except OSError:
+        return "?"
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_ray_run_and_leaves_no_process(made):
+    folder = made[0].parent / "interrupted.vdubreel"
+    shutil.copytree(made[0], folder)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-m", "vdub_studio", "reel", "analyse", str(folder), "--workers", "2",
+                             "--quiet"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    seen: dict[int, str] = {}
+    try:
+        deadline = time.monotonic() + 180
+        running = False
+        while time.monotonic() < deadline and proc.poll() is None and not running:   # a shot runs on a worker
+            seen.update(_start_times(_descendants(proc.pid)))
+            running = any(_cmdline(pid).startswith("ray::_remote_run") for pid in seen)
+            time.sleep(0.2)
+        time.sleep(2.0)
+        seen.update(_start_times(_descendants(proc.pid)))
+        assert running and proc.poll() is None, "the run ended before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=30)
+    assert proc.returncode == 130 and err.decode().strip().splitlines()[-1] == "vdub-studio: cancelled"
+    deadline = time.monotonic() + 30
+    while _alive(seen) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    left = {pid: _cmdline(pid) for pid in _alive(seen)}
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"processes of the interrupted run still alive: {left}"
+    reel = Reel.load(folder)     # saved whole; the interrupted shots are still to do
+    assert all(s.status in (ShotStatus.PENDING, ShotStatus.SKIPPED) for s in reel.shots[:3])

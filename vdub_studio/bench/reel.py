@@ -9,7 +9,10 @@ each take's audio at a known sample of its shot, and a take whose audio is in
 no shot. ``reel new`` builds the reel once; two copies of it are analysed from
 scratch, one in this process shot after shot (``sequential_s``) and one on a
 local Ray runtime with ``workers`` workers (``parallel_s``, the runtime's
-start-up reported apart as ``ray_start_s``).
+start-up reported apart as ``ray_start_s``). The CPU time each run got
+(``sequential_cpu_s``, ``parallel_cpu_s``: all threads of the process, summed
+over the workers) over its wall time says how many cores it actually had on a
+shared machine (``cores_used_*``).
 
 Figures: ``shots`` (analysed), ``workers``, ``sequential_s``, ``parallel_s``,
 ``speedup`` = sequential / parallel, ``overhead_s_per_shot`` =
@@ -21,6 +24,7 @@ material put it.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
@@ -209,9 +213,9 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
         new_s = time.perf_counter() - t0
         shutil.copytree(reel.folder, d / "par.vdubreel")
         progress.update(0.15, message="reel made")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         seq = analyse_reel(reel, workers=0)
-        sequential_s = time.perf_counter() - t0
+        sequential_s, sequential_cpu = time.perf_counter() - t0, time.process_time() - c0
         progress.update(0.6, message="analysed in this process")
         par_reel = Reel.load(d / "par.vdubreel")
         with RayRuntime(workers) as runtime:
@@ -233,6 +237,12 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
             "overhead_s_per_shot": round((workers * parallel_s - sequential_s) / shots, 3) if shots else None,
             "placement_error_samples_max": int(max(errors)) if errors and not missing else None,
             "ray_start_s": round(runtime.start_s, 3),
+            # how many of the machine's cores each run had: CPU seconds (all threads) over wall seconds
+            "sequential_cpu_s": round(sequential_cpu, 3),
+            "parallel_cpu_s": round(sum(o.cpu_s for o in par.outcomes.values()), 3),
+            "cores_used_sequential": round(sequential_cpu / sequential_s, 2),
+            "cores_used_parallel": round(sum(o.cpu_s for o in par.outcomes.values()) / parallel_s, 2),
+            "load_average_1min": round(os.getloadavg()[0], 2),
             "reel_new_s": round(new_s, 3),
             "shots_in_reel": len(reel.shots),
             "skipped": [s.name for s in reel.shots if s.status.value == "skipped"],

@@ -219,8 +219,7 @@ def _set(args) -> int:
     changes = {}
     if args.status is not None:
         changes["status"] = args.status
-        if args.status != "skipped":
-            changes["skip_reason"] = ""
+        changes["skip_reason"] = "skipped by the editor" if args.status == "skipped" else ""
     if args.notes is not None:
         changes["notes"] = args.notes
     if not changes:

@@ -358,7 +358,12 @@ def _publish(work: Path, folder: Path) -> None:
             os.replace(folder, old)
         else:
             folder.rmdir()
-    os.replace(work, folder)
+    try:
+        os.replace(work, folder)
+    except BaseException:
+        if old is not None:   # the old reel goes back where it was
+            os.replace(old, folder)
+        raise
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
 

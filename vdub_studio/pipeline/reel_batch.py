@@ -30,12 +30,13 @@ can subscribe the same way.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from vdub_studio.core.errors import Cancelled, NoFaceError, VdubError
@@ -46,6 +47,8 @@ from vdub_studio.core.reel import Reel, ShotStatus
 BATCH_VERSION = 1
 #: How often the driver looks at the queue and its tasks (seconds).
 POLL_S = 0.1
+#: Seconds a local runtime's processes get to end after ``ray.shutdown`` before they are stopped.
+SHUTDOWN_GRACE_S = 5.0
 #: Memory for Ray's object store (results are small: outcomes, never frames).
 OBJECT_STORE_BYTES = 128 * 1024 * 1024
 
@@ -97,6 +100,8 @@ class ShotOutcome:
         The process that ran it.
     frames : int
         Frames rendered (``render``).
+    cpu_s : float
+        CPU time (all threads) its process spent on it.
     """
 
     shot: str
@@ -107,6 +112,7 @@ class ShotOutcome:
     seconds: float = 0.0
     pid: int = 0
     frames: int = 0
+    cpu_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -200,33 +206,35 @@ def run_shot(job: ShotJob, report: Callable[[str, float, str], None] | None = No
     -------
     ShotOutcome
     """
+    t0, c0 = time.perf_counter(), time.process_time()
+    prog = Progress((lambda f, m: report(job.shot, f, m)) if report is not None else None)
+    outcome = _run(job, prog)
+    return replace(outcome, seconds=time.perf_counter() - t0, pid=os.getpid(), cpu_s=time.process_time() - c0)
+
+
+def _run(job: ShotJob, prog: Progress) -> ShotOutcome:
     from vdub_studio.core.project import Project
 
-    t0 = time.perf_counter()
-    pid = os.getpid()
-    prog = Progress((lambda f, m: report(job.shot, f, m)) if report is not None else None)
     try:
         proj = Project.load(job.project)
         if job.kind == "analyse":
-            return _analyse(proj, job, prog, t0)
+            return _analyse(proj, job, prog)
         if job.kind == "render":
             from vdub_studio.pipeline.dub import render_project
 
             n = render_project(proj, Path(job.output), fmt=job.fmt, progress=prog, overwrite=True,
                                provenance=job.provenance)
-            return ShotOutcome(job.shot, True, ShotStatus.ANALYSED, seconds=time.perf_counter() - t0, pid=pid, frames=n)
+            return ShotOutcome(job.shot, True, ShotStatus.ANALYSED, frames=n)
         raise ValueError(f"unknown job kind {job.kind!r}")
     except (Cancelled, KeyboardInterrupt):
         raise
     except NoFaceError as exc:
-        return ShotOutcome(job.shot, False, ShotStatus.SKIPPED, skip_reason=_sentence(exc),
-                           seconds=time.perf_counter() - t0, pid=pid)
+        return ShotOutcome(job.shot, False, ShotStatus.SKIPPED, skip_reason=_sentence(exc))
     except Exception as exc:  # noqa: BLE001 - one shot's failure is recorded on it, never stops the reel
-        return ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW, error=_sentence(exc),
-                           seconds=time.perf_counter() - t0, pid=pid)
+        return ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW, error=_sentence(exc))
 
 
-def _analyse(proj, job: ShotJob, prog: Progress, t0: float) -> ShotOutcome:
+def _analyse(proj, job: ShotJob, prog: Progress) -> ShotOutcome:
     from vdub_studio.pipeline.dub import analyse
 
     analyse(proj, progress=prog)
@@ -234,7 +242,7 @@ def _analyse(proj, job: ShotJob, prog: Progress, t0: float) -> ShotOutcome:
     proj.extra["reel_analysis"] = {"fingerprint": analysis_fingerprint(proj)}
     proj.save()
     status = ShotStatus.NEEDS_REVIEW if warnings else ShotStatus.ANALYSED
-    return ShotOutcome(job.shot, True, status, error="", seconds=time.perf_counter() - t0, pid=os.getpid())
+    return ShotOutcome(job.shot, True, status)
 
 
 # ----------------------------------------------------------------- Ray
@@ -272,32 +280,87 @@ class RayRuntime:
 
     def __init__(self, workers: int, address: str | None = None) -> None:
         self.workers, self.address, self.started, self.start_s = int(workers), address, False, 0.0
+        self._before: set[int] = set()
 
     def __enter__(self) -> "RayRuntime":
         import ray
 
         if ray.is_initialized():
             return self
+        import signal
+        import threading
+
+        import psutil
+
         t0 = time.perf_counter()
+        before = {p.pid for p in psutil.Process().children(recursive=True)}
         opts = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+        main = threading.current_thread() is threading.main_thread()
+        term = signal.getsignal(signal.SIGTERM) if main else None
         try:
             if self.address:
                 ray.init(address=self.address, **opts)
             else:
                 ray.init(num_cpus=self.workers, object_store_memory=OBJECT_STORE_BYTES, **opts)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            where = f"the Ray cluster at {self.address}" if self.address else "a local Ray runtime"
-            raise VdubError(f"cannot start {where}: {' '.join(str(exc).split())[:200]}") from None
-        self.started = True
+        except BaseException as exc:   # a failed or interrupted start: what it had started goes too
+            self._abandon(before)
+            if isinstance(exc, (ConnectionError, RuntimeError, ValueError)):
+                where = f"the Ray cluster at {self.address}" if self.address else "a local Ray runtime"
+                raise VdubError(f"cannot start {where}: {' '.join(str(exc).split())[:200]}") from None
+            raise
+        finally:
+            if main and term is not None:  # ray.init installs its own SIGTERM handler; the caller's stays
+                signal.signal(signal.SIGTERM, term)
+        self.started, self._before = True, before
         self.start_s = time.perf_counter() - t0
         return self
 
     def __exit__(self, *exc) -> None:
         if self.started:
+            import psutil
             import ray
 
-            ray.shutdown()
-            self.started = False
+            # the local runtime's processes (gcs, raylet, its agents and workers), to see they all go
+            mine = [] if self.address else [p for p in psutil.Process().children(recursive=True)
+                                            if p.pid not in self._before]
+            try:
+                ray.shutdown()
+            finally:
+                self.started = False
+                stop_processes(mine)
+
+    def _abandon(self, before: set[int]) -> None:
+        import psutil
+        import ray
+
+        started = [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
+        try:
+            with contextlib.suppress(Exception):
+                ray.shutdown()
+        finally:
+            stop_processes(started)
+
+
+def stop_processes(procs, *, grace_s: float = SHUTDOWN_GRACE_S) -> list[int]:
+    """Wait ``grace_s`` for the processes a runtime started to end; terminate, then kill, the rest.
+
+    ``ray.shutdown`` stops the runtime's own processes, but an agent that was still
+    starting when the run was interrupted can outlive its raylet. Only the given
+    processes (``psutil.Process`` objects, which know their start time, so a
+    reused pid is never touched) are signalled. Returns the pids that had to be stopped.
+    """
+    import psutil
+
+    _, alive = psutil.wait_procs(procs, timeout=grace_s)
+    for p in alive:
+        with contextlib.suppress(psutil.Error):
+            p.terminate()
+    _, alive2 = psutil.wait_procs(alive, timeout=grace_s)
+    for p in alive2:
+        with contextlib.suppress(psutil.Error):
+            p.kill()
+    psutil.wait_procs(alive2, timeout=grace_s)
+    return [p.pid for p in alive]
 
 
 def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
@@ -327,8 +390,10 @@ def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> Non
                 on_outcome(outcome)
     finally:
         for ref in refs:  # cancelled or failed driver: stop what still runs
-            ray.cancel(ref, force=True)
-        ray.kill(queue.actor)
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+        with contextlib.suppress(Exception):
+            ray.kill(queue.actor)
 
 
 def _run_local(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
@@ -430,6 +495,11 @@ def analyse_reel(reel: Reel, *, workers: int = 2, address: str | None = None, sh
                  on_event=None, progress: Progress | None = None) -> RunSummary:
     """Analyse every shot of the reel that is not skipped and not already analysed (see :func:`run_reel`)."""
     jobs, kept = analysis_jobs(reel, shots)
+    stale = [j.shot for j in jobs if reel.shot(j.shot).status is not ShotStatus.PENDING]
+    for name in stale:   # said to be analysed, but its results are gone or no longer match its inputs
+        reel.update_shot(name, status=ShotStatus.PENDING)
+    if stale:
+        reel.save()
     return run_reel(reel, jobs, workers=workers, address=address, kept=kept, on_event=on_event, progress=progress)
 
 
