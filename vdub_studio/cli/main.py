@@ -21,6 +21,7 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
 from vdub_studio import __version__
 from vdub_studio.cli.provenance import NO_PROVENANCE_HELP, cmd_consent, cmd_provenance, say_provenance
 from vdub_studio.cli.provenance import add_parsers as add_provenance_parsers
+from vdub_studio.cli.faces import parse_face as _parse_face
 from vdub_studio.cli.reel import add_parsers as add_reel_parsers
 from vdub_studio.cli.reel import cmd_reel
 from vdub_studio.core.errors import Cancelled, VdubError
@@ -223,20 +224,6 @@ def _parse_range(text: str | None) -> tuple[int, int | None] | None:
     if start < 0 or (stop is not None and stop <= start):
         raise VdubError(f"--range {text!r} is empty or negative")
     return start, stop
-
-
-def _parse_face(text: str | None):
-    if text is None:
-        return None
-    try:
-        parts = [float(p) for p in text.split(",")]
-    except ValueError:
-        raise VdubError(f"a face is chosen by N or X,Y (pixels), got {text!r}") from None
-    if len(parts) == 1 and parts[0] >= 0 and parts[0].is_integer():
-        return int(parts[0])
-    if len(parts) == 2:
-        return (parts[0], parts[1])
-    raise VdubError(f"a face is chosen by N or X,Y (pixels), got {text!r}")
 
 
 def _cmd_dub(args) -> int:

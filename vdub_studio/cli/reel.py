@@ -193,11 +193,11 @@ def _info(args) -> int:
 
 
 def _set_face(args) -> int:
-    from vdub_studio.cli.main import _parse_face
+    from vdub_studio.cli.faces import parse_face
     from vdub_studio.pipeline.reel import load_reel, set_face
 
     reel = load_reel(args.reel)
-    face = "auto" if args.face.strip().lower() == "auto" else _parse_face(args.face)
+    face = "auto" if args.face.strip().lower() == "auto" else parse_face(args.face)
     try:
         reel.shot(args.shot)
     except KeyError as exc:
