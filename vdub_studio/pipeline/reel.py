@@ -479,7 +479,7 @@ def set_face(reel: Reel, name: str, face) -> Shot:
     else:
         new_face = list(face) if isinstance(face, tuple) else face
         changes = {"face": new_face, "face_auto": False, "face_score": None}
-    if shot.status in (ShotStatus.ANALYSED, ShotStatus.NEEDS_REVIEW, ShotStatus.APPROVED):
+    if new_face != shot.face and shot.status in (ShotStatus.ANALYSED, ShotStatus.NEEDS_REVIEW, ShotStatus.APPROVED):
         changes["status"] = ShotStatus.PENDING
     if new_face is None:
         proj.extra.pop("target_face", None)

@@ -238,11 +238,9 @@ def _analyse(proj, job: ShotJob, prog: Progress) -> ShotOutcome:
     from vdub_studio.pipeline.dub import analyse
 
     analyse(proj, progress=prog)
-    warnings = list(proj.extra.get("analysis", {}).get("warnings", []))
     proj.extra["reel_analysis"] = {"fingerprint": analysis_fingerprint(proj)}
     proj.save()
-    status = ShotStatus.NEEDS_REVIEW if warnings else ShotStatus.ANALYSED
-    return ShotOutcome(job.shot, True, status)
+    return ShotOutcome(job.shot, True, _analysed_status(proj.folder))
 
 
 # ----------------------------------------------------------------- Ray
@@ -491,14 +489,27 @@ def run_reel(reel: Reel, jobs: list[ShotJob], *, workers: int = 2, address: str 
     return summary
 
 
+def _analysed_status(folder: Path) -> ShotStatus:
+    from vdub_studio.core.project import Project
+
+    warnings = Project.load(folder, check_media=False).extra.get("analysis", {}).get("warnings", [])
+    return ShotStatus.NEEDS_REVIEW if warnings else ShotStatus.ANALYSED
+
+
 def analyse_reel(reel: Reel, *, workers: int = 2, address: str | None = None, shots: list[str] | None = None,
                  on_event=None, progress: Progress | None = None) -> RunSummary:
     """Analyse every shot of the reel that is not skipped and not already analysed (see :func:`run_reel`)."""
     jobs, kept = analysis_jobs(reel, shots)
-    stale = [j.shot for j in jobs if reel.shot(j.shot).status is not ShotStatus.PENDING]
-    for name in stale:   # said to be analysed, but its results are gone or no longer match its inputs
-        reel.update_shot(name, status=ShotStatus.PENDING)
-    if stale:
+    changed = False
+    for job in jobs:   # said to be analysed, but its results are gone or no longer match its inputs
+        if reel.shot(job.shot).status is not ShotStatus.PENDING:
+            reel.update_shot(job.shot, status=ShotStatus.PENDING)
+            changed = True
+    for name in kept:  # complete for its inputs (a run killed before it said so, a face set back): say so
+        if reel.shot(name).status is ShotStatus.PENDING:
+            reel.update_shot(name, status=_analysed_status(reel.shot_project(name)), error="")
+            changed = True
+    if changed:
         reel.save()
     return run_reel(reel, jobs, workers=workers, address=address, kept=kept, on_event=on_event, progress=progress)
 
