@@ -279,6 +279,7 @@ class RayRuntime:
     def __init__(self, workers: int, address: str | None = None) -> None:
         self.workers, self.address, self.started, self.start_s = int(workers), address, False, 0.0
         self._before: set[int] = set()
+        self.signal: int | None = None   #: a SIGTERM/SIGHUP that arrived during the run
 
     def __enter__(self) -> "RayRuntime":
         import ray
@@ -295,6 +296,7 @@ class RayRuntime:
         opts = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
         main = threading.current_thread() is threading.main_thread()
         term = signal.getsignal(signal.SIGTERM) if main else None
+        self.signal = None
         try:
             if self.address:
                 ray.init(address=self.address, **opts)
@@ -309,11 +311,52 @@ class RayRuntime:
         finally:
             if main and term is not None:  # ray.init installs its own SIGTERM handler; the caller's stays
                 signal.signal(signal.SIGTERM, term)
+        if main:
+            self._relay_signals()
         self.started, self._before = True, before
         self.start_s = time.perf_counter() - t0
         return self
 
-    def __exit__(self, *exc) -> None:
+    def _relay_signals(self) -> None:
+        """Remember a SIGTERM or SIGHUP the caller's handler turns into an exception.
+
+        Ray turns any exception raised by a signal handler while it waits into a
+        plain ``KeyboardInterrupt``; :meth:`__exit__` raises the caller's own
+        again once the runtime is down (the command line's "stopped by SIGTERM").
+        """
+        import signal
+
+        self._handlers = {}
+        for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+            handler = signal.getsignal(sig) if sig is not None else None
+            if not callable(handler):
+                continue
+            self._handlers[sig] = handler
+
+            def relay(signum, frame, handler=handler):
+                self.signal = signum
+                handler(signum, frame)
+
+            signal.signal(sig, relay)
+
+    def _restore_signals(self) -> None:
+        import signal
+
+        for sig, handler in getattr(self, "_handlers", {}).items():
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(sig, handler)
+        self._handlers = {}
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        handlers = dict(getattr(self, "_handlers", {}))
+        try:
+            self._shutdown()
+        finally:
+            self._restore_signals()
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt) and self.signal in handlers:
+            handlers[self.signal](self.signal, None)   # raises the caller's exception for that signal
+
+    def _shutdown(self) -> None:
         if self.started:
             import psutil
             import ray
