@@ -9,8 +9,10 @@ over a small lag (the lips lead the sound they make) and returns the face with
 the highest score. A still face scores 0; one that speaks other words scores
 lower than the speaker (measured in docs/user_guide.md, "Several faces").
 
-The function is plain NumPy over per-face series, so the shot pipeline (the
-capture stage) and the reel's per-shot choice use the same one.
+The functions are plain NumPy over per-face series. Following the faces of a
+shot and choosing one is :func:`~vdub_studio.capture.speaker.speaking_face`,
+which scores them with :func:`speaker_scores`: the shot's capture and the
+reel's per-shot choice use the same score.
 """
 
 from __future__ import annotations
@@ -188,48 +190,3 @@ def choose_speaker(openings: Sequence[np.ndarray] | np.ndarray, envelope: np.nda
         return SpeakerChoice(0, scores)
     return SpeakerChoice(int(np.nanargmax(scores)), scores)
 
-
-def face_openings(boxes: Sequence[np.ndarray], landmarks: Sequence[np.ndarray | None]) -> tuple[np.ndarray, list]:
-    """Each face's mouth opening through a clip, from the tracker's per-frame faces.
-
-    The faces are those of the first frame with the most of them, ordered
-    left to right (the order of an index :data:`~vdub_studio.capture.select.FaceChoice`);
-    each is followed through the clip by :func:`~vdub_studio.capture.select.choose_face`.
-
-    Parameters
-    ----------
-    boxes : sequence of ndarray, each (k_t, 4)
-        Per frame, the boxes of the faces seen.
-    landmarks : sequence of ndarray (k_t, >=468, >=2) or None
-        Per frame, their pixel landmarks (None or empty where no face).
-
-    Returns
-    -------
-    openings : ndarray, shape (k, f)
-        The inner-lip gap over the mouth width (:func:`~vdub_studio.core.face_geometry.inner_lip_gap`
-        in pixels), NaN where the face is not seen.
-    choices : list of (int, float, float)
-        For each face, a ``(frame, x, y)`` choice that names it (its box centre at the reference frame).
-    """
-    from vdub_studio.capture.select import choose_face
-    from vdub_studio.core.face_geometry import inner_lip_gap
-
-    counts = np.array([len(b) for b in boxes])
-    f = len(boxes)
-    if not counts.any():
-        return np.zeros((0, f)), []
-    t0 = int(np.argmax(counts))
-    order = np.argsort((boxes[t0][:, 0] + boxes[t0][:, 2]) / 2, kind="stable")
-    openings = np.full((len(order), f), np.nan)
-    choices = []
-    for k, j in enumerate(order):
-        b = boxes[t0][j]
-        centre = (t0, float((b[0] + b[2]) / 2), float((b[1] + b[3]) / 2))
-        choices.append(centre)
-        idx = choose_face(boxes, face=centre)
-        for t in np.flatnonzero(idx >= 0):
-            lm = np.asarray(landmarks[t][idx[t]], np.float64)
-            xyz = np.zeros((lm.shape[0], 3))
-            xyz[:, :2] = lm[:, :2]
-            openings[k, t] = inner_lip_gap(xyz, up=(0.0, -1.0, 0.0))
-    return openings, choices

@@ -6,7 +6,7 @@ then
 
 1. keeps one face (:func:`~vdub_studio.capture.select.choose_face`): the one
    asked for, else the speaking one when the clip's dialogue is given
-   (:func:`~vdub_studio.capture.face_select.choose_speaker`), else the largest;
+   (:func:`~vdub_studio.capture.speaker.speaking_face`), else the largest;
 2. rates each frame's face with a confidence in [0, 1] and marks frames
    below ``min_confidence`` (or without the face) invalid;
 3. interpolates gaps of at most ``max_gap_s`` and leaves longer ones invalid
@@ -236,7 +236,7 @@ def track_faces(
         The clip's own dialogue loudness per frame
         (:func:`~vdub_studio.capture.face_select.loudness_envelope`). With it and
         ``face=None``, a clip showing several faces follows the speaking one
-        (:func:`~vdub_studio.capture.face_select.choose_speaker`) instead of the largest.
+        (:func:`~vdub_studio.capture.speaker.speaking_face`) instead of the largest.
     speaker : dict, optional
         Filled, when the speaking face was chosen, with ``face`` (its index from
         the left), ``scores`` (every face's) and ``choice`` (the ``(frame, x, y)`` followed).
@@ -284,21 +284,25 @@ def track_faces(
 def _speaking_face(indices: list[int], dets: list[Detections], n_frames: int, speech: np.ndarray,
                    report: dict | None) -> FaceChoice:
     """The ``(frame, x, y)`` choice of the speaking face, or None (the largest) with fewer than two faces."""
-    from vdub_studio.capture.face_select import choose_speaker, face_openings
+    from vdub_studio.capture.speaker import FaceSurvey, speaking_face
+    from vdub_studio.core.face_geometry import inner_lip_gap
 
-    per_frame: list[Detections | None] = [None] * n_frames
+    boxes: list[np.ndarray] = [np.zeros((0, 4))] * n_frames
+    gaps: list[np.ndarray] = [np.zeros(0)] * n_frames
     for i, d in zip(indices, dets):
-        per_frame[i] = d
-    empty = np.zeros((0, 4))
-    boxes = [boxes_of(d.landmarks[:, :N_VERTICES]) if d is not None and d.count else empty for d in per_frame]
-    if max((len(b) for b in boxes), default=0) < 2:
+        if d.count:
+            pts = np.asarray(d.landmarks[:, :N_VERTICES], np.float64)
+            boxes[i] = boxes_of(pts)
+            gaps[i] = np.atleast_1d(inner_lip_gap(pts, up=(0.0, -1.0, 0.0)))
+    survey = FaceSurvey(boxes, gaps)
+    if survey.faces_seen < 2:
         return None
-    openings, choices = face_openings(boxes, [d.landmarks if d is not None and d.count else None for d in per_frame])
-    pick = choose_speaker(openings, speech)
-    if report is not None:
-        report.update(face=int(pick.index), scores=[None if not np.isfinite(v) else round(float(v), 4)
-                                                     for v in pick.scores], choice=list(choices[pick.index]))
-    return choices[pick.index]
+    pick = speaking_face(survey, speech)
+    if report is not None and pick.face is not None:
+        scores = [None if not np.isfinite(v) else round(float(v), 4) for v in pick.scores]
+        report.update(face=int(np.nanargmax(np.asarray(pick.scores, float))), scores=scores,
+                      choice=list(pick.face), note=pick.note)
+    return pick.face
 
 
 def assemble_track(
