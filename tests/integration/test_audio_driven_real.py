@@ -92,3 +92,21 @@ def test_contact_sheet_of_an_audio_driven_project_has_a_black_dubber_row(audio_d
     dubber_row = sheet[20 + 64 + 16:20 + 128, :]                 # below the cell labels
     assert dubber_row.max() == 0
     assert sheet[20:20 + 64].mean() > 40 and sheet[20 + 128:block].mean() > 40
+
+
+def test_the_metrics_of_an_audio_driven_project_follow_the_stems_loudness(audio_dub):
+    """No dubber video: the opening is judged against the stem's loudness; closures, identity, flicker as ever."""
+    from vdub_studio.pipeline.session import Session
+
+    _, _, _, out = audio_dub
+    session = Session.open(out.with_suffix(".vdub"))
+    try:
+        fig = session.metrics()
+    finally:
+        session.close()
+    assert fig["motion_source"] == "audio" and "open_corr" not in fig
+    assert fig["open_corr_loudness"] > fig["open_corr_loudness_untouched"] + 0.2   # the dub's voice, not the actor's
+    assert fig["closure_hit_rate"] == 1.0 and fig["bilabial_events"] == 2
+    assert fig["outside_mask_identical"] is True
+    assert fig["silence_motion"] <= fig["silence_motion_untouched"]
+    assert 0 < fig["flicker_ratio"] < 1.5

@@ -114,6 +114,12 @@ METRICS: dict[str, Metric] = {
                         "How closely the result's mouth opening follows the dubber's (1: exactly)",
                         "at least 0.80", _at_least(0.8)),
     "open_corr_untouched": Metric("Mouth opening follows the dubber, untouched shot", "correlation", _COMPARE),
+    "open_corr_loudness": Metric("Mouth opening follows the dub's loudness", "correlation",
+                                 "Audio-driven: no dubber video to follow, so the opening is compared with how "
+                                 "loud the dub is (1: exactly; a mouth also opens in quiet vowels)"),
+    "open_corr_loudness_untouched": Metric("Mouth opening follows the dub's loudness, untouched shot",
+                                           "correlation", _COMPARE),
+    "motion_source": Metric("Mouth moved by", "", "video: the dubber's tracked mouth; audio: the dub stem alone"),
     "silence_motion": Metric("Mouth motion in silences", "per frame",
                              "How much the mouth moves where the dub is silent (lower is stiller)",
                              "at most 0.02", _at_most(0.02)),

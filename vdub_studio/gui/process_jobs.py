@@ -59,14 +59,10 @@ def _child(kind: str, folder: str, recover: bool, args: tuple, q, cancel) -> Non
 
 
 def quality_figures(session, progress: Progress) -> dict:
-    """The quality figures of the session's current composite (``pipeline.metrics``)."""
-    from vdub_studio.pipeline.metrics import composite_quality
-
+    """The quality figures of the session's current composite: the session's own (video- or audio-driven)."""
     if not session.analysed:
         raise VdubError("analyse the project before computing its quality figures")
-    renderer = session.renderer()
-    return composite_quality(session.project, session.target_track, session.dubber_track, session.motion,
-                             renderer, dubber_fps=float(session.dubber_info.fps), progress=progress)
+    return session.metrics(progress)
 
 
 def run_in_process(kind: str, project, args: tuple, progress: Progress, *, unsaved: bool = True):

@@ -80,9 +80,25 @@ def target_alignment(project: Project, progress: Progress | None = None):
     return al, ""
 
 
-def _samples(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
-    """Mono analysis audio of ``path`` on the target's frames: ``n`` frames from target time 0, with
-    the file's sample 0 at ``start_s`` (cut or padded with silence)."""
+def samples_on_frames(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
+    """Mono analysis audio of ``path`` on the target's frames (cut or padded with silence).
+
+    Parameters
+    ----------
+    path : path
+        A media file (no audio track reads as silence).
+    n : int
+        Target frames to cover, from target time 0.
+    fps : float
+        The target's frame rate.
+    start_s : float
+        Where the file's sample 0 sits on the target timeline.
+
+    Returns
+    -------
+    (ndarray of float32, int)
+        ``round(n * rate / fps)`` samples at :data:`ANALYSIS_RATE`, and that rate.
+    """
     from vdub_studio.core.errors import MediaError
     from vdub_studio.media import read_audio
 
@@ -150,14 +166,14 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
           dub_samples: np.ndarray, rate: int, start_s: float = 0.0, **options):
     """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`).
 
-    ``dub_samples`` are on the target's frames (:func:`_samples`); the dub's
+    ``dub_samples`` are on the target's frames (:func:`samples_on_frames`); the dub's
     alignment is on the stem's clock, whose sample 0 is at ``start_s``.
     ``options`` go to :func:`~vdub_studio.synthesis.audio_drive.drive_from_audio` (costs, jaw strength).
     """
     from vdub_studio.synthesis.audio_drive import acoustic_frames, drive_from_audio, frame_phones, loudness
 
     n = target_track.n_frames
-    actor_samples, _ = _samples(project.target_path(), n, fps)
+    actor_samples, _ = samples_on_frames(project.target_path(), n, fps)
     # recognised dub phones choose worse frames than the acoustics do (bench audio-driven, 512x512 pair:
     # opening correlation 0.15-0.23 with them, 0.30 without): only aligned ones are used
     use_phones = bool(project.params.english_dub and dub_alignment is not None and dub_alignment.reliable
@@ -240,7 +256,7 @@ def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target
     from vdub_studio.pipeline.timing import dub_start
 
     start = float(dub_start(project)[0])
-    dub_samples, rate = _samples(project.dub_audio_path(), n, fps, start)
+    dub_samples, rate = samples_on_frames(project.dub_audio_path(), n, fps, start)
     message = ""
     try:
         dub_al = _alignment(cache, project, progress.sub(0.1, 0.3, "aligning the dub"))

@@ -310,13 +310,19 @@ def render_and_retrack(proj, track, renderer, progress=None) -> dict:
     return state
 
 
-def composite_quality(project, target_track, dubber_track, motion, renderer, *, dubber_fps: float,
+def composite_quality(project, target_track, dubber_track, motion, renderer, *, dubber_fps: float | None,
                       progress=None) -> dict:
     """The quality figures of the current composite against the untouched target (docs/method.md section 7).
 
     Renders every frame (before encoding), re-tracks it, and measures closure
     hits, opening correlation with the dubber, stillness in silences, bit-identity
     outside the change region and flicker (see :mod:`vdub_studio.bench.quality`).
+
+    Without a ``dubber_track`` (an audio-driven project: no dubber video) there
+    is no dubber mouth to follow: ``open_corr`` is left out and
+    ``open_corr_loudness`` correlates the opening with the stem's loudness
+    instead (:func:`~vdub_studio.synthesis.audio_drive.loudness`), beside the
+    untouched shot's; the other figures are the same.
     """
     from vdub_studio.media import read_audio
     from vdub_studio.synthesis.timeline import map_to_target
@@ -328,9 +334,19 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
     events = list(project.events)
     open_comp = track_lip_gap(st["retracked"])
     open_orig = track_lip_gap(target_track)
-    open_dub, _ = map_to_target(track_lip_gap(dubber_track)[:, None], dubber_fps=dubber_fps, target_fps=fps,
-                                n_target=len(open_orig), offset_s=motion.offset_s, policy="hold")
-    open_dub = open_dub[:, 0]
+    if dubber_track is not None:
+        open_dub, _ = map_to_target(track_lip_gap(dubber_track)[:, None], dubber_fps=dubber_fps, target_fps=fps,
+                                    n_target=len(open_orig), offset_s=motion.offset_s, policy="hold")
+        opening = {"open_corr": correlation(open_comp, open_dub[:, 0]),
+                   "open_corr_untouched": correlation(open_orig, open_dub[:, 0])}
+    else:
+        from vdub_studio.pipeline.audio_motion import samples_on_frames
+        from vdub_studio.synthesis.audio_drive import loudness
+
+        stem, stem_rate = samples_on_frames(project.dub_audio_path(), len(open_orig), fps, motion.dub_start_s)
+        loud = loudness(stem, stem_rate, len(open_orig), fps)
+        opening = {"motion_source": "audio", "open_corr_loudness": correlation(open_comp, loud),
+                   "open_corr_loudness_untouched": correlation(open_orig, loud)}
     hit, _ = closure_hit_rate(open_comp, events, fps)
     hit0, _ = closure_hit_rate(open_orig, events, fps)
     audio, rate = read_audio(project.dub_audio_path(), rate=16000)
@@ -340,7 +356,7 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
     return {
         "bilabial_events": sum(e.kind == EventKind.BILABIAL for e in events),
         "closure_hit_rate": hit, "closure_hit_rate_untouched": hit0,
-        "open_corr": correlation(open_comp, open_dub), "open_corr_untouched": correlation(open_orig, open_dub),
+        **opening,
         "silences": len(quiet),
         "silence_motion": silence_motion(open_comp, quiet, fps),
         "silence_motion_untouched": silence_motion(open_orig, quiet, fps),
