@@ -397,18 +397,21 @@ class Session:
                               progress=progress, crf=crf, burn_in=burn_in, provenance=provenance)
 
     def metrics(self, progress: Progress | None = None) -> dict:
-        """Quality figures of the current composite (re-tracked) against the untouched target."""
+        """Quality figures of the current composite (re-tracked) against the untouched target.
+
+        An audio-driven motion has no dubber mouth to follow: its opening is
+        correlated with the stem's loudness instead (``open_corr_loudness``).
+        """
         from vdub_studio.core.errors import VdubError
         from vdub_studio.pipeline.metrics import composite_quality
 
         renderer = self.renderer()
         if renderer is None:
             raise VdubError("the metrics need the analysed shot: run the analysis first")
-        if self.dubber_track is None:
-            raise VdubError("the metrics compare the mouth with the dubber's video, which an audio-driven project "
-                            "does not have (`vdub-studio bench audio-driven` measures the audio-driven motion)")
-        return composite_quality(self.project, self.target_track, self.dubber_track, renderer.motion, renderer,
-                                 dubber_fps=float(self.dubber_info.fps), progress=progress)
+        video = renderer.motion.driving is None and self.dubber_track is not None
+        return composite_quality(self.project, self.target_track, self.dubber_track if video else None,
+                                 renderer.motion, renderer, progress=progress,
+                                 dubber_fps=float(self.dubber_info.fps) if video else None)
 
     def save(self) -> None:
         """Save the project."""
