@@ -345,6 +345,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.edit_menu.addAction(redo)
         self.model.playhead_moved.connect(self._show_frame)
         self._last_offset = session.project.params.dubber_offset_s
+        self._last_source = session.project.params.motion_source
         self.controller.params_changed.connect(self._params_changed)
         self._motion_request = 0
         self._refresh_motion_later = qdebounced(self.refresh_motion, 300)
@@ -455,6 +456,13 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             if getattr(self.session, "analysed", False):
                 # the detected closures sit on the dub's phones: re-place them with the audio
                 self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
+                self.analyse(restart=True)
+        source = self.session.project.params.motion_source
+        if source != self._last_source:
+            self._last_source = source
+            if getattr(self.session, "analysed", False):
+                # each source detects its own closures (the dubber's lips, or the stem's acoustics)
+                self.statusBar().showMessage(f"mouth moved by {source}: re-detecting the lip events", 6000)
                 self.analyse(restart=True)
 
     # -------------------------------------------------------------- state
