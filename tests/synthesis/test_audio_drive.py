@@ -14,6 +14,7 @@ from vdub_studio.synthesis.audio_drive import (
     fallback_weights,
     follow_loudness,
     frame_phones,
+    jaw_from_loudness,
     select_units,
     speech_mask,
     viseme,
@@ -167,6 +168,22 @@ def test_jaw_follows_the_dubs_loudness():
     assert out[0, JAW] > 0.3 > out[1, JAW] > 0.1
     assert out[2, JAW] == pytest.approx(0.3)            # a fallback shape (no source loudness) is unscaled
     np.testing.assert_array_equal(np.delete(out, JAW, axis=1), np.delete(w, JAW, axis=1))
+
+
+def test_jaw_takes_the_actors_opening_of_the_same_loudness_rank():
+    rng = np.random.default_rng(3)
+    w = np.tile(rng.uniform(0, 0.5, 52), (8, 1))
+    loud = np.array([0.0, 0.9, 0.1, 0.5, 0.7, 0.3, 0.0, 0.0])
+    moving = np.array([0, 1, 1, 1, 1, 1, 0, 0], bool)
+    actor_jaw = np.array([0.05, np.nan, 0.45, 0.25, 0.15, 0.35])      # a NaN (no face) is ignored
+    full = jaw_from_loudness(w, loud, moving, actor_jaw, amount=1.0)
+    # the loudest moving frame opens widest, in the actor's own range; the ranks of the moving frames are kept
+    np.testing.assert_allclose(full[moving, JAW], [0.45, 0.05, 0.25, 0.35, 0.15])
+    np.testing.assert_array_equal(full[~moving], w[~moving])               # silences are untouched
+    np.testing.assert_array_equal(np.delete(full, JAW, axis=1), np.delete(w, JAW, axis=1))
+    part = jaw_from_loudness(w, loud, moving, actor_jaw, amount=0.25)
+    np.testing.assert_allclose(part[moving, JAW], 0.75 * w[moving, JAW] + 0.25 * full[moving, JAW])
+    np.testing.assert_array_equal(jaw_from_loudness(w, loud, moving, actor_jaw, amount=0.0), w)
 
 
 def test_acoustics_alone_choose_frames_for_a_dub_in_another_language():

@@ -34,7 +34,7 @@ from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 #: Bump when the audio-driven motion changes for the same inputs.
-AUDIO_MOTION_VERSION = 2
+AUDIO_MOTION_VERSION = 3
 ANALYSIS_RATE = 16000
 
 

@@ -604,6 +604,56 @@ def follow_loudness(weights: np.ndarray, dub_loudness: np.ndarray, source_loudne
     return out
 
 
+def jaw_from_loudness(weights: np.ndarray, dub_loudness: np.ndarray, moving: np.ndarray, actor_jaw: np.ndarray, *,
+                      amount: float = 0.25, column: int = _JAW) -> np.ndarray:
+    """Blend the jaw of the moving frames toward the dub's loudness, mapped onto the actor's own jaw range.
+
+    :func:`follow_loudness` scales the jaw of the chosen frame by a loudness
+    ratio; this sets part of it from the loudness itself: the moving dub
+    frames are ranked by loudness, and each takes the actor's jaw opening of
+    the same rank (quantile) among the actor's frames; the jaw becomes
+    ``(1 - amount)`` of the chosen one plus ``amount`` of that. Speaker
+    independent (ranks, not levels), and the jaw never leaves the actor's range.
+
+    Parameters
+    ----------
+    weights : ndarray, shape (f, k)
+        Not modified.
+    dub_loudness : ndarray, shape (f,)
+        :func:`loudness` of the dub.
+    moving : ndarray of bool, shape (f,)
+        Frames to change (the dub's moving frames).
+    actor_jaw : ndarray, shape (n,)
+        The actor's jaw opening over the shot (non-finite values are ignored).
+    amount : float
+        0 keeps the chosen jaw; 1 takes the loudness rank alone.
+    column : int
+        The jaw column (jawOpen).
+
+    Returns
+    -------
+    ndarray, shape (f, k)
+
+    Examples
+    --------
+    >>> w = np.zeros((3, 52))
+    >>> out = jaw_from_loudness(w, np.array([0.1, 0.9, 0.5]), np.ones(3, bool), np.array([0.0, 0.2, 0.4]), amount=1.0)
+    >>> out[:, 25].round(2).tolist()
+    [0.0, 0.4, 0.2]
+    """
+    out = np.array(weights, dtype=np.float64, copy=True)
+    moving = np.asarray(moving, bool)
+    jaw = np.asarray(actor_jaw, np.float64)
+    jaw = jaw[np.isfinite(jaw)]
+    if not (0.0 < amount and moving.sum() >= 2 and jaw.size):
+        return out
+    loud = np.asarray(dub_loudness, np.float64)[moving]
+    rank = np.argsort(np.argsort(loud, kind="stable"), kind="stable") / float(moving.sum() - 1)
+    target = np.quantile(jaw, rank)
+    out[moving, column] = np.clip((1.0 - amount) * out[moving, column] + amount * target, 0.0, 1.0)
+    return out
+
+
 def speech_mask(labels: Sequence[str], fps: float, *, min_silence_s: float = 0.2, lead_frames: int = 1) -> np.ndarray:
     """Dub frames that move: the spoken ones, pauses shorter than ``min_silence_s``, and
     ``lead_frames`` on each side of speech (the lips move before the voice starts and after it ends).
@@ -692,7 +742,7 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
                      dub_acoustic: np.ndarray | None = None, actor_acoustic: np.ndarray | None = None,
                      use_phones: bool = True, dub_speech: np.ndarray | None = None,
                      costs: SelectionCosts = SelectionCosts(), fallback_scale: float = 1.0,
-                     jaw_strength: float = 0.7) -> AudioDrive:
+                     jaw_strength: float = 0.7, jaw_loudness: float = 0.25) -> AudioDrive:
     """Mouth weights for a dub from the actor's own frames (unit selection, jaw from loudness, still silences).
 
     Parameters
@@ -714,6 +764,8 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
         Factor on the fallback viseme deviations.
     jaw_strength : float
         See :func:`follow_loudness`.
+    jaw_loudness : float
+        ``amount`` of :func:`jaw_from_loudness` (with both loudnesses).
 
     Returns
     -------
@@ -734,5 +786,6 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
     if dub_loudness is not None and actor_loudness is not None and A.shape[1] == len(ARKIT_NAMES):
         src = np.where(sel.indices >= 0, np.asarray(actor_loudness, float)[np.maximum(sel.indices, 0)], np.nan)
         w = follow_loudness(w, dub_loudness, src, rest=rest, strength=jaw_strength)
+        w = jaw_from_loudness(w, dub_loudness, ~sel.silent, A[valid, _JAW], amount=jaw_loudness)
     w = blend_joins(w, sel.natural, sel.silent, rest=rest)
     return AudioDrive(np.clip(w, 0.0, 1.0), sel, np.asarray(dub_labels, dtype=str))
