@@ -22,8 +22,9 @@ own footage, after Video Rewrite (Bregler et al. 1997) and JALI (Edwards et al.
    For a phone whose viseme the actor never shows, a virtual candidate from the
    fallback viseme table (:data:`VISEME_TABLE`, deviations from the rest pose in
    ARKit weights) competes with the actor's frames.
-3. :func:`follow_loudness`: jaw opening follows the stem's loudness (JALI's
-   jaw/lip split: the lips come from the phones, the jaw from the voice).
+3. :func:`follow_loudness` and :func:`jaw_from_loudness`: jaw opening follows
+   the stem's loudness (JALI's jaw/lip split: the lips come from the phones,
+   the jaw from the voice).
 4. Silence is still: dub frames outside speech take the actor's rest pose
    (:func:`drive_from_audio` puts it together).
 
