@@ -350,3 +350,60 @@ def iter_frames(
         progress.update(1.0)
     finally:
         decoder.close()
+
+
+def iter_video_frames(
+    path: str | os.PathLike,
+    *,
+    start: int = 0,
+    stop: int | None = None,
+    fps: Fraction | int | None = None,
+    threads: int | None = None,
+) -> Iterator[tuple[int, av.VideoFrame]]:
+    """Stream the decoded frames of a video on its timeline, in the decoder's own pixel format.
+
+    As :func:`iter_frames`, without the conversion to RGB (and without the
+    display rotation: callers that need it use :func:`iter_frames`). An export
+    that changes only part of each frame edits these in place
+    (:mod:`vdub_studio.media.planes`) and hands them to the encoder, so the
+    untouched pixels keep the decoder's samples and bit depth.
+
+    Yields
+    ------
+    t : int
+        Timeline frame index.
+    frame : av.VideoFrame
+        A frame the timeline shows twice is yielded as two copies, so editing
+        one (:func:`~vdub_studio.media.planes.write_box`) leaves the other as decoded.
+
+    Raises
+    ------
+    MediaError
+        If the file is missing, not media, has no video stream or fails to decode.
+    """
+    from vdub_studio.media.planes import copy_frame
+
+    info = probe(path)
+    rate = info.fps if fps is None else Fraction(fps)
+    if rate <= 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    index = video_index(path)
+    mapping = map_times(index.times(), rate, timeline_length(info.duration, rate))
+    n = mapping.size
+    stop = n if stop is None else min(int(stop), n)
+    if not 0 <= start <= stop:
+        raise ValueError(f"start must be in 0..{stop}, got {start}")
+    decoder = _SourceDecoder(path, index, threads)
+    try:
+        held_k, held = -1, None
+        for t in range(start, stop):
+            k = int(mapping[t])
+            frame = held if k == held_k and held is not None else decoder.get(k)
+            if t + 1 < stop and int(mapping[t + 1]) == k:
+                held_k, held = k, frame
+                yield t, copy_frame(frame)
+            else:
+                held_k, held = -1, None
+                yield t, frame
+    finally:
+        decoder.close()

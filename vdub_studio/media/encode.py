@@ -42,7 +42,7 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.media._container import DEFAULT_THREADS
 from vdub_studio.media.audio import AudioLike, AudioSource, as_audio_source
 from vdub_studio.media.decode import iter_frames
-from vdub_studio.media.probe import probe
+from vdub_studio.media.probe import ColourTags, probe
 
 FORMATS = ("mp4", "prores", "png")
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow", "placebo")
@@ -226,6 +226,11 @@ class VideoWriter:
         Whether an output that exists when the file is finished may be replaced (see
         :func:`~vdub_studio.core.atomic.atomic_path`); a folder holding anything but an
         earlier PNG sequence is never replaced.
+    colour : ColourTags, optional
+        The source's colour tags (:attr:`MediaInfo.colour`): the output is tagged
+        with exactly these (unspecified stays unspecified) and RGB frames are
+        converted with its matrix and range, as the decoder converted them. Without
+        it, RGB frames are converted with BT.709 to limited range and tagged so.
 
     Raises
     ------
@@ -258,8 +263,10 @@ class VideoWriter:
         audio: AudioLike | None = None,
         threads: int | None = None,
         overwrite: bool = True,
+        colour: ColourTags | None = None,
     ) -> None:
         self.path = Path(path)
+        self.colour = colour
         self._overwrite = bool(overwrite)
         self.format = format_for(self.path) if format is None else format
         if self.format not in FORMATS:
@@ -329,9 +336,17 @@ class VideoWriter:
             vs.pix_fmt = "yuv422p10le"
             vs.options = {"profile": "3", "vendor": "apl0"}  # 422 HQ
         vs.width, vs.height = w, h
-        # RGB is converted with the BT.709 matrix to limited range, and tagged so
         cc = vs.codec_context
-        cc.colorspace, cc.color_primaries, cc.color_trc, cc.color_range = 1, 1, 1, ColorRange.MPEG
+        if self.colour is None:
+            # our own RGB: converted with the BT.709 matrix to limited range, and tagged so
+            cc.colorspace, cc.color_primaries, cc.color_trc, cc.color_range = 1, 1, 1, ColorRange.MPEG
+            self._matrix, self._range = Colorspace.ITU709, ColorRange.MPEG
+        else:
+            # the source's tags, copied, never invented; RGB converted back as the decoder read it
+            c = self.colour
+            cc.colorspace, cc.color_primaries, cc.color_trc, cc.color_range = c.matrix, c.primaries, c.transfer, c.range
+            self._matrix = c.matrix if c.matrix not in (0, 2) else None
+            self._range = ColorRange.JPEG if c.range == 2 else ColorRange.MPEG
         self._pix_fmt = vs.pix_fmt
         vs.time_base = 1 / self.fps
         vs.codec_context.time_base = 1 / self.fps
@@ -380,23 +395,53 @@ class VideoWriter:
             raise ValueError(
                 f"frame must be uint8 of shape {(self.height, self.width, 3)}, got {rgb.dtype} {rgb.shape}"
             )
-        i = self.n_frames
         if self.format == "png":
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
-            frame.pts = i
+            frame.pts = self.n_frames
             data = b"".join(bytes(p) for p in self._png.encode(frame))
-            (self._tmpdir / PNG_PATTERN.format(i)).write_bytes(data)
+            (self._tmpdir / PNG_PATTERN.format(self.n_frames)).write_bytes(data)
         else:
             if self.width % 2 or self.height % 2:
                 rgb = np.pad(rgb, ((0, self.height % 2), (0, self.width % 2), (0, 0)), mode="edge")
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24").reformat(
-                format=self._pix_fmt, dst_colorspace=Colorspace.ITU709, dst_color_range=ColorRange.MPEG
+                format=self._pix_fmt, dst_colorspace=self._matrix, dst_color_range=self._range
             )
-            frame.pts = i
-            frame.time_base = self._video.codec_context.time_base
-            for packet in self._video.encode(frame):
-                self._container.mux(packet)
-        self.n_frames = i + 1
+            self._encode(frame)
+        self._written()
+
+    def write_frame(self, frame: av.VideoFrame) -> None:
+        """Append one decoded frame as it is (its own pixel format; no trip through RGB).
+
+        A frame already in the encoder's pixel format (yuv420p into H.264,
+        yuv422p10le into ProRes 422) is encoded sample for sample; another is
+        converted by swscale with its own matrix and range. PNG sequences take
+        it through RGB.
+        """
+        if self._closed:
+            raise ValueError("VideoWriter is closed")
+        if (frame.width, frame.height) != (self.width, self.height):
+            raise ValueError(f"frame must be {self.width}x{self.height}, got {frame.width}x{frame.height}")
+        if self.format == "png" or self.width % 2 or self.height % 2:
+            from vdub_studio.media.decode import frame_to_rgb
+
+            self.write(frame_to_rgb(frame))
+            return
+        if frame.format.name != self._pix_fmt:
+            space = frame.colorspace if frame.colorspace not in (0, 2) else None
+            rng = ColorRange.JPEG if frame.color_range == 2 else ColorRange.MPEG
+            frame = frame.reformat(format=self._pix_fmt, src_colorspace=space, dst_colorspace=space,
+                                   src_color_range=rng, dst_color_range=rng)
+        self._encode(frame)
+        self._written()
+
+    def _encode(self, frame: av.VideoFrame) -> None:
+        frame.pts = self.n_frames
+        frame.time_base = self._video.codec_context.time_base
+        for packet in self._video.encode(frame):
+            self._container.mux(packet)
+
+    def _written(self) -> None:
+        self.n_frames += 1
         if self._audio is not None:
             self._audio.feed_until(self._audio_end(self.n_frames))
 

@@ -72,6 +72,35 @@ class AudioStreamInfo:
 
 
 @dataclass(frozen=True)
+class ColourTags:
+    """How a video's samples are to be read as colour: FFmpeg's enumerations (``AVColorPrimaries`` ...).
+
+    Attributes
+    ----------
+    primaries, transfer, matrix : int
+        1 = BT.709, 2 = unspecified (the default), 9 = BT.2020 ...; ``matrix`` is
+        FFmpeg's ``colorspace`` (AVColorSpace).
+    range : int
+        0 = unspecified, 1 = limited ("MPEG"), 2 = full ("JPEG").
+
+    Examples
+    --------
+    >>> ColourTags().unspecified
+    True
+    """
+
+    primaries: int = 2
+    transfer: int = 2
+    matrix: int = 2
+    range: int = 0
+
+    @property
+    def unspecified(self) -> bool:
+        """Whether the source states nothing about its colour."""
+        return self == ColourTags()
+
+
+@dataclass(frozen=True)
 class MediaInfo:
     """What :func:`probe` found in a media file.
 
@@ -111,6 +140,9 @@ class MediaInfo:
     declared_frames : int
         Frames the container's header announces (0 when it says nothing). More than
         the file holds means the file was cut short (see :meth:`check_complete`).
+    colour : ColourTags
+        Colour primaries, transfer, matrix and range of the decoded frames, as
+        tagged (unspecified stays unspecified: an export copies them, never guesses).
     """
 
     path: Path
@@ -128,6 +160,7 @@ class MediaInfo:
     start_time: float
     audio: tuple[AudioStreamInfo, ...] = field(default_factory=tuple)
     declared_frames: int = 0
+    colour: ColourTags = field(default_factory=lambda: ColourTags())
 
     @property
     def ends_early(self) -> bool:
@@ -251,7 +284,7 @@ def _probe_cached(path: str, size: int, mtime_ns: int) -> tuple[MediaInfo, Video
         declared = int(vs.frames or 0)
         stream_rates = [r for r in (vs.average_rate, vs.guessed_rate) if r]
         container_name = container.format.name
-    rotation, first_fmt = _first_frame_facts(p)
+    rotation, first_fmt, colour = _first_frame_facts(p)
     pix_fmt = first_fmt or pix_fmt
     fps, average, vfr = _rates(index, stream_rates)
     tb = index.time_base
@@ -271,6 +304,7 @@ def _probe_cached(path: str, size: int, mtime_ns: int) -> tuple[MediaInfo, Video
         start_time=float(index.pts[0] * tb),
         audio=audio,
         declared_frames=declared,
+        colour=colour,
     )
     return info, index
 
@@ -342,14 +376,16 @@ def _scan_frames(container, vs, path: Path) -> VideoIndex:
     return _finish_index(tb, pts, key, durations)
 
 
-def _first_frame_facts(path: Path) -> tuple[int, str]:
-    """Rotation (display matrix, counter-clockwise degrees) and pixel format of the first frame."""
+def _first_frame_facts(path: Path) -> tuple[int, str, ColourTags]:
+    """Rotation (display matrix, counter-clockwise degrees), pixel format and colour tags of the first frame."""
     with open_input(path) as container:
         vs = video_stream(container, path)
         try:
             for frame in container.decode(vs):
                 rot = int(round(float(frame.rotation or 0) / 90.0)) * 90 % 360
-                return rot, frame.format.name
+                colour = ColourTags(int(frame.color_primaries), int(frame.color_trc), int(frame.colorspace),
+                                    int(frame.color_range))
+                return rot, frame.format.name, colour
         except av.FFmpegError as exc:
             raise MediaError(f"Cannot decode the video of {path}: {exc.strerror or exc}.") from None
     raise MediaError(f"{path} has a video stream but no decodable frame.")

@@ -526,21 +526,48 @@ class ShotRenderer:
     # --------------------------------------------------------------- frame
     def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:
         """Frame ``t`` with the synthesised mouth (the original where nothing changes)."""
+        f = np.asarray(rgb)
+        got = self.render_patch(t, lambda box: f[box[1]:box[3], box[0]:box[2]], f.shape[:2])
+        if got is None:
+            return RenderedFrame(rgb)
+        p, poly = got
+        x0, y0, x1, y1 = p.roi
+        out = f.copy()
+        out[y0:y1, x0:x1] = p.patch
+        return RenderedFrame(out, p.roi, p.roi_region, poly)
+
+    def render_patch(self, t: int, read, frame_size: tuple[int, int]):
+        """The box of frame ``t`` that the synthesised mouth changes, from an injected frame source.
+
+        Parameters
+        ----------
+        t : int
+        read : callable
+            ``read((x0, y0, x1, y1)) -> (y1 - y0, x1 - x0, 3) uint8`` RGB pixels of
+            frame ``t`` (see :func:`~vdub_studio.render.mouth.render_mouth_patch`).
+        frame_size : (height, width)
+
+        Returns
+        -------
+        (MouthPatch, ndarray (20, 2)) or None
+            The rendered box and the rendered inner-lip contour in pixels; None
+            where the frame stays the original.
+        """
         from vdub_studio.core.face_geometry import INNER_LIPS
-        from vdub_studio.render.mouth import camera_normals, project, render_mouth
+        from vdub_studio.render.mouth import camera_normals, project, render_mouth_patch
 
         driven = self.driven
         strength = self.strength_at(t)
         if strength <= 0 or not (0 <= t < len(driven)) or not driven[t]:
-            return RenderedFrame(rgb)
+            return None
         x = self.synth(t)
         if x is None:
-            return RenderedFrame(rgb)
+            return None
         tr = self.track
         tris = self.appearance.texture_space.triangles
         sv = project(x, tr.rotation[t], tr.scale[t], tr.translation[t])
-        out = render_mouth(
-            rgb,
+        out = render_mouth_patch(
+            read, frame_size,
             original_vertices_px=tr.landmarks[t, :len(x)],
             synth_vertices_px=sv,
             synth_normals=camera_normals(x, tris, tr.rotation[t]),
@@ -558,4 +585,4 @@ class ShotRenderer:
         ov = np.asarray(tr.landmarks[t, lips, :2], np.float64)
         # render_mouth moves the geometry ``strength`` of the way
         poly = ov + strength * (np.asarray(sv[lips, :2], np.float64) - ov)
-        return RenderedFrame(out.frame, out.roi, out.roi_region, poly)
+        return out, poly

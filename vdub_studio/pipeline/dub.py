@@ -284,7 +284,9 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         asked for an unsigned export (``--no-provenance``).
     """
     from vdub_studio.media import VideoWriter, iter_frames, probe
+    from vdub_studio.media.decode import iter_video_frames
     from vdub_studio.pipeline import burnin
+    from vdub_studio.pipeline.frame_edit import can_edit, render_into
 
     progress = progress or null_progress()
     check_output_not_input(output, project)
@@ -314,14 +316,25 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
             # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
             renderer.prepare(start, stop, progress=progress.sub(0.0, 0.02, "reading the retrieved frames"))
         quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
+        # the picture stays in the decoder's format; only the mouth's box goes through RGB
+        in_place = not (review or burn_in) and fmt != "png" and can_edit(info.pix_fmt, info.rotation)
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
-                         overwrite=overwrite, **quality) as writer:
+                         overwrite=overwrite, colour=info.colour, **quality) as writer:
             # decode, render and encode overlap on three threads (bounded queues: streamed)
-            with BackgroundSink(writer.write) as sink:
-                for t, rgb in prefetch(iter_frames(project.target_path(), start=start, stop=stop)):
-                    result = rgb if renderer is None else renderer.render(t, rgb).frame
+            with BackgroundSink(writer.write_frame if in_place else writer.write) as sink:
+                if in_place:
+                    frames = iter_video_frames(project.target_path(), start=start, stop=stop)
+                else:
+                    frames = iter_frames(project.target_path(), start=start, stop=stop)
+                for t, picture in prefetch(frames):
+                    if in_place:
+                        if renderer is not None:
+                            render_into(renderer, t, picture)
+                        result = picture
+                    else:
+                        result = picture if renderer is None else renderer.render(t, picture).frame
                     if review:
-                        result = review_frame(rgb, dubber_frames.at(t), result, dw)
+                        result = review_frame(picture, dubber_frames.at(t), result, dw)
                     if burn_in:
                         result = burnin.burn_in(result, burnin.caption(t, info.fps, tc_start), panels)
                     sink.put(result)

@@ -52,7 +52,9 @@ __all__ = [
     "track_observations",
     "detail_ratio",
     "MouthRender",
+    "MouthPatch",
     "render_mouth",
+    "render_mouth_patch",
 ]
 
 #: Face width of the canonical mesh in cm (for default sizes relative to the face).
@@ -297,6 +299,29 @@ class MouthRender:
         return self._full(self.roi_alpha)
 
 
+@dataclass(frozen=True)
+class MouthPatch:
+    """Result of :func:`render_mouth_patch`: the rendered box of a frame.
+
+    Attributes
+    ----------
+    patch : ndarray, shape (y1 - y0, x1 - x0, 3), uint8
+        The frame's pixels in ``roi`` after the render; the input's own outside
+        ``roi_region``.
+    roi : tuple of int
+        ``(x0, y0, x1, y1)``; nothing outside it changes.
+    roi_region : ndarray, shape (y1 - y0, x1 - x0), bool
+        Where the patch may differ from the frame.
+    roi_alpha : ndarray, shape (y1 - y0, x1 - x0), float32
+        The blend weight of the rendered face.
+    """
+
+    patch: np.ndarray
+    roi: tuple[int, int, int, int]
+    roi_region: np.ndarray
+    roi_alpha: np.ndarray
+
+
 def _polygon_mask(points: np.ndarray, w: int, h: int) -> np.ndarray:
     """Filled polygon (sub-pixel vertices) as a boolean (h, w) mask."""
     m = np.zeros((h, w), np.uint8)
@@ -366,8 +391,9 @@ def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray,
     return out
 
 
-def render_mouth(
-    frame: np.ndarray,
+def render_mouth_patch(
+    read: Callable[[tuple[int, int, int, int]], np.ndarray],
+    frame_size: tuple[int, int],
     *,
     original_vertices_px: np.ndarray,
     synth_vertices_px: np.ndarray,
@@ -384,12 +410,19 @@ def render_mouth(
     interior: str | Callable[[np.ndarray, tuple[int, int]], tuple[np.ndarray, np.ndarray]] = "auto",
     cavity_rgb: tuple[float, float, float] = (0.12, 0.05, 0.05),
 ) -> MouthRender:
-    """Render the synthesised lower face into one frame.
+    """Render the synthesised lower face into the box of one frame that it changes.
+
+    The frame itself is not needed: ``read(box)`` gives the pixels of the box the
+    render works in (:attr:`MouthPatch.roi`), so a caller can keep the frame in
+    its decoded form and convert only that box (:mod:`vdub_studio.media.planes`).
 
     Parameters
     ----------
-    frame : ndarray, shape (h, w, 3), uint8
-        The decoded target frame (never modified).
+    read : callable
+        ``read((x0, y0, x1, y1)) -> ndarray (y1 - y0, x1 - x0, 3) uint8``: the
+        frame's RGB pixels in that box (never modified).
+    frame_size : (height, width)
+        Of the frame.
     original_vertices_px : ndarray, shape (468, 3)
         The tracked mesh of this frame in pixels (the track's landmarks).
     synth_vertices_px : ndarray, shape (468, 3)
@@ -434,12 +467,9 @@ def render_mouth(
 
     Returns
     -------
-    MouthRender
+    MouthPatch
     """
-    f = np.asarray(frame)
-    if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3:
-        raise ValueError(f"frame must be an (h, w, 3) uint8 image, got {f.dtype} {f.shape}")
-    h, w = f.shape[:2]
+    h, w = (int(v) for v in frame_size)
     ts = texture_space
     nv = len(ts.uv)
     ov = np.asarray(original_vertices_px, np.float32)[:nv]
@@ -485,7 +515,9 @@ def render_mouth(
     rw, rh = x1 - x0, y1 - y0
     off = np.array([x0, y0, 0.0], np.float32)
 
-    crop = f[y0:y1, x0:x1]
+    crop = np.asarray(read((x0, y0, x1, y1)))
+    if crop.dtype != np.uint8 or crop.shape != (rh, rw, 3):
+        raise ValueError(f"the frame's box must be an {(rh, rw, 3)} uint8 image, got {crop.dtype} {crop.shape}")
     background = crop.copy()
     warp_support = np.zeros((rh, rw), bool)
     field = warp_box(ov[contour, :2] - off[:2], sv[contour, :2] - off[:2], width=rw, height=rh,
@@ -539,6 +571,28 @@ def render_mouth(
     region = _change_region(alpha, warp_support if interior_mask is None else warp_support | interior_mask)
     patch = composite(crop, rendered, alpha, change_region=region, background=background,
                       strength=s, color_match=color_match)
+    return MouthPatch(patch=patch, roi=(x0, y0, x1, y1), roi_region=region, roi_alpha=alpha * np.float32(s))
+
+
+def render_mouth(frame: np.ndarray, **kwargs) -> MouthRender:
+    """Render the synthesised lower face into one whole frame (:func:`render_mouth_patch` pasted in).
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+        The decoded target frame (never modified).
+    **kwargs
+        As for :func:`render_mouth_patch`.
+
+    Returns
+    -------
+    MouthRender
+    """
+    f = np.asarray(frame)
+    if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3:
+        raise ValueError(f"frame must be an (h, w, 3) uint8 image, got {f.dtype} {f.shape}")
+    p = render_mouth_patch(lambda box: f[box[1]:box[3], box[0]:box[2]], f.shape[:2], **kwargs)
+    x0, y0, x1, y1 = p.roi
     out = f.copy()
-    out[y0:y1, x0:x1] = patch
-    return MouthRender(frame=out, roi=(x0, y0, x1, y1), roi_region=region, roi_alpha=alpha * np.float32(s))
+    out[y0:y1, x0:x1] = p.patch
+    return MouthRender(frame=out, roi=p.roi, roi_region=p.roi_region, roi_alpha=p.roi_alpha)
