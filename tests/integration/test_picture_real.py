@@ -20,7 +20,7 @@ def _renderer(folder, target, dubber, script=None):
     return proj, build_renderer(proj, target=res["target_track"], motion=res["motion"])
 
 
-def test_prepared_export_renders_the_same_frames_without_reading_any_frame_again(testdata, tmp_path):
+def test_prepared_export_renders_the_same_frames_from_disk_without_reading_any_frame_again(testdata, tmp_path):
     target = require(testdata / "video" / "grid_bbaf2n.mpg")
     dubber = require(testdata / "video" / "grid_pwij3p.mpg")
     proj, plain = _renderer(tmp_path / "p.vdub", target, dubber, "place white in j three please")
@@ -28,9 +28,13 @@ def test_prepared_export_renders_the_same_frames_without_reading_any_frame_again
         expected = [plain.render(t, rgb).frame for t, rgb in iter_frames(proj.target_path())]
     finally:
         plain.close()
-    prepared = build_renderer(proj)
+    # a cache far smaller than what is read: the prepared frames wait on disk, not in memory
+    cap = 1 << 20
+    prepared = build_renderer(proj, cache_bytes=cap)
     try:
-        assert prepared.prepare() > 0
+        n_read = prepared.prepare()
+        assert n_read > 0
+        assert prepared.memory_bytes <= cap < n_read * 100_000
         reads = []
         original = prepared._reader.frame
         prepared._reader.frame = lambda j: reads.append(j) or original(j)
@@ -38,6 +42,7 @@ def test_prepared_export_renders_the_same_frames_without_reading_any_frame_again
     finally:
         prepared.close()
     assert reads == []  # every retrieved frame's detail and interior came from the forward pass
+    assert prepared.memory_bytes <= cap
     assert len(got) == len(expected)
     for a, b in zip(got, expected):
         np.testing.assert_array_equal(a, b)

@@ -85,7 +85,9 @@ def copy_frame(frame: av.VideoFrame) -> av.VideoFrame:
 
 
 def _copy_props(src: av.VideoFrame, dst: av.VideoFrame) -> None:
-    dst.pts, dst.time_base = src.pts, src.time_base
+    dst.pts = src.pts
+    if src.time_base is not None:
+        dst.time_base = src.time_base
     dst.colorspace, dst.color_range = src.colorspace, src.color_range
     dst.color_primaries, dst.color_trc = src.color_primaries, src.color_trc
 

@@ -12,10 +12,10 @@ through it, so the preview is exactly what the export writes.
 from __future__ import annotations
 
 import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
+from cachetools import LRUCache
 
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
@@ -23,12 +23,18 @@ from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 APPEARANCE_VERSION = 1
-#: Detail-ratio textures kept in memory (the mouth's texel box: about 0.2 MB each at 256 x 256).
-DETAIL_CACHE = 48
-#: Geometric residuals kept in memory (5.6 KB each).
-RESIDUAL_CACHE = 256
-#: Retrieved frames' mouth crops kept for the interior fill (about 60 KB each at 512 x 512).
-INTERIOR_CACHE = 64
+#: Bytes the renderer keeps in memory (one cache for every kind: detail ratios of retrieved
+#: frames, about 0.2 MB each at 256 x 256; their smoothed windows, 0.8 MB; interior crops,
+#: 60 KB to 0.2 MB; geometric residuals, 5.6 KB). What :meth:`ShotRenderer.prepare` reads
+#: goes to a file (:class:`~vdub_studio.pipeline.frame_store.FrameStore`), not here.
+CACHE_BYTES = 48 * 2 ** 20
+_MISSING = object()
+
+
+def _nbytes(value) -> int:
+    """Size of a cached value (an array, None, or a tuple of them and floats) for the byte bound."""
+    parts = value if isinstance(value, tuple) else (value,)
+    return 64 + sum(int(p.nbytes) for p in parts if isinstance(p, np.ndarray))
 
 
 def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
@@ -154,11 +160,14 @@ class ShotRenderer:
     geometry_detail : bool, default True
         Add the retrieved frames' geometric detail to the synthesised mesh
         (:meth:`geometry_detail`); off, the mesh is the model's alone.
+    cache_bytes : int
+        Bound of the in-memory cache (:data:`CACHE_BYTES`).
     """
 
     def __init__(self, project: Project, track: FaceTrack, motion, appearance, *,
-                 geometry_detail: bool = True) -> None:
+                 geometry_detail: bool = True, cache_bytes: int = CACHE_BYTES) -> None:
         from vdub_studio.media import VideoReader
+        from vdub_studio.pipeline.frame_store import FrameStore
 
         self.project = project
         self.track = track
@@ -166,17 +175,16 @@ class ShotRenderer:
         self.appearance = appearance
         self.geometry_detail_enabled = bool(geometry_detail)
         self._reader = VideoReader(project.target_path())
-        self._lock = threading.Lock()
-        self._details: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._lock = threading.RLock()
         self._teeth = None
-        self._smoothed_key: tuple | None = None
-        self._smoothed: np.ndarray | None = None
-        self._residuals: OrderedDict[int, np.ndarray] = OrderedDict()
         self._box: tuple[int, int, int, int] | None = None
-        self._interiors: OrderedDict[int, tuple[np.ndarray, np.ndarray, float]] = OrderedDict()
+        # one keyed cache, bounded by bytes; keys name the kind, the model revision where
+        # the value depends on the face model, and the frame
+        self._cache: LRUCache = LRUCache(maxsize=int(cache_bytes), getsizeof=_nbytes)
+        self._store = FrameStore()
+        self._revision = 0
+        self._model = None
         self._own_weights: np.ndarray | None = None
-        self._own_weights_model = None
-        self._detail_cap, self._interior_cap = DETAIL_CACHE, INTERIOR_CACHE
 
     @property
     def strength(self) -> float:
@@ -226,8 +234,37 @@ class ShotRenderer:
         return k, wt / wt.sum()
 
     def close(self) -> None:
-        """Release the random-access reader."""
+        """Release the random-access reader and the store of prepared frames."""
         self._reader.close()
+        self._store.close()
+
+    def _model_revision(self) -> int:
+        """The revision of the face model in use: bumped when the motion brings another model.
+
+        Values that depend on the model (the geometric residuals) are cached
+        under it, so a re-fit never reads a residual of the old model.
+        """
+        model = self.motion.target_model
+        with self._lock:
+            if model is not self._model:
+                self._model = model
+                self._own_weights = np.asarray(self.track.weights(model.names), np.float64)
+                self._revision += 1
+            return self._revision
+
+    def _cached(self, key, compute, *, keep: bool = False):
+        """``compute()`` cached under ``key``: memory first, then the prepared store; ``keep`` stores it there."""
+        with self._lock:
+            hit = self._cache.get(key, _MISSING)
+        if hit is _MISSING:
+            hit = self._store.get(key, _MISSING)
+            if hit is _MISSING:
+                hit = compute()
+            with self._lock:
+                self._cache[key] = hit
+        if keep and key not in self._store:
+            self._store.put(key, hit)
+        return hit
 
     # --------------------------------------------------------------- pieces
     def synth(self, t: int) -> np.ndarray | None:
@@ -253,26 +290,14 @@ class ShotRenderer:
         tr = self.track
         if not (0 <= j < tr.n_frames) or not tr.valid[j] or tr.interpolated[j]:
             return None
-        model = self.motion.target_model
-        with self._lock:
-            if self._own_weights is None or self._own_weights_model is not model:
-                # a new model (set_motion after a re-fit) explains the frames differently
-                self._own_weights = np.asarray(tr.weights(model.names), np.float64)
-                self._own_weights_model = model
-                self._residuals.clear()
-            hit = self._residuals.get(j)
-            if hit is not None:
-                self._residuals.move_to_end(j)
-                return hit
-            w = self._own_weights[j]
-        res = model_residual(tr.canonical[j], w, model)
-        if not np.all(np.isfinite(res)):
-            return None
-        with self._lock:
-            self._residuals[j] = res
-            while len(self._residuals) > RESIDUAL_CACHE:
-                self._residuals.popitem(last=False)
-        return res
+        rev = self._model_revision()  # a new model (set_motion after a re-fit) explains the frames differently
+        model, w = self._model, self._own_weights[j]
+
+        def compute():
+            res = model_residual(tr.canonical[j], w, model)
+            return res if np.all(np.isfinite(res)) else None
+
+        return self._cached(("residual", rev, j), compute)
 
     def _window(self, t: int) -> tuple[tuple[int, ...], np.ndarray]:
         """The retrieved frames around ``t`` over the detail window (-1 outside the shot) and their weights."""
@@ -308,21 +333,20 @@ class ShotRenderer:
             self._box = box if box is not None else (0, 0, ts.size, ts.size)
         return self._box
 
-    def _detail_of(self, j: int) -> np.ndarray | None:
+    def _detail_of(self, j: int, *, keep: bool = False) -> np.ndarray | None:
         """Detail ratio of target frame ``j`` (what albedo x shading does not explain), in :meth:`_detail_box`."""
+        tr = self.track
+        if not tr.valid[j] or tr.interpolated[j]:
+            return None
+        return self._cached(("detail", j), lambda: self._compute_detail(j), keep=keep)
+
+    def _compute_detail(self, j: int) -> np.ndarray:
         from vdub_studio.render.lighting import normalize
         from vdub_studio.render.mouth import camera_normals, detail_ratio, mouth_opening
         from vdub_studio.render.raster import rasterise
         from vdub_studio.render.texture import face_crop, unwrap
 
-        with self._lock:
-            hit = self._details.get(j)
-            if hit is not None:
-                self._details.move_to_end(j)
-                return hit
         tr = self.track
-        if not tr.valid[j] or tr.interpolated[j]:
-            return None
         ts = self.appearance.texture_space
         with self._lock:
             rgb = self._reader.frame(j)
@@ -335,20 +359,15 @@ class ShotRenderer:
         tex, valid = unwrap(face, v_box, ts, raster=raster, box=box)
         valid &= ~np.isin(ts.triangle[sl], np.flatnonzero(mouth_opening(ts.triangles)))
         nrm = normalize(ts.sample(camera_normals(tr.canonical[j], ts.triangles, tr.rotation[j]), box=box))
-        d = detail_ratio(tex, valid, self.appearance.albedo[sl], nrm, self.appearance.lighting(j))
-        with self._lock:
-            self._details[j] = d
-            while len(self._details) > self._detail_cap:
-                self._details.popitem(last=False)
-        return d
+        return detail_ratio(tex, valid, self.appearance.albedo[sl], nrm, self.appearance.lighting(j))
 
     def detail(self, t: int) -> np.ndarray | None:
         """Detail of the retrieved frames around ``t``, Gaussian-weighted over the detail window."""
         # the retrieval often holds a frame: equal windows of indices share one smoothed detail
         key, weights = self._window(t)
-        with self._lock:
-            if key == self._smoothed_key:
-                return self._smoothed
+        return self._cached(("smoothed", key), lambda: self._smooth_detail(key, weights))
+
+    def _smooth_detail(self, key: tuple[int, ...], weights: np.ndarray) -> np.ndarray | None:
         acc, wsum = None, 0.0
         for j, w in zip(key, weights):
             if j < 0:
@@ -365,8 +384,6 @@ class ShotRenderer:
             x0, y0, x1, y1 = self._detail_box()
             out = np.ones((size, size, 3), np.float32)
             out[y0:y1, x0:x1] = acc / wsum
-        with self._lock:
-            self._smoothed_key, self._smoothed = key, out
         return out
 
     def teeth(self):
@@ -440,7 +457,7 @@ class ShotRenderer:
                              retrieved_inner_lip_px=poly_j, retrieved_opening=float(inner_lip_gap(tr.canonical[j])),
                              retrieved_luma=luma_j)
 
-    def _interior_of(self, j: int) -> tuple[np.ndarray, np.ndarray, float]:
+    def _interior_of(self, j: int, *, keep: bool = False) -> tuple[np.ndarray, np.ndarray, float]:
         """What the interior fill reads of target frame ``j``, cached: its mouth crop, polygon and surround brightness.
 
         The crop (:func:`~vdub_studio.render.interior.retrieved_crop`) draws
@@ -449,19 +466,13 @@ class ShotRenderer:
         from vdub_studio.render.interior import retrieved_crop, surround_luma
         from vdub_studio.render.interior_teeth import inner_lip_polygon
 
-        with self._lock:
-            hit = self._interiors.get(j)
-            if hit is not None:
-                self._interiors.move_to_end(j)
-                return hit
-            rgb_j = self._reader.frame(j)
-        crop, poly = retrieved_crop(rgb_j, inner_lip_polygon(self.track.landmarks[j]))
-        value = (crop, poly, surround_luma(crop, poly))
-        with self._lock:
-            self._interiors[j] = value
-            while len(self._interiors) > self._interior_cap:
-                self._interiors.popitem(last=False)
-        return value
+        def compute():
+            with self._lock:
+                rgb_j = self._reader.frame(j)
+            crop, poly = retrieved_crop(rgb_j, inner_lip_polygon(self.track.landmarks[j]))
+            return crop, poly, float(surround_luma(crop, poly))
+
+        return self._cached(("interior", j), compute, keep=keep)
 
     def prepare(self, start: int = 0, stop: int | None = None, *, progress: Progress | None = None) -> int:
         """Read, in one forward pass, every target frame that rendering frames ``[start, stop)`` draws on.
@@ -474,7 +485,9 @@ class ShotRenderer:
         together; docs/benchmarks.md). Here they are read in increasing order
         (the reader decodes forward, and converts only the frames wanted), and
         what the render takes from them is kept for the export: the detail in
-        the mouth's texel box and the interior's mouth crop, not the frames.
+        the mouth's texel box and the interior's mouth crop, not the frames,
+        in a file (:class:`~vdub_studio.pipeline.frame_store.FrameStore`): the
+        memory this takes does not grow with the number of frames read.
 
         Parameters
         ----------
@@ -503,25 +516,30 @@ class ShotRenderer:
             need_detail.update(j for j in self._window(t)[0] if j >= 0)
             if retrieved:
                 need_interior.add(self.interior_source(t, x))
-        with self._lock:
-            self._detail_cap = max(DETAIL_CACHE, len(need_detail))
-            self._interior_cap = max(INTERIOR_CACHE, len(need_interior))
+        tr = self.track
+        need_detail = {j for j in need_detail if tr.valid[j] and not tr.interpolated[j]
+                       and ("detail", j) not in self._store}
+        need_interior = {j for j in need_interior if ("interior", j) not in self._store}
         order = sorted(need_detail | need_interior)
         for k, j in enumerate(order):
             if j in need_detail:
-                self._detail_of(j)
+                self._detail_of(j, keep=True)
             if j in need_interior:
-                self._interior_of(j)
+                self._interior_of(j, keep=True)
             progress.update(k + 1, len(order), "reading the retrieved frames")
         return len(order)
 
     def drop_prepared(self) -> None:
-        """Forget what :meth:`prepare` read (the caches shrink back to their usual size)."""
+        """Forget what :meth:`prepare` read and everything cached."""
         with self._lock:
-            self._details.clear()
-            self._interiors.clear()
-            self._smoothed_key = self._smoothed = None
-            self._detail_cap, self._interior_cap = DETAIL_CACHE, INTERIOR_CACHE
+            self._store.clear()
+            self._cache.clear()
+
+    @property
+    def memory_bytes(self) -> int:
+        """Bytes the renderer's cache holds in memory (bounded by :data:`CACHE_BYTES`)."""
+        with self._lock:
+            return int(self._cache.currsize)
 
     # --------------------------------------------------------------- frame
     def render(self, t: int, rgb: np.ndarray) -> RenderedFrame:

@@ -188,11 +188,12 @@ def composite_frame(session, t: int) -> np.ndarray:
 
 
 def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
-                   progress: Progress | None = None):
+                   progress: Progress | None = None, **options):
     """A :class:`~vdub_studio.pipeline.appearance.ShotRenderer` for the project (stages cached).
 
     Missing pieces (tracks, motion) are computed; the motion is recomputed from
-    the project's stored events without detecting new ones.
+    the project's stored events without detecting new ones. ``options`` go to
+    the renderer (``cache_bytes``).
     """
     from vdub_studio.media import probe
     from vdub_studio.pipeline.appearance import ShotRenderer, appearance_stage
@@ -214,7 +215,7 @@ def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
                                    progress=progress.sub(0.4, 0.6, "motion"))
     app = appearance_stage(project, target, motion.target_model, track_key=stages.capture_key(project, "target"),
                            progress=progress.sub(0.6, 1.0, "appearance"))
-    return ShotRenderer(project, target, motion, app)
+    return ShotRenderer(project, target, motion, app, **options)
 
 
 def dubber_offset(project: Project) -> float:
