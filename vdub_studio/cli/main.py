@@ -22,6 +22,7 @@ from vdub_studio import __version__
 from vdub_studio.cli.provenance import NO_PROVENANCE_HELP, cmd_consent, cmd_provenance, say_provenance
 from vdub_studio.cli.provenance import add_parsers as add_provenance_parsers
 from vdub_studio.core.errors import Cancelled, VdubError
+from vdub_studio.core.safety import FORMATS
 
 
 class _VersionAction(argparse.Action):
@@ -91,7 +92,8 @@ def _parser() -> argparse.ArgumentParser:
                         "language the lip events come from the dubber's lips first")
     d.add_argument("-o", "--output", type=Path, required=True, help="output video (.mp4, .mov, or a folder for png)")
     d.add_argument("--project", type=Path, help="project folder to create or reuse (default: OUTPUT.vdub beside it)")
-    d.add_argument("--format", choices=("mp4", "prores", "png"), help="output format (default: from the extension)")
+    d.add_argument("--format", choices=FORMATS, help="output format (default: from the extension; prores4444, "
+                   "dnxhr (DNxHR HQX) and png16 (16-bit PNG sequence) only when asked)")
     d.add_argument("--target-face", metavar="N|X,Y",
                    help="which face to dub when the shot shows several: N counts from 0 from the left, "
                         "X,Y is a pixel on it")
@@ -113,7 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a project to a video")
     r.add_argument("project", type=Path)
     r.add_argument("-o", "--output", type=Path, required=True)
-    r.add_argument("--format", choices=("mp4", "prores", "png"))
+    r.add_argument("--format", choices=FORMATS)
     r.add_argument("--range", help="frames START:STOP of the target to render (STOP exclusive)")
     r.add_argument("--review", action="store_true", help="side-by-side review render: original | dubber | result")
     r.add_argument("--burn-in", action="store_true",

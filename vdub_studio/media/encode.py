@@ -37,14 +37,20 @@ from av.video.reformatter import ColorRange, Colorspace
 
 from vdub_studio.core.atomic import atomic_path
 from vdub_studio.core.errors import MediaError
-from vdub_studio.core.safety import PNG_SEQUENCE_NAME, CreatedPaths, part_name, remove_stale_parts
+from vdub_studio.core.safety import (FORMATS, PNG_SEQUENCE_NAME, SEQUENCE_FORMATS, CreatedPaths, part_name,
+                                     remove_stale_parts)
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.media._container import DEFAULT_THREADS
 from vdub_studio.media.audio import AudioLike, AudioSource, as_audio_source
 from vdub_studio.media.decode import iter_frames
 from vdub_studio.media.probe import ColourTags, probe
 
-FORMATS = ("mp4", "prores", "png")
+#: Video codec, pixel format and codec options of each movie format (mp4 is H.264, set up apart).
+MOVIE_CODECS = {
+    "prores": ("prores_ks", "yuv422p10le", {"profile": "3", "vendor": "apl0"}),         # ProRes 422 HQ
+    "prores4444": ("prores_ks", "yuva444p10le", {"profile": "4", "vendor": "apl0"}),   # ProRes 4444
+    "dnxhr": ("dnxhd", "yuv422p10le", {"profile": "dnxhr_hqx"}),                        # DNxHR HQX (10-bit 4:2:2)
+}
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow", "placebo")
 #: Sample rates the AAC encoder accepts; other rates are resampled to 48 kHz.
 AAC_RATES = (96000, 88200, 64000, 48000, 44100, 32000, 24000, 22050, 16000, 12000, 11025, 8000, 7350)
@@ -61,7 +67,13 @@ def _umask_mode(mode: int) -> int:
 
 
 #: File suffixes each format is written under (lower case; ``""`` is a folder name without one).
-FORMAT_SUFFIXES: dict[str, tuple[str, ...]] = {"mp4": (".mp4", ".m4v"), "prores": (".mov",), "png": ("", ".png")}
+FORMAT_SUFFIXES: dict[str, tuple[str, ...]] = {"mp4": (".mp4", ".m4v"), "prores": (".mov",), "prores4444": (".mov",),
+                                               "dnxhr": (".mov",), "png": ("", ".png"), "png16": ("", ".png")}
+
+
+def is_sequence(fmt: str) -> bool:
+    """Whether ``fmt`` is written as a folder of images (:data:`SEQUENCE_FORMATS`)."""
+    return fmt in SEQUENCE_FORMATS
 
 
 def format_for(path: str | os.PathLike) -> str:
@@ -204,10 +216,12 @@ class VideoWriter:
     width, height : int
         Frame size of the arrays passed to :meth:`write`. H.264 and ProRes need even
         sizes: an odd width or height is padded by repeating the last column or row.
-    format : {"mp4", "prores", "png"}, optional
+    format : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}, optional
         ``"mp4"``: H.264 (libx264, yuv420p) + AAC. ``"prores"``: ProRes 422 HQ
-        (prores_ks, yuv422p10le) + PCM in a ``.mov``. ``"png"``: a folder of
-        ``frame_000000.png`` ... plus ``audio.wav`` (PCM) inside it. PCM keeps an integer
+        (prores_ks, yuv422p10le) + PCM in a ``.mov``; ``"prores4444"``: ProRes
+        4444 (yuva444p10le); ``"dnxhr"``: DNxHR HQX (10-bit 4:2:2) in a ``.mov``.
+        ``"png"``: a folder of ``frame_000000.png`` ... plus ``audio.wav`` (PCM)
+        inside it; ``"png16"``: the same with 16-bit RGB images (VFX hand-off). PCM keeps an integer
         PCM source's depth (16, 24 or 32 bit) and its samples bit for bit (see
         :func:`pcm_codec_for`); other sources are written as 16-bit. Default: from
         the suffix of ``path`` (see :func:`format_for`).
@@ -231,6 +245,9 @@ class VideoWriter:
         with exactly these (unspecified stays unspecified) and RGB frames are
         converted with its matrix and range, as the decoder converted them. Without
         it, RGB frames are converted with BT.709 to limited range and tagged so.
+    timecode : str, optional
+        Start timecode of the first frame (``"01:00:00:00"``, ``";"`` before the
+        frames for drop-frame), written as the movie's ``tmcd`` track.
 
     Raises
     ------
@@ -264,9 +281,11 @@ class VideoWriter:
         threads: int | None = None,
         overwrite: bool = True,
         colour: ColourTags | None = None,
+        timecode: str | None = None,
     ) -> None:
         self.path = Path(path)
         self.colour = colour
+        self.timecode = timecode
         self._overwrite = bool(overwrite)
         self.format = format_for(self.path) if format is None else format
         if self.format not in FORMATS:
@@ -308,7 +327,7 @@ class VideoWriter:
                 if not os.access(anc, os.W_OK | os.X_OK):
                     raise MediaError(f"Cannot write {self.path}: folder {anc} is not writable.")
                 break
-        if self.format == "png":
+        if is_sequence(self.format):
             if self.path.exists() and not self.path.is_dir():
                 raise MediaError(f"Cannot write a PNG sequence to {self.path}: it is a file, not a folder.")
         elif self.path.is_dir():
@@ -316,7 +335,7 @@ class VideoWriter:
 
     def _open(self, source: AudioSource | None, crf: int, preset: str, threads: int) -> None:
         self._check_target()
-        if self.format == "png":
+        if is_sequence(self.format):
             self._open_png(source)
             return
         tmp = self._stack.enter_context(atomic_path(self.path, suffix=".mp4" if self.format == "mp4" else ".mov",
@@ -332,9 +351,12 @@ class VideoWriter:
             vs.pix_fmt = "yuv420p"
             vs.options = {"crf": str(crf), "preset": preset}
         else:
-            vs = self._container.add_stream("prores_ks", rate=self.fps)
-            vs.pix_fmt = "yuv422p10le"
-            vs.options = {"profile": "3", "vendor": "apl0"}  # 422 HQ
+            codec, pix_fmt, options = MOVIE_CODECS[self.format]
+            vs = self._container.add_stream(codec, rate=self.fps)
+            vs.pix_fmt = pix_fmt
+            vs.options = dict(options)
+        if self.timecode:
+            vs.metadata["timecode"] = self.timecode  # the mov/mp4 muxer writes it as a tmcd track
         vs.width, vs.height = w, h
         cc = vs.codec_context
         if self.colour is None:
@@ -373,7 +395,8 @@ class VideoWriter:
         self._tmpdir = tmp
         self._stack.callback(self._discard_tmpdir)  # popped on success
         self._png = av.CodecContext.create("png", "w")
-        self._png.width, self._png.height, self._png.pix_fmt = self.width, self.height, "rgb24"
+        self._png_fmt = "rgb48be" if self.format == "png16" else "rgb24"
+        self._png.width, self._png.height, self._png.pix_fmt = self.width, self.height, self._png_fmt
         self._png.time_base = 1 / self.fps
         if source is not None:
             self._wav = av.open(str(tmp / PNG_AUDIO), mode="w", format="wav")
@@ -395,11 +418,8 @@ class VideoWriter:
             raise ValueError(
                 f"frame must be uint8 of shape {(self.height, self.width, 3)}, got {rgb.dtype} {rgb.shape}"
             )
-        if self.format == "png":
-            frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
-            frame.pts = self.n_frames
-            data = b"".join(bytes(p) for p in self._png.encode(frame))
-            (self._tmpdir / PNG_PATTERN.format(self.n_frames)).write_bytes(data)
+        if is_sequence(self.format):
+            self._write_image(av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24"))
         else:
             if self.width % 2 or self.height % 2:
                 rgb = np.pad(rgb, ((0, self.height % 2), (0, self.width % 2), (0, 0)), mode="edge")
@@ -421,7 +441,11 @@ class VideoWriter:
             raise ValueError("VideoWriter is closed")
         if (frame.width, frame.height) != (self.width, self.height):
             raise ValueError(f"frame must be {self.width}x{self.height}, got {frame.width}x{frame.height}")
-        if self.format == "png" or self.width % 2 or self.height % 2:
+        if is_sequence(self.format):
+            self._write_image(frame)
+            self._written()
+            return
+        if self.width % 2 or self.height % 2:
             from vdub_studio.media.decode import frame_to_rgb
 
             self.write(frame_to_rgb(frame))
@@ -433,6 +457,16 @@ class VideoWriter:
                                    src_color_range=rng, dst_color_range=rng)
         self._encode(frame)
         self._written()
+
+    def _write_image(self, frame: av.VideoFrame) -> None:
+        """One image of a sequence, converted to its RGB depth as the decoder would (the frame's own matrix)."""
+        if frame.format.name != self._png_fmt:
+            space = frame.colorspace if frame.colorspace not in (0, 2) else None
+            rng = ColorRange.JPEG if frame.color_range == 2 else None
+            frame = frame.reformat(format=self._png_fmt, src_colorspace=space, src_color_range=rng)
+        frame.pts = self.n_frames
+        data = b"".join(bytes(p) for p in self._png.encode(frame))
+        (self._tmpdir / PNG_PATTERN.format(self.n_frames)).write_bytes(data)
 
     def _encode(self, frame: av.VideoFrame) -> None:
         frame.pts = self.n_frames
@@ -456,13 +490,13 @@ class VideoWriter:
         try:
             if self.n_frames == 0:
                 raise MediaError(f"No frame was written to {self.path}.")
-            if self.format != "png":
+            if not is_sequence(self.format):
                 for packet in self._video.encode(None):
                     self._container.mux(packet)
             if self._audio is not None:
                 self._audio.feed_until(self._audio_end(self.n_frames))
                 self._audio.flush()
-            if self.format == "png":
+            if is_sequence(self.format):
                 if self._wav is not None:
                     self._wav.close()
                 self._publish_dir()

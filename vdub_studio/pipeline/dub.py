@@ -20,7 +20,7 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
 from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_not_source, check_outputs, is_within,
                                      same_path)
-from vdub_studio.media.encode import FORMAT_SUFFIXES
+from vdub_studio.media.encode import FORMAT_SUFFIXES, is_sequence
 from vdub_studio.pipeline import stages
 from vdub_studio.pipeline.provenance import publish_provenance
 from vdub_studio.pipeline.signing import credentials as signing_credentials
@@ -37,13 +37,15 @@ class DubResult:
     shots: tuple = ()   #: with ``cuts="split"``: one record per shot (see :func:`~vdub_studio.pipeline.shots.dub_parts`)
 
 
+#: What the user is told each movie format is (for messages).
+CODEC_NAMES = {"mp4": "H.264", "prores": "ProRes", "prores4444": "ProRes 4444", "dnxhr": "DNxHR"}
 #: File suffixes of every format a project is rendered or exported in.
 EXPORT_SUFFIXES: dict[str, tuple[str, ...]] = {**FORMAT_SUFFIXES, "curves_csv": (".csv",), "livelink_csv": (".csv",)}
 
 
 def output_spec(path: Path, fmt: str, label: str = "output") -> Output:
     """The :class:`~vdub_studio.core.safety.Output` of a render or export in format ``fmt``."""
-    return Output(Path(path), label, folder=fmt == "png", suffixes=EXPORT_SUFFIXES.get(fmt))
+    return Output(Path(path), label, folder=is_sequence(fmt), suffixes=EXPORT_SUFFIXES.get(fmt))
 
 
 def project_inputs(project: Project) -> list[tuple[str, Path]]:
@@ -260,7 +262,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     ----------
     project : Project
     output : Path
-    fmt : {"mp4", "prores", "png"}
+    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}
     frame_range : (start, stop), optional
         Target frames to render (``stop`` exclusive, None: to the end).
     renderer : ShotRenderer, optional
@@ -320,7 +322,8 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         # the picture stays in the decoder's format; only the mouth's box goes through RGB
         in_place = not (review or burn_in) and fmt != "png" and can_edit(info.pix_fmt, info.rotation)
         with VideoWriter(output, fps=info.fps, width=out_width, height=height, format=fmt, audio=audio,
-                         overwrite=overwrite, colour=info.colour, **quality) as writer:
+                         overwrite=overwrite, colour=info.colour, timecode=output_timecode(project, start),
+                         **quality) as writer:
             # decode, render and encode overlap on three threads (bounded queues: streamed)
             with BackgroundSink(writer.write_frame if in_place else writer.write) as sink:
                 if in_place:
@@ -350,6 +353,26 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         publish_provenance(project, output, fmt, frames=(start, start + n), altered=renderer is not None,
                            review=review, x_offset=out_width - width, creds=creds)
     return n
+
+
+def output_timecode(project: Project, start: int) -> str | None:
+    """Start timecode of an output that begins at target frame ``start``: the source's, moved on by ``start``.
+
+    Drop-frame is kept as the source labels it (``;`` before the frames); None
+    when the target carries no timecode (or a malformed one).
+    """
+    from vdub_studio.core.timecode import frame_to_timecode, timecode_to_frame
+    from vdub_studio.media import probe
+    from vdub_studio.media.timecode import source_timecode
+
+    tc = source_timecode(project.target_path())
+    if not tc:
+        return None
+    fps = probe(project.target_path()).fps
+    try:
+        return frame_to_timecode(timecode_to_frame(tc, fps) + int(start), fps, drop_frame=";" in tc)
+    except ValueError:
+        return None
 
 
 class _DubberFrames:
@@ -448,7 +471,7 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     project_dir : Path, optional
         Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output. A
         folder that exists must hold a project for the same media, or be empty.
-    fmt : {"mp4", "prores", "png"}
+    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}
     english : bool
         The dub is in English: with a script, forced alignment leads the lip
         events; otherwise the dubber's lips lead (the speech model is US English).
@@ -607,9 +630,9 @@ def _open_or_create_recorded(project_dir: Path, target: Path, dubber: Path | Non
 
 def size_note(width: int, height: int, fmt: str) -> str | None:
     """What the user should know when ``fmt`` cannot keep an odd frame size (None when it can)."""
-    if fmt == "png" or (width % 2 == 0 and height % 2 == 0):
+    if is_sequence(fmt) or (width % 2 == 0 and height % 2 == 0):
         return None
-    return (f"{'H.264' if fmt == 'mp4' else 'ProRes'} needs even frame sizes: the {width}x{height} shot is written "
+    return (f"{CODEC_NAMES.get(fmt, fmt)} needs even frame sizes: the {width}x{height} shot is written "
             f"as {width + width % 2}x{height + height % 2} (last column/row repeated); --format png keeps "
             f"{width}x{height}")
 

@@ -44,6 +44,7 @@ from vdub_studio import __version__
 from vdub_studio.core.atomic import atomic_path, atomic_write_text
 from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import VdubError
+from vdub_studio.core.safety import SEQUENCE_FORMATS
 from vdub_studio.core.project import Project, file_sha256
 from vdub_studio.pipeline.signing import Credentials, credentials
 
@@ -59,7 +60,8 @@ SIGNING_LABEL = "com.vdub-studio.signing"
 SEQUENCE_INDEX, SEQUENCE_SIDECAR = "manifest.json", "manifest.c2pa"
 SEQUENCE_INDEX_FORMAT = "vdub-studio png sequence index"
 #: Container MIME types of the formats that embed the manifest.
-EMBED_MIME = {"mp4": "video/mp4", "prores": "video/quicktime"}
+EMBED_MIME = {"mp4": "video/mp4", "prores": "video/quicktime", "prores4444": "video/quicktime",
+              "dnxhr": "video/quicktime"}
 
 
 @dataclass(frozen=True)
@@ -289,7 +291,7 @@ def attach_provenance(project: Project, output: Path, fmt: str, *, frames: tuple
     signer = _signer(creds)
     try:
         builder = c2pa.Builder(manifest)
-        if fmt == "png":
+        if fmt in SEQUENCE_FORMATS:
             files = _sign_sequence(builder, signer, output)
         elif fmt in EMBED_MIME:
             with atomic_path(output) as tmp:
