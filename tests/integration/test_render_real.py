@@ -66,32 +66,52 @@ def test_self_reenactment_reproduces_the_mouth_region(testdata, tracked, name):
     assert np.mean(scores_model) >= 25
 
 
-def test_render_shot_streams_and_passes_untouched_frames_through(testdata, tracked):
-    from vdub_studio.render.shot import estimate_appearance, render_shot
+def _product_renderer(tmp_path, clip, track, synth, *, indices=None, coverage=None, stop=None):
+    """The product's :class:`ShotRenderer` over a given synthesised mesh and retrieval (no dubber analysis)."""
+    from types import SimpleNamespace
 
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.appearance import ShotRenderer
+    from vdub_studio.render.shot import estimate_appearance
+
+    mesh = canonical_mesh()
+    app = estimate_appearance(lambda: iter_frames(clip, stop=stop), track, uv=mesh.uv, triangles=mesh.triangles,
+                              rest_vertices=mesh.vertices, frame_step=2)
+    n = track.n_frames
+    project = Project.create(tmp_path / "p.vdub", clip, clip)
+    motion = SimpleNamespace(
+        target_model=None,
+        retrieval=SimpleNamespace(indices=np.arange(n) if indices is None else np.asarray(indices)),
+        transfer=SimpleNamespace(coverage=np.ones(n, bool) if coverage is None else np.asarray(coverage, bool)),
+        enforcement=SimpleNamespace(enforced=np.zeros(n, bool)),
+        synthesised_geometry=lambda sl: np.asarray(synth[sl], np.float64))
+    return ShotRenderer(project, track, motion, app, geometry_detail=False)
+
+
+def test_the_renderer_streams_and_passes_untouched_frames_through(testdata, tracked, tmp_path):
     name = "grid_bbaf2n.mpg"
     clip = testdata / "video" / name
     track = tracked(name)
-    mesh = canonical_mesh()
-    app = estimate_appearance(lambda: iter_frames(clip, stop=40), track, uv=mesh.uv, triangles=mesh.triangles,
-                              rest_vertices=mesh.vertices, frame_step=4)
-    # the jaw drops by 0.6 cm in the odd frames; even frames keep strength 0
-    synth = track.canonical.copy()
+    # the jaw drops by 0.6 cm in the odd frames; the even frames are not driven
+    synth = track.canonical[:, :468].astype(np.float64).copy()
     below = synth[:, :, 1] < synth[:, 14:15, 1]
     synth[:, :, 1] -= 0.6 * below
-    strength = np.where(np.arange(track.n_frames) % 2 == 1, 1.0, 0.0)
+    r = _product_renderer(tmp_path, clip, track, synth, coverage=np.arange(track.n_frames) % 2 == 1, stop=40)
     n = 0
-    for (t, out), (_, rgb) in zip(render_shot(iter_frames(clip, stop=12), track, synth, app, strength=strength),
-                                  iter_frames(clip, stop=12)):
-        n += 1
-        if t % 2 == 0:
-            assert np.array_equal(out, rgb)
-        else:
-            changed = np.any(out != rgb, axis=2)
-            assert changed.sum() > 300
-            rows = np.flatnonzero(changed.any(axis=1))
-            # lower face and neck only
-            assert rows.min() > track.landmarks[t, [33, 263], 1].min()
+    try:
+        for t, rgb in iter_frames(clip, stop=12):
+            out = r.render(t, rgb).frame
+            n += 1
+            if t % 2 == 0:
+                assert np.array_equal(out, rgb)
+            else:
+                changed = np.any(out != rgb, axis=2)
+                assert changed.sum() > 300
+                rows = np.flatnonzero(changed.any(axis=1))
+                # lower face and neck only
+                assert rows.min() > track.landmarks[t, [33, 263], 1].min()
+    finally:
+        r.close()
     assert n == 12
 
 
@@ -124,24 +144,20 @@ def test_opening_a_closed_mouth_shows_a_dark_cavity_not_the_old_lips(testdata, t
 
 
 @pytest.mark.parametrize("name", ["grid_bbaf2n.mpg", "sadtalker_WDA_KatieHill_000.mp4"])
-def test_self_reenactment_with_smoothed_retrieved_detail(testdata, tracked, name):
-    """Identity retrieval i(t) = t through the detail bank and its 5-frame Gaussian window."""
-    from vdub_studio.render.detail import retrieved_detail, track_detail_bank
-    from vdub_studio.render.shot import estimate_appearance, render_shot
-
+def test_self_reenactment_with_smoothed_retrieved_detail(testdata, tracked, tmp_path, name):
+    """Identity retrieval i(t) = t through the product's renderer: its detail window and retrieved interior."""
     clip = testdata / "video" / name
     track = tracked(name)
-    mesh = canonical_mesh()
     stop = 60
-    app = estimate_appearance(lambda: iter_frames(clip, stop=stop), track, uv=mesh.uv, triangles=mesh.triangles,
-                              rest_vertices=mesh.vertices)
-    with track_detail_bank(iter_frames(clip, stop=stop), track, app) as bank:
-        assert bank.present[:stop].all()
-        detail = retrieved_detail(bank, np.arange(track.n_frames))
-        scores = []
-        for (t, out), (_, rgb) in zip(render_shot(iter_frames(clip, stop=stop), track, track.canonical, app,
-                                                  detail=detail), iter_frames(clip, stop=stop)):
+    r = _product_renderer(tmp_path, clip, track, track.canonical[:, :468], stop=stop)
+    scores = []
+    try:
+        assert r.prepare(0, stop) > 0
+        for t, rgb in iter_frames(clip, stop=stop):
+            out = r.render(t, rgb).frame
             changed = np.any(out != rgb, axis=2)
             assert changed.any()
             scores.append(psnr(out[changed], rgb[changed]))
+    finally:
+        r.close()
     assert np.mean(scores) >= 30

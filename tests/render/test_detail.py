@@ -1,73 +1,50 @@
-"""Detail bank: stored ratios, random access, temporal Gaussian blending."""
+"""The detail window: one temporal kernel, taps dropped at the shot's ends, the detail ratio recovered."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-from vdub_studio.render.detail import DetailBank, gaussian_window, retrieved_detail
+from vdub_studio.render.detail import blend_details, detail_taps, window_indices
 from vdub_studio.render.lighting import sh_basis
+from vdub_studio.render.mouth import detail_ratio
 
 
-def make_obs(n, s, rng):
+def test_the_kernel_is_a_normalised_gaussian_of_sigma_a_quarter_window():
+    for w in (1, 3, 5, 9):
+        k, wt = detail_taps(w)
+        assert k.tolist() == list(range(-(w // 2), w // 2 + 1))
+        np.testing.assert_allclose(wt.sum(), 1.0)
+        np.testing.assert_allclose(wt, wt[::-1])
+    k, wt = detail_taps(5)
+    np.testing.assert_allclose(wt[1] / wt[2], np.exp(-0.5 / 1.25 ** 2))
+
+
+def test_taps_outside_the_shot_drop_out_and_the_rest_renormalise():
+    retrieved = np.array([3, 3, 8, 9])
+    k, wt = detail_taps(5)
+    assert window_indices(retrieved, 0, k) == (-1, -1, 3, 3, 8)
+    size, box = 8, (2, 1, 6, 5)
+    d = {3: np.full((4, 4, 3), 2.0, np.float32), 8: np.full((4, 4, 3), 4.0, np.float32)}
+    key = window_indices(retrieved, 0, k)
+    out = blend_details((d.get(j) if j >= 0 else None for j in key), wt, size=size, box=box)
+    want = (wt[2] * 2 + wt[3] * 2 + wt[4] * 4) / (wt[2] + wt[3] + wt[4])
+    np.testing.assert_allclose(out[1:5, 2:6], want, rtol=1e-6)
+    assert out.shape == (8, 8, 3) and np.all(out[0] == 1.0) and np.all(out[:, :2] == 1.0)
+    assert blend_details([None, None], [0.5, 0.5], size=size, box=box) is None
+
+
+def test_the_ratio_of_a_frame_is_what_albedo_and_shading_do_not_explain():
+    rng = np.random.default_rng(0)
+    s = 6
     nrm = np.zeros((s, s, 3), np.float32)
     nrm[..., 2] = -1.0
     albedo = rng.uniform(0.3, 0.8, (s, s, 3)).astype(np.float32)
     sh = np.zeros((9, 3), np.float32)
     sh[0] = 1 / 0.28209479
-    details = rng.uniform(0.7, 1.3, (n, s, s, 3)).astype(np.float32)
-    shading = sh_basis(nrm) @ sh
-    obs = [(t, albedo * shading * details[t], np.ones((s, s), bool), nrm) for t in range(n) if t != 3]
-    return albedo, sh, details, obs
-
-
-def test_bank_stores_the_ratio_inside_the_region_and_one_elsewhere(tmp_path):
-    rng = np.random.default_rng(0)
-    s, n = 16, 6
-    albedo, sh, details, obs = make_obs(n, s, rng)
-    region = np.zeros((s, s), bool)
-    region[8:14, 3:12] = True
-    bank = DetailBank.build(iter(obs), n_frames=n, albedo=albedo, sh=sh, region=region, path=tmp_path / "d.f16")
-    assert bank.crop == (3, 8, 12, 14)
-    assert bank.present.tolist() == [True, True, True, False, True, True]
-    d = bank.get(2)
-    np.testing.assert_allclose(d[8:14, 3:12], details[2, 8:14, 3:12], rtol=2e-3)
-    assert np.all(d[:8] == 1) and np.all(bank.get(3) == 1) and np.all(bank.get(99) == 1)
-    # blending is the weighted mean; a missing frame counts as 1
-    b = bank.blend(np.array([1, 3]), np.array([3.0, 1.0]))
-    np.testing.assert_allclose(b[8:14, 3:12], (3 * details[1, 8:14, 3:12] + 1) / 4, rtol=3e-3)
-    bank.close()
-
-
-def test_temporary_bank_file_is_removed_on_close():
-    rng = np.random.default_rng(1)
-    albedo, sh, _, obs = make_obs(3, 8, rng)
-    bank = DetailBank.build(iter(obs), n_frames=3, albedo=albedo, sh=sh, region=np.ones((8, 8), bool))
-    path = bank.path
-    assert path.exists()
-    bank.close()
-    assert not path.exists()
-
-
-def test_retrieved_detail_smooths_over_output_time(tmp_path):
-    rng = np.random.default_rng(2)
-    s, n = 8, 7
-    albedo, sh, details, obs = make_obs(n, s, rng)
-    obs = [(t, *rest) for t, *rest in obs] + [(3, albedo * details[3], np.ones((s, s), bool), obs[0][3])]
-    with DetailBank.build(iter(obs), n_frames=n, albedo=albedo, sh=sh, region=np.ones((s, s), bool),
-                          path=tmp_path / "d.f16") as bank:
-        retrieved = np.array([6, 5, 4, 3, 2, 1, 0])
-        get = retrieved_detail(bank, retrieved)
-        w = gaussian_window()
-        assert len(w) == 5 and w.sum() == pytest.approx(1.0) and w[2] == w.max()
-        expect = sum(wk * details[retrieved[t]] for wk, t in zip(w, range(1, 6)))
-        np.testing.assert_allclose(get(3), expect, rtol=3e-3)
-        # at the ends the window is clamped to the shot
-        expect0 = sum(wk * details[retrieved[max(t, 0)]] for wk, t in zip(w, range(-2, 3)))
-        np.testing.assert_allclose(get(0), expect0, rtol=3e-3)
-
-
-def test_bank_rejects_an_empty_region():
-    with pytest.raises(ValueError, match="empty"):
-        DetailBank.build(iter([]), n_frames=2, albedo=np.ones((4, 4, 3)), sh=np.zeros((9, 3)),
-                         region=np.zeros((4, 4), bool))
+    truth = rng.uniform(0.7, 1.3, (s, s, 3)).astype(np.float32)
+    tex = albedo * (sh_basis(nrm) @ sh) * truth
+    valid = np.ones((s, s), bool)
+    valid[0, 0] = False
+    d = detail_ratio(tex, valid, albedo, nrm, sh)
+    np.testing.assert_allclose(d[valid], truth[valid], rtol=1e-5)
+    assert np.all(d[0, 0] == 1.0)

@@ -195,25 +195,14 @@ class ShotRenderer:
         """Mix of the synthesised mouth at frame ``t``: the global one times that of any mix event.
 
         A mix event weighs the synthesised mouth by its strength inside the
-        interval and ramps back linearly over ``closure_window`` frames outside it.
+        interval and ramps back linearly over ``closure_window`` frames outside it
+        (:func:`~vdub_studio.render.composite.mix_strength`).
         """
         from vdub_studio.core.events import EventKind
+        from vdub_studio.render.composite import mix_strength
 
-        s = self.strength
-        fps = float(self.track.fps)
-        ramp = max(int(self.project.params.closure_window), 1)
-        centre = (t + 0.5) / fps
-        for e in self.project.events:
-            if e.kind != EventKind.MIX:
-                continue
-            if e.start <= centre < e.end:
-                d = 0.0
-            else:
-                d = min(abs(centre - e.start), abs(centre - e.end)) * fps
-            if d < ramp:
-                w = 1.0 - d / ramp if d > 0 else 1.0
-                s *= 1.0 - w * (1.0 - float(e.strength))
-        return float(np.clip(s, 0.0, 1.0))
+        mixes = [e for e in self.project.events if e.kind == EventKind.MIX]
+        return mix_strength(t, float(self.track.fps), self.strength, mixes, int(self.project.params.closure_window))
 
     @property
     def driven(self) -> np.ndarray:
@@ -227,11 +216,9 @@ class ShotRenderer:
         self.motion = motion
 
     def _taps(self) -> tuple[np.ndarray, np.ndarray]:
-        w = max(int(self.project.params.detail_window), 1)
-        half = w // 2
-        k = np.arange(-half, half + 1)
-        wt = np.exp(-0.5 * (k / max(w / 4.0, 0.5)) ** 2)
-        return k, wt / wt.sum()
+        from vdub_studio.render.detail import detail_taps
+
+        return detail_taps(int(self.project.params.detail_window))
 
     def close(self) -> None:
         """Release the random-access reader and the store of prepared frames."""
@@ -301,10 +288,10 @@ class ShotRenderer:
 
     def _window(self, t: int) -> tuple[tuple[int, ...], np.ndarray]:
         """The retrieved frames around ``t`` over the detail window (-1 outside the shot) and their weights."""
-        idx = np.asarray(self.motion.retrieval.indices)
-        n = len(idx)
+        from vdub_studio.render.detail import window_indices
+
         taps, weights = self._taps()
-        return tuple(int(idx[t + int(k)]) if 0 <= t + int(k) < n else -1 for k in taps), weights
+        return window_indices(self.motion.retrieval.indices, t, taps), weights
 
     def geometry_detail(self, t: int) -> np.ndarray | None:
         """Geometric detail of the retrieved frames around ``t``, shape (468, 3), cm (None: none).
@@ -368,23 +355,10 @@ class ShotRenderer:
         return self._cached(("smoothed", key), lambda: self._smooth_detail(key, weights))
 
     def _smooth_detail(self, key: tuple[int, ...], weights: np.ndarray) -> np.ndarray | None:
-        acc, wsum = None, 0.0
-        for j, w in zip(key, weights):
-            if j < 0:
-                continue
-            d = self._detail_of(j)
-            if d is None:
-                continue
-            acc = w * d if acc is None else acc + w * d
-            wsum += w
-        out = None
-        if acc is not None:
-            # 1 outside the box: texels the render never reads
-            size = self.appearance.texture_space.size
-            x0, y0, x1, y1 = self._detail_box()
-            out = np.ones((size, size, 3), np.float32)
-            out[y0:y1, x0:x1] = acc / wsum
-        return out
+        from vdub_studio.render.detail import blend_details
+
+        return blend_details((self._detail_of(j) if j >= 0 else None for j in key), weights,
+                             size=self.appearance.texture_space.size, box=self._detail_box())
 
     def teeth(self):
         """The teeth proxies of the shot, from the frame that shows the teeth best (built on first use).
@@ -401,36 +375,17 @@ class ShotRenderer:
                 self._teeth = build_teeth_model(self.track, self._reader.frame(int(k)), int(k))
             return self._teeth
 
-    #: Frames on each side of the retrieved frame searched for the best-matching inner lips.
-    INTERIOR_REACH = 6
-
     def drop_teeth(self) -> None:
         """Forget the teeth proxies (the editor chose another teeth frame); rebuilt on first use."""
         with self._lock:
             self._teeth = None
 
     def interior_source(self, t: int, synth_canonical: np.ndarray) -> int:
-        """The target frame whose inner mouth fills frame ``t``.
-
-        Near the retrieved frame ``i(t)`` (within :data:`INTERIOR_REACH`), the
-        frame whose inner-lip contour (canonical, pose-free) is closest to the
-        synthesised one: the retrieval keeps the choice coherent over time, the
-        local search makes the teeth and tongue fit the new opening.
-        """
-        from vdub_studio.core.face_geometry import INNER_LIPS
+        """The target frame whose inner mouth fills frame ``t`` (:func:`~vdub_studio.render.interior.interior_source`)."""
+        from vdub_studio.render.interior import interior_source
 
         tr = self.track
-        i = int(self.motion.retrieval.indices[t])
-        lo, hi = max(i - self.INTERIOR_REACH, 0), min(i + self.INTERIOR_REACH + 1, tr.n_frames)
-        cand = np.arange(lo, hi)
-        cand = cand[np.asarray(tr.valid[lo:hi], bool)]
-        if cand.size == 0:
-            return t if tr.valid[t] else i
-        lips = list(INNER_LIPS)
-        want = np.asarray(synth_canonical, np.float64)[lips, :2]
-        have = np.asarray(tr.canonical[cand][:, lips, :2], np.float64)
-        cost = np.linalg.norm(have - want[None], axis=2).mean(axis=1)
-        return int(cand[int(np.argmin(cost))])
+        return interior_source(int(self.motion.retrieval.indices[t]), synth_canonical, tr.canonical, tr.valid, t=t)
 
     def interior(self, t: int, synth_px: np.ndarray, synth_canonical: np.ndarray):
         """The ``interior`` fill of frame ``t`` for :func:`~vdub_studio.render.mouth.render_mouth`.

@@ -89,5 +89,10 @@ def render_into(renderer, t: int, frame: av.VideoFrame) -> bool:
         out = src.deep.copy()
         delta = (p.patch.astype(np.int32) - crop8[sl].astype(np.int32)) * 257
         out[sl] = np.clip(src.deep[sl].astype(np.int32) + delta, 0, 65535).astype(np.uint16)
-    planes.write_box(frame, src.box, out, changed, region)
+    # only the changed pixels' box is converted back (the render's box also holds the jaw warp's reach)
+    rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+    box = planes.aligned_box((ax0 + int(cols[0]), ay0 + int(rows[0]), ax0 + int(cols[-1]) + 1,
+                              ay0 + int(rows[-1]) + 1), frame.format.name, frame.width, frame.height)
+    rel = np.s_[box[1] - ay0:box[3] - ay0, box[0] - ax0:box[2] - ax0]
+    planes.write_box(frame, box, np.ascontiguousarray(out[rel]), changed[rel], region[rel])
     return True

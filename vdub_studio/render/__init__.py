@@ -14,6 +14,12 @@ Modules
 - :mod:`~vdub_studio.render.mouth`: the per-frame render-mouth stage.
 - :mod:`~vdub_studio.render.seam`: the anti-aliased inner-lip seam between the
   rendered lips and the mouth interior.
-- :mod:`~vdub_studio.render.shot`: appearance estimation and streamed rendering
-  of a whole shot.
+- :mod:`~vdub_studio.render.detail`: the detail window (one temporal kernel) and
+  the retrieved frames' appearance and geometric detail.
+- :mod:`~vdub_studio.render.shot`: appearance estimation of a shot.
+
+Frames are drawn by :class:`~vdub_studio.pipeline.appearance.ShotRenderer`
+through these per-frame functions, with the frame's pixels injected
+(:func:`~vdub_studio.render.mouth.render_mouth_patch` reads only the box it works
+in); there is no second rendering path.
 """

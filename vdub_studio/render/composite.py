@@ -12,7 +12,35 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["feather_mask", "change_region", "composite", "masked_copy", "COLOR_MATCH_MODES"]
+__all__ = ["feather_mask", "change_region", "composite", "masked_copy", "COLOR_MATCH_MODES", "mix_strength"]
+
+
+def mix_strength(t: int, fps: float, strength: float, mixes, ramp_frames: int) -> float:
+    """Mix of the synthesised mouth at frame ``t``: the global ``strength`` times that of each mix event.
+
+    A mix event (``start``, ``end`` in seconds, ``strength``) weighs the
+    synthesised mouth by its strength inside the interval and ramps back
+    linearly over ``ramp_frames`` frames outside it.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as E
+    >>> ev = [E(start=1.0, end=2.0, strength=0.0)]
+    >>> mix_strength(30, 25.0, 1.0, ev, 4), mix_strength(23, 25.0, 1.0, ev, 4), mix_strength(60, 25.0, 1.0, ev, 4)
+    (0.0, 0.5, 1.0)
+    """
+    s = float(strength)
+    ramp = max(int(ramp_frames), 1)
+    centre = (t + 0.5) / float(fps)
+    for e in mixes:
+        if e.start <= centre < e.end:
+            d = 0.0
+        else:
+            d = min(abs(centre - e.start), abs(centre - e.end)) * float(fps)
+        if d < ramp:
+            w = 1.0 - d / ramp if d > 0 else 1.0
+            s *= 1.0 - w * (1.0 - float(e.strength))
+    return float(np.clip(s, 0.0, 1.0))
 
 #: Accepted values of ``composite(color_match=...)``.
 COLOR_MATCH_MODES = (None, "mean_std", "poisson")

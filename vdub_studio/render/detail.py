@@ -4,8 +4,9 @@ For every target frame ``i`` the detail ratio ``D_i = T_i / (albedo x shading_i)
 (:func:`~vdub_studio.render.mouth.detail_ratio`) holds the wrinkles, lip texture
 and specular highlights that albedo and SH lighting do not explain. When the
 output frame ``t`` shows the mouth of the retrieved target frame ``i(t)``, its
-rendered colour is multiplied by ``D_i(t)``, smoothed over a 5-frame Gaussian
-window of output time (docs/method.md section 6, paper 6.2).
+rendered colour is multiplied by ``D_i(t)``, smoothed over a Gaussian window of
+output time (:func:`detail_taps`, :func:`blend_details`; docs/method.md section 6,
+paper 6.2).
 
 The same holds for the geometry (docs/method.md section 5, "in geometry and in
 appearance"): :func:`model_residual` is the part of a target frame's tracked
@@ -16,221 +17,84 @@ same window, to be added to the synthesised mesh. :func:`keep_opening` takes
 out of it what would change the inner-lip gap: the opening is what the
 synthesis decided (the dubber's, with the closures enforced), the detail only
 adds the shape.
-
-A :class:`DetailBank` stores ``D_i`` for every frame of the shot, cropped to the
-texels of the mouth region, as float16 in a memory-mapped file: random access
-by the retrieval's indices without holding the shot in memory.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
-from collections.abc import Callable, Iterable
-from pathlib import Path
+from collections.abc import Iterable
 
 import numpy as np
 
-from vdub_studio.core.performance import FaceTrack
-from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.render.mouth import detail_ratio, track_observations
-
-__all__ = ["DetailBank", "gaussian_window", "retrieved_detail", "track_detail_bank", "model_residual",
-           "blend_residuals", "keep_opening"]
+__all__ = ["detail_taps", "window_indices", "blend_details", "model_residual", "blend_residuals", "keep_opening"]
 
 
-class DetailBank:
-    """Per-frame detail-ratio textures of a shot, in a crop of texture space, on disk.
+def detail_taps(window: int) -> tuple[np.ndarray, np.ndarray]:
+    """The detail window: frame offsets ``-w//2 .. w//2`` and their normalised Gaussian weights.
 
-    Use :meth:`build`; :meth:`get` returns the full ``(s, s, 3)`` texture (1
-    outside the crop and for frames without a face).
+    The one temporal kernel of the detail transfer (appearance and geometry
+    alike): ``window`` taps with sigma ``window / 4`` (1.25 frames for the default 5).
+    At the ends of the shot the taps that fall outside are dropped and the others
+    renormalised (:func:`window_indices`, :func:`blend_details`), not clamped
+    onto the first or last frame.
 
-    Attributes
+    Examples
+    --------
+    >>> k, w = detail_taps(5)
+    >>> k.tolist(), round(float(w.sum()), 6), bool(w[2] > w[1] > w[0])
+    ([-2, -1, 0, 1, 2], 1.0, True)
+    """
+    w = max(int(window), 1)
+    half = w // 2
+    k = np.arange(-half, half + 1)
+    wt = np.exp(-0.5 * (k / max(w / 4.0, 0.5)) ** 2)
+    return k, wt / wt.sum()
+
+
+def window_indices(retrieved: np.ndarray, t: int, taps: np.ndarray) -> tuple[int, ...]:
+    """The retrieved frames ``i(t + k)`` over the window's offsets ``taps`` (-1 outside the shot).
+
+    Examples
+    --------
+    >>> window_indices(np.array([4, 4, 7]), 0, np.array([-1, 0, 1]))
+    (-1, 4, 4)
+    """
+    idx = np.asarray(retrieved)
+    n = len(idx)
+    return tuple(int(idx[t + int(k)]) if 0 <= t + int(k) < n else -1 for k in taps)
+
+
+def blend_details(details: Iterable[np.ndarray | None], weights: Iterable[float], *, size: int,
+                  box: tuple[int, int, int, int]) -> np.ndarray | None:
+    """The smoothed detail texture: the weighted mean of the details that exist, 1 outside ``box``.
+
+    Parameters
     ----------
+    details : iterable of ndarray (y1 - y0, x1 - x0, 3) or None
+        The detail ratio of each retrieved frame of the window, in the texel
+        ``box`` (None: that frame has none, it drops out).
+    weights : iterable of float
+        :func:`detail_taps` weights.
     size : int
         Texture side.
-    crop : tuple of int
-        ``(x0, y0, x1, y1)`` of the stored texels.
-    present : ndarray, shape (f,), bool
-        Frames whose detail was computed.
-    """
-
-    def __init__(self, path: Path, size: int, crop: tuple[int, int, int, int], present: np.ndarray,
-                 *, owns_file: bool = False) -> None:
-        self.path = Path(path)
-        self.size = int(size)
-        self.crop = tuple(int(c) for c in crop)
-        self.present = np.asarray(present, dtype=bool)
-        x0, y0, x1, y1 = self.crop
-        self._data = np.memmap(self.path, dtype=np.float16, mode="r",
-                               shape=(len(self.present), y1 - y0, x1 - x0, 3))
-        self._owns = owns_file
-
-    @classmethod
-    def build(cls, observations: Iterable[tuple[int, np.ndarray, np.ndarray, np.ndarray]], *,
-              n_frames: int, albedo: np.ndarray, sh: np.ndarray | Callable[[int], np.ndarray],
-              region: np.ndarray, path: str | os.PathLike | None = None,
-              progress: Progress | None = None) -> "DetailBank":
-        """Compute and store the detail ratio of every observed frame.
-
-        Parameters
-        ----------
-        observations : iterable of (index, texture, valid, normals)
-            Unwrapped target frames with their index (see
-            :func:`vdub_studio.render.mouth.track_observations`, ``with_index=True``).
-        n_frames : int
-            Frames in the shot.
-        albedo : ndarray, shape (s, s, 3)
-        sh : ndarray, shape (9, 3), or callable
-            The lighting, or a function of the frame index returning it.
-        region : ndarray, shape (s, s), bool
-            Texels worth storing (the mouth region); the bank keeps their bounding box.
-        path : path-like, optional
-            File for the data (a temporary file, deleted with the bank, when omitted).
-        progress : Progress, optional
-
-        Returns
-        -------
-        DetailBank
-        """
-        progress = progress or null_progress()
-        alb = np.asarray(albedo, np.float32)
-        s = alb.shape[0]
-        reg = np.asarray(region, bool)
-        if reg.shape != (s, s):
-            raise ValueError(f"region must have shape {(s, s)}, got {reg.shape}")
-        rows = np.flatnonzero(reg.any(axis=1))
-        cols = np.flatnonzero(reg.any(axis=0))
-        if not rows.size:
-            raise ValueError("the detail region is empty")
-        crop = (int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1)
-        x0, y0, x1, y1 = crop
-        owns = path is None
-        if owns:
-            fd, name = tempfile.mkstemp(prefix="vdub-detail-", suffix=".f16")
-            os.close(fd)
-            path = Path(name)
-        path = Path(path)
-        mm = np.memmap(path, dtype=np.float16, mode="w+", shape=(int(n_frames), y1 - y0, x1 - x0, 3))
-        mm[:] = 1.0
-        present = np.zeros(int(n_frames), dtype=bool)
-        get_sh = sh if callable(sh) else (lambda _t: sh)
-        done = 0
-        for t, tex, valid, nrm in observations:
-            if not 0 <= t < n_frames:
-                continue
-            sl = np.s_[y0:y1, x0:x1]
-            mm[t] = detail_ratio(tex[sl], valid[sl], alb[sl], nrm[sl], get_sh(t)).astype(np.float16)
-            present[t] = True
-            done += 1
-            progress.update(min(done / max(n_frames, 1), 1.0), None, f"detail: frame {t + 1}")
-        mm.flush()
-        del mm
-        return cls(path, s, crop, present, owns_file=owns)
-
-    def get(self, i: int) -> np.ndarray:
-        """The detail texture of frame ``i``, shape (s, s, 3) float32."""
-        out = np.ones((self.size, self.size, 3), np.float32)
-        if 0 <= i < len(self.present) and self.present[i]:
-            x0, y0, x1, y1 = self.crop
-            out[y0:y1, x0:x1] = self._data[i]
-        return out
-
-    def blend(self, indices: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        """Weighted mean of the detail of frames ``indices`` (frames without detail count as 1)."""
-        idx = np.asarray(indices, dtype=np.int64)
-        w = np.asarray(weights, dtype=np.float32)
-        x0, y0, x1, y1 = self.crop
-        acc = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
-        for i, wi in zip(idx, w):
-            if 0 <= i < len(self.present) and self.present[i]:
-                acc += wi * self._data[i].astype(np.float32)
-            else:
-                acc += wi
-        out = np.ones((self.size, self.size, 3), np.float32)
-        out[y0:y1, x0:x1] = acc / max(float(w.sum()), 1e-12)
-        return out
-
-    def close(self) -> None:
-        """Release the mapping (and delete a temporary file)."""
-        self._data = None
-        if self._owns:
-            try:
-                self.path.unlink()
-            except OSError:
-                pass
-            self._owns = False
-
-    def __enter__(self) -> "DetailBank":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # a temporary file must not outlive the bank
-        try:
-            self.close()
-        except Exception:
-            pass
-
-
-def gaussian_window(radius: int = 2, sigma: float = 1.0) -> np.ndarray:
-    """Normalised Gaussian weights for offsets ``-radius .. radius`` (5 taps by default)."""
-    k = np.arange(-int(radius), int(radius) + 1, dtype=np.float64)
-    w = np.exp(-0.5 * (k / float(sigma)) ** 2)
-    return (w / w.sum()).astype(np.float32)
-
-
-def retrieved_detail(bank: DetailBank, retrieved: np.ndarray, *, radius: int = 2,
-                     sigma: float = 1.0) -> Callable[[int], np.ndarray]:
-    """Detail per output frame: the retrieved frames' detail, smoothed over output time.
-
-    Parameters
-    ----------
-    bank : DetailBank
-        Detail of the target frames.
-    retrieved : ndarray, shape (f,), int
-        ``i(t)``: the target frame retrieved for output frame ``t`` (negative: none).
-    radius, sigma : int, float
-        The temporal Gaussian window (5 taps, sigma 1 frame by default).
+    box : (x0, y0, x1, y1)
+        The texels the render reads (:func:`~vdub_studio.render.mouth.texel_box`).
 
     Returns
     -------
-    callable
-        ``t -> (s, s, 3)`` detail texture, for ``render_shot(detail=...)``.
+    ndarray, shape (size, size, 3), float32, or None when no frame has detail
     """
-    r = np.asarray(retrieved, dtype=np.int64)
-    w = gaussian_window(radius, sigma)
-
-    def detail(t: int) -> np.ndarray:
-        ts = np.clip(np.arange(t - radius, t + radius + 1), 0, len(r) - 1)
-        return bank.blend(r[ts], w)
-
-    return detail
-
-
-def track_detail_bank(frames: Iterable[tuple[int, np.ndarray]], track: FaceTrack, appearance, *,
-                      path: str | os.PathLike | None = None, progress: Progress | None = None) -> DetailBank:
-    """Build the :class:`DetailBank` of a shot from its frames and capture.
-
-    Parameters
-    ----------
-    frames : iterable of (index, rgb uint8)
-    track : FaceTrack
-    appearance : vdub_studio.render.shot.Appearance
-    path : path-like, optional
-    progress : Progress, optional
-
-    Returns
-    -------
-    DetailBank
-    """
-    ts = appearance.texture_space
-    region = ts.sample(appearance.mouth_weight) > 0
-    return DetailBank.build(track_observations(frames, track, ts, with_index=True), n_frames=track.n_frames,
-                            albedo=appearance.albedo, sh=appearance.lighting, region=region, path=path,
-                            progress=progress)
-
+    acc, wsum = None, 0.0
+    for d, w in zip(details, weights):
+        if d is None:
+            continue
+        acc = w * d if acc is None else acc + w * d
+        wsum += w
+    if acc is None:
+        return None
+    x0, y0, x1, y1 = box
+    out = np.ones((size, size, 3), np.float32)  # 1 outside the box: texels the render never reads
+    out[y0:y1, x0:x1] = acc / wsum
+    return out
 
 
 def model_residual(canonical: np.ndarray, weights: np.ndarray, model) -> np.ndarray:

@@ -87,6 +87,8 @@ from vdub_studio.render.interior_teeth import (
 from vdub_studio.render.interior_warp import luma, polygon_area, polygon_box, ring_mask, warp_polygon
 
 __all__ = [
+    "INTERIOR_REACH",
+    "interior_source",
     "INTERIOR_MODES",
     "DEFAULT_MODE",
     "inner_lip_polygon",
@@ -257,6 +259,49 @@ def draw_retrieved(shape: tuple[int, int], source: np.ndarray, source_polygon: n
     warped, mask = warp_polygon(src, source_polygon, polygon, shape=shape, dilate_px=dilate_px)
     return warped * (1.0 / 255.0), mask
 
+
+
+#: Frames on each side of the retrieved frame searched for the best-matching inner lips.
+INTERIOR_REACH = 6
+
+
+def interior_source(retrieved: int, synth_canonical: np.ndarray, canonical: np.ndarray, valid: np.ndarray, *,
+                    t: int, reach: int = INTERIOR_REACH) -> int:
+    """The target frame whose inner mouth fills output frame ``t``.
+
+    Near the retrieved frame ``i(t)`` (within ``reach``), the frame whose
+    inner-lip contour (canonical, pose-free) is closest to the synthesised one:
+    the retrieval keeps the choice coherent over time, the local search makes
+    the teeth and tongue fit the new opening.
+
+    Parameters
+    ----------
+    retrieved : int
+        ``i(t)``.
+    synth_canonical : ndarray, shape (468, 3)
+        The synthesised mesh of frame ``t``.
+    canonical : ndarray, shape (f, 468+, 3)
+        The target's tracked canonical meshes.
+    valid : ndarray, shape (f,), bool
+    t : int
+    reach : int
+
+    Returns
+    -------
+    int
+    """
+    i = int(retrieved)
+    n = len(valid)
+    lo, hi = max(i - reach, 0), min(i + reach + 1, n)
+    cand = np.arange(lo, hi)
+    cand = cand[np.asarray(valid[lo:hi], bool)]
+    if cand.size == 0:
+        return t if valid[t] else i
+    lips = list(INNER_LIPS)
+    want = np.asarray(synth_canonical, np.float64)[lips, :2]
+    have = np.asarray(canonical[cand][:, lips, :2], np.float64)
+    cost = np.linalg.norm(have - want[None], axis=2).mean(axis=1)
+    return int(cand[int(np.argmin(cost))])
 
 @dataclass(frozen=True)
 class InteriorRender:

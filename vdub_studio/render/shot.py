@@ -1,16 +1,17 @@
-"""Whole-shot rendering: estimate the actor's appearance once, then stream the frames.
+"""The actor's appearance for a shot: albedo and lighting, estimated once from its frames.
 
 :func:`estimate_appearance` runs the albedo/lighting estimation over the target
-frames (streamed; by default every second frame is enough), and
-:func:`render_shot` yields the composited frames one at a time, so memory does
-not grow with the length of the shot. Frames without a usable face, or with
-nothing to change, pass through bit-identical.
+frames (streamed; by default every second frame is enough). Frames are then
+rendered by :class:`~vdub_studio.pipeline.appearance.ShotRenderer` through the
+per-frame functions of this layer (:func:`~vdub_studio.render.mouth.render_mouth_patch`
+behind an injected frame source): the export, the preview and the tests draw
+with the same code.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,16 +19,10 @@ import numpy as np
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.render.lighting import estimate_albedo_lighting
-from vdub_studio.render.mouth import (
-    camera_normals,
-    default_mouth_weight,
-    project,
-    render_mouth,
-    track_observations,
-)
+from vdub_studio.render.mouth import default_mouth_weight, track_observations
 from vdub_studio.render.texture import TextureSpace
 
-__all__ = ["Appearance", "estimate_appearance", "render_shot"]
+__all__ = ["Appearance", "estimate_appearance"]
 
 
 @dataclass(frozen=True)
@@ -126,91 +121,3 @@ def estimate_appearance(
     if weight.shape != (len(ts.uv),):
         raise ValueError(f"mouth_weight must have shape ({len(ts.uv)},), got {weight.shape}")
     return Appearance(texture_space=ts, albedo=res.albedo, sh=sh, mouth_weight=weight, rms=res.rms)
-
-
-def render_shot(
-    frames: Iterable[tuple[int, np.ndarray]],
-    track: FaceTrack,
-    synth_canonical: np.ndarray | Callable[[int], np.ndarray | None],
-    appearance: Appearance,
-    *,
-    strength: float | np.ndarray = 1.0,
-    detail: Callable[[int], np.ndarray | None] | None = None,
-    feather_px: float | None = None,
-    jaw_falloff_px: float | None = None,
-    color_match: str | None = None,
-    progress: Progress | None = None,
-) -> Iterator[tuple[int, np.ndarray]]:
-    """Stream the composited frames of a shot.
-
-    Parameters
-    ----------
-    frames : iterable of (index, rgb uint8)
-        The decoded target frames.
-    track : FaceTrack
-        The target's capture (pose per frame, original landmarks).
-    synth_canonical : ndarray, shape (f, 468, 3), or callable
-        The synthesised mesh per frame in the canonical frame (cm), or a
-        function of the frame index returning it (None: keep the frame).
-    appearance : Appearance
-    strength : float or ndarray, shape (f,)
-        Interpolation between the original (0) and the synthesised mouth (1),
-        per frame or global.
-    detail : callable, optional
-        Frame index -> detail-ratio texture (or None).
-    feather_px, jaw_falloff_px, color_match
-        Passed to :func:`~vdub_studio.render.mouth.render_mouth`.
-    progress : Progress, optional
-        Updated per frame; cancelling raises ``Cancelled``.
-
-    Yields
-    ------
-    index : int
-    frame : ndarray, shape (h, w, 3), uint8
-        Bit-identical to the input outside the frame's change region, and
-        entirely so where the face is invalid or ``strength`` is 0.
-    """
-    progress = progress or null_progress()
-    f = track.n_frames
-    s_const, s_all = 1.0, None
-    if np.ndim(strength) == 0:
-        s_const = float(strength)
-    else:
-        s_all = np.asarray(strength, dtype=np.float64)
-        if s_all.shape != (f,):
-            raise ValueError(f"strength must be a float or have shape ({f},), got {s_all.shape}")
-    if callable(synth_canonical):
-        get = synth_canonical
-    else:
-        arr = np.asarray(synth_canonical)
-        if arr.shape != (f, len(appearance.texture_space.uv), 3):
-            raise ValueError(f"synth_canonical must have shape ({f}, 468, 3), got {arr.shape}")
-
-        def get(t: int) -> np.ndarray:
-            return arr[t]
-    tris = appearance.texture_space.triangles
-    done = 0
-    for t, rgb in frames:
-        s = s_const if s_all is None else (float(s_all[t]) if t < f else 0.0)
-        x = get(t) if (t < f and track.valid[t] and s > 0) else None
-        if x is None or not np.all(np.isfinite(x)):
-            yield t, rgb
-        else:
-            out = render_mouth(
-                rgb,
-                original_vertices_px=track.landmarks[t, : len(x)],
-                synth_vertices_px=project(x, track.rotation[t], track.scale[t], track.translation[t]),
-                synth_normals=camera_normals(x, tris, track.rotation[t]),
-                texture_space=appearance.texture_space,
-                albedo=appearance.albedo,
-                sh=appearance.lighting(t),
-                mouth_weight=appearance.mouth_weight,
-                detail=None if detail is None else detail(t),
-                feather_px=feather_px,
-                jaw_falloff_px=jaw_falloff_px,
-                strength=s,
-                color_match=color_match,
-            )
-            yield t, out.frame
-        done += 1
-        progress.update(done, f, f"rendering frame {t + 1}")
