@@ -299,6 +299,28 @@ class MouthRender:
         return self._full(self.roi_alpha)
 
 
+_MESH_MEMO: dict = {}
+
+
+def _mouth_mesh(triangles: np.ndarray, weight: np.ndarray, ts: TextureSpace):
+    """``(mouth triangles, their vertices, their texel box)`` for a triangle list and a weight, memoised.
+
+    The key is the content of both (a few kB hashed): the same pair gives the
+    same answer, a changed weight a new one; a handful of entries is kept.
+    """
+    t = np.ascontiguousarray(triangles)
+    key = (t.tobytes(), weight.tobytes(), ts.size, id(ts))
+    hit = _MESH_MEMO.get(key)
+    if hit is None or hit[0] is not ts:
+        tris = mouth_triangles(t, weight)
+        box = texel_box(ts.texel_coords, tris, ts.size) if len(tris) else None
+        hit = (ts, tris, np.unique(tris), box)
+        if len(_MESH_MEMO) >= 8:
+            _MESH_MEMO.clear()
+        _MESH_MEMO[key] = hit
+    return hit[1], hit[2], hit[3]
+
+
 @dataclass(frozen=True)
 class MouthPatch:
     """Result of :func:`render_mouth_patch`: the rendered box of a frame.
@@ -501,10 +523,10 @@ def render_mouth_patch(
 
     tris = ts.triangles
     # only triangles that reach the blend threshold can be drawn
-    mouth_tris = mouth_triangles(tris, wt)
+    # what depends only on the mesh and the weights is worked out once per (triangles, weights) pair
+    mouth_tris, used, mouth_texels = _mouth_mesh(tris, wt, ts)
     if not len(mouth_tris):
         raise ValueError("mouth_weight reaches 0.5 on no triangle: there is nothing to render")
-    used = np.unique(mouth_tris)
     contour = list(JAW_CONTOUR)
     disp = float(np.linalg.norm(sv[contour, :2] - ov[contour, :2], axis=1).max())
     reach = max(falloff, 3.0 * disp) + disp + 2.0
@@ -553,7 +575,7 @@ def render_mouth_patch(
         bx0, by0, bx1, by1 = r.bbox
         a = r.attributes[by0:by1, bx0:bx1]
         # texture only the texels the triangles read (uncovered pixels get zero shading)
-        tx0, ty0, tx1, ty1 = texel_box(ts.texel_coords, mouth_tris, ts.size)
+        tx0, ty0, tx1, ty1 = mouth_texels
         sub = np.s_[ty0:ty1, tx0:tx1]
         tex = alb[sub] if detail is None else alb[sub] * np.asarray(detail, np.float32)[sub]
         colour = cv2.remap(tex, a[..., 0] - np.float32(tx0), a[..., 1] - np.float32(ty0),
