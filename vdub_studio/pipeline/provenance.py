@@ -44,9 +44,8 @@ from vdub_studio import __version__
 from vdub_studio.core.atomic import atomic_path, atomic_write_text
 from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import VdubError
-from vdub_studio.core.safety import SEQUENCE_FORMATS
 from vdub_studio.core.project import Project, file_sha256
-from vdub_studio.core.safety import PNG_SEQUENCE_NAME
+from vdub_studio.core.safety import PNG_SEQUENCE_NAME, SEQUENCE_FORMATS
 from vdub_studio.pipeline.signing import Credentials, credentials
 
 TOOL = "VDub Studio"
