@@ -202,7 +202,7 @@ DELETION_SITES = {
     "vdub_studio/pipeline/motion.py": 2,    # damaged face-model and alignment cache entries
     "vdub_studio/pipeline/stages.py": 1,    # an older capture of the same role in arrays/
     "vdub_studio/capture/models.py": 5,     # the model cache's own temporary and corrupt files
-    "vdub_studio/render/detail.py": 1,      # the detail store's own temporary memory map
+    "vdub_studio/pipeline/frame_store.py": 1,  # the prepared-frame store's own temporary file, unlinked once open
     "vdub_studio/gui/main_window.py": 1,    # the autosave, after the user discards or saves
     "vdub_studio/pipeline/provenance.py": 3,  # an export of this run whose signing failed; its half-written index
     "vdub_studio/pipeline/signing.py": 2,   # the local certificate's own temporary folder, renamed into place
