@@ -205,6 +205,8 @@ DELETION_SITES = {
     "vdub_studio/pipeline/frame_store.py": 1,  # the prepared-frame store's own temporary file, unlinked once open
     "vdub_studio/gui/main_window.py": 1,    # the autosave, after the user discards or saves
     "vdub_studio/pipeline/provenance.py": 3,  # an export of this run whose signing failed; its half-written index
+    "vdub_studio/pipeline/reel.py": 6,      # the reel built under a pid-tagged temporary name, renamed into place;
+                                            # a replaced reel (--overwrite, reel files only: checked) goes last
     "vdub_studio/pipeline/signing.py": 2,   # the local certificate's own temporary folder, renamed into place
 }
 
