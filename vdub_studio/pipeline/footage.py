@@ -367,11 +367,13 @@ class ShotFootage:
         w = self.policy(params).weight
         return float(w[t]) if 0 <= t < len(w) else 1.0
 
-    def occluder(self, t: int, rgb: np.ndarray, params):
+    def occluder(self, t: int, rgb, params, *, frame_size: tuple[int, int] | None = None):
         """What covers the mouth in frame ``t`` (:class:`~vdub_studio.render.occlusion.Occluder`), or None.
 
         Found again in the frame being rendered (only on the frames the
         occlusion stage marked), so nothing per pixel is kept for the shot.
+        ``rgb`` is the frame, or a ``read(box)`` callable with ``frame_size`` (h, w)
+        (:meth:`~vdub_studio.pipeline.appearance.ShotRenderer.render_patch`).
         """
         from vdub_studio.render.occlusion import find_occluder
 
@@ -380,7 +382,8 @@ class ShotFootage:
                 or not (0 <= t < len(occ.share)) or occ.share[t] <= 0 or not self.track.valid[t]):
             return None
         ts, tris, _ = self._region
-        return find_occluder(rgb, self.track.landmarks[t, :len(ts.uv)], ts.texel_coords, tris, occ.look)
+        return find_occluder(rgb, self.track.landmarks[t, :len(ts.uv)], ts.texel_coords, tris, occ.look,
+                             frame_size=frame_size)
 
 
 def footage_info(project, track) -> dict:

@@ -186,14 +186,15 @@ class Occluder:
         return out
 
 
-def find_occluder(rgb: np.ndarray, vertices_px: np.ndarray, texel_coords: np.ndarray, triangles: np.ndarray,
-                  look: MouthLook) -> Occluder:
+def find_occluder(rgb, vertices_px: np.ndarray, texel_coords: np.ndarray, triangles: np.ndarray,
+                  look: MouthLook, *, frame_size: tuple[int, int] | None = None) -> Occluder:
     """Find what covers the mouth region in one frame (see the module docstring).
 
     Parameters
     ----------
-    rgb : ndarray, shape (h, w, 3), uint8
-        The frame.
+    rgb : ndarray, shape (h, w, 3), uint8, or callable
+        The frame, or ``read((x0, y0, x1, y1)) -> (y1 - y0, x1 - x0, 3) uint8`` of
+        it with ``frame_size`` (the renderer's injected source: only the mouth's box is read).
     vertices_px : ndarray, shape (v, >=2)
         The tracked mesh in this frame's pixels (depth in column 2 when given).
     texel_coords : ndarray, shape (v, 2)
@@ -201,14 +202,23 @@ def find_occluder(rgb: np.ndarray, vertices_px: np.ndarray, texel_coords: np.nda
     triangles : ndarray, shape (t, 3)
         The mouth region's triangles (the ones the look was learned on).
     look : MouthLook
+    frame_size : (h, w), optional
+        The frame's size, with a ``read`` callable.
 
     Returns
     -------
     Occluder
         An empty mask (share 0) when nothing differs or the region is not in the frame.
     """
-    img = np.asarray(rgb)
-    h, w = img.shape[:2]
+    if callable(rgb):
+        read = rgb
+        h, w = (int(v) for v in frame_size)
+    else:
+        img = np.asarray(rgb)
+        h, w = img.shape[:2]
+
+        def read(box):
+            return img[box[1]:box[3], box[0]:box[2]]
     v = np.asarray(vertices_px, np.float64)
     tris = np.asarray(triangles)
     used = np.unique(tris)
@@ -239,7 +249,7 @@ def find_occluder(rgb: np.ndarray, vertices_px: np.ndarray, texel_coords: np.nda
     known &= r.mask
     if not known.any():
         return empty
-    crop = img[y0:y1, x0:x1, :3].astype(np.float32) / 255.0
+    crop = np.asarray(read((x0, y0, x1, y1)))[..., :3].astype(np.float32) / 255.0
     # the light of this frame: a per-channel gain on the region's median colour
     gain = np.median(crop[known], axis=0) / np.maximum(np.median(expect[known], axis=0), 1e-3)
     dist = np.linalg.norm(crop - expect * gain, axis=-1)
