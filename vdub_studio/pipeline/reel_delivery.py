@@ -141,6 +141,20 @@ def delivery_runs(picture: Path, shots: Sequence[ShotCut], n_frames: int) -> lis
     return runs
 
 
+def picture_start_frame(path: str | os.PathLike, fps: Fraction) -> int:
+    """The frame count of a file's start timecode (0 when it carries none): its first record frame."""
+    from vdub_studio.core.timecode import timecode_to_frame
+    from vdub_studio.media.timecode import source_timecode
+
+    tc = source_timecode(path)
+    if tc is None:
+        return 0
+    try:
+        return timecode_to_frame(tc, fps)
+    except ValueError:
+        return 0
+
+
 def _check_media(shot: ShotCut, fps: Fraction, size: tuple[int, int]) -> None:
     from vdub_studio.media import probe
 
@@ -235,4 +249,4 @@ def delivery_notes(res: AssembleResult, codec: str) -> tuple[str, ...]:
 
 
 __all__ = ["CODECS", "STATUSES", "DeliveryResult", "ShotCut", "check_shots", "delivery_runs", "delivery_notes",
-           "render_reel"]
+           "picture_start_frame", "render_reel"]

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.safety import Output, check_outputs
-from vdub_studio.pipeline.reel_delivery import ShotCut, check_shots, delivery_runs
+from vdub_studio.pipeline.reel_delivery import ShotCut, check_shots, delivery_runs, picture_start_frame
 
 #: Suffixes of the two timeline formats.
 OTIO_SUFFIXES = (".otio",)
@@ -51,20 +51,6 @@ def _media(path: Path, start: int, frames: int, rate: float):
                                                   otio.opentime.RationalTime(frames, rate))
     ref.name = Path(path).name
     return ref
-
-
-def _start_frame(path: Path, fps: Fraction) -> int:
-    """The frame count of a file's start timecode (0 when it carries none)."""
-    from vdub_studio.core.timecode import timecode_to_frame
-    from vdub_studio.media.timecode import source_timecode
-
-    tc = source_timecode(path)
-    if tc is None:
-        return 0
-    try:
-        return timecode_to_frame(tc, fps)
-    except ValueError:
-        return 0
 
 
 def _shot_meta(shot: ShotCut) -> dict:
@@ -107,7 +93,7 @@ def reel_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: st
     fps, n = Fraction(info.fps), info.timeline_frames
     rate = _rate(fps)
     ordered = check_shots(shots, n)
-    tc0 = _start_frame(picture, fps)
+    tc0 = picture_start_frame(picture, fps)
     rt = otio.opentime.RationalTime
     tl = otio.schema.Timeline(name=name or picture.stem, global_start_time=rt(tc0, rate))
     tl.metadata["vdub_studio"] = {"picture": str(picture.resolve()), "frames": n, "fps": str(fps)}
@@ -126,7 +112,7 @@ def reel_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: st
             continue
         if s.start > at:
             v2.append(otio.schema.Gap(source_range=otio.opentime.TimeRange(rt(0, rate), rt(s.start - at, rate))))
-        src0 = _start_frame(Path(s.media), fps)
+        src0 = picture_start_frame(Path(s.media), fps)
         clip = otio.schema.Clip(name=s.name, media_reference=_media(Path(s.media), src0, s.frames, rate),
                                 source_range=otio.opentime.TimeRange(rt(src0, rate), rt(s.frames, rate)))
         clip.metadata["cmx_3600"] = {"reel": _reel_name(s.name)}
@@ -197,7 +183,7 @@ def edl_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], *, name: 
     rate = _rate(fps)
     ordered = check_shots(shots, n)
     by_name = {s.name: s for s in ordered}
-    tc0 = _start_frame(picture, fps)
+    tc0 = picture_start_frame(picture, fps)
     rt = otio.opentime.RationalTime
     tl = otio.schema.Timeline(name=name or picture.stem)
     v = otio.schema.Track(name="V", kind=otio.schema.TrackKind.Video)
@@ -210,7 +196,7 @@ def edl_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], *, name: 
             clip.metadata["cmx_3600"] = {"reel": _reel_name(picture.stem)}
         else:
             shot = by_name[run.label]
-            src0 = _start_frame(Path(shot.media), fps)
+            src0 = picture_start_frame(Path(shot.media), fps)
             clip = otio.schema.Clip(name=shot.name, media_reference=_media(Path(shot.media), src0, shot.frames, rate),
                                     source_range=otio.opentime.TimeRange(rt(src0, rate), rt(run.frames, rate)))
             clip.metadata["cmx_3600"] = {"reel": _reel_name(shot.name)}
