@@ -64,6 +64,7 @@ class DeliveryCodec:
     suffixes: tuple[str, ...]
     options: tuple[tuple[str, str], ...]
     intra: bool             #: every frame a keyframe: any run can be copied
+    min_size: tuple[int, int] = (1, 1)   #: smallest frame the encoder takes
 
 
 #: The delivery codecs (``reel render --codec``).
@@ -73,7 +74,7 @@ CODECS: dict[str, DeliveryCodec] = {
     "prores_hq": DeliveryCodec("prores_hq", "prores_ks", "prores", "HQ", "yuv422p10le", "mov", (".mov",),
                                (("profile", "3"), ("vendor", "apl0")), True),
     "dnxhr_hqx": DeliveryCodec("dnxhr_hqx", "dnxhd", "dnxhd", "DNXHR HQX", "yuv422p10le", "mov", (".mov",),
-                               (("profile", "dnxhr_hqx"),), True),
+                               (("profile", "dnxhr_hqx"),), True, (256, 120)),
 }
 
 #: PCM codecs a MOV holds as they are (their packets are copied).
@@ -294,15 +295,77 @@ def plan_runs(runs: Sequence[Run], spec: DeliveryCodec, *, fps: Fraction, size: 
     scans: dict[Path, _Packets] = {}
     plan = []
     for run in runs:
-        n = probe(run.source).timeline_frames
+        n = source_frames(run.source)
         if run.offset < 0 or run.offset + run.frames > n:
             raise MediaError(f"{run.source.name} holds {n} frames; {run.label or 'a run'} needs frames "
                              f"{run.offset}-{run.offset + run.frames - 1}")
+        if run.source.is_dir():
+            plan.append(RunResult(run, "encode", "it is a PNG sequence"))
+            continue
         if run.source not in scans:
             scans[run.source] = _Packets.scan(run.source, fps)
         why = scans[run.source].why_not(spec, size, extradata, run.offset, run.offset + run.frames)
         plan.append(RunResult(run, "encode" if why else "copy", why))
     return plan
+
+
+def sequence_frames(folder: Path) -> int:
+    """How many frames a PNG sequence folder holds (``frame_000000.png`` on, without a hole)."""
+    from vdub_studio.media.encode import PNG_PATTERN
+
+    n = 0
+    while (folder / PNG_PATTERN.format(n)).is_file():
+        n += 1
+    return n
+
+
+def read_sequence_frame(folder: Path, k: int) -> np.ndarray:
+    """Frame ``k`` of a PNG sequence as RGB ``uint8`` (PyAV's PNG decoder, as the sequence was written).
+
+    Raises
+    ------
+    MediaError
+        If the frame is missing or not a PNG.
+    """
+    from vdub_studio.media.encode import PNG_PATTERN
+
+    path = Path(folder) / PNG_PATTERN.format(k)
+    try:
+        with av.open(str(path)) as c:
+            for frame in c.decode(video=0):
+                return np.ascontiguousarray(frame.to_ndarray(format="rgb24"))
+    except (av.FFmpegError, OSError) as exc:
+        raise MediaError(f"cannot read frame {k} of the sequence {Path(folder).name}: {exc}") from None
+    raise MediaError(f"frame {k} of the sequence {Path(folder).name} holds no picture")
+
+
+def source_frames(path: Path) -> int:
+    """Timeline frames of a video file, or frames of a PNG sequence folder."""
+    return sequence_frames(path) if Path(path).is_dir() else probe(path).timeline_frames
+
+
+def source_frame(path: str | os.PathLike, k: int) -> np.ndarray:
+    """Timeline frame ``k`` of a video file or a PNG sequence folder, as RGB ``uint8``.
+
+    Raises
+    ------
+    MediaError
+        If the file cannot be read or has no frame ``k``.
+    """
+    path = Path(path)
+    if path.is_dir():
+        return read_sequence_frame(path, k)
+    for _, rgb in iter_frames(path, start=k, stop=k + 1):
+        return rgb
+    raise MediaError(f"{path.name} has no frame {k}")
+
+
+def _iter_source(path: Path, start: int, stop: int, fps: Fraction) -> Iterator[tuple[int, np.ndarray]]:
+    if Path(path).is_dir():
+        for k in range(start, stop):
+            yield k, read_sequence_frame(Path(path), k)
+    else:
+        yield from iter_frames(path, start=start, stop=stop, fps=fps)
 
 
 def audio_codec(path: str | os.PathLike) -> str:
@@ -475,7 +538,8 @@ def assemble(runs: Sequence[Run], output: str | os.PathLike, *, codec: str, fps:
     Parameters
     ----------
     runs : sequence of Run
-        Consecutive output ranges from 0 on (checked).
+        Consecutive output ranges from 0 on (checked); a source is a video file
+        or a PNG sequence folder (``frame_000000.png`` ..., always encoded).
     output : path-like
         A ``.mov`` (ProRes, DNxHR) or ``.mp4`` (H.264) file.
     codec : {"mp4", "prores_hq", "dnxhr_hqx"}
@@ -516,6 +580,9 @@ def assemble(runs: Sequence[Run], output: str | os.PathLike, *, codec: str, fps:
             raise MediaError(f"the runs must follow each other from frame 0; {r.label or 'a run'} starts at {r.start}")
         end = r.stop
     w, h = int(size[0]), int(size[1])
+    if w < spec.min_size[0] or h < spec.min_size[1]:
+        raise MediaError(f"{spec.name} needs frames of at least {spec.min_size[0]}x{spec.min_size[1]}; "
+                         f"the picture is {w}x{h}: deliver it as {', '.join(c for c in CODECS if c != spec.name)}")
     coded = (w + w % 2, h + h % 2)
     colour = output_colour(None if reference is None else Path(reference), spec, fps)
     plan = plan_runs(runs, spec, fps=fps, size=coded, colour=colour)
@@ -566,7 +633,7 @@ def assemble(runs: Sequence[Run], output: str | os.PathLike, *, codec: str, fps:
                             progress.update(done, end)
                     else:
                         enc = _new_encoder(spec, coded, fps, colour)   # a run of its own: it starts on a keyframe
-                        for t, rgb in iter_frames(r.source, start=r.offset, stop=r.offset + r.frames, fps=fps):
+                        for t, rgb in _iter_source(r.source, r.offset, r.offset + r.frames, fps):
                             frame = _to_frame(rgb, spec.pix_fmt, coded, colour)
                             frame.pts, frame.time_base = t - r.offset, tb
                             for packet in enc.encode(frame):

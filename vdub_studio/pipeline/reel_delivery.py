@@ -39,20 +39,28 @@ class ShotCut:
     start, stop : int
         Record frames ``[start, stop)`` of the shot in the picture.
     media : Path, optional
-        The shot's rendered frames (its frame 0 is picture frame ``start``); None
-        when the shot is delivered as the picture has it.
+        The shot's rendered frames, a video file or a PNG sequence folder (its
+        frame 0 is picture frame ``start``); None when the shot is delivered as
+        the picture has it.
     status : str
-        One of :data:`STATUSES`.
+        One of :data:`STATUSES` (a reel's ``ShotStatus`` is taken as its value).
     figures : mapping of str to float
         Quality figures of the dub (``closure_hit_rate``, ``open_corr``,
         ``flicker_ratio``, ... as :func:`~vdub_studio.pipeline.metrics.composite_quality`
         names them), shown by the report.
     flags : tuple of str
         Problems a reviewer must look at (see :func:`~vdub_studio.pipeline.reel_report.shot_flags`).
-    note : str
-        The editor's note, or why the shot was skipped.
+    notes : str
+        The editor's notes.
+    skip_reason : str
+        Why the shot is not dubbed ("" otherwise).
+    error : str
+        The last analysis or render error of the shot ("" when none).
     project : Path, optional
         The shot's project folder (the report draws its closures from it).
+
+    The names follow a reel's shot list (``reel.json``), so a reel's shot maps
+    field for field.
     """
 
     name: str
@@ -62,8 +70,17 @@ class ShotCut:
     status: str = "pending"
     figures: Mapping[str, float] = field(default_factory=dict)
     flags: tuple[str, ...] = ()
-    note: str = ""
+    notes: str = ""
+    skip_reason: str = ""
+    error: str = ""
     project: Path | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", str(getattr(self.status, "value", self.status)))
+        if self.media is not None:
+            object.__setattr__(self, "media", Path(self.media))
+        if self.project is not None:
+            object.__setattr__(self, "project", Path(self.project))
 
     @property
     def frames(self) -> int:
@@ -157,17 +174,24 @@ def picture_start_frame(path: str | os.PathLike, fps: Fraction) -> int:
 
 def _check_media(shot: ShotCut, fps: Fraction, size: tuple[int, int]) -> None:
     from vdub_studio.media import probe
+    from vdub_studio.media.conform import read_sequence_frame, sequence_frames
 
-    info = probe(shot.media)
-    if info.display_size != size:
-        raise MediaError(f"the render of shot {shot.name} ({shot.media.name}) is {info.display_size[0]}x"
-                         f"{info.display_size[1]}, the picture {size[0]}x{size[1]}")
-    if Fraction(info.fps) != fps:
-        raise MediaError(f"the render of shot {shot.name} ({shot.media.name}) runs at {float(info.fps):g} fps, "
-                         f"the picture at {float(fps):g}")
-    if info.timeline_frames < shot.frames:
-        raise MediaError(f"the render of shot {shot.name} ({shot.media.name}) holds {info.timeline_frames} frames, "
-                         f"the shot {shot.frames}")
+    what = f"the render of shot {shot.name} ({shot.media.name})"
+    if shot.media.is_dir():   # a PNG sequence: no rate of its own, it is taken at the picture's
+        n = sequence_frames(shot.media)
+        if n == 0:
+            raise MediaError(f"{what} is a folder without a PNG sequence (frame_000000.png ...)")
+        h, w = read_sequence_frame(shot.media, 0).shape[:2]
+        shown = (w, h)
+    else:
+        info = probe(shot.media)
+        n, shown = info.timeline_frames, info.display_size
+        if Fraction(info.fps) != fps:
+            raise MediaError(f"{what} runs at {float(info.fps):g} fps, the picture at {float(fps):g}")
+    if shown != size:
+        raise MediaError(f"{what} is {shown[0]}x{shown[1]}, the picture {size[0]}x{size[1]}")
+    if n < shot.frames:
+        raise MediaError(f"{what} holds {n} frames, the shot {shot.frames}")
 
 
 def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str | os.PathLike | None,

@@ -47,13 +47,17 @@ FIGURES = (
 )
 
 
-def project_figures(project: str | os.PathLike) -> dict[str, float]:
-    """The figures a shot project holds without any rendering: tracking, head pose, placement, closures.
+def shot_figures(project: str | os.PathLike, *, quality: bool = False,
+                 progress: Progress | None = None) -> dict[str, float]:
+    """The figures of a shot project: tracking, head pose, placement, closures, and optionally the quality run.
 
-    Reads the actor's face track (its valid frames, the longest run without a
-    face, the largest yaw) and the analysis summary (the take's placement
-    confidence, the bilabial events); a quality run's figures kept in the
-    project (``extra["metrics"]``) are merged in.
+    Without rendering anything it reads the actor's face track (its valid
+    frames, the longest run without a face, the largest yaw) and the analysis
+    summary (the take's placement confidence when it was found in the stem, the
+    bilabial events); figures of an earlier quality run kept in the project
+    (``extra["metrics"]``) are merged in. With ``quality`` the composite is
+    rendered and re-tracked (:func:`~vdub_studio.pipeline.metrics.composite_quality`,
+    about as long as a render of the shot), for projects with a dubber clip.
 
     Raises
     ------
@@ -80,7 +84,17 @@ def project_figures(project: str | os.PathLike) -> dict[str, float]:
         if valid.any():
             yaw = np.degrees(head_angles(np.asarray(track.rotation)[valid])[:, 0])
             out["max_abs_yaw_deg"] = float(np.max(np.abs(yaw)))
-    for k, v in (proj.extra.get("metrics") or {}).items():
+    measured = dict(proj.extra.get("metrics") or {})
+    if quality and track is not None and proj.dubber is not None:
+        from vdub_studio.pipeline.session import Session
+
+        session = Session.open(Path(project))
+        try:
+            if session.analysed:
+                measured.update(session.metrics(progress=progress))
+        finally:
+            session.close()
+    for k, v in measured.items():
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             out[k] = float(v)
     return out
@@ -146,15 +160,14 @@ def _data_uri(rgb: np.ndarray, fmt: str = ".jpg") -> str:
     return f"data:{mime};base64,{base64.b64encode(buf.tobytes()).decode('ascii')}"
 
 
-def _thumb(path: Path, t: int) -> np.ndarray | None:
+def _thumb(path: Path, t: int) -> np.ndarray:
     import cv2
 
-    from vdub_studio.media import iter_frames
+    from vdub_studio.media.conform import source_frame
 
-    for _, rgb in iter_frames(path, start=t, stop=t + 1):
-        h, w = rgb.shape[:2]
-        return cv2.resize(rgb, (THUMB_WIDTH, max(1, round(h * THUMB_WIDTH / w))), interpolation=cv2.INTER_AREA)
-    return None
+    rgb = source_frame(path, t)
+    h, w = rgb.shape[:2]
+    return cv2.resize(rgb, (THUMB_WIDTH, max(1, round(h * THUMB_WIDTH / w))), interpolation=cv2.INTER_AREA)
 
 
 def _contact_sheet(project: Path) -> str | None:
@@ -271,7 +284,8 @@ def write_report(shots: Sequence[ShotCut], out_html: str | os.PathLike, *, pictu
              '<p class="muted">' + html.escape(", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
                                               + f"; {len(ordered)} shots") + "</p>",
              "<table><tr><th>shot</th><th>record</th><th>status</th><th>flags</th></tr>"]
-    flags_of = {s.name: tuple(dict.fromkeys((*s.flags, *shot_flags(s.figures)))) for s in ordered}
+    flags_of = {s.name: tuple(dict.fromkeys((*((f"failed: {s.error}",) if s.error else ()), *s.flags,
+                                             *shot_flags(s.figures)))) for s in ordered}
     for s in ordered:
         rec = f"{_timecode(s.start, fps, tc0)} - {_timecode(s.stop, fps, tc0)}" if fps else f"{s.start}-{s.stop - 1}"
         parts.append(f'<tr><td><a href="#{html.escape(s.name)}">{html.escape(s.name)}</a></td><td>{rec}</td>'
@@ -294,19 +308,18 @@ def _shot_html(s: ShotCut, flags: tuple[str, ...], picture, fps, tc0: int) -> st
     out = [f'<div class="shot" id="{html.escape(s.name)}"><h2>{html.escape(s.name)}'
            f'<span class="badge {cls}">{html.escape(s.status)}</span></h2>',
            f'<p class="muted">{html.escape(rec)}</p>']
-    if s.note:
-        out.append(f"<p>{html.escape(s.note)}</p>")
+    for label, text in (("skipped", s.skip_reason), ("error", s.error), ("notes", s.notes)):
+        if text:
+            out.append(f"<p><b>{label}:</b> {html.escape(text)}</p>")
     thumbs = []
     if picture is not None:
         img = _thumb(Path(picture), mid)
-        if img is not None:
-            thumbs.append(f'<figure><img src="{_data_uri(img)}" alt="{html.escape(s.name)}: picture, frame {mid}" />'
-                          f"<figcaption>picture, frame {mid}</figcaption></figure>")
+        thumbs.append(f'<figure><img src="{_data_uri(img)}" alt="{html.escape(s.name)}: picture, frame {mid}" />'
+                      f"<figcaption>picture, frame {mid}</figcaption></figure>")
     if s.media is not None:
         img = _thumb(Path(s.media), mid - s.start)
-        if img is not None:
-            thumbs.append(f'<figure><img src="{_data_uri(img)}" alt="{html.escape(s.name)}: dubbed, frame {mid}" />'
-                          f"<figcaption>dubbed, frame {mid}</figcaption></figure>")
+        thumbs.append(f'<figure><img src="{_data_uri(img)}" alt="{html.escape(s.name)}: dubbed, frame {mid}" />'
+                      f"<figcaption>dubbed, frame {mid}</figcaption></figure>")
     if thumbs:
         out.append(f'<div class="thumbs">{"".join(thumbs)}</div>')
     out.append(f'<ul class="flags">{"".join(f"<li>{html.escape(f)}</li>" for f in flags)}</ul>' if flags
