@@ -38,6 +38,7 @@ BENCHMARKS["script-fit"] = "vdub_studio.bench.script_fit"
 BENCHMARKS["timing"] = "vdub_studio.bench.timing"
 BENCHMARKS["viseme-table"] = "vdub_studio.bench.visemes"
 BENCHMARKS["audio-driven"] = "vdub_studio.bench.audio_driven"
+BENCHMARKS["delivery"] = "vdub_studio.bench.delivery"
 
 
 def testdata_dir() -> Path:
