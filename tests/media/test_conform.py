@@ -113,3 +113,15 @@ def test_bad_requests_are_refused_before_writing(tmp_path):
     with pytest.raises(MediaError, match="dnxhr_hqx needs frames of at least 256x120; the picture is 96x64"):
         assemble([Run(0, 4, pic, 0, "picture")], tmp_path / "out.mov", codec="dnxhr_hqx", fps=25, size=(96, 64))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pic.mov"]
+
+
+def test_a_cancelled_delivery_leaves_nothing(tmp_path):
+    from vdub_studio.core.errors import Cancelled
+    from vdub_studio.core.progress import Progress
+
+    pic = write(tmp_path / "pic.mov", frames(8, 0), "prores_hq")
+    progress = Progress(lambda f, m: progress.cancel() if f > 0.4 else None)
+    with pytest.raises(Cancelled):
+        assemble([Run(0, 8, pic, 0, "picture")], tmp_path / "out" / "reel.mov", codec="mp4", fps=25, size=(W, H),
+                 progress=progress)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pic.mov"]
