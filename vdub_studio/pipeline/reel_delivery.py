@@ -105,11 +105,7 @@ class DeliveryResult:
     audio: str
     timecode: str | None
     notes: tuple[str, ...]
-
-    @property
-    def lossless_untouched(self) -> bool:
-        """Whether every untouched frame was copied (decodes bit for bit as the picture's)."""
-        return not any("picture" in n for n in self.notes)
+    untouched_copied: bool = True   #: every untouched frame was copied: it decodes bit for bit as the picture's
 
 
 def check_shots(shots: Sequence[ShotCut], n_frames: int) -> list[ShotCut]:
@@ -159,10 +155,12 @@ def delivery_runs(picture: Path, shots: Sequence[ShotCut], n_frames: int) -> lis
 
 
 def picture_start_frame(path: str | os.PathLike, fps: Fraction) -> int:
-    """The frame count of a file's start timecode (0 when it carries none): its first record frame."""
+    """The frame count of a file's start timecode (0 when it carries none, or is a PNG sequence folder)."""
     from vdub_studio.core.timecode import timecode_to_frame
     from vdub_studio.media.timecode import source_timecode
 
+    if Path(path).is_dir():
+        return 0
     tc = source_timecode(path)
     if tc is None:
         return 0
@@ -255,17 +253,18 @@ def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str 
     res = assemble(delivery_runs(picture, ordered, info.timeline_frames), out, codec=spec.name, fps=fps, size=size,
                    audio=stem, audio_offset_s=offset, timecode=tc, reference=picture, overwrite=overwrite,
                    progress=progress)
+    untouched = all(r.mode == "copy" for r in res.runs if r.run.source == picture)
     return DeliveryResult(out, spec.name, res.frames, res.copied_frames, res.encoded_frames, res.audio, tc,
-                          delivery_notes(res, spec.name))
+                          delivery_notes(res, spec.name, picture), untouched)
 
 
-def delivery_notes(res: AssembleResult, codec: str) -> tuple[str, ...]:
+def delivery_notes(res: AssembleResult, codec: str, picture: Path) -> tuple[str, ...]:
     """One sentence per re-encoded run (with why) and one about the stem, for the log and the terminal."""
     notes = []
     for item in res.runs:
         r = item.run
         if item.mode == "encode":
-            what = "picture" if r.label == "picture" else f"render of shot {r.label}"
+            what = "picture" if r.source == Path(picture) else f"render of shot {r.label}"
             notes.append(f"frames {r.start}-{r.stop - 1} ({what}) were re-encoded to {codec}: {item.reason}")
     if res.audio.startswith("encoded"):
         notes.append(f"the stem was {res.audio} (a {codec} file cannot hold it as it is)")

@@ -44,9 +44,15 @@ def _reel_name(text: str) -> str:
 
 
 def _media(path: Path, start: int, frames: int, rate: float):
+    """A clip's media: the file, or for a PNG sequence folder an image sequence of ``frame_NNNNNN.png``."""
     import opentimelineio as otio
 
-    ref = otio.schema.ExternalReference(target_url=Path(path).resolve().as_uri())
+    if Path(path).is_dir():
+        ref = otio.schema.ImageSequenceReference(
+            target_url_base=Path(path).resolve().as_uri() + "/", name_prefix="frame_", name_suffix=".png",
+            start_frame=0, frame_step=1, rate=rate, frame_zero_padding=6)
+    else:
+        ref = otio.schema.ExternalReference(target_url=Path(path).resolve().as_uri())
     ref.available_range = otio.opentime.TimeRange(otio.opentime.RationalTime(start, rate),
                                                   otio.opentime.RationalTime(frames, rate))
     ref.name = Path(path).name
@@ -189,7 +195,7 @@ def edl_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], *, name: 
     v = otio.schema.Track(name="V", kind=otio.schema.TrackKind.Video)
     v.source_range = otio.opentime.TimeRange(rt(-tc0, rate), rt(n, rate))
     for run in delivery_runs(picture, ordered, n):
-        if run.label == "picture":
+        if run.source == picture:
             clip = otio.schema.Clip(name=picture.stem, media_reference=_media(picture, tc0, n, rate),
                                     source_range=otio.opentime.TimeRange(rt(tc0 + run.start, rate),
                                                                          rt(run.frames, rate)))
