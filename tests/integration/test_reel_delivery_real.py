@@ -160,7 +160,7 @@ def test_the_timeline_reads_back_through_otio_and_the_cmx_3600_edl(reel, tmp_pat
     assert [c.metadata["vdub_studio"]["status"] for c in dub] == ["approved", "needs review"]
     stem = list(tl.tracks[2].find_clips())
     assert len(stem) == 1 and stem[0].media_reference.target_url == reel["stem"].resolve().as_uri()
-    assert stem[0].source_range.duration.value == 155
+    assert stem[0].source_range.duration.rescaled_to(25).value == 155   # counted in samples
     # the EDL: the reel as delivered, event by event, on the record timecode
     edl = write_edl(reel["picture"], reel["shots"], tmp_path / "reel.edl")
     text = edl.read_text()

@@ -86,3 +86,39 @@ def test_the_report_without_a_picture_is_still_one_valid_page(small, tmp_path):
     names = [d.get("id") for d in root.iter("div") if d.get("class") == "shot"]
     assert names == ["s1", "s2", "s3"]
     assert [i.get("alt") for i in root.iter("img")] == ["s2: dubbed, frame 7"]
+
+
+def write_bwf(path, ints: np.ndarray, rate: int, start_of_day_s: float):
+    """A 16-bit Broadcast WAV whose first sample sits ``start_of_day_s`` after midnight (bext time_reference)."""
+    import av
+
+    with av.open(str(path), "w", format="wav", options={"write_bext": "1"}) as c:
+        c.metadata["time_reference"] = str(round(start_of_day_s * rate))
+        st = c.add_stream("pcm_s16le", rate=rate)
+        st.layout = "stereo"
+        f = av.AudioFrame.from_ndarray(ints.reshape(1, -1), format="s16", layout="stereo")
+        f.sample_rate, f.pts = rate, 0
+        for p in [*st.encode(f), *st.encode(None)]:
+            c.mux(p)
+    return path
+
+
+def test_a_stem_placed_by_timecode_is_muxed_unchanged_where_it_belongs(tmp_path):
+    import av
+
+    from tests.integration.test_timing_real import decoded_pcm
+
+    pic = write(tmp_path / "pic.mov", frames(25, 0), "prores_hq", timecode="01:00:00:00")
+    rate = 48000
+    ints = np.random.default_rng(2).integers(-2 ** 15, 2 ** 15, (rate // 2, 2), dtype=np.int16)
+    stem = write_bwf(tmp_path / "stem.wav", ints, rate, 3600.25)   # a quarter second after the first frame
+    res = render_reel(pic, [ShotCut("a", 0, 25)], stem, tmp_path / "out.mov")
+    with av.open(str(res.output)) as c:
+        a = c.streams.audio[0]
+        assert a.start_time * a.time_base == 0.25
+    pcm, _, _ = decoded_pcm(res.output)
+    assert np.array_equal(pcm, ints)
+    a1 = reel_timeline(pic, [ShotCut("a", 0, 25)], stem).tracks[2]
+    gap, clip = list(a1)
+    assert gap.duration().value == 12000 and gap.duration().rate == rate   # to the sample, not the frame
+    assert clip.source_range.duration.value == rate // 2

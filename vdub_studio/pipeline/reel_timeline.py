@@ -7,7 +7,8 @@ source timecode:
 - track ``V1`` holds the picture, one clip over the whole reel;
 - track ``V2`` holds each dubbed shot as a clip at its record frames (gaps
   between them), so laid over V1 it replaces exactly those frames;
-- track ``A1`` holds the dub stem, from where it sits on the picture's timeline.
+- track ``A1`` holds the dub stem, from where it sits on the picture's timeline,
+  counted in the stem's samples (a stem placed by timecode can start between frames).
 
 Each clip's ``metadata["vdub_studio"]`` carries the shot's name, status and
 record frames. A CMX 3600 EDL holds one video track, so :func:`write_edl`
@@ -91,8 +92,6 @@ def reel_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: st
     import opentimelineio as otio
 
     from vdub_studio.media import probe
-    from vdub_studio.media.audio import read_audio
-    from vdub_studio.pipeline.timing import stem_start
 
     picture = Path(picture)
     info = probe(picture)
@@ -129,26 +128,39 @@ def reel_timeline(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: st
     tl.tracks.append(v2)
 
     if stem is not None:
-        stem = Path(stem)
-        samples, srate = read_audio(stem, rate=None, mono=True)
-        offset, _ = stem_start(picture, stem)
-        a1 = otio.schema.Track(name="A1", kind=otio.schema.TrackKind.Audio)
-        lead = round(offset * rate)
-        skip = max(-lead, 0)   # a stem that starts before the picture: its first frames are before the reel
-        if lead > 0:
-            a1.append(otio.schema.Gap(source_range=otio.opentime.TimeRange(rt(0, rate), rt(lead, rate))))
-        length = otio.opentime.RationalTime(len(samples), srate).rescaled_to(rate)
-        ref = otio.schema.ExternalReference(target_url=stem.resolve().as_uri(),
-                                            available_range=otio.opentime.TimeRange(rt(0, srate),
-                                                                                    rt(len(samples), srate)))
-        ref.name = stem.name
-        dur = max(int(round(length.value)) - skip, 1)
-        audio = otio.schema.Clip(name=stem.stem, media_reference=ref,
-                                 source_range=otio.opentime.TimeRange(rt(skip, rate), rt(dur, rate)))
-        audio.metadata["vdub_studio"] = {"role": "dub stem", "sample_rate": srate, "samples": len(samples)}
-        a1.append(audio)
-        tl.tracks.append(a1)
+        tl.tracks.append(_stem_track(picture, Path(stem)))
     return tl
+
+
+def _stem_track(picture: Path, stem: Path):
+    """Track A1: the stem where it sits on the picture's timeline, counted in the stem's own samples.
+
+    A stem that starts before the picture (by timecode) is shown from the
+    picture's first frame: its earlier samples are before the reel.
+    """
+    import opentimelineio as otio
+
+    from vdub_studio.media.audio import read_audio
+    from vdub_studio.pipeline.timing import stem_start
+
+    samples, srate = read_audio(stem, rate=None, mono=True)
+    offset, _ = stem_start(picture, stem)
+    rt = otio.opentime.RationalTime
+    lead = round(offset * srate)
+    skip = max(-lead, 0)
+    a1 = otio.schema.Track(name="A1", kind=otio.schema.TrackKind.Audio)
+    if lead > 0:
+        a1.append(otio.schema.Gap(source_range=otio.opentime.TimeRange(rt(0, srate), rt(lead, srate))))
+    ref = otio.schema.ExternalReference(target_url=stem.resolve().as_uri(),
+                                        available_range=otio.opentime.TimeRange(rt(0, srate), rt(len(samples), srate)))
+    ref.name = stem.name
+    clip = otio.schema.Clip(name=stem.stem, media_reference=ref,
+                            source_range=otio.opentime.TimeRange(rt(skip, srate),
+                                                                 rt(max(len(samples) - skip, 1), srate)))
+    clip.metadata["vdub_studio"] = {"role": "dub stem", "sample_rate": srate, "samples": len(samples),
+                                    "start_s": offset}
+    a1.append(clip)
+    return a1
 
 
 def record_ranges(timeline, track: int = 1) -> list[tuple[str, int, int]]:
