@@ -176,26 +176,32 @@ class _Packets:
 
     @classmethod
     def scan(cls, path: Path, fps: Fraction) -> "_Packets":
+        """The facts of ``path``'s video; its packets are read (not decoded) only for a codec with inter frames."""
         info = probe(path)
-        pts, key = [], []
+        index = video_index(path)
         with open_input(path) as c:
             vs = video_stream(c, path)
             cc = vs.codec_context
             facts = (cc.name, cc.profile, vs.format.name if vs.format else None, (cc.width, cc.height),
                      parameter_sets(bytes(cc.extradata or b"")),
                      (int(cc.colorspace), int(cc.color_primaries), int(cc.color_trc), int(cc.color_range)))
-            for p in c.demux(vs):
-                if p.pts is None:
-                    continue
-                pts.append(int(p.pts))
-                key.append(bool(p.is_keyframe))
-        order = np.argsort(np.asarray(pts, np.int64), kind="stable")
-        pos = np.empty(len(pts), np.int64)
-        pos[order] = np.arange(len(pts))
+            if av.codec.Codec(cc.name, "r").intra_only:   # decode order is presentation order, all keyframes
+                n_packets = len(index.pts)
+                pos, key = np.arange(n_packets), np.ones(n_packets, bool)
+            else:
+                pts, keys = [], []
+                for p in c.demux(vs):
+                    if p.pts is not None:
+                        pts.append(int(p.pts))
+                        keys.append(bool(p.is_keyframe))
+                order = np.argsort(np.asarray(pts, np.int64), kind="stable")
+                pos = np.empty(len(pts), np.int64)
+                pos[order] = np.arange(len(pts))
+                key = np.asarray(keys, bool)
         n = info.timeline_frames
-        one = (not info.is_vfr and Fraction(info.fps) == Fraction(fps) and len(pts) == n and info.rotation == 0
+        one = (not info.is_vfr and Fraction(info.fps) == Fraction(fps) and len(pos) == n and info.rotation == 0
                and np.array_equal(timeline_mapping(path), np.arange(n)))
-        return cls(*facts, pos=pos, key=np.asarray(key, bool), one_to_one=bool(one))
+        return cls(*facts, pos=pos, key=key, one_to_one=bool(one))
 
     def why_not(self, spec: DeliveryCodec, size: tuple[int, int], extradata: bytes, a: int, b: int) -> str:
         """Why frames ``[a, b)`` cannot be copied into a ``spec`` output ("" when they can)."""
@@ -270,29 +276,26 @@ def _new_encoder(spec: DeliveryCodec, size: tuple[int, int], fps: Fraction, colo
     return cc
 
 
-def output_colour(reference: Path | None, spec: DeliveryCodec, fps: Fraction) -> tuple[int, int, int, int]:
-    """The colour description of the output: the reference's (the picture's) when it is in the delivery codec.
-
-    Copied and encoded frames then carry the same description, and an H.264
-    encoder writes the same parameter sets as the picture's encoder did.
-    """
-    if reference is None:
-        return BT709
-    scan = _Packets.scan(Path(reference), fps)
-    return scan.colour if scan.codec == spec.decoder else BT709
-
-
 def plan_runs(runs: Sequence[Run], spec: DeliveryCodec, *, fps: Fraction, size: tuple[int, int],
-              colour: tuple[int, int, int, int] = BT709) -> list[RunResult]:
+              reference: Path | None = None) -> tuple[list[RunResult], tuple[int, int, int, int]]:
     """Decide, for every run, whether its packets are copied or its frames encoded (see the module's text).
+
+    Returns the plan and the output's colour description: the ``reference``'s
+    (the picture's) when it is in the delivery codec, so copied and encoded
+    frames carry the same description and an H.264 encoder writes the same
+    parameter sets as the picture's encoder did; else BT.709, limited range.
 
     Raises
     ------
     MediaError
         If a source cannot be read or is shorter than its run.
     """
-    extradata = _encoder_extradata(spec, size, fps, colour) if spec.decoder == "h264" else b""
     scans: dict[Path, _Packets] = {}
+    colour = BT709
+    if reference is not None and not Path(reference).is_dir():
+        scans[Path(reference)] = scan = _Packets.scan(Path(reference), fps)
+        colour = scan.colour if scan.codec == spec.decoder else BT709
+    extradata = _encoder_extradata(spec, size, fps, colour) if spec.decoder == "h264" else b""
     plan = []
     for run in runs:
         n = source_frames(run.source)
@@ -306,7 +309,7 @@ def plan_runs(runs: Sequence[Run], spec: DeliveryCodec, *, fps: Fraction, size: 
             scans[run.source] = _Packets.scan(run.source, fps)
         why = scans[run.source].why_not(spec, size, extradata, run.offset, run.offset + run.frames)
         plan.append(RunResult(run, "encode" if why else "copy", why))
-    return plan
+    return plan, colour
 
 
 def sequence_frames(folder: Path) -> int:
@@ -555,7 +558,7 @@ def assemble(runs: Sequence[Run], output: str | os.PathLike, *, codec: str, fps:
         Start timecode (``"01:00:00:00"``), written as a ``tmcd`` track.
     reference : path-like, optional
         The file whose colour description the output keeps when it is in the
-        delivery codec (the picture; see :func:`output_colour`).
+        delivery codec (the picture; see :func:`plan_runs`).
     overwrite : bool
         Whether an existing ``output`` may be replaced.
     progress : Progress, optional
@@ -584,8 +587,7 @@ def assemble(runs: Sequence[Run], output: str | os.PathLike, *, codec: str, fps:
         raise MediaError(f"{spec.name} needs frames of at least {spec.min_size[0]}x{spec.min_size[1]}; "
                          f"the picture is {w}x{h}: deliver it as {', '.join(c for c in CODECS if c != spec.name)}")
     coded = (w + w % 2, h + h % 2)
-    colour = output_colour(None if reference is None else Path(reference), spec, fps)
-    plan = plan_runs(runs, spec, fps=fps, size=coded, colour=colour)
+    plan, colour = plan_runs(runs, spec, fps=fps, size=coded, reference=None if reference is None else Path(reference))
     output = Path(output)
     sources: dict[Path, _CopySource] = {}
     track = None
