@@ -29,6 +29,7 @@ from vdub_studio.media import VideoWriter, iter_frames, read_audio
 from vdub_studio.media.conform import CODECS
 from vdub_studio.media.lossless import copy_range_lossless
 from vdub_studio.media.timecode import source_timecode
+from vdub_studio.pipeline.provenance import read_provenance
 from vdub_studio.pipeline.reel_delivery import ShotCut, render_reel
 from vdub_studio.pipeline.reel_report import shot_figures, write_report
 from vdub_studio.pipeline.reel_timeline import record_ranges, write_edl, write_otio
@@ -122,7 +123,14 @@ def test_prores_delivery_copies_the_picture_and_the_stem_bit_for_bit(reel, tmp_p
     assert min(cv2.PSNR(got[t], dub3[t - 115]) for t in range(115, 155)) > 35
     assert res.copied_frames == 115 and res.encoded_frames == 40
     assert res.notes == ("frames 115-154 (render of shot shot_003) were re-encoded to prores_hq: it is h264 High, "
-                         "not prores_hq",)
+                         "not prores_hq", "the content credentials do not cover shot_003 (no shot project)")
+    # signed: the re-synthesised frames of shot 1, on the reel's frame numbers (the signature leaves the media alone)
+    prov = read_provenance(out)
+    assert prov.intact
+    edited = [a for x in prov.active["assertions"] if x["label"].startswith("c2pa.actions")
+              for a in x["data"]["actions"] if a["action"] == "c2pa.edited"]
+    frames = [r["frame"] for ch in edited[0]["changes"] for r in ch["region"] if r["type"] == "frame"]
+    assert frames == [{"start": 0, "end": 74}]
     # the stem, sample for sample, and the picture's timecode
     pcm, rate, codec = decoded_pcm(out)
     assert (codec, rate) == ("pcm_s24le", reel["rate"]) and np.array_equal(pcm, reel["ints"])
@@ -144,6 +152,7 @@ def test_mp4_delivery_of_an_h264_picture_copies_whole_shots(reel, testdata, tmp_
     assert res.copied_frames == 80   # the untouched shot and shot 3's render (H.264 with the same settings)
     assert res.notes[0] == "frames 0-74 (render of shot shot_001) were re-encoded to mp4: it is prores HQ, not mp4"
     assert res.notes[1] == "the stem was encoded aac from pcm_s24le (a mp4 file cannot hold it as it is)"
+    assert res.notes[2].startswith("no content credentials: no dubbed shot names its shot project")
     assert source_timecode(out) == TC
 
 

@@ -31,7 +31,9 @@ def small(tmp_path):
 def test_a_png_sequence_render_is_encoded_into_the_reel_and_said_so(small, tmp_path):
     pic, seq, shots = small
     res = render_reel(pic, shots, None, tmp_path / "out.mov")
-    assert res.notes == ("frames 5-8 (render of shot s2) were re-encoded to prores_hq: it is a PNG sequence",)
+    assert res.notes == ("frames 5-8 (render of shot s2) were re-encoded to prores_hq: it is a PNG sequence",
+                         "no content credentials: no dubbed shot names its shot project, which describes the "
+                         "alteration")
     assert res.untouched_copied and res.audio == "none" and res.timecode is None
     got, want = decoded(res.output), decoded(pic)
     assert all(np.array_equal(got[t], want[t]) for t in (0, 4, 9, 11))

@@ -32,7 +32,7 @@ class Handoff:
 
 def deliver(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str | os.PathLike | None,
             out: str | os.PathLike, *, codec: str = "prores_hq", otio: str | os.PathLike | None = None,
-            report: str | os.PathLike | None = None, overwrite: bool = False,
+            report: str | os.PathLike | None = None, overwrite: bool = False, provenance: bool = True,
             progress: Progress | None = None) -> Handoff:
     """Write the reel (:func:`render_reel`), and optionally its timeline and its QC report.
 
@@ -46,6 +46,8 @@ def deliver(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str | os
         ``.html`` QC report (:func:`~vdub_studio.pipeline.reel_report.write_report`).
     overwrite : bool
         Whether existing outputs may be replaced.
+    provenance : bool
+        Sign the reel file (see :func:`~vdub_studio.pipeline.reel_delivery.render_reel`).
     progress : Progress, optional
 
     Returns
@@ -75,7 +77,7 @@ def deliver(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str | os
     try:
         for o in outs:
             created.mkdir(o.path.parent)
-        res = render_reel(picture, shots, stem, out, codec=spec.name, overwrite=overwrite,
+        res = render_reel(picture, shots, stem, out, codec=spec.name, overwrite=overwrite, provenance=provenance,
                           progress=progress.sub(0.0, 0.8, "writing the reel"))
         if not existed[Path(out)]:
             created.add(out)

@@ -194,7 +194,7 @@ def _check_media(shot: ShotCut, fps: Fraction, size: tuple[int, int]) -> None:
 
 def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str | os.PathLike | None,
                 out: str | os.PathLike, *, codec: str = "prores_hq", overwrite: bool = False,
-                progress: Progress | None = None) -> DeliveryResult:
+                provenance: bool = True, progress: Progress | None = None) -> DeliveryResult:
     """Write the whole reel: the picture with every dubbed shot's frames replaced, the stem, the timecode.
 
     Parameters
@@ -213,13 +213,21 @@ def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str 
     codec : {"mp4", "prores_hq", "dnxhr_hqx"}
     overwrite : bool
         Whether an existing ``out`` may be replaced.
+    provenance : bool
+        Sign the file with content credentials (``docs/provenance.md``): the
+        re-synthesised frames of every dubbed shot that has a shot project, on
+        the reel's frame numbers, described from the first such project (as
+        ``dub --cuts split`` does). A dubbed shot without a project is named in
+        the notes as not covered; if none has one the file is not signed, and the
+        notes say so.
     progress : Progress, optional
         Updated once per frame; cancelling leaves no output.
 
     Returns
     -------
     DeliveryResult
-        ``notes`` says which runs were re-encoded and why, and how the stem was muxed.
+        ``notes`` says which runs were re-encoded and why, how the stem was
+        muxed, and what the content credentials cover.
 
     Raises
     ------
@@ -245,6 +253,11 @@ def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str 
     for s in ordered:
         if s.dubbed:
             _check_media(s, fps, size)
+    projects = {}
+    if provenance:   # read before any work: a damaged shot project must not leave an unsigned reel behind
+        from vdub_studio.core.project import Project
+
+        projects = {s.name: Project.load(s.project) for s in ordered if s.dubbed and s.project is not None}
     offset = 0.0
     if stem is not None:
         audio_codec(stem)   # a stem without audio is refused before any work
@@ -253,9 +266,31 @@ def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str 
     res = assemble(delivery_runs(picture, ordered, info.timeline_frames), out, codec=spec.name, fps=fps, size=size,
                    audio=stem, audio_offset_s=offset, timecode=tc, reference=picture, overwrite=overwrite,
                    progress=progress)
+    notes = list(delivery_notes(res, spec.name, picture))
+    if provenance:
+        notes += _sign(out, spec.muxer, ordered, projects, res.frames)
     untouched = all(r.mode == "copy" for r in res.runs if r.run.source == picture)
     return DeliveryResult(out, spec.name, res.frames, res.copied_frames, res.encoded_frames, res.audio, tc,
-                          delivery_notes(res, spec.name, picture), untouched)
+                          tuple(notes), untouched)
+
+
+def _sign(out: Path, muxer: str, shots: Sequence[ShotCut], projects: dict, frames: int) -> list[str]:
+    """Sign the delivered reel (see :func:`render_reel`); the notes about what the credentials cover."""
+    from vdub_studio.pipeline.provenance import altered_regions, publish_provenance, shift_changes
+
+    dubbed = [s for s in shots if s.dubbed]
+    if not dubbed:
+        return []
+    covered = [s for s in dubbed if s.name in projects]
+    if not covered:
+        return ["no content credentials: no dubbed shot names its shot project, which describes the alteration"]
+    changes: list[dict] = []
+    for s in covered:
+        changes += shift_changes(altered_regions(projects[s.name], 0, s.frames), s.start)
+    publish_provenance(projects[covered[0].name], out, "mp4" if muxer == "mp4" else "prores", frames=(0, frames),
+                       changes=changes)
+    missing = [s.name for s in dubbed if s.project is None]
+    return [f"the content credentials do not cover {', '.join(missing)} (no shot project)"] if missing else []
 
 
 def delivery_notes(res: AssembleResult, codec: str, picture: Path) -> tuple[str, ...]:
