@@ -125,3 +125,14 @@ def test_a_cancelled_delivery_leaves_nothing(tmp_path):
         assemble([Run(0, 8, pic, 0, "picture")], tmp_path / "out" / "reel.mov", codec="mp4", fps=25, size=(W, H),
                  progress=progress)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pic.mov"]
+
+
+def test_one_file_in_two_runs_is_read_again_from_its_start(tmp_path):
+    pic = write(tmp_path / "pic.mov", frames(8, 0), "prores_hq")
+    dub = write(tmp_path / "dub.mov", frames(3, 4), "prores_hq")
+    runs = [Run(0, 3, dub, 0, "a"), Run(3, 5, pic, 3, "picture"), Run(5, 8, dub, 0, "b")]
+    res = assemble(runs, tmp_path / "out.mov", codec="prores_hq", fps=25, size=(W, H))
+    got, d, p = decoded(res.output), decoded(dub), decoded(pic)
+    assert res.copied_frames == 8
+    assert all(np.array_equal(got[t], d[t % 5 if t < 3 else t - 5]) for t in (0, 1, 2, 5, 6, 7))
+    assert all(np.array_equal(got[t], p[t]) for t in (3, 4))

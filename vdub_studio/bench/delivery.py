@@ -19,8 +19,9 @@ encode
 Ratios are our throughput over ffmpeg's (> 1: faster), each side's wall time
 including start-up. ``peak_rss_mb`` is the peak resident memory of a fresh
 process writing the copy delivery of a reel of ``frames`` and of ``4 x frames``
-frames (``rss_before_mb``: the same process after its imports): it must not
-grow with the length.
+frames (the picture joined four times by ``ffmpeg -f concat -c copy``;
+``rss_before_mb``: the same process after its imports): it must not grow with
+the length.
 """
 
 from __future__ import annotations
@@ -41,22 +42,31 @@ PARTS = (("grid_bbaf2n.mpg", 0, 75), ("grid_pwij3p.mpg", 0, 40), ("sadtalker_WDA
 SIZE = (360, 288)
 
 
-def build_reel(folder: Path, testdata: Path, frames: int) -> tuple[Path, Path, list]:
-    """Write the benchmark's picture, stem and dubbed shots into ``folder``; return them."""
-    import av
+def decode_parts(testdata: Path) -> list[list[np.ndarray]]:
+    """The frames of :data:`PARTS`, scaled to :data:`SIZE` (decoded once per run)."""
     import cv2
 
-    from vdub_studio.media import iter_frames, read_audio
-    from vdub_studio.media.conform import CODECS
-    from vdub_studio.pipeline.reel_delivery import ShotCut
+    from vdub_studio.media import iter_frames
 
-    spec = CODECS["prores_hq"]
     clips = []
     for name, a, b in PARTS:
         part = []
         for _, rgb in iter_frames(testdata / "video" / name, start=a, stop=b):
             part.append(cv2.resize(rgb, SIZE, interpolation=cv2.INTER_AREA) if rgb.shape[:2] != SIZE[::-1] else rgb)
         clips.append(part)
+    return clips
+
+
+def build_reel(folder: Path, testdata: Path, frames: int, clips: list | None = None) -> tuple[Path, Path, list]:
+    """Write the benchmark's picture, stem and dubbed shots into ``folder``; return them."""
+    import av
+
+    from vdub_studio.media import read_audio
+    from vdub_studio.media.conform import CODECS
+    from vdub_studio.pipeline.reel_delivery import ShotCut
+
+    spec = CODECS["prores_hq"]
+    clips = clips if clips is not None else decode_parts(testdata)
 
     def open_writer(path: Path, tc: str | None):
         out = av.open(str(path), "w", format="mov")
@@ -134,23 +144,50 @@ print(json.dumps({"start_kb": before, "peak_kb": hwm()}))
 """
 
 
-def _peak_rss(testdata: Path, frames: int) -> tuple[float, float]:
-    """Resident memory (MB) of a fresh process before and at the peak of delivering a reel of ``frames`` frames.
+def repeat_reel(folder: Path, picture: Path, stem: Path, shots: list, times: int) -> tuple[Path, Path, list]:
+    """The reel ``times`` over: the picture joined by ``ffmpeg -f concat -c copy``, the stem and shots repeated."""
+    import av
+    import numpy as np
 
-    The reel is built here; the child process only delivers it.
-    """
-    with tempfile.TemporaryDirectory(prefix="vdub-bench-delivery-") as d:
-        picture, stem, shots = build_reel(Path(d), testdata, frames)
-        job = {"picture": str(picture), "stem": str(stem), "out": str(Path(d) / "out.mov"),
-               "shots": [[s.name, s.start, s.stop, None if s.media is None else str(s.media)] for s in shots]}
-        res = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(job)], check=True, capture_output=True,
-                             text=True, timeout=900)
-        fig = json.loads(res.stdout.strip().splitlines()[-1])
-        return fig["start_kb"] / 1024.0, fig["peak_kb"] / 1024.0
+    from vdub_studio.pipeline.reel_delivery import ShotCut
+
+    listing = folder / "repeat.txt"
+    listing.write_text("".join(f"file '{picture}'\n" for _ in range(times)))
+    long_picture = folder / f"picture_x{times}.mov"
+    _ffmpeg(["-f", "concat", "-safe", "0", "-i", str(listing), "-c", "copy", "-timecode", "01:00:00:00",
+             str(long_picture)])
+    with av.open(str(stem)) as c:
+        st = c.streams.audio[0]
+        rate = st.rate
+        ints = np.concatenate([f.to_ndarray().reshape(-1, st.channels) for f in c.decode(st)])
+    long_stem = folder / f"stem_x{times}.wav"
+    with av.open(str(long_stem), "w", format="wav") as c:
+        st = c.add_stream("pcm_s24le", rate=rate)
+        st.layout = "stereo"
+        fr = av.AudioFrame.from_ndarray(np.ascontiguousarray(np.tile(ints, (times, 1))).reshape(1, -1),
+                                        format="s32", layout="stereo")
+        fr.sample_rate, fr.pts = rate, 0
+        for p in [*st.encode(fr), *st.encode(None)]:
+            c.mux(p)
+    n = shots[-1].stop
+    long_shots = [ShotCut(f"{s.name}_{k}", s.start + k * n, s.stop + k * n, s.media)
+                  for k in range(times) for s in shots]
+    return long_picture, long_stem, long_shots
 
 
-def run(*, testdata: Path, progress: Progress | None = None, frames: int = 310, repeats: int = 2) -> dict:
-    """Run the benchmark (see the module's text) and return its figures."""
+def _peak_rss(picture: Path, stem: Path, shots: list, out: Path) -> tuple[float, float]:
+    """Resident memory (MB) of a fresh process before and at the peak of delivering a reel (its copy delivery)."""
+    job = {"picture": str(picture), "stem": str(stem), "out": str(out),
+           "shots": [[s.name, s.start, s.stop, None if s.media is None else str(s.media)] for s in shots]}
+    res = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(job)], check=True, capture_output=True,
+                         text=True, timeout=900)
+    fig = json.loads(res.stdout.strip().splitlines()[-1])
+    return fig["start_kb"] / 1024.0, fig["peak_kb"] / 1024.0
+
+
+def run(*, testdata: Path, progress: Progress | None = None, frames: int = 310, repeats: int = 2,
+        encode: bool = True) -> dict:
+    """Run the benchmark (see the module's text) and return its figures (``encode=False``: the copy side only)."""
     from vdub_studio.pipeline.reel_delivery import render_reel
 
     progress = progress or null_progress()
@@ -158,7 +195,8 @@ def run(*, testdata: Path, progress: Progress | None = None, frames: int = 310, 
         return {"error": "ffmpeg is not on PATH: the baseline cannot run"}
     with tempfile.TemporaryDirectory(prefix="vdub-bench-delivery-") as d:
         d = Path(d)
-        picture, stem, shots = build_reel(d, testdata, frames)
+        clips = decode_parts(testdata)
+        picture, stem, shots = build_reel(d, testdata, frames, clips)
         progress.update(0.2, message="reel built")
         ours_copy, ours_enc, ff_copy, ff_enc = [], [], [], []
         copied = encoded = 0
@@ -169,24 +207,28 @@ def run(*, testdata: Path, progress: Progress | None = None, frames: int = 310, 
             copied = res.copied_frames
             ff_copy.append(_ffmpeg(["-i", str(picture), "-i", str(stem), "-map", "0:v", "-map", "1:a", "-c", "copy",
                                     str(d / "ff.mov")]))
-            t = time.perf_counter()
-            res = render_reel(picture, shots, stem, d / "ours_dnx.mov", codec="dnxhr_hqx", overwrite=True)
-            ours_enc.append(time.perf_counter() - t)
-            encoded = res.encoded_frames
-            ff_enc.append(_ffmpeg(["-i", str(picture), "-i", str(stem), "-map", "0:v", "-map", "1:a", "-c:v", "dnxhd",
-                                   "-profile:v", "dnxhr_hqx", "-pix_fmt", "yuv422p10le", "-c:a", "copy",
-                                   str(d / "ff_dnx.mov")]))
+            if encode:
+                t = time.perf_counter()
+                res = render_reel(picture, shots, stem, d / "ours_dnx.mov", codec="dnxhr_hqx", overwrite=True)
+                ours_enc.append(time.perf_counter() - t)
+                encoded = res.encoded_frames
+                ff_enc.append(_ffmpeg(["-i", str(picture), "-i", str(stem), "-map", "0:v", "-map", "1:a", "-c:v",
+                                       "dnxhd", "-profile:v", "dnxhr_hqx", "-pix_fmt", "yuv422p10le", "-c:a", "copy",
+                                       str(d / "ff_dnx.mov")]))
             progress.update(0.2 + 0.5 * (r + 1) / repeats, message="timing")
-    (start, short), (_, long_) = _peak_rss(testdata, frames), _peak_rss(testdata, 4 * frames)
+        start, short = _peak_rss(picture, stem, shots, d / "rss_1.mov")
+        long_ = _peak_rss(*repeat_reel(d, picture, stem, shots, 4), d / "rss_4.mov")[1]
     progress.update(1.0)
-    return {
+    fig = {
         "frames": frames, "shots": len(shots), "dubbed_shots": sum(s.dubbed for s in shots),
-        "copied_frames": copied, "encoded_frames_dnxhr": encoded,
+        "copied_frames": copied,
         "copy_s": round(min(ours_copy), 3), "ffmpeg_remux_s": round(min(ff_copy), 3),
         "copy_ratio": round(min(ff_copy) / min(ours_copy), 3),
-        "encode_s": round(min(ours_enc), 3), "ffmpeg_dnxhr_s": round(min(ff_enc), 3),
-        "encode_ratio": round(min(ff_enc) / min(ours_enc), 3),
         "rss_before_mb": round(start, 1),
         "peak_rss_mb": {str(frames): round(short, 1), str(4 * frames): round(long_, 1)},
         "peak_rss_growth_mb": round(long_ - short, 1),
     }
+    if encode:
+        fig.update(encoded_frames_dnxhr=encoded, encode_s=round(min(ours_enc), 3),
+                   ffmpeg_dnxhr_s=round(min(ff_enc), 3), encode_ratio=round(min(ff_enc) / min(ours_enc), 3))
+    return fig

@@ -389,15 +389,27 @@ def audio_codec(path: str | os.PathLike) -> str:
 
 
 class _CopySource:
-    """One file's video packets in decode order, handed out run by run (one forward pass per file)."""
+    """One file's video packets in decode order, handed out run by run (one forward pass per file).
+
+    A run that starts before what was already handed out (the same render used
+    twice) reads the file again from its start.
+    """
 
     def __init__(self, path: Path, fps: Fraction) -> None:
+        self._path = path
         self._name = path.name
-        self._container = open_input(path)
-        self._stream = video_stream(self._container, path)
         self._pts = video_index(path).pts
         self._fps = Fraction(fps)
+        self._container = None
+        self._open()
+
+    def _open(self) -> None:
+        if self._container is not None:
+            self._container.close()
+        self._container = open_input(self._path)
+        self._stream = video_stream(self._container, self._path)
         self._packets = self._container.demux(self._stream)
+        self._done = 0   # frames before this one have been handed out (or skipped)
         # H.264 from MP4/MOV is length-prefixed; the output's muxer takes Annex B, as its encoder writes it
         extradata = bytes(self._stream.codec_context.extradata or b"")
         self._annexb = None
@@ -412,6 +424,9 @@ class _CopySource:
 
     def packets(self, a: int, b: int) -> Iterator[tuple[int, int, av.Packet]]:
         """``(frame, dts_frame, packet)`` for the packets of frames ``[a, b)``, a contiguous block in decode order."""
+        if a < self._done:
+            self._open()
+        self._done = b
         taken = 0
         while taken < b - a:
             p = next(self._packets, None)
