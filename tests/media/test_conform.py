@@ -136,3 +136,21 @@ def test_one_file_in_two_runs_is_read_again_from_its_start(tmp_path):
     assert res.copied_frames == 8
     assert all(np.array_equal(got[t], d[t % 5 if t < 3 else t - 5]) for t in (0, 1, 2, 5, 6, 7))
     assert all(np.array_equal(got[t], p[t]) for t in (3, 4))
+
+
+def test_a_flac_stem_is_written_as_pcm_of_its_depth_sample_for_sample(tmp_path):
+    pic = write(tmp_path / "pic.mov", frames(5, 0), "prores_hq")
+    rate = 44100
+    ints = np.random.default_rng(3).integers(-2 ** 15, 2 ** 15, (rate // 4, 2), dtype=np.int16)
+    with av.open(str(tmp_path / "stem.flac"), "w", format="flac") as c:
+        st = c.add_stream("flac", rate=rate)
+        st.layout = "stereo"
+        f = av.AudioFrame.from_ndarray(ints.reshape(1, -1), format="s16", layout="stereo")
+        f.sample_rate, f.pts = rate, 0
+        for p in [*st.encode(f), *st.encode(None)]:
+            c.mux(p)
+    res = assemble([Run(0, 5, pic, 0, "picture")], tmp_path / "out.mov", codec="prores_hq", fps=25, size=(W, H),
+                   audio=tmp_path / "stem.flac")
+    assert res.audio == "encoded pcm_s16le from flac"
+    pcm, out_rate, _ = decoded_pcm(res.output)
+    assert out_rate == rate and np.array_equal(pcm, ints)

@@ -478,14 +478,15 @@ class _Audio:
             self.description = f"copied {name}"
             self._source = self._in.demux(src)
         else:
-            if muxer == "mov":
-                deep = src.format.name in ("s32", "s32p") or (src.codec_context.bits_per_raw_sample or 0) > 16
-                codec, fmt = ("pcm_s24le", "s32") if deep else ("pcm_s16le", "s16")
+            from vdub_studio.media.audio import AudioSource
+            from vdub_studio.media.encode import AAC_RATES, pcm_codec_for
+
+            if muxer == "mov":   # PCM of the source's depth, as every PCM export (media/encode.py)
+                codec, fmt = pcm_codec_for(AudioSource.from_file(path))
                 rate = src.rate
             else:
                 codec, fmt = "aac", "fltp"
-                rate = src.rate if src.rate in (96000, 88200, 64000, 48000, 44100, 32000, 24000, 22050, 16000) \
-                    else 48000
+                rate = src.rate if src.rate in AAC_RATES else 48000
             layout = src.layout.name if src.channels <= 2 or muxer == "mov" else "stereo"
             self._stream = container.add_stream(codec, rate=rate)
             self._stream.layout = layout
