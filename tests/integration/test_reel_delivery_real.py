@@ -207,6 +207,7 @@ def test_bad_requests_are_refused_with_one_sentence_and_nothing_written(reel, tm
     cases = [
         (dict(out=picture), "cannot write -o .*picture.mov: it is the picture; choose another output"),
         (dict(out=tmp_path / "r.mov", codec="h265"), "unknown codec 'h265': use one of mp4, prores_hq, dnxhr_hqx"),
+        (dict(out=reel["shots"][0].project / "cache" / "r.mov"), "it is part of the project shot_001.vdub"),
         (dict(out=tmp_path / "r.mp4"), r"\.mp4 is not a format this command writes; use \.mov"),
         (dict(out=tmp_path / "r.mov", shots=[ShotCut("a", 0, 80), ShotCut("b", 70, 155)]),
          "shots a and b overlap"),

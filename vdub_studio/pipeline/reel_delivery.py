@@ -245,7 +245,8 @@ def render_reel(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str 
     picture, out = Path(picture), Path(out)
     inputs = [("picture", picture), ("dub stem", None if stem is None else Path(stem))]
     inputs += [(f"render of shot {s.name}", s.media) for s in shots if s.media is not None]
-    check_outputs([Output(out, "-o", suffixes=spec.suffixes)], inputs=inputs, overwrite=overwrite)
+    check_outputs([Output(out, "-o", suffixes=spec.suffixes)], inputs=inputs,
+                  projects=[s.project for s in shots if s.project is not None], overwrite=overwrite)
     info = probe(picture)
     info.check_complete()
     fps, size = Fraction(info.fps), info.display_size

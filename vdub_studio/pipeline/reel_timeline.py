@@ -249,7 +249,7 @@ def write_otio(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str |
     inputs = [("picture", Path(picture)), ("dub stem", None if stem is None else Path(stem))]
     inputs += [(f"render of shot {s.name}", s.media) for s in shots if s.media is not None]
     check_outputs([Output(out, "--otio", suffixes=OTIO_SUFFIXES + EDL_SUFFIXES)], inputs=inputs,
-                  overwrite=overwrite)
+                  projects=[s.project for s in shots if s.project is not None], overwrite=overwrite)
     if out.suffix.lower() in EDL_SUFFIXES:
         return write_edl(picture, shots, out, overwrite=overwrite)
     text = _otio_text(reel_timeline(picture, shots, stem), "otio_json")
@@ -264,7 +264,8 @@ def write_edl(picture: str | os.PathLike, shots: Sequence[ShotCut], out: str | o
 
     out = Path(out)
     inputs = [("picture", Path(picture))] + [(f"render of shot {s.name}", s.media) for s in shots if s.media]
-    check_outputs([Output(out, "--edl", suffixes=EDL_SUFFIXES)], inputs=inputs, overwrite=overwrite)
+    check_outputs([Output(out, "--edl", suffixes=EDL_SUFFIXES)], inputs=inputs,
+                  projects=[s.project for s in shots if s.project is not None], overwrite=overwrite)
     rate = _rate(Fraction(probe(picture).fps))
     text = _otio_text(edl_timeline(picture, shots), "cmx_3600", rate=rate)
     _publish(out, text, overwrite)
