@@ -38,11 +38,8 @@ BENCHMARKS["script-fit"] = "vdub_studio.bench.script_fit"
 BENCHMARKS["timing"] = "vdub_studio.bench.timing"
 BENCHMARKS["viseme-table"] = "vdub_studio.bench.visemes"
 BENCHMARKS["audio-driven"] = "vdub_studio.bench.audio_driven"
-<<<<<<< HEAD
-BENCHMARKS["delivery"] = "vdub_studio.bench.delivery"
-=======
 BENCHMARKS["reel"] = "vdub_studio.bench.reel"
->>>>>>> main
+BENCHMARKS["delivery"] = "vdub_studio.bench.delivery"
 
 
 def testdata_dir() -> Path:
