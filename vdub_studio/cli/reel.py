@@ -56,7 +56,14 @@ def add_parsers(sub) -> None:
 
     d = rs.add_parser("render", help="render the analysed shots in parallel on Ray into the reel's renders/ folder")
     d.add_argument("reel", type=Path)
-    d.add_argument("-o", "--output", type=Path, help="the whole reel as one file (not in this build: see docs/reels.md)")
+    d.add_argument("-o", "--output", type=Path,
+                   help="also write the whole reel as one file: the picture with the rendered shots in, the stem, "
+                        "the timecode (.mov for ProRes/DNxHR, .mp4 for H.264; docs/reels.md, Delivery)")
+    d.add_argument("--codec", choices=("prores_hq", "dnxhr_hqx", "mp4"), default="prores_hq",
+                   help="codec of the -o file (default prores_hq); untouched frames are copied where it allows")
+    d.add_argument("--otio", type=Path, metavar="FILE",
+                   help="with -o: the timeline for the NLE (.otio, or a CMX 3600 .edl)")
+    d.add_argument("--overwrite", action="store_true", help="replace -o and --otio if they exist")
     d.add_argument("--format", choices=("png", "prores", "mp4"), default="png",
                    help="format of each shot's render (default png: lossless frames)")
     d.add_argument("--workers", type=int, default=2)
@@ -64,6 +71,15 @@ def add_parsers(sub) -> None:
     d.add_argument("--shots", nargs="*", metavar="SHOT")
     d.add_argument("--no-provenance", action="store_true", help="do not sign the shot renders")
     d.add_argument("--quiet", action="store_true")
+
+    q = rs.add_parser("report", help="write the reel's QC report: one self-contained HTML file")
+    q.add_argument("reel", type=Path)
+    q.add_argument("-o", "--output", type=Path, required=True, help="the .html file to write")
+    q.add_argument("--quality", action="store_true",
+                   help="also re-track every rendered shot for its closure hit rate, opening correlation and flicker "
+                        "(about as long as rendering it)")
+    q.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
+    q.add_argument("--quiet", action="store_true")
 
 
 class _Board:
@@ -126,10 +142,10 @@ def cmd_reel(args: argparse.Namespace) -> int:
     """Run ``vdub-studio reel ACTION``."""
     action = getattr(args, "reel_command", None)
     if action is None:
-        raise VdubError("say what to do with the reel: new, info, set-face, set, analyse or render "
+        raise VdubError("say what to do with the reel: new, info, set-face, set, analyse, render or report "
                         "(see `vdub-studio reel --help`)")
     return {"new": _new, "info": _info, "set-face": _set_face, "set": _set, "analyse": _analyse,
-            "render": _render}[action](args)
+            "render": _render, "report": _report}[action](args)
 
 
 def _warn(message: str) -> None:
@@ -255,11 +271,12 @@ def _render(args) -> int:
     from vdub_studio.pipeline.reel import load_reel
     from vdub_studio.pipeline.reel_batch import render_jobs, render_path, render_reel
 
-    if args.output is not None:
-        raise VdubError("writing the whole reel as one file (-o) is not in this build yet; `reel render REEL` renders "
-                        "each analysed shot into the reel's renders/ folder")
+    if args.otio is not None and args.output is None:
+        raise VdubError("--otio goes with -o: the timeline describes the reel file that -o writes")
     workers = _workers(args.workers)
     reel = load_reel(args.reel)
+    if args.output is not None:   # refused before any shot is rendered
+        _check_delivery(reel, args)
     shots = _check_shots(reel, args.shots)
     jobs = render_jobs(reel, fmt=args.format, provenance=not args.no_provenance, shots=shots)
     if not jobs:
@@ -276,4 +293,54 @@ def _render(args) -> int:
     if summary.failed:
         print(f"failed: {', '.join(summary.failed)}", file=sys.stderr)
     say_provenance(not args.no_provenance, _warn)
+    if args.output is not None:
+        _deliver(load_reel(args.reel), args)
     return 1 if summary.failed else 0
+
+
+def _check_delivery(reel, args) -> None:
+    """Refuse, before any work, a reel file or timeline that cannot be written (one sentence)."""
+    from vdub_studio.core.safety import Output, check_outputs
+    from vdub_studio.media.conform import codec_spec
+    from vdub_studio.pipeline.reel_timeline import EDL_SUFFIXES, OTIO_SUFFIXES
+
+    outs = [Output(args.output, "-o", suffixes=codec_spec(args.codec).suffixes)]
+    if args.otio is not None:
+        outs.append(Output(args.otio, "--otio", suffixes=OTIO_SUFFIXES + EDL_SUFFIXES))
+    check_outputs(outs, inputs=[("picture", reel.picture_path()), ("dub stem", reel.stem_path())],
+                  projects=[reel.folder], overwrite=args.overwrite)
+
+
+def _deliver(reel, args) -> None:
+    from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.pipeline.handoff import deliver, shot_cuts
+
+    shots = shot_cuts(reel, fmt=args.format)
+    with progress_bar("writing the reel", quiet=args.quiet) as prog:
+        done = deliver(reel.picture_path(), shots, reel.stem_path(), args.output, codec=args.codec, otio=args.otio,
+                       overwrite=args.overwrite, provenance=not args.no_provenance, progress=prog)
+    d = done.delivery
+    for note in d.notes:
+        _warn(note)
+    print(f"wrote {d.output} ({d.frames} frames, {d.copied_frames} copied, {d.encoded_frames} re-encoded; "
+          f"stem {d.audio}; timecode {d.timecode or 'none'})")
+    if done.timeline is not None:
+        print(f"wrote {done.timeline}")
+
+
+def _report(args) -> int:
+    from vdub_studio.cli.progress import progress_bar
+    from vdub_studio.core.safety import Output, check_outputs
+    from vdub_studio.pipeline.handoff import shot_cuts
+    from vdub_studio.pipeline.reel import load_reel
+    from vdub_studio.pipeline.reel_report import write_report
+
+    reel = load_reel(args.reel)
+    check_outputs([Output(args.output, "-o", suffixes=(".html", ".htm"))], projects=[reel.folder],
+                  inputs=[("picture", reel.picture_path()), ("dub stem", reel.stem_path())], overwrite=args.overwrite)
+    with progress_bar("report", quiet=args.quiet) as prog:
+        shots = shot_cuts(reel, quality=args.quality, progress=prog.sub(0.0, 0.8, "figures"))
+        out = write_report(shots, args.output, picture=reel.picture_path(), title=reel.name,
+                           overwrite=args.overwrite, progress=prog.sub(0.8, 1.0, "pages"))
+    print(f"wrote {out}")
+    return 0

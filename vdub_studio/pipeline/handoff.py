@@ -95,3 +95,40 @@ def deliver(picture: str | os.PathLike, shots: Sequence[ShotCut], stem: str | os
         raise
     progress.update(1.0)
     return Handoff(res, timeline, page)
+
+
+#: Where ``reel render --format F`` puts a shot's render (``pipeline/reel_batch.py:render_path``).
+RENDER_NAMES = {"png": "{name}", "prores": "{name}.mov", "mp4": "{name}.mp4"}
+
+
+def shot_cuts(reel, *, fmt: str | None = None, quality: bool = False,
+              progress: Progress | None = None) -> list[ShotCut]:
+    """The shots of a :class:`~vdub_studio.core.reel.Reel` as delivery sees them.
+
+    A shot's media is its render in ``renders/`` (a PNG sequence folder, a
+    ``.mov`` or an ``.mp4``; the render in ``fmt`` first) unless it is skipped,
+    failed or not rendered;
+    its figures are :func:`~vdub_studio.pipeline.reel_report.shot_figures` of its
+    shot project (with ``quality``: the composite re-tracked).
+    """
+    from vdub_studio.core.reel import ShotStatus
+    from vdub_studio.pipeline.reel_report import shot_figures
+
+    progress = progress or null_progress()
+    out = []
+    for i, s in enumerate(reel.shots):
+        media = None
+        if s.status != ShotStatus.SKIPPED and not s.error:
+            order = [RENDER_NAMES[fmt]] if fmt in RENDER_NAMES else []
+            for pattern in order + [p for p in RENDER_NAMES.values() if p not in order]:
+                cand = reel.folder / "renders" / pattern.format(name=s.name)
+                if (cand.is_dir() and (cand / "frame_000000.png").is_file()) or cand.is_file():
+                    media = cand
+                    break
+        project = reel.shot_project(s)
+        has_project = (project / "project.json").is_file()
+        figures = shot_figures(project, quality=quality and media is not None) if has_project else {}
+        out.append(ShotCut(s.name, s.start, s.stop, media, status=s.status, figures=figures, notes=s.notes,
+                           skip_reason=s.skip_reason, error=s.error, project=project if has_project else None))
+        progress.update(i + 1, len(reel.shots), message=s.name)
+    return out
