@@ -39,6 +39,7 @@ BENCHMARKS["timing"] = "vdub_studio.bench.timing"
 BENCHMARKS["viseme-table"] = "vdub_studio.bench.visemes"
 BENCHMARKS["audio-driven"] = "vdub_studio.bench.audio_driven"
 BENCHMARKS["reel"] = "vdub_studio.bench.reel"
+BENCHMARKS["delivery"] = "vdub_studio.bench.delivery"
 
 
 def testdata_dir() -> Path:
