@@ -59,3 +59,32 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "bundle" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture
+def stage_calls(monkeypatch):
+    """Every stage the graph runs in this process, as ``(stage, detect)`` pairs, in order.
+
+    The graph's :func:`~vdub_studio.pipeline.graph.run` reads its stage table
+    at each call, so a counting copy of it sees every run (a child process's
+    runs are not counted: that is the point of the tests that use it).
+    """
+    from dataclasses import replace
+
+    from vdub_studio.pipeline import graph
+
+    calls: list[tuple[str, bool]] = []
+
+    def counting(stage):
+        def fn(project, state, options, progress):
+            calls.append((stage.name, options.detect))
+            return stage.fn(project, state, options, progress)
+        return replace(stage, fn=fn)
+
+    monkeypatch.setattr(graph, "STAGES", tuple(counting(s) for s in graph.STAGES))
+    return calls
+
+
+def motion_runs(calls) -> list[bool]:
+    """The motions computed among ``stage_calls`` (one retrieval each), by whether they detected events."""
+    return [detect for name, detect in calls if name == "retrieval"]

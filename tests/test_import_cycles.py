@@ -5,20 +5,11 @@ from __future__ import annotations
 import grimp
 
 
-#: Cycles known and waiting for their fix, each with its reason. Nothing else may join them.
-KNOWN_CYCLES = {
-    # dub() hands a clip with cuts to dub_parts(), which dubs each part with dub.py's stages
-    # (lazy imports both ways); the typed stage graph of issue 12 section 2 removes it
-    ("vdub_studio.pipeline.dub", "vdub_studio.pipeline.shots"),
-}
-
-
 def test_no_import_cycles():
     graph = grimp.build_graph("vdub_studio", cache_dir=None)
     cycles = {tuple(sorted((m, x))) for m in graph.modules for x in graph.find_modules_directly_imported_by(m)
               if x != m and graph.chain_exists(importer=x, imported=m)}
-    assert sorted(cycles - KNOWN_CYCLES) == []
-    assert KNOWN_CYCLES <= cycles, "a known cycle is gone: take it off the list"
+    assert sorted(cycles) == []
 
 
 def _private_pipeline_imports(root) -> list[str]:

@@ -16,9 +16,16 @@ os.environ.pop("QT_QPA_PLATFORM_PLUGIN_PATH", None)
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from vdub_studio.core.events import EventKind, LipEvent  # noqa: E402
-from vdub_studio.core.project import MediaRef, Project  # noqa: E402
+from vdub_studio.core.commands import Command, FrameRange  # noqa: E402
+from vdub_studio.core.errors import VdubError  # noqa: E402
+from vdub_studio.core.events import EventKind, EventStatus, LipEvent  # noqa: E402
+from vdub_studio.core.performance import ARKIT_NAMES  # noqa: E402
+from vdub_studio.core.progress import Progress  # noqa: E402
+from vdub_studio.core.project import MediaRef, MethodParams, Project  # noqa: E402
 from vdub_studio.core.timebase import Timebase  # noqa: E402
+from vdub_studio.media import MediaInfo  # noqa: E402
+from vdub_studio.pipeline.editing import AnalysisHandoff, CurveTables, MotionView, shift_segments  # noqa: E402
+from vdub_studio.speech.align import Segment, SpeechAlignment  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -69,19 +76,30 @@ class ArrayReader:
         return img
 
 
+def fake_info(path: str, n_frames: int, fps: int, *, extra_s: float = 0.0) -> MediaInfo:
+    """A probe of an in-memory clip of ``n_frames`` at ``fps`` (64x48)."""
+    return MediaInfo(path=Path(path), container="memory", codec="raw", pix_fmt="rgb24", width=64, height=48,
+                     rotation=0, fps=Fraction(fps), average_rate=Fraction(fps), is_vfr=False, n_frames=n_frames,
+                     duration=n_frames / fps + extra_s, start_time=0.0)
+
+
 class FakeSession:
-    """The pipeline Session's seam on in-memory arrays: the composite darkens a mouth box inside closures."""
+    """An :class:`~vdub_studio.pipeline.editing.EditingSession` on in-memory arrays.
+
+    The composite darkens a mouth box inside closures; an analysis re-detects
+    the automatic events the project holds (nothing new); the curves are ramps.
+    ``tests/gui/test_session_protocol.py`` checks that it agrees with the protocol.
+    """
 
     def __init__(self, project: Project, n_frames: int = 75, fps: int = 25) -> None:
-        from types import SimpleNamespace
-
         from vdub_studio.core.commands import Document
 
         self.project = project
         self.timebase = Timebase(Fraction(fps), n_frames)
         self.document = Document(project, self.timebase)
         self.readers = {"target": ArrayReader(n_frames, seed=0), "dubber": ArrayReader(n_frames, seed=1)}
-        self.dubber_info = SimpleNamespace(fps=Fraction(fps), duration=n_frames / fps + 0.3)
+        self.target_info = fake_info("target.mp4", n_frames, fps)
+        self.dubber_info = fake_info("dubber.mp4", n_frames, fps, extra_s=0.3)
         rate = 16000
         rng = np.random.default_rng(0)
         t = np.arange(int(rate * n_frames / fps)) / rate
@@ -90,13 +108,14 @@ class FakeSession:
         self.dub_rate = rate
         self.words = [(0.2, 0.8, "bin"), (0.9, 1.6, "blue")]
         self.phones = [(0.2, 0.35, "B"), (0.35, 0.6, "IH"), (0.6, 0.8, "N")]
-        self.alignment = SimpleNamespace(words=self.words, phones=self.phones)
+        self._alignment = SpeechAlignment(words=tuple(Segment(*w) for w in self.words),
+                                          phones=tuple(Segment(*p) for p in self.phones),
+                                          source="alignment", reliable=True)
         f = np.linspace(0, 1, n_frames, dtype=np.float32)
-        self.curves = {"raw": np.tile(f[:, None], (1, 52)) * 0.5,
-                       "corrected": np.tile(f[:, None], (1, 52)) * 0.6,
-                       "final": np.tile(f[:, None], (1, 52)) * 0.7,
-                       "index": np.arange(n_frames),
-                       "energy": {"d_b": f, "d_m": f * 0.5, "d_f": f * 0.1}}
+        self.tables = CurveTables(names=tuple(ARKIT_NAMES), raw=np.tile(f[:, None], (1, 52)) * 0.5,
+                                  corrected=np.tile(f[:, None], (1, 52)) * 0.6,
+                                  final=np.tile(f[:, None], (1, 52)) * 0.7, index=np.arange(n_frames),
+                                  energy={"d_b": f, "d_m": f * 0.5, "d_f": f * 0.1})
         self.target_track = None
         self.dubber_track = None
         self.rendered: list[int] = []
@@ -104,43 +123,62 @@ class FakeSession:
         self.exported: list[tuple[Path, str]] = []
         self.provenance: list[bool] = []
         self.analyse_calls = 0
+        self.interior_dropped = 0
+        self.figures: dict | None = None     #: what :meth:`metrics` returns (None: not computable)
         self.closed = False
+
+    @property
+    def analysed(self) -> bool:
+        return self.target_track is not None
+
+    @property
+    def alignment(self) -> SpeechAlignment | None:
+        return self._alignment
 
     @property
     def dub_audio_samples(self) -> np.ndarray:
         return self._audio
 
-    def dub_audio(self, rate=None):
-        return self._audio, self.dub_rate
+    def clip_frame(self, role: str, k: int) -> np.ndarray:
+        return self.readers[role].frame(k)
 
     def source_frame(self, role: str, t: int) -> np.ndarray:
         return self.readers[role].frame(t)
 
-    def apply(self, command):
+    def dubber_index(self, t: int) -> int:
+        return int(t)
+
+    def dub_start(self) -> float:
+        return float(self.project.params.dubber_offset_s or 0.0)
+
+    def dub_audio(self, rate: int | None = None) -> tuple[np.ndarray, int]:
+        return self._audio, self.dub_rate
+
+    def apply(self, command: Command) -> FrameRange:
         changed = command.do(self.document)
         self.invalidated.append(changed)
         return changed
 
-    def revert(self, command):
+    def revert(self, command: Command) -> FrameRange:
         changed = command.undo(self.document)
         self.invalidated.append(changed)
         return changed
 
-    def edit(self, command, *, undo=False):
+    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, FrameRange]:
         before = self.project.params
         return before, (command.undo(self.document) if undo else command.do(self.document))
 
-    def refresh(self, params_before, changed):
+    def refresh(self, params_before: MethodParams, changed: FrameRange) -> FrameRange:
         self.invalidated.append(changed)
         return changed
 
-    def invalidate(self, frames=None) -> None:
+    def invalidate(self, frames: FrameRange | None = None) -> None:
         self.invalidated.append(frames)
 
     def invalidate_interior(self) -> None:
-        self.interior_dropped = getattr(self, "interior_dropped", 0) + 1
+        self.interior_dropped += 1
 
-    def composite_frame(self, t: int, *, cancel=None) -> np.ndarray:
+    def composite_frame(self, t: int, *, cancel: threading.Event | None = None) -> np.ndarray:
         self.rendered.append(int(t))
         img = self.readers["target"].frame(t).copy()
         s = self.timebase.time_of(t)
@@ -148,18 +186,37 @@ class FakeSession:
             img[20:30, 20:44] = 0
         return img
 
-    def analyse(self, progress=None, *, apply_events: bool = True) -> None:
-        """Pretends to analyse; detects nothing new (None: the events stay as they are)."""
+    def motion_view(self) -> MotionView | None:
+        off = self.dub_start()
+        return MotionView(self.tables, shift_segments(self._alignment.words, off),
+                          shift_segments(self._alignment.phones, off))
+
+    def analyse(self, progress: Progress | None = None, *, apply_events: bool = True,
+                until: str = "retrieval") -> tuple[LipEvent, ...]:
+        """Pretends to analyse: detects the automatic events the project holds (so nothing changes)."""
         import time
 
         for i in range(200):
             progress.update(i, 200, "analysing")
             time.sleep(0.01)
         self.analyse_calls += 1
-        return None
+        return tuple(e for e in self.project.events if e.status is EventStatus.AUTOMATIC)
 
-    def export(self, output, fmt="mp4", progress=None, frame_range=None, crf=None, burn_in=False,
-               provenance=True) -> int:
+    def motion_key(self) -> str:
+        return repr(self.project.params)
+
+    def adopt_analysis(self, handoff: AnalysisHandoff, key_before: str,
+                       progress: Progress | None = None) -> tuple[LipEvent, ...]:
+        self.target_track, self.dubber_track = handoff.state.target_track, handoff.state.dubber_track
+        self.project.extra["analysis"] = dict(handoff.summary)
+        return handoff.state.detected
+
+    def export_formats(self) -> tuple[str, ...]:
+        return ("mp4", "prores", "png")
+
+    def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
+               frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
+               crf: int | None = None, burn_in: bool = False, provenance: bool = True) -> int:
         for i in range(5):
             progress.update(i, 5, "exporting")
         Path(output).write_bytes(b"ok")
@@ -167,6 +224,11 @@ class FakeSession:
         self.export_options = {"frame_range": frame_range, "crf": crf, "burn_in": burn_in}
         self.provenance.append(provenance)
         return 5
+
+    def metrics(self, progress: Progress | None = None) -> dict:
+        if self.figures is None:
+            raise VdubError("the metrics need the analysed shot: run the analysis first")
+        return dict(self.figures)
 
     def save(self) -> None:
         self.project.save()

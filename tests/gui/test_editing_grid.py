@@ -83,7 +83,7 @@ def test_analysis_fills_curves_alignment_and_meshes(qtbot, grid_window, tmp_path
     job = win.analyse()
     qtbot.waitUntil(lambda: job.state != "running", timeout=600000)
     assert job.state == "done", job.error
-    qtbot.waitUntil(lambda: win.curves.tables is not None and "raw" in win.curves.tables, timeout=120000)
+    qtbot.waitUntil(lambda: win.curves.tables is not None and win.curves.tables.raw is not None, timeout=120000)
     x, y = win.curves.lines["final"].getData()
     assert x is not None and len(x) == win.session.timebase.n_frames
     win.docks["Curves"].raise_()                               # tabbed behind the timeline

@@ -11,7 +11,7 @@ from PySide6.QtCore import QThreadPool, Qt
 
 from vdub_studio.core.project import Project
 from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.gui.preflight import head_angles, preflight_checks
+from vdub_studio.pipeline.preflight import head_angles, preflight_checks
 from vdub_studio.gui.settings import AppSettings
 
 from conftest import FakeSession
@@ -318,18 +318,19 @@ def test_mesh_view_and_metrics_panel(qtbot, window):
     session = win.sessions[-1]
     n = 75
     canon = np.random.default_rng(0).normal(size=(n, 468, 3)).astype(np.float32)
+    # metrics: not offered before the analysis
+    assert not session.analysed and not win.metrics.button.isEnabled()
     session.target_track = SimpleNamespace(n_frames=n, valid=np.ones(n, bool), canonical=canon)
-    session.synthesised_mesh = lambda t: canon[t] * 1.1
     view = win.mesh_view
     if view.edges is None:
         view.edges = mesh_edges(np.array([[0, 1, 2], [2, 3, 4]]))
+    view.set_geometry(canon * 1.1)            # what the motion view brings
     win.model.set_frame(3)
     x, _ = view.wires["captured"].getData()
     assert x is not None and len(x) == 2 * len(view.edges)
-    assert view.status.text() == ""
-    # metrics: unavailable on this session, then a session that has them
-    assert not win.metrics.button.isEnabled()
-    session.metrics = lambda progress=None: {"closure_hit_rate": 0.9, "psnr_db": 31.5}
+    xs, _ = view.wires["synthesised"].getData()
+    assert xs is not None and len(xs) == len(x) and view.status.text() == ""
+    session.figures = {"closure_hit_rate": 0.9, "psnr_db": 31.5}
     job = win.compute_metrics()
     qtbot.waitUntil(lambda: job.state != "running", timeout=5000)
     assert win.metrics.table.rowCount() == 2 and win.metrics.table.item(0, 0).text() == "Closures that close"

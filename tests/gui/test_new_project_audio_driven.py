@@ -32,7 +32,7 @@ def test_a_stem_alone_is_enough_and_makes_an_audio_driven_project(qtbot, tmp_pat
 
 
 def test_preflight_says_the_motion_is_audio_driven_and_how_reliable():
-    from vdub_studio.gui.preflight import preflight_checks
+    from vdub_studio.pipeline.preflight import preflight_checks
 
     rows = preflight_checks(target_fps=25.0, audio_driven={"audio_phones": "recognised",
                                                            "audio_reliability": "audio-driven from recognised phones"})

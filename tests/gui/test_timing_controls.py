@@ -6,7 +6,7 @@ import pytest
 
 from vdub_studio.core.project import Project
 from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.gui.preflight import timing_checks
+from vdub_studio.pipeline.preflight import timing_checks
 from vdub_studio.gui.settings import AppSettings
 
 from conftest import FakeSession

@@ -35,7 +35,7 @@ def test_switching_the_motion_source_rebuilds_the_motion_and_undoes_exactly(test
         changed = session.refresh(before, FrameRange(0, session.timebase.n_frames))
         assert (changed.start, changed.stop) == (0, 75)
         audio = session.motion
-        assert audio.driving is not None and audio.audio["phones"] == "aligned"
+        assert audio.driving is not None and audio.audio.phones == "aligned"
         assert not np.allclose(audio.final_weights, video.final_weights)
         assert not np.array_equal(session.composite_frame(30), frame)
         assert session.source_frame("dubber", 30).any()            # the dubber clip stays in view to compare

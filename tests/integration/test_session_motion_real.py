@@ -5,28 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.conftest import require
+from tests.conftest import motion_runs, require
 from vdub_studio.core.commands import ReplaceEventsCommand, SetParamCommand, suppressed_spans
 from vdub_studio.core.project import Project
-from vdub_studio.pipeline import motion as motion_module
 from vdub_studio.pipeline.motion import merge_with_edits
 from vdub_studio.pipeline.session import Session
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
-
-
-@pytest.fixture
-def counted(monkeypatch):
-    """Every call of the motion stages (the pipeline imports them lazily, so the patch is seen)."""
-    calls = []
-    real = motion_module.synthesise_motion
-
-    def counting(*args, **kwargs):
-        calls.append(kwargs.get("detect", True))
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(motion_module, "synthesise_motion", counting)
-    return calls
 
 
 @pytest.fixture
@@ -45,26 +30,26 @@ def _apply_detections(session, detected):
         session.apply(ReplaceEventsCommand(merged))
 
 
-def test_scripted_analysis_then_preview_and_export(folder, counted, tmp_path):
+def test_scripted_analysis_then_preview_and_export(folder, stage_calls, tmp_path):
     s = Session.open(folder)
     try:
         s.analyse(apply_events=True)
-        assert counted == [True]
+        assert motion_runs(stage_calls) == [True]
         s.composite_frame(30)
         s.export(tmp_path / "curves.csv", "curves_csv")
-        assert counted == [True]               # the renderer took the analysis's motion
+        assert motion_runs(stage_calls) == [True]               # the renderer took the analysis's motion
     finally:
         s.close()
 
 
-def test_editor_analysis_applies_its_detections_without_a_second_motion(folder, counted):
+def test_editor_analysis_applies_its_detections_without_a_second_motion(folder, stage_calls):
     s = Session.open(folder)
     try:
         detected = s.analyse(apply_events=False)
         assert detected and s.project.events == []  # the editor applies them itself
         _apply_detections(s, detected)
         frame = s.composite_frame(40)
-        assert counted == [True]
+        assert motion_runs(stage_calls) == [True]
         got = s.renderer().motion
     finally:
         s.close()
@@ -72,7 +57,7 @@ def test_editor_analysis_applies_its_detections_without_a_second_motion(folder, 
     s = Session(s.project)
     try:
         fresh = s.renderer().motion
-        assert counted == [True, False]
+        assert motion_runs(stage_calls) == [True, False]
         np.testing.assert_array_equal(fresh.enforcement.beta, got.enforcement.beta)
         np.testing.assert_array_equal(fresh.retrieval.indices, got.retrieval.indices)
         np.testing.assert_array_equal(s.composite_frame(40), frame)
@@ -80,14 +65,14 @@ def test_editor_analysis_applies_its_detections_without_a_second_motion(folder, 
         s.close()
 
 
-def test_an_edit_after_the_analysis_is_not_lost(folder, counted):
+def test_an_edit_after_the_analysis_is_not_lost(folder, stage_calls):
     s = Session.open(folder)
     try:
         detected = s.analyse(apply_events=False)
         s.edit(SetParamCommand("expressiveness", 0.5))   # before any renderer exists
         _apply_detections(s, detected)
         s.composite_frame(10)
-        assert counted == [True, False]        # the motion is recomputed for the new parameter
+        assert motion_runs(stage_calls) == [True, False]        # the motion is recomputed for the new parameter
         assert s.renderer().motion.transfer is not None
     finally:
         s.close()

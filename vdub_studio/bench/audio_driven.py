@@ -94,7 +94,7 @@ def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
     return {
         "target": tname, "dubber_audio_only": dname, "script": bool(script),
         "target_script": bool(TARGET_SCRIPTS.get(tname)),
-        "audio_phones": motion_a.audio["phones"],
+        "audio_phones": motion_a.audio.phones,
         "open_corr_audio": fig_a["open_corr"], "open_corr_video": fig_v["open_corr"],
         "open_corr_untouched": fig_a["open_corr_untouched"],
         "open_corr_audio_mesh": correlation(mesh_open[:n], real_open[:n]),
@@ -104,8 +104,8 @@ def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
         "silence_motion_ratio_video": _ratio(fig_v["silence_motion"], fig_v["silence_motion_untouched"]),
         "silences": fig_a["silences"],
         "outside_mask_identical": bool(fig_a["outside_mask_identical"]),
-        "fallback_fraction": motion_a.audio["fallback_fraction"],
-        "actor_frames_used": motion_a.audio["actor_frames_used"],
+        "fallback_fraction": motion_a.audio.fallback_fraction,
+        "actor_frames_used": motion_a.audio.actor_frames_used,
         "frames": fig_a["frames"],
     }
 

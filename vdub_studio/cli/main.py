@@ -5,6 +5,12 @@ terminal, with progress bars on every long step. Any
 :class:`~vdub_studio.core.errors.VdubError` is printed as one line on stderr
 and gives exit status 2; a cancelled run (Ctrl-C) gives 130 and leaves no
 partial output.
+
+Each subcommand imports the layers it runs inside its own function, and only
+there: measured on 2026-12-18 (2 cores, load 7), importing this module takes
+0.04-0.11 s and ``vdub_studio.pipeline.dub`` another 8.8-12 s (SciPy, numba,
+PyAV, pocketsphinx). With the imports at the top, ``--help``, ``--version`` and
+every refused input (one sentence, exit 2) would wait for all of that first.
 """
 
 from __future__ import annotations

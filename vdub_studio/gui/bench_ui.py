@@ -277,8 +277,7 @@ def run(*, testdata: Path, progress: Progress | None = None, repeats: int = 7) -
     progress.update(1.0, message="done")
     return {
         "clip": target.name,
-        "frame_size": [int(session.target_info.width), int(session.target_info.height)]
-        if hasattr(session.target_info, "width") else None,
+        "frame_size": [int(session.target_info.width), int(session.target_info.height)],
         "preview_latency_ms": round(lat, 1) if lat is not None else None,
         "direct_render_ms": round(d, 1) if d is not None else None,
         "edit_apply_ms": round(statistics.median(push_ms), 1) if push_ms else None,

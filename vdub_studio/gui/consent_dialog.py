@@ -95,7 +95,7 @@ def edit_consent(win) -> None:
     """Open the dialog on the window's project; OK pushes one undoable command when something changed."""
     import getpass
 
-    session = getattr(win, "session", None)
+    session = win.session
     if session is None:
         return
     try:
@@ -105,6 +105,4 @@ def edit_consent(win) -> None:
     dlg = ConsentDialog(session.project.consent, win, recorder=recorder)
     if dlg.exec() and list(dlg.records()) != list(session.project.consent):
         win.controller.push(SetConsentCommand(dlg.records()))
-        preflight = getattr(win, "preflight", None)
-        if preflight is not None:
-            preflight.update_from(session)
+        win.preflight.update_from(session)

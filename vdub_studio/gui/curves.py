@@ -8,8 +8,6 @@ index i(t) and the energy terms are shown below when the pipeline has them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 import pyqtgraph as pg
 from PySide6.QtCore import QObject, Qt, Signal
@@ -20,6 +18,7 @@ from vdub_studio.core.commands import SetCurveKeyCommand, SetGainCommand, SetPar
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
 from vdub_studio.gui.timeline.items import TierViewBox
 from vdub_studio.gui.undo import GestureClock
+from vdub_studio.pipeline.editing import CurveTables, EditingSession
 
 #: Left axis width of the three plots (px): energies reach thousands, and the x axes must line up.
 AXIS_WIDTH = 62
@@ -27,29 +26,20 @@ AXIS_WIDTH = 62
 CURVE_PENS = {"raw": (150, 150, 150), "transferred": (90, 170, 255), "final": (255, 200, 60)}
 
 
-def curve_table(c) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
-    """``{"raw"|"transferred"|"final": (names, (n, k) array)}`` from a curves mapping or object."""
-    if c is None:
+def curve_table(tables: CurveTables | None) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
+    """``{"raw"|"transferred"|"final": (names, (n, k) array)}`` of a motion's curves (empty before one)."""
+    if tables is None:
         return {}
-    out = {}
-    for which, keys in (("raw", ("raw",)), ("transferred", ("transferred", "corrected")), ("final", ("final",))):
-        for k in keys:
-            arr = c.get(k) if isinstance(c, Mapping) else getattr(c, k, None)
-            if arr is not None:
-                names = (c.get("names") if isinstance(c, Mapping) else getattr(c, "names", None)) or ARKIT_NAMES
-                out[which] = (tuple(names), np.asarray(arr))
-                break
-    return out
+    return {"raw": (tables.names, np.asarray(tables.raw)), "transferred": (tables.names, np.asarray(tables.corrected)),
+            "final": (tables.names, np.asarray(tables.final))}
 
 
-def curve_extras(src) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+def curve_extras(tables: CurveTables | None) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
     """The retrieved index i(t) and the per-frame energy terms, when available."""
-    if src is None:
+    if tables is None:
         return None, {}
-    get = (lambda k: src.get(k)) if isinstance(src, Mapping) else (lambda k: getattr(src, k, None))
-    index = get("index")
-    energy = get("energy") or {}
-    return (None if index is None else np.asarray(index)), {k: np.asarray(v) for k, v in dict(energy).items()}
+    index = None if tables.index is None else np.asarray(tables.index)
+    return index, {k: np.asarray(v) for k, v in (tables.energy or {}).items()}
 
 
 class CurveKeyItem(pg.TargetItem):
@@ -90,11 +80,11 @@ class CurvesPanel(QWidget):
 
     curve_selected = Signal(str)
 
-    def __init__(self, session, controller, model, parent: QWidget | None = None) -> None:
+    def __init__(self, session: EditingSession, controller, model, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.session, self.controller, self.model = session, controller, model
         self.doc = controller.doc
-        self.tables = getattr(session, "curves", None)
+        self.tables: CurveTables | None = None   # until the motion view arrives (the window fetches it)
         self.names = QListWidget()
         self.names.addItems(list(MOUTH_NAMES))
         self.names.setMaximumWidth(170)
@@ -181,7 +171,7 @@ class CurvesPanel(QWidget):
         value = float(arr[frame, names.index(self.current)]) if arr is not None and self.current in names else 0.0
         self._push(SetCurveKeyCommand(self.current, frame, float(np.clip(value, 0.0, 1.0))))
 
-    def set_tables(self, tables) -> None:
+    def set_tables(self, tables: CurveTables | None) -> None:
         """New curves from the pipeline (after analysis or an edit); re-plot."""
         self.tables = tables
         self.show_curve(self.current)

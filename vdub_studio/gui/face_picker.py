@@ -20,6 +20,7 @@ from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPen
 from PySide6.QtWidgets import QSizePolicy, QWidget
 
 from vdub_studio.core.commands import Document, FrameRange
+from vdub_studio.core.errors import VdubError
 
 ROLES = ("target", "dubber")
 
@@ -58,11 +59,8 @@ class SetFaceChoiceCommand:
 def first_frame(session, role: str) -> np.ndarray | None:
     """Frame 0 of the target or dubber clip (None when it cannot be read)."""
     try:
-        reader = getattr(session, "reader", None)
-        if callable(reader):
-            return np.asarray(reader(role).frame(0))
-        return np.asarray(session.source_frame(role, 0))
-    except Exception:  # unreadable media: the pre-flight rows say so already
+        return np.asarray(session.clip_frame(role, 0))
+    except (OSError, VdubError):  # unreadable media: the pre-flight rows say so already
         return None
 
 
@@ -77,9 +75,8 @@ def roles_to_scan(session) -> tuple[str, ...]:
     """The clips worth a face search: not tracked yet, or tracked with several faces seen."""
     out = []
     for role in ROLES:
-        track = getattr(session, f"{role}_track", None)
-        counts = getattr(track, "face_count", None)
-        if track is None or counts is None or (len(counts) and int(np.max(counts)) > 1):
+        track = session.target_track if role == "target" else session.dubber_track
+        if track is None or (len(track.face_count) and int(np.max(track.face_count)) > 1):
             out.append(role)
     return tuple(out)
 

@@ -1,8 +1,12 @@
-"""The main window: menus, toolbar, dock panels, project lifecycle and autosave.
+"""The main window: menus, toolbar, dock panels, and the views of an open editing session.
 
-The window owns no editing logic: it builds the views for an open Session,
-connects their requests to the :class:`EditController`, and keeps the title's
-dirty flag in step with the undo stack's clean state.
+The window owns no editing logic: it builds the views for an open session
+(:class:`~vdub_studio.pipeline.editing.EditingSession`), connects their
+requests to the :class:`EditController`, and keeps the title's dirty flag in
+step with the undo stack's clean state. Three controllers do the rest: the
+project's lifecycle (:mod:`~vdub_studio.gui.project_controller`), the analysis
+and the motion views (:mod:`~vdub_studio.gui.analysis_controller`) and the
+exports (:mod:`~vdub_studio.gui.export_controller`).
 """
 
 from __future__ import annotations
@@ -16,42 +20,43 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QM
                                QWidget)
 from superqt.utils import qdebounced
 
-from vdub_studio.core.errors import ProjectError, VdubError
+from vdub_studio.core.errors import VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
+from vdub_studio.gui.analysis_controller import AnalysisController
 from vdub_studio.gui.curves import CurvesPanel
 from vdub_studio.gui.dialogs import NewProjectDialog
 from vdub_studio.gui.event_list import EventListPanel
-from vdub_studio.gui.export_dialog import ExportDialog
+from vdub_studio.gui.export_controller import ExportController
 from vdub_studio.gui.face_picker import default_face_finder
 from vdub_studio.gui.inspector import InspectorPanel
 from vdub_studio.gui.jobs import JobsPanel
 from vdub_studio.gui.mesh_view import make_mesh_view
 from vdub_studio.gui.metrics import MetricsPanel
 from vdub_studio.gui.preflight import PreflightPanel
-from vdub_studio.gui.process_jobs import quality_figures, run_in_process
+from vdub_studio.gui.project_controller import ProjectController
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
-from vdub_studio.gui.session_access import motion_alignment, motion_tables, session_alignment, session_audio
+from vdub_studio.gui.session_access import session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
 from vdub_studio.gui.start_panel import StartPanel
+from vdub_studio.gui.time_display import start_frame_of
 from vdub_studio.gui.timeline import TimelineView, TimeSelectionModel, connect_timeline_edits
-from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.gui.undo import EditController
 from vdub_studio.gui import window_layout
 from vdub_studio.gui.window_menus import build_menus
 from vdub_studio.gui.window_faces import FaceActions
 from vdub_studio.gui.window_status import StatusActions
 from vdub_studio.gui.window_transport import TransportActions
-from vdub_studio.gui.workers import background_worker
+from vdub_studio.pipeline.editing import EditingSession
+from vdub_studio.pipeline.session import Session
+from vdub_studio.pipeline.warmup import warm_up_kernels
 
 APP_NAME = "VDub Studio"
 #: How long closing the window waits for background workers to finish (ms).
 WORKER_GRACE_MS = 10000
 
 
-def default_session_factory(project: Project):
-    """The pipeline's Session for ``project`` (imported late: it pulls in the media stack)."""
-    from vdub_studio.pipeline.session import Session
-
+def default_session_factory(project: Project) -> EditingSession:
+    """The pipeline's Session for ``project``."""
     return Session(project)
 
 
@@ -67,18 +72,16 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.settings = settings
         self.session_factory = session_factory or default_session_factory
         self.face_finder = default_face_finder   #: ``rgb -> (k, 4)`` boxes (tests inject their own)
-        self._analysis_job = None
-        self._analysis_again = False
         self.synchronous = synchronous
-        self.session = None
+        self.session: EditingSession | None = None
         self.controller: EditController | None = None
+        self.projects = ProjectController(self)
+        self.analysis = AnalysisController(self)
+        self.exports = ExportController(self)
         self.errors: list[str] = []
-        self._recovered = False
         self.resize(1400, 900)
         # Before the event loop runs: the first local re-solve after an edit, or the
         # first preview render, would otherwise load the compiled kernels holding the GIL.
-        from vdub_studio.pipeline.warmup import warm_up_kernels
-
         warm_up_kernels()
         self.setDockOptions(QMainWindow.DockOption.AllowTabbedDocks | QMainWindow.DockOption.AnimatedDocks)
 
@@ -198,85 +201,24 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         path, _ = QFileDialog.getOpenFileName(self, f"Locate the {role}")
         return Path(path) if path else None
 
-    def _load_relinking(self, folder: Path) -> Project:
-        """Load a project, asking for every moved media file (the relinked project is saved)."""
-        try:
-            return Project.load(folder)
-        except ProjectError:
-            project = Project.load(folder, check_media=False)   # damaged files raise again here
-        changed = False
-        for role, attr in (("target", "target"), ("dubber", "dubber"), ("dub audio", "dub_audio")):
-            ref = getattr(project, attr)
-            problem = ref.problem(project.folder) if ref is not None else None
-            if problem is None:
-                continue
-            new = self.ask_relink(role, problem)
-            if new is None:
-                raise ProjectError(f"project media problem: {role} {problem}")
-            project.relink(attr, new)
-            changed = True
-        if changed:
-            project.save()
-        return project
-
-    def may_close_project(self) -> bool:
-        """Whether the open project may go: nothing unsaved, or the user chose Save or Discard."""
-        return not self.dirty or self.confirm_discard()
-
     def open_project(self, folder: Path, *, recover: bool | None = None) -> bool:
         """Open ``folder``; offers recovery when an autosave is newer than the last save.
 
         Unsaved edits of the open project are not dropped silently: the user is
         asked to save or discard them first (Cancel keeps the project open).
         """
-        if not self.may_close_project():
-            return False
-        try:
-            project = self._load_relinking(Path(folder))
-            if project.has_recovery() and (recover if recover is not None else self.ask_recover(project)):
-                project = Project.load(folder, recover=True)
-                self._recovered = True
-            else:
-                self._recovered = False
-            session = self.session_factory(project)
-        except VdubError as exc:
-            self.report_error(str(exc))
-            return False
-        self.set_session(session)
-        self.settings.add_recent(str(Path(folder).resolve()))
-        self._rebuild_recent()
-        self.project_opened.emit(str(folder))
-        return True
+        return self.projects.open(folder, recover=recover)
 
     def create_project(self, folder: Path, target: Path, dubber: Path | None, *, dub_audio: Path | None = None,
                        script: str | None = None) -> bool:
         """Create a new project folder and open it (after asking about unsaved edits)."""
-        if not self.may_close_project():
-            return False
-        from vdub_studio.core.safety import CreatedPaths
+        return self.projects.create(folder, target, dubber, dub_audio=dub_audio, script=script)
 
-        folder = Path(folder)
-        created = CreatedPaths()   # what this call creates, and only that, goes again on failure
-        try:
-            created.mkdir(folder)
-            created.add_project_entries(folder)   # project.json, arrays/, cache/: this call's own
-            Project.create(folder, target, dubber, dub_audio=dub_audio, script=script)
-        except VdubError as exc:
-            created.remove()
-            self.report_error(str(exc))
-            return False
-        self._recovered = False
-        if self.controller is not None:
-            self.controller.stack.setClean()  # the user has just chosen: don't ask twice
-        if not self.open_project(folder, recover=False):
-            created.remove()   # a project that cannot open is not left behind
-            return False
-        created.forget()
-        if self.settings.analyse_on_create:
-            self.analyse()     # nothing to review before it: start it rather than wait for Ctrl+R
-        return True
+    def may_close_project(self) -> bool:
+        """Whether the open project may go: nothing unsaved, or the user chose Save or Discard."""
+        return self.projects.may_close()
 
-    def set_session(self, session) -> None:
+    def set_session(self, session: EditingSession) -> None:
         """Build every view for ``session`` (replacing the previous one)."""
         self._teardown()
         self.session = session
@@ -321,7 +263,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self._face_worker = None
         self.scan_faces()
         self.metrics = MetricsPanel()
-        self.metrics.set_available(self._metrics_fn() is not None)
+        self.metrics.set_available(session.analysed)   # the figures compare the analysed composite
         self.metrics.compute_requested.connect(self.compute_metrics)
         self.mesh_view = make_mesh_view(session, self.model, prefer_vtk=self.settings.vtk_3d)
         self.event_list = EventListPanel(self.controller, self.model)
@@ -346,7 +288,6 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.model.playhead_moved.connect(self._show_frame)
         self._last_offset = session.project.params.dubber_offset_s
         self.controller.params_changed.connect(self._params_changed)
-        self._motion_request = 0
         self._refresh_motion_later = qdebounced(self.refresh_motion, 300)
         # after the motion update of an edit (not the model change: the motion would still be the old one)
         self.controller.motion_refreshed.connect(self._refresh_motion_later)
@@ -361,13 +302,10 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         QTimer.singleShot(0, lambda: window_layout.ensure_viewer_room(self))
 
     @staticmethod
-    def _start_timecode(session) -> int:
+    def _start_timecode(session: EditingSession) -> int:
         """The target clip's start timecode as a frame count (0 when it has none)."""
-        from vdub_studio.gui.time_display import start_frame_of
-
-        path = getattr(session.project, "target_path", None)
         try:
-            return start_frame_of(path()) if callable(path) else 0
+            return start_frame_of(session.project.target_path())
         except (OSError, ValueError):
             return 0
 
@@ -375,7 +313,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         if self.session is None:
             return
         self.jobs.cancel_all()      # the old project's analysis or export must not run on
-        self._analysis_again = False
+        self.analysis.reset()
         self.controller.wait()
         if self.transport is not None:
             self.transport.pause()
@@ -383,47 +321,12 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         if self._face_worker is not None:
             self._face_worker.quit()
         self.mesh_view.close_view()
-        close = getattr(self.session, "close", None)
-        if close is not None:
-            close()
+        self.session.close()
         self.session = None
 
     def refresh_motion(self):
         """Fetch curves, alignment and meshes from the pipeline in a worker (latest request wins)."""
-        session = self.session
-        if session is None or not getattr(session, "analysed", False) or not hasattr(type(session), "motion"):
-            return None
-        self._motion_request += 1
-        rid = self._motion_request
-
-        def fetch():
-            m = session.motion
-            if m is None:
-                return None
-            try:
-                from vdub_studio.synthesis.face_model import mouth_mask
-
-                mask = mouth_mask(m.target_model)
-            except Exception:  # no model: the mask overlay stays empty
-                mask = None
-            return rid, motion_tables(m), motion_alignment(m, session.project), m.synthesised_geometry(), mask
-
-        worker = background_worker(fetch, _ignore_errors=True)
-        worker.returned.connect(lambda r, s=session: self._motion_ready(s, r))
-        worker.errored.connect(lambda exc: self.statusBar().showMessage(f"curves not available: {exc}", 6000))
-        worker.start()
-        return worker
-
-    def _motion_ready(self, session, result) -> None:
-        if result is None or session is not self.session or result[0] != self._motion_request:
-            return  # stale: a newer request is on its way
-        _rid, tables, (words, phones), geometry, mask = result
-        self.review.mask_weights = mask
-        self.review._refresh()
-        self.curves.set_tables(tables)
-        if words or phones:
-            self.timeline.set_alignment(words, phones)
-        self.mesh_view.set_geometry(geometry)
+        return self.analysis.refresh_motion()
 
     def _session_audio(self, session):
         """The dub on the target clock; a problem reading it is said, and the audio tiers stay empty."""
@@ -452,7 +355,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         if offset != self._last_offset:
             self._last_offset = offset
             self.reload_audio()
-            if getattr(self.session, "analysed", False):
+            if self.session.analysed:
                 # the detected closures sit on the dub's phones: re-place them with the audio
                 self.statusBar().showMessage("dubber offset changed: re-detecting the lip events", 6000)
                 self.analyse(restart=True)
@@ -461,7 +364,11 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
     @property
     def dirty(self) -> bool:
         """Unsaved edits exist (or recovered work has not been saved yet)."""
-        return self.controller is not None and (self._recovered or not self.controller.stack.isClean())
+        return self.projects.dirty
+
+    @property
+    def _recovered(self) -> bool:
+        return self.projects.recovered
 
     def _clean_changed(self, _clean: bool) -> None:
         self._update_title()
@@ -473,185 +380,38 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
 
     def save(self) -> bool:
         """Write the project (atomically) and mark the stack clean."""
-        if self.session is None:
-            return False
-        self.controller.wait()
-        try:
-            self.session.project.save()
-        except (OSError, VdubError) as exc:
-            self.report_error(f"could not save {self.session.project.folder}: {exc}")
-            return False
-        self._recovered = False
-        self.controller.stack.setClean()
-        self._update_title()
-        self.project_saved.emit(str(self.session.project.folder))
-        return True
+        return self.projects.save()
 
     def save_as(self, folder: Path) -> bool:
         """Save a copy under ``folder`` and continue editing it."""
-        if self.session is None:
-            return False
-        try:
-            self.session.project.save_as(folder)
-        except (OSError, VdubError) as exc:
-            self.report_error(str(exc))
-            return False
-        self.controller.stack.setClean()
-        return self.open_project(folder, recover=False)
+        return self.projects.save_as(folder)
 
     def autosave(self) -> bool:
         """Write ``autosave.json`` when there are unsaved edits."""
-        if self.session is None or not self.dirty:
-            return False
-        try:
-            self.session.project.autosave()
-        except (OSError, VdubError) as exc:
-            self.statusBar().showMessage(f"autosave failed: {exc}", 6000)
-            return False
-        return True
+        return self.projects.autosave()
 
     # --------------------------------------------------------------- jobs
+    @property
+    def _analysis_job(self):
+        return self.analysis.job
+
     def analyse(self, *, restart: bool = False):
-        """Run the analysis as a job; apply its detections and refresh the views when it ends.
-
-        One analysis runs per project at a time: asking again while it runs does
-        nothing (Ctrl+R pressed twice), unless ``restart`` (the face choice
-        changed), which cancels it and starts a new one as soon as it has ended.
-        The detected events are merged with the events of that moment and
-        applied as one undo step; nothing is saved.
-        """
-        if self.session is None:
-            return None
-        session = self.session
-        running = self._analysis_job
-        if running is not None and running.state == "running":
-            if restart:
-                self._analysis_again = True
-                running.cancel()
-            else:
-                self.statusBar().showMessage("the analysis is already running", 4000)
-            return running
-
-        def done(job) -> None:
-            if self.session is not session:
-                return   # the project was closed meanwhile: its job was cancelled
-            if job.state == "failed":
-                self.report_error(job.error)
-            if job.state == "done":
-                self._apply_detections(session, job.result)
-            note = session.project.extra.get("analysis", {}).get("speech_message", "")
-            self.speech_label.setText(f"speech: {note}" if note else "")
-            # each view update in its own turn of the event loop: together they would
-            # hold it for tens of milliseconds
-            steps = [self.reload_audio, lambda: self.preflight.update_from(session), self.inspector.refresh,
-                     self.timeline.refresh_events,
-                     self.refresh_motion, lambda: self.preview.invalidate(0, session.timebase.n_frames)]
-            if self._analysis_again:
-                self._analysis_again = False
-                steps.append(self.analyse)
-            self._run_steps(session, steps)
-
-        def load(p):
-            return session.analyse(p, apply_events=False)
-
-        if self.settings.jobs_in_process:
-            project, unsaved = session.project, self.dirty
-
-            def fn(p):
-                key = session.motion_key()
-                handoff = run_in_process("analyse", project, (), p.sub(0.0, 0.9), unsaved=unsaved)
-                return session.adopt_analysis(handoff, key, p.sub(0.9, 1.0, "loading results"))
-        else:
-            fn = load
-        self._analysis_job = self.jobs.start("analysis", fn, on_done=done)
-        self.show_analysis_progress(self._analysis_job)
-        return self._analysis_job
-
-    def _run_steps(self, session, steps) -> None:
-        """Run ``steps`` one per event-loop turn while ``session`` stays open (all at once when synchronous)."""
-        if self.synchronous:
-            for step in steps:
-                step()
-            return
-
-        def next_step() -> None:
-            if self.session is not session or not steps:
-                return
-            steps.pop(0)()
-            if steps:
-                QTimer.singleShot(0, next_step)
-
-        QTimer.singleShot(0, next_step)
-
-    def _apply_detections(self, session, detected) -> None:
-        """Merge the analysis's detections with the current events: one undoable command."""
-        if detected is None or self.controller is None:
-            return
-        from vdub_studio.core.commands import ReplaceEventsCommand, suppressed_spans
-        from vdub_studio.pipeline.motion import merge_with_edits
-
-        current = list(session.project.events)
-        merged = merge_with_edits(current, list(detected), suppressed_spans(session.project))
-        if set(merged) != set(current):
-            self.controller.push(ReplaceEventsCommand(merged, text=f"Detect lip events ({len(detected)})"))
-
-    def _metrics_fn(self):
-        """How to compute the quality figures for the open session (None: not possible)."""
-        session = self.session
-        if session is None:
-            return None
-        own = getattr(session, "metrics", None)
-        if callable(own):
-            return lambda p: own(progress=p)
-        if not hasattr(type(session), "renderer"):
-            return None
-        if self.settings.jobs_in_process:
-            project, unsaved = session.project, self.dirty
-            return lambda p: run_in_process("metrics", project, (), p, unsaved=unsaved)
-        return lambda p: quality_figures(session, p)
+        """Run the analysis as a job (:meth:`AnalysisController.analyse`)."""
+        return self.analysis.analyse(restart=restart)
 
     def compute_metrics(self):
         """Compute the quality figures of the current state as a job (it re-tracks the composite)."""
-        fn = self._metrics_fn()
-        if fn is None:
-            return None
-        return self.jobs.start("metrics", fn,
-                               on_done=lambda j: self.metrics.show_metrics(j.result or {}) if j.state == "done"
-                               else self.report_error(j.error or j.state))
+        return self.analysis.compute_metrics()
 
     def export_formats(self) -> set[str]:
         """Formats the open session can write (TextGrid is written by the editor itself)."""
-        fmts = getattr(self.session, "export_formats", ("mp4", "prores", "png"))
-        return set(fmts() if callable(fmts) else fmts) | {"textgrid"}
+        return self.exports.formats()
 
     def start_export(self, out: Path, fmt: str, *, frame_range: tuple[int, int] | None = None,
                      crf: int | None = None, burn_in: bool = False, provenance: bool = True):
-        """Export as a job (TextGrid is written here, every video format by the Session).
-
-        ``frame_range`` limits a video to target frames ``[start, stop)``;
-        ``crf`` sets an MP4's quality; ``burn_in`` draws the timecode on each frame. A finished export says so, with a
-        button that shows the file in its folder. A video is signed with its
-        content credentials unless ``provenance`` is False (docs/provenance.md).
-        """
-        if self.session is None:
-            return None
-        session = self.session
-        if fmt == "textgrid":
-            words, phones = session_alignment(session)
-            return self.jobs.start("export TextGrid", lambda p: export_textgrid(
-                out, session.project.events, words, phones, session.timebase.duration, p),
-                on_done=lambda j: self._export_ended(j, out))
-        options = {"frame_range": frame_range, "crf": crf, "burn_in": burn_in, "provenance": provenance}
-        if self.settings.jobs_in_process:
-            project, unsaved = session.project, self.dirty
-
-            def fn(p):
-                return run_in_process("export", project, (str(out), fmt, frame_range, crf, burn_in, provenance), p,
-                                      unsaved=unsaved)
-        else:
-            def fn(p):
-                return session.export(out, fmt, p, **options)
-        return self.jobs.start(f"export {fmt}", fn, on_done=lambda j: self._export_ended(j, out))
+        """Export as a job (:meth:`ExportController.start`)."""
+        return self.exports.start(out, fmt, frame_range=frame_range, crf=crf, burn_in=burn_in,
+                                  provenance=provenance)
 
     # ------------------------------------------------------------ dialogs
     def new_project_dialog(self) -> None:
@@ -671,12 +431,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             self.save_as(Path(path if path.endswith(".vdub") else path + ".vdub"))
 
     def export_dialog(self) -> None:
-        if self.session is None:
-            return
-        dlg = ExportDialog(self.session.project.folder.parent, self.session.project.name, self,
-                           available=self.export_formats(), ranges=self.export_ranges())
-        if dlg.exec():
-            self.start_export(*dlg.chosen(), **dlg.options(), provenance=dlg.provenance())
+        self.exports.dialog()
 
     def import_textgrid_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self, "Import TextGrid", "", "TextGrid (*.TextGrid *.textgrid)")
@@ -685,14 +440,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
 
     def import_textgrid(self, path: Path) -> bool:
         """Replace the events (one undo step) and show the TextGrid's word and phone tiers."""
-        try:
-            words, phones = import_textgrid(path, self.controller)
-        except VdubError as exc:
-            self.report_error(str(exc))
-            return False
-        if words or phones:
-            self.timeline.set_alignment(words, phones)
-        return True
+        return self.exports.import_textgrid(path)
 
     def export_textgrid_dialog(self) -> None:
         path, _ = QFileDialog.getSaveFileName(self, "Export TextGrid", f"{self.session.project.name}.TextGrid",

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vdub_studio.gui.session_access import session_tracks
+from vdub_studio.pipeline.editing import EditingSession
 
 
 def canonical_triangles() -> np.ndarray | None:
@@ -18,19 +18,13 @@ def canonical_triangles() -> np.ndarray | None:
         return None
 
 
-def frame_meshes(session, geometry: np.ndarray | None, frame: int) -> dict[str, np.ndarray | None]:
+def frame_meshes(session: EditingSession, geometry: np.ndarray | None, frame: int) -> dict[str, np.ndarray | None]:
     """Captured and synthesised vertices (468, 3) of ``frame`` (None when unavailable)."""
-    tr = session_tracks(session)["target"]
+    tr = session.target_track
     captured = None
     if tr is not None and frame < tr.n_frames and tr.valid[frame]:
         captured = np.asarray(tr.canonical[frame], dtype=np.float64)
-    synth = getattr(session, "synthesised_mesh", None)
     synthesised = None
-    try:
-        if callable(synth):
-            synthesised = np.asarray(synth(frame), dtype=np.float64)
-        elif geometry is not None and frame < len(geometry):
-            synthesised = np.asarray(geometry[frame], dtype=np.float64)
-    except Exception:  # the synthesis stage has not run for this frame
-        synthesised = None
+    if geometry is not None and frame < len(geometry):
+        synthesised = np.asarray(geometry[frame], dtype=np.float64)
     return {"captured": captured, "synthesised": synthesised}

@@ -98,9 +98,9 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
         if job.state != "done":
             raise SystemExit(f"analysis {job.state}: {job.error}")
     if al is not None:
-        from vdub_studio.gui.session_access import dub_offset, shift_segments
+        from vdub_studio.pipeline.editing import shift_segments
 
-        off = dub_offset(win.session)
+        off = win.session.dub_start()
         win.timeline.set_alignment(shift_segments(al.words, off), shift_segments(al.phones, off))
         if made_events:   # the events _alignment made sit on the dub's clock too
             win.session.project.events = [e.with_(start=e.start + off, end=e.end + off)
@@ -114,7 +114,7 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
         win.model.select_event(events[0].id, events[0].start, events[0].end)
     win.model.set_frame(frame)
     ok_frame = _wait(app, lambda: win.review.last is not None and win.review.last.frame == frame, 20)
-    if getattr(win.session, "analysed", False):
+    if win.session.analysed:
         _wait(app, lambda: win.curves.tables is not None, 60)   # the motion worker delivered
     _wait(app, lambda: win._face_worker is None, 60)            # the face search of the first frames
     for name in overlays:

@@ -24,8 +24,9 @@ from typing import Any
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
-from vdub_studio.core.commands import Document, FrameRange
+from vdub_studio.core.commands import Document, FrameRange, SetParamCommand
 from vdub_studio.gui.workers import background_worker
+from vdub_studio.pipeline.editing import EditingSession
 
 #: Method parameters the renderer reads per frame: a change re-renders, the motion stays.
 RENDER_ONLY_PARAMS = ("interior_mode",)
@@ -133,7 +134,7 @@ class EditController(QObject):
 
     edits_settled = Signal()  #: no refresh is queued or running
 
-    def __init__(self, doc: Document, parent: QObject | None = None, *, session=None,
+    def __init__(self, doc: Document, parent: QObject | None = None, *, session: EditingSession | None = None,
                  background: bool = False) -> None:
         super().__init__(parent)
         self.doc = doc
@@ -151,25 +152,20 @@ class EditController(QObject):
     # ------------------------------------------------------------ model
     def _edit(self, cmd, undo: bool):
         """Change the model now (GUI thread); returns (params_before, changed)."""
-        s = self.session
-        if s is not None and hasattr(s, "edit"):
-            return s.edit(cmd, undo=undo)
-        before = self.doc.project.params
-        if s is not None:   # a session without the split: apply in one go (its refresh is then a no-op)
-            return None, (s.revert(cmd) if undo else s.apply(cmd))
+        if self.session is not None:
+            return self.session.edit(cmd, undo=undo)
+        before = self.doc.project.params   # a bare document (views tested alone): the edit is all there is
         return before, (cmd.undo(self.doc) if undo else cmd.do(self.doc))
 
     def _refresh(self, before, changed: FrameRange, cmd) -> FrameRange:
         """The slow part (worker): the motion update, or only the interior for a teeth frame."""
         s = self.session
-        if s is None or before is None or not hasattr(s, "refresh"):
+        if s is None:
             return changed
         if isinstance(cmd, SetTeethFrameCommand):
-            drop = getattr(s, "invalidate_interior", None)
-            if drop is not None:
-                drop()
+            s.invalidate_interior()
             return changed
-        if getattr(cmd, "name", None) in RENDER_ONLY_PARAMS and hasattr(s, "invalidate"):
+        if isinstance(cmd, SetParamCommand) and cmd.name in RENDER_ONLY_PARAMS:
             s.invalidate(changed)     # the renderer reads it per frame: no motion update
             return changed
         return s.refresh(before, changed)

@@ -30,7 +30,7 @@ def dock_sizes(width: int, height: int) -> tuple[int, int]:
 
 def viewer_fraction(win) -> float:
     """The share of the window's width the review area has (0 without a project)."""
-    review = getattr(win, "review", None)
+    review = win.review
     if review is None or win.width() <= 0:
         return 0.0
     return review.width() / float(win.width())

@@ -1,8 +1,8 @@
 """The motion stage of an audio-driven project: no dubber video, only the dub stem (docs/audio_driven.md).
 
-:func:`synthesise_audio_motion` is the counterpart of
-:func:`~vdub_studio.pipeline.motion.synthesise_motion` for a project without a
-dubber clip. The mouth curves come from the actor's own frames, chosen for the
+These are the pieces the stage graph (:mod:`vdub_studio.pipeline.graph`) runs
+in place of the dubber's capture, model and transfer for a project without a
+dubber clip (or whose editor chose ``motion_source = "audio"``). The mouth curves come from the actor's own frames, chosen for the
 stem's phones (:func:`~vdub_studio.synthesis.audio_drive.drive_from_audio`);
 from there on everything is shared with the video-driven path: the curves go
 where the transferred dubber curves go
@@ -27,11 +27,21 @@ from dataclasses import replace
 
 import numpy as np
 
-from vdub_studio.core.errors import SpeechError
-from vdub_studio.core.performance import FaceTrack
-from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.errors import MediaError, SpeechError
+from vdub_studio.core.events import LipEvent
+from vdub_studio.core.face_geometry import CLOSED_RATIO, inner_lip_gap
+from vdub_studio.core.performance import MOUTH_NAMES, FaceTrack
+from vdub_studio.core.progress import Progress
 from vdub_studio.core.project import Project
+from vdub_studio.media import read_audio
 from vdub_studio.pipeline.cache import StageCache, stage_key
+from vdub_studio.pipeline.motion import ALIGN_VERSION, AudioMotionInfo, MotionResult, read_alignment, summary, write_alignment
+from vdub_studio.speech.acoustic_events import confirmed_by_acoustics
+from vdub_studio.speech.align import SpeechAlignment, align_speech
+from vdub_studio.speech.events import lip_events, speech_activity
+from vdub_studio.synthesis.audio_drive import (SILENCE, AudioDrive, acoustic_frames, drive_from_audio, frame_phones,
+                                               loudness)
+from vdub_studio.synthesis.timeline import shift_events
 
 #: Bump when the audio-driven motion changes for the same inputs.
 AUDIO_MOTION_VERSION = 2
@@ -45,14 +55,12 @@ def is_audio_driven(project: Project) -> bool:
 
 
 def _target_alignment_file(project: Project):
-    from vdub_studio.pipeline.motion import ALIGN_VERSION
-
     key = stage_key("align_target_speech", ALIGN_VERSION, inputs=[project.target.sha256],
                     params={"script": project.target_script or ""})
     return StageCache(project.cache_dir).folder / f"{key}.json"
 
 
-def target_alignment(project: Project, progress: Progress | None = None):
+def target_alignment(project: Project, progress: Progress | None = None) -> tuple[SpeechAlignment | None, str]:
     """Phones of the actor's own dialogue in the target shot (cached), or None when the shot has no speech.
 
     Returns
@@ -60,11 +68,6 @@ def target_alignment(project: Project, progress: Progress | None = None):
     (SpeechAlignment or None, str)
         The alignment and a sentence for the user when there is none.
     """
-    from vdub_studio.core.errors import MediaError
-    from vdub_studio.media import read_audio
-    from vdub_studio.pipeline.motion import read_alignment, write_alignment
-    from vdub_studio.speech.align import align_speech
-
     path = _target_alignment_file(project)
     hit = read_alignment(path)
     if hit is not None:
@@ -80,12 +83,9 @@ def target_alignment(project: Project, progress: Progress | None = None):
     return al, ""
 
 
-def _samples(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
+def samples_on_target(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
     """Mono analysis audio of ``path`` on the target's frames: ``n`` frames from target time 0, with
     the file's sample 0 at ``start_s`` (cut or padded with silence)."""
-    from vdub_studio.core.errors import MediaError
-    from vdub_studio.media import read_audio
-
     try:
         x, rate = read_audio(path, rate=ANALYSIS_RATE)
     except MediaError:  # no audio track: silence
@@ -99,8 +99,8 @@ def _samples(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray
     return out, rate
 
 
-def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, duration: float,
-                 start_s: float = 0.0):
+def audio_events(project: Project, alignment: SpeechAlignment | None, samples: np.ndarray, rate: int,
+                 duration: float, start_s: float = 0.0) -> list[LipEvent]:
     """Lip events of the stem on the target timeline.
 
     ``samples`` are the stem's own (sample 0 = the alignment's time 0), which
@@ -110,10 +110,6 @@ def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, du
     source). Otherwise recognised events are kept only where the acoustics
     confirm them.
     """
-    from vdub_studio.speech.acoustic_events import confirmed_by_acoustics
-    from vdub_studio.speech.events import lip_events
-    from vdub_studio.synthesis.timeline import shift_events
-
     if alignment is None:
         return []
     events = lip_events(alignment, samples=samples, rate=rate)
@@ -122,7 +118,8 @@ def audio_events(project: Project, alignment, samples: np.ndarray, rate: int, du
     return shift_events(events, start_s, duration=duration)
 
 
-def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, str]:
+def reliability(project: Project, dub_alignment: SpeechAlignment | None,
+                actor_alignment: SpeechAlignment | None) -> tuple[str, str]:
     """How the audio-driven motion was found: ``(phones, sentence)``.
 
     ``phones`` is ``"aligned"`` (both recordings force-aligned with their
@@ -146,18 +143,17 @@ def reliability(project: Project, dub_alignment, actor_alignment) -> tuple[str, 
                           "reliable; give --target-script for aligned phones)")
 
 
-def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignment, actor_alignment,
-          dub_samples: np.ndarray, rate: int, start_s: float = 0.0, **options):
+def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignment: SpeechAlignment | None,
+          actor_alignment: SpeechAlignment | None, dub_samples: np.ndarray, rate: int, start_s: float = 0.0,
+          **options) -> AudioDrive:
     """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`).
 
-    ``dub_samples`` are on the target's frames (:func:`_samples`); the dub's
+    ``dub_samples`` are on the target's frames (:func:`samples_on_target`); the dub's
     alignment is on the stem's clock, whose sample 0 is at ``start_s``.
     ``options`` go to :func:`~vdub_studio.synthesis.audio_drive.drive_from_audio` (costs, jaw strength).
     """
-    from vdub_studio.synthesis.audio_drive import acoustic_frames, drive_from_audio, frame_phones, loudness
-
     n = target_track.n_frames
-    actor_samples, _ = _samples(project.target_path(), n, fps)
+    actor_samples, _ = samples_on_target(project.target_path(), n, fps)
     # recognised dub phones choose worse frames than the acoustics do (bench audio-driven, 512x512 pair:
     # opening correlation 0.15-0.23 with them, 0.30 without): only aligned ones are used
     use_phones = bool(project.params.english_dub and dub_alignment is not None and dub_alignment.reliable
@@ -166,9 +162,6 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
     actor_labels = frame_phones(actor_alignment.phones if actor_alignment is not None else (), n, fps)
     if not use_phones:
         # acoustics choose the frames; the phones only say where speech is
-        from vdub_studio.synthesis.audio_drive import SILENCE
-        from vdub_studio.speech.events import speech_activity
-
         times = (np.arange(n) + 0.5) / fps
         dub_speech = speech_activity(dub_samples, rate, times) if dub_samples.any() else np.zeros(n, bool)
         dub_labels = np.where(dub_speech, "X", SILENCE)
@@ -191,9 +184,6 @@ def closed_rest(target_track: FaceTrack) -> np.ndarray:
     inner-lip gap is at most :data:`~vdub_studio.core.face_geometry.CLOSED_RATIO`
     are preferred (the tenth of the frames with the smallest gap when none is).
     """
-    from vdub_studio.core.performance import MOUTH_NAMES
-    from vdub_studio.core.face_geometry import CLOSED_RATIO, inner_lip_gap
-
     w = np.asarray(target_track.blendshapes, dtype=np.float64)
     valid = np.asarray(target_track.valid, bool) & np.isfinite(w).all(axis=1)
     gap = np.full(len(w), np.inf)
@@ -206,106 +196,56 @@ def closed_rest(target_track: FaceTrack) -> np.ndarray:
     return w[int(np.argmin(norms))].copy()
 
 
-def synthesise_audio_motion(project: Project, target_track: FaceTrack, *, target_info, detect: bool = True,
-                            apply_events: bool = True, progress: Progress | None = None):
-    """Run the motion stages of an audio-driven project (no dubber clip).
+def audio_drive_key(project: Project, target_track: FaceTrack, start_s: float) -> str:
+    """Cache key of the audio-driven weights (the clips' content, the actor's curves, scripts, language, start)."""
+    return stage_key("audio_drive", AUDIO_MOTION_VERSION,
+                     inputs=[project.target.sha256, (project.dub_audio or project.dubber).sha256,
+                             np.asarray(target_track.blendshapes)],
+                     params={"script": project.script or "", "target_script": project.target_script or "",
+                             "english": bool(project.params.english_dub), "start": round(float(start_s), 6)})
 
-    Parameters
-    ----------
-    project : Project
-        A project whose ``dubber`` is None and whose ``dub_audio`` is the stem.
-    target_track : FaceTrack
-    target_info : MediaInfo
-    detect, apply_events : bool
-        As :func:`~vdub_studio.pipeline.motion.synthesise_motion`.
-    progress : Progress, optional
 
-    Returns
-    -------
-    MotionResult
-        ``dubber_model`` is None, ``offset_s`` 0, ``driving`` the audio-driven
-        weights, ``audio`` a dict saying how reliable they are.
-    """
-    from vdub_studio.core.commands import suppressed_spans
-    from vdub_studio.pipeline.motion import (MotionResult, _alignment, _model, _retrieval, merge_with_edits)
-    from vdub_studio.synthesis.enforce import enforce_events
-
-    progress = progress or null_progress()
+def driving_weights(project: Project, target_track: FaceTrack, *, fps: float, start_s: float,
+                    dub_alignment: SpeechAlignment | None, actor_alignment: SpeechAlignment | None,
+                    reliability_words: tuple[str, str], actor_message: str
+                    ) -> tuple[np.ndarray, AudioMotionInfo]:
+    """The audio-driven mouth weights on the target timeline (cached) and how they were found."""
     cache = StageCache(project.cache_dir)
-    p = project.params
-    n = target_track.n_frames
-    fps = float(target_info.fps)
-    model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
-    from vdub_studio.pipeline.audio_transfer import audio_transfer
-    from vdub_studio.pipeline.timing import dub_start
-
-    start = float(dub_start(project)[0])
-    dub_samples, rate = _samples(project.dub_audio_path(), n, fps, start)
-    message = ""
-    try:
-        dub_al = _alignment(cache, project, progress.sub(0.1, 0.3, "aligning the dub"))
-        warnings = tuple(dub_al.warnings)
-        if warnings:
-            message = warnings[0]
-        elif not dub_al.reliable:
-            message = "no script: phones were recognised, which is less reliable"
-    except SpeechError as exc:
-        dub_al, message = None, str(exc)
-        warnings = (f"the dub audio could not be analysed ({exc}): the mouth follows its acoustics only",)
-    actor_al, actor_message = target_alignment(project, progress.sub(0.3, 0.45, "the actor's phones"))
-    phones, sentence = reliability(project, dub_al, actor_al)
-    audio = {"phones": phones, "message": sentence, "actor_speech": actor_message}
-    key = stage_key("audio_drive", AUDIO_MOTION_VERSION,
-                    inputs=[project.target.sha256, (project.dub_audio or project.dubber).sha256,
-                            np.asarray(target_track.blendshapes)],
-                    params={"script": project.script or "", "target_script": project.target_script or "",
-                            "english": bool(p.english_dub), "start": round(float(start), 6)})
+    key = audio_drive_key(project, target_track, start_s)
     hit = cache.get(key)
     if hit is not None:
         driving, indices, silent = np.asarray(hit["weights"]), np.asarray(hit["indices"]), np.asarray(hit["silent"])
     else:
-        d = drive(project, target_track, fps=fps, dub_alignment=dub_al, actor_alignment=actor_al,
-                  dub_samples=dub_samples, rate=rate, start_s=start)
+        dub_samples, rate = samples_on_target(project.dub_audio_path(), target_track.n_frames, fps, start_s)
+        d = drive(project, target_track, fps=fps, dub_alignment=dub_alignment, actor_alignment=actor_alignment,
+                  dub_samples=dub_samples, rate=rate, start_s=start_s)
         driving, indices, silent = d.weights, d.selection.indices, d.selection.silent
         cache.put(key, {"weights": driving, "indices": indices, "silent": silent})
     spoken = ~silent.astype(bool)
-    audio["moving_frames"] = int(spoken.sum())
-    audio["fallback_fraction"] = round(float(np.mean(indices[spoken] < 0)) if spoken.any() else 0.0, 4)
-    audio["actor_frames_used"] = int(np.unique(indices[indices >= 0]).size)
-    progress.update(0.55, message="audio-driven curves")
-    audio["still"] = silent.astype(bool)
-    transfer = audio_transfer(project, target_track, driving, still=silent)
-    if detect:
-        from vdub_studio.media import read_audio
-
-        stem, stem_rate = read_audio(project.dub_audio_path(), rate=ANALYSIS_RATE)
-        detected = tuple(audio_events(project, dub_al, stem, stem_rate, n / fps, start))
-        events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
-        if apply_events:
-            project.events = events
-    else:
-        detected, events = (), list(project.events)
-    enforcement = enforce_events(model, transfer.final, events, fps=fps, window_frames=p.closure_window,
-                                 progress=progress.sub(0.6, 0.7, "enforcing closures"))
-    partial = MotionResult(model, None, 0.0, False, 1.0, transfer, dub_al, message, events, enforcement, None)
-    retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
-                                       progress.sub(0.7, 1.0, "retrieving target frames"))
-    return replace(partial, offset_s=start, retrieval=retrieval, pca=pca, target_features=np.asarray(pca.features),
-                   detected=detected, synth_features=np.asarray(synth), driving=driving, audio=audio,
-                   dub_start_s=start, warnings=warnings + ((actor_message,) if actor_message else ()))
+    info = AudioMotionInfo(
+        phones=reliability_words[0], message=reliability_words[1], actor_speech=actor_message,
+        moving_frames=int(spoken.sum()),
+        fallback_fraction=round(float(np.mean(indices[spoken] < 0)) if spoken.any() else 0.0, 4),
+        actor_frames_used=int(np.unique(indices[indices >= 0]).size), still=silent.astype(bool))
+    return driving, info
 
 
-def audio_summary(motion) -> dict:
+def detect_audio_events(project: Project, alignment: SpeechAlignment | None, duration: float,
+                        start_s: float) -> list[LipEvent]:
+    """The stem's lip events on the target timeline (:func:`audio_events` on the stem as it is)."""
+    stem, stem_rate = read_audio(project.dub_audio_path(), rate=ANALYSIS_RATE)
+    return audio_events(project, alignment, stem, stem_rate, duration, start_s)
+
+
+def audio_summary(motion: MotionResult) -> dict:
     """:func:`~vdub_studio.pipeline.motion.summary` of an audio-driven motion (no dubber figures)."""
-    from vdub_studio.pipeline.motion import summary
-
     out = summary(replace(motion, dubber_model=motion.target_model))
     for k in ("r2_lips_dubber", "r2_all_dubber", "offset_estimated", "offset_confidence"):
         out.pop(k, None)
     out["dubber_offset_s"] = float(motion.dub_start_s)
     out["motion_source"] = "audio"
-    out["audio_phones"] = motion.audio["phones"]
-    out["audio_reliability"] = motion.audio["message"]
-    out["audio_fallback_fraction"] = motion.audio["fallback_fraction"]
-    out["audio_actor_frames_used"] = motion.audio["actor_frames_used"]
+    out["audio_phones"] = motion.audio.phones
+    out["audio_reliability"] = motion.audio.message
+    out["audio_fallback_fraction"] = motion.audio.fallback_fraction
+    out["audio_actor_frames_used"] = motion.audio.actor_frames_used
     return out

@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from vdub_studio.core.performance import FaceTrack
+from vdub_studio.core.performance import MOUTH_NAMES, FaceTrack
 from vdub_studio.core.project import Project
+from vdub_studio.synthesis.transfer import (CurveOverride, TransferResult, limit_to_actor_range, rest_weights,
+                                            transfer_weights)
 
 
-def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray, still: np.ndarray | None = None):
+def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray,
+                   still: np.ndarray | None = None) -> TransferResult:
     """The audio-driven curves through the editor's controls (as the transferred dubber curves are).
 
     The driving weights are the actor's own, so the rest-pose correction is the
@@ -23,9 +26,6 @@ def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarra
     (cheeks, nose, eyes) are held at the driving rest pose too: the personalised
     model lets them move the lips a little, and a silence does not move.
     """
-    from vdub_studio.core.performance import MOUTH_NAMES
-    from vdub_studio.synthesis.transfer import CurveOverride, limit_to_actor_range, rest_weights, transfer_weights
-
     p = project.params
     actor = np.asarray(target_track.blendshapes, dtype=np.float64)
     names = target_track.blendshape_names

@@ -9,32 +9,36 @@ from __future__ import annotations
 
 import contextlib
 import os
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import MediaError, ProjectError, VdubError
+from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
 from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_not_source, check_outputs, is_within,
                                      same_path)
+from vdub_studio.media import AudioSource, VideoReader, VideoWriter, iter_frames, probe, read_audio
 from vdub_studio.media.encode import FORMAT_SUFFIXES
-from vdub_studio.pipeline import stages
+from vdub_studio.pipeline import burnin, graph, stages, timing
+from vdub_studio.pipeline.appearance import ShotRenderer
+from vdub_studio.pipeline.contact import draw_label
+from vdub_studio.pipeline.cuts import check_cuts, project_cuts
+from vdub_studio.pipeline.motion import MotionResult
+from vdub_studio.pipeline.projects import DubResult, open_or_create
 from vdub_studio.pipeline.provenance import publish_provenance
+from vdub_studio.pipeline.shots import dub_parts
 from vdub_studio.pipeline.signing import credentials as signing_credentials
 from vdub_studio.pipeline.streams import BackgroundSink, prefetch
 
-
-@dataclass(frozen=True)
-class DubResult:
-    """What :func:`dub` produced."""
-
-    project: Project
-    output: Path
-    frames: int
-    shots: tuple = ()   #: with ``cuts="split"``: one record per shot (see :func:`~vdub_studio.pipeline.shots.dub_parts`)
+__all__ = ["DubResult", "EXPORT_SUFFIXES", "analyse", "build_renderer", "check_inputs", "check_output_not_input",
+           "check_output_writable", "dub", "dub_audio_source", "dub_start", "dubber_offset", "open_or_create",
+           "output_spec", "project_info", "project_inputs", "render_project", "review_frame", "review_width",
+           "size_note", "timing_info"]
 
 
 #: File suffixes of every format a project is rendered or exported in.
@@ -87,8 +91,6 @@ def check_inputs(target: Path, dubber: Path | None, dub_audio: Path | None) -> N
 
     Without a ``dubber`` clip (an audio-driven dub) the ``dub_audio`` stem is required.
     """
-    from vdub_studio.media import probe
-
     probe(target).check_complete()
     if dubber is None and dub_audio is None:
         raise MediaError("give the dubber clip, or the dub audio alone with --dub-audio (audio-driven dub)")
@@ -96,8 +98,6 @@ def check_inputs(target: Path, dubber: Path | None, dub_audio: Path | None) -> N
     if dub_info is not None:
         dub_info.check_complete()
     if dub_audio is not None:
-        from vdub_studio.media import read_audio
-
         samples, _ = read_audio(dub_audio, rate=16000)
         if samples.size == 0:
             raise MediaError(f"the dub audio {dub_audio} is empty")
@@ -105,131 +105,45 @@ def check_inputs(target: Path, dubber: Path | None, dub_audio: Path | None) -> N
         raise MediaError(f"the dubber clip {dubber} has no audio track; give the dubbed audio with --dub-audio")
 
 
-def open_or_create(project_dir: Path, target: Path, dubber: Path | None, *, dub_audio: Path | None,
-                   script: str | None, target_script: str | None = None) -> tuple[Project, bool]:
-    """Open ``project_dir`` if it holds a project for the same media, else create it.
-
-    Returns the project and whether it was created now.
-    """
-    if (project_dir / PROJECT_FILE).is_file():
-        proj = Project.load(project_dir)
-        if proj.target_path() != Path(target).resolve() or proj.dubber_path() != (
-                None if dubber is None else Path(dubber).resolve()):
-            raise VdubError(f"{project_dir} is a project for other media; choose another --project folder")
-        changed = False
-        if target_script is not None and target_script != proj.target_script:
-            proj.target_script, changed = target_script, True
-        if script is not None and script != proj.script:
-            proj.script, changed = script, True
-        if dub_audio is not None and proj.dub_audio_path() != Path(dub_audio).resolve():
-            proj.relink("dub_audio", dub_audio)
-            changed = True
-        if changed:
-            proj.save()
-        return proj, False
-    return Project.create(project_dir, target, dubber, dub_audio=dub_audio, script=script,
-                          target_script=target_script), True
-
-
 def analyse(project: Project, *, save: bool = True, apply_events: bool = True,
             progress: Progress | None = None) -> dict:
     """Run every analysis stage of the project (cached) and return their results by name.
 
-    ``save`` and ``apply_events`` are those of :func:`synthesise_motion_stage`.
+    A thin form of :func:`~vdub_studio.pipeline.graph.analyse_shot` (which
+    records the summary, and saves with ``save``): ``{"target_track",
+    "dubber_track", "motion", "state"}``, the last the whole
+    :class:`~vdub_studio.pipeline.graph.ShotState`.
     """
-    progress = progress or null_progress()
-    target = stages.capture(project, "target", progress=progress.sub(0.0, 0.35, "tracking the actor"))
-    dubber = None if project.dubber is None else stages.capture(
-        project, "dubber", progress=progress.sub(0.35, 0.7, "tracking the dubber"))
-    motion = synthesise_motion_stage(project, target, dubber, save=save, apply_events=apply_events,
-                                     progress=progress.sub(0.7, 1.0, "motion"))
-    return {"target_track": target, "dubber_track": dubber, "motion": motion}
+    state = graph.analyse_shot(project, options=graph.RunOptions(apply_events=apply_events), save=save,
+                               progress=progress)
+    return {"target_track": state.target_track, "dubber_track": state.dubber_track, "motion": state.motion,
+            "state": state}
 
 
-def synthesise_motion_stage(project: Project, target, dubber, *, save: bool = True, apply_events: bool = True,
-                            progress: Progress | None = None):
-    """Run the motion stages and put a summary in the project.
-
-    With ``apply_events`` the detected events (merged with the editor's) are
-    stored in the project; with ``save`` the project is saved. The editor turns
-    both off: it applies the detections as one undoable step and saves when the
-    user says so, so the analysis never writes edits the user may still discard.
-    """
-    from vdub_studio.media import probe
-    from vdub_studio.pipeline.motion import summary, synthesise_motion
-
-    from vdub_studio.pipeline.audio_motion import is_audio_driven
-    from vdub_studio.pipeline.shots import project_cuts
-
-    if is_audio_driven(project):  # the stem alone moves the mouth
-        from vdub_studio.pipeline.audio_motion import audio_summary, synthesise_audio_motion
-
-        motion = synthesise_audio_motion(project, target, target_info=probe(project.target_path()),
-                                         apply_events=apply_events, progress=progress)
-        project.extra["analysis"] = {**audio_summary(motion), "target_cuts": project_cuts(project, "target")}
-    else:
-        motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
-                                   dubber_info=probe(project.dubber_path()), apply_events=apply_events,
-                                   progress=progress)
-        from vdub_studio.pipeline.timing import placement_summary, suggestion_summary
-
-        project.extra["analysis"] = {**summary(motion), **placement_summary(project), **suggestion_summary(project),
-                                     "target_cuts": project_cuts(project, "target")}
-    if save:
-        project.save()
-    return motion
-
-
-def composite_frame(session, t: int) -> np.ndarray:
-    """The result frame ``t`` of a session's shot (the target frame until it is analysed)."""
-    rgb = np.array(session.source_frame("target", t), copy=True)
-    renderer = session.renderer()
-    return rgb if renderer is None else renderer.render(t, rgb).frame
-
-
-def build_renderer(project: Project, *, target=None, dubber=None, motion=None,
-                   progress: Progress | None = None):
+def build_renderer(project: Project, *, target: FaceTrack | None = None, dubber: FaceTrack | None = None,
+                   motion: MotionResult | None = None, progress: Progress | None = None) -> ShotRenderer:
     """A :class:`~vdub_studio.pipeline.appearance.ShotRenderer` for the project (stages cached).
 
     Missing pieces (tracks, motion) are computed; the motion is recomputed from
-    the project's stored events without detecting new ones.
+    the project's stored events without detecting new ones
+    (:func:`~vdub_studio.pipeline.graph.shot_renderer`).
     """
-    from vdub_studio.media import probe
-    from vdub_studio.pipeline.appearance import ShotRenderer, appearance_stage
-    from vdub_studio.pipeline.motion import synthesise_motion
-
-    progress = progress or null_progress()
-    target = target or stages.capture(project, "target", progress=progress.sub(0.0, 0.2, "tracking the actor"))
-    from vdub_studio.pipeline.audio_motion import is_audio_driven
-
-    if motion is None and is_audio_driven(project):
-        from vdub_studio.pipeline.audio_motion import synthesise_audio_motion
-
-        motion = synthesise_audio_motion(project, target, target_info=probe(project.target_path()), detect=False,
-                                         progress=progress.sub(0.4, 0.6, "motion"))
-    if motion is None:
-        dubber = dubber or stages.capture(project, "dubber", progress=progress.sub(0.2, 0.4, "tracking the dubber"))
-        motion = synthesise_motion(project, target, dubber, target_info=probe(project.target_path()),
-                                   dubber_info=probe(project.dubber_path()), detect=False,
-                                   progress=progress.sub(0.4, 0.6, "motion"))
-    app = appearance_stage(project, target, motion.target_model, track_key=stages.capture_key(project, "target"),
-                           progress=progress.sub(0.6, 1.0, "appearance"))
-    return ShotRenderer(project, target, motion, app)
+    if motion is not None and target is not None:
+        state = graph.ShotState.of_motion(motion, target, dubber, target_fps=float(probe(project.target_path()).fps))
+    else:
+        state = graph.of_tracks(project, target, dubber)
+    return graph.shot_renderer(project, state, progress=progress)
 
 
 def dubber_offset(project: Project) -> float:
     """Where the dubber clip starts on the target timeline, in seconds (see :mod:`vdub_studio.pipeline.timing`)."""
-    from vdub_studio.pipeline.timing import placement
-
     if project.dubber is None:  # audio-driven: no dubber clip; the dub's tiers sit where the stem does
         return dub_start(project)
-    return float(placement(project).dubber_start_s)
+    return float(timing.placement(project).dubber_start_s)
 
 
 def dub_start(project: Project) -> float:
     """Where the dub's sample 0 sits on the target timeline, in seconds (a stem is never moved)."""
-    from vdub_studio.pipeline import timing
-
     return float(timing.dub_start(project)[0])
 
 
@@ -240,8 +154,6 @@ def dub_audio_source(project: Project, start_s: float = 0.0):
     later than ``start_s`` silence comes first, where it started earlier its
     samples before ``start_s`` are not played (docs/architecture.md, "Timing").
     """
-    from vdub_studio.media import AudioSource
-
     return AudioSource.from_file(project.dub_audio_path(), skip_s=start_s - dub_start(project))
 
 
@@ -283,9 +195,6 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
         (:mod:`~vdub_studio.pipeline.provenance`); False only when the user
         asked for an unsigned export (``--no-provenance``).
     """
-    from vdub_studio.media import VideoWriter, iter_frames, probe
-    from vdub_studio.pipeline import burnin
-
     progress = progress or null_progress()
     check_output_not_input(output, project)
     info = probe(project.target_path())
@@ -342,8 +251,6 @@ class _DubberFrames:
     """Dubber frames as shown at each target frame (through the offset), read in order."""
 
     def __init__(self, project: Project, target_info) -> None:
-        from vdub_studio.media import VideoReader, probe
-
         self._reader = None
         if project.dubber is None:  # audio-driven: no dubber picture (a black panel)
             return
@@ -367,8 +274,6 @@ class _DubberFrames:
 
 def review_width(project: Project, width: int, height: int) -> int:
     """Width of a side-by-side review frame: target | dubber scaled to the target height | result."""
-    from vdub_studio.media import probe
-
     if project.dubber is None:
         return 3 * width
     d = probe(project.dubber_path())
@@ -379,10 +284,6 @@ def review_width(project: Project, width: int, height: int) -> int:
 def review_frame(original: np.ndarray, dubber: np.ndarray | None, result: np.ndarray,
                  dubber_width: int | None = None) -> np.ndarray:
     """One side-by-side review frame, each panel labelled (a black panel where the dubber is absent)."""
-    import cv2
-
-    from vdub_studio.pipeline.contact import draw_label
-
     h, w = original.shape[:2]
     if dubber is None:
         dw = dubber_width or w
@@ -473,8 +374,6 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     -------
     DubResult
     """
-    from vdub_studio.media import probe
-
     step = step or _silent_step
     warn = warn or (lambda _msg: None)
     target, output = Path(target), Path(output)
@@ -484,12 +383,10 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     if dubber is None and offset is not None:
         raise VdubError("--offset places the dubber clip; an audio-driven dub has none, and its stem is never moved")
     if dub_audio is not None and dubber is not None:
-        from vdub_studio.pipeline.timing import check_take
-
         if offset == "auto":
             raise VdubError("--offset auto: the dub stem is conformed to the picture and is not moved; "
                             "the take is placed in it (or give --offset SECONDS to place the take by hand)")
-        check_take(target, dubber, dub_audio, match=offset is None)   # before any work
+        timing.check_take(target, dubber, dub_audio, match=offset is None)   # before any work
     if project_dir is None:
         project_dir = _default_project_dir(output)
     project_dir = Path(project_dir)
@@ -505,12 +402,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     for out in outputs:
         if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
             raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")
-    from vdub_studio.pipeline.shots import check_cuts
-
     found = check_cuts(target, dubber, policy=cuts)   # one continuous shot each, before any work
     if found:   # cuts="split": each part is a shot of its own
-        from vdub_studio.pipeline.shots import dub_parts
-
         if review is not None:
             raise VdubError("--review renders one shot; with --cuts split render a shot's project with "
                             "`render --review`")
@@ -529,10 +422,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
                 proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
                 proj.save()
         if offset is not None:
-            from vdub_studio.pipeline.timing import apply_offset_request
-
             before = proj.params.dubber_offset_s
-            apply_offset_request(proj, offset)
+            timing.apply_offset_request(proj, offset)
             if proj.params.dubber_offset_s != before:
                 proj.save()
         for out in outputs:
@@ -541,19 +432,18 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         if note:
             warn(note)
         with step("tracking the actor") as p:
-            target_track = stages.capture(proj, "target", progress=p)
-        _say_faces(target_track, "target", (faces or {}).get("target_face"), warn)
-        dubber_track = None
+            state = graph.run(proj, until="capture_target", progress=p)
+        _say_faces(state.target_track, "target", (faces or {}).get("target_face"), warn)
         if proj.dubber is not None:
             with step("tracking the dubber") as p:
-                dubber_track = stages.capture(proj, "dubber", progress=p)
-            _say_faces(dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
+                state = graph.run(proj, until="capture_dubber", state=state, progress=p)
+            _say_faces(state.dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
         with step("synthesising the motion") as p:
-            motion = synthesise_motion_stage(proj, target_track, dubber_track, progress=p)
+            state = graph.analyse_shot(proj, state=state, progress=p)
         for sentence in proj.extra.get("analysis", {}).get("warnings", []):
             warn(str(sentence))
         with step("estimating the appearance") as p:
-            renderer = build_renderer(proj, target=target_track, motion=motion, progress=p)
+            renderer = graph.shot_renderer(proj, state, progress=p)
         try:
             for out, is_review in [(output, False)] + ([(review, True)] if review else []):
                 existed = out.exists()
@@ -614,25 +504,21 @@ def _say_faces(track, role: str, choice, warn) -> None:
 
 def timing_info(proj: Project) -> dict:
     """Where the dub and the dubber clip sit, and the (never applied) suggestion, for ``info``."""
-    from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE, placement_summary, suggest_offset
-
     try:
-        out = placement_summary(proj)
+        out = timing.placement_summary(proj)
     except MediaError as exc:
         out = {"placement": f"cannot place the dubber: {exc}"}
     out["offset_source"] = "set by the editor" if proj.params.dubber_offset_s is not None else "automatic"
-    s = suggest_offset(proj)
+    s = timing.suggest_offset(proj)
     out["suggested_offset_s"] = "none" if s.offset_s is None else s.offset_s
     out["suggestion_confidence"] = s.confidence
-    out["suggestion"] = s.note or (f"apply with --offset auto (confidence at least {MIN_SUGGESTION_CONFIDENCE})"
+    out["suggestion"] = s.note or (f"apply with --offset auto (confidence at least {timing.MIN_SUGGESTION_CONFIDENCE})"
                                    if s.usable else "")
     return out
 
 
 def project_info(folder: Path) -> dict:
     """A summary of what a project holds, for ``vdub-studio info``."""
-    from vdub_studio.media import probe
-
     proj = Project.load(folder, check_media=False)
     out: dict = {"project": str(proj.folder), "target": str(proj.target_path()),
                  "dubber": str(proj.dubber_path()) if proj.dubber is not None else "none (audio-driven)",
@@ -667,8 +553,6 @@ def project_info(folder: Path) -> dict:
     else:
         out["timing"] = timing_info(proj) if not problems else {"placement": "media missing"}
     if not problems:
-        from vdub_studio.pipeline.shots import project_cuts
-
         for role in ("target", "dubber") if proj.dubber is not None else ("target",):
             frames = project_cuts(proj, role, store=False)
             out[role]["cuts"] = frames if frames else "none"

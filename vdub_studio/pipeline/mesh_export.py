@@ -195,10 +195,8 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
         more than one frame, or a project not analysed yet.
     """
     from vdub_studio.core.safety import Output, check_outputs
-    from vdub_studio.media import probe
-    from vdub_studio.pipeline import stages
+    from vdub_studio.pipeline import graph, stages
     from vdub_studio.pipeline.dub import project_inputs
-    from vdub_studio.pipeline.motion import synthesise_motion
 
     progress = progress or null_progress()
     out = Path(output)
@@ -208,14 +206,12 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
     for role in ("target", "dubber"):
         if not stages.track_path(project, role).is_file():
             raise VdubError(f"{project.folder} is not analysed yet: run the analysis (vdub-studio dub or the editor) first")
-    target = stages.capture(project, "target")
-    dubber = stages.capture(project, "dubber")
-    info = probe(project.target_path())
-    span = _frame_range(frames, target.n_frames)
+    state = graph.run(project, until="capture_dubber")
+    span = _frame_range(frames, state.target_track.n_frames)
     if fmt == ".ply" and len(span) != 1:
         raise VdubError(f"a .ply file holds one mesh: choose one frame with --frames A:A+1 (asked for {len(span)})")
-    motion = synthesise_motion(project, target, dubber, target_info=info, dubber_info=probe(project.dubber_path()),
-                               detect=False, progress=progress.sub(0.0, 0.7, "motion"))
+    motion = graph.run(project, state=state, options=graph.RunOptions(detect=False),
+                       progress=progress.sub(0.0, 0.7, "motion")).motion
     model = motion.target_model
     geo = motion.synthesised_geometry(slice(span.start, span.stop))
     keep = np.isfinite(geo).all(axis=(1, 2))
@@ -230,7 +226,7 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
             beta = np.asarray(motion.enforcement.beta[span.start:span.stop], np.float64)[keep]
             w = np.where(cols >= 0, beta[:, np.maximum(cols, 0)], 0.0)
             write_glb(tmp, neutral=model.neutral * METRES_PER_CM, targets=shapes * METRES_PER_CM,
-                      names=LIVELINK_SHAPES, faces=faces, uv=uv, frames=meshes, weights=w, fps=float(info.fps))
+                      names=LIVELINK_SHAPES, faces=faces, uv=uv, frames=meshes, weights=w, fps=state.target_fps)
         elif fmt == ".obj":
             import trimesh
 

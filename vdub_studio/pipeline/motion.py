@@ -1,36 +1,79 @@
-"""The motion half of the method over a project: models, transfer, events, enforcement, retrieval.
+"""The motion half of the method over a project: the pieces of the motion stages.
 
-:func:`synthesise_motion` turns the two captured performances and the dubbed
-audio into the actor's new mouth motion (docs/method.md sections 2-5), reading the
-editor's choices (parameters, gains, curve overrides, edited events) from the
-project. The slow pieces (face models, speech alignment, retrieval) are cached
-by content; the rest is recomputed in well under a second.
+The stages themselves (face models, placement, alignment, transfer, events,
+enforcement, retrieval) are declared once in :mod:`vdub_studio.pipeline.graph`;
+this module holds their video-driven pieces and the result they add up to,
+:class:`MotionResult` (docs/method.md sections 2-5), and the local update after
+an edit (:func:`update_motion`). The slow pieces (face models, speech
+alignment, retrieval) are cached by content; the rest is recomputed in well
+under a second.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
-from vdub_studio.core.errors import SpeechError
+from vdub_studio.capture.canonical import canonical_mesh
+from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.events import EventKind, EventStatus, LipEvent
-from vdub_studio.core.performance import FaceTrack
-from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.core.project import Project
+from vdub_studio.core.performance import MOUTH_NAMES, FaceTrack
+from vdub_studio.core.progress import Progress
+from vdub_studio.core.project import MethodParams, Project
+from vdub_studio.media import read_audio
+from vdub_studio.pipeline.audio_transfer import audio_transfer
 from vdub_studio.pipeline.cache import StageCache, stage_key
-
-if TYPE_CHECKING:  # for the annotations only: the stages are imported where they run
-    from vdub_studio.speech.align import SpeechAlignment
-    from vdub_studio.synthesis.enforce import EnforcementResult
-    from vdub_studio.synthesis.face_model import FaceModel
-    from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
-    from vdub_studio.synthesis.transfer import TransferResult
+from vdub_studio.speech.align import Segment, SpeechAlignment, align_speech
+from vdub_studio.speech.events import (drop_open_mouth_labiodentals, lip_events, lip_events_from_track,
+                                       merge_event_sources)
+from vdub_studio.synthesis.enforce import EnforcementResult, enforce_events
+from vdub_studio.synthesis.face_model import FaceModel, fit_face_model, synthesise_geometry
+from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
+from vdub_studio.synthesis.retrieval.energy import make_result
+from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_retrieval
+from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
+from vdub_studio.synthesis.timeline import map_to_target, shift_events
+from vdub_studio.synthesis.transfer import (CurveOverride, TransferResult, limit_to_actor_range,
+                                            transfer_weights)
 
 MODEL_VERSION = 2
 ALIGN_VERSION = 3
 RETRIEVAL_VERSION = 1
+
+
+@dataclass(frozen=True)
+class AudioMotionInfo:
+    """How an audio-driven motion was found (:mod:`vdub_studio.pipeline.audio_motion`).
+
+    Attributes
+    ----------
+    phones : str
+        ``"aligned"``, ``"recognised"``, ``"acoustic"`` or ``"fallback"``
+        (:func:`~vdub_studio.pipeline.audio_motion.reliability`).
+    message : str
+        The same in a sentence for the user.
+    actor_speech : str
+        Why the actor's own phones are missing ("" when they are there).
+    moving_frames : int
+        Frames where the stem speaks.
+    fallback_fraction : float
+        Share of the speaking frames that took the fallback viseme shape.
+    actor_frames_used : int
+        Distinct actor frames the unit selection chose.
+    still : ndarray of bool, shape (f,)
+        The stem's silent frames (the mouth is held at rest there).
+    """
+
+    phones: str
+    message: str
+    actor_speech: str = ""
+    moving_frames: int = 0
+    fallback_fraction: float = 0.0
+    actor_frames_used: int = 0
+    still: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -40,7 +83,8 @@ class MotionResult:
     Attributes
     ----------
     target_model, dubber_model : FaceModel
-        The personalised blendshape models (with their held-out R^2).
+        The personalised blendshape models (with their held-out R^2); no
+        ``dubber_model`` (None) for an audio-driven motion.
     offset_s : float
         Where the dubber clip starts on the target timeline (seconds; see
         :mod:`vdub_studio.pipeline.timing`).
@@ -75,7 +119,7 @@ class MotionResult:
     """
 
     target_model: FaceModel
-    dubber_model: FaceModel
+    dubber_model: FaceModel | None
     offset_s: float
     offset_estimated: bool
     offset_confidence: float
@@ -90,11 +134,11 @@ class MotionResult:
     detected: tuple[LipEvent, ...] = ()
     synth_features: np.ndarray | None = None
     dub_start_s: float = 0.0
-    warnings: tuple = ()
+    warnings: tuple[str, ...] = ()
     #: audio-driven projects (:mod:`vdub_studio.pipeline.audio_motion`): the mouth weights
     #: chosen from the stem, used where the dubber's curves go, and how reliable they are
     driving: np.ndarray | None = None
-    audio: dict | None = None
+    audio: AudioMotionInfo | None = None
 
     @property
     def final_weights(self) -> np.ndarray:
@@ -103,8 +147,6 @@ class MotionResult:
 
     def synthesised_geometry(self, frames: slice | None = None) -> np.ndarray:
         """The actor's synthesised canonical mesh per frame (all, or ``frames``), shape (f, 468, 3)."""
-        from vdub_studio.synthesis.face_model import synthesise_geometry
-
         sel = slice(None) if frames is None else frames
         enf = self.enforcement
         geo = synthesise_geometry(self.target_model, enf.beta[sel])
@@ -113,10 +155,14 @@ class MotionResult:
         return geo
 
 
-def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progress):
-    from vdub_studio.synthesis.face_model import FaceModel, fit_face_model
+def model_key(key_input: str) -> str:
+    """Cache key of the face model fitted to the track of the clip with content hash ``key_input``."""
+    return stage_key("fit_face_model", MODEL_VERSION, inputs=[key_input])
 
-    key = stage_key("fit_face_model", MODEL_VERSION, inputs=[key_input])
+
+def cached_model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progress) -> FaceModel:
+    """The personalised face model of ``track`` (fitted once per clip content, then read from ``cache``)."""
+    key = model_key(key_input)
     path = cache.path(key)
     if path.is_file():
         try:
@@ -132,34 +178,24 @@ def _model(cache: StageCache, track: FaceTrack, key_input: str, progress: Progre
     return model
 
 
-def _placement(project: Project, progress: Progress) -> tuple[float, bool, float, float]:
-    """Dubber offset, whether it was measured, the measure's confidence, and where the dub starts."""
-    from vdub_studio.pipeline.timing import placement
-
-    p = placement(project)
-    progress.update(1.0, message=f"dubber at {p.dubber_start_s:+.3f} s: {p.how}")
-    measured = p.confidence is not None
-    return float(p.dubber_start_s), measured, float(p.confidence or 0.0), float(p.dub_start_s)
-
-
 def _alignment_script(project: Project) -> str | None:
     """The script the English acoustic model can align: none for a dub in another language."""
     return project.script if project.params.english_dub else None
 
 
-def _alignment_file(project: Project):
+def alignment_key(project: Project) -> str:
+    """Cache key of the speech alignment of the project's dubbed audio."""
     ref = project.dub_audio or project.dubber
-    key = stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256],
-                    params={"script": _alignment_script(project)})   # "" (an empty script) is not None
-    return StageCache(project.cache_dir).folder / f"{key}.json"
+    return stage_key("align_speech", ALIGN_VERSION, inputs=[ref.sha256],
+                     params={"script": _alignment_script(project)})   # "" (an empty script) is not None
 
 
-def read_alignment(path):
+def _alignment_file(project: Project) -> Path:
+    return StageCache(project.cache_dir).folder / f"{alignment_key(project)}.json"
+
+
+def read_alignment(path: Path) -> SpeechAlignment | None:
     """A :class:`SpeechAlignment` stored by :func:`write_alignment`, or None (a damaged file is removed)."""
-    import json
-
-    from vdub_studio.speech.align import Segment, SpeechAlignment
-
     if not path.is_file():
         return None
     try:
@@ -174,12 +210,8 @@ def read_alignment(path):
         return None
 
 
-def write_alignment(path, al) -> None:
+def write_alignment(path: Path, al: SpeechAlignment) -> None:
     """Store a :class:`SpeechAlignment` as JSON (atomically)."""
-    import json
-
-    from vdub_studio.core.atomic import atomic_write_text
-
     atomic_write_text(path, json.dumps({
         "words": [[s.start, s.end, s.label] for s in al.words],
         "phones": [[s.start, s.end, s.label] for s in al.phones],
@@ -188,16 +220,19 @@ def write_alignment(path, al) -> None:
         "fit": al.fit, "warnings": list(al.warnings)}))
 
 
-def cached_alignment(project: Project):
+def cached_alignment(project: Project) -> SpeechAlignment | None:
     """The stored alignment of the project's dubbed audio (on the dub's clock), or None; never computes."""
     return read_alignment(_alignment_file(project))
 
 
-def _alignment(cache: StageCache, project: Project, progress: Progress | None):
-    """Speech alignment of the dubbed audio, cached by audio content and script."""
-    from vdub_studio.media import read_audio
-    from vdub_studio.speech.align import align_speech
+def dub_alignment(project: Project, progress: Progress | None = None) -> SpeechAlignment:
+    """Speech alignment of the dubbed audio, cached by audio content and script.
 
+    Raises
+    ------
+    SpeechError
+        If the dub audio cannot be analysed.
+    """
     hit = cached_alignment(project)
     if hit is not None:
         return hit
@@ -210,7 +245,7 @@ def _alignment(cache: StageCache, project: Project, progress: Progress | None):
     return al
 
 
-def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s: float,
+def detect_events(project: Project, dubber_track: FaceTrack, alignment: SpeechAlignment | None, offset_s: float,
                   duration: float, *, dub_start_s: float | None = None) -> list[LipEvent]:
     """Automatic lip events on the target timeline from the audio and the dubber's lips.
 
@@ -218,15 +253,6 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
     dub audio: events found in the audio are brought onto the dubber's clock
     before the two sources are merged.
     """
-    from vdub_studio.media import read_audio
-    from vdub_studio.speech.events import (
-        drop_open_mouth_labiodentals,
-        lip_events,
-        lip_events_from_track,
-        merge_event_sources,
-    )
-    from vdub_studio.synthesis.timeline import shift_events
-
     samples, rate = read_audio(project.dub_audio_path(), rate=16000)
     audio_events = lip_events(alignment, samples=samples, rate=rate) if alignment is not None else []
     if dub_start_s is not None and dub_start_s != offset_s:
@@ -234,7 +260,7 @@ def detect_events(project: Project, dubber_track: FaceTrack, alignment, offset_s
     visual = lip_events_from_track(dubber_track, samples=samples if project.dub_audio is None else None,
                                    rate=rate if project.dub_audio is None else None)
     # a script that was given but not used (alignment.warnings says why) counts as none
-    english = bool(project.params.english_dub and getattr(alignment, "source", None) == "alignment")
+    english = bool(project.params.english_dub and alignment is not None and alignment.source == "alignment")
     if not english:   # recognised phones are less reliable: the dubber's lips may overrule an /f v/
         audio_events = drop_open_mouth_labiodentals(audio_events, dubber_track)
     merged = merge_event_sources(audio_events, visual, language_is_english=english) if audio_events else visual
@@ -269,12 +295,12 @@ def merge_with_edits(existing: list[LipEvent], automatic: list[LipEvent],
     return sorted(out, key=lambda e: (e.start, e.end))
 
 
-def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.ndarray, params, progress: Progress):
-    from vdub_studio.capture import canonical_mesh
-    from vdub_studio.synthesis.retrieval.energy import RetrievalResult
-    from vdub_studio.synthesis.retrieval.exact import solve_retrieval
-    from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
+def retrieve(cache: StageCache, target_track: FaceTrack, synth_geometry: np.ndarray, params: MethodParams,
+             progress: Progress) -> tuple[RetrievalResult, MouthPCA, np.ndarray]:
+    """The exact space-time retrieval of target frames for the synthesised mouth (cached by features and weights).
 
+    Returns the result, the target's mouth PCA and the synthesised frames' features.
+    """
     idx = mouth_region_indices(canonical_mesh().vertices)
     target_geo = np.asarray(target_track.canonical[:, idx], dtype=np.float64)
     valid = np.asarray(target_track.valid)
@@ -289,8 +315,6 @@ def _retrieval(cache: StageCache, target_track: FaceTrack, synth_geometry: np.nd
     key = stage_key("retrieve_frames", RETRIEVAL_VERSION, inputs=[pca.features, synth.features], params=w)
     hit = cache.get(key)
     if hit is not None:
-        from vdub_studio.synthesis.retrieval.energy import make_result
-
         return make_result(pca.features, synth.features, np.asarray(hit["indices"]), w, seconds=0.0,
                            method="exact", certificate="global-optimum", gap=0.0), pca, synth.features
     res: RetrievalResult = solve_retrieval(pca.features, synth.features, w_b=w[0], w_m=w[1], w_f=w[2],
@@ -317,7 +341,7 @@ def summary(motion: MotionResult) -> dict:
         "dub_start_s": round(motion.dub_start_s, 6),
         "offset_measured": motion.offset_estimated,
         "placement_confidence": round(motion.offset_confidence, 3),
-        "speech_source": getattr(motion.alignment, "source", "none"),
+        "speech_source": "none" if motion.alignment is None else motion.alignment.source,
         "speech_message": motion.speech_message,
         "warnings": list(motion.warnings),
         "events_by_kind": counts,
@@ -330,88 +354,9 @@ def summary(motion: MotionResult) -> dict:
     }
 
 
-def synthesise_motion(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *,
-                      target_info, dubber_info, detect: bool = True, apply_events: bool = True,
-                      progress: Progress | None = None) -> MotionResult:
-    """Run the motion stages of the method for ``project``.
-
-    Parameters
-    ----------
-    project : Project
-        Supplies the parameters, gains, curve overrides and events. With
-        ``detect``, its automatic events are replaced by freshly detected ones
-        (the editor's edited and verified events are kept).
-    target_track, dubber_track : FaceTrack
-    target_info, dubber_info : MediaInfo
-        Probes of the two clips (frame rates, lengths, audio).
-    detect : bool
-        Detect lip events from the audio and the dubber's lips.
-    apply_events : bool
-        With ``detect``: store the merged events in ``project.events``. Off
-        (the editor), the project is left alone; the motion is computed with the
-        merged events and ``MotionResult.detected`` holds the detections, for
-        the editor to merge and apply as one undoable step.
-    progress : Progress, optional
-
-    Returns
-    -------
-    MotionResult
-    """
-    from vdub_studio.synthesis.enforce import enforce_events
-
-    progress = progress or null_progress()
-    cache = StageCache(project.cache_dir)
-    p = project.params
-    n = target_track.n_frames
-    fps_t = float(target_info.fps)
-    target_model = _model(cache, target_track, project.target.sha256, progress.sub(0.0, 0.1, "actor model"))
-    dubber_model = _model(cache, dubber_track, project.dubber.sha256, progress.sub(0.1, 0.2, "dubber model"))
-    offset, estimated, conf, dub_start = _placement(project, progress.sub(0.2, 0.25, "placing the dubber"))
-
-    transfer = _transfer(project, target_track, dubber_track, offset=offset, target_fps=fps_t,
-                         dubber_fps=float(dubber_info.fps))
-    progress.update(0.3, message="curves transferred")
-
-    alignment, message, warnings = None, "", ()
-    if detect:
-        try:
-            alignment = _alignment(cache, project, progress.sub(0.3, 0.5, "aligning the dub"))
-            warnings = alignment.warnings
-            if alignment.warnings:
-                message = alignment.warnings[0]
-            elif not alignment.reliable:
-                message = "no script: phones were recognised, which is less reliable"
-        except SpeechError as exc:
-            message = str(exc)
-            warnings = (f"the dub audio could not be analysed ({exc}): the lip events come from the "
-                        "dubber's lips alone",)
-        from vdub_studio.core.commands import suppressed_spans
-
-        detected = tuple(detect_events(project, dubber_track, alignment, offset, n / fps_t, dub_start_s=dub_start))
-        events = merge_with_edits(list(project.events), list(detected), suppressed_spans(project))
-        if apply_events:
-            project.events = events
-    else:
-        detected, events = (), list(project.events)
-    progress.update(0.55, message=f"{len(events)} lip events")
-
-    enforcement = enforce_events(target_model, transfer.final, events, fps=fps_t, window_frames=p.closure_window,
-                                 progress=progress.sub(0.55, 0.7, "enforcing closures"))
-    partial = MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                           events, enforcement, None, dub_start_s=dub_start)
-    retrieval, pca, synth = _retrieval(cache, target_track, partial.synthesised_geometry(), p,
-                                       progress.sub(0.7, 1.0, "retrieving target frames"))
-    return MotionResult(target_model, dubber_model, offset, estimated, conf, transfer, alignment, message,
-                        events, enforcement, retrieval, pca, np.asarray(pca.features), detected,
-                        np.asarray(synth), dub_start, tuple(warnings))
-
-
-def _transfer(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
-              target_fps: float, dubber_fps: float):
-    from vdub_studio.synthesis.timeline import map_to_target
-    from vdub_studio.core.performance import MOUTH_NAMES
-    from vdub_studio.synthesis.transfer import CurveOverride, limit_to_actor_range, transfer_weights
-
+def transfer_curves(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
+                    target_fps: float, dubber_fps: float) -> TransferResult:
+    """The dubber's curves on the target timeline through the editor's controls (docs/method.md section 3)."""
     p = project.params
     mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=dubber_fps,
                                      target_fps=target_fps, n_target=target_track.n_frames, offset_s=offset,
@@ -445,20 +390,13 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
     changed : (int, int)
         The target frames whose result may differ (the retrieval window included).
     """
-    from dataclasses import replace
-
-    from vdub_studio.synthesis.enforce import enforce_events
-    from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_retrieval
-    from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
-
     p = project.params
     n = target_track.n_frames
     if previous.driving is not None:  # audio-driven: the stem's curves stand where the dubber's go
-        from vdub_studio.pipeline.audio_transfer import audio_transfer
-
-        transfer = audio_transfer(project, target_track, previous.driving, still=(previous.audio or {}).get("still"))
+        still = None if previous.audio is None else previous.audio.still
+        transfer = audio_transfer(project, target_track, previous.driving, still=still)
     else:
-        transfer = _transfer(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
+        transfer = transfer_curves(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
                              dubber_fps=dubber_fps)
     events = list(project.events)
     a, b = (0, n) if frames is None else (max(int(frames[0]), 0), min(int(frames[1]), n))
@@ -482,8 +420,6 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
                           else window.corrective_shape,
                           corrective_amount=splice(old.corrective_amount, window.corrective_amount))
     partial = replace(previous, transfer=transfer, events=events, enforcement=enforcement)
-    from vdub_studio.capture import canonical_mesh
-
     idx = mouth_region_indices(canonical_mesh().vertices)
     if frames is not None and previous.synth_features is not None:
         # outside [a, b) the weights are the old ones, so are the features: project only the edit

@@ -11,19 +11,30 @@ they touched; only those previews are invalidated.
 
 from __future__ import annotations
 
+import json
 import threading
 from collections import OrderedDict
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from vdub_studio.core.commands import Command, Document, FrameRange
-from vdub_studio.core.errors import Cancelled
+from vdub_studio.core.errors import Cancelled, MediaError, VdubError
+from vdub_studio.core.events import LipEvent
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.core.project import Project
+from vdub_studio.core.project import MethodParams, Project
 from vdub_studio.core.timebase import Timebase
-from vdub_studio.pipeline import stages
+from vdub_studio.media import MediaInfo, VideoReader, probe, read_audio
+from vdub_studio.pipeline import dub, graph, stages
+from vdub_studio.pipeline.appearance import ShotRenderer
+from vdub_studio.pipeline.editing import AnalysisHandoff, MotionView, motion_view
+from vdub_studio.pipeline.exports import write_curves_csv, write_livelink_csv
+from vdub_studio.pipeline.graph import ShotState
+from vdub_studio.pipeline.metrics import composite_quality
+from vdub_studio.pipeline.motion import MotionResult, cached_alignment, update_motion
+from vdub_studio.speech.align import SpeechAlignment
 
 #: Composited preview frames kept in memory (about 60 MB at 512x512).
 PREVIEW_CACHE_FRAMES = 80
@@ -39,25 +50,23 @@ class Session:
     """
 
     def __init__(self, project: Project) -> None:
-        from vdub_studio.media import probe
-
         self.project = project
-        self.target_info = probe(project.target_path())
+        self.target_info: MediaInfo = probe(project.target_path())
         # an audio-driven project has no dubber clip (pipeline/audio_motion.py)
-        self.dubber_info = probe(project.dubber_path()) if project.dubber is not None else None
+        self.dubber_info: MediaInfo | None = probe(project.dubber_path()) if project.dubber is not None else None
         self.timebase: Timebase = self.target_info.timebase
         self.document = Document(project, self.timebase)
         self.target_track: FaceTrack | None = self._load_track("target")
         self.dubber_track: FaceTrack | None = self._load_track("dubber") if project.dubber is not None else None
-        self._readers: dict[str, object] = {}
+        self._readers: dict[str, VideoReader] = {}
         self._reader_lock = threading.Lock()
         self._audio: dict[int | None, tuple[np.ndarray, int]] = {}
         self._previews: OrderedDict[int, np.ndarray] = OrderedDict()
         self._preview_lock = threading.Lock()
-        self._renderer = None
+        self._renderer: ShotRenderer | None = None
         self._renderer_lock = threading.Lock()
-        #: The last analysis's motion and the inputs it was computed from, until the renderer takes it.
-        self._analysed_motion: tuple[object, str] | None = None
+        #: The last analysis's results and the inputs its motion was computed from, until the renderer takes them.
+        self._analysed: tuple[ShotState, str] | None = None
         self.revision = 0
 
     # ------------------------------------------------------------ opening
@@ -75,15 +84,19 @@ class Session:
         return self.target_track is not None and (self.dubber_track is not None or self.project.dubber is None)
 
     # ------------------------------------------------------------ media
-    def reader(self, role: str):
+    def reader(self, role: str) -> VideoReader:
         """A random-access :class:`~vdub_studio.media.VideoReader` of "target" or "dubber"."""
-        from vdub_studio.media import VideoReader
-
         with self._reader_lock:
             if role not in self._readers:
                 path = self.project.target_path() if role == "target" else self.project.dubber_path()
                 self._readers[role] = VideoReader(path)
             return self._readers[role]
+
+    def clip_frame(self, role: str, k: int) -> np.ndarray:
+        """Frame ``k`` of the "target" or "dubber" clip itself (clamped to the clip)."""
+        reader = self.reader(role)
+        with self._reader_lock:
+            return reader.frame(int(np.clip(k, 0, len(reader) - 1)))
 
     def source_frame(self, role: str, t: int) -> np.ndarray:
         """Frame ``t`` of the target, or the dubber frame shown at target frame ``t``.
@@ -103,19 +116,14 @@ class Session:
 
         A take that cannot be placed shows from 0 here; the analysis reports why.
         """
-        from vdub_studio.core.errors import MediaError
-        from vdub_studio.pipeline.dub import dubber_offset
-
         try:
-            return dubber_offset(self.project)
+            return dub.dubber_offset(self.project)
         except MediaError:
             return 0.0
 
     def dub_start(self) -> float:
         """Where the dub's sample 0 sits on the target timeline, in seconds (a stem never moves)."""
-        from vdub_studio.pipeline.dub import dub_start
-
-        return dub_start(self.project)
+        return dub.dub_start(self.project)
 
     def dubber_index(self, t: int) -> int:
         """The dubber frame shown at target frame ``t`` (clamped to the dubber clip; ``t`` without one)."""
@@ -126,8 +134,6 @@ class Session:
 
     def dub_audio(self, rate: int | None = None) -> tuple[np.ndarray, int]:
         """The dubbed audio as mono float32 (``rate=None``: its own rate, for playback)."""
-        from vdub_studio.media import read_audio
-
         if rate not in self._audio:
             self._audio[rate] = read_audio(self.project.dub_audio_path(), rate=rate, mono=True)
         return self._audio[rate]
@@ -144,7 +150,7 @@ class Session:
         """Undo ``command``, update the motion where it changed, drop those previews."""
         return self.refresh(*self.edit(command, undo=True))
 
-    def edit(self, command: Command, *, undo: bool = False):
+    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, FrameRange]:
         """Change the project only (fast: safe on the GUI thread); return what :meth:`refresh` needs.
 
         Returns
@@ -155,7 +161,7 @@ class Session:
         changed = command.undo(self.document) if undo else command.do(self.document)
         return before, changed
 
-    def refresh(self, params_before, changed: FrameRange) -> FrameRange:
+    def refresh(self, params_before: MethodParams, changed: FrameRange) -> FrameRange:
         """Bring the motion up to date after :meth:`edit` (slow part: run it off the GUI thread).
 
         Returns the frames whose result may differ, the edit's own frames widened
@@ -166,11 +172,9 @@ class Session:
     #: Parameters whose change needs the whole motion recomputed (not a local update).
     GLOBAL_PARAMS = ("dubber_offset_s", "length_policy", "w_b", "w_m", "w_f", "closure_window", "motion_source")
 
-    def _after_edit(self, before, changed: FrameRange) -> FrameRange:
+    def _after_edit(self, before: MethodParams, changed: FrameRange) -> FrameRange:
         renderer = self._renderer
         if renderer is not None and len(changed):
-            from vdub_studio.pipeline.motion import update_motion
-
             after = self.project.params
             whole = any(getattr(before, k) != getattr(after, k) for k in self.GLOBAL_PARAMS)
             if whole and (before.dubber_offset_s != after.dubber_offset_s
@@ -190,20 +194,28 @@ class Session:
         return changed
 
     @property
-    def alignment(self):
+    def alignment(self) -> SpeechAlignment | None:
         """Words and phones of the dubbed audio on the dub's own clock (None before the analysis).
 
         Shift them by :meth:`dub_start` to place them on the target timeline.
         """
-        from vdub_studio.pipeline.motion import cached_alignment
-
         return cached_alignment(self.project)
 
     @property
-    def motion(self):
+    def motion(self) -> MotionResult | None:
         """The current motion result (None before the analysis)."""
         r = self.renderer()
         return None if r is None else r.motion
+
+    def motion_view(self) -> MotionView | None:
+        """What the editor's views show of the current motion (None before the analysis).
+
+        Builds the renderer on first use: call it off the GUI thread. The
+        alignment comes from the stage cache when the motion has none (never
+        computed here).
+        """
+        m = self.motion
+        return None if m is None else motion_view(m, None if m.alignment is not None else self.alignment)
 
     def invalidate(self, frames: FrameRange | None = None) -> None:
         """Forget cached previews in ``frames`` (all when None)."""
@@ -251,26 +263,27 @@ class Session:
                     self._previews.popitem(last=False)
         return frame
 
-    def renderer(self):
+    def renderer(self) -> ShotRenderer | None:
         """The shot renderer, built on first use once both faces are captured (else None).
 
-        It takes the motion of the last :meth:`analyse` when the project still
-        holds what that motion was computed from (the same parameters, curve
-        edits and gains, and the analysis's events, for instance once the editor
-        has applied its detections); otherwise the motion is computed afresh from
-        the cached stages.
+        It takes the results of the last :meth:`analyse` (or
+        :meth:`adopt_analysis`) when the project still holds what that motion
+        was computed from (the same parameters, curve edits and gains, and the
+        analysis's events, for instance once the editor has applied its
+        detections); otherwise only their tracks and appearance are kept and the
+        motion is computed afresh from the cached stages.
         """
         if not self.analysed:
             return None
         with self._renderer_lock:
             if self._renderer is None:
-                from vdub_studio.pipeline.dub import build_renderer
-
-                motion, self._analysed_motion = self._analysed_motion, None
-                if motion is not None and motion[1] != _motion_inputs(self.project, self.project.events):
-                    motion = None
-                self._renderer = build_renderer(self.project, target=self.target_track, dubber=self.dubber_track,
-                                                motion=None if motion is None else motion[0])
+                pending, self._analysed = self._analysed, None
+                state = graph.of_tracks(self.project, self.target_track, self.dubber_track)
+                if pending is not None:
+                    state = pending[0]
+                    if pending[1] != _motion_inputs(self.project, self.project.events):
+                        state = state.without_motion()
+                self._renderer = graph.shot_renderer(self.project, state)
             return self._renderer
 
     def _drop_renderer(self) -> None:
@@ -278,74 +291,71 @@ class Session:
             if self._renderer is not None:
                 self._renderer.close()
             self._renderer = None
-            self._analysed_motion = None
+            self._analysed = None
 
     def _render(self, t: int) -> np.ndarray:
-        from vdub_studio.pipeline.dub import composite_frame
-
-        return composite_frame(self, t)
+        rgb = np.array(self.source_frame("target", t), copy=True)
+        renderer = self.renderer()
+        return rgb if renderer is None else renderer.render(t, rgb).frame
 
     # ------------------------------------------------------------ jobs
-    def analyse(self, progress: Progress | None = None, *, apply_events: bool = True) -> tuple:
+    def analyse(self, progress: Progress | None = None, *, apply_events: bool = True,
+                until: str = "retrieval") -> tuple[LipEvent, ...]:
         """Run the analysis stages (cached) and keep their results; returns the detected events.
 
         The project is not saved. With ``apply_events`` the detections replace
         the automatic events at once (scripts, the command line); the editor
         passes False and applies them as an undoable command on the GUI thread
         (:func:`~vdub_studio.pipeline.motion.merge_with_edits` with the events
-        of that moment).
+        of that moment). ``until`` is the last stage run (at least the
+        retrieval; the editor's child process runs on to the appearance, so
+        that its results are complete when handed over).
         """
-        from vdub_studio.pipeline.dub import analyse
-
         before = _motion_inputs(self.project, ())
-        results = analyse(self.project, save=False, apply_events=apply_events,
-                          progress=progress or null_progress())
-        self.target_track = results["target_track"]
-        self.dubber_track = results["dubber_track"]
+        state = graph.analyse_shot(self.project, options=graph.RunOptions(apply_events=apply_events), until=until,
+                                   save=False, progress=progress)
+        self._keep(state, edited=_motion_inputs(self.project, ()) != before)
+        return state.detected
+
+    def _keep(self, state: ShotState, *, edited: bool) -> None:
+        """Hold an analysis's results for the renderer (its motion only when nothing was edited meanwhile)."""
+        self.target_track, self.dubber_track = state.target_track, state.dubber_track
         self._drop_renderer()
-        motion = results["motion"]
-        # handed to the renderer (not computed again) unless the project was edited during the run
-        self._analysed_motion = ((motion, _motion_inputs(self.project, motion.events))
-                                 if _motion_inputs(self.project, ()) == before else None)
+        if edited:
+            state = state.without_motion()
+        self._analysed = (state, _motion_inputs(self.project, state.events))
         self.invalidate()
-        return tuple(motion.detected)
 
     def motion_key(self) -> str:
         """A key of what the motion is computed from now, events aside (taken before an analysis elsewhere)."""
         return _motion_inputs(self.project, ())
 
-    def analysis_handoff(self) -> dict:
-        """What this session's last :meth:`analyse` hands to another session (picklable).
+    def analysis_handoff(self) -> AnalysisHandoff | None:
+        """What this session's last :meth:`analyse` hands to another session (None before one).
 
         The editor runs the analysis in a child process; the child returns this
         and the editor's session adopts it (:meth:`adopt_analysis`) instead of
-        computing the motion again.
+        computing anything again.
         """
-        pending = self._analysed_motion
-        return {"motion": None if pending is None else pending[0], "analysis": self.project.extra.get("analysis")}
+        pending = self._analysed
+        if pending is None:
+            return None
+        return AnalysisHandoff(pending[0], dict(self.project.extra.get("analysis") or {}))
 
-    def adopt_analysis(self, handoff: dict, key_before: str, progress: Progress | None = None) -> tuple:
+    def adopt_analysis(self, handoff: AnalysisHandoff, key_before: str,
+                       progress: Progress | None = None) -> tuple[LipEvent, ...]:
         """Take the results of an analysis run elsewhere on this project; returns the detected events.
 
-        The tracks come from the project's arrays (where the other run left
-        them), the motion and its summary from ``handoff``. The motion is kept
+        The tracks, the motion, the appearance and the summary all come from
+        ``handoff``; nothing is read back or computed here. The motion is kept
         for the renderer only when this project was not edited meanwhile
         (``key_before``, :meth:`motion_key` taken when that run started);
-        otherwise it is computed again here. Without a usable hand-off this is
-        :meth:`analyse`.
+        otherwise it is computed again from the handed-over tracks and models.
         """
-        motion = handoff.get("motion") if isinstance(handoff, dict) else None
-        target, dubber = self._load_track("target"), self._load_track("dubber")
-        if motion is None or target is None or (dubber is None and self.project.dubber is not None):
-            return self.analyse(progress, apply_events=False)
-        self.target_track, self.dubber_track = target, dubber
-        self._drop_renderer()
-        if handoff.get("analysis") is not None:
-            self.project.extra["analysis"] = handoff["analysis"]
-        if self.motion_key() == key_before:
-            self._analysed_motion = (motion, _motion_inputs(self.project, motion.events))
-        self.invalidate()
-        return tuple(motion.detected)
+        self.project.extra["analysis"] = dict(handoff.summary)
+        self._keep(handoff.state, edited=self.motion_key() != key_before)
+        (progress or null_progress()).update(1.0, message="results taken over")
+        return handoff.state.detected
 
     #: What :meth:`export` can write.
     EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
@@ -369,19 +379,14 @@ class Session:
         content credentials (:mod:`~vdub_studio.pipeline.provenance`) unless
         ``provenance`` is False (the user asked for an unsigned export).
         """
-        from vdub_studio.pipeline.dub import check_output_writable, render_project
-
         progress = progress or null_progress()
         if fmt not in self.EXPORT_FORMATS:
             raise ValueError(f"unknown export format {fmt!r}; known: {', '.join(self.EXPORT_FORMATS)}")
         if fmt in ("curves_csv", "livelink_csv"):
-            from vdub_studio.core.errors import VdubError
-            from vdub_studio.pipeline.exports import write_curves_csv, write_livelink_csv
-
             motion = self.motion
             if motion is None:
                 raise VdubError("the curves exist once the shot is analysed: run the analysis first")
-            check_output_writable(Path(output), fmt, self.project, overwrite=overwrite)
+            dub.check_output_writable(Path(output), fmt, self.project, overwrite=overwrite)
             names = self.target_track.blendshape_names
             fps = float(self.timebase.fps)
             if fmt == "curves_csv":
@@ -391,16 +396,13 @@ class Session:
             progress.update(1.0, message="curves written")
             return self.timebase.n_frames
         video_fmt = "mp4" if fmt == "review" else fmt
-        check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
-        return render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
+        dub.check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
+        return dub.render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
                               renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
                               progress=progress, crf=crf, burn_in=burn_in, provenance=provenance)
 
     def metrics(self, progress: Progress | None = None) -> dict:
         """Quality figures of the current composite (re-tracked) against the untouched target."""
-        from vdub_studio.core.errors import VdubError
-        from vdub_studio.pipeline.metrics import composite_quality
-
         renderer = self.renderer()
         if renderer is None:
             raise VdubError("the metrics need the analysed shot: run the analysis first")
@@ -423,11 +425,8 @@ class Session:
             self._readers.clear()
 
 
-def _motion_inputs(project: Project, events) -> str:
+def _motion_inputs(project: Project, events: tuple[LipEvent, ...] | list[LipEvent]) -> str:
     """What the motion of ``project`` is computed from besides the tracks, with ``events``, as a key."""
-    import json
-    from dataclasses import asdict
-
     return json.dumps({"params": asdict(project.params), "overrides": project.curve_overrides,
                        "gains": project.extra.get("gains"),
                        "events": sorted(json.dumps(e.to_dict(), sort_keys=True) for e in events)},

@@ -2,76 +2,42 @@
 
 The face track, the face models, the appearance and the retrieval's temporal
 term all assume that the picture does not jump. ``dub`` therefore looks for
-hard cuts (:func:`~vdub_studio.media.cuts.detect_cuts`) in both clips before
+hard cuts (:func:`~vdub_studio.pipeline.cuts.check_cuts`) in both clips before
 any work, and refuses a clip that has one unless asked to dub the target's
-parts as separate shots (:func:`dub_parts`).
+parts as separate shots (:func:`dub_parts`), each through the stage graph
+(:mod:`vdub_studio.pipeline.graph`).
 """
 
 from __future__ import annotations
 
+import json
+import os
+from dataclasses import replace
+from fractions import Fraction
 from pathlib import Path
 
-from vdub_studio.core.errors import MediaError
-from vdub_studio.core.project import Project
-from vdub_studio.pipeline.cache import StageCache, stage_key
+from vdub_studio.core.atomic import atomic_write_text
+from vdub_studio.core.errors import MediaError, NoFaceError, VdubError
+from vdub_studio.core.project import SUFFIX, file_sha256
+from vdub_studio.core.safety import CreatedPaths
+from vdub_studio.media import AudioSource, VideoWriter, iter_frames, probe
+from vdub_studio.media.cuts import Cut
+from vdub_studio.media.lossless import copy_range_lossless
+from vdub_studio.pipeline import graph, stages
+from vdub_studio.pipeline.cuts import CUT_POLICIES, CUTS_VERSION, check_cuts, project_cuts
+from vdub_studio.pipeline.projects import DubResult, open_or_create
+from vdub_studio.pipeline.provenance import altered_regions, publish_provenance, shift_changes
+from vdub_studio.pipeline.streams import prefetch
+from vdub_studio.pipeline.timing import match_take, stem_start
 
-CUTS_VERSION = 1
-CUT_POLICIES = ("refuse", "split")
-
-
-def _where(cuts) -> str:
-    first = ", ".join(f"frame {c.frame} ({c.seconds:.2f} s)" for c in cuts[:3])
-    return first + (f" and {len(cuts) - 3} more" if len(cuts) > 3 else "")
-
-
-def check_cuts(target: Path, dubber: Path, *, policy: str = "refuse", progress=None) -> list:
-    """The target's cuts; raise :class:`MediaError` for a cut the policy does not allow.
-
-    A cut in the dubber's take is always refused (its motion would jump); a cut
-    in the target is refused unless ``policy`` is ``"split"``.
-    """
-    from vdub_studio.media.cuts import detect_cuts
-
-    if policy not in CUT_POLICIES:
-        raise ValueError(f"policy must be one of {CUT_POLICIES}, got {policy!r}")
-    take = detect_cuts(dubber) if dubber is not None else None   # None: an audio-driven dub
-    if take:
-        raise MediaError(f"the dubber take {Path(dubber).name} has a hard cut at {_where(take)}: "
-                         "give one continuous take")
-    cuts = detect_cuts(target, progress=progress)
-    if cuts and policy == "refuse":
-        raise MediaError(f"the target {Path(target).name} has a hard cut at {_where(cuts)}: dub each shot on its own, "
-                         "or pass --cuts split to dub the parts as separate shots")
-    return cuts
-
-
-def project_cuts(project: Project, role: str, *, store: bool = True) -> list[int]:
-    """First frames of the shots after each cut in the project's ``role`` clip (cached by content).
-
-    ``store=False`` reads the cache but never writes it (``info`` only reads).
-    """
-    import numpy as np
-
-    from vdub_studio.media.cuts import detect_cuts
-
-    ref = project.target if role == "target" else project.dubber
-    cache = StageCache(project.cache_dir)
-    key = stage_key("detect_cuts", CUTS_VERSION, inputs=[ref.sha256])
-    hit = cache.get(key)
-    if hit is not None:
-        return [int(f) for f in hit["frames"]]
-    path = project.target_path() if role == "target" else project.dubber_path()
-    frames = [c.frame for c in detect_cuts(path)]
-    if store:
-        cache.put(key, {"frames": np.asarray(frames, dtype=np.int64)})
-    return frames
-
+#: :mod:`vdub_studio.pipeline.cuts` holds the cut checks; they are named here too, where they were first
+__all__ = ["CUT_POLICIES", "CUTS_VERSION", "SHOTS_FILE", "check_cuts", "dub_parts", "parts_of", "project_cuts"]
 
 SHOTS_FILE = "shots.json"
 SHOTS_SCHEMA = 1
 
 
-def parts_of(cuts, n_frames: int) -> list[tuple[int, int]]:
+def parts_of(cuts: list[Cut] | list[int], n_frames: int) -> list[tuple[int, int]]:
     """The shots ``[start, stop)`` a clip of ``n_frames`` falls into at ``cuts`` (Cut objects or first frames).
 
     Examples
@@ -85,8 +51,6 @@ def parts_of(cuts, n_frames: int) -> list[tuple[int, int]]:
 
 def _shot_folder(folder: Path, target_sha: str) -> None:
     """Raise :class:`MediaError` unless ``folder`` may hold this clip's shots (new, empty, or its own)."""
-    import json
-
     if not folder.exists():
         return
     if (folder / "project.json").is_file():
@@ -104,7 +68,7 @@ def _shot_folder(folder: Path, target_sha: str) -> None:
         raise MediaError(f"{folder} exists and is not a shot folder; choose another --project folder")
 
 
-def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | None, dub_audio: Path | None,
+def dub_parts(target: Path, dubber: Path | None, cuts: list[Cut], *, output: Path, script: str | None, dub_audio: Path | None,
               folder: Path, fmt: str, faces: dict | None, english: bool, offset, step, provenance: bool = True):
     """Dub the parts of a target with cuts as separate shots and write them as one output.
 
@@ -123,22 +87,6 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
     DubResult
         Its ``project`` is the first dubbed shot's, ``shots`` the record of every shot.
     """
-    import json
-    import os
-    from dataclasses import replace
-    from fractions import Fraction
-
-    from vdub_studio.core.atomic import atomic_write_text
-    from vdub_studio.core.errors import NoFaceError, VdubError
-    from vdub_studio.core.project import SUFFIX, file_sha256
-    from vdub_studio.core.safety import CreatedPaths
-    from vdub_studio.media import AudioSource, VideoWriter, iter_frames, probe
-    from vdub_studio.media.lossless import copy_range_lossless
-    from vdub_studio.pipeline import stages
-    from vdub_studio.pipeline.dub import DubResult, build_renderer, open_or_create, synthesise_motion_stage
-    from vdub_studio.pipeline.streams import prefetch
-    from vdub_studio.pipeline.timing import match_take, stem_start
-
     if offset == "auto":
         raise VdubError("--offset auto lines up one shot; with --cuts split give --offset SECONDS")
     info = probe(target)
@@ -197,23 +145,25 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
                     entry = {"name": name, "frames": [a, b], "project": f"{name}{SUFFIX}", "status": "dubbed"}
                     renderer = None
                     try:
-                        target_track = stages.capture(proj, "target", progress=p.sub(0.05, 0.3, "tracking the actor"))
+                        state = graph.run(proj, until="capture_target", progress=p.sub(0.05, 0.3, "tracking the actor"))
                     except NoFaceError as exc:
                         entry.update(status="skipped", reason=str(exc))
                     else:
                         path = stages.track_path(proj, "dubber")
                         if dubber_track is None:
-                            dubber_track = stages.capture(proj, "dubber", progress=p.sub(0.3, 0.5, "tracking the dubber"))
-                        elif not path.is_file():
-                            dubber_track.save(path)      # the same take: tracked once
-                        motion = synthesise_motion_stage(proj, target_track, dubber_track,
-                                                         progress=p.sub(0.5, 0.75, "synthesising the motion"))
-                        renderer = build_renderer(proj, target=target_track, motion=motion,
-                                                  progress=p.sub(0.75, 0.85, "estimating the appearance"))
+                            state = graph.run(proj, until="capture_dubber", state=state,
+                                              progress=p.sub(0.3, 0.5, "tracking the dubber"))
+                            dubber_track = state.dubber_track
+                        else:
+                            if not path.is_file():
+                                dubber_track.save(path, tag=stages.track_tag(proj, "dubber"))  # the same take: tracked once
+                            state = graph.of_tracks(proj, state.target_track, dubber_track)
+                        state = graph.analyse_shot(proj, state=state,
+                                                   progress=p.sub(0.5, 0.75, "synthesising the motion"))
+                        renderer = graph.shot_renderer(proj, state, progress=p.sub(0.75, 0.85,
+                                                                                   "estimating the appearance"))
                         first = first or proj
                         if provenance:
-                            from vdub_studio.pipeline.provenance import altered_regions, shift_changes
-
                             changes += shift_changes(altered_regions(proj, 0, b - a), a)
                     try:
                         out = p.sub(0.85, 1.0, "rendering")
@@ -229,8 +179,6 @@ def dub_parts(target: Path, dubber: Path, cuts, *, output: Path, script: str | N
         if not existed:
             created.add(output)
         if provenance:
-            from vdub_studio.pipeline.provenance import publish_provenance
-
             publish_provenance(first, Path(output), fmt, frames=(0, info.timeline_frames), changes=changes)
         atomic_write_text(folder / SHOTS_FILE, json.dumps(
             {"schema_version": SHOTS_SCHEMA, "target": str(Path(target).resolve()), "target_sha256": target_sha,

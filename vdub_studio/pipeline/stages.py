@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vdub_studio.capture import track as capture_track
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
@@ -22,8 +23,6 @@ CAPTURE_VERSION = 1
 
 def capture_key(project: Project, role: str) -> str:
     """Cache key of the face capture of ``role`` ("target" or "dubber")."""
-    from vdub_studio.capture import track as capture_track
-
     ref = project.target if role == "target" else project.dubber
     params = {"capture_stage": capture_track.STAGE_VERSION, "face": project.extra.get(f"{role}_face")}
     return stage_key("track_faces", CAPTURE_VERSION, inputs=[ref.sha256], params=params)
@@ -71,8 +70,6 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
     NoFaceError
         If the clip shows no face at all.
     """
-    from vdub_studio.capture import track_clip
-
     if role not in ("target", "dubber"):
         raise ValueError(f"role must be 'target' or 'dubber', got {role!r}")
     progress = progress or null_progress()
@@ -86,7 +83,7 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
             pass
     media = project.target_path() if role == "target" else project.dubber_path()
     face = project.extra.get(f"{role}_face")
-    track = track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress)
+    track = capture_track.track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress)
     for old in project.arrays_dir.glob(f"{role}_track.*.npz"):
         old.unlink(missing_ok=True)
     track.save(path, tag=track_tag(project, role))

@@ -14,13 +14,12 @@ from vdub_studio.core.project import Project
 
 
 def _shifted_alignment(project: Project):
-    from vdub_studio.pipeline.cache import StageCache
     from vdub_studio.pipeline.dub import dub_start
-    from vdub_studio.pipeline.motion import _alignment
+    from vdub_studio.pipeline.motion import dub_alignment
     from vdub_studio.speech.align import Segment
 
     try:
-        al = _alignment(StageCache(project.cache_dir), project, None)
+        al = dub_alignment(project)
     except SpeechError:
         return [], []
     off = dub_start(project)   # the alignment is on the dub's own clock

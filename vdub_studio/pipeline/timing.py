@@ -28,7 +28,11 @@ import numpy as np
 
 from vdub_studio.core.errors import MediaError, VdubError
 from vdub_studio.core.project import Project
+from vdub_studio.media import probe, read_audio
+from vdub_studio.media.audio_match import AudioMatch, match_audio
+from vdub_studio.media.timecode import start_of_day
 from vdub_studio.pipeline.cache import StageCache, stage_key
+from vdub_studio.synthesis.timeline import estimate_offset
 
 MATCH_VERSION = 1
 #: Normalised correlation below which a take's audio is not taken to be in the stem
@@ -102,20 +106,15 @@ class Suggestion:
 
 def stem_start(target: Path, stem: Path) -> tuple[float, bool]:
     """Where the stem's sample 0 sits on the target's timeline, and whether timecodes placed it."""
-    from vdub_studio.media.timecode import start_of_day
-
     t0, s0 = start_of_day(target), start_of_day(stem)
     if t0 is None or s0 is None:
         return 0.0, False
     return s0 - t0, True
 
 
-def measure_take(dubber: Path, stem: Path):
+def measure_take(dubber: Path, stem: Path) -> AudioMatch:
     """The best place of the dubber take's audio (sample 0 = its first frame) in the stem, as an AudioMatch,
     at the stem's rate, whatever its confidence."""
-    from vdub_studio.media import read_audio
-    from vdub_studio.media.audio_match import match_audio
-
     stem_samples, rate = read_audio(stem, rate=None, mono=True)
     take, _ = read_audio(dubber, rate=rate, mono=True)
     if take.size == 0 or stem_samples.size == 0:
@@ -123,7 +122,7 @@ def measure_take(dubber: Path, stem: Path):
     return match_audio(take, stem_samples, rate)
 
 
-def match_take(dubber: Path, stem: Path):
+def match_take(dubber: Path, stem: Path) -> AudioMatch:
     """Where the dubber take's audio sits in the stem (:func:`measure_take`), checked.
 
     Raises
@@ -136,7 +135,7 @@ def match_take(dubber: Path, stem: Path):
     return m
 
 
-def check_match(m, dubber: Path, stem: Path) -> None:
+def check_match(m: AudioMatch, dubber: Path, stem: Path) -> None:
     """Raise :class:`MediaError` unless the AudioMatch ``m`` places the take."""
     if m.confidence < MIN_MATCH:
         raise MediaError(f"the dubber take {Path(dubber).name} does not match the dub stem {Path(stem).name} "
@@ -148,14 +147,10 @@ def check_match(m, dubber: Path, stem: Path) -> None:
 
 
 def _dubber_has_audio(project: Project) -> bool:
-    from vdub_studio.media import probe
-
     return probe(project.dubber_path()).has_audio
 
 
 def _cached_match(project: Project):
-    from vdub_studio.media.audio_match import AudioMatch
-
     cache = StageCache(project.cache_dir)
     key = stage_key("match_take", MATCH_VERSION, inputs=[project.dub_audio.sha256, project.dubber.sha256])
     hit = cache.get(key)
@@ -248,12 +243,8 @@ def _placement(project: Project) -> Placement:
 def check_take(target: Path, dubber: Path, stem: Path, *, match: bool = True) -> None:
     """Before any work: raise :class:`MediaError` if the stem placed by timecode does not reach
     the shot, or (with ``match``) a take with audio is not in the stem."""
-    from vdub_studio.media import probe
-
     start, by_tc = stem_start(target, stem)
     if by_tc:
-        from vdub_studio.media import read_audio
-
         samples, rate = read_audio(stem, rate=16000)
         end, shot = start + len(samples) / rate, probe(target).duration
         if end <= 0 or start >= shot:
@@ -265,9 +256,6 @@ def check_take(target: Path, dubber: Path, stem: Path, *, match: bool = True) ->
 
 def suggest_offset(project: Project) -> Suggestion:
     """Where the dubber clip would line up with the actor's own speech (voice-activity envelopes)."""
-    from vdub_studio.media import probe, read_audio
-    from vdub_studio.synthesis.timeline import estimate_offset
-
     if project.dub_audio is not None:
         return Suggestion(None, 0.0, "the dub stem is conformed to the picture: it is not moved")
     if not probe(project.target_path()).has_audio:

@@ -5,28 +5,28 @@ kernels. Their first call in a process loads them from numba's cache and sets
 up its type registry: a few tenths of a second in which the calling thread
 holds the GIL. In the editor that first call would land on a worker thread
 during the first edit or preview, and freeze the window for as long. The
-window calls :func:`warm_up_kernels` once, before it is shown. For the same
-reason it also imports the modules that the edit and render paths import
-lazily (an import holds the GIL while it runs).
+window calls :func:`warm_up_kernels` once, before it is shown. It also imports
+the editing session, whose modules import the whole edit and render path at
+their top (an import holds the GIL while it runs, so it must not land on a
+worker during an edit either).
 """
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import numpy as np
 
+from vdub_studio.render.raster import interpolate, rasterise
+from vdub_studio.synthesis.retrieval import warm_up
+
 __all__ = ["warm_up_kernels"]
 
-#: Modules the motion update and the renderer import on first use.
-LAZY_MODULES = (
-    "vdub_studio.pipeline.motion", "vdub_studio.pipeline.appearance",
-    "vdub_studio.synthesis.enforce", "vdub_studio.synthesis.transfer", "vdub_studio.synthesis.timeline",
-    "vdub_studio.core.face_geometry", "vdub_studio.synthesis.face_model", "vdub_studio.synthesis.retrieval.features",
-    "vdub_studio.render.mouth", "vdub_studio.render.interior", "vdub_studio.render.interior_teeth",
-    "vdub_studio.render.jaw", "vdub_studio.render.composite", "vdub_studio.render.detail",
-    "vdub_studio.render.texture", "vdub_studio.render.lighting", "vdub_studio.render.shot",
-)
+#: The editing session (its imports are the edit and render path), and the render modules that
+#: ``pipeline/appearance.py`` still imports on first use (issue 12 section 4 reworks that module).
+MODULES = ("vdub_studio.pipeline.session", "vdub_studio.render.interior", "vdub_studio.render.interior_teeth",
+           "vdub_studio.render.detail")
 
 
 def warm_up_kernels() -> dict[str, float]:
@@ -40,13 +40,8 @@ def warm_up_kernels() -> dict[str, float]:
     >>> sorted(warm_up_kernels())
     ['imports', 'raster', 'retrieval']
     """
-    import importlib
-
-    from vdub_studio.render.raster import interpolate, rasterise
-    from vdub_studio.synthesis.retrieval import warm_up
-
     start = time.perf_counter()
-    for name in LAZY_MODULES:
+    for name in MODULES:
         importlib.import_module(name)
     out = {"imports": time.perf_counter() - start, "retrieval": warm_up()}
     start = time.perf_counter()

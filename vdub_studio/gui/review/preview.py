@@ -27,7 +27,6 @@ import numpy as np
 from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
 
 from vdub_studio.core.errors import Cancelled, VdubError
-from vdub_studio.gui.session_access import source_frame
 
 
 class _Bridge(QObject):
@@ -87,8 +86,8 @@ def _ro(a):
 
 def render_frame(session, frame: int, cancel: threading.Event | None = None) -> tuple:
     """Read and composite one frame from a session (runs in the worker)."""
-    target = source_frame(session, "target", frame)
-    dubber = source_frame(session, "dubber", frame)
+    target = session.source_frame("target", frame)
+    dubber = session.source_frame("dubber", frame)
     if cancel is not None and cancel.is_set():
         raise Cancelled()
     composite = session.composite_frame(frame, cancel=cancel)

@@ -17,7 +17,6 @@ from vdub_studio.core.events import EventKind
 from vdub_studio.gui.review.framing import (MOUTH_SPAN, absolute_view, image_anchor, mouth_anchor,
                                             relative_view)
 from vdub_studio.gui.review.preview import PreviewResult
-from vdub_studio.gui.session_access import session_tracks
 
 MODES = ("side_by_side", "composite", "ab", "wipe", "difference")
 
@@ -297,7 +296,7 @@ class ReviewView(QWidget):
         # the badge says what the composite enforces: not over the original (A of the A/B flip)
         comp.badge.setVisible(bool(state) and not (self.mode == "ab" and not self.show_b))
         pts = None
-        track = session_tracks(self.session)["target"]
+        track = self.session.target_track
         wanted = self.show_landmarks or self.show_mesh or self.show_mask
         if wanted and track is not None and frame < track.n_frames and track.valid[frame]:
             pts = np.asarray(track.landmarks[frame, :, :2], dtype=np.float64) + 0.5
@@ -327,14 +326,12 @@ class ReviewView(QWidget):
     def _anchors(self, names: list[str]) -> dict[str, tuple[float, float, float]]:
         """Each panel's anchor: the tracked mouth when every panel has one this frame, else the image."""
         frame = self.last.frame if self.last is not None else self.model.frame
-        tracks = session_tracks(self.session)
-        index = getattr(self.session, "dubber_index", None)
         mouths = {}
         for n in names:
             if n == "dubber":
-                mouths[n] = mouth_anchor(tracks["dubber"], index(frame) if callable(index) else frame)
+                mouths[n] = mouth_anchor(self.session.dubber_track, self.session.dubber_index(frame))
             else:
-                mouths[n] = mouth_anchor(tracks["target"], frame)
+                mouths[n] = mouth_anchor(self.session.target_track, frame)
         if names and all(m is not None for m in mouths.values()):
             return mouths
         return {n: image_anchor(self.panels[n].image_size()) for n in names}

@@ -49,9 +49,7 @@ def import_textgrid(path: Path, controller) -> tuple[list, list]:
             controller.push(DeleteEventCommand(e.id))
         for e in events:
             controller.push(AddEventCommand(e))
-        wait = getattr(controller, "wait", None)
-        if wait is not None:
-            wait()  # background edits join the macro when they are applied
+        controller.wait()  # background edits join the macro when they are applied
     finally:
         stack.endMacro()
     return list(words), list(phones)

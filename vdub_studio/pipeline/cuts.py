@@ -1,0 +1,66 @@
+"""Hard cuts in a project's clips (docs/architecture.md, "Cuts").
+
+The face track, the face models, the appearance and the retrieval's temporal
+term all assume that the picture does not jump: :func:`check_cuts` refuses a
+clip with a cut before any work (unless its parts are dubbed as separate shots,
+:mod:`vdub_studio.pipeline.shots`), :func:`project_cuts` records where a
+project's clip cuts (cached by content).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vdub_studio.core.errors import MediaError
+from vdub_studio.core.progress import Progress
+from vdub_studio.core.project import Project
+from vdub_studio.media.cuts import Cut, detect_cuts
+from vdub_studio.pipeline.cache import StageCache, stage_key
+
+CUTS_VERSION = 1
+CUT_POLICIES = ("refuse", "split")
+
+
+def _where(cuts) -> str:
+    first = ", ".join(f"frame {c.frame} ({c.seconds:.2f} s)" for c in cuts[:3])
+    return first + (f" and {len(cuts) - 3} more" if len(cuts) > 3 else "")
+
+
+def check_cuts(target: Path, dubber: Path | None, *, policy: str = "refuse",
+               progress: Progress | None = None) -> list[Cut]:
+    """The target's cuts; raise :class:`MediaError` for a cut the policy does not allow.
+
+    A cut in the dubber's take is always refused (its motion would jump); a cut
+    in the target is refused unless ``policy`` is ``"split"``.
+    """
+    if policy not in CUT_POLICIES:
+        raise ValueError(f"policy must be one of {CUT_POLICIES}, got {policy!r}")
+    take = detect_cuts(dubber) if dubber is not None else None   # None: an audio-driven dub
+    if take:
+        raise MediaError(f"the dubber take {Path(dubber).name} has a hard cut at {_where(take)}: "
+                         "give one continuous take")
+    cuts = detect_cuts(target, progress=progress)
+    if cuts and policy == "refuse":
+        raise MediaError(f"the target {Path(target).name} has a hard cut at {_where(cuts)}: dub each shot on its own, "
+                         "or pass --cuts split to dub the parts as separate shots")
+    return cuts
+
+
+def project_cuts(project: Project, role: str, *, store: bool = True) -> list[int]:
+    """First frames of the shots after each cut in the project's ``role`` clip (cached by content).
+
+    ``store=False`` reads the cache but never writes it (``info`` only reads).
+    """
+    ref = project.target if role == "target" else project.dubber
+    cache = StageCache(project.cache_dir)
+    key = stage_key("detect_cuts", CUTS_VERSION, inputs=[ref.sha256])
+    hit = cache.get(key)
+    if hit is not None:
+        return [int(f) for f in hit["frames"]]
+    path = project.target_path() if role == "target" else project.dubber_path()
+    frames = [c.frame for c in detect_cuts(path)]
+    if store:
+        cache.put(key, {"frames": np.asarray(frames, dtype=np.int64)})
+    return frames

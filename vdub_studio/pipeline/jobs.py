@@ -1,0 +1,134 @@
+"""Long jobs in a child process, so that the editor's GUI thread never waits for the GIL.
+
+Measured (``bench ui``): several analysis stages hold the GIL for up to 1.4 s
+(phone recognition in pocketsphinx, audio preparation, enforcement), which a
+worker *thread* turns into frozen windows. A child process runs the job on the
+project instead and sends its result back: an analysis returns everything it
+computed (:class:`~vdub_studio.pipeline.editing.AnalysisHandoff`: tracks,
+motion, appearance, summary), which the editor's own Session adopts without
+reading or computing anything again. Cancel sets the child's event and
+terminates it if it has not stopped within a quarter of a second.
+
+Qt-free, like the whole pipeline; the editor's job panel runs
+:func:`run_in_process` on a worker thread.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue as queue_mod
+from dataclasses import dataclass
+from pathlib import Path
+
+from vdub_studio.core.errors import Cancelled, VdubError
+from vdub_studio.core.progress import Progress
+from vdub_studio.core.project import Project
+from vdub_studio.pipeline.session import Session
+
+#: The jobs a child process runs.
+JOB_KINDS = ("analyse", "export", "metrics")
+
+
+@dataclass(frozen=True)
+class ExportRequest:
+    """What an export job writes (the arguments of :meth:`Session.export`)."""
+
+    output: str
+    fmt: str = "mp4"
+    frame_range: tuple[int, int | None] | None = None
+    crf: int | None = None
+    burn_in: bool = False
+    provenance: bool = True
+
+POLL_S = 0.05
+GRACE_S = 0.25
+CHILD_NICENESS = 10
+
+
+def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None, q, cancel) -> None:
+    """Entry point of the child: open the project, run one job, report through ``q``."""
+    try:
+        # A background job yields the CPU to the editor: on two cores a busy child
+        # otherwise starves the GUI thread for 200 ms at a time.
+        os.nice(CHILD_NICENESS)
+    except (AttributeError, OSError):
+        pass
+    try:
+        session = Session.open(folder, recover=recover)
+        prog = Progress(callback=lambda f, m: q.put(("progress", f, m)), cancel_event=cancel)
+        if kind == "analyse":   # the editor's session adopts the results; it applies the events itself
+            session.analyse(prog, apply_events=False, until="appearance")
+            q.put(("done", session.analysis_handoff()))
+        elif kind == "export":
+            r = request
+            q.put(("done", session.export(Path(r.output), r.fmt, prog, frame_range=r.frame_range, crf=r.crf,
+                                          burn_in=r.burn_in, provenance=r.provenance)))
+        else:
+            q.put(("done", session.metrics(prog)))
+    except Cancelled:
+        q.put(("cancelled", None))
+    except VdubError as exc:
+        q.put(("error", str(exc)))
+    except Exception as exc:  # report anything else as a failure the user can read
+        q.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def run_in_process(kind: str, project: Project, progress: Progress, *, request: ExportRequest | None = None,
+                   unsaved: bool = True):
+    """Run job ``kind`` (one of :data:`JOB_KINDS`) on ``project`` in a child process; return its result.
+
+    An analysis returns an :class:`~vdub_studio.pipeline.editing.AnalysisHandoff`,
+    an export (``request`` says what) the number of frames written, the metrics
+    their figures. Unsaved edits (``unsaved=True``) reach the child through the
+    project's autosave, which is also the crash-recovery point they deserve.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``kind``, or an export without its ``request``.
+    Cancelled
+        When ``progress`` is cancelled.
+    VdubError
+        When the child fails.
+    """
+    if kind not in JOB_KINDS:
+        raise ValueError(f"kind must be one of {', '.join(JOB_KINDS)}; got {kind!r}")
+    if (kind == "export") != (request is not None):
+        raise ValueError("an export job needs its request, and only an export job takes one")
+    recover = bool(unsaved)
+    if recover:
+        project.autosave()
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    cancel = ctx.Event()
+    proc = ctx.Process(target=_child, args=(kind, str(project.folder), recover, request, q, cancel), daemon=True)
+    proc.start()
+    try:
+        while True:
+            try:
+                msg = q.get(timeout=POLL_S)
+            except queue_mod.Empty:
+                progress.check()
+                if not proc.is_alive() and q.empty():
+                    raise VdubError(f"the {kind} process stopped unexpectedly (exit code {proc.exitcode})")
+                continue
+            tag = msg[0]
+            if tag == "progress":
+                progress.update(msg[1], None, msg[2])
+            elif tag == "done":
+                return msg[1]
+            elif tag == "cancelled":
+                raise Cancelled()
+            else:
+                raise VdubError(msg[1])
+    except Cancelled:
+        cancel.set()
+        proc.join(GRACE_S)
+        raise
+    finally:
+        if proc.is_alive():
+            proc.terminate()
+        proc.join(2.0)
+        q.close()
+        q.join_thread()
