@@ -9,6 +9,8 @@ import pytest
 
 from vdub_studio.core.commands import (
     AddEventCommand,
+    Aspect,
+    Change,
     CommandStack,
     DeleteEventCommand,
     Document,
@@ -43,7 +45,7 @@ def snapshot(doc: Document):
 
 def test_move_boundary_changes_one_edge_and_reports_frames(doc):
     stack = CommandStack(doc)
-    frames = stack.push(MoveBoundaryCommand("a", "end", 1.4))
+    frames = stack.push(MoveBoundaryCommand("a", "end", 1.4)).frames
     e = doc.event("a")
     assert (e.start, e.end, e.status) == (1.0, 1.4, EventStatus.EDITED)
     # old [25, 30) and new [25, 35) frames, padded by the ramp's reach (one closure window, 3 frames)
@@ -83,7 +85,7 @@ def test_add_and_delete_round_trip(doc):
     stack = CommandStack(doc)
     before = snapshot(doc)
     new = LipEvent(0.2, 0.3, id="c")
-    assert stack.push(AddEventCommand(new)) == FrameRange(5 - 3, 8 + 3)
+    assert stack.push(AddEventCommand(new)) == Change(FrameRange(5 - 3, 8 + 3), frozenset({Aspect.EVENTS}))
     assert [e.id for e in doc.events] == ["c", "a", "b"]
     with pytest.raises(ValueError, match="already exists"):
         AddEventCommand(new).do(doc)
@@ -116,10 +118,10 @@ def test_split_and_merge(doc):
 
 def test_kind_and_status(doc):
     stack = CommandStack(doc)
-    assert len(stack.push(SetEventKindCommand("a", EventKind.ROUNDING))) > 0
+    assert len(stack.push(SetEventKindCommand("a", EventKind.ROUNDING)).frames) > 0
     assert doc.event("a").kind is EventKind.ROUNDING
     # verifying changes no pixel
-    assert len(stack.push(SetEventStatusCommand("a", EventStatus.VERIFIED))) == 0
+    assert len(stack.push(SetEventStatusCommand("a", EventStatus.VERIFIED)).frames) == 0
     assert doc.event("a").status is EventStatus.VERIFIED
     stack.undo()
     stack.undo()
@@ -129,7 +131,7 @@ def test_kind_and_status(doc):
 def test_gain_merges_within_one_gesture_and_undoes_to_absent(doc):
     stack = CommandStack(doc)
     for g in (1.1, 1.2, 1.5):
-        assert stack.push(SetGainCommand("jawOpen", g, gesture=1)) == FrameRange(0, 100)
+        assert stack.push(SetGainCommand("jawOpen", g, gesture=1)) == Change(FrameRange(0, 100), frozenset({Aspect.CURVES}))
     stack.push(SetGainCommand("mouthClose", 0.5, gesture=1))  # another curve: never merged
     assert len(stack.done) == 2
     assert doc.gains == {"jawOpen": 1.5, "mouthClose": 0.5}
@@ -169,7 +171,7 @@ def test_set_param(doc):
 def test_curve_keys_set_move_delete(doc):
     stack = CommandStack(doc)
     stack.push(SetCurveKeyCommand("jawOpen", 10, 0.2))
-    frames = stack.push(SetCurveKeyCommand("jawOpen", 50, 0.8))
+    frames = stack.push(SetCurveKeyCommand("jawOpen", 50, 0.8)).frames
     # new key between key 10 and the end of the shot
     assert frames == FrameRange(10, 100)
     stack.push(SetCurveKeyCommand("jawOpen", 50, 0.7))  # a second drag of the key: its own step
@@ -179,7 +181,7 @@ def test_curve_keys_set_move_delete(doc):
     from vdub_studio.synthesis.transfer import CurveOverride
 
     assert CurveOverride.from_dict(doc.project.curve_overrides[0]).keys == ((10, 0.2), (50, 0.7))
-    frames = stack.push(SetCurveKeyCommand("jawOpen", 10, None))
+    frames = stack.push(SetCurveKeyCommand("jawOpen", 10, None)).frames
     assert curve_keys(doc.project, "jawOpen") == [(50, 0.7)]
     assert frames == FrameRange(0, 51)
     stack.undo()

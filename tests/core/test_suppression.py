@@ -7,6 +7,7 @@ from fractions import Fraction
 import pytest
 
 from vdub_studio.core.commands import (
+    Aspect,
     DeleteEventCommand,
     Document,
     ReplaceEventsCommand,
@@ -69,10 +70,10 @@ def test_replace_events_is_one_undoable_step_with_the_frames_that_changed(doc):
     before = list(doc.project.events)
     new = [before[1], LipEvent(2.2, 2.3, kind=EventKind.BILABIAL, id="n")]
     cmd = ReplaceEventsCommand(new)
-    changed = cmd.do(doc)
+    changed = cmd.do(doc).frames
     assert [e.id for e in doc.project.events] == ["mine", "n"]
     # the frames of the dropped event (0.6-0.8 s) and of the added one (2.2-2.3 s), with ramps
     assert changed.start <= 15 and changed.stop >= 58
     back = cmd.undo(doc)
-    assert doc.project.events == before and back == changed
-    assert ReplaceEventsCommand(list(before)).do(doc) == doc.frames_of(0, 0).empty()
+    assert doc.project.events == before and back.frames == changed and back.aspects == {Aspect.EVENTS}
+    assert ReplaceEventsCommand(list(before)).do(doc).frames == doc.frames_of(0, 0).empty()

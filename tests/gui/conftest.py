@@ -16,7 +16,7 @@ os.environ.pop("QT_QPA_PLATFORM_PLUGIN_PATH", None)
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from vdub_studio.core.commands import Command, FrameRange  # noqa: E402
+from vdub_studio.core.commands import Aspect, Change, Command, FrameRange  # noqa: E402
 from vdub_studio.core.errors import VdubError  # noqa: E402
 from vdub_studio.core.events import EventKind, EventStatus, LipEvent  # noqa: E402
 from vdub_studio.core.performance import ARKIT_NAMES  # noqa: E402
@@ -155,22 +155,20 @@ class FakeSession:
         return self._audio, self.dub_rate
 
     def apply(self, command: Command) -> FrameRange:
-        changed = command.do(self.document)
-        self.invalidated.append(changed)
-        return changed
+        return self.refresh(*self.edit(command))
 
     def revert(self, command: Command) -> FrameRange:
-        changed = command.undo(self.document)
-        self.invalidated.append(changed)
-        return changed
+        return self.refresh(*self.edit(command, undo=True))
 
-    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, FrameRange]:
+    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, Change]:
         before = self.project.params
         return before, (command.undo(self.document) if undo else command.do(self.document))
 
-    def refresh(self, params_before: MethodParams, changed: FrameRange) -> FrameRange:
-        self.invalidated.append(changed)
-        return changed
+    def refresh(self, params_before: MethodParams, change: Change) -> FrameRange:
+        if Aspect.TEETH in change.aspects:
+            self.invalidate_interior()
+        self.invalidated.append(change.frames)
+        return change.frames
 
     def invalidate(self, frames: FrameRange | None = None) -> None:
         self.invalidated.append(frames)

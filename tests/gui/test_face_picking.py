@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from PySide6.QtCore import QThreadPool, Qt
 
-from vdub_studio.gui.face_picker import FacePicker, SetFaceChoiceCommand, chosen_index
+from vdub_studio.core.commands import Aspect, SetFaceChoiceCommand
+from vdub_studio.gui.face_picker import FacePicker, chosen_index
 from vdub_studio.gui.main_window import MainWindow
 from vdub_studio.gui.settings import AppSettings
 
@@ -36,7 +37,8 @@ def test_choice_command_and_box_lookup(session):
     assert chosen_index(None, boxes) is None and chosen_index(1, boxes) == 1 and chosen_index(5, boxes) is None
     assert chosen_index([120, 30], boxes) == 1
     cmd = SetFaceChoiceCommand("target", 1)
-    assert not len(cmd.do(session.document)) and session.project.extra["target_face"] == 1
+    change = cmd.do(session.document)
+    assert not len(change.frames) and change.aspects == {Aspect.FACES} and session.project.extra["target_face"] == 1
     cmd.undo(session.document)
     assert session.project.extra.get("target_face") is None
     with pytest.raises(ValueError, match="role"):
@@ -48,7 +50,10 @@ def test_pick_the_right_face_of_two(qtbot, project_dir, two_faces):
     frame = two_faces
 
     class TwoFaceSession(FakeSession):
-        def source_frame(self, role, t):
+        def clip_frame(self, role: str, k: int) -> np.ndarray:
+            return frame if role == "target" else super().clip_frame(role, k)
+
+        def source_frame(self, role: str, t: int) -> np.ndarray:
             return frame if role == "target" else super().source_frame(role, t)
 
     sessions = []

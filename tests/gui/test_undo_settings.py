@@ -108,3 +108,33 @@ def test_background_edits_apply_in_order_and_merge(qtbot, session):
         ctl.stack.undo()
     ctl.wait()
     assert session.document.event("a").end == 0.8 and session.document.gains == {}
+
+
+def test_views_hear_only_the_aspects_an_edit_changed(qtbot, session):
+    """The controller raises one signal per changed aspect (no routing on command class names)."""
+    from vdub_studio.core.commands import (Aspect, SetConsentCommand, SetFaceChoiceCommand, SetParamCommand,
+                                           SetTeethFrameCommand)
+
+    ctl = EditController(session.document, session=session)
+    heard: list[str] = []
+    for name in ("events_changed", "params_changed", "curves_changed", "faces_changed", "teeth_changed",
+                 "consent_changed"):
+        getattr(ctl, name).connect(lambda n=name: heard.append(n))
+    changes = []
+    ctl.changed.connect(changes.append)
+    for cmd, want in ((MoveBoundaryCommand("a", "end", 0.9), "events_changed"),
+                      (SetGainCommand("jawOpen", 1.3), "curves_changed"),
+                      (SetParamCommand("interior_mode", "proxies"), "params_changed"),
+                      (SetFaceChoiceCommand("target", 1), "faces_changed"),
+                      (SetTeethFrameCommand(12), "teeth_changed"),
+                      (SetConsentCommand(()), "consent_changed")):
+        heard.clear()
+        assert ctl.push(cmd)
+        assert heard == [want], (cmd, heard)
+    assert [sorted(a.value for a in c.aspects) for c in changes] == [
+        ["events"], ["curves"], ["params"], ["faces"], ["teeth"], ["consent"]]
+    # a render-only parameter re-renders without a motion update; a teeth frame rebuilds the teeth
+    assert session.interior_dropped == 1 and changes[4].aspects == {Aspect.TEETH}
+    heard.clear()
+    ctl.stack.undo()                       # undo raises the same aspect
+    assert heard == ["consent_changed"]

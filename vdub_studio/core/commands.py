@@ -2,10 +2,12 @@
 
 A command stores identifiers and values, never references to live objects, so
 it can be re-done after other edits. ``do`` and ``undo`` act on a
-:class:`Document` (the project plus the target timebase) and return the
-:class:`FrameRange` of target frames whose output changed, so the pipeline
-re-renders only those. The GUI wraps commands in a ``QUndoStack`` adapter;
-the command line and tests use :class:`CommandStack`.
+:class:`Document` (the project plus the target timebase) and return a
+:class:`Change`: the :class:`FrameRange` of target frames whose output
+changed, so the pipeline re-renders only those, and the :class:`Aspect` of the
+document it changed, so each view refreshes only for what it shows. The GUI
+wraps commands in a ``QUndoStack`` adapter; the command line and tests use
+:class:`CommandStack`.
 
 Where edits live in the project
 -------------------------------
@@ -16,14 +18,18 @@ Where edits live in the project
   layout of ``synthesis.transfer.CurveOverride.to_dict``:
   ``{"name": str, "keys": [[frame, value], ...], "interpolation": "linear"}``;
 - spans of deleted detected events: ``project.extra["suppressed_events"]``,
-  ``[[start, end], ...]`` in seconds (re-detection skips them).
+  ``[[start, end], ...]`` in seconds (re-detection skips them);
+- the face followed in each clip: ``project.extra["target_face"]`` / ``["dubber_face"]``
+  (an index from the left, an ``[x, y]`` pixel, or None: the capture's default);
+- the teeth proxies' source frame: ``project.extra["teeth_frame"]`` (None: automatic).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Protocol
+from enum import Enum
+from typing import Any, ClassVar, Protocol
 
 from vdub_studio.core.consent import ConsentRecord
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent, new_event_id
@@ -92,6 +98,37 @@ class FrameRange:
     def empty(cls) -> "FrameRange":
         """No frame changed."""
         return cls(0, 0)
+
+
+class Aspect(str, Enum):
+    """What part of the document a command changed (a view refreshes only for what it shows)."""
+
+    EVENTS = "events"      #: the lip events (and the spans of deleted detections)
+    PARAMS = "params"      #: the method parameters
+    CURVES = "curves"      #: per-curve gains and key-framed overrides
+    FACES = "faces"        #: the face followed in a clip
+    TEETH = "teeth"        #: the teeth proxies' source frame
+    CONSENT = "consent"    #: the performers' consent records
+
+
+@dataclass(frozen=True)
+class Change:
+    """What one edit changed: the target frames whose output may differ, and the aspects of the document.
+
+    Examples
+    --------
+    >>> a = Change(FrameRange(2, 5), frozenset({Aspect.EVENTS}))
+    >>> b = a.union(Change(FrameRange(8, 9), frozenset({Aspect.CURVES})))
+    >>> b.frames, sorted(x.value for x in b.aspects)
+    (FrameRange(start=2, stop=9), ['curves', 'events'])
+    """
+
+    frames: FrameRange
+    aspects: frozenset[Aspect] = frozenset()
+
+    def union(self, other: "Change") -> "Change":
+        """Both changes as one (the union of their frames and of their aspects)."""
+        return Change(self.frames.union(other.frames), self.aspects | other.aspects)
 
 
 @dataclass
@@ -184,9 +221,9 @@ class Command(Protocol):
     id: int
     text: str
 
-    def do(self, doc: Document) -> FrameRange: ...
+    def do(self, doc: Document) -> Change: ...
 
-    def undo(self, doc: Document) -> FrameRange: ...
+    def undo(self, doc: Document) -> Change: ...
 
     def merge_with(self, other: "Command") -> bool: ...
 
@@ -210,10 +247,24 @@ def same_gesture(a: Any, b: Any) -> bool:
 
 
 class _Base:
-    """Defaults shared by the commands."""
+    """Defaults shared by the commands: each says which :class:`Aspect` it changes.
+
+    A command implements ``_do`` and ``_undo`` (returning the frames);
+    :meth:`do` and :meth:`undo` return them as a :class:`Change` with the
+    command's ``aspects``.
+    """
 
     id = -1
     text = "Edit"
+    aspects: ClassVar[frozenset[Aspect]] = frozenset()
+
+    def do(self, doc: Document) -> Change:
+        """Apply the edit; what it changed."""
+        return Change(self._do(doc), self.aspects)
+
+    def undo(self, doc: Document) -> Change:
+        """Revert the edit; what it changed."""
+        return Change(self._undo(doc), self.aspects)
 
     def merge_with(self, other: Any) -> bool:
         return False
@@ -235,6 +286,8 @@ class MoveBoundaryCommand(_Base):
     new_time : float
     """
 
+    aspects = frozenset({Aspect.EVENTS})
+
     event_id: str
     edge: str
     new_time: float
@@ -249,7 +302,7 @@ class MoveBoundaryCommand(_Base):
     def text(self) -> str:  # type: ignore[override]
         return f"Move event {self.edge}"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         old = doc.event(self.event_id)
         if self._old is None:
             self._old = old
@@ -257,7 +310,7 @@ class MoveBoundaryCommand(_Base):
         doc.put(new)
         return doc.frames_of_event(old).union(doc.frames_of_event(new))
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         cur = doc.event(self.event_id)
         doc.put(self._old)
@@ -268,10 +321,12 @@ class MoveBoundaryCommand(_Base):
 class AddEventCommand(_Base):
     """Add one event (its id must be new)."""
 
+    aspects = frozenset({Aspect.EVENTS})
+
     event: LipEvent
     text = "Add event"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         try:
             doc.index_of(self.event.id)
         except KeyError:
@@ -279,7 +334,7 @@ class AddEventCommand(_Base):
             return doc.frames_of_event(self.event)
         raise ValueError(f"an event with id {self.event.id!r} already exists")
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         doc.remove(self.event.id)
         return doc.frames_of_event(self.event)
 
@@ -293,17 +348,19 @@ class DeleteEventCommand(_Base):
     undo lifts the suppression.
     """
 
+    aspects = frozenset({Aspect.EVENTS})
+
     event_id: str
     _old: LipEvent | None = field(default=None, repr=False)
     text = "Delete event"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         self._old = doc.remove(self.event_id)
         if self._old.source in DETECTED_SOURCES:
             doc.suppressed.append([self._old.start, self._old.end])
         return doc.frames_of_event(self._old)
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         doc.put(self._old)
         span = [self._old.start, self._old.end]
@@ -320,6 +377,8 @@ class ReplaceEventsCommand(_Base):
     frames are those of every event that appears in only one of the two lists.
     """
 
+    aspects = frozenset({Aspect.EVENTS})
+
     events: list
     text: str = "Detected events"
     _old: list | None = field(default=None, repr=False)
@@ -330,13 +389,13 @@ class ReplaceEventsCommand(_Base):
             out = out.union(doc.frames_of_event(e))
         return out
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         self._old = list(doc.project.events)
         new = sorted(self.events, key=lambda e: (e.start, e.end))
         doc.project.events[:] = new
         return self._changed(doc, self._old, new)
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         now = list(doc.project.events)
         doc.project.events[:] = self._old
@@ -351,13 +410,15 @@ class SplitEventCommand(_Base):
     the command is made, so redo recreates the same event).
     """
 
+    aspects = frozenset({Aspect.EVENTS})
+
     event_id: str
     at: float
     new_id: str = field(default_factory=new_event_id)
     _old: LipEvent | None = field(default=None, repr=False)
     text = "Split event"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         old = doc.event(self.event_id)
         if not old.start < self.at < old.end:
             raise ValueError(f"split time {self.at:.3f} s is not inside the event [{old.start:.3f}, {old.end:.3f}]")
@@ -366,7 +427,7 @@ class SplitEventCommand(_Base):
         doc.put(replace(old, start=float(self.at), status=EventStatus.EDITED, id=self.new_id))
         return doc.frames_of_event(old)
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         doc.remove(self.new_id)
         doc.put(self._old)
@@ -377,12 +438,14 @@ class SplitEventCommand(_Base):
 class MergeEventsCommand(_Base):
     """Merge two events into one spanning both; the first id is kept."""
 
+    aspects = frozenset({Aspect.EVENTS})
+
     first_id: str
     second_id: str
     _old: tuple[LipEvent, LipEvent] | None = field(default=None, repr=False)
     text = "Merge events"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         a, b = doc.event(self.first_id), doc.event(self.second_id)
         if a.id == b.id:
             raise ValueError("cannot merge an event with itself")
@@ -393,7 +456,7 @@ class MergeEventsCommand(_Base):
         doc.put(merged)
         return doc.frames_of_event(merged)
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         a, b = self._old
         doc.put(a)
@@ -405,17 +468,19 @@ class MergeEventsCommand(_Base):
 class SetEventKindCommand(_Base):
     """Change what kind of event (bilabial, labiodental, rounding) an interval is."""
 
+    aspects = frozenset({Aspect.EVENTS})
+
     event_id: str
     kind: EventKind
     _old: LipEvent | None = field(default=None, repr=False)
     text = "Set event kind"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         self._old = doc.event(self.event_id)
         doc.put(self._old.with_(kind=EventKind(self.kind), status=EventStatus.EDITED))
         return doc.frames_of_event(self._old)
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         doc.put(self._old)
         return doc.frames_of_event(self._old)
@@ -425,17 +490,19 @@ class SetEventKindCommand(_Base):
 class SetEventStatusCommand(_Base):
     """Mark an event automatic, edited or verified (no frame changes)."""
 
+    aspects = frozenset({Aspect.EVENTS})
+
     event_id: str
     status: EventStatus
     _old: LipEvent | None = field(default=None, repr=False)
     text = "Set event status"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         self._old = doc.event(self.event_id)
         doc.put(self._old.with_(status=EventStatus(self.status)))
         return FrameRange.empty()
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         assert self._old is not None
         doc.put(self._old)
         return FrameRange.empty()
@@ -450,6 +517,8 @@ class SetGainCommand(_Base):
     ``gesture`` token, see :func:`same_gesture`).
     """
 
+    aspects = frozenset({Aspect.CURVES})
+
     curve: str
     gain: float
     _old: float | None = field(default=None, repr=False)
@@ -462,14 +531,14 @@ class SetGainCommand(_Base):
         if not (math.isfinite(self.gain) and self.gain >= 0):
             raise ValueError(f"gain of {self.curve} must be a finite number >= 0, got {self.gain}")
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         if not self._captured:
             self._old = doc.gains.get(self.curve)
             self._captured = True
         doc.gains[self.curve] = float(self.gain)
         return doc.all_frames()
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         if self._old is not None:
             doc.gains[self.curve] = self._old
         else:
@@ -491,6 +560,8 @@ class SetParamCommand(_Base):
     ``gesture`` token, see :func:`same_gesture`).
     """
 
+    aspects = frozenset({Aspect.PARAMS})
+
     name: str
     value: Any
     _old: Any = field(default=None, repr=False)
@@ -505,12 +576,12 @@ class SetParamCommand(_Base):
     def text(self) -> str:  # type: ignore[override]
         return f"Set {self.name}"
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         self._old = getattr(doc.project.params, self.name)
         doc.project.params = replace(doc.project.params, **{self.name: self.value})
         return doc.all_frames()
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         doc.project.params = replace(doc.project.params, **{self.name: self._old})
         return doc.all_frames()
 
@@ -538,6 +609,8 @@ class SetCurveKeyCommand(_Base):
     undo step (they never merge). The affected frames run from the previous key to the next one, where the
     override is interpolated.
     """
+
+    aspects = frozenset({Aspect.CURVES})
 
     curve: str
     frame: int
@@ -574,7 +647,7 @@ class SetCurveKeyCommand(_Base):
         others.sort(key=lambda d: str(d.get("name")))
         doc.project.curve_overrides[:] = others
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         if not self._captured:
             self._old = dict(curve_keys(doc.project, self.curve)).get(self.frame)
             self._captured = True
@@ -582,7 +655,7 @@ class SetCurveKeyCommand(_Base):
         self._write(doc, self.value)
         return before.union(self._span(doc))
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         before = self._span(doc)
         self._write(doc, self._old)
         return before.union(self._span(doc))
@@ -597,6 +670,8 @@ class SetConsentCommand(_Base):
     (``docs/provenance.md``), not drawn.
     """
 
+    aspects = frozenset({Aspect.CONSENT})
+
     records: tuple[ConsentRecord, ...]
     _old: tuple[ConsentRecord, ...] | None = field(default=None, repr=False)
     text = "Edit consent records"
@@ -604,15 +679,75 @@ class SetConsentCommand(_Base):
     def __post_init__(self) -> None:
         self.records = tuple(r.validated() for r in self.records)
 
-    def do(self, doc: Document) -> FrameRange:
+    def _do(self, doc: Document) -> FrameRange:
         if self._old is None:
             self._old = tuple(doc.project.consent)
         doc.project.consent = list(self.records)
         return FrameRange.empty()
 
-    def undo(self, doc: Document) -> FrameRange:
+    def _undo(self, doc: Document) -> FrameRange:
         doc.project.consent = list(self._old or ())
         return FrameRange.empty()
+
+
+# ------------------------------------------------------------ face and teeth
+#: The clips whose face the editor chooses.
+FACE_ROLES = ("target", "dubber")
+
+
+@dataclass
+class SetFaceChoiceCommand(_Base):
+    """Choose the face to follow in the target or the dubber clip (None: the capture's default).
+
+    No frame changes by itself: the face is captured again by the analysis the
+    editor runs after a pick.
+    """
+
+    role: str
+    choice: int | list | None
+    _old: Any = field(default=None, repr=False)
+    id = 41
+    aspects = frozenset({Aspect.FACES})
+
+    def __post_init__(self) -> None:
+        if self.role not in FACE_ROLES:
+            raise ValueError(f"role must be 'target' or 'dubber', got {self.role!r}")
+
+    @property
+    def text(self) -> str:  # type: ignore[override]
+        return f"Choose the {self.role} face"
+
+    def _do(self, doc: Document) -> FrameRange:
+        key = f"{self.role}_face"
+        self._old = doc.project.extra.get(key)
+        doc.project.extra[key] = self.choice
+        return FrameRange.empty()
+
+    def _undo(self, doc: Document) -> FrameRange:
+        doc.project.extra[f"{self.role}_face"] = self._old
+        return FrameRange.empty()
+
+
+@dataclass
+class SetTeethFrameCommand(_Base):
+    """Choose the target frame the teeth proxies are built from (None: automatic); every frame may change."""
+
+    frame: int | None
+    _old: Any = field(default=None, repr=False)
+    id = 40
+    text = "Set teeth frame"
+    aspects = frozenset({Aspect.TEETH})
+
+    def _do(self, doc: Document) -> FrameRange:
+        if self.frame is not None and not 0 <= int(self.frame) < doc.timebase.n_frames:
+            raise ValueError(f"teeth frame {self.frame} is outside the shot (0..{doc.timebase.n_frames - 1})")
+        self._old = doc.project.extra.get("teeth_frame")
+        doc.project.extra["teeth_frame"] = None if self.frame is None else int(self.frame)
+        return doc.all_frames()
+
+    def _undo(self, doc: Document) -> FrameRange:
+        doc.project.extra["teeth_frame"] = self._old
+        return doc.all_frames()
 
 
 # ------------------------------------------------------------------- stack
@@ -641,7 +776,7 @@ class CommandStack:
         self.done: list[Any] = []
         self.undone: list[Any] = []
 
-    def push(self, cmd: Any) -> FrameRange:
+    def push(self, cmd: Any) -> Change:
         """Do ``cmd``, merging it into the previous command when allowed."""
         frames = cmd.do(self.doc)
         self.undone.clear()
@@ -651,18 +786,18 @@ class CommandStack:
         self.done.append(cmd)
         return frames
 
-    def undo(self) -> FrameRange:
+    def undo(self) -> Change:
         """Undo the last command (no-op when there is none)."""
         if not self.done:
-            return FrameRange.empty()
+            return Change(FrameRange.empty())
         cmd = self.done.pop()
         self.undone.append(cmd)
         return cmd.undo(self.doc)
 
-    def redo(self) -> FrameRange:
+    def redo(self) -> Change:
         """Redo the last undone command."""
         if not self.undone:
-            return FrameRange.empty()
+            return Change(FrameRange.empty())
         cmd = self.undone.pop()
         self.done.append(cmd)
         return cmd.do(self.doc)

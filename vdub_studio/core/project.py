@@ -106,31 +106,45 @@ class MediaRef:
         return None
 
 
+#: What a parameter's change does to the result (the ``effect`` metadata of each :class:`MethodParams` field),
+#: from the least to the most work: ``render`` (read per frame: only the frames are drawn again),
+#: ``motion`` (the motion is brought up to date where the edit reaches), ``whole_motion`` (the
+#: retrieval and enforcement of every frame are solved again), ``new_motion`` (another motion
+#: altogether: the dubber or the source moved; it is rebuilt from the cached stages).
+PARAM_EFFECTS = ("render", "motion", "whole_motion", "new_motion")
+
+
+def _param(default: Any, effect: str = "motion") -> Any:
+    """A :class:`MethodParams` field with its ``effect`` (one of :data:`PARAM_EFFECTS`)."""
+    return field(default=default, metadata={"effect": effect})
+
+
 @dataclass(frozen=True)
 class MethodParams:
     """Parameters of the method that the editor can change in the inspector.
 
     Every field has a default; unknown fields in a saved file are ignored and
     missing ones take their defaults, so parameters can be added without a
-    schema bump.
+    schema bump. Each field says in its metadata what its change does
+    (:data:`PARAM_EFFECTS`, :func:`param_effect`).
     """
 
-    w_b: float = 1.0                 #: weight of the retrieval data term (paper Eq. 5)
-    w_m: float = 10.0                #: weight of the retrieval motion term (paper Eq. 6)
-    w_f: float = 1000.0              #: weight of the retrieval frame-jump term (paper Eq. 7)
-    expressiveness: float = 1.0      #: global scale of the transferred mouth motion
-    match_distribution: bool = False #: map each dubber curve onto the actor's range
-    extrapolation: float = 1.5       #: mouth weights are soft-limited to this multiple of the actor's range (0: off)
-    closure_window: int = 3          #: Gaussian ramp, in frames, into and out of each closure
-    detail_window: int = 5           #: temporal window, in frames, for detail smoothing
-    feather_radius: float = 6.0      #: composite feather, in pixels
-    dubber_offset_s: float | None = None  #: where the dubber clip starts on the target timeline, in seconds; None (auto): its take's place in the dub stem, or 0 without a stem. A stem itself never moves
-    length_policy: str = "pad_actor" #: unequal lengths: pad_actor | hold | trim
-    interior_mode: str = "retrieved" #: mouth interior: retrieved | proxies
-    interpolation: float = 1.0       #: global mix of synthesised (1) and original (0) mouth
-    seam_color_match: str = "none"   #: colour matching at the blend seam: none | mean_std | poisson
-    english_dub: bool = True         #: the dub is in English (forced alignment can lead)
-    motion_source: str = "video"     #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
+    w_b: float = _param(1.0, "whole_motion")       #: weight of the retrieval data term (paper Eq. 5)
+    w_m: float = _param(10.0, "whole_motion")      #: weight of the retrieval motion term (paper Eq. 6)
+    w_f: float = _param(1000.0, "whole_motion")    #: weight of the retrieval frame-jump term (paper Eq. 7)
+    expressiveness: float = _param(1.0)            #: global scale of the transferred mouth motion
+    match_distribution: bool = _param(False)       #: map each dubber curve onto the actor's range
+    extrapolation: float = _param(1.5)             #: mouth weights are soft-limited to this multiple of the actor's range (0: off)
+    closure_window: int = _param(3, "whole_motion")  #: Gaussian ramp, in frames, into and out of each closure
+    detail_window: int = _param(5)                 #: temporal window, in frames, for detail smoothing
+    feather_radius: float = _param(6.0)            #: composite feather, in pixels
+    dubber_offset_s: float | None = _param(None, "new_motion")  #: where the dubber clip starts on the target timeline, in seconds; None (auto): its take's place in the dub stem, or 0 without a stem. A stem itself never moves
+    length_policy: str = _param("pad_actor", "whole_motion")  #: unequal lengths: pad_actor | hold | trim
+    interior_mode: str = _param("retrieved", "render")  #: mouth interior: retrieved | proxies
+    interpolation: float = _param(1.0)             #: global mix of synthesised (1) and original (0) mouth
+    seam_color_match: str = _param("none")         #: colour matching at the blend seam: none | mean_std | poisson
+    english_dub: bool = _param(True)               #: the dub is in English (forced alignment can lead)
+    motion_source: str = _param("video", "new_motion")  #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
@@ -175,6 +189,34 @@ class MethodParams:
         if problems:
             raise ValueError("; ".join(problems))
         return self
+
+
+def param_effect(name: str) -> str:
+    """What a change of the parameter ``name`` does (one of :data:`PARAM_EFFECTS`).
+
+    Examples
+    --------
+    >>> param_effect("interior_mode"), param_effect("w_f"), param_effect("dubber_offset_s")
+    ('render', 'whole_motion', 'new_motion')
+    """
+    for f in fields(MethodParams):
+        if f.name == name:
+            return f.metadata["effect"]
+    raise ValueError(f"unknown method parameter {name!r}")
+
+
+def change_effect(before: MethodParams, after: MethodParams) -> str | None:
+    """The largest effect (:data:`PARAM_EFFECTS`) among the parameters that differ; None when none does.
+
+    Examples
+    --------
+    >>> change_effect(MethodParams(), MethodParams(interior_mode="proxies", expressiveness=2.0))
+    'motion'
+    >>> change_effect(MethodParams(), MethodParams()) is None
+    True
+    """
+    effects = [f.metadata["effect"] for f in fields(MethodParams) if getattr(before, f.name) != getattr(after, f.name)]
+    return max(effects, key=PARAM_EFFECTS.index) if effects else None
 
 
 #: Accepted range of each numeric parameter (inclusive).

@@ -104,5 +104,4 @@ def edit_consent(win) -> None:
         recorder = ""
     dlg = ConsentDialog(session.project.consent, win, recorder=recorder)
     if dlg.exec() and list(dlg.records()) != list(session.project.consent):
-        win.controller.push(SetConsentCommand(dlg.records()))
-        win.preflight.update_from(session)
+        win.controller.push(SetConsentCommand(dlg.records()))   # the pre-flight follows the consent aspect

@@ -4,59 +4,24 @@
 dubber (``capture.find_faces``, left to right; run it off the GUI thread). The
 pre-flight panel shows a :class:`FacePicker` per clip with more than one face:
 the frame with numbered boxes; a click on a box chooses that face. The choice
-is a :class:`SetFaceChoiceCommand` (one undo step) that writes
+is a :class:`~vdub_studio.core.commands.SetFaceChoiceCommand` (one undo step) that writes
 ``project.extra["target_face"]`` / ``["dubber_face"]``, an index from the left,
 which the capture stage reads; the window then re-analyses.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPen
 from PySide6.QtWidgets import QSizePolicy, QWidget
 
-from vdub_studio.core.commands import Document, FrameRange
+from vdub_studio.core.commands import FACE_ROLES as ROLES
 from vdub_studio.core.errors import VdubError
-
-ROLES = ("target", "dubber")
-
-
-@dataclass
-class SetFaceChoiceCommand:
-    """Choose the face to follow in the target or the dubber clip (None: the capture's default)."""
-
-    role: str
-    choice: int | list | None
-    _old: Any = field(default=None, repr=False)
-    id = 41
-
-    def __post_init__(self) -> None:
-        if self.role not in ROLES:
-            raise ValueError(f"role must be 'target' or 'dubber', got {self.role!r}")
-
-    @property
-    def text(self) -> str:
-        return f"Choose the {self.role} face"
-
-    def do(self, doc: Document) -> FrameRange:
-        key = f"{self.role}_face"
-        self._old = doc.project.extra.get(key)
-        doc.project.extra[key] = self.choice
-        return FrameRange.empty()      # nothing to refresh: the window re-analyses
-
-    def undo(self, doc: Document) -> FrameRange:
-        doc.project.extra[f"{self.role}_face"] = self._old
-        return FrameRange.empty()
-
-    def merge_with(self, other: Any) -> bool:
-        return False
+from vdub_studio.pipeline.editing import EditingSession
 
 
-def first_frame(session, role: str) -> np.ndarray | None:
+def first_frame(session: EditingSession, role: str) -> np.ndarray | None:
     """Frame 0 of the target or dubber clip (None when it cannot be read)."""
     try:
         return np.asarray(session.clip_frame(role, 0))

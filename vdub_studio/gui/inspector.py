@@ -15,10 +15,10 @@ from dataclasses import fields
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QLabel, QPushButton,
                                QSpinBox, QWidget)
 
-from vdub_studio.core.commands import SetParamCommand
+from vdub_studio.core.commands import SetParamCommand, SetTeethFrameCommand
 from vdub_studio.core.project import MethodParams
 from vdub_studio.gui.labels import PARAMS, Param
-from vdub_studio.gui.undo import GestureClock, SetTeethFrameCommand
+from vdub_studio.gui.undo import GestureClock
 from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
 
 TEETH_TIP = ("The shot frame the built teeth are made from (Mouth interior: built teeth): "
@@ -74,6 +74,7 @@ class InspectorPanel(QWidget):
         form.addRow("Teeth from frame", self._teeth_row())
         form.labelForField(self.teeth_label.parentWidget()).setToolTip(TEETH_TIP)
         controller.params_changed.connect(self.refresh)
+        controller.teeth_changed.connect(self.refresh)
         self.refresh()
 
     def _make(self, name: str, value, doc: str, words: Param) -> QWidget:

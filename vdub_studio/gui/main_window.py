@@ -288,6 +288,8 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.model.playhead_moved.connect(self._show_frame)
         self._last_offset = session.project.params.dubber_offset_s
         self.controller.params_changed.connect(self._params_changed)
+        self.controller.faces_changed.connect(self._faces_changed)
+        self.controller.consent_changed.connect(lambda: self.preflight.update_from(session))
         self._refresh_motion_later = qdebounced(self.refresh_motion, 300)
         # after the motion update of an edit (not the model change: the motion would still be the old one)
         self.controller.motion_refreshed.connect(self._refresh_motion_later)
@@ -350,7 +352,6 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
     def _params_changed(self) -> None:
         if self.session is None:   # a spin box committing its value while the window closes
             return
-        self._faces_changed()
         offset = self.session.project.params.dubber_offset_s
         if offset != self._last_offset:
             self._last_offset = offset

@@ -18,47 +18,13 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass, field
-from typing import Any
 
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
-from vdub_studio.core.commands import Document, FrameRange, SetParamCommand
+from vdub_studio.core.commands import Aspect, Change, Command, Document, FrameRange
 from vdub_studio.gui.workers import background_worker
 from vdub_studio.pipeline.editing import EditingSession
-
-#: Method parameters the renderer reads per frame: a change re-renders, the motion stays.
-RENDER_ONLY_PARAMS = ("interior_mode",)
-
-
-@dataclass
-class SetTeethFrameCommand:
-    """Choose the target frame the teeth proxies are built from (None: automatic).
-
-    Qt-free like the commands of ``core.commands``; it changes
-    ``project.extra["teeth_frame"]`` and touches every frame.
-    """
-
-    frame: int | None
-    _old: Any = field(default=None, repr=False)
-    id = 40
-    text = "Set teeth frame"
-
-    def do(self, doc: Document) -> FrameRange:
-        if self.frame is not None and not 0 <= int(self.frame) < doc.timebase.n_frames:
-            raise ValueError(f"teeth frame {self.frame} is outside the shot (0..{doc.timebase.n_frames - 1})")
-        self._old = doc.project.extra.get("teeth_frame")
-        doc.project.extra["teeth_frame"] = None if self.frame is None else int(self.frame)
-        return doc.all_frames()
-
-    def undo(self, doc: Document) -> FrameRange:
-        doc.project.extra["teeth_frame"] = self._old
-        return doc.all_frames()
-
-    def merge_with(self, other: Any) -> bool:
-        return False
-
 
 class GestureClock:
     """Gesture tokens for the spin boxes: the edits of one gesture merge into one undo step.
@@ -123,12 +89,21 @@ class UndoCommandAdapter(QUndoCommand):
 
 
 class EditController(QObject):
-    """The only place the GUI changes the project: views request, this pushes commands."""
+    """The only place the GUI changes the project: views request, this pushes commands.
+
+    Every edit's :class:`~vdub_studio.core.commands.Change` is announced as
+    ``changed`` and through the signal of each aspect it touched
+    (:meth:`aspect_signals`): a view listens to the aspects it shows.
+    """
 
     frames_changed = Signal(int, int)     #: [start, stop) target frames to re-render
+    changed = Signal(object)              #: the Change of every edit, undo and redo, as it is made
     events_changed = Signal()
     params_changed = Signal()
     curves_changed = Signal()
+    faces_changed = Signal()
+    teeth_changed = Signal()
+    consent_changed = Signal()
     motion_refreshed = Signal(int, int)   #: a motion update ended; [start, stop) frames may differ
     edit_failed = Signal(str)
 
@@ -141,8 +116,15 @@ class EditController(QObject):
         self.session = session
         self.background = background and session is not None
         self.stack = QUndoStack(self)
-        self._queue: deque = deque()   # (params_before, changed, command) refreshes waiting
+        self._queue: deque = deque()   # (params_before, change) refreshes waiting
+        self._signals = self.aspect_signals()
         self._worker = None
+
+    def aspect_signals(self) -> dict:
+        """The signal each aspect of the document raises."""
+        return {Aspect.EVENTS: self.events_changed, Aspect.PARAMS: self.params_changed,
+                Aspect.FACES: self.faces_changed, Aspect.TEETH: self.teeth_changed,
+                Aspect.CURVES: self.curves_changed, Aspect.CONSENT: self.consent_changed}
 
     @property
     def busy(self) -> bool:
@@ -150,45 +132,37 @@ class EditController(QObject):
         return self._worker is not None or bool(self._queue)
 
     # ------------------------------------------------------------ model
-    def _edit(self, cmd, undo: bool):
-        """Change the model now (GUI thread); returns (params_before, changed)."""
+    def _edit(self, cmd: Command, undo: bool) -> tuple:
+        """Change the model now (GUI thread); returns (params_before, change)."""
         if self.session is not None:
             return self.session.edit(cmd, undo=undo)
         before = self.doc.project.params   # a bare document (views tested alone): the edit is all there is
         return before, (cmd.undo(self.doc) if undo else cmd.do(self.doc))
 
-    def _refresh(self, before, changed: FrameRange, cmd) -> FrameRange:
-        """The slow part (worker): the motion update, or only the interior for a teeth frame."""
-        s = self.session
-        if s is None:
-            return changed
-        if isinstance(cmd, SetTeethFrameCommand):
-            s.invalidate_interior()
-            return changed
-        if isinstance(cmd, SetParamCommand) and cmd.name in RENDER_ONLY_PARAMS:
-            s.invalidate(changed)     # the renderer reads it per frame: no motion update
-            return changed
-        return s.refresh(before, changed)
+    def _refresh(self, before, change: Change) -> FrameRange:
+        """The slow part (worker): what the session redoes for the change (:meth:`Session.refresh`)."""
+        if self.session is None:
+            return change.frames
+        return self.session.refresh(before, change)
 
-    def _run(self, cmd, *, undo: bool, push: bool = False) -> bool:
+    def _run(self, cmd: Command, *, undo: bool, push: bool = False) -> bool:
         try:
-            before, changed = self._edit(cmd, undo)
+            before, change = self._edit(cmd, undo)
         except (ValueError, KeyError) as exc:
             self.edit_failed.emit(str(exc).strip("'\""))
             return False
         if push:
             self.stack.push(UndoCommandAdapter(cmd, self))
-        self._model_changed(cmd)          # the views show the edit at once
+        self._model_changed(change)          # the views show the edit at once
         if not self.background:
-            self._refreshed((self._refresh(before, changed, cmd), ""))
+            self._refreshed((self._refresh(before, change), ""))
             return True
-        teeth = isinstance(cmd, SetTeethFrameCommand)
-        if self._queue and not teeth and not isinstance(self._queue[-1][2], SetTeethFrameCommand):
-            # merge with the refresh still waiting: its (earlier) parameters, the union of the frames
-            b0, c0, _k0 = self._queue.pop()
-            self._queue.append((b0, c0.union(changed), cmd))
+        if self._queue:
+            # merge with the refresh still waiting: its (earlier) parameters, the union of the changes
+            b0, c0 = self._queue.pop()
+            self._queue.append((b0, c0.union(change)))
         else:
-            self._queue.append((before, changed, cmd))
+            self._queue.append((before, change))
         self._next()
         return True
 
@@ -198,13 +172,13 @@ class EditController(QObject):
         if not self._queue:
             self.edits_settled.emit()
             return
-        before, changed, cmd = self._queue.popleft()
+        before, change = self._queue.popleft()
 
         def job():
             try:
-                return self._refresh(before, changed, cmd), ""
+                return self._refresh(before, change), ""
             except (ValueError, KeyError) as exc:
-                return changed, str(exc).strip("'\"")
+                return change.frames, str(exc).strip("'\"")
 
         self._worker = background_worker(job, _ignore_errors=True)
         self._worker.returned.connect(self._refreshed)
@@ -240,11 +214,8 @@ class EditController(QObject):
         """
         return self._run(cmd, undo=False, push=True)
 
-    def _model_changed(self, cmd) -> None:
-        name = type(cmd).__name__
-        if "Event" in name or "Boundary" in name:
-            self.events_changed.emit()
-        elif "Param" in name or "Teeth" in name or "Face" in name:
-            self.params_changed.emit()
-        else:
-            self.curves_changed.emit()
+    def _model_changed(self, change: Change) -> None:
+        self.changed.emit(change)
+        for aspect in Aspect:   # in a fixed order
+            if aspect in change.aspects:
+                self._signals[aspect].emit()

@@ -6,7 +6,8 @@ choice is one undo step and re-runs the analysis.
 
 from __future__ import annotations
 
-from vdub_studio.gui.face_picker import ROLES, SetFaceChoiceCommand, roles_to_scan, scan_faces
+from vdub_studio.core.commands import SetFaceChoiceCommand
+from vdub_studio.gui.face_picker import ROLES, roles_to_scan, scan_faces
 from vdub_studio.gui.workers import background_worker
 
 

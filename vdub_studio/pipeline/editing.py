@@ -21,7 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
-from vdub_studio.core.commands import Command, Document, FrameRange, suppressed_spans
+from vdub_studio.core.commands import Change, Command, Document, FrameRange, suppressed_spans
 from vdub_studio.core.events import LipEvent
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress
@@ -187,11 +187,11 @@ class EditingSession(Protocol):
     def revert(self, command: Command) -> FrameRange:
         """Undo ``command`` and bring the motion up to date."""
 
-    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, FrameRange]:
+    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, Change]:
         """Change the project only (fast, on the GUI thread); what :meth:`refresh` needs."""
 
-    def refresh(self, params_before: MethodParams, changed: FrameRange) -> FrameRange:
-        """Bring the motion up to date after :meth:`edit` (slow: off the GUI thread)."""
+    def refresh(self, params_before: MethodParams, change: Change) -> FrameRange:
+        """Bring the result up to date after :meth:`edit` (slow: off the GUI thread); the frames that may differ."""
 
     def invalidate(self, frames: FrameRange | None = None) -> None:
         """Forget the previews in ``frames`` (all when None)."""

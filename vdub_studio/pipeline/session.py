@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vdub_studio.core.commands import Command, Document, FrameRange
+from vdub_studio.core.commands import Aspect, Change, Command, Document, FrameRange
 from vdub_studio.core.errors import Cancelled, MediaError, VdubError
 from vdub_studio.core.events import LipEvent
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.core.project import MethodParams, Project
+from vdub_studio.core.project import MethodParams, Project, change_effect
 from vdub_studio.core.timebase import Timebase
 from vdub_studio.media import MediaInfo, VideoReader, probe, read_audio
 from vdub_studio.pipeline import dub, graph, stages
@@ -150,38 +150,47 @@ class Session:
         """Undo ``command``, update the motion where it changed, drop those previews."""
         return self.refresh(*self.edit(command, undo=True))
 
-    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, FrameRange]:
+    def edit(self, command: Command, *, undo: bool = False) -> tuple[MethodParams, Change]:
         """Change the project only (fast: safe on the GUI thread); return what :meth:`refresh` needs.
 
         Returns
         -------
-        (params_before, changed) : (MethodParams, FrameRange)
+        (params_before, change) : (MethodParams, Change)
         """
         before = self.project.params
-        changed = command.undo(self.document) if undo else command.do(self.document)
-        return before, changed
+        change = command.undo(self.document) if undo else command.do(self.document)
+        return before, change
 
-    def refresh(self, params_before: MethodParams, changed: FrameRange) -> FrameRange:
-        """Bring the motion up to date after :meth:`edit` (slow part: run it off the GUI thread).
+    def refresh(self, params_before: MethodParams, change: Change) -> FrameRange:
+        """Bring the result up to date after :meth:`edit` (slow part: run it off the GUI thread).
 
-        Returns the frames whose result may differ, the edit's own frames widened
-        by the retrieval window and the detail smoothing.
+        What is redone follows what changed: a new teeth frame rebuilds the
+        teeth proxies; a parameter the renderer reads per frame (its
+        ``effect`` is ``render``, :func:`~vdub_studio.core.project.param_effect`)
+        only drops the previews; events, curves and other parameters bring the
+        motion up to date (locally, over the whole shot, or rebuilt, by the
+        largest effect among the parameters that changed). Returns the frames
+        whose result may differ, the edit's own frames widened by the retrieval
+        window and the detail smoothing.
         """
-        return self._after_edit(params_before, changed)
+        if Aspect.TEETH in change.aspects:
+            self.invalidate_interior()
+        motion_aspects = change.aspects & {Aspect.EVENTS, Aspect.PARAMS, Aspect.CURVES}
+        effect = change_effect(params_before, self.project.params)
+        if not motion_aspects or (motion_aspects == {Aspect.PARAMS} and effect in (None, "render")):
+            self.invalidate(change.frames)
+            return change.frames
+        return self._after_edit(params_before, change.frames, effect)
 
-    #: Parameters whose change needs the whole motion recomputed (not a local update).
-    GLOBAL_PARAMS = ("dubber_offset_s", "length_policy", "w_b", "w_m", "w_f", "closure_window", "motion_source")
-
-    def _after_edit(self, before: MethodParams, changed: FrameRange) -> FrameRange:
+    def _after_edit(self, before: MethodParams, changed: FrameRange, effect: str | None) -> FrameRange:
         renderer = self._renderer
         if renderer is not None and len(changed):
             after = self.project.params
-            whole = any(getattr(before, k) != getattr(after, k) for k in self.GLOBAL_PARAMS)
-            if whole and (before.dubber_offset_s != after.dubber_offset_s
-                          or before.motion_source != after.motion_source):  # another motion: rebuild
-                self._drop_renderer()  # the offset moves every curve: rebuild from the cached stages
+            if effect == "new_motion":  # the dubber or the source moved every curve: rebuild from the cached stages
+                self._drop_renderer()
                 changed = FrameRange(0, self.timebase.n_frames)
             else:
+                whole = effect == "whole_motion"
                 motion, (a, b) = update_motion(renderer.motion, self.project, self.target_track, self.dubber_track,
                                                target_fps=float(self.timebase.fps),
                                                dubber_fps=float(self.dubber_info.fps) if self.dubber_info
