@@ -118,6 +118,7 @@ class FakeSession:
                                   energy={"d_b": f, "d_m": f * 0.5, "d_f": f * 0.1})
         self.target_track = None
         self.dubber_track = None
+        self._analysed = False
         self.rendered: list[int] = []
         self.invalidated: list = []
         self.exported: list[tuple[Path, str]] = []
@@ -129,7 +130,11 @@ class FakeSession:
 
     @property
     def analysed(self) -> bool:
-        return self.target_track is not None
+        return self._analysed or self.target_track is not None
+
+    @analysed.setter
+    def analysed(self, value: bool) -> None:   # a test declares the shot analysed without tracks
+        self._analysed = bool(value)
 
     @property
     def alignment(self) -> SpeechAlignment | None:
