@@ -108,3 +108,25 @@ def test_saved_files_get_the_usual_permissions(tmp_path, media):
     proj = Project.create(tmp_path / "p.vdub", *media)
     mode = stat.S_IMODE(os.stat(proj.folder / "project.json").st_mode)
     assert mode & 0o044 == 0o044  # readable by group and others under the default umask
+
+
+def test_a_snapshot_is_typed_and_later_edits_do_not_reach_it(tmp_path):
+    """What a worker computes from: the editor's choices at one moment, immutable."""
+    import dataclasses
+
+    from vdub_studio.core.project import MediaRef
+
+    ref = MediaRef("a.mp4", 0, "")
+    p = Project(tmp_path / "p.vdub", ref, ref, events=[LipEvent(1.0, 1.2, id="a")],
+                curve_overrides=[{"name": "jawOpen", "keys": [[3, 0.5]], "interpolation": "linear"}],
+                extra={"gains": {"jawOpen": 1.2}, "dubber_face": 1, "teeth_frame": "7",
+                       "suppressed_events": [[2, 2.5]]})
+    s = p.snapshot()
+    assert (s.events, s.gain_map(), s.dubber_face, s.teeth_frame, s.suppressed) == (
+        (LipEvent(1.0, 1.2, id="a"),), {"jawOpen": 1.2}, 1, 7, ((2.0, 2.5),))
+    p.events.append(LipEvent(3.0, 3.2, id="b"))
+    p.curve_overrides[0]["keys"].append([9, 0.1])
+    p.extra["gains"]["jawOpen"] = 2.0
+    assert len(s.events) == 1 and s.curve_overrides[0]["keys"] == [[3, 0.5]] and s.gain_map() == {"jawOpen": 1.2}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.params = None

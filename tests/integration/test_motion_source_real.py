@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
 from tests.conftest import require
-from vdub_studio.core.commands import FrameRange
+from vdub_studio.core.commands import SetParamCommand
 
 pytestmark = pytest.mark.integration
 
@@ -30,18 +28,14 @@ def test_switching_the_motion_source_rebuilds_the_motion_and_undoes_exactly(test
         video = session.motion
         assert video.driving is None and video.dubber_model is not None
         frame = np.array(session.composite_frame(30), copy=True)
-        before = proj.params
-        proj.params = replace(proj.params, motion_source="audio")
-        changed = session.refresh(before, FrameRange(0, session.timebase.n_frames))
+        changed = session.refresh(*session.edit(SetParamCommand("motion_source", "audio")))
         assert (changed.start, changed.stop) == (0, 75)
         audio = session.motion
         assert audio.driving is not None and audio.audio.phones == "aligned"
         assert not np.allclose(audio.final_weights, video.final_weights)
         assert not np.array_equal(session.composite_frame(30), frame)
         assert session.source_frame("dubber", 30).any()            # the dubber clip stays in view to compare
-        back = proj.params
-        proj.params = replace(proj.params, motion_source="video")
-        session.refresh(back, FrameRange(0, session.timebase.n_frames))
+        session.apply(SetParamCommand("motion_source", "video"))
         np.testing.assert_array_equal(session.motion.final_weights, video.final_weights)
         np.testing.assert_array_equal(session.composite_frame(30), frame)
     finally:

@@ -290,6 +290,51 @@ def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
 _MIGRATIONS: dict[int, Any] = {1: _v1_to_v2}
 
 
+@dataclass(frozen=True)
+class ProjectSnapshot:
+    """The editor's choices in a project at one moment, as typed, immutable fields.
+
+    What a worker computes from (the motion update after an edit), taken on
+    the thread that edits (:meth:`Project.snapshot`), so that later edits
+    cannot change it under the worker's feet.
+
+    Attributes
+    ----------
+    params : MethodParams
+    events : tuple of LipEvent
+        Sorted by start.
+    curve_overrides : tuple of dict
+        Key-framed overrides in their saved layout (``{"name", "keys", "interpolation"}``).
+    gains : tuple of (str, float)
+        Per-curve gains, sorted by curve name (:meth:`gain_map` as a dict).
+    target_face, dubber_face : int, tuple of float, or None
+        The face followed in each clip (an index from the left, a pixel, or the capture's default).
+    teeth_frame : int or None
+        The teeth proxies' source frame (None: automatic).
+    suppressed : tuple of (float, float)
+        Spans (seconds) where the editor deleted a detected event.
+    """
+
+    params: MethodParams
+    events: tuple[LipEvent, ...]
+    curve_overrides: tuple[dict[str, Any], ...]
+    gains: tuple[tuple[str, float], ...]
+    target_face: int | tuple[float, float] | None = None
+    dubber_face: int | tuple[float, float] | None = None
+    teeth_frame: int | None = None
+    suppressed: tuple[tuple[float, float], ...] = ()
+
+    def gain_map(self) -> dict[str, float]:
+        """The gains as a ``{curve: gain}`` dict (a new one each call)."""
+        return dict(self.gains)
+
+
+def _face(choice: Any) -> int | tuple[float, float] | None:
+    if isinstance(choice, (list, tuple)):
+        return (float(choice[0]), float(choice[1]))
+    return None if choice is None else int(choice)
+
+
 @dataclass
 class Project:
     """An open project.
@@ -309,6 +354,27 @@ class Project:
     extra: dict[str, Any] = field(default_factory=dict)
     consent: list[ConsentRecord] = field(default_factory=list)
     target_script: str | None = None  #: what the actor says in the shot (aligns the actor's own phones)
+
+    def snapshot(self) -> ProjectSnapshot:
+        """The editor's choices as they are now, immutable (see :class:`ProjectSnapshot`).
+
+        Examples
+        --------
+        >>> ref = MediaRef("a.mp4", 0, "")
+        >>> p = Project(Path("x.vdub"), ref, ref, extra={"gains": {"jawOpen": 1.5}, "target_face": [10, 20]})
+        >>> s = p.snapshot()
+        >>> s.gain_map(), s.target_face, s.teeth_frame
+        ({'jawOpen': 1.5}, (10.0, 20.0), None)
+        """
+        ex = self.extra
+        teeth = ex.get("teeth_frame")
+        return ProjectSnapshot(
+            params=self.params, events=tuple(self.events),
+            curve_overrides=tuple(json.loads(json.dumps(d)) for d in self.curve_overrides),
+            gains=tuple(sorted((str(k), float(v)) for k, v in (ex.get("gains") or {}).items())),
+            target_face=_face(ex.get("target_face")), dubber_face=_face(ex.get("dubber_face")),
+            teeth_frame=None if teeth is None else int(teeth),
+            suppressed=tuple((float(a), float(b)) for a, b in ex.get("suppressed_events", [])))
 
     # ----------------------------------------------------------------- paths
     @property

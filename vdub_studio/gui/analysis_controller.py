@@ -10,23 +10,19 @@ schedules, hands over and refreshes.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from PySide6.QtCore import QTimer
+from PySide6.QtWidgets import QMainWindow
 
 from vdub_studio.core.commands import ReplaceEventsCommand
 from vdub_studio.gui.workers import background_worker
 from vdub_studio.pipeline.editing import EditingSession, MotionView, detections_to_apply
 from vdub_studio.pipeline.jobs import run_in_process
 
-if TYPE_CHECKING:  # the window imports this module
-    from vdub_studio.gui.main_window import MainWindow
-
 
 class AnalysisController:
     """Runs the window's analysis and metrics jobs and keeps the motion views current."""
 
-    def __init__(self, win: "MainWindow") -> None:
+    def __init__(self, win: QMainWindow) -> None:   # the editor's MainWindow (which imports this module)
         self.win = win
         self.job = None             #: the running (or last) analysis job
         self.again = False          #: start another analysis when this one has ended

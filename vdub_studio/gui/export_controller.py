@@ -8,7 +8,8 @@ window only asks for it (menu, dialog) and shows its end.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+
+from PySide6.QtWidgets import QMainWindow
 
 from vdub_studio.core.errors import VdubError
 from vdub_studio.gui.export_dialog import ExportDialog
@@ -16,14 +17,11 @@ from vdub_studio.gui.session_access import session_alignment
 from vdub_studio.gui.timeline.textgrid_actions import export_textgrid, import_textgrid
 from vdub_studio.pipeline.jobs import ExportRequest, run_in_process
 
-if TYPE_CHECKING:  # the window imports this module
-    from vdub_studio.gui.main_window import MainWindow
-
 
 class ExportController:
     """Starts the window's exports and TextGrid imports."""
 
-    def __init__(self, win: "MainWindow") -> None:
+    def __init__(self, win: QMainWindow) -> None:   # the editor's MainWindow (which imports this module)
         self.win = win
 
     def formats(self) -> set[str]:

@@ -10,20 +10,18 @@ that tests can answer them.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+
+from PySide6.QtWidgets import QMainWindow
 
 from vdub_studio.core.errors import ProjectError, VdubError
 from vdub_studio.core.project import Project
 from vdub_studio.core.safety import CreatedPaths
 
-if TYPE_CHECKING:  # the window imports this module
-    from vdub_studio.gui.main_window import MainWindow
-
 
 class ProjectController:
     """Opens, creates and saves the window's project."""
 
-    def __init__(self, win: "MainWindow") -> None:
+    def __init__(self, win: QMainWindow) -> None:   # the editor's MainWindow (which imports this module)
         self.win = win
         self.recovered = False   #: the open project holds recovered work not saved yet
 

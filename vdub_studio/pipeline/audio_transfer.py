@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from vdub_studio.core.performance import MOUTH_NAMES, FaceTrack
-from vdub_studio.core.project import Project
+from vdub_studio.core.project import ProjectSnapshot
 from vdub_studio.synthesis.transfer import (CurveOverride, TransferResult, limit_to_actor_range, rest_weights,
                                             transfer_weights)
 
 
-def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarray,
+def audio_transfer(doc: ProjectSnapshot, target_track: FaceTrack, driving: np.ndarray,
                    still: np.ndarray | None = None) -> TransferResult:
     """The audio-driven curves through the editor's controls (as the transferred dubber curves are).
 
@@ -26,7 +26,7 @@ def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarra
     (cheeks, nose, eyes) are held at the driving rest pose too: the personalised
     model lets them move the lips a little, and a silence does not move.
     """
-    p = project.params
+    p = doc.params
     actor = np.asarray(target_track.blendshapes, dtype=np.float64)
     names = target_track.blendshape_names
     valid = np.asarray(target_track.valid)
@@ -34,12 +34,12 @@ def audio_transfer(project: Project, target_track: FaceTrack, driving: np.ndarra
     if p.extrapolation > 0:
         cols = [names.index(n) for n in MOUTH_NAMES if n in names]
         mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation, actor_valid=valid)
-    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
+    overrides = [CurveOverride.from_dict(d) for d in doc.curve_overrides]
     rest = rest_weights(np.where(np.isfinite(actor), actor, 0.0), names=names, valid=valid)
     if still is not None and np.any(still):
         actor = actor.copy()
         rows = np.asarray(still, bool) & np.isfinite(actor).all(axis=1)
         actor[rows] = mapped[rows]
     return transfer_weights(actor, mapped, names=names, expressiveness=p.expressiveness,
-                            gains=project.extra.get("gains") or None, overrides=overrides,
+                            gains=doc.gain_map() or None, overrides=overrides,
                             actor_valid=valid, dubber_rest=rest)

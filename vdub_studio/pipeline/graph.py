@@ -277,8 +277,8 @@ def transfer(project: Project, state: ShotState, options: RunOptions, progress: 
             actor_message=info.actor_speech)
         progress.update(1.0, message="audio-driven curves")
         return replace(state, driving=driving, audio=info,
-                       transfer=audio_transfer(project, state.target_track, driving, still=info.still))
-    tr = motion.transfer_curves(project, state.target_track, state.dubber_track, offset=state.offset_s,
+                       transfer=audio_transfer(project.snapshot(), state.target_track, driving, still=info.still))
+    tr = motion.transfer_curves(project.snapshot(), state.target_track, state.dubber_track, offset=state.offset_s,
                                 target_fps=fps, dubber_fps=state.dubber_fps)
     progress.update(1.0, message="curves transferred")
     return replace(state, transfer=tr)

@@ -22,7 +22,7 @@ from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.events import EventKind, EventStatus, LipEvent
 from vdub_studio.core.performance import MOUTH_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress
-from vdub_studio.core.project import MethodParams, Project
+from vdub_studio.core.project import MethodParams, Project, ProjectSnapshot
 from vdub_studio.media import read_audio
 from vdub_studio.pipeline.audio_transfer import audio_transfer
 from vdub_studio.pipeline.cache import StageCache, stage_key
@@ -354,14 +354,14 @@ def summary(motion: MotionResult) -> dict:
     }
 
 
-def transfer_curves(project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
+def transfer_curves(doc: ProjectSnapshot, target_track: FaceTrack, dubber_track: FaceTrack, *, offset: float,
                     target_fps: float, dubber_fps: float) -> TransferResult:
     """The dubber's curves on the target timeline through the editor's controls (docs/method.md section 3)."""
-    p = project.params
+    p = doc.params
     mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=dubber_fps,
                                      target_fps=target_fps, n_target=target_track.n_frames, offset_s=offset,
                                      policy=p.length_policy, dubber_valid=np.asarray(dubber_track.valid))
-    overrides = [CurveOverride.from_dict(d) for d in project.curve_overrides]
+    overrides = [CurveOverride.from_dict(d) for d in doc.curve_overrides]
     actor = np.asarray(target_track.blendshapes)
     names = target_track.blendshape_names
     if p.extrapolation > 0:
@@ -370,14 +370,14 @@ def transfer_curves(project: Project, target_track: FaceTrack, dubber_track: Fac
         mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation,
                                       actor_valid=np.asarray(target_track.valid))
     return transfer_weights(actor, mapped, names=names,
-                            expressiveness=p.expressiveness, gains=project.extra.get("gains") or None,
+                            expressiveness=p.expressiveness, gains=doc.gain_map() or None,
                             match_distribution=p.match_distribution, overrides=overrides,
                             coverage=coverage, actor_valid=np.asarray(target_track.valid))
 
 
-def update_motion(previous: MotionResult, project: Project, target_track: FaceTrack, dubber_track: FaceTrack, *,
+def update_motion(previous: MotionResult, doc: ProjectSnapshot, target_track: FaceTrack, dubber_track: FaceTrack, *,
                   target_fps: float, dubber_fps: float, frames: tuple[int, int] | None = None) -> tuple[MotionResult, tuple[int, int]]:
-    """Bring a motion result up to date after an edit of the project.
+    """Bring a motion result up to date after an edit (``doc``: the project's choices after it).
 
     The curves are transferred again (cheap), the closures are re-enforced only
     in ``frames`` (with their ramps), and the retrieval is re-solved only in a
@@ -390,15 +390,15 @@ def update_motion(previous: MotionResult, project: Project, target_track: FaceTr
     changed : (int, int)
         The target frames whose result may differ (the retrieval window included).
     """
-    p = project.params
+    p = doc.params
     n = target_track.n_frames
     if previous.driving is not None:  # audio-driven: the stem's curves stand where the dubber's go
         still = None if previous.audio is None else previous.audio.still
-        transfer = audio_transfer(project, target_track, previous.driving, still=still)
+        transfer = audio_transfer(doc, target_track, previous.driving, still=still)
     else:
-        transfer = transfer_curves(project, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
+        transfer = transfer_curves(doc, target_track, dubber_track, offset=previous.offset_s, target_fps=target_fps,
                              dubber_fps=dubber_fps)
-    events = list(project.events)
+    events = list(doc.events)
     a, b = (0, n) if frames is None else (max(int(frames[0]), 0), min(int(frames[1]), n))
     if b <= a:
         return previous, (a, a)

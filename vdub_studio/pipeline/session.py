@@ -24,7 +24,7 @@ from vdub_studio.core.errors import Cancelled, MediaError, VdubError
 from vdub_studio.core.events import LipEvent
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.core.project import MethodParams, Project, change_effect
+from vdub_studio.core.project import MethodParams, Project, ProjectSnapshot, change_effect
 from vdub_studio.core.timebase import Timebase
 from vdub_studio.media import MediaInfo, VideoReader, probe, read_audio
 from vdub_studio.pipeline import dub, graph, stages
@@ -67,6 +67,8 @@ class Session:
         self._renderer_lock = threading.Lock()
         #: The last analysis's results and the inputs its motion was computed from, until the renderer takes them.
         self._analysed: tuple[ShotState, str] | None = None
+        #: The document as the last edit left it: what a refresh on the worker computes from.
+        self._snapshot: ProjectSnapshot | None = None
         self.revision = 0
 
     # ------------------------------------------------------------ opening
@@ -159,6 +161,7 @@ class Session:
         """
         before = self.project.params
         change = command.undo(self.document) if undo else command.do(self.document)
+        self._snapshot = self.project.snapshot()   # what the refresh computes from (never the live project)
         return before, change
 
     def refresh(self, params_before: MethodParams, change: Change) -> FrameRange:
@@ -171,33 +174,35 @@ class Session:
         motion up to date (locally, over the whole shot, or rebuilt, by the
         largest effect among the parameters that changed). Returns the frames
         whose result may differ, the edit's own frames widened by the retrieval
-        window and the detail smoothing.
+        window and the detail smoothing. The motion is computed from the
+        document as the last :meth:`edit` left it (``Project.snapshot``), not
+        from the live project, which the GUI thread may be editing again.
         """
         if Aspect.TEETH in change.aspects:
             self.invalidate_interior()
         motion_aspects = change.aspects & {Aspect.EVENTS, Aspect.PARAMS, Aspect.CURVES}
-        effect = change_effect(params_before, self.project.params)
+        doc = self._snapshot or self.project.snapshot()
+        effect = change_effect(params_before, doc.params)
         if not motion_aspects or (motion_aspects == {Aspect.PARAMS} and effect in (None, "render")):
             self.invalidate(change.frames)
             return change.frames
-        return self._after_edit(params_before, change.frames, effect)
+        return self._after_edit(doc, change.frames, effect)
 
-    def _after_edit(self, before: MethodParams, changed: FrameRange, effect: str | None) -> FrameRange:
+    def _after_edit(self, doc: ProjectSnapshot, changed: FrameRange, effect: str | None) -> FrameRange:
         renderer = self._renderer
         if renderer is not None and len(changed):
-            after = self.project.params
             if effect == "new_motion":  # the dubber or the source moved every curve: rebuild from the cached stages
                 self._drop_renderer()
                 changed = FrameRange(0, self.timebase.n_frames)
             else:
                 whole = effect == "whole_motion"
-                motion, (a, b) = update_motion(renderer.motion, self.project, self.target_track, self.dubber_track,
+                motion, (a, b) = update_motion(renderer.motion, doc, self.target_track, self.dubber_track,
                                                target_fps=float(self.timebase.fps),
                                                dubber_fps=float(self.dubber_info.fps) if self.dubber_info
                                                else float(self.timebase.fps),
                                                frames=None if whole else (changed.start, changed.stop))
                 renderer.set_motion(motion)
-                half = max(int(after.detail_window), 1) // 2
+                half = max(int(doc.params.detail_window), 1) // 2
                 changed = changed.union(FrameRange(max(a - half, 0), min(b + half, self.timebase.n_frames)))
         self.invalidate(changed)
         return changed
@@ -436,7 +441,8 @@ class Session:
 
 def _motion_inputs(project: Project, events: tuple[LipEvent, ...] | list[LipEvent]) -> str:
     """What the motion of ``project`` is computed from besides the tracks, with ``events``, as a key."""
-    return json.dumps({"params": asdict(project.params), "overrides": project.curve_overrides,
-                       "gains": project.extra.get("gains"),
+    doc = project.snapshot()
+    return json.dumps({"params": asdict(doc.params), "overrides": list(doc.curve_overrides),
+                       "gains": doc.gain_map() or None,
                        "events": sorted(json.dumps(e.to_dict(), sort_keys=True) for e in events)},
                       sort_keys=True, default=str)
