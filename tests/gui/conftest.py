@@ -134,6 +134,7 @@ class FakeSession:
         self.target_track = None
         self.dubber_track = None
         self._analysed = False
+        self.summary: dict = {}
         self.rendered: list[int] = []
         self.invalidated: list = []
         self.exported: list[tuple[Path, str]] = []
@@ -226,7 +227,7 @@ class FakeSession:
     def adopt_analysis(self, handoff: AnalysisHandoff, key_before: str,
                        progress: Progress | None = None) -> tuple[LipEvent, ...]:
         self.target_track, self.dubber_track = handoff.state.target_track, handoff.state.dubber_track
-        self.project.extra["analysis"] = dict(handoff.summary)
+        self.summary = dict(handoff.summary)
         return handoff.state.detected
 
     def export_formats(self) -> tuple[str, ...]:

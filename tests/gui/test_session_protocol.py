@@ -37,7 +37,7 @@ def test_the_protocol_is_what_the_editor_uses():
             "close"} == set(PROTOCOL_METHODS)
     assert PROTOCOL_PROPERTIES == ["alignment", "analysed"]
     assert PROTOCOL_ATTRIBUTES == sorted(["project", "document", "timebase", "target_info", "dubber_info",
-                                          "target_track", "dubber_track"])
+                                          "target_track", "dubber_track", "summary"])
 
 
 @pytest.mark.parametrize("cls", [Session, FakeSession], ids=["Session", "FakeSession"])

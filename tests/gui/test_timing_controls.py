@@ -29,7 +29,7 @@ def window(qtbot, tmp_path):
 
 
 def _analysed(win, suggested, confidence, note=""):
-    win.session.project.extra["analysis"] = {
+    win.session.summary = {
         "dubber_offset_s": 0.0, "dub_start_s": 0.0, "suggested_offset_s": suggested,
         "suggestion_confidence": confidence, "suggestion_note": note,
         "placement": "no dub stem: the dubber clip's audio is the dub and starts with the target"}

@@ -10,6 +10,7 @@ import pytest
 from tests.conftest import require
 from vdub_studio.cli.main import main
 from vdub_studio.media import probe, read_audio
+from vdub_studio.pipeline.graph import stored_summary
 
 pytestmark = pytest.mark.integration
 
@@ -105,7 +106,7 @@ def test_without_a_stem_the_dub_starts_with_the_target(dubbed):
     from vdub_studio.media.audio_match import match_audio
 
     _, dubber, out = dubbed
-    analysis = Project.load(out.with_suffix(".vdub")).extra["analysis"]
+    analysis = stored_summary(Project.load(out.with_suffix(".vdub")))
     assert analysis["dubber_offset_s"] == 0.0 and analysis["dub_start_s"] == 0.0
     assert analysis["suggested_offset_s"] is not None and analysis["suggestion_confidence"] < 0.5
     dub_audio, rate = read_audio(dubber, rate=16000)
@@ -168,7 +169,7 @@ def test_events_textgrid_round_trip(dubbed, tmp_path, capsys):
     assert main(["events", str(folder), "--export", str(tg)]) == 0
     words, phones, events = read_textgrid(tg)
     assert [w.label for w in words] == ["place", "white", "in", "j", "three", "please"]
-    offset = Project.load(folder).extra["analysis"]["dubber_offset_s"]
+    offset = stored_summary(Project.load(folder))["dubber_offset_s"]
     assert words[0].start > offset  # shifted onto the target timeline
     before = Project.load(folder).events
     assert [(round(e.start, 3), round(e.end, 3), e.kind) for e in events] == \
@@ -223,6 +224,6 @@ def test_non_english_dub_lets_the_lips_lead(testdata, tmp_path):
 
     proj = Project.load(out.with_suffix(".vdub"))
     assert proj.params.english_dub is False
-    assert proj.extra["analysis"]["speech_source"] == "recognition"
+    assert stored_summary(proj)["speech_source"] == "recognition"
     bilabials = [e for e in proj.events if e.kind.value == "bilabial"]
     assert bilabials and all(e.source.value == "visual" for e in bilabials)

@@ -49,4 +49,6 @@ def test_one_analysis_and_its_render_compute_the_motion_once(project, stage_call
     assert frame.shape == (288, 360, 3)
     assert [name for name, _ in stage_calls] == list(graph.STAGE_NAMES)
     assert motion_runs(stage_calls) == [True]
-    assert project.extra["analysis"]["events_by_kind"]       # the summary is recorded
+    summary = graph.stored_summary(project)
+    assert summary["events_by_kind"] and "analysis" not in project.extra   # kept beside the results
+    assert res["summary"] == summary

@@ -96,7 +96,10 @@ def _dub(testdata, tmp_path, script_text):
     out = tmp_path / "out" / "dub.mp4"
     proc = subprocess.run([sys.executable, "-m", "vdub_studio", "dub", str(target), str(dubber), "--script",
                            str(script), "-o", str(out), "--quiet"], capture_output=True, text=True, timeout=600)
-    return proc, json.loads((out.parent / "dub.vdub" / "project.json").read_text())
+    folder = out.parent / "dub.vdub"
+    project = json.loads((folder / "project.json").read_text())
+    project["analysis"] = json.loads((folder / "cache" / "analysis_summary.json").read_text())
+    return proc, project
 
 
 @pytest.mark.parametrize("text, why", [("bin blue at f two now\n", "does not match"), ("  \n", "no words")])
@@ -105,7 +108,7 @@ def test_unusable_script_is_reported_on_the_terminal(testdata, tmp_path, text, w
     assert proc.returncode == 0, proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("vdub-studio: warning: the script was not used")]
     assert len(lines) == 1 and why in lines[0] and "Traceback" not in proc.stderr
-    analysis = project["extra"]["analysis"]
+    analysis = project["analysis"]          # kept in the cache, not in the document
     assert analysis["speech_source"] == "recognition"
     assert len(analysis["warnings"]) == 1 and why in analysis["warnings"][0]
     sources = {e["source"] for e in project["events"]}

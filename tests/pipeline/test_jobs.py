@@ -64,7 +64,8 @@ def test_the_child_hands_its_results_to_the_editor_session(testdata, tmp_path, s
         for arrays in proj.arrays_dir.glob("*.npz"):
             arrays.unlink()             # the tracks come with the results, not from the disk
         detected = session.adopt_analysis(handoff, key)
-        assert detected and session.analysed and "analysis" in session.project.extra
+        assert detected and session.analysed and session.summary["events_by_kind"]
+        assert "analysis" not in session.project.extra                  # the summary is not in the document
         merged = merge_with_edits([], list(detected), suppressed_spans(session.project))
         session.apply(ReplaceEventsCommand(merged))
         session.composite_frame(30)

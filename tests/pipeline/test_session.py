@@ -106,3 +106,15 @@ def test_render_project_and_cli_checks_refuse_an_input(session, tmp_path):
     with pytest.raises(OutputError, match="target clip"):
         check_output_writable(tmp_path / "a.mp4", "mp4", [("target clip", tmp_path / "a.mp4")])
     check_output_writable(tmp_path / "a_dub.mp4", "mp4", session.project)  # another name is fine
+
+
+def test_the_summary_of_a_project_saved_before_it_left_the_document_is_still_read(tmp_path):
+    """Old project files kept the analysis summary in ``extra["analysis"]``; the cache's copy wins once there."""
+    from vdub_studio.core.project import MediaRef, Project
+    from vdub_studio.pipeline import graph
+
+    ref = MediaRef("a.mp4", 0, "")
+    old = Project(tmp_path / "p.vdub", ref, ref, extra={"analysis": {"dubber_offset_s": 0.25}})
+    assert graph.stored_summary(old) == {"dubber_offset_s": 0.25}
+    graph.store_summary(old, {"dubber_offset_s": 0.5})
+    assert graph.stored_summary(old) == {"dubber_offset_s": 0.5}

@@ -61,7 +61,7 @@ class AnalysisController:
                 win.report_error(job.error)
             if job.state == "done":
                 self.apply_detections(session, job.result)
-            note = session.project.extra.get("analysis", {}).get("speech_message", "")
+            note = session.summary.get("speech_message", "")
             win.speech_label.setText(f"speech: {note}" if note else "")
             # each view update in its own turn of the event loop: together they would
             # hold it for tens of milliseconds

@@ -129,8 +129,13 @@ class InspectorPanel(QWidget):
         lay.addWidget(self.apply_suggestion)
         return w
 
+    def _summary(self) -> dict:
+        """The last analysis's summary (none for a bare document)."""
+        session = self.controller.session
+        return {} if session is None else session.summary
+
     def _suggestion(self) -> tuple[float | None, float, str]:
-        a = self.controller.doc.project.extra.get("analysis", {})
+        a = self._summary()
         return a.get("suggested_offset_s"), float(a.get("suggestion_confidence") or 0.0), a.get("suggestion_note", "")
 
     def _apply_suggestion(self) -> None:
@@ -193,7 +198,7 @@ class InspectorPanel(QWidget):
                 elif name == "dubber_offset_s":
                     w.auto.setChecked(v is None)
                     w.spin.setEnabled(v is not None)
-                    est = self.controller.doc.project.extra.get("analysis", {}).get("dubber_offset_s")
+                    est = self._summary().get("dubber_offset_s")
                     if v is not None or est is not None:
                         w.spin.setValue(float(v if v is not None else est))
                 else:

@@ -248,7 +248,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self._show_play_state()
         self.audio_label.setText("sound: on (the picture follows the sound card)" if self.transport.audio.available
                                  else "sound: off (no output device; playback runs silently)")
-        note = session.project.extra.get("analysis", {}).get("speech_message", "")
+        note = session.summary.get("speech_message", "")
         self.speech_label.setText(f"speech: {note}" if note else "")
         self.curves = CurvesPanel(session, self.controller, self.model)
         self.inspector = InspectorPanel(self.controller, model=self.model)

@@ -110,14 +110,14 @@ def analyse(project: Project, *, save: bool = True, apply_events: bool = True,
     """Run every analysis stage of the project (cached) and return their results by name.
 
     A thin form of :func:`~vdub_studio.pipeline.graph.analyse_shot` (which
-    records the summary, and saves with ``save``): ``{"target_track",
-    "dubber_track", "motion", "state"}``, the last the whole
+    keeps the summary, and saves with ``save``): ``{"target_track",
+    "dubber_track", "motion", "state", "summary"}``, ``state`` the whole
     :class:`~vdub_studio.pipeline.graph.ShotState`.
     """
-    state = graph.analyse_shot(project, options=graph.RunOptions(apply_events=apply_events), save=save,
-                               progress=progress)
+    state, summary = graph.analyse_shot(project, options=graph.RunOptions(apply_events=apply_events), save=save,
+                                        progress=progress)
     return {"target_track": state.target_track, "dubber_track": state.dubber_track, "motion": state.motion,
-            "state": state}
+            "state": state, "summary": summary}
 
 
 def build_renderer(project: Project, *, target: FaceTrack | None = None, dubber: FaceTrack | None = None,
@@ -439,8 +439,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
                 state = graph.run(proj, until="capture_dubber", state=state, progress=p)
             _say_faces(state.dubber_track, "dubber", (faces or {}).get("dubber_face"), warn)
         with step("synthesising the motion") as p:
-            state = graph.analyse_shot(proj, state=state, progress=p)
-        for sentence in proj.extra.get("analysis", {}).get("warnings", []):
+            state, summary = graph.analyse_shot(proj, state=state, progress=p)
+        for sentence in summary.get("warnings", []):
             warn(str(sentence))
         with step("estimating the appearance") as p:
             renderer = graph.shot_renderer(proj, state, progress=p)
@@ -524,7 +524,7 @@ def project_info(folder: Path) -> dict:
                  "dubber": str(proj.dubber_path()) if proj.dubber is not None else "none (audio-driven)",
                  "dub_audio": str(proj.dub_audio_path()), "script": proj.script or ""}
     if proj.dubber is None:
-        an = proj.extra.get("analysis", {})
+        an = graph.stored_summary(proj)
         out["motion"] = {"source": "audio-driven (the dub stem alone moves the mouth)",
                          "phones": an.get("audio_phones", "not analysed yet"),
                          "reliability": an.get("audio_reliability", "not analysed yet"),
@@ -546,8 +546,9 @@ def project_info(folder: Path) -> dict:
         else:
             sec["tracked"] = False
         out[role] = sec
-    if "analysis" in proj.extra:
-        out["analysis"] = dict(proj.extra["analysis"])
+    summary = graph.stored_summary(proj)
+    if summary:
+        out["analysis"] = summary
     if proj.dubber is None:
         out["timing"] = {"placement": "the stem is conformed to the picture (never shifted); no dubber clip"}
     else:

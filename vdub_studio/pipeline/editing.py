@@ -93,7 +93,7 @@ class AnalysisHandoff:
     state : ShotState
         Everything the run computed: the tracks, the motion, the appearance.
     summary : dict
-        The analysis summary the run put in its project's ``extra["analysis"]``.
+        The run's analysis summary (:func:`~vdub_studio.pipeline.graph.analysis_summary`).
     """
 
     state: ShotState
@@ -146,6 +146,9 @@ class EditingSession(Protocol):
         The clips' probes (no ``dubber_info`` without a dubber clip).
     target_track, dubber_track : FaceTrack or None
         The captures, once analysed.
+    summary : dict
+        The last analysis's summary (``{}`` before one): placement, suggestion,
+        speech source and warnings, figures (:func:`~vdub_studio.pipeline.graph.analysis_summary`).
     """
 
     project: Project
@@ -155,6 +158,7 @@ class EditingSession(Protocol):
     dubber_info: MediaInfo | None
     target_track: FaceTrack | None
     dubber_track: FaceTrack | None
+    summary: dict
 
     @property
     def analysed(self) -> bool:

@@ -32,11 +32,13 @@ child process and a batch worker all call it, each with a
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.commands import suppressed_spans
 from vdub_studio.core.errors import SpeechError
 from vdub_studio.core.events import LipEvent
@@ -430,19 +432,50 @@ def of_tracks(project: Project, target_track: FaceTrack | None, dubber_track: Fa
     return state
 
 
-def analyse_shot(project: Project, *, state: ShotState | None = None, options: RunOptions = RunOptions(),
-                 until: str = "retrieval", save: bool = True, progress: Progress | None = None) -> ShotState:
-    """Run the analysis (to ``until``, at least the motion) and record its summary in the project.
+#: Where the last analysis's summary is kept (in the project's disposable cache, not in the document).
+SUMMARY_FILE = "analysis_summary.json"
 
-    The summary goes to ``project.extra["analysis"]`` (read by ``vdub-studio
-    info`` and the editor's pre-flight); with ``save`` the project is saved.
-    The editor passes ``save=False`` and ``RunOptions(apply_events=False)``:
-    it applies the detections as one undoable step and saves when the user says so.
+
+def stored_summary(project: Project) -> dict:
+    """The summary of the project's last analysis (``{}`` before one).
+
+    Read from the cache; a project saved before the summary left the document
+    (issue 12) still has it in ``extra["analysis"]``, which is read then.
+    """
+    path = project.cache_dir / SUMMARY_FILE
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):
+        return dict(project.extra.get("analysis") or {})
+
+
+def store_summary(project: Project, summary: dict) -> None:
+    """Keep ``summary`` as the project's last analysis (atomically; a cache that cannot be written keeps none)."""
+    try:
+        project.cache_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(project.cache_dir / SUMMARY_FILE, json.dumps(summary, default=str))
+    except OSError:
+        pass
+
+
+def analyse_shot(project: Project, *, state: ShotState | None = None, options: RunOptions = RunOptions(),
+                 until: str = "retrieval", save: bool = True,
+                 progress: Progress | None = None) -> tuple[ShotState, dict]:
+    """Run the analysis (to ``until``, at least the motion); return its results and their summary.
+
+    The summary (:func:`analysis_summary`) is kept beside the results, in the
+    cache (:func:`stored_summary` reads it for ``vdub-studio info``); an older
+    copy in the document is dropped. With ``save`` the project is saved (its
+    events, when ``options.apply_events``). The editor passes ``save=False`` and
+    ``RunOptions(apply_events=False)``: it applies the detections as one
+    undoable step and saves when the user says so.
     """
     if STAGE_NAMES.index(until) < STAGE_NAMES.index("retrieval"):
         raise ValueError(f"an analysis runs at least to the retrieval; got until={until!r}")
     state = run(project, until=until, state=state, options=options, progress=progress)
-    project.extra["analysis"] = analysis_summary(project, state)
+    summary = analysis_summary(project, state)
+    store_summary(project, summary)
+    project.extra.pop("analysis", None)
     if save:
         project.save()
-    return state
+    return state, summary

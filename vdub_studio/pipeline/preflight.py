@@ -132,9 +132,9 @@ def session_checks(session: EditingSession) -> list[Check]:
     project = session.project
     tb = session.timebase
     info = session.dubber_info
-    audio_driven = None if project.dubber is not None else dict(project.extra.get("analysis", {}))
+    audio_driven = None if project.dubber is not None else dict(session.summary)
     return (preflight_checks(target=session.target_track, dubber=session.dubber_track, target_fps=float(tb.fps),
                              dubber_fps=float(info.fps) if info is not None else None, target_s=tb.duration,
                              dubber_s=float(info.duration) if info is not None else None,
-                             analysis=project.extra.get("analysis"), audio_driven=audio_driven)
+                             analysis=session.summary or None, audio_driven=audio_driven)
             + [consent_check(project.consent)])

@@ -69,6 +69,8 @@ class Session:
         self._analysed: tuple[ShotState, str] | None = None
         #: The document as the last edit left it: what a refresh on the worker computes from.
         self._snapshot: ProjectSnapshot | None = None
+        #: The last analysis's summary (``{}`` before one; ``pipeline.graph.analysis_summary``).
+        self.summary: dict = graph.stored_summary(project)
         self.revision = 0
 
     # ------------------------------------------------------------ opening
@@ -326,8 +328,8 @@ class Session:
         that its results are complete when handed over).
         """
         before = _motion_inputs(self.project, ())
-        state = graph.analyse_shot(self.project, options=graph.RunOptions(apply_events=apply_events), until=until,
-                                   save=False, progress=progress)
+        state, self.summary = graph.analyse_shot(self.project, options=graph.RunOptions(apply_events=apply_events),
+                                                 until=until, save=False, progress=progress)
         self._keep(state, edited=_motion_inputs(self.project, ()) != before)
         return state.detected
 
@@ -354,7 +356,7 @@ class Session:
         pending = self._analysed
         if pending is None:
             return None
-        return AnalysisHandoff(pending[0], dict(self.project.extra.get("analysis") or {}))
+        return AnalysisHandoff(pending[0], dict(self.summary))
 
     def adopt_analysis(self, handoff: AnalysisHandoff, key_before: str,
                        progress: Progress | None = None) -> tuple[LipEvent, ...]:
@@ -366,7 +368,7 @@ class Session:
         (``key_before``, :meth:`motion_key` taken when that run started);
         otherwise it is computed again from the handed-over tracks and models.
         """
-        self.project.extra["analysis"] = dict(handoff.summary)
+        self.summary = dict(handoff.summary)
         self._keep(handoff.state, edited=self.motion_key() != key_before)
         (progress or null_progress()).update(1.0, message="results taken over")
         return handoff.state.detected

@@ -158,7 +158,7 @@ def dub_parts(target: Path, dubber: Path | None, cuts: list[Cut], *, output: Pat
                             if not path.is_file():
                                 dubber_track.save(path, tag=stages.track_tag(proj, "dubber"))  # the same take: tracked once
                             state = graph.of_tracks(proj, state.target_track, dubber_track)
-                        state = graph.analyse_shot(proj, state=state,
+                        state, _summary = graph.analyse_shot(proj, state=state,
                                                    progress=p.sub(0.5, 0.75, "synthesising the motion"))
                         renderer = graph.shot_renderer(proj, state, progress=p.sub(0.75, 0.85,
                                                                                    "estimating the appearance"))
