@@ -11,9 +11,13 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import cv2
 import numpy as np
 
 from vdub_studio.core.timecode import frame_to_timecode, timecode_to_frame
+from vdub_studio.media import probe
+from vdub_studio.media.timecode import source_timecode
+from vdub_studio.pipeline.contact import draw_label
 
 
 def start_frame(path) -> int:
@@ -24,9 +28,6 @@ def start_frame(path) -> int:
     MediaError
         If the file cannot be opened as media.
     """
-    from vdub_studio.media import probe
-    from vdub_studio.media.timecode import source_timecode
-
     tc = source_timecode(path)
     if not tc:
         return 0
@@ -54,8 +55,6 @@ def caption_scale(height: int) -> float:
 
 def _baseline(height: int) -> tuple[int, int]:
     """(baseline row, text height) of the burn-in in a frame ``height`` high."""
-    import cv2
-
     (_, th), base = cv2.getTextSize("00:00:00:00", cv2.FONT_HERSHEY_SIMPLEX, caption_scale(height), 1)
     return height - max(base, 4) - 4, th
 
@@ -72,8 +71,6 @@ def burn_in(frame: np.ndarray, text: str, panels: list[tuple[int, int]] | None =
     White letters with a dark outline (:func:`vdub_studio.pipeline.contact.draw_label`),
     6 px from the panel's left edge, inside :func:`band_rows`.
     """
-    from vdub_studio.pipeline.contact import draw_label
-
     out = np.array(frame, copy=True)
     h, w = out.shape[:2]
     y, _ = _baseline(h)

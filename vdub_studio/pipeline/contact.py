@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from vdub_studio.core.atomic import atomic_path
@@ -25,8 +26,6 @@ def draw_label(img: np.ndarray, text: str, origin: tuple[int, int] = (4, 14), sc
     exactly around the letters (OpenCV's advance widths grow with the stroke
     thickness, so a second, thicker ``putText`` drifts to the right).
     """
-    import cv2
-
     out = np.ascontiguousarray(img)
     font, pad = cv2.FONT_HERSHEY_SIMPLEX, 2
     (tw, th), base = cv2.getTextSize(text, font, scale, 1)
@@ -84,8 +83,6 @@ def contact_sheet(session, output: str | Path, *, columns: int = 5, cell: int = 
     -------
     Path
     """
-    import cv2
-
     progress = progress or null_progress()
     fps = float(session.timebase.fps)
     n = session.timebase.n_frames

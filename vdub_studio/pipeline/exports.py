@@ -23,6 +23,7 @@ import numpy as np
 
 from vdub_studio.core.atomic import atomic_path
 from vdub_studio.core.performance import MOUTH_NAMES
+from vdub_studio.core.timecode import frame_to_timecode
 
 #: ARKit's blendshape order (ARFaceAnchor.BlendShapeLocation), as Live Link Face writes it.
 LIVELINK_SHAPES: tuple[str, ...] = (
@@ -50,8 +51,6 @@ def timecode(frame: int, fps: float) -> str:
     >>> timecode(1501, 25.0)
     '00:01:00:01.000'
     """
-    from vdub_studio.core.timecode import frame_to_timecode
-
     return frame_to_timecode(int(frame), fps, drop_frame=False) + ".000"
 
 

@@ -28,12 +28,19 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pygltflib as g
+import trimesh
 
+from vdub_studio.capture.canonical import canonical_mesh
 from vdub_studio.core.atomic import atomic_path
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
+from vdub_studio.core.safety import Output, check_outputs
+from vdub_studio.pipeline import graph, stages
+from vdub_studio.pipeline.dub import project_inputs
 from vdub_studio.pipeline.exports import LIVELINK_SHAPES
+from vdub_studio.render.mouth import mouth_opening
 
 __all__ = ["MESH_FORMATS", "METRES_PER_CM", "arkit_targets", "write_glb", "export_mesh", "describe"]
 
@@ -72,17 +79,12 @@ def _frame_range(frames: tuple[int, int | None] | None, n: int) -> range:
 
 
 def _triangles() -> tuple[np.ndarray, np.ndarray]:
-    from vdub_studio.capture.canonical import canonical_mesh
-    from vdub_studio.render.mouth import mouth_opening
-
     mesh = canonical_mesh()
     tri = np.asarray(mesh.triangles, dtype=np.uint32)
     return tri[~mouth_opening(tri)], np.asarray(mesh.uv, dtype=np.float32)
 
 
 def _trimesh(vertices: np.ndarray, faces: np.ndarray):
-    import trimesh
-
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
@@ -107,8 +109,6 @@ def write_glb(path: Path, *, neutral: np.ndarray, targets: np.ndarray, names: tu
         The morph weights of each exported frame, in ``frames`` order.
     fps : float
     """
-    import pygltflib as g
-
     blob = bytearray()
     views: list[g.BufferView] = []
     accessors: list[g.Accessor] = []
@@ -194,10 +194,6 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
         one of the project's files, a range outside the shot, a ``.ply`` of
         more than one frame, or a project not analysed yet.
     """
-    from vdub_studio.core.safety import Output, check_outputs
-    from vdub_studio.pipeline import graph, stages
-    from vdub_studio.pipeline.dub import project_inputs
-
     progress = progress or null_progress()
     out = Path(output)
     fmt = out.suffix.lower()
@@ -228,8 +224,6 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
             write_glb(tmp, neutral=model.neutral * METRES_PER_CM, targets=shapes * METRES_PER_CM,
                       names=LIVELINK_SHAPES, faces=faces, uv=uv, frames=meshes, weights=w, fps=state.target_fps)
         elif fmt == ".obj":
-            import trimesh
-
             scene = trimesh.Scene()
             scene.add_geometry(_trimesh(model.neutral * METRES_PER_CM, faces), geom_name="actor_neutral")
             for name, d in zip(LIVELINK_SHAPES, shapes):
@@ -248,8 +242,6 @@ def export_mesh(project: Project, output: str | Path, *, frames: tuple[int, int 
 
 def describe(path: str | Path) -> dict:
     """A short JSON-ready summary of what an exported ``.glb`` holds (for the command line)."""
-    import pygltflib as g
-
     gltf = g.GLTF2().load(str(path))
     model = gltf.meshes[0]
     return {"targets": len(model.primitives[0].targets), "target_names": len((model.extras or {}).get("targetNames", [])),

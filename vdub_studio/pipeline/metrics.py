@@ -13,12 +13,18 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
+import cv2
 import numpy as np
 
+from vdub_studio.capture import track_faces
 from vdub_studio.core.events import EventKind, LipEvent
-from vdub_studio.core.face_geometry import (
-    EYE_CORNERS, OUTER_LOWER, OUTER_UPPER, TRACKED_CLOSED_RATIO, is_closed, track_lip_gap,
-)
+from vdub_studio.core.face_geometry import (EYE_CORNERS, INNER_LIPS, OUTER_LOWER, OUTER_UPPER, TRACKED_CLOSED_RATIO,
+                                            is_closed, track_lip_gap)
+from vdub_studio.core.progress import null_progress
+from vdub_studio.media import iter_frames, probe, read_audio
+from vdub_studio.render.interior_warp import luma
+from vdub_studio.synthesis.enforce import event_frames
+from vdub_studio.synthesis.timeline import map_to_target, voice_activity
 
 
 def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float, *,
@@ -52,8 +58,6 @@ def closure_hit_rate(opening: np.ndarray, events: Iterable[LipEvent], fps: float
     >>> closure_hit_rate(gap, [LipEvent(0.08, 0.12), LipEvent(0.22, 0.26)], fps=25.0, tolerance=0)
     (0.5, [True, False])
     """
-    from vdub_studio.synthesis.enforce import event_frames
-
     n = len(opening)
     hits = []
     for e in events:
@@ -81,8 +85,6 @@ def correlation(a: np.ndarray, b: np.ndarray) -> float:
 
 def silences(samples: np.ndarray, rate: int, *, min_s: float = 0.3, level: float = 0.15) -> list[tuple[float, float]]:
     """Stretches of at least ``min_s`` seconds where the voice-activity envelope stays below ``level``."""
-    from vdub_studio.synthesis.timeline import voice_activity
-
     hop = 0.01
     env = voice_activity(samples, rate, hop_s=hop)
     quiet = env < level
@@ -167,10 +169,6 @@ def seam_step(frame: np.ndarray, contour_px: np.ndarray, *, half_width_px: float
     >>> abs(seam_step(img, sq) - 200.0) < 5  # a step of 200 (the corners cut it a little)
     True
     """
-    import cv2
-
-    from vdub_studio.render.interior_warp import luma
-
     img = np.asarray(frame)
     p = np.asarray(contour_px, np.float64)[:, :2]
     if p.ndim != 2 or len(p) < 2 or not np.all(np.isfinite(p)):
@@ -267,17 +265,11 @@ def mouth_box(track, t: int, margin: float = 0.25):
 
 def render_and_retrack(proj, track, renderer, progress=None) -> dict:
     """Render every frame, check bit-identity outside the change region, and re-track the composite."""
-    from vdub_studio.capture import track_faces
-    from vdub_studio.media import iter_frames, probe
-
-    from vdub_studio.core.progress import null_progress
-
     progress = progress or null_progress()
     info = probe(proj.target_path())
     state = {"identical": True, "below_eyes": True, "psnr_sq": [], "changed_frames": 0}
     flick_in, flick_out = FlickerMeter(), FlickerMeter()
     seam = SeamMeter()
-    from vdub_studio.core.face_geometry import INNER_LIPS
 
     def frames():
         for t, rgb in iter_frames(proj.target_path()):
@@ -318,11 +310,6 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
     hits, opening correlation with the dubber, stillness in silences, bit-identity
     outside the change region and flicker (see :mod:`vdub_studio.bench.quality`).
     """
-    from vdub_studio.media import read_audio
-    from vdub_studio.synthesis.timeline import map_to_target
-
-    from vdub_studio.media import probe
-
     st = render_and_retrack(project, target_track, renderer, progress)
     fps = float(probe(project.target_path()).fps)
     events = list(project.events)

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import c2pa
 import numpy as np
 
 from vdub_studio import __version__
@@ -46,6 +47,7 @@ from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.project import Project, file_sha256
 from vdub_studio.core.safety import PNG_SEQUENCE_NAME
+from vdub_studio.pipeline import stages
 from vdub_studio.pipeline.signing import Credentials, credentials
 
 TOOL = "VDub Studio"
@@ -134,8 +136,6 @@ def altered_regions(project: Project, start: int, stop: int, *, x_offset: int = 
     rectangle in pixels; ``x_offset`` shifts it (the result panel of a
     side-by-side review).
     """
-    from vdub_studio.pipeline import stages
-
     track = stages.load_track(project, "target")
     if track is None:
         return []
@@ -243,8 +243,6 @@ def build_manifest(project: Project, title: str, *, changes: list[dict], creds: 
 
 
 def _signer(creds: Credentials):
-    import c2pa
-
     try:
         alg = getattr(c2pa.C2paSigningAlg, creds.alg)
         return c2pa.Signer.from_info(c2pa.C2paSignerInfo(alg, creds.chain, creds.key, creds.tsa_url))
@@ -280,8 +278,6 @@ def attach_provenance(project: Project, output: Path, fmt: str, *, frames: tuple
     VdubError
         If signing fails; the output is then as it was before the call.
     """
-    import c2pa
-
     creds = creds or credentials()
     output = Path(output)
     if changes is None:
@@ -406,8 +402,6 @@ def read_provenance(path: str | os.PathLike) -> ProvenanceReport:
     VdubError
         If the file does not exist, cannot be read, or carries no C2PA manifest.
     """
-    import c2pa
-
     path = Path(path)
     if not path.exists():
         raise VdubError(f"{path} does not exist")

@@ -27,6 +27,12 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from cryptography import x509
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ec, ed25519, rsa
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+from platformdirs import user_config_dir
+
 from vdub_studio.core.errors import VdubError
 
 ENV_CERT = "VDUB_SIGNING_CERT"
@@ -87,8 +93,6 @@ def config_dir() -> Path:
     env = os.environ.get(ENV_CONFIG)
     if env:
         return Path(env)
-    from platformdirs import user_config_dir
-
     return Path(user_config_dir("vdub-studio", appauthor=False))
 
 
@@ -140,11 +144,6 @@ def _read(path: Path, what: str) -> bytes:
 
 def _checked(chain: bytes, key: bytes, *, local: bool, source: str, tsa_url: str | None) -> Credentials:
     """Parse and cross-check a chain and key; pick the algorithm from the key."""
-    from cryptography import x509
-    from cryptography.hazmat.primitives import serialization
-    from cryptography.hazmat.primitives.asymmetric import ec, ed25519, rsa
-    from cryptography.x509.oid import NameOID
-
     try:
         certs = x509.load_pem_x509_certificates(chain)
     except ValueError:
@@ -180,11 +179,6 @@ def _checked(chain: bytes, key: bytes, *, local: bool, source: str, tsa_url: str
 
 def _create_local(folder: Path) -> None:
     """Make the local root and signer in ``folder`` (atomically: a concurrent run's copy wins)."""
-    from cryptography import x509
-    from cryptography.hazmat.primitives import hashes, serialization
-    from cryptography.hazmat.primitives.asymmetric import ec
-    from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
-
     def name(cn: str) -> x509.Name:
         return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn),
                           x509.NameAttribute(NameOID.ORGANIZATION_NAME, LOCAL_ORGANISATION)])

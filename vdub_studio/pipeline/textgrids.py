@@ -11,13 +11,14 @@ from pathlib import Path
 
 from vdub_studio.core.errors import SpeechError
 from vdub_studio.core.project import Project
+from vdub_studio.media import probe
+from vdub_studio.pipeline.dub import dub_start
+from vdub_studio.pipeline.motion import dub_alignment
+from vdub_studio.speech.align import Segment
+from vdub_studio.speech.textgrid import read_textgrid, write_textgrid
 
 
 def _shifted_alignment(project: Project):
-    from vdub_studio.pipeline.dub import dub_start
-    from vdub_studio.pipeline.motion import dub_alignment
-    from vdub_studio.speech.align import Segment
-
     try:
         al = dub_alignment(project)
     except SpeechError:
@@ -32,9 +33,6 @@ def _shifted_alignment(project: Project):
 
 def export_events(project: Project, path: str | Path, *, overwrite: bool = True) -> Path:
     """Write the project's words, phones and events to a TextGrid (atomically)."""
-    from vdub_studio.media import probe
-    from vdub_studio.speech.textgrid import write_textgrid
-
     words, phones = _shifted_alignment(project)
     duration = probe(project.target_path()).duration
     duration = max([duration] + [s.end for s in words + phones] + [e.end for e in project.events])
@@ -49,9 +47,6 @@ def import_events(project: Project, path: str | Path, *, warn=None) -> int:
     Events that start after the shot are dropped and events that run past it
     are clipped, each told through ``warn(sentence)``.
     """
-    from vdub_studio.media import probe
-    from vdub_studio.speech.textgrid import read_textgrid
-
     _, _, events = read_textgrid(path, require_events=True)
     duration = probe(project.target_path()).duration
     kept, dropped, clipped = [], 0, 0
