@@ -8,6 +8,8 @@ dialog open and says which field is wrong.
 
 from __future__ import annotations
 
+import getpass
+
 from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QHBoxLayout, QHeaderView, QLabel, QPushButton,
                                QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
@@ -93,8 +95,6 @@ class ConsentDialog(QDialog):
 
 def edit_consent(win) -> None:
     """Open the dialog on the window's project; OK pushes one undoable command when something changed."""
-    import getpass
-
     session = win.session
     if session is None:
         return

@@ -16,6 +16,7 @@ from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPen
 from PySide6.QtWidgets import QSizePolicy, QWidget
 
+from vdub_studio.capture import find_faces
 from vdub_studio.core.commands import FACE_ROLES as ROLES
 from vdub_studio.core.errors import VdubError
 from vdub_studio.pipeline.editing import EditingSession
@@ -30,9 +31,7 @@ def first_frame(session: EditingSession, role: str) -> np.ndarray | None:
 
 
 def default_face_finder(rgb: np.ndarray) -> np.ndarray:
-    """``capture.find_faces`` (imported late: it loads mediapipe)."""
-    from vdub_studio.capture import find_faces
-
+    """``capture.find_faces`` (MediaPipe loads on its first call)."""
     return find_faces(rgb)
 
 

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from vdub_studio.capture.canonical import canonical_mesh
 from vdub_studio.pipeline.editing import EditingSession
 
 
 def canonical_triangles() -> np.ndarray | None:
     """The canonical face mesh's triangles (None when the model bundle is missing)."""
     try:
-        from vdub_studio.capture.canonical import canonical_mesh
-
         return canonical_mesh().triangles
     except Exception:  # no model bundle yet: the view says so instead of failing
         return None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -28,6 +30,4 @@ def next_edit(events, frame: int, direction: int, fps: float, n_frames: int) -> 
 
 def first_frame_in(start: float, fps: float, n_frames: int) -> int:
     """The first frame whose centre lies at or after ``start``: where an event's badge first shows."""
-    import math
-
     return min(max(int(math.ceil(start * fps - 0.5 - 1e-9)), 0), max(n_frames - 1, 0))

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from vdub_studio.core.errors import VdubError
+from vdub_studio.media.audio import iter_audio
+from vdub_studio.media.probe import probe
+
 
 def video_problem(path: str | Path, what: str) -> str:
     """Why ``path`` cannot be the ``what`` video ("" when it can)."""
-    from vdub_studio.core.errors import VdubError
-    from vdub_studio.media.probe import probe
-
     p = Path(path)
     if not p.is_file():
         return f"{what.capitalize()} {p} does not exist." if not p.exists() else f"{what.capitalize()} {p} is a folder."
@@ -30,9 +31,6 @@ def video_problem(path: str | Path, what: str) -> str:
 
 def audio_problem(path: str | Path) -> str:
     """Why ``path`` cannot be the dub audio ("" when its first audio can be decoded)."""
-    from vdub_studio.core.errors import VdubError
-    from vdub_studio.media.audio import iter_audio
-
     p = Path(path)
     if not p.is_file():
         return f"The dub audio {p} does not exist."

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QInputDialog, QWidget
 
+from vdub_studio.core.errors import VdubError
 from vdub_studio.core.timecode import frame_to_timecode, parse_position
+from vdub_studio.pipeline.burnin import start_frame
 
 #: (id, menu text) of the time displays.
 TIME_MODES = (("timecode", "Timecode"), ("frames", "Frames"), ("seconds", "Seconds"))
@@ -18,9 +20,6 @@ TIME_MODES = (("timecode", "Timecode"), ("frames", "Frames"), ("seconds", "Secon
 
 def start_frame_of(path) -> int:
     """The timecode label of a clip's first frame as a frame count (0 when it carries none or is unreadable)."""
-    from vdub_studio.core.errors import VdubError
-    from vdub_studio.pipeline.burnin import start_frame
-
     try:
         return start_frame(path)
     except (VdubError, ValueError, OSError):

@@ -10,6 +10,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QKeySequence
 from PySide6.QtWidgets import QDialog, QHeaderView, QTableWidget, QTableWidgetItem, QVBoxLayout
 
+from vdub_studio.core.timecode import parse_position
 from vdub_studio.gui.event_list import event_counts
 from vdub_studio.gui.navigation import next_edit
 from vdub_studio.gui.time_display import ask_position, format_seconds, position_text
@@ -83,8 +84,6 @@ class TransportActions:
 
     def go_to_position(self, text: str) -> bool:
         """Go to what was typed (the dialog's work, callable from tests and scripts)."""
-        from vdub_studio.core.timecode import parse_position
-
         try:
             frame = parse_position(text, self.model.timebase.fps, start_frame=self.model.tc_start)
         except ValueError as exc:

@@ -9,7 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from vdub_studio.core.commands import AddEventCommand, DeleteEventCommand
+from vdub_studio.core.errors import VdubError
 from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.speech.align import Segment
+from vdub_studio.speech.textgrid import read_textgrid, write_textgrid
 
 
 def textgrid_problem(path: Path, exc: Exception) -> str:
@@ -33,9 +36,6 @@ def import_textgrid(path: Path, controller) -> tuple[list, list]:
     VdubError
         With a sentence for the editor (:func:`textgrid_problem`) when the file cannot be read.
     """
-    from vdub_studio.core.errors import VdubError
-    from vdub_studio.speech.textgrid import read_textgrid
-
     try:
         words, phones, events = read_textgrid(path)
     except VdubError as exc:
@@ -57,9 +57,6 @@ def import_textgrid(path: Path, controller) -> tuple[list, list]:
 
 def export_textgrid(path: Path, events, words, phones, duration: float, progress: Progress | None = None) -> Path:
     """Write events, words and phones to ``path`` (atomically, by the speech layer)."""
-    from vdub_studio.speech.align import Segment
-    from vdub_studio.speech.textgrid import write_textgrid
-
     progress = progress or null_progress()
     progress.update(0, 1, "writing TextGrid")
 
