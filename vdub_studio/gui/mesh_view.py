@@ -62,7 +62,7 @@ def make_mesh_view(session, model, *, prefer_vtk: bool = True, parent: QWidget |
     The chosen kind is the widget's ``backend`` attribute ("vtk" or "pyqtgraph").
     """
     if prefer_vtk and gl_available():
-        try:
+        try:   # pyvista and pyvistaqt take 5-17 s to import on a loaded machine (2026-12-18): only when GL works
             from vdub_studio.gui.mesh_view_vtk import VtkMeshView
 
             return VtkMeshView(session, model, parent=parent)

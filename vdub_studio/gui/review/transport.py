@@ -76,7 +76,7 @@ class AudioOut:
         self._end = 0
         self._anchor: tuple[float, int] | None = None   #: (DAC time of a block's first sample, its index)
         if enabled and self.samples is not None and len(self.samples):
-            try:
+            try:   # imported here: a missing PortAudio raises on import, and then playback is silent
                 import sounddevice as sd
 
                 sd.query_devices(kind="output")

@@ -44,7 +44,7 @@ def compute_spectrogram(samples: np.ndarray, rate: int, t0: float, t1: float, *,
     ``range_db`` or more below it white (the tier's lookup table inverts the
     grey ``image``).
     """
-    import parselmouth
+    import parselmouth   # 1.7 s to import on a loaded machine (2026-12-18): paid by the worker, not at start-up
 
     a, b = max(int(t0 * rate), 0), min(int(np.ceil(t1 * rate)), len(samples))
     if b - a < int(0.02 * rate):
