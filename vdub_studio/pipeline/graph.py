@@ -172,14 +172,15 @@ class ShotState:
                    retrieval=m.retrieval, pca=m.pca, synth_features=m.synth_features)
 
     def without_motion(self) -> "ShotState":
-        """What stays valid after an edit of the motion's inputs: the captures, the face models, the appearance.
+        """What stays valid after an edit of the motion's inputs: the captures and the appearance.
 
-        None of them depends on the editor's parameters, curves or events.
+        Neither depends on the editor's parameters, curves or events (the face
+        models are read again from the cache: which of them a motion needs
+        follows the motion source).
         """
-        keep = ("capture_target", "capture_dubber", "face_models", "appearance")
+        keep = ("capture_target", "capture_dubber", "appearance")
         return ShotState(done=tuple(s for s in self.done if s in keep), target_track=self.target_track,
                          dubber_track=self.dubber_track, target_fps=self.target_fps, dubber_fps=self.dubber_fps,
-                         target_model=self.target_model, dubber_model=self.dubber_model,
                          appearance=self.appearance)
 
 

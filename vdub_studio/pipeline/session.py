@@ -366,7 +366,7 @@ class Session:
         ``handoff``; nothing is read back or computed here. The motion is kept
         for the renderer only when this project was not edited meanwhile
         (``key_before``, :meth:`motion_key` taken when that run started);
-        otherwise it is computed again from the handed-over tracks and models.
+        otherwise it is computed again from the handed-over tracks (the appearance is kept).
         """
         self.summary = dict(handoff.summary)
         self._keep(handoff.state, edited=self.motion_key() != key_before)
