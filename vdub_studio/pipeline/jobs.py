@@ -10,7 +10,11 @@ reading or computing anything again. Cancel sets the child's event and
 terminates it if it has not stopped within a quarter of a second.
 
 Qt-free, like the whole pipeline; the editor's job panel runs
-:func:`run_in_process` on a worker thread.
+:func:`run_in_process` on a worker thread. This module imports only ``core``
+at its top: the child imports it first, renices itself, and only then imports
+the pipeline (8.8-12 s of imports on a loaded two-core machine, 2026-12-18),
+which at full priority starved the editor's GUI thread (``bench ui``: edit and
+analysis stalls of 0.7-0.8 s against 0.13-0.2 s).
 """
 
 from __future__ import annotations
@@ -24,7 +28,6 @@ from pathlib import Path
 from vdub_studio.core.errors import Cancelled, VdubError
 from vdub_studio.core.progress import Progress
 from vdub_studio.core.project import Project
-from vdub_studio.pipeline.session import Session
 
 #: The jobs a child process runs.
 JOB_KINDS = ("analyse", "export", "metrics")
@@ -55,6 +58,8 @@ def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None,
     except (AttributeError, OSError):
         pass
     try:
+        from vdub_studio.pipeline.session import Session   # after the renice: see the module's docstring
+
         session = Session.open(folder, recover=recover)
         prog = Progress(callback=lambda f, m: q.put(("progress", f, m)), cancel_event=cancel)
         if kind == "analyse":   # the editor's session adopts the results; it applies the events itself
