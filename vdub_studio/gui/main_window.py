@@ -20,7 +20,6 @@ from PySide6.QtWidgets import (QDockWidget, QFileDialog, QLabel, QMainWindow, QM
                                QWidget)
 from superqt.utils import qdebounced
 
-from vdub_studio.core.errors import VdubError
 from vdub_studio.core.project import AUTOSAVE_FILE, Project
 from vdub_studio.gui.analysis_controller import AnalysisController
 from vdub_studio.gui.curves import CurvesPanel
