@@ -403,13 +403,15 @@ def stage(name: str) -> Stage:
     return STAGES[STAGE_NAMES.index(name)]
 
 
-def shot_renderer(project: Project, state: ShotState, *, progress: Progress | None = None) -> ShotRenderer:
+def shot_renderer(project: Project, state: ShotState, *, progress: Progress | None = None,
+                  **options) -> ShotRenderer:
     """A :class:`~vdub_studio.pipeline.appearance.ShotRenderer` of the shot (what is missing is run first).
 
-    Missing motion is computed from the project's events, without detecting new ones.
+    Missing motion is computed from the project's events, without detecting new ones;
+    ``options`` go to the renderer (``cache_bytes``).
     """
     state = run(project, until="appearance", state=state, options=RunOptions(detect=False), progress=progress)
-    return ShotRenderer(project, state.target_track, state.motion, state.appearance)
+    return ShotRenderer(project, state.target_track, state.motion, state.appearance, **options)
 
 
 def analysis_summary(project: Project, state: ShotState) -> dict:

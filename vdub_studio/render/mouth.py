@@ -52,7 +52,9 @@ __all__ = [
     "track_observations",
     "detail_ratio",
     "MouthRender",
+    "MouthPatch",
     "render_mouth",
+    "render_mouth_patch",
 ]
 
 #: Face width of the canonical mesh in cm (for default sizes relative to the face).
@@ -297,6 +299,51 @@ class MouthRender:
         return self._full(self.roi_alpha)
 
 
+_MESH_MEMO: dict = {}
+
+
+def _mouth_mesh(triangles: np.ndarray, weight: np.ndarray, ts: TextureSpace):
+    """``(mouth triangles, their vertices, their texel box)`` for a triangle list and a weight, memoised.
+
+    The key is the content of both (a few kB hashed): the same pair gives the
+    same answer, a changed weight a new one; a handful of entries is kept.
+    """
+    t = np.ascontiguousarray(triangles)
+    key = (t.tobytes(), weight.tobytes(), ts.size, id(ts))
+    hit = _MESH_MEMO.get(key)
+    if hit is None or hit[0] is not ts:
+        tris = mouth_triangles(t, weight)
+        box = texel_box(ts.texel_coords, tris, ts.size) if len(tris) else None
+        hit = (ts, tris, np.unique(tris), box)
+        if len(_MESH_MEMO) >= 8:
+            _MESH_MEMO.clear()
+        _MESH_MEMO[key] = hit
+    return hit[1], hit[2], hit[3]
+
+
+@dataclass(frozen=True)
+class MouthPatch:
+    """Result of :func:`render_mouth_patch`: the rendered box of a frame.
+
+    Attributes
+    ----------
+    patch : ndarray, shape (y1 - y0, x1 - x0, 3), uint8
+        The frame's pixels in ``roi`` after the render; the input's own outside
+        ``roi_region``.
+    roi : tuple of int
+        ``(x0, y0, x1, y1)``; nothing outside it changes.
+    roi_region : ndarray, shape (y1 - y0, x1 - x0), bool
+        Where the patch may differ from the frame.
+    roi_alpha : ndarray, shape (y1 - y0, x1 - x0), float32
+        The blend weight of the rendered face.
+    """
+
+    patch: np.ndarray
+    roi: tuple[int, int, int, int]
+    roi_region: np.ndarray
+    roi_alpha: np.ndarray
+
+
 def _polygon_mask(points: np.ndarray, w: int, h: int) -> np.ndarray:
     """Filled polygon (sub-pixel vertices) as a boolean (h, w) mask."""
     m = np.zeros((h, w), np.uint8)
@@ -366,8 +413,9 @@ def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray,
     return out
 
 
-def render_mouth(
-    frame: np.ndarray,
+def render_mouth_patch(
+    read: Callable[[tuple[int, int, int, int]], np.ndarray],
+    frame_size: tuple[int, int],
     *,
     original_vertices_px: np.ndarray,
     synth_vertices_px: np.ndarray,
@@ -384,12 +432,19 @@ def render_mouth(
     interior: str | Callable[[np.ndarray, tuple[int, int]], tuple[np.ndarray, np.ndarray]] = "auto",
     cavity_rgb: tuple[float, float, float] = (0.12, 0.05, 0.05),
 ) -> MouthRender:
-    """Render the synthesised lower face into one frame.
+    """Render the synthesised lower face into the box of one frame that it changes.
+
+    The frame itself is not needed: ``read(box)`` gives the pixels of the box the
+    render works in (:attr:`MouthPatch.roi`), so a caller can keep the frame in
+    its decoded form and convert only that box (:mod:`vdub_studio.media.planes`).
 
     Parameters
     ----------
-    frame : ndarray, shape (h, w, 3), uint8
-        The decoded target frame (never modified).
+    read : callable
+        ``read((x0, y0, x1, y1)) -> ndarray (y1 - y0, x1 - x0, 3) uint8``: the
+        frame's RGB pixels in that box (never modified).
+    frame_size : (height, width)
+        Of the frame.
     original_vertices_px : ndarray, shape (468, 3)
         The tracked mesh of this frame in pixels (the track's landmarks).
     synth_vertices_px : ndarray, shape (468, 3)
@@ -434,12 +489,9 @@ def render_mouth(
 
     Returns
     -------
-    MouthRender
+    MouthPatch
     """
-    f = np.asarray(frame)
-    if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3:
-        raise ValueError(f"frame must be an (h, w, 3) uint8 image, got {f.dtype} {f.shape}")
-    h, w = f.shape[:2]
+    h, w = (int(v) for v in frame_size)
     ts = texture_space
     nv = len(ts.uv)
     ov = np.asarray(original_vertices_px, np.float32)[:nv]
@@ -471,10 +523,10 @@ def render_mouth(
 
     tris = ts.triangles
     # only triangles that reach the blend threshold can be drawn
-    mouth_tris = mouth_triangles(tris, wt)
+    # what depends only on the mesh and the weights is worked out once per (triangles, weights) pair
+    mouth_tris, used, mouth_texels = _mouth_mesh(tris, wt, ts)
     if not len(mouth_tris):
         raise ValueError("mouth_weight reaches 0.5 on no triangle: there is nothing to render")
-    used = np.unique(mouth_tris)
     contour = list(JAW_CONTOUR)
     disp = float(np.linalg.norm(sv[contour, :2] - ov[contour, :2], axis=1).max())
     reach = max(falloff, 3.0 * disp) + disp + 2.0
@@ -485,7 +537,9 @@ def render_mouth(
     rw, rh = x1 - x0, y1 - y0
     off = np.array([x0, y0, 0.0], np.float32)
 
-    crop = f[y0:y1, x0:x1]
+    crop = np.asarray(read((x0, y0, x1, y1)))
+    if crop.dtype != np.uint8 or crop.shape != (rh, rw, 3):
+        raise ValueError(f"the frame's box must be an {(rh, rw, 3)} uint8 image, got {crop.dtype} {crop.shape}")
     background = crop.copy()
     warp_support = np.zeros((rh, rw), bool)
     field = warp_box(ov[contour, :2] - off[:2], sv[contour, :2] - off[:2], width=rw, height=rh,
@@ -521,7 +575,7 @@ def render_mouth(
         bx0, by0, bx1, by1 = r.bbox
         a = r.attributes[by0:by1, bx0:bx1]
         # texture only the texels the triangles read (uncovered pixels get zero shading)
-        tx0, ty0, tx1, ty1 = texel_box(ts.texel_coords, mouth_tris, ts.size)
+        tx0, ty0, tx1, ty1 = mouth_texels
         sub = np.s_[ty0:ty1, tx0:tx1]
         tex = alb[sub] if detail is None else alb[sub] * np.asarray(detail, np.float32)[sub]
         colour = cv2.remap(tex, a[..., 0] - np.float32(tx0), a[..., 1] - np.float32(ty0),
@@ -539,6 +593,28 @@ def render_mouth(
     region = _change_region(alpha, warp_support if interior_mask is None else warp_support | interior_mask)
     patch = composite(crop, rendered, alpha, change_region=region, background=background,
                       strength=s, color_match=color_match)
+    return MouthPatch(patch=patch, roi=(x0, y0, x1, y1), roi_region=region, roi_alpha=alpha * np.float32(s))
+
+
+def render_mouth(frame: np.ndarray, **kwargs) -> MouthRender:
+    """Render the synthesised lower face into one whole frame (:func:`render_mouth_patch` pasted in).
+
+    Parameters
+    ----------
+    frame : ndarray, shape (h, w, 3), uint8
+        The decoded target frame (never modified).
+    **kwargs
+        As for :func:`render_mouth_patch`.
+
+    Returns
+    -------
+    MouthRender
+    """
+    f = np.asarray(frame)
+    if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3:
+        raise ValueError(f"frame must be an (h, w, 3) uint8 image, got {f.dtype} {f.shape}")
+    p = render_mouth_patch(lambda box: f[box[1]:box[3], box[0]:box[2]], f.shape[:2], **kwargs)
+    x0, y0, x1, y1 = p.roi
     out = f.copy()
-    out[y0:y1, x0:x1] = patch
-    return MouthRender(frame=out, roi=(x0, y0, x1, y1), roi_region=region, roi_alpha=alpha * np.float32(s))
+    out[y0:y1, x0:x1] = p.patch
+    return MouthRender(frame=out, roi=p.roi, roi_region=p.roi_region, roi_alpha=p.roi_alpha)
