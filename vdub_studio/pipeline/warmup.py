@@ -25,8 +25,8 @@ __all__ = ["warm_up_kernels"]
 
 #: The editing session (its imports are the edit and render path), and the render modules that
 #: ``pipeline/appearance.py`` still imports on first use (issue 12 section 4 reworks that module).
-MODULES = ("vdub_studio.pipeline.session", "vdub_studio.render.interior", "vdub_studio.render.interior_teeth",
-           "vdub_studio.render.detail")
+MODULES = ("vdub_studio.pipeline.session", "vdub_studio.pipeline.frame_store", "vdub_studio.render.interior",
+           "vdub_studio.render.interior_teeth", "vdub_studio.render.detail")
 
 
 def warm_up_kernels() -> dict[str, float]:
