@@ -44,7 +44,7 @@ from vdub_studio.synthesis.audio_drive import (SILENCE, AudioDrive, acoustic_fra
 from vdub_studio.synthesis.timeline import shift_events
 
 #: Bump when the audio-driven motion changes for the same inputs.
-AUDIO_MOTION_VERSION = 2
+AUDIO_MOTION_VERSION = 3
 ANALYSIS_RATE = 16000
 
 
@@ -83,9 +83,25 @@ def target_alignment(project: Project, progress: Progress | None = None) -> tupl
     return al, ""
 
 
-def samples_on_target(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
-    """Mono analysis audio of ``path`` on the target's frames: ``n`` frames from target time 0, with
-    the file's sample 0 at ``start_s`` (cut or padded with silence)."""
+def samples_on_frames(path, n: int, fps: float, start_s: float = 0.0) -> tuple[np.ndarray, int]:
+    """Mono analysis audio of ``path`` on the target's frames (cut or padded with silence).
+
+    Parameters
+    ----------
+    path : path
+        A media file (no audio track reads as silence).
+    n : int
+        Target frames to cover, from target time 0.
+    fps : float
+        The target's frame rate.
+    start_s : float
+        Where the file's sample 0 sits on the target timeline.
+
+    Returns
+    -------
+    (ndarray of float32, int)
+        ``round(n * rate / fps)`` samples at :data:`ANALYSIS_RATE`, and that rate.
+    """
     try:
         x, rate = read_audio(path, rate=ANALYSIS_RATE)
     except MediaError:  # no audio track: silence
@@ -148,12 +164,12 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
           **options) -> AudioDrive:
     """The audio-driven mouth weights of the project on the target timeline (:class:`AudioDrive`).
 
-    ``dub_samples`` are on the target's frames (:func:`samples_on_target`); the dub's
+    ``dub_samples`` are on the target's frames (:func:`samples_on_frames`); the dub's
     alignment is on the stem's clock, whose sample 0 is at ``start_s``.
     ``options`` go to :func:`~vdub_studio.synthesis.audio_drive.drive_from_audio` (costs, jaw strength).
     """
     n = target_track.n_frames
-    actor_samples, _ = samples_on_target(project.target_path(), n, fps)
+    actor_samples, _ = samples_on_frames(project.target_path(), n, fps)
     # recognised dub phones choose worse frames than the acoustics do (bench audio-driven, 512x512 pair:
     # opening correlation 0.15-0.23 with them, 0.30 without): only aligned ones are used
     use_phones = bool(project.params.english_dub and dub_alignment is not None and dub_alignment.reliable
@@ -216,7 +232,7 @@ def driving_weights(project: Project, target_track: FaceTrack, *, fps: float, st
     if hit is not None:
         driving, indices, silent = np.asarray(hit["weights"]), np.asarray(hit["indices"]), np.asarray(hit["silent"])
     else:
-        dub_samples, rate = samples_on_target(project.dub_audio_path(), target_track.n_frames, fps, start_s)
+        dub_samples, rate = samples_on_frames(project.dub_audio_path(), target_track.n_frames, fps, start_s)
         d = drive(project, target_track, fps=fps, dub_alignment=dub_alignment, actor_alignment=actor_alignment,
                   dub_samples=dub_samples, rate=rate, start_s=start_s)
         driving, indices, silent = d.weights, d.selection.indices, d.selection.silent
