@@ -6,7 +6,7 @@ import pytest
 
 from vdub_studio.core.project import Project
 from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.gui.preflight import timing_checks
+from vdub_studio.pipeline.preflight import timing_checks
 from vdub_studio.gui.settings import AppSettings
 
 from conftest import FakeSession
@@ -29,7 +29,7 @@ def window(qtbot, tmp_path):
 
 
 def _analysed(win, suggested, confidence, note=""):
-    win.session.project.extra["analysis"] = {
+    win.session.summary = {
         "dubber_offset_s": 0.0, "dub_start_s": 0.0, "suggested_offset_s": suggested,
         "suggestion_confidence": confidence, "suggestion_note": note,
         "placement": "no dub stem: the dubber clip's audio is the dub and starts with the target"}

@@ -289,7 +289,9 @@ def test_a_shot_from_a_worker_is_bit_identical_to_one_made_in_process(on_ray, ki
     worker_reel, in_process = Reel.load(on_ray[0]), Reel.load(killed)
     a, b = worker_reel.shot_project("shot_01"), in_process.shot_project("shot_01")
     pa, pb = Project.load(a), Project.load(b)
-    assert pa.extra["analysis"] == pb.extra["analysis"]
+    from vdub_studio.pipeline.graph import stored_summary
+
+    assert stored_summary(pa) == stored_summary(pb)
     def without_ids(events):   # an event's id is made fresh for each new event
         return [{k: v for k, v in e.to_dict().items() if k != "id"} for e in events]
 

@@ -106,35 +106,49 @@ class MediaRef:
         return None
 
 
+#: What a parameter's change does to the result (the ``effect`` metadata of each :class:`MethodParams` field),
+#: from the least to the most work: ``render`` (read per frame: only the frames are drawn again),
+#: ``motion`` (the motion is brought up to date where the edit reaches), ``whole_motion`` (the
+#: retrieval and enforcement of every frame are solved again), ``new_motion`` (another motion
+#: altogether: the dubber or the source moved; it is rebuilt from the cached stages).
+PARAM_EFFECTS = ("render", "motion", "whole_motion", "new_motion")
+
+
+def _param(default: Any, effect: str = "motion") -> Any:
+    """A :class:`MethodParams` field with its ``effect`` (one of :data:`PARAM_EFFECTS`)."""
+    return field(default=default, metadata={"effect": effect})
+
+
 @dataclass(frozen=True)
 class MethodParams:
     """Parameters of the method that the editor can change in the inspector.
 
     Every field has a default; unknown fields in a saved file are ignored and
     missing ones take their defaults, so parameters can be added without a
-    schema bump.
+    schema bump. Each field says in its metadata what its change does
+    (:data:`PARAM_EFFECTS`, :func:`param_effect`).
     """
 
-    w_b: float = 1.0                 #: weight of the retrieval data term (paper Eq. 5)
-    w_m: float = 10.0                #: weight of the retrieval motion term (paper Eq. 6)
-    w_f: float = 1000.0              #: weight of the retrieval frame-jump term (paper Eq. 7)
-    expressiveness: float = 1.0      #: global scale of the transferred mouth motion
-    match_distribution: bool = False #: map each dubber curve onto the actor's range
-    extrapolation: float = 1.5       #: mouth weights are soft-limited to this multiple of the actor's range (0: off)
-    closure_window: int = 3          #: Gaussian ramp, in frames, into and out of each closure
-    detail_window: int = 5           #: temporal window, in frames, for detail smoothing
-    feather_radius: float = 6.0      #: composite feather, in pixels
-    dubber_offset_s: float | None = None  #: where the dubber clip starts on the target timeline, in seconds; None (auto): its take's place in the dub stem, or 0 without a stem. A stem itself never moves
-    length_policy: str = "pad_actor" #: unequal lengths: pad_actor | hold | trim
-    interior_mode: str = "retrieved" #: mouth interior: retrieved | proxies
-    interpolation: float = 1.0       #: global mix of synthesised (1) and original (0) mouth
-    seam_color_match: str = "none"   #: colour matching at the blend seam: none | mean_std | poisson
-    english_dub: bool = True         #: the dub is in English (forced alignment can lead)
-    motion_source: str = "video"     #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
-    max_yaw_deg: float = 42.0        #: head yaw (degrees either way) beyond which the synthesis fades to the original (measured default: pipeline/footage.py)
-    max_pitch_deg: float = 25.0      #: head pitch (degrees either way) beyond which the synthesis fades to the original
-    fade_frames: int = 4             #: frames over which the synthesis fades out before, and back in after, frames kept original
-    keep_occluders: bool = True      #: a hand or microphone in front of the mouth keeps its original pixels (render/occlusion.py)
+    w_b: float = _param(1.0, "whole_motion")       #: weight of the retrieval data term (paper Eq. 5)
+    w_m: float = _param(10.0, "whole_motion")      #: weight of the retrieval motion term (paper Eq. 6)
+    w_f: float = _param(1000.0, "whole_motion")    #: weight of the retrieval frame-jump term (paper Eq. 7)
+    expressiveness: float = _param(1.0)            #: global scale of the transferred mouth motion
+    match_distribution: bool = _param(False)       #: map each dubber curve onto the actor's range
+    extrapolation: float = _param(1.5)             #: mouth weights are soft-limited to this multiple of the actor's range (0: off)
+    closure_window: int = _param(3, "whole_motion")  #: Gaussian ramp, in frames, into and out of each closure
+    detail_window: int = _param(5)                 #: temporal window, in frames, for detail smoothing
+    feather_radius: float = _param(6.0)            #: composite feather, in pixels
+    dubber_offset_s: float | None = _param(None, "new_motion")  #: where the dubber clip starts on the target timeline, in seconds; None (auto): its take's place in the dub stem, or 0 without a stem. A stem itself never moves
+    length_policy: str = _param("pad_actor", "whole_motion")  #: unequal lengths: pad_actor | hold | trim
+    interior_mode: str = _param("retrieved", "render")  #: mouth interior: retrieved | proxies
+    interpolation: float = _param(1.0)             #: global mix of synthesised (1) and original (0) mouth
+    seam_color_match: str = _param("none")         #: colour matching at the blend seam: none | mean_std | poisson
+    english_dub: bool = _param(True)               #: the dub is in English (forced alignment can lead)
+    motion_source: str = _param("video", "new_motion")  #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
+    max_yaw_deg: float = _param(42.0)              #: head yaw (degrees either way) beyond which the synthesis fades to the original (measured default: pipeline/footage.py)
+    max_pitch_deg: float = _param(25.0)            #: head pitch (degrees either way) beyond which the synthesis fades to the original
+    fade_frames: int = _param(4)                   #: frames over which the synthesis fades out before, and back in after, frames kept original
+    keep_occluders: bool = _param(True)            #: a hand or microphone in front of the mouth keeps its original pixels (render/occlusion.py)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
@@ -179,6 +193,34 @@ class MethodParams:
         if problems:
             raise ValueError("; ".join(problems))
         return self
+
+
+def param_effect(name: str) -> str:
+    """What a change of the parameter ``name`` does (one of :data:`PARAM_EFFECTS`).
+
+    Examples
+    --------
+    >>> param_effect("interior_mode"), param_effect("w_f"), param_effect("dubber_offset_s")
+    ('render', 'whole_motion', 'new_motion')
+    """
+    for f in fields(MethodParams):
+        if f.name == name:
+            return f.metadata["effect"]
+    raise ValueError(f"unknown method parameter {name!r}")
+
+
+def change_effect(before: MethodParams, after: MethodParams) -> str | None:
+    """The largest effect (:data:`PARAM_EFFECTS`) among the parameters that differ; None when none does.
+
+    Examples
+    --------
+    >>> change_effect(MethodParams(), MethodParams(interior_mode="proxies", expressiveness=2.0))
+    'motion'
+    >>> change_effect(MethodParams(), MethodParams()) is None
+    True
+    """
+    effects = [f.metadata["effect"] for f in fields(MethodParams) if getattr(before, f.name) != getattr(after, f.name)]
+    return max(effects, key=PARAM_EFFECTS.index) if effects else None
 
 
 #: Accepted range of each numeric parameter (inclusive).
@@ -252,6 +294,51 @@ def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
 _MIGRATIONS: dict[int, Any] = {1: _v1_to_v2}
 
 
+@dataclass(frozen=True)
+class ProjectSnapshot:
+    """The editor's choices in a project at one moment, as typed, immutable fields.
+
+    What a worker computes from (the motion update after an edit), taken on
+    the thread that edits (:meth:`Project.snapshot`), so that later edits
+    cannot change it under the worker's feet.
+
+    Attributes
+    ----------
+    params : MethodParams
+    events : tuple of LipEvent
+        Sorted by start.
+    curve_overrides : tuple of dict
+        Key-framed overrides in their saved layout (``{"name", "keys", "interpolation"}``).
+    gains : tuple of (str, float)
+        Per-curve gains, sorted by curve name (:meth:`gain_map` as a dict).
+    target_face, dubber_face : int, tuple of float, or None
+        The face followed in each clip (an index from the left, a pixel, or the capture's default).
+    teeth_frame : int or None
+        The teeth proxies' source frame (None: automatic).
+    suppressed : tuple of (float, float)
+        Spans (seconds) where the editor deleted a detected event.
+    """
+
+    params: MethodParams
+    events: tuple[LipEvent, ...]
+    curve_overrides: tuple[dict[str, Any], ...]
+    gains: tuple[tuple[str, float], ...]
+    target_face: int | tuple[float, float] | None = None
+    dubber_face: int | tuple[float, float] | None = None
+    teeth_frame: int | None = None
+    suppressed: tuple[tuple[float, float], ...] = ()
+
+    def gain_map(self) -> dict[str, float]:
+        """The gains as a ``{curve: gain}`` dict (a new one each call)."""
+        return dict(self.gains)
+
+
+def _face(choice: Any) -> int | tuple[float, float] | None:
+    if isinstance(choice, (list, tuple)):
+        return (float(choice[0]), float(choice[1]))
+    return None if choice is None else int(choice)
+
+
 @dataclass
 class Project:
     """An open project.
@@ -271,6 +358,27 @@ class Project:
     extra: dict[str, Any] = field(default_factory=dict)
     consent: list[ConsentRecord] = field(default_factory=list)
     target_script: str | None = None  #: what the actor says in the shot (aligns the actor's own phones)
+
+    def snapshot(self) -> ProjectSnapshot:
+        """The editor's choices as they are now, immutable (see :class:`ProjectSnapshot`).
+
+        Examples
+        --------
+        >>> ref = MediaRef("a.mp4", 0, "")
+        >>> p = Project(Path("x.vdub"), ref, ref, extra={"gains": {"jawOpen": 1.5}, "target_face": [10, 20]})
+        >>> s = p.snapshot()
+        >>> s.gain_map(), s.target_face, s.teeth_frame
+        ({'jawOpen': 1.5}, (10.0, 20.0), None)
+        """
+        ex = self.extra
+        teeth = ex.get("teeth_frame")
+        return ProjectSnapshot(
+            params=self.params, events=tuple(self.events),
+            curve_overrides=tuple(json.loads(json.dumps(d)) for d in self.curve_overrides),
+            gains=tuple(sorted((str(k), float(v)) for k, v in (ex.get("gains") or {}).items())),
+            target_face=_face(ex.get("target_face")), dubber_face=_face(ex.get("dubber_face")),
+            teeth_frame=None if teeth is None else int(teeth),
+            suppressed=tuple((float(a), float(b)) for a, b in ex.get("suppressed_events", [])))
 
     # ----------------------------------------------------------------- paths
     @property

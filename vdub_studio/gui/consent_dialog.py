@@ -8,6 +8,8 @@ dialog open and says which field is wrong.
 
 from __future__ import annotations
 
+import getpass
+
 from PySide6.QtWidgets import (QDialog, QDialogButtonBox, QHBoxLayout, QHeaderView, QLabel, QPushButton,
                                QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
@@ -93,9 +95,7 @@ class ConsentDialog(QDialog):
 
 def edit_consent(win) -> None:
     """Open the dialog on the window's project; OK pushes one undoable command when something changed."""
-    import getpass
-
-    session = getattr(win, "session", None)
+    session = win.session
     if session is None:
         return
     try:
@@ -104,7 +104,4 @@ def edit_consent(win) -> None:
         recorder = ""
     dlg = ConsentDialog(session.project.consent, win, recorder=recorder)
     if dlg.exec() and list(dlg.records()) != list(session.project.consent):
-        win.controller.push(SetConsentCommand(dlg.records()))
-        preflight = getattr(win, "preflight", None)
-        if preflight is not None:
-            preflight.update_from(session)
+        win.controller.push(SetConsentCommand(dlg.records()))   # the pre-flight follows the consent aspect

@@ -4,72 +4,34 @@
 dubber (``capture.find_faces``, left to right; run it off the GUI thread). The
 pre-flight panel shows a :class:`FacePicker` per clip with more than one face:
 the frame with numbered boxes; a click on a box chooses that face. The choice
-is a :class:`SetFaceChoiceCommand` (one undo step) that writes
+is a :class:`~vdub_studio.core.commands.SetFaceChoiceCommand` (one undo step) that writes
 ``project.extra["target_face"]`` / ``["dubber_face"]``, an index from the left,
 which the capture stage reads; the window then re-analyses.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPen
 from PySide6.QtWidgets import QSizePolicy, QWidget
 
-from vdub_studio.core.commands import Document, FrameRange
-
-ROLES = ("target", "dubber")
-
-
-@dataclass
-class SetFaceChoiceCommand:
-    """Choose the face to follow in the target or the dubber clip (None: the capture's default)."""
-
-    role: str
-    choice: int | list | None
-    _old: Any = field(default=None, repr=False)
-    id = 41
-
-    def __post_init__(self) -> None:
-        if self.role not in ROLES:
-            raise ValueError(f"role must be 'target' or 'dubber', got {self.role!r}")
-
-    @property
-    def text(self) -> str:
-        return f"Choose the {self.role} face"
-
-    def do(self, doc: Document) -> FrameRange:
-        key = f"{self.role}_face"
-        self._old = doc.project.extra.get(key)
-        doc.project.extra[key] = self.choice
-        return FrameRange.empty()      # nothing to refresh: the window re-analyses
-
-    def undo(self, doc: Document) -> FrameRange:
-        doc.project.extra[f"{self.role}_face"] = self._old
-        return FrameRange.empty()
-
-    def merge_with(self, other: Any) -> bool:
-        return False
+from vdub_studio.capture import find_faces
+from vdub_studio.core.commands import FACE_ROLES as ROLES
+from vdub_studio.core.errors import VdubError
+from vdub_studio.pipeline.editing import EditingSession
 
 
-def first_frame(session, role: str) -> np.ndarray | None:
+def first_frame(session: EditingSession, role: str) -> np.ndarray | None:
     """Frame 0 of the target or dubber clip (None when it cannot be read)."""
     try:
-        reader = getattr(session, "reader", None)
-        if callable(reader):
-            return np.asarray(reader(role).frame(0))
-        return np.asarray(session.source_frame(role, 0))
-    except Exception:  # unreadable media: the pre-flight rows say so already
+        return np.asarray(session.clip_frame(role, 0))
+    except (OSError, VdubError):  # unreadable media: the pre-flight rows say so already
         return None
 
 
 def default_face_finder(rgb: np.ndarray) -> np.ndarray:
-    """``capture.find_faces`` (imported late: it loads mediapipe)."""
-    from vdub_studio.capture import find_faces
-
+    """``capture.find_faces`` (MediaPipe loads on its first call)."""
     return find_faces(rgb)
 
 
@@ -77,9 +39,8 @@ def roles_to_scan(session) -> tuple[str, ...]:
     """The clips worth a face search: not tracked yet, or tracked with several faces seen."""
     out = []
     for role in ROLES:
-        track = getattr(session, f"{role}_track", None)
-        counts = getattr(track, "face_count", None)
-        if track is None or counts is None or (len(counts) and int(np.max(counts)) > 1):
+        track = session.target_track if role == "target" else session.dubber_track
+        if track is None or (len(track.face_count) and int(np.max(track.face_count)) > 1):
             out.append(role)
     return tuple(out)
 

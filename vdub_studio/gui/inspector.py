@@ -15,10 +15,10 @@ from dataclasses import fields
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QLabel, QPushButton,
                                QSpinBox, QWidget)
 
-from vdub_studio.core.commands import SetParamCommand
+from vdub_studio.core.commands import SetParamCommand, SetTeethFrameCommand
 from vdub_studio.core.project import MethodParams
 from vdub_studio.gui.labels import PARAMS, Param
-from vdub_studio.gui.undo import GestureClock, SetTeethFrameCommand
+from vdub_studio.gui.undo import GestureClock
 from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
 
 TEETH_TIP = ("The shot frame the built teeth are made from (Mouth interior: built teeth): "
@@ -75,6 +75,7 @@ class InspectorPanel(QWidget):
         form.addRow("Teeth from frame", self._teeth_row())
         form.labelForField(self.teeth_label.parentWidget()).setToolTip(TEETH_TIP)
         controller.params_changed.connect(self.refresh)
+        controller.teeth_changed.connect(self.refresh)
         self.refresh()
 
     def _make(self, name: str, value, doc: str, words: Param) -> QWidget:
@@ -129,8 +130,13 @@ class InspectorPanel(QWidget):
         lay.addWidget(self.apply_suggestion)
         return w
 
+    def _summary(self) -> dict:
+        """The last analysis's summary (none for a bare document)."""
+        session = self.controller.session
+        return {} if session is None else session.summary
+
     def _suggestion(self) -> tuple[float | None, float, str]:
-        a = self.controller.doc.project.extra.get("analysis", {})
+        a = self._summary()
         return a.get("suggested_offset_s"), float(a.get("suggestion_confidence") or 0.0), a.get("suggestion_note", "")
 
     def _apply_suggestion(self) -> None:
@@ -193,7 +199,7 @@ class InspectorPanel(QWidget):
                 elif name == "dubber_offset_s":
                     w.auto.setChecked(v is None)
                     w.spin.setEnabled(v is not None)
-                    est = self.controller.doc.project.extra.get("analysis", {}).get("dubber_offset_s")
+                    est = self._summary().get("dubber_offset_s")
                     if v is not None or est is not None:
                         w.spin.setValue(float(v if v is not None else est))
                 else:

@@ -175,10 +175,10 @@ def analysis_done(project) -> bool:
     The fingerprint stored when its analysis finished must equal the current one,
     and the kept face tracks it made must still be there and readable.
     """
-    from vdub_studio.pipeline import stages
+    from vdub_studio.pipeline import graph, stages
 
     mark = project.extra.get("reel_analysis") or {}
-    if mark.get("fingerprint") != analysis_fingerprint(project) or "analysis" not in project.extra:
+    if mark.get("fingerprint") != analysis_fingerprint(project) or not graph.stored_summary(project):
         return False
     if stages.load_track(project, "target") is None:
         return False
@@ -534,8 +534,9 @@ def run_reel(reel: Reel, jobs: list[ShotJob], *, workers: int = 2, address: str 
 
 def _analysed_status(folder: Path) -> ShotStatus:
     from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.graph import stored_summary
 
-    warnings = Project.load(folder, check_media=False).extra.get("analysis", {}).get("warnings", [])
+    warnings = stored_summary(Project.load(folder, check_media=False)).get("warnings", [])
     return ShotStatus.NEEDS_REVIEW if warnings else ShotStatus.ANALYSED
 
 

@@ -66,11 +66,12 @@ def shot_figures(project: str | os.PathLike, *, quality: bool = False,
     """
     from vdub_studio.core.project import Project
     from vdub_studio.pipeline.exports import head_angles
+    from vdub_studio.pipeline.graph import stored_summary
     from vdub_studio.pipeline.stages import load_track
 
     proj = Project.load(Path(project))
     out: dict[str, float] = {}
-    analysis = proj.extra.get("analysis") or {}
+    analysis = stored_summary(proj)
     if "placement_lag_samples" in analysis:   # the take was found in the stem (not placed by rule or by hand)
         out["placement_confidence"] = float(analysis["placement_confidence"])
     bilabial = (analysis.get("events_by_kind") or {}).get("bilabial")
