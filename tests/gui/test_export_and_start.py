@@ -104,3 +104,16 @@ def test_burn_in_checkbox_reaches_session_export(qtbot, tmp_path):
     dlg.select("curves_csv")
     assert not dlg.burn_in.isEnabled() and dlg.options()["burn_in"] is False
     close_window(win)
+
+
+def test_delivery_formats_are_offered_with_a_range(qtbot, tmp_path):
+    from vdub_studio.pipeline.session import Session
+
+    dlg = ExportDialog(tmp_path, "c", None, available=set(Session.VIDEO_FORMATS))
+    qtbot.addWidget(dlg)
+    for fid, name in (("prores4444", "c_dub.mov"), ("dnxhr", "c_dub.mov"), ("png16", "c_frames16")):
+        dlg.select(fid)
+        out, fmt = dlg.chosen()
+        assert fmt == fid and out == tmp_path / name
+        assert dlg.range.isEnabled() and not dlg.quality.isEnabled()
+    assert set(Session.VIDEO_FORMATS) <= set(Session.EXPORT_FORMATS)

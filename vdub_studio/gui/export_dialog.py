@@ -24,17 +24,21 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, 
 from vdub_studio.pipeline.signing import signing_state
 
 #: Formats that carry content credentials (the data exports do not show a face).
-SIGNED_FORMATS = ("mp4", "prores", "png", "review")
+SIGNED_FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "review")
 
 #: suffix added to the project name in the suggested output name, per format
-NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "png": "_frames", "review": "_review", "curves_csv": "_curves",
+NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "prores4444": "_dub", "dnxhr": "_dub", "png": "_frames",
+             "png16": "_frames16", "review": "_review", "curves_csv": "_curves",
              "livelink_csv": "_livelink", "textgrid": ""}
 
 #: (format id passed to ``Session.export``, label, file suffix; "" for a folder)
 FORMATS = (
     ("mp4", "MP4 (H.264 + dubbed audio)", ".mp4"),
     ("prores", "ProRes 422 HQ (.mov)", ".mov"),
+    ("prores4444", "ProRes 4444 (.mov)", ".mov"),
+    ("dnxhr", "DNxHR HQX (.mov)", ".mov"),
     ("png", "PNG sequence (folder)", ""),
+    ("png16", "16-bit PNG sequence for VFX (folder)", ""),
     ("review", "Side-by-side review (.mp4)", ".mp4"),
     ("curves_csv", "Curves (CSV)", ".csv"),
     ("livelink_csv", "Curves (Live Link Face CSV)", ".csv"),
@@ -48,7 +52,7 @@ QUALITIES = (("high", "High (master, CRF 18)", 18), ("review", "Review (smaller,
 #: formats whose quality the dialog sets (the H.264 ones)
 QUALITY_FORMATS = {"mp4", "review"}
 #: formats that are video frames (a range applies to them)
-RANGE_FORMATS = {"mp4", "prores", "png", "review"}
+RANGE_FORMATS = {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "review"}
 
 
 class ExportDialog(QDialog):

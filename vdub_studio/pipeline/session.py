@@ -374,11 +374,13 @@ class Session:
         return handoff.state.detected
 
     #: What :meth:`export` can write.
-    EXPORT_FORMATS = ("mp4", "prores", "png", "review", "curves_csv", "livelink_csv")
+    #: the picture formats (any time: before the analysis they pass the shot through) and the data ones
+    VIDEO_FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "review")
+    EXPORT_FORMATS = VIDEO_FORMATS + ("curves_csv", "livelink_csv")
 
     def export_formats(self) -> tuple[str, ...]:
         """The export formats available now (the data exports need the analysis)."""
-        return self.EXPORT_FORMATS if self.analysed else ("mp4", "prores", "png", "review")
+        return self.EXPORT_FORMATS if self.analysed else self.VIDEO_FORMATS
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
