@@ -267,6 +267,31 @@ def _checked_override(d: Any) -> dict[str, Any]:
     return d
 
 
+
+def read_document(file: Path, kind: str) -> dict[str, Any]:
+    """The JSON object saved in ``file`` (a project or a reel); one sentence if it cannot be.
+
+    Parameters
+    ----------
+    file : Path
+        The document.
+    kind : str
+        What it should hold, for the message ("a project", "a reel").
+
+    Raises
+    ------
+    ProjectError
+        The file cannot be read, is not JSON, nests too deeply, or holds something else than an object.
+    """
+    try:
+        data = json.loads(Path(file).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        what = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
+        raise ProjectError(f"{file} is damaged and cannot be read ({what}); restore it from a backup") from None
+    if not isinstance(data, dict):
+        raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not {kind}")
+    return data
+
 def _migrate(data: dict[str, Any]) -> dict[str, Any]:
     version = data.get("schema_version")
     if not isinstance(version, int):
@@ -481,13 +506,7 @@ class Project:
         file = folder / (AUTOSAVE_FILE if recover else PROJECT_FILE)
         if not file.is_file():
             raise ProjectError(f"{folder} is not a VDub Studio project (no {file.name})")
-        try:
-            data = json.loads(file.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-            what = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
-            raise ProjectError(f"{file} is damaged and cannot be read ({what}); restore it from a backup") from None
-        if not isinstance(data, dict):
-            raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not a project")
+        data = read_document(file, "a project")
         try:
             data = _migrate(data)
         except ProjectError as exc:

@@ -33,7 +33,7 @@ from typing import Any
 
 from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.errors import ProjectError
-from vdub_studio.core.project import MediaRef
+from vdub_studio.core.project import MediaRef, read_document
 
 #: Current version of ``reel.json``. Bump it and add a step to ``_MIGRATIONS``.
 SCHEMA_VERSION = 1
@@ -451,13 +451,7 @@ class Reel:
         file = folder / REEL_FILE
         if not file.is_file():
             raise ProjectError(f"{folder} is not a VDub Studio reel (no {REEL_FILE})")
-        try:
-            data = json.loads(file.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-            what = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
-            raise ProjectError(f"{file} is damaged and cannot be read ({what}); restore it from a backup") from None
-        if not isinstance(data, dict):
-            raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not a reel")
+        data = read_document(file, "a reel")
         data = _migrate(data, file)
         try:
             reel = cls.from_dict(folder, data)
