@@ -20,14 +20,16 @@ def mix_strength(t: int, fps: float, strength: float, mixes, ramp_frames: int) -
 
     A mix event (``start``, ``end`` in seconds, ``strength``) weighs the
     synthesised mouth by its strength inside the interval and ramps back
-    linearly over ``ramp_frames`` frames outside it.
+    linearly over ``ramp_frames`` frames outside it. A frame is judged at
+    its centre: frame 23 at 25 fps is at 0.94 s, 1.5 frames before an event
+    starting at 1 s, so a 4-frame ramp keeps 1.5 / 4 of the synthesis there.
 
     Examples
     --------
     >>> from types import SimpleNamespace as E
     >>> ev = [E(start=1.0, end=2.0, strength=0.0)]
-    >>> mix_strength(30, 25.0, 1.0, ev, 4), mix_strength(23, 25.0, 1.0, ev, 4), mix_strength(60, 25.0, 1.0, ev, 4)
-    (0.0, 0.5, 1.0)
+    >>> [round(mix_strength(t, 25.0, 1.0, ev, 4), 3) for t in (30, 23, 60)]
+    [0.0, 0.375, 1.0]
     """
     s = float(strength)
     ramp = max(int(ramp_frames), 1)
