@@ -280,6 +280,20 @@ class VideoReader:
         self.close()
 
 
+def _timeline_span(path, fps, start: int, stop: int | None):
+    """The probe, frame index, timeline-to-source mapping and checked ``stop`` of a decode of ``start:stop``."""
+    info = probe(path)
+    rate = info.fps if fps is None else Fraction(fps)
+    if rate <= 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    index = video_index(path)
+    mapping = map_times(index.times(), rate, timeline_length(info.duration, rate))
+    stop = mapping.size if stop is None else min(int(stop), mapping.size)
+    if not 0 <= start <= stop:
+        raise ValueError(f"start must be in 0..{stop}, got {start}")
+    return info, index, mapping, stop
+
+
 def iter_frames(
     path: str | os.PathLike,
     *,
@@ -323,16 +337,7 @@ def iter_frames(
         If the file is missing, not media, has no video stream or fails to decode.
     """
     progress = progress or null_progress()
-    info = probe(path)
-    rate = info.fps if fps is None else Fraction(fps)
-    if rate <= 0:
-        raise ValueError(f"fps must be positive, got {fps}")
-    index = video_index(path)
-    mapping = map_times(index.times(), rate, timeline_length(info.duration, rate))
-    n = mapping.size
-    stop = n if stop is None else min(int(stop), n)
-    if not 0 <= start <= stop:
-        raise ValueError(f"start must be in 0..{stop}, got {start}")
+    info, index, mapping, stop = _timeline_span(path, fps, start, stop)
     rotation = info.rotation if rotate else 0
     decoder = _SourceDecoder(path, index, threads)
     try:
@@ -383,16 +388,7 @@ def iter_video_frames(
     """
     from vdub_studio.media.planes import copy_frame
 
-    info = probe(path)
-    rate = info.fps if fps is None else Fraction(fps)
-    if rate <= 0:
-        raise ValueError(f"fps must be positive, got {fps}")
-    index = video_index(path)
-    mapping = map_times(index.times(), rate, timeline_length(info.duration, rate))
-    n = mapping.size
-    stop = n if stop is None else min(int(stop), n)
-    if not 0 <= start <= stop:
-        raise ValueError(f"start must be in 0..{stop}, got {start}")
+    info, index, mapping, stop = _timeline_span(path, fps, start, stop)
     decoder = _SourceDecoder(path, index, threads)
     try:
         held_k, held = -1, None
