@@ -112,7 +112,7 @@ def _empty() -> Detections:
 
 
 class VideoLandmarker:
-    """FaceLandmarker in VIDEO running mode with blendshapes and matrices.
+    """FaceLandmarker in VIDEO (or IMAGE) running mode with blendshapes and matrices.
 
     Parameters
     ----------
@@ -124,12 +124,17 @@ class VideoLandmarker:
         MediaPipe's detection, presence and tracking thresholds.
     fast : bool
         Read MediaPipe's C result directly when possible.
+    video : bool
+        VIDEO mode (the default): MediaPipe follows each face from the previous
+        frame's landmarks. ``False`` gives IMAGE mode: every call detects
+        afresh and keeps no state (used for the occasional whole-frame search
+        of :mod:`vdub_studio.capture.region`); its timestamps are ignored.
 
     Use as a context manager, or call :meth:`close`.
     """
 
     def __init__(self, model_path: str | Path, *, max_faces: int = 1, min_confidence: float = 0.5,
-                 fast: bool = True) -> None:
+                 fast: bool = True, video: bool = True) -> None:
         import mediapipe as mp
         from mediapipe.tasks.python import BaseOptions, vision
 
@@ -138,7 +143,7 @@ class VideoLandmarker:
         self._mp = mp
         opts = vision.FaceLandmarkerOptions(
             base_options=BaseOptions(model_asset_path=str(model_path)),
-            running_mode=vision.RunningMode.VIDEO,
+            running_mode=vision.RunningMode.VIDEO if video else vision.RunningMode.IMAGE,
             num_faces=int(max_faces),
             min_face_detection_confidence=min_confidence,
             min_face_presence_confidence=min_confidence,
@@ -153,6 +158,7 @@ class VideoLandmarker:
             detail = " ".join("".join(log).split())[-300:]
             raise ModelError(f"MediaPipe could not load the face model {model_path}: {exc} {detail}".rstrip()) from None
         self._last_ts = -1
+        self._video = bool(video)
         self._fast = None
         if fast:
             try:
@@ -167,6 +173,11 @@ class VideoLandmarker:
                 self._fast = None
 
     @property
+    def last_timestamp(self) -> int:
+        """The timestamp of the last call (-1 before any)."""
+        return self._last_ts
+
+    @property
     def uses_fast_path(self) -> bool:
         """Whether results are read from MediaPipe's C structure directly."""
         return self._fast is not None
@@ -179,18 +190,18 @@ class VideoLandmarker:
         rgb : ndarray, shape (h, w, 3), uint8
             The frame (copied to C-contiguous memory if it is not).
         timestamp_ms : int
-            Strictly greater than the previous call's.
+            Strictly greater than the previous call's (VIDEO mode; ignored in IMAGE mode).
         """
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"expected an RGB uint8 frame of shape (h, w, 3), got {rgb.dtype} {rgb.shape}")
         ts = int(timestamp_ms)
-        if ts <= self._last_ts:
+        if self._video and ts <= self._last_ts:
             raise ValueError(f"timestamp {ts} ms is not after the previous {self._last_ts} ms")
         self._last_ts = ts
         image = self._mp.Image(image_format=self._mp.ImageFormat.SRGB, data=np.ascontiguousarray(rgb))
         if self._fast is not None:
             return self._detect_fast(image, ts)
-        res = self._lm.detect_for_video(image, ts)
+        res = self._lm.detect_for_video(image, ts) if self._video else self._lm.detect(image)
         k = len(res.face_landmarks)
         if k == 0:
             return _empty()
@@ -207,7 +218,10 @@ class VideoLandmarker:
     def _detect_fast(self, image, ts: int) -> Detections:
         lib, handle, result_type = self._fast
         res = result_type()
-        lib.MpFaceLandmarkerDetectForVideo(handle, image._image_ptr, None, ts, ctypes.byref(res))
+        if self._video:
+            lib.MpFaceLandmarkerDetectForVideo(handle, image._image_ptr, None, ts, ctypes.byref(res))
+        else:
+            lib.MpFaceLandmarkerDetectImage(handle, image._image_ptr, None, ctypes.byref(res))
         try:
             k = int(res.face_landmarks_count)
             if k == 0:

@@ -42,21 +42,24 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+import av
 import numpy as np
 
 from vdub_studio.capture.canonical import CanonicalMesh, canonical_mesh
 from vdub_studio.capture.landmarker import N_BLENDSHAPES, N_LANDMARKS, Detections, VideoLandmarker
 from vdub_studio.capture.models import face_landmarker_path
 from vdub_studio.capture.procrustes import Similarity, fit_similarity
+from vdub_studio.capture.region import RegionTracker
 from vdub_studio.capture.select import FaceChoice, boxes_of, choose_face
 from vdub_studio.capture.temporal import TemporalFilter, interpolate_gaps, short_gaps
 from vdub_studio.core.errors import NoFaceError, VdubError
 from vdub_studio.core.face_geometry import N_VERTICES
 from vdub_studio.core.performance import ARKIT_NAMES, FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.media.decode import frame_to_rgb
 
 #: Version of the capture stage's output; bump when the same input gives a different track.
-STAGE_VERSION = 1
+STAGE_VERSION = 2   # 2: tracking on a square around each face (capture.region)
 
 FIT_SCALE_CM = 1.0
 JUMP_SCALE_CM = 0.8
@@ -150,29 +153,38 @@ def _hold_nearest(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return out
 
 
-def _collect(frames: Iterable[tuple[int, np.ndarray]], lm: VideoLandmarker, fps: float, width: int,
+def _collect(frames: Iterable[tuple[int, object]], lm: RegionTracker | VideoLandmarker, fps: float, width: int,
              height: int, n_frames: int | None, progress: Progress) -> tuple[list[int], list[Detections]]:
+    """Every frame's detections in pixels (a :class:`RegionTracker` gives them so; a whole-frame
+    landmarker's normalised ones are scaled)."""
     indices: list[int] = []
     dets: list[Detections] = []
     last_index, last_ts = -1, -1
     scale = np.array([width, height, width], np.float32)
+    whole = isinstance(lm, VideoLandmarker)
     for n, item in enumerate(frames):
         try:
-            index, rgb = item
+            index, frame = item
         except (TypeError, ValueError):
             raise ValueError("frames must yield (index, rgb) pairs") from None
         index = int(index)
         if index <= last_index:
             raise ValueError(f"frame indices must increase, got {index} after {last_index}")
-        rgb = np.asarray(rgb)
-        if rgb.shape != (height, width, 3) or rgb.dtype != np.uint8:
-            raise ValueError(
-                f"frame {index} is {rgb.dtype} {rgb.shape}, expected uint8 ({height}, {width}, 3)"
-            )
+        if not isinstance(frame, av.VideoFrame):
+            frame = np.asarray(frame)
+            if frame.shape != (height, width, 3) or frame.dtype != np.uint8:
+                raise ValueError(
+                    f"frame {index} is {frame.dtype} {frame.shape}, expected uint8 ({height}, {width}, 3)"
+                )
+        elif (frame.width, frame.height) != (width, height):
+            raise ValueError(f"frame {index} is {frame.width}x{frame.height}, expected {width}x{height}")
         ts = max(int(round(index * 1000.0 / fps)), last_ts + 1)
-        det = lm.detect(rgb, ts)
-        if det.count:
-            det = Detections(det.landmarks * scale, det.blendshapes, det.transforms)
+        if whole:
+            det = lm.detect(frame if isinstance(frame, np.ndarray) else frame_to_rgb(frame), ts)
+            if det.count:
+                det = Detections(det.landmarks * scale, det.blendshapes, det.transforms)
+        else:
+            det = lm.detect(frame, ts)
         indices.append(index)
         dets.append(det)
         last_index, last_ts = index, ts
@@ -200,15 +212,18 @@ def track_faces(
     speech: np.ndarray | None = None,
     speaker: dict | None = None,
     progress: Progress | None = None,
+    regions: bool = True,
 ) -> FaceTrack:
     """Capture one face through a clip.
 
     Parameters
     ----------
-    frames : iterable of (int, ndarray)
-        ``(index, rgb)`` pairs with increasing timeline indices and RGB uint8
+    frames : iterable of (int, ndarray or av.VideoFrame)
+        ``(index, frame)`` pairs with increasing timeline indices: RGB uint8
         frames of shape ``(height, width, 3)`` (as yielded by
-        ``vdub_studio.media.iter_frames``). Frames are consumed one at a time.
+        ``vdub_studio.media.iter_frames``), or decoded frames of that size in
+        their own pixel format (``vdub_studio.media.decode.iter_video_frames``;
+        only what the tracker looks at is converted). Frames are consumed one at a time.
     fps : float
         Timeline frame rate (for timestamps and the time-based options).
     width, height : int
@@ -242,6 +257,10 @@ def track_faces(
         the left), ``scores`` (every face's) and ``choice`` (the ``(frame, x, y)`` followed).
     progress : Progress, optional
         Updated once per frame.
+    regions : bool
+        Track each face on a square around it (:class:`~vdub_studio.capture.region.RegionTracker`,
+        the default); False gives every frame whole to MediaPipe (the reference the
+        region tracking is tested against).
 
     Returns
     -------
@@ -271,7 +290,8 @@ def track_faces(
         raise ValueError(f"min_confidence must be in [0, 1], got {min_confidence}")
     model = face_landmarker_path(explicit=model_path)
     mesh = canonical_mesh(model)
-    with VideoLandmarker(model, max_faces=max_faces) as lm:
+    tracker = RegionTracker(model, max_faces=max_faces) if regions else VideoLandmarker(model, max_faces=max_faces)
+    with tracker as lm:
         indices, dets = _collect(frames, lm, float(fps), int(width), int(height), n_frames, progress)
     f = max((indices[-1] + 1) if indices else 0, int(n_frames or 0))
     if face is None and speech is not None:
@@ -438,8 +458,10 @@ def _pyav_frames(path: Path) -> tuple[float, int, int, int, Iterable[tuple[int, 
 def track_clip(path: str | os.PathLike, *, progress: Progress | None = None, **kw) -> FaceTrack:
     """Decode a video file and capture its face.
 
-    Decodes with ``vdub_studio.media.iter_frames`` (the clip's constant-rate
-    timeline) when available, else directly with PyAV.
+    Decodes on the clip's constant-rate timeline with
+    ``vdub_studio.media.decode.iter_video_frames`` (frames kept in their own
+    pixel format for the region tracker; ``iter_frames`` for a rotated clip or
+    ``regions=False``) when available, else directly with PyAV.
 
     Parameters
     ----------
@@ -470,7 +492,13 @@ def track_clip(path: str | os.PathLike, *, progress: Progress | None = None, **k
         info = probe(path)
         width, height = info.display_size
         fps, n = float(info.fps), info.timeline_frames
-        frames = iter_frames(path)
+        if kw.get("regions", True) and not info.rotation % 360:
+            # decoded frames stay in their own pixel format: the tracker converts only what it looks at
+            from vdub_studio.media.decode import iter_video_frames
+
+            frames = iter_video_frames(path)
+        else:
+            frames = iter_frames(path)
     else:
         fps, width, height, n, frames = _pyav_frames(path)
     kw.setdefault("source", path.name)

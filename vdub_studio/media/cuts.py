@@ -3,9 +3,11 @@
 A dub is computed for one continuous shot: the face track, the face model, the
 appearance and the retrieval's temporal term all assume the picture does not
 jump. :func:`detect_cuts` streams the clip on its constant-rate timeline
-(:func:`~vdub_studio.media.decode.iter_frames`), shrinks each frame to about
-:data:`ANALYSIS_WIDTH` pixels wide (as PySceneDetect's own scene manager does),
-and feeds it to :class:`scenedetect.detectors.AdaptiveDetector`. It scores the
+(:func:`~vdub_studio.media.decode.iter_video_frames`, decoded frames in their
+own pixel format), shrinks each frame to about :data:`ANALYSIS_WIDTH` pixels
+wide (as PySceneDetect's own scene manager does) while converting it to RGB
+(:func:`~vdub_studio.media.analysis.resized`: the full-size frame is never
+converted, so the work after decoding does not grow with the frame), and feeds it to :class:`scenedetect.detectors.AdaptiveDetector`. It scores the
 change of hue, saturation and luma between consecutive frames (the content
 detector's score, 0-255) and reports a cut where the score is both above
 :data:`MIN_SCORE` and :data:`ADAPTIVE_RATIO` times the mean score of the frames
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.media.analysis import frame_size, resized
 
 #: Frames are shrunk to about this width before scoring (speed; the score is a mean over pixels).
 ANALYSIS_WIDTH = 256
@@ -43,13 +46,12 @@ class Cut:
     seconds: float
 
 
-def _small(rgb: np.ndarray) -> np.ndarray:
-    import cv2
-
-    h, w = rgb.shape[:2]
+def _small(frame) -> np.ndarray:
+    """The frame shrunk by a whole factor to about :data:`ANALYSIS_WIDTH` wide, in OpenCV's BGR order
+    (PySceneDetect reads that)."""
+    w, h = frame_size(frame)
     step = max(int(w // ANALYSIS_WIDTH), 1)
-    small = rgb if step == 1 else cv2.resize(rgb, (w // step, h // step), interpolation=cv2.INTER_AREA)
-    return cv2.cvtColor(small, cv2.COLOR_RGB2BGR)   # PySceneDetect reads OpenCV's channel order
+    return np.ascontiguousarray(resized(frame, w // step, h // step)[..., ::-1])
 
 
 def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_score: float = MIN_SCORE,
@@ -80,7 +82,7 @@ def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_s
     """
     from scenedetect.detectors import AdaptiveDetector
 
-    from vdub_studio.media.decode import iter_frames
+    from vdub_studio.media.decode import iter_video_frames
     from vdub_studio.media.probe import probe
 
     info = probe(path)
@@ -88,8 +90,12 @@ def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_s
     detector = AdaptiveDetector(adaptive_threshold=float(ratio), min_content_val=float(min_score),
                                 min_scene_len=int(min_shot_frames))
     frames: list[int] = []
-    for t, rgb in iter_frames(path, progress=progress or null_progress()):
-        frames.extend(detector.process_frame(t, _small(rgb)))
+    progress = progress or null_progress()
+    n = info.timeline_frames
+    for t, frame in iter_video_frames(path):
+        progress.update(t, n)
+        frames.extend(detector.process_frame(t, _small(frame)))
+    progress.update(1.0)
     if hasattr(detector, "post_process"):
         frames.extend(detector.post_process(info.timeline_frames))
     cuts = sorted({int(f) for f in frames if 0 < int(f) < info.timeline_frames})

@@ -17,8 +17,9 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import stage_key
 
-#: Bump when the capture stage's output changes for the same input (2: the speaking face among several).
-CAPTURE_VERSION = 2
+#: Bump when the capture stage's output changes for the same input (2: the speaking face among several;
+#: 3: tracking on a square around each face, capture.region).
+CAPTURE_VERSION = 3
 
 
 def capture_key(project: Project, role: str) -> str:

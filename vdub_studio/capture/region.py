@@ -1,0 +1,306 @@
+"""Tracking faces on a square region around each face instead of the whole frame.
+
+Given the whole frame, MediaPipe's FaceLandmarker works on all of it: the
+frame is converted to RGB and copied, and with fewer faces than it may report
+(three here) its face detector looks at the whole frame on every frame. At
+1080p and above that work grows with the frame, not with the face.
+:class:`RegionTracker` keeps the work per frame independent of the frame size
+(docs/architecture.md, "Face capture"):
+
+- **Search**: the whole frame, shrunk so that its longer side is at most
+  :data:`SEARCH_SIDE`, on the first frame, whenever a followed face is lost,
+  and every :data:`SEARCH_EVERY` frames while fewer faces than ``max_faces``
+  are followed (so a face that walks in is found within that many frames).
+  Each face found that no region follows yet gets a region.
+- **Region**, one per followed face: a square of :data:`MARGIN` times the
+  face's landmark box (moved inside the frame, at most the frame's shorter
+  side), scaled down to at most :data:`CROP_SIDE` pixels. Only that square is
+  converted (from the decoder's own pixel format, :mod:`vdub_studio.media.analysis`)
+  and given to the landmarker. The square stays put while the face's box keeps
+  :data:`KEEP_BORDER` of its side clear of each edge and the face's size
+  stays within :data:`KEEP_SIZE` of the one it was made for; otherwise it is
+  placed again around the face's last landmarks.
+- A region in which the landmarker finds no face is *lost*: it is dropped and
+  the same frame is searched at once. Two regions that end on the same face
+  are merged.
+
+The landmarker runs in IMAGE mode. With more faces allowed than it follows,
+MediaPipe's VIDEO mode detects afresh on every frame and gives exactly the
+IMAGE-mode result (checked on the shared clips), so nothing of its
+frame-to-frame state is lost, and one stateless landmarker serves the search
+and every region. (With a single face allowed, VIDEO mode would instead smooth
+the landmarks over time in the picture's own coordinates, which a square that
+moves would turn into lag.)
+
+Landmarks come back normalised to the picture given: ``x`` and ``y`` in
+``[0, 1]`` of its width and height, ``z`` in units of its width. A square of
+side ``side`` at ``(x0, y0)`` maps them to frame pixels as
+``(x0 + x * side, y0 + y * side, z * side)``, the convention of the
+whole-frame path (``z`` scaled by the frame's width). MediaPipe's facial
+transformation matrix places the face in a virtual camera whose field of view
+spans the picture it was given; :func:`frame_transform` moves it into the
+whole frame's camera (same rotation; the face's origin at the same pixel and
+at the same scale), as :func:`~vdub_studio.capture.camera.project_tracker`
+expects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vdub_studio.capture.camera import TRACKER_VERTICAL_FOV_DEG
+from vdub_studio.capture.landmarker import N_BLENDSHAPES, N_LANDMARKS, Detections, VideoLandmarker
+from vdub_studio.core.face_geometry import N_VERTICES
+from vdub_studio.media.analysis import frame_size, shrunk, square_crop
+
+#: Side of a region's square around a face, in face sizes (the longer side of the landmarks' box).
+MARGIN = 2.2
+#: Largest side (pixels) of the picture a region's landmarker is given (the model's input is 256).
+CROP_SIDE = 512
+#: Longer side (pixels) of the shrunk whole frame a search looks at.
+SEARCH_SIDE = 640
+#: With fewer faces followed than asked for, the whole frame is searched this often (frames).
+SEARCH_EVERY = 25
+#: A square stays while the face's box keeps this fraction of its side clear of each edge ...
+KEEP_BORDER = 0.1
+#: ... and the face's size is within this factor of the one the square was made for.
+KEEP_SIZE = 1.15
+#: Regions whose faces' boxes overlap more than this (intersection over union) are merged.
+SAME_FACE_IOU = 0.5
+
+
+def _box(points: np.ndarray) -> np.ndarray:
+    p = points[:N_VERTICES, :2]
+    return np.concatenate([p.min(axis=0), p.max(axis=0)]).astype(np.float64)
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def place_square(box: np.ndarray, width: int, height: int, margin: float = MARGIN) -> tuple[int, int, int]:
+    """``(x0, y0, side)`` of the square a region gives the face with landmark box ``box``.
+
+    The square is ``margin`` face sizes wide, centred on the box, moved inside
+    the frame and no larger than it; ``x0``, ``y0`` and ``side`` are even (whole
+    chroma samples of a subsampled frame).
+
+    Examples
+    --------
+    >>> place_square(np.array([900.0, 400.0, 1200.0, 750.0]), 1920, 1080)
+    (664, 190, 770)
+    >>> place_square(np.array([100.0, 100.0, 400.0, 400.0]), 512, 512)
+    (0, 0, 512)
+    """
+    size = max(box[2] - box[0], box[3] - box[1], 1.0)
+    limit = min(width, height) & ~1
+    side = min(max(int(round(margin * size)) & ~1, 16), limit)
+    cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    x0 = int(round(cx - side / 2)) & ~1
+    y0 = int(round(cy - side / 2)) & ~1
+    x0 = min(max(x0, 0), (width - side) & ~1)
+    y0 = min(max(y0, 0), (height - side) & ~1)
+    return x0, y0, side
+
+
+def frame_transform(m: np.ndarray, x0: float, y0: float, side: float, width: int, height: int) -> np.ndarray:
+    """A facial transformation matrix from a square crop's virtual camera moved into the whole frame's.
+
+    The rotation is kept; the translation is chosen so that the face's origin
+    projects to the same frame pixel and at the same scale (pixels per cm)
+    through the frame's camera (vertical field of view
+    :data:`~vdub_studio.capture.camera.TRACKER_VERTICAL_FOV_DEG` over the
+    frame's height, principal point at its centre) as it did through the
+    crop's (the same field of view over the crop's side).
+    """
+    out = np.array(m, np.float64, copy=True)
+    tx, ty, tz = out[:3, 3]
+    depth = -tz
+    if not depth > 0:
+        return out.astype(np.float32)
+    focal = 1.0 / math.tan(math.radians(TRACKER_VERTICAL_FOV_DEG) / 2)
+    u = (focal * tx / depth + 1) / 2 * side + x0          # frame pixel of the origin
+    v = (1 - focal * ty / depth) / 2 * side + y0
+    depth_f = depth * height / side                      # same pixels per cm with the frame's focal length
+    x_ndc, y_ndc = 2 * u / width - 1, 1 - 2 * v / height
+    out[:3, 3] = (x_ndc * depth_f * width / (height * focal), y_ndc * depth_f / focal, -depth_f)
+    return out.astype(np.float32)
+
+
+@dataclass
+class _Region:
+    square: tuple[int, int, int]
+    made_for: float                       # the face size the square was made for
+    last: np.ndarray | None = None        # the face's last pixel landmarks
+    box: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    blend: np.ndarray | None = None       # ... and its blendshapes and matrix (whole-frame camera)
+    matrix: np.ndarray | None = None
+
+
+class RegionTracker:
+    """Follows up to ``max_faces`` faces through a clip, each on a square around it (see the module docstring).
+
+    Parameters
+    ----------
+    model_path : path
+        The FaceLandmarker bundle.
+    max_faces : int
+        Most faces followed at once.
+    crop_side, search_side, search_every, margin :
+        See :data:`CROP_SIDE`, :data:`SEARCH_SIDE`, :data:`SEARCH_EVERY`, :data:`MARGIN`.
+
+    Attributes
+    ----------
+    searches : int
+        Whole-frame searches made so far.
+    """
+
+    def __init__(self, model_path, *, max_faces: int = 3, crop_side: int = CROP_SIDE,
+                 search_side: int = SEARCH_SIDE, search_every: int = SEARCH_EVERY, margin: float = MARGIN) -> None:
+        if max_faces < 1:
+            raise ValueError(f"max_faces must be at least 1, got {max_faces}")
+        self._model = model_path
+        self._max = int(max_faces)
+        self._crop = int(crop_side)
+        self._search_side = int(search_side)
+        self._every = max(int(search_every), 1)
+        self._margin = float(margin)
+        self._regions: list[_Region] = []
+        self._lm: VideoLandmarker | None = None
+        self._since_search = 0
+        self.searches = 0
+
+    def _landmarker(self) -> VideoLandmarker:
+        if self._lm is None:
+            self._lm = VideoLandmarker(self._model, max_faces=self._max, video=False)
+        return self._lm
+
+    def close(self) -> None:
+        """Release the landmarker."""
+        if self._lm is not None:
+            self._lm.close()
+        self._regions, self._lm = [], None
+
+    def __enter__(self) -> "RegionTracker":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- per frame --------------------------------------------------------------------------------------------
+    def _search(self, frame, width: int, height: int) -> list[np.ndarray]:
+        """Landmark boxes (frame pixels) of the faces in the whole frame, shrunk."""
+        small, _ = shrunk(frame, self._search_side)
+        det = self._landmarker().detect(small, 0)
+        self.searches += 1
+        self._since_search = 0
+        return [_box(p * np.float32([width, height, 1.0])) for p in det.landmarks]
+
+    def _add_regions(self, boxes: list[np.ndarray], width: int, height: int) -> list[_Region]:
+        added = []
+        for b in boxes:
+            if len(self._regions) >= self._max:
+                break
+            if any(_iou(b, r.box) > SAME_FACE_IOU * 0.6 for r in self._regions):
+                continue
+            r = _Region(place_square(b, width, height, self._margin),
+                        made_for=float(max(b[2] - b[0], b[3] - b[1])), box=b)
+            self._regions.append(r)
+            added.append(r)
+        return added
+
+    def _keep_or_move(self, r: _Region, width: int, height: int) -> None:
+        """Keep the region's square while it still suits the face (see the module docstring), else place it again."""
+        b = r.box
+        x0, y0, side = r.square
+        size = float(max(b[2] - b[0], b[3] - b[1]))
+        border = KEEP_BORDER * side
+        inside = (b[0] >= x0 + border or x0 == 0) and (b[1] >= y0 + border or y0 == 0) \
+            and (b[2] <= x0 + side - border or x0 + side >= width - 1) \
+            and (b[3] <= y0 + side - border or y0 + side >= height - 1)
+        capped = side >= (min(width, height) & ~1) and size * self._margin >= side
+        sized = capped or (r.made_for / KEEP_SIZE <= size <= r.made_for * KEEP_SIZE)
+        if not (inside and sized):
+            r.square = place_square(b, width, height, self._margin)
+            r.made_for = size
+
+    def _track(self, r: _Region, frame, width: int, height: int) -> bool:
+        """Track region ``r`` in ``frame``; False when its face is lost."""
+        x0, y0, side = r.square
+        size = min(side, self._crop)
+        det = self._landmarker().detect(square_crop(frame, x0, y0, side, size), 0)
+        if not det.count:
+            return False
+        k = det.landmarks.shape[0]
+        px = det.landmarks * np.float32([side, side, side]) + np.float32([x0, y0, 0.0])
+        if k > 1:   # another face reaching into the square: keep the one nearest this region's
+            want = (r.box[:2] + r.box[2:]) / 2
+            centres = [(_box(p)[:2] + _box(p)[2:]) / 2 for p in px]
+            j = int(np.argmin([np.hypot(*(c - want)) for c in centres]))
+        else:
+            j = 0
+        r.last = px[j]
+        r.box = _box(px[j])
+        r.blend = det.blendshapes[j]
+        r.matrix = frame_transform(det.transforms[j], x0, y0, side, width, height)
+        return True
+
+    def detect(self, frame, timestamp_ms: int) -> Detections:
+        """The followed faces in one frame, in frame pixels.
+
+        Parameters
+        ----------
+        frame : ndarray (h, w, 3) uint8 RGB, or av.VideoFrame
+            The frame (a decoded frame is converted only where a region or a search looks).
+        timestamp_ms : int
+            The frame's time (kept for the whole-frame landmarker's interface; IMAGE mode needs none).
+
+        Returns
+        -------
+        Detections
+            ``landmarks`` in pixels (x, y, and z in the same pixel units), one
+            entry per followed face, in no particular order; ``transforms`` in the
+            whole frame's virtual camera.
+        """
+        width, height = frame_size(frame)
+        self._since_search += 1
+        searched = False
+        if not self._regions or (len(self._regions) < self._max and self._since_search >= self._every):
+            self._add_regions(self._search(frame, width, height), width, height)
+            searched = True
+        done: list[_Region] = []
+        pending = list(self._regions)
+        while pending:
+            lost = False
+            for r in pending:
+                if r.last is not None:
+                    self._keep_or_move(r, width, height)
+                if self._track(r, frame, width, height):
+                    if any(_iou(r.box, o.box) > SAME_FACE_IOU for o in done):
+                        lost = True   # two regions on one face: keep the first
+                        self._drop(r)
+                    else:
+                        done.append(r)
+                else:
+                    lost = True
+                    self._drop(r)
+            pending = []
+            if lost and not searched:
+                pending = self._add_regions(self._search(frame, width, height), width, height)
+                searched = True
+        if not done:
+            return Detections(np.zeros((0, N_LANDMARKS, 3), np.float32), np.zeros((0, N_BLENDSHAPES), np.float32),
+                              np.zeros((0, 4, 4), np.float32))
+        return Detections(np.stack([r.last for r in done]).astype(np.float32),
+                          np.stack([r.blend for r in done]).astype(np.float32),
+                          np.stack([r.matrix for r in done]).astype(np.float32))
+
+    def _drop(self, r: _Region) -> None:
+        self._regions.remove(r)

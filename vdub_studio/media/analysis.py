@@ -1,0 +1,106 @@
+"""Small RGB pictures for analysis, taken from a decoded frame without converting all of it.
+
+Face tracking looks at a square around each face and, now and then, at the
+whole frame shrunk to a few hundred pixels; cut detection looks at the whole
+frame shrunk. Neither needs the full-size RGB frame, whose conversion costs in
+proportion to the frame (at 2160p more than the tracker itself). The functions
+here accept either a packed RGB ``uint8`` array or a decoded
+``av.VideoFrame`` in its own pixel format: from a planar YUV frame they cut the
+wanted samples out of the planes first (:mod:`vdub_studio.media.planes`) and
+let swscale scale and convert only those, in the frame's own matrix and range,
+so the cost is bounded by the output size and the box, not by the frame.
+"""
+
+from __future__ import annotations
+
+import av
+import numpy as np
+
+from vdub_studio.media.planes import _colour_args, _sub, aligned_box, supports
+
+__all__ = ["frame_size", "resized", "square_crop", "shrunk"]
+
+
+def frame_size(frame: np.ndarray | av.VideoFrame) -> tuple[int, int]:
+    """``(width, height)`` of an RGB array or a decoded frame."""
+    if isinstance(frame, av.VideoFrame):
+        return int(frame.width), int(frame.height)
+    return int(frame.shape[1]), int(frame.shape[0])
+
+
+def _to_rgb8(frame: av.VideoFrame, width: int, height: int) -> np.ndarray:
+    """``frame`` scaled to ``width`` x ``height`` (area filter) as packed RGB ``uint8``."""
+    args = _colour_args(frame) if supports(frame.format.name) else {}
+    if frame.format.components[0].bits > 8:
+        # as media.decode.frame_to_rgb: swscale's direct path to rgb24 is biased at high bit depth
+        wide = frame.reformat(width=width, height=height, format="rgb48le", interpolation="AREA", **args)
+        arr = ((wide.to_ndarray().astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+    else:
+        arr = frame.reformat(width=width, height=height, format="rgb24", interpolation="AREA",
+                             **args).to_ndarray()
+    return np.ascontiguousarray(arr)
+
+
+def _resize(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
+    import cv2
+
+    if rgb.shape[1] == width and rgb.shape[0] == height:
+        return np.ascontiguousarray(rgb)
+    return cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
+
+
+def resized(frame: np.ndarray | av.VideoFrame, width: int, height: int) -> np.ndarray:
+    """The whole frame scaled to ``width`` x ``height`` (area filter; unscaled when the size is its own) as RGB ``uint8``."""
+    if isinstance(frame, av.VideoFrame):
+        return _to_rgb8(frame, int(width), int(height))
+    return _resize(np.asarray(frame), int(width), int(height))
+
+
+def square_crop(frame: np.ndarray | av.VideoFrame, x0: int, y0: int, side: int, size: int) -> np.ndarray:
+    """The square ``[x0, x0 + side) x [y0, y0 + side)`` of ``frame`` scaled to ``size`` x ``size`` RGB.
+
+    Parameters
+    ----------
+    frame : ndarray (h, w, 3) uint8, or av.VideoFrame
+        The frame.
+    x0, y0, side : int
+        The square, inside the frame. For a subsampled YUV frame ``x0``,
+        ``y0`` and ``side`` should be even (whole chroma samples); otherwise
+        the whole frame is converted first.
+    size : int
+        Output side (area filter; no scaling when ``size == side``).
+
+    Returns
+    -------
+    ndarray, shape (size, size, 3), uint8
+        Pixel ``(u, v)`` of the output covers frame pixels ``x0 + u * side / size``
+        onwards: a point at ``(u, v)`` in output pixels lies at
+        ``(x0 + u * side / size, y0 + v * side / size)`` in the frame.
+    """
+    w, h = frame_size(frame)
+    x0, y0, side, size = int(x0), int(y0), int(side), int(size)
+    if not (0 <= x0 and 0 <= y0 and side > 0 and x0 + side <= w and y0 + side <= h and size > 0):
+        raise ValueError(f"square {x0},{y0} side {side} is not inside the {w}x{h} frame")
+    box = (x0, y0, x0 + side, y0 + side)
+    if isinstance(frame, av.VideoFrame):
+        if supports(frame.format.name) and aligned_box(box, frame.format.name, w, h) == box:
+            return _to_rgb8(_sub(frame, box), size, size)
+        frame = _to_rgb8(frame, w, h)
+    return _resize(np.asarray(frame)[y0:y0 + side, x0:x0 + side], size, size)
+
+
+def shrunk(frame: np.ndarray | av.VideoFrame, max_side: int) -> tuple[np.ndarray, float]:
+    """The whole frame scaled down so that its longer side is at most ``max_side``, as RGB ``uint8``.
+
+    Returns
+    -------
+    rgb : ndarray, shape (h', w', 3), uint8
+    scale : float
+        ``w' / w`` (1.0 when the frame is small enough already); a point at
+        ``p`` in ``rgb`` lies at ``p / scale`` in the frame (x and y scale alike
+        up to rounding of the output size, which the returned scale ignores).
+    """
+    w, h = frame_size(frame)
+    scale = min(1.0, float(max_side) / max(w, h))
+    ow, oh = max(int(round(w * scale)), 1), max(int(round(h * scale)), 1)
+    return resized(frame, ow, oh), ow / w
