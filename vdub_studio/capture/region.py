@@ -134,6 +134,53 @@ def frame_transform(m: np.ndarray, x0: float, y0: float, side: float, width: int
     return out.astype(np.float32)
 
 
+def refit_translation(m: np.ndarray, pixels: np.ndarray, vertices: np.ndarray, weights: np.ndarray, width: int,
+                      height: int) -> np.ndarray:
+    """``m`` with its translation re-fitted so that ``vertices`` project onto ``pixels`` in the frame's camera.
+
+    The rotation block is kept. With the frame's camera of
+    :func:`~vdub_studio.capture.camera.project_tracker` (focal length
+    ``F = f * height / 2`` pixels, principal point at the frame centre), a
+    point ``q = R p + t`` projects to ``u = width / 2 + F q_x / -q_z`` and
+    ``v = height / 2 - F q_y / -q_z``; multiplied out by the depth, both are
+    linear in ``t``, so the weighted least-squares translation is one 3 x 3
+    solve. :func:`frame_transform`'s estimate is kept when the fit is
+    degenerate or puts the face behind the camera.
+
+    Parameters
+    ----------
+    m : ndarray, shape (4, 4)
+        A transformation matrix in the frame's camera (:func:`frame_transform`).
+    pixels : ndarray, shape (n, >=2)
+        Frame pixels of the points.
+    vertices : ndarray, shape (n, 3)
+        The same points on the canonical face (cm).
+    weights : ndarray, shape (n,)
+    width, height : int
+        Frame size.
+    """
+    focal = 1.0 / math.tan(math.radians(TRACKER_VERTICAL_FOV_DEG) / 2) * height / 2
+    rp = np.asarray(vertices, np.float64) @ np.asarray(m, np.float64)[:3, :3].T
+    du = np.asarray(pixels[:, 0], np.float64) - width / 2
+    dv = np.asarray(pixels[:, 1], np.float64) - height / 2
+    # u: du * (-(rp_z + t_z)) = F (rp_x + t_x)  ->  F t_x + du t_z = -F rp_x - du rp_z
+    # v: dv * (-(rp_z + t_z)) = -F (rp_y + t_y) ->  -F t_y + dv t_z = F rp_y - dv rp_z
+    n = len(rp)
+    a = np.zeros((2 * n, 3))
+    a[:n, 0], a[:n, 2] = focal, du
+    a[n:, 1], a[n:, 2] = -focal, dv
+    b = np.concatenate([-focal * rp[:, 0] - du * rp[:, 2], focal * rp[:, 1] - dv * rp[:, 2]])
+    w = np.sqrt(np.concatenate([weights, weights]).astype(np.float64))
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        return np.asarray(m, np.float32)
+    t, *_ = np.linalg.lstsq(a * w[:, None], b * w, rcond=None)
+    if not (np.isfinite(t).all() and t[2] < 0):
+        return np.asarray(m, np.float32)
+    out = np.array(m, np.float64, copy=True)
+    out[:3, 3] = t
+    return out.astype(np.float32)
+
+
 @dataclass
 class _Region:
     square: tuple[int, int, int]
@@ -155,6 +202,11 @@ class RegionTracker:
         Most faces followed at once.
     crop_side, search_side, search_every, margin :
         See :data:`CROP_SIDE`, :data:`SEARCH_SIDE`, :data:`SEARCH_EVERY`, :data:`MARGIN`.
+    mesh : CanonicalMesh, optional
+        With it, each matrix's translation is re-fitted on the mesh's rigid
+        points in the whole frame's camera (:func:`refit_translation`), which
+        reprojects the canonical face onto the landmarks as closely as
+        MediaPipe's whole-frame matrices do; without it, :func:`frame_transform` alone.
 
     Attributes
     ----------
@@ -163,7 +215,8 @@ class RegionTracker:
     """
 
     def __init__(self, model_path, *, max_faces: int = 3, crop_side: int = CROP_SIDE,
-                 search_side: int = SEARCH_SIDE, search_every: int = SEARCH_EVERY, margin: float = MARGIN) -> None:
+                 search_side: int = SEARCH_SIDE, search_every: int = SEARCH_EVERY, margin: float = MARGIN,
+                 mesh=None) -> None:
         if max_faces < 1:
             raise ValueError(f"max_faces must be at least 1, got {max_faces}")
         self._model = model_path
@@ -172,6 +225,7 @@ class RegionTracker:
         self._search_side = int(search_side)
         self._every = max(int(search_every), 1)
         self._margin = float(margin)
+        self._mesh = mesh
         self._regions: list[_Region] = []
         self._lm: VideoLandmarker | None = None
         self._since_search = 0
@@ -250,6 +304,10 @@ class RegionTracker:
         r.box = _box(px[j])
         r.blend = det.blendshapes[j]
         r.matrix = frame_transform(det.transforms[j], x0, y0, side, width, height)
+        if self._mesh is not None and (side, side) != (width, height):   # the whole frame: MediaPipe's own
+            ids = self._mesh.procrustes_ids
+            r.matrix = refit_translation(r.matrix, r.last[ids], self._mesh.vertices[ids], self._mesh.procrustes_weights,
+                                         width, height)
         return True
 
     def detect(self, frame, timestamp_ms: int) -> Detections:

@@ -290,7 +290,7 @@ def track_faces(
         raise ValueError(f"min_confidence must be in [0, 1], got {min_confidence}")
     model = face_landmarker_path(explicit=model_path)
     mesh = canonical_mesh(model)
-    tracker = RegionTracker(model, max_faces=max_faces) if regions else VideoLandmarker(model, max_faces=max_faces)
+    tracker = RegionTracker(model, max_faces=max_faces, mesh=mesh) if regions else VideoLandmarker(model, max_faces=max_faces)
     with tracker as lm:
         indices, dets = _collect(frames, lm, float(fps), int(width), int(height), n_frames, progress)
     f = max((indices[-1] + 1) if indices else 0, int(n_frames or 0))
