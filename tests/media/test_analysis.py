@@ -1,0 +1,60 @@
+"""Small RGB pictures for analysis taken from decoded YUV frames (media.analysis)."""
+
+from __future__ import annotations
+
+import av
+import numpy as np
+import pytest
+
+from vdub_studio.media.analysis import frame_size, resized, shrunk, square_crop
+from vdub_studio.media.decode import frame_to_rgb
+
+
+def _yuv(w=640, h=360, fmt="yuv420p", seed=0):
+    rng = np.random.default_rng(seed)
+    rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    rgb = np.ascontiguousarray(np.repeat(np.repeat(rgb[::4, ::4], 4, 0), 4, 1)[:h, :w])   # some structure
+    return av.VideoFrame.from_ndarray(rgb, format="rgb24").reformat(format=fmt)
+
+
+@pytest.mark.parametrize("fmt", ["yuv420p", "yuv422p", "yuv444p", "yuv420p10le"])
+def test_an_unscaled_square_is_the_whole_frame_conversion_cut(fmt):
+    frame = _yuv(fmt=fmt)
+    whole = frame_to_rgb(frame)
+    crop = square_crop(frame, 100, 40, 200, 200)
+    assert crop.dtype == np.uint8 and crop.shape == (200, 200, 3) and crop.flags.c_contiguous
+    if fmt.endswith("10le"):
+        # swscale interpolates 10-bit chroma from its neighbours, which the square's edge rows lack
+        np.testing.assert_array_equal(crop[2:-2, 2:-2], whole[42:238, 102:298])
+    else:
+        np.testing.assert_array_equal(crop, whole[40:240, 100:300])
+
+
+def test_a_scaled_square_matches_the_rgb_path():
+    frame = _yuv()
+    whole = frame_to_rgb(frame)
+    a = square_crop(frame, 100, 40, 300, 150)
+    b = square_crop(whole, 100, 40, 300, 150)
+    assert a.shape == b.shape == (150, 150, 3)
+    assert np.abs(a.astype(int) - b).mean() < 2.0
+
+
+def test_an_odd_square_on_a_subsampled_frame_still_reads_right():
+    frame = _yuv()
+    np.testing.assert_array_equal(square_crop(frame, 101, 41, 99, 99), frame_to_rgb(frame)[41:140, 101:200])
+
+
+def test_a_square_outside_the_frame_is_refused():
+    with pytest.raises(ValueError, match="not inside"):
+        square_crop(_yuv(), 500, 0, 200, 100)
+
+
+def test_shrunk_and_resized_bound_the_size():
+    frame = _yuv(1920, 1080)
+    small, scale = shrunk(frame, 640)
+    assert small.shape == (360, 640, 3) and scale == pytest.approx(1 / 3)
+    assert frame_size(frame) == (1920, 1080) and frame_size(small) == (640, 360)
+    same, s = shrunk(_yuv(320, 240), 640)
+    assert same.shape == (240, 320, 3) and s == 1.0
+    assert resized(frame, 274, 154).shape == (154, 274, 3)
+    np.testing.assert_array_equal(resized(frame, 1920, 1080), frame_to_rgb(frame))
