@@ -15,10 +15,10 @@ CLIPS = ("grid_bbaf2n.mpg", "grid_pwij3p.mpg", "grid_id2_vcd_swwp2s.mpg",
          "sadtalker_WDA_KatieHill_000.mp4", "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4")
 
 
-def join(out, parts, size=(360, 288), fps=25):
+def join(out, parts, size=(360, 288), fps=25, preset="medium"):
     """Write ``parts`` (``(clip, start, stop)``) one after the other, scaled to ``size``: hard cuts between them."""
     w, h = size
-    with VideoWriter(out, fps=fps, width=w, height=h) as writer:
+    with VideoWriter(out, fps=fps, width=w, height=h, preset=preset) as writer:
         for clip, start, stop in parts:
             for _, rgb in iter_frames(clip, start=start, stop=stop):
                 if rgb.shape[:2] != (h, w):
@@ -42,3 +42,19 @@ def test_a_hard_cut_is_found_to_the_frame(testdata, tmp_path, second, first_len)
     cuts = detect_cuts(clip)
     assert [c.frame for c in cuts] == [first_len]
     assert cuts[0].seconds == pytest.approx(first_len / float(probe(clip).fps))
+
+
+def test_a_cut_in_a_1080p_clip_is_found_to_the_frame_on_shrunk_frames(testdata, tmp_path):
+    """Frames are shrunk to about ANALYSIS_WIDTH while converting from YUV: the work after decoding is bounded."""
+    from vdub_studio.media.analysis import frame_size
+    from vdub_studio.media.cuts import ANALYSIS_WIDTH, _small
+    from vdub_studio.media.decode import iter_video_frames
+
+    a = require(testdata / "video" / "sadtalker_WDA_KatieHill_000.mp4")
+    b = require(testdata / "video" / "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4")
+    clip = join(tmp_path / "joined1080.mp4", [(a, 0, 24), (b, 10, 34)], size=(1920, 1080), preset="ultrafast")
+    assert [c.frame for c in detect_cuts(clip)] == [24]
+    _, frame = next(iter_video_frames(clip))
+    small = _small(frame)
+    assert frame_size(frame) == (1920, 1080) and ANALYSIS_WIDTH <= small.shape[1] < 2 * ANALYSIS_WIDTH
+    assert small.dtype == "uint8" and small.flags.c_contiguous
