@@ -15,10 +15,10 @@ and measures, side by side in one run (alternating, best of ``repeats``):
     Wall time of the whole ``vdub-studio dub SHOT DUBBER -o OUT.mp4`` in a fresh
     process (tracking, analysis, appearance, render) over the same ffmpeg
     transcode. Aim: at most 1.5.
-``tracking_fps_512``
-    Frames/s of :func:`~vdub_studio.capture.track_clip` (decode + tracking, the
-    whole call) on the 512 x 512 clip, for reference beside the 1080p figures
-    (``tracking_fps_1080p``).
+``tracking_fps_512``, ``tracking_fps_2160p``, ``tracking_ratio_2160p``
+    The capture stage's tracker on the 512 x 512 clip and on the clip at 1080p
+    and 2160p (decoding timed apart, and reported as ``track_clip_fps_*``);
+    see :mod:`vdub_studio.bench.picture_tracking`. Aim: the ratio at least 0.8.
 
 CPU figures (``*_cpu_ratio_*``, user + system of the process or child over
 ffmpeg's) are reported beside the wall-clock ratios: on a machine shared with
@@ -89,17 +89,9 @@ def _dub_subprocess(target: Path, dubber: Path, out: Path) -> tuple[float, float
     return wall, cpu
 
 
-def _tracking_fps(clip: Path) -> float:
-    from vdub_studio.capture import track_clip
-
-    t0 = time.perf_counter()
-    track = track_clip(clip)
-    return track.n_frames / (time.perf_counter() - t0)
-
-
 def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, repeats: int = 2,
         dub: bool = True) -> dict:
-    """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512 and 1080p.
+    """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512, 1080p and 2160p.
 
     Returns
     -------
@@ -123,9 +115,12 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
         tmp = Path(tmp)
         shot = make_placed_clip(target, tmp / "shot1080.mp4")
         progress.update(0.05, message="1080p shot made")
-        out["tracking_fps_512"] = _tracking_fps(target)
-        out["tracking_fps_1080p"] = _tracking_fps(shot)
-        out["tracking_ratio_1080p"] = out["tracking_fps_1080p"] / out["tracking_fps_512"]
+        from vdub_studio.bench import picture_tracking
+
+        shot2160 = make_placed_clip(target, tmp / "shot2160.mp4", side=picture_tracking.PLACED_2160P,
+                                    frame=picture_tracking.FRAME_2160P)
+        out.update(picture_tracking.run(target, shot, shot2160, whole_frame=True))
+        shot2160.unlink()
         progress.update(0.15, message="tracking measured")
         proj = Project.create(tmp / "shot.vdub", shot, dubber)
         res = analyse(proj)
