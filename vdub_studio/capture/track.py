@@ -39,7 +39,7 @@ it saw no face).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import av
@@ -455,7 +455,8 @@ def _pyav_frames(path: Path) -> tuple[float, int, int, int, Iterable[tuple[int, 
     return float(rate), stream.codec_context.width, stream.codec_context.height, n, gen()
 
 
-def track_clip(path: str | os.PathLike, *, progress: Progress | None = None, **kw) -> FaceTrack:
+def track_clip(path: str | os.PathLike, *, progress: Progress | None = None,
+               decode_ahead: Callable[[Iterator], Iterator] | None = None, **kw) -> FaceTrack:
     """Decode a video file and capture its face.
 
     Decodes on the clip's constant-rate timeline with
@@ -468,6 +469,10 @@ def track_clip(path: str | os.PathLike, *, progress: Progress | None = None, **k
     path : path-like
         A video file.
     progress : Progress, optional
+    decode_ahead : callable, optional
+        Wraps the iterator of decoded frames, for example
+        ``vdub_studio.pipeline.streams.prefetch`` (decoding on a thread of its own,
+        a few frames ahead, so that it overlaps the tracking on a second core).
     **kw
         Options of :func:`track_faces` (``model_path``, ``face``, ``max_gap_s``, ...).
 
@@ -502,5 +507,7 @@ def track_clip(path: str | os.PathLike, *, progress: Progress | None = None, **k
     else:
         fps, width, height, n, frames = _pyav_frames(path)
     kw.setdefault("source", path.name)
+    if decode_ahead is not None:
+        frames = decode_ahead(frames)
     return track_faces(frames, fps=fps, width=width, height=height, n_frames=n or None,
                        progress=progress, **kw)

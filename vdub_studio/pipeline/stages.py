@@ -16,6 +16,7 @@ from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.pipeline.cache import stage_key
+from vdub_studio.pipeline.streams import prefetch
 
 #: Bump when the capture stage's output changes for the same input (2: the speaking face among several;
 #: 3: tracking on a square around each face, capture.region).
@@ -86,7 +87,8 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
     face = project.extra.get(f"{role}_face")
     speaker: dict = {}
     track = capture_track.track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress,
-                       speech=None if face is not None else _speech(media), speaker=speaker)
+                                     speech=None if face is not None else _speech(media), speaker=speaker,
+                                     decode_ahead=prefetch)   # decoding overlaps tracking
     if speaker:
         project.extra[f"{role}_speaker"] = speaker   # which face spoke, and how clearly (saved with the project)
     else:
