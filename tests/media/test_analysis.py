@@ -58,3 +58,17 @@ def test_shrunk_and_resized_bound_the_size():
     assert same.shape == (240, 320, 3) and s == 1.0
     assert resized(frame, 274, 154).shape == (154, 274, 3)
     np.testing.assert_array_equal(resized(frame, 1920, 1080), frame_to_rgb(frame))
+
+
+@pytest.mark.parametrize("fmt", ["yuv420p", "yuv422p10le", "rgb24"])
+def test_a_box_reader_reads_what_the_whole_conversion_holds(fmt):
+    from vdub_studio.media.analysis import as_rgb, box_reader
+
+    frame = _yuv(fmt=fmt)
+    whole = frame_to_rgb(frame)
+    read = box_reader(frame)
+    for box in [(101, 41, 200, 140), (0, 0, 64, 64), (600, 300, 640, 360)]:
+        x0, y0, x1, y1 = box
+        np.testing.assert_array_equal(read(box), whole[y0:y1, x0:x1])
+    np.testing.assert_array_equal(as_rgb(frame), whole)
+    np.testing.assert_array_equal(box_reader(whole)((5, 6, 50, 60)), whole[6:60, 5:50])

@@ -16,9 +16,9 @@ from __future__ import annotations
 import av
 import numpy as np
 
-from vdub_studio.media.planes import _colour_args, _sub, aligned_box, supports
+from vdub_studio.media.planes import _colour_args, _sub, aligned_box, read_box, supports
 
-__all__ = ["frame_size", "resized", "square_crop", "shrunk"]
+__all__ = ["as_rgb", "box_reader", "frame_size", "resized", "square_crop", "shrunk"]
 
 
 def frame_size(frame: np.ndarray | av.VideoFrame) -> tuple[int, int]:
@@ -104,3 +104,49 @@ def shrunk(frame: np.ndarray | av.VideoFrame, max_side: int) -> tuple[np.ndarray
     scale = min(1.0, float(max_side) / max(w, h))
     ow, oh = max(int(round(w * scale)), 1), max(int(round(h * scale)), 1)
     return resized(frame, ow, oh), ow / w
+
+
+def as_rgb(frame: np.ndarray | av.VideoFrame) -> np.ndarray:
+    """The whole frame as packed RGB ``uint8`` (:func:`~vdub_studio.media.decode.frame_to_rgb` of a decoded frame)."""
+    if isinstance(frame, av.VideoFrame):
+        from vdub_studio.media.decode import frame_to_rgb
+
+        return frame_to_rgb(frame)
+    return np.asarray(frame)
+
+
+#: A box of a high-bit-depth frame is read this much larger on each side: swscale interpolates its
+#: chroma from neighbouring samples, which the box's own edge lacks.
+_READ_GROW = 4
+
+
+def box_reader(frame: np.ndarray | av.VideoFrame):
+    """``read((x0, y0, x1, y1)) -> (y1 - y0, x1 - x0, 3) uint8``: a box of the frame as RGB, converting only it.
+
+    For a decoded 8-bit planar frame the box reads exactly the pixels of the
+    whole frame's conversion (:mod:`vdub_studio.media.planes`); at higher bit
+    depth a box grown by a few pixels is converted and cut, which gives the
+    same pixels away from the frame's own edge. Other frames are converted
+    whole, once.
+    """
+    if isinstance(frame, av.VideoFrame) and supports(frame.format.name):
+        w, h = frame.width, frame.height
+        deep = frame.format.components[0].bits > 8
+        grow = _READ_GROW if deep else 0
+
+        def read(box):
+            x0, y0, x1, y1 = (int(v) for v in box)
+            big = aligned_box((x0 - grow, y0 - grow, x1 + grow, y1 + grow), frame.format.name, w, h)
+            rgb = read_box(frame, big)
+            if deep:
+                rgb = ((rgb.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+            return rgb[y0 - big[1]:y1 - big[1], x0 - big[0]:x1 - big[0]]
+        return read
+    whole: list[np.ndarray] = []
+
+    def read_whole(box):
+        if not whole:
+            whole.append(as_rgb(frame))
+        x0, y0, x1, y1 = (int(v) for v in box)
+        return whole[0][y0:y1, x0:x1]
+    return read_whole

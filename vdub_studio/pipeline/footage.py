@@ -448,10 +448,12 @@ def _learn_samples(frames, track, ts, box, wanted: set):
     from vdub_studio.render.raster import rasterise
     from vdub_studio.render.texture import face_crop, unwrap
 
-    for t, rgb in frames:
+    from vdub_studio.media.analysis import as_rgb
+
+    for t, frame in frames:
         if t not in wanted:
-            continue
-        face, v_box = face_crop(rgb, track.landmarks[t, :len(ts.uv)])
+            continue   # converted to RGB only when used
+        face, v_box = face_crop(as_rgb(frame), track.landmarks[t, :len(ts.uv)])
         raster = rasterise(v_box, ts.triangles, width=face.shape[1], height=face.shape[0])
         yield unwrap(face, v_box, ts, raster=raster, box=box)
 
@@ -462,7 +464,9 @@ def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occ
     Parameters
     ----------
     frames_factory : callable
-        Returns a fresh iterator of ``(index, rgb)`` over the shot (called twice: learn, then test).
+        Returns a fresh iterator of ``(index, frame)`` over the shot (called twice: learn, then test); a
+        frame is RGB ``uint8`` or a decoded ``av.VideoFrame``, of which only what is looked at is
+        converted (the learned frames, and each frame's mouth box).
     track : FaceTrack
     appearance : Appearance
         For the texture space and the mouth region's triangles.
@@ -473,6 +477,7 @@ def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occ
     Occlusion
     """
     from vdub_studio.core.progress import null_progress
+    from vdub_studio.media.analysis import box_reader, frame_size
     from vdub_studio.render.occlusion import find_occluder, learn_mouth_look
 
     progress = progress or null_progress()
@@ -485,9 +490,11 @@ def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occ
     progress.update(0.0, message="learning the actor's mouth")
     look = learn_mouth_look(_learn_samples(frames_factory(), track, ts, box, set(int(t) for t in pick)), box)
     n = track.n_frames
-    for t, rgb in frames_factory():
+    for t, frame in frames_factory():
         if 0 <= t < n and track.valid[t]:
-            share[t] = find_occluder(rgb, track.landmarks[t, :len(ts.uv)], ts.texel_coords, tris, look).share
+            w, h = frame_size(frame)
+            share[t] = find_occluder(box_reader(frame), track.landmarks[t, :len(ts.uv)], ts.texel_coords, tris,
+                                     look, frame_size=(h, w)).share
         progress.update(min(t + 1, n), n, "looking for hands in front of the mouth")
     return Occlusion(look=look, share=persistent(share))
 
@@ -516,7 +523,8 @@ def persistent(share: np.ndarray, min_frames: int = MIN_OCCLUDED_FRAMES) -> np.n
 
 def occlusion_stage(project, track, appearance, *, track_key: str, progress=None) -> Occlusion:
     """:func:`detect_occlusion` of the project's target, cached by content (the track and the mouth region)."""
-    from vdub_studio.media import iter_frames
+    from vdub_studio.media import iter_frames, probe
+    from vdub_studio.media.decode import iter_video_frames
     from vdub_studio.pipeline.cache import StageCache, stage_key
     from vdub_studio.render.occlusion import MouthLook
 
@@ -531,7 +539,13 @@ def occlusion_stage(project, track, appearance, *, track_key: str, progress=None
             look = MouthLook(box=tuple(int(b) for b in hit["box"]), median=hit["median"], spread=hit["spread"],
                              known=hit["known"].astype(bool), frames=int(hit["frames"]))
         return Occlusion(look=look, share=np.asarray(hit["share"], np.float64))
-    occ = detect_occlusion(lambda: iter_frames(project.target_path()), track, appearance, progress=progress)
+    path = project.target_path()
+    rotated = bool(probe(path).rotation % 360)   # the track is in the rotated (display) picture
+
+    def frames():
+        # decoded frames as they are: only the learned frames and each frame's mouth box become RGB
+        return iter_frames(path) if rotated else iter_video_frames(path)
+    occ = detect_occlusion(frames, track, appearance, progress=progress)
     arrays = {"share": occ.share}
     if occ.look is not None:
         lk = occ.look
