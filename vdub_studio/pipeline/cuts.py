@@ -48,14 +48,25 @@ def check_cuts(target: Path, dubber: Path | None, *, policy: str = "refuse",
     return cuts
 
 
+def _cuts_key(project: Project, role: str) -> str:
+    ref = project.target if role == "target" else project.dubber
+    return stage_key("detect_cuts", CUTS_VERSION, inputs=[ref.sha256])
+
+
+def record_cuts(project: Project, role: str, cuts: list[Cut]) -> None:
+    """Keep the cuts :func:`check_cuts` found in the project's ``role`` clip, so that
+    :func:`project_cuts` does not decode the clip again for them."""
+    StageCache(project.cache_dir).put(_cuts_key(project, role),
+                                      {"frames": np.asarray([c.frame for c in cuts], dtype=np.int64)})
+
+
 def project_cuts(project: Project, role: str, *, store: bool = True) -> list[int]:
     """First frames of the shots after each cut in the project's ``role`` clip (cached by content).
 
     ``store=False`` reads the cache but never writes it (``info`` only reads).
     """
-    ref = project.target if role == "target" else project.dubber
     cache = StageCache(project.cache_dir)
-    key = stage_key("detect_cuts", CUTS_VERSION, inputs=[ref.sha256])
+    key = _cuts_key(project, role)
     hit = cache.get(key)
     if hit is not None:
         return [int(f) for f in hit["frames"]]

@@ -30,7 +30,7 @@ from vdub_studio.media.timecode import source_timecode
 from vdub_studio.pipeline import burnin, graph, stages, timing
 from vdub_studio.pipeline.appearance import ShotRenderer
 from vdub_studio.pipeline.contact import draw_label
-from vdub_studio.pipeline.cuts import check_cuts, project_cuts
+from vdub_studio.pipeline.cuts import check_cuts, project_cuts, record_cuts
 from vdub_studio.pipeline.footage import footage_info
 from vdub_studio.pipeline.frame_edit import can_edit, render_into
 from vdub_studio.pipeline.motion import MotionResult
@@ -451,6 +451,7 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     try:
         proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
                                         created=created, target_script=target_script)
+        record_cuts(proj, "target", found)   # checked above: analysis does not decode the clip again for them
         if proj.params.english_dub != english:
             proj.params = replace(proj.params, english_dub=english)
             proj.save()
