@@ -92,8 +92,9 @@ def survey_faces(frames: Iterable[tuple[int, np.ndarray]], *, fps: float, width:
 
     Parameters
     ----------
-    frames : iterable of (int, ndarray)
-        ``(index, rgb)`` pairs, indices from 0 and increasing (``media.iter_frames``).
+    frames : iterable of (int, ndarray or av.VideoFrame)
+        ``(index, frame)`` pairs, indices from 0 and increasing (``media.iter_frames``, or
+        ``media.decode.iter_video_frames``: only what the tracker looks at is converted).
     fps : float
         Frame rate (the tracker's timestamps).
     width, height : int
@@ -109,22 +110,22 @@ def survey_faces(frames: Iterable[tuple[int, np.ndarray]], *, fps: float, width:
     -------
     FaceSurvey
     """
-    from vdub_studio.capture.landmarker import VideoLandmarker
     from vdub_studio.capture.models import face_landmarker_path
+    from vdub_studio.capture.region import RegionTracker
 
     progress = progress or null_progress()
-    scale = np.array([width, height, width], np.float32)
     boxes: list[np.ndarray] = []
     gaps: list[np.ndarray] = []
     empty_b, empty_g = np.zeros((0, 4)), np.zeros(0)
-    with VideoLandmarker(face_landmarker_path(explicit=model_path), max_faces=max_faces) as lm:
+    # each face on a square around it (capture.region): the work per frame does not grow with the frame
+    with RegionTracker(face_landmarker_path(explicit=model_path), max_faces=max_faces) as lm:
         for t, rgb in frames:
             while len(boxes) < t:
                 boxes.append(empty_b)
                 gaps.append(empty_g)
             det = lm.detect(rgb, int(round(t * 1000.0 / fps)) + 1)
             if det.count:
-                pts = det.landmarks[:, :N_VERTICES] * scale
+                pts = det.landmarks[:, :N_VERTICES]
                 boxes.append(boxes_of(pts).astype(np.float64))
                 gaps.append(np.atleast_1d(inner_lip_gap(pts, up=(0.0, -1.0, 0.0))))
             else:
