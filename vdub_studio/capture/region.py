@@ -11,7 +11,10 @@ frame is converted to RGB and copied, and with fewer faces than it may report
   :data:`SEARCH_SIDE`, on the first frame, whenever a followed face is lost,
   and every :data:`SEARCH_EVERY` frames while fewer faces than ``max_faces``
   are followed (so a face that walks in is found within that many frames).
-  Each face found that no region follows yet gets a region.
+  Each face found that no region follows yet gets a region. A square that
+  is the whole frame (a frame no larger than the square) is a search in
+  itself: the faces it shows get regions, and no separate search is made.
+  Regions with the same square share one look per frame.
 - **Region**, one per followed face: a square of :data:`MARGIN` times the
   face's landmark box (moved inside the frame, at most the frame's shorter
   side), scaled down to at most :data:`CROP_SIDE` pixels. Only that square is
@@ -285,11 +288,29 @@ class RegionTracker:
             r.square = place_square(b, width, height, self._margin)
             r.made_for = size
 
+    def _look(self, frame, square: tuple[int, int, int], width: int, height: int) -> Detections:
+        """The landmarker's faces in one square of this frame (each square looked at once per frame)."""
+        det = self._seen.get(square)
+        if det is None:
+            x0, y0, side = square
+            det = self._landmarker().detect(square_crop(frame, x0, y0, side, min(side, self._crop)), 0)
+            self._seen[square] = det
+            if (side, side) == (width, height):
+                self._since_search = 0   # the square is the whole frame: this look was a search too
+        return det
+
+    def _adopt(self, width: int, height: int) -> list[_Region]:
+        """Regions for the faces a whole-frame square showed that no region follows yet."""
+        boxes = []
+        for (x0, y0, side), det in self._seen.items():
+            if (side, side) == (width, height):
+                boxes += [_box(p * np.float32([side, side, side]) + np.float32([x0, y0, 0.0])) for p in det.landmarks]
+        return self._add_regions(boxes, width, height) if boxes else []
+
     def _track(self, r: _Region, frame, width: int, height: int) -> bool:
         """Track region ``r`` in ``frame``; False when its face is lost."""
         x0, y0, side = r.square
-        size = min(side, self._crop)
-        det = self._landmarker().detect(square_crop(frame, x0, y0, side, size), 0)
+        det = self._look(frame, r.square, width, height)
         if not det.count:
             return False
         k = det.landmarks.shape[0]
@@ -329,8 +350,9 @@ class RegionTracker:
         """
         width, height = frame_size(frame)
         self._since_search += 1
-        searched = False
-        if not self._regions or (len(self._regions) < self._max and self._since_search >= self._every):
+        self._seen: dict[tuple[int, int, int], Detections] = {}
+        searched = adopted = False
+        if not self._regions or (len(self._regions) < self._max and self._since_search > self._every):
             self._add_regions(self._search(frame, width, height), width, height)
             searched = True
         done: list[_Region] = []
@@ -353,6 +375,8 @@ class RegionTracker:
             if lost and not searched:
                 pending = self._add_regions(self._search(frame, width, height), width, height)
                 searched = True
+            if not pending and not adopted:
+                pending, adopted = self._adopt(width, height), True
         if not done:
             return Detections(np.zeros((0, N_LANDMARKS, 3), np.float32), np.zeros((0, N_BLENDSHAPES), np.float32),
                               np.zeros((0, 4, 4), np.float32))
