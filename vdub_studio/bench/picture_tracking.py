@@ -2,22 +2,26 @@
 
 The 2160p shot is the clip scaled up to 1400 x 1400 and centred in a black
 3840 x 2160 frame (``ffmpeg`` ``libx264`` crf 12, as the 1080p shot,
-:func:`~vdub_studio.bench.picture.make_placed_clip`). Per clip, one run of the
-capture stage as :func:`~vdub_studio.capture.track_clip` runs it (frames
-decoded in their own pixel format, region tracking) is timed, and the time
-spent inside the decoder is timed apart (best of two rounds after a warm-up):
+:func:`~vdub_studio.bench.picture.make_placed_clip`). Per clip, after a
+warm-up capture, the best of ``repeats`` rounds (sizes in turn):
 
 ``tracking_fps_<size>``
-    Frames per second of the tracker: frames over (the whole run's wall time
-    minus the decoder's). This is the figure the region tracking keeps
-    independent of the frame; ``tracking_ratio_2160p`` is the 2160p figure over
-    the 512 x 512 one (aim at least 0.8).
-``track_clip_fps_<size>``
-    Frames per second of the whole run, decoding included (``track_clip_ratio_2160p``
-    likewise): decoding H.264 grows with the frame for any program, ffmpeg's
-    transcode included.
+    Frames per second of the tracker alone: the capture stage
+    (:func:`~vdub_studio.capture.track_faces` on the decoded frames, region
+    tracking) with the decoder on one thread, so that its work happens only
+    while the tracker waits for the next frame; that wait is timed and taken
+    out. (A threaded decoder decodes ahead while the tracker runs, and its
+    work would be counted as tracking on a two-core machine.)
+    ``tracking_ratio_2160p`` is the 2160p figure over the 512 x 512 one (aim at
+    least 0.8): this is what region tracking keeps independent of the frame.
 ``decode_fps_<size>``
-    Frames per second of the decoder alone, in that run.
+    Frames per second of that single-threaded decode.
+``track_clip_fps_<size>``
+    Frames per second of the capture as ``dub`` runs it:
+    :func:`~vdub_studio.capture.track_clip` with the threaded decoder running
+    ahead on a thread of its own (``decode_ahead=prefetch``), decoding
+    included. Decoding H.264 grows with the frame for any program, ffmpeg's
+    transcode included (``track_clip_ratio_2160p``).
 
 With ``whole_frame=True`` the same is measured for whole-frame tracking
 (``regions=False``: frames converted to RGB and given whole to MediaPipe, the
@@ -36,7 +40,7 @@ FRAME_2160P = (3840, 2160)
 
 
 def tracking_rates(clip: Path, *, regions: bool = True) -> dict:
-    """``{"tracking_fps", "track_clip_fps", "decode_fps", "frames"}`` of one capture of ``clip``."""
+    """``{"tracking_fps", "decode_fps", "frames"}`` of one capture of ``clip`` with a single-threaded decoder."""
     from vdub_studio.capture import track_faces
     from vdub_studio.media import iter_frames, probe
     from vdub_studio.media.decode import iter_video_frames
@@ -56,14 +60,24 @@ def tracking_rates(clip: Path, *, regions: bool = True) -> dict:
                 decoding[0] += time.perf_counter() - t0
             yield item
 
-    frames = iter_video_frames(clip) if regions else iter_frames(clip)
+    frames = iter_video_frames(clip, threads=1) if regions else iter_frames(clip, threads=1)
     t0 = time.perf_counter()
     track = track_faces(timed(frames), fps=float(info.fps), width=width, height=height,
                         n_frames=info.timeline_frames, source=clip.name, regions=regions)
     total = time.perf_counter() - t0
     n = track.n_frames
-    return {"tracking_fps": n / max(total - decoding[0], 1e-9), "track_clip_fps": n / total,
-            "decode_fps": n / max(decoding[0], 1e-9), "frames": n}
+    return {"tracking_fps": n / max(total - decoding[0], 1e-9), "decode_fps": n / max(decoding[0], 1e-9),
+            "frames": n}
+
+
+def track_clip_fps(clip: Path, *, regions: bool = True) -> float:
+    """Frames per second of :func:`~vdub_studio.capture.track_clip` as the capture stage runs it."""
+    from vdub_studio.capture import track_clip
+    from vdub_studio.pipeline.streams import prefetch
+
+    t0 = time.perf_counter()
+    track = track_clip(clip, regions=regions, decode_ahead=prefetch)
+    return track.n_frames / (time.perf_counter() - t0)
 
 
 def run(target: Path, shot_1080p: Path, shot_2160p: Path, *, whole_frame: bool = False, repeats: int = 2) -> dict:
@@ -79,6 +93,7 @@ def run(target: Path, shot_1080p: Path, shot_2160p: Path, *, whole_frame: bool =
         for _ in range(max(int(repeats), 1)):
             for size, clip in (("512", target), ("1080p", shot_1080p), ("2160p", shot_2160p)):
                 rates = tracking_rates(clip, regions=regions)
+                rates["track_clip_fps"] = track_clip_fps(clip, regions=regions)
                 for key in ("tracking_fps", "track_clip_fps", "decode_fps"):
                     name = f"{key}_{size}{suffix}"
                     out[name] = max(out.get(name, 0.0), round(rates[key], 2))
