@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import av
+import cv2
 import numpy as np
 import pytest
 
@@ -12,8 +13,8 @@ from vdub_studio.media.decode import frame_to_rgb
 
 def _yuv(w=640, h=360, fmt="yuv420p", seed=0):
     rng = np.random.default_rng(seed)
-    rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
-    rgb = np.ascontiguousarray(np.repeat(np.repeat(rgb[::4, ::4], 4, 0), 4, 1)[:h, :w])   # some structure
+    coarse = rng.integers(0, 256, (h // 8 + 1, w // 8 + 1, 3), dtype=np.uint8)
+    rgb = np.ascontiguousarray(cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC))   # smooth, as pictures are
     return av.VideoFrame.from_ndarray(rgb, format="rgb24").reformat(format=fmt)
 
 
@@ -30,13 +31,26 @@ def test_an_unscaled_square_is_the_whole_frame_conversion_cut(fmt):
         np.testing.assert_array_equal(crop, whole[40:240, 100:300])
 
 
-def test_a_scaled_square_matches_the_rgb_path():
-    frame = _yuv()
+def _real(testdata, fmt="yuv420p"):
+    """A frame of the shared 512 x 512 clip scaled to 1024 x 1024 in a 1920 x 1080 frame (a real picture:
+    chroma is smooth, as in footage, unlike random test patterns)."""
+    from tests.conftest import require
+    from vdub_studio.media import iter_frames
+
+    _, rgb = next(iter_frames(require(testdata / "video" / "sadtalker_WDA_KatieHill_000.mp4"), start=10, stop=11))
+    big = np.zeros((1080, 1920, 3), np.uint8)
+    big[28:1052, 448:1472] = cv2.resize(rgb, (1024, 1024), interpolation=cv2.INTER_CUBIC)[:1024, :1024]
+    return av.VideoFrame.from_ndarray(big, format="rgb24").reformat(format=fmt)
+
+
+@pytest.mark.integration
+def test_a_scaled_square_matches_the_rgb_path(testdata):
+    frame = _real(testdata)
     whole = frame_to_rgb(frame)
-    a = square_crop(frame, 100, 40, 300, 150)
-    b = square_crop(whole, 100, 40, 300, 150)
+    a = square_crop(frame, 600, 140, 300, 150)
+    b = square_crop(whole, 600, 140, 300, 150)
     assert a.shape == b.shape == (150, 150, 3)
-    assert np.abs(a.astype(int) - b).mean() < 2.0
+    assert np.abs(a.astype(int) - b).mean() < 1.5
 
 
 def test_an_odd_square_on_a_subsampled_frame_still_reads_right():
@@ -72,3 +86,17 @@ def test_a_box_reader_reads_what_the_whole_conversion_holds(fmt):
         np.testing.assert_array_equal(read(box), whole[y0:y1, x0:x1])
     np.testing.assert_array_equal(as_rgb(frame), whole)
     np.testing.assert_array_equal(box_reader(whole)((5, 6, 50, 60)), whole[6:60, 5:50])
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("fmt", ["yuv420p", "yuv422p10le"])
+def test_a_large_square_is_shrunk_by_plane_first_and_still_matches_the_area_filter(testdata, fmt):
+    frame = _real(testdata, fmt)
+    whole = frame_to_rgb(frame)
+    for x0, y0, side in [(500, 30, 1024), (448, 28, 1052), (600, 100, 800)]:
+        got = square_crop(frame, x0, y0, side, 256)
+        want = square_crop(whole, x0, y0, side, 256)   # OpenCV's area filter on the converted frame
+        assert got.shape == (256, 256, 3)
+        assert np.abs(got.astype(int) - want).mean() < 1.5
+    small, _ = shrunk(frame, 640)
+    assert np.abs(small.astype(int) - shrunk(whole, 640)[0]).mean() < 1.5

@@ -6,9 +6,12 @@ frame shrunk. Neither needs the full-size RGB frame, whose conversion costs in
 proportion to the frame (at 2160p more than the tracker itself). The functions
 here accept either a packed RGB ``uint8`` array or a decoded
 ``av.VideoFrame`` in its own pixel format: from a planar YUV frame they cut the
-wanted samples out of the planes first (:mod:`vdub_studio.media.planes`) and
-let swscale scale and convert only those, in the frame's own matrix and range,
-so the cost is bounded by the output size and the box, not by the frame.
+wanted samples out of the planes first (:mod:`vdub_studio.media.planes`),
+shrink them plane by plane by a power of two while that keeps the picture at
+least as large as asked (an exact box average with OpenCV, several times
+cheaper than swscale's area filter), and let swscale scale the rest and
+convert, in the frame's own matrix and range. The cost is bounded by the
+output and the box, not by the frame.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from __future__ import annotations
 import av
 import numpy as np
 
-from vdub_studio.media.planes import _colour_args, _sub, aligned_box, read_box, supports
+from vdub_studio.media.planes import _colour_args, _copy_props, _sub, aligned_box, chroma_shift, plane_arrays, \
+    read_box, supports
 
 __all__ = ["as_rgb", "box_reader", "frame_size", "resized", "square_crop", "shrunk"]
 
@@ -41,6 +45,36 @@ def _to_rgb8(frame: av.VideoFrame, width: int, height: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+def _reduced(frame: av.VideoFrame, box: tuple[int, int, int, int], out_side: int) -> av.VideoFrame | None:
+    """``box`` of a planar frame shrunk plane by plane by the largest power of two that keeps it at least
+    ``out_side`` wide (an exact box average, much cheaper than swscale's area filter over the whole box),
+    or None when no such factor divides every plane's box."""
+    import cv2
+
+    x0, y0, x1, y1 = box
+    w, h = x1 - x0, y1 - y0
+    k = 1
+    while w // (2 * k) >= out_side and h // (2 * k) >= out_side and k < 16:
+        k *= 2
+    sx, sy = chroma_shift(frame.format.name)
+    if k == 1 or w % (k << sx) or h % (k << sy) or x0 % (1 << sx) or y0 % (1 << sy):
+        return None
+    small = av.VideoFrame(w // k, h // k, frame.format.name)
+    src = plane_arrays(frame)
+    for i, dst in enumerate(plane_arrays(small)):
+        ax, ay = (sx, sy) if i in (1, 2) else (0, 0)
+        part = src[i][y0 >> ay:y1 >> ay, x0 >> ax:x1 >> ax]
+        dst[...] = cv2.resize(part, (dst.shape[1], dst.shape[0]), interpolation=cv2.INTER_AREA)
+    _copy_props(frame, small)
+    return small
+
+
+def _scaled(frame: av.VideoFrame, box: tuple[int, int, int, int], width: int, height: int) -> np.ndarray:
+    """``box`` (aligned) of a planar frame scaled to ``width`` x ``height`` RGB ``uint8``."""
+    small = _reduced(frame, box, max(width, height))
+    return _to_rgb8(small if small is not None else _sub(frame, box), width, height)
+
+
 def _resize(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
     import cv2
 
@@ -52,6 +86,8 @@ def _resize(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
 def resized(frame: np.ndarray | av.VideoFrame, width: int, height: int) -> np.ndarray:
     """The whole frame scaled to ``width`` x ``height`` (area filter; unscaled when the size is its own) as RGB ``uint8``."""
     if isinstance(frame, av.VideoFrame):
+        if supports(frame.format.name):
+            return _scaled(frame, (0, 0, frame.width, frame.height), int(width), int(height))
         return _to_rgb8(frame, int(width), int(height))
     return _resize(np.asarray(frame), int(width), int(height))
 
@@ -84,7 +120,7 @@ def square_crop(frame: np.ndarray | av.VideoFrame, x0: int, y0: int, side: int, 
     box = (x0, y0, x0 + side, y0 + side)
     if isinstance(frame, av.VideoFrame):
         if supports(frame.format.name) and aligned_box(box, frame.format.name, w, h) == box:
-            return _to_rgb8(_sub(frame, box), size, size)
+            return _scaled(frame, box, size, size)
         frame = _to_rgb8(frame, w, h)
     return _resize(np.asarray(frame)[y0:y0 + side, x0:x0 + side], size, size)
 
