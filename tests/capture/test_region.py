@@ -28,7 +28,7 @@ def test_the_square_is_even_centred_inside_the_frame_and_bounded():
     assert place_square(np.array([0.0, 0.0, 100.0, 100.0]), 1920, 1080)[:2] == (0, 0)
     x0, y0, side = place_square(np.array([1800.0, 1000.0, 1919.0, 1079.0]), 1920, 1080)
     assert x0 + side <= 1920 and y0 + side <= 1080
-    assert place_square(np.array([10.0, 10.0, 350.0, 280.0]), 360, 288) == (36, 0, 288)
+    assert place_square(np.array([10.0, 10.0, 350.0, 280.0]), 360, 288) == (36, 0, 288)   # (the tracker gives such a frame whole)
 
 
 def test_frame_transform_keeps_the_origin_pixel_the_scale_and_the_rotation():

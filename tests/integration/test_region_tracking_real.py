@@ -54,7 +54,7 @@ def reference(testdata):
     return rgbs, _track(enumerate(rgbs), 512, 512, regions=False)
 
 
-def test_on_a_frame_no_larger_than_the_square_region_tracking_is_whole_frame_tracking(testdata, reference):
+def test_on_the_512_clip_region_tracking_is_whole_frame_tracking(testdata, reference):
     rgbs, ref = reference
     track = _track(iter_video_frames(require(testdata / "video" / HDTF), stop=N), 512, 512)
     for field in ("raw_landmarks", "blendshapes", "transforms"):
@@ -122,15 +122,14 @@ def test_a_face_that_jumps_is_searched_for_and_found_on_the_same_frame(reference
     assert d.mean() < MEAN_TOL_PX
 
 
-def test_grid_clip_region_tracking_is_close_to_whole_frame_tracking(testdata):
-    """360 x 288: the square (2.2 face sizes) is smaller than the frame, so the picture differs a little."""
+def test_a_frame_no_larger_than_the_landmarkers_picture_is_given_whole(testdata):
+    """360 x 288: the region is the whole frame, so region tracking is whole-frame tracking, bit for bit."""
     path = require(testdata / "video" / "grid_bbaf2n.mpg")
     info = probe(path)
     whole = _track(iter_frames(path), info.width, info.height, regions=False)
     region = _track(iter_video_frames(path), info.width, info.height)
-    assert (region.valid == whole.valid).all()
-    d = np.linalg.norm(region.raw_landmarks[:, :468, :2] - whole.raw_landmarks[:, :468, :2], axis=-1)
-    assert d.mean() < 0.6, d.mean()   # measured 0.27 px (the face is about 100 px wide)
+    for field in ("raw_landmarks", "blendshapes", "transforms", "valid"):
+        np.testing.assert_array_equal(getattr(region, field), getattr(whole, field))
 
 
 def test_the_picture_bench_times_the_tracker_apart_from_the_decoder(testdata):

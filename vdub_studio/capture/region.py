@@ -11,13 +11,15 @@ frame is converted to RGB and copied, and with fewer faces than it may report
   :data:`SEARCH_SIDE`, on the first frame, whenever a followed face is lost,
   and every :data:`SEARCH_EVERY` frames while fewer faces than ``max_faces``
   are followed (so a face that walks in is found within that many frames).
-  Each face found that no region follows yet gets a region. A square that
-  is the whole frame (a frame no larger than the square) is a search in
-  itself: the faces it shows get regions, and no separate search is made.
+  Each face found that no region follows yet gets a region. A region that
+  is the whole frame is a search in itself: the faces it shows get
+  regions, and no separate search is made.
   Regions with the same square share one look per frame.
 - **Region**, one per followed face: a square of :data:`MARGIN` times the
   face's landmark box (moved inside the frame, at most the frame's shorter
-  side), scaled down to at most :data:`CROP_SIDE` pixels. Only that square is
+  side), scaled down to at most :data:`CROP_SIDE` pixels; a frame no larger
+  than :data:`CROP_SIDE` on its longer side is given whole (nothing would be
+  saved, and MediaPipe sees exactly what whole-frame tracking gave it). Only that square is
   converted (from the decoder's own pixel format, :mod:`vdub_studio.media.analysis`)
   and given to the landmarker. The square stays put while the face's box keeps
   :data:`KEEP_BORDER` of its side clear of each edge and the face's size
@@ -57,7 +59,7 @@ import numpy as np
 from vdub_studio.capture.camera import TRACKER_VERTICAL_FOV_DEG
 from vdub_studio.capture.landmarker import N_BLENDSHAPES, N_LANDMARKS, Detections, VideoLandmarker
 from vdub_studio.core.face_geometry import N_VERTICES
-from vdub_studio.media.analysis import frame_size, shrunk, square_crop
+from vdub_studio.media.analysis import frame_size, resized, shrunk, square_crop
 
 #: Side of a region's square around a face, in face sizes (the longer side of the landmarks' box).
 MARGIN = 2.2
@@ -186,7 +188,7 @@ def refit_translation(m: np.ndarray, pixels: np.ndarray, vertices: np.ndarray, w
 
 @dataclass
 class _Region:
-    square: tuple[int, int, int]
+    square: tuple[int, int, int, int]     # (x0, y0, width, height): a square, or the whole frame
     made_for: float                       # the face size the square was made for
     last: np.ndarray | None = None        # the face's last pixel landmarks
     box: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -267,7 +269,7 @@ class RegionTracker:
                 break
             if any(_iou(b, r.box) > SAME_FACE_IOU * 0.6 for r in self._regions):
                 continue
-            r = _Region(place_square(b, width, height, self._margin),
+            r = _Region(self._place(b, width, height),
                         made_for=float(max(b[2] - b[0], b[3] - b[1])), box=b)
             self._regions.append(r)
             added.append(r)
@@ -276,7 +278,9 @@ class RegionTracker:
     def _keep_or_move(self, r: _Region, width: int, height: int) -> None:
         """Keep the region's square while it still suits the face (see the module docstring), else place it again."""
         b = r.box
-        x0, y0, side = r.square
+        if self._whole(r.square, width, height):
+            return   # a frame no larger than the landmarker's picture is always given whole
+        x0, y0, side, _ = r.square
         size = float(max(b[2] - b[0], b[3] - b[1]))
         border = KEEP_BORDER * side
         inside = (b[0] >= x0 + border or x0 == 0) and (b[1] >= y0 + border or y0 == 0) \
@@ -285,36 +289,52 @@ class RegionTracker:
         capped = side >= (min(width, height) & ~1) and size * self._margin >= side
         sized = capped or (r.made_for / KEEP_SIZE <= size <= r.made_for * KEEP_SIZE)
         if not (inside and sized):
-            r.square = place_square(b, width, height, self._margin)
+            r.square = self._place(b, width, height)
             r.made_for = size
 
-    def _look(self, frame, square: tuple[int, int, int], width: int, height: int) -> Detections:
-        """The landmarker's faces in one square of this frame (each square looked at once per frame)."""
+    def _place(self, box: np.ndarray, width: int, height: int) -> tuple[int, int, int, int]:
+        """The region for a face with landmark box ``box``: the whole frame when it is no larger than the
+        landmarker's picture (nothing to save, and MediaPipe sees what it always saw), else its square."""
+        if max(width, height) <= self._crop:
+            return 0, 0, width, height
+        x0, y0, side = place_square(box, width, height, self._margin)
+        return x0, y0, side, side
+
+    @staticmethod
+    def _whole(square: tuple[int, int, int, int], width: int, height: int) -> bool:
+        return tuple(square) == (0, 0, width, height)
+
+    def _look(self, frame, square: tuple[int, int, int, int], width: int, height: int) -> Detections:
+        """The landmarker's faces in one region of this frame (each region's picture looked at once per frame)."""
         det = self._seen.get(square)
         if det is None:
-            x0, y0, side = square
-            det = self._landmarker().detect(square_crop(frame, x0, y0, side, min(side, self._crop)), 0)
+            x0, y0, bw, bh = square
+            if bw == bh:
+                picture = square_crop(frame, x0, y0, bw, min(bw, self._crop))
+            else:   # the whole frame, small enough already
+                picture = resized(frame, bw, bh)
+            det = self._landmarker().detect(picture, 0)
             self._seen[square] = det
-            if (side, side) == (width, height):
-                self._since_search = 0   # the square is the whole frame: this look was a search too
+            if self._whole(square, width, height):
+                self._since_search = 0   # the picture was the whole frame: this look was a search too
         return det
 
     def _adopt(self, width: int, height: int) -> list[_Region]:
         """Regions for the faces a whole-frame square showed that no region follows yet."""
         boxes = []
-        for (x0, y0, side), det in self._seen.items():
-            if (side, side) == (width, height):
-                boxes += [_box(p * np.float32([side, side, side]) + np.float32([x0, y0, 0.0])) for p in det.landmarks]
+        for square, det in self._seen.items():
+            if self._whole(square, width, height):
+                boxes += [_box(p * np.float32([width, height, width])) for p in det.landmarks]
         return self._add_regions(boxes, width, height) if boxes else []
 
     def _track(self, r: _Region, frame, width: int, height: int) -> bool:
         """Track region ``r`` in ``frame``; False when its face is lost."""
-        x0, y0, side = r.square
+        x0, y0, bw, bh = r.square
         det = self._look(frame, r.square, width, height)
         if not det.count:
             return False
         k = det.landmarks.shape[0]
-        px = det.landmarks * np.float32([side, side, side]) + np.float32([x0, y0, 0.0])
+        px = det.landmarks * np.float32([bw, bh, bw]) + np.float32([x0, y0, 0.0])
         if k > 1:   # another face reaching into the square: keep the one nearest this region's
             want = (r.box[:2] + r.box[2:]) / 2
             centres = [(_box(p)[:2] + _box(p)[2:]) / 2 for p in px]
@@ -324,8 +344,11 @@ class RegionTracker:
         r.last = px[j]
         r.box = _box(px[j])
         r.blend = det.blendshapes[j]
-        r.matrix = frame_transform(det.transforms[j], x0, y0, side, width, height)
-        if self._mesh is not None and (side, side) != (width, height):   # the whole frame: MediaPipe's own
+        if self._whole(r.square, width, height):   # the whole frame: MediaPipe's own matrix
+            r.matrix = det.transforms[j]
+            return True
+        r.matrix = frame_transform(det.transforms[j], x0, y0, bw, width, height)
+        if self._mesh is not None:
             ids = self._mesh.procrustes_ids
             r.matrix = refit_translation(r.matrix, r.last[ids], self._mesh.vertices[ids], self._mesh.procrustes_weights,
                                          width, height)
