@@ -517,7 +517,7 @@ class ShotRenderer:
         out[y0:y1, x0:x1] = p.patch
         return RenderedFrame(out, p.roi, p.roi_region, poly)
 
-    def render_patch(self, t: int, read, frame_size: tuple[int, int]):
+    def render_patch(self, t: int, read, frame_size: tuple[int, int], *, deep=None):
         """The box of frame ``t`` that the synthesised mouth changes, from an injected frame source.
 
         Parameters
@@ -527,6 +527,11 @@ class ShotRenderer:
             ``read((x0, y0, x1, y1)) -> (y1 - y0, x1 - x0, 3) uint8`` RGB pixels of
             frame ``t`` (see :func:`~vdub_studio.render.mouth.render_mouth_patch`).
         frame_size : (height, width)
+        deep : callable, optional
+            The same box at the source's depth (``uint16`` or ``float32``), for a
+            source deeper than 8 bits: the mouth is rendered and blended at that
+            depth and the patch comes back in its type (the occluder test still
+            reads ``read``).
 
         Returns
         -------
@@ -555,7 +560,7 @@ class ShotRenderer:
             cx = np.asarray(tr.canonical[t], np.float64)
             x_mix = cx + strength * (np.asarray(x, np.float64) - cx)
         out = render_mouth_patch(
-            read, frame_size,
+            read if deep is None else deep, frame_size,
             original_vertices_px=tr.landmarks[t, :len(x)],
             synth_vertices_px=sv,
             synth_normals=camera_normals(x, tris, tr.rotation[t]),
@@ -574,10 +579,10 @@ class ShotRenderer:
         # render_mouth moves the geometry ``strength`` of the way
         poly = ov + strength * (np.asarray(sv[lips, :2], np.float64) - ov)
         if self.footage is not None:   # a hand or a microphone in front of the mouth stays in front
-            out = self._keep_occluder(t, read, frame_size, out)
+            out = self._keep_occluder(t, read, frame_size, out, deep=deep)
         return out, poly
 
-    def _keep_occluder(self, t: int, read, frame_size: tuple[int, int], patch):
+    def _keep_occluder(self, t: int, read, frame_size: tuple[int, int], patch, *, deep=None):
         """``patch`` with what covers the mouth in frame ``t`` put back as it was, and left out of its region."""
         from dataclasses import replace
 
@@ -585,7 +590,7 @@ class ShotRenderer:
         if occ is None:   # nothing was read
             return patch
         # read the patch's box last: a box reader keeps the last box it read (pipeline/frame_edit.py)
-        orig = np.asarray(read(patch.roi))
+        orig = np.asarray((read if deep is None else deep)(patch.roi))
         x0, y0, x1, y1 = patch.roi
         keep = occ.full(tuple(frame_size))[y0:y1, x0:x1]
         if not keep.any():

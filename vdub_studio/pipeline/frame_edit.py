@@ -8,10 +8,10 @@ the frame is never converted: at 1080p the per-frame cost follows the mouth,
 not the frame, and a 10-bit source keeps its samples (docs/architecture.md,
 "Picture path").
 
-For a source deeper than 8 bits the renderer still draws in 8 bits; what it
-changes is applied to the source's own samples (``deep + 257 x (rendered -
-crop8)``), so where the render leaves a pixel, or changes it only a little (the
-feathered edge), the source's low bits stay.
+A source deeper than 8 bits is rendered at its depth: the renderer reads the
+box as 16-bit RGB, warps and blends it in float and returns a 16-bit patch
+(:func:`~vdub_studio.render.mouth.render_mouth_patch`), so the mouth is not
+quantised to 8 bits; the occluder test reads the same box rounded to 8 bits.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import av
 import numpy as np
 
 from vdub_studio.media import planes
+from vdub_studio.render.composite import to_u8
 
 __all__ = ["can_edit", "render_into"]
 
@@ -30,25 +31,47 @@ def can_edit(pix_fmt: str, rotation: int) -> bool:
 
 
 class _BoxReader:
-    """The renderer's frame source for one decoded frame: remembers the box it read."""
+    """The renderer's frame source for one decoded frame: each box read once, at the source's depth.
+
+    Calling it gives the box as 8-bit RGB; :meth:`deep` gives it as the source
+    has it (``uint16`` above 8 bits, else the same 8-bit array).
+    """
 
     def __init__(self, frame: av.VideoFrame) -> None:
         self.frame = frame
-        self.box: tuple[int, int, int, int] | None = None
-        self.deep: np.ndarray | None = None
-        self.crop8: np.ndarray | None = None
+        self._boxes: dict[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def aligned(self, box) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray]:
+        """``(aligned box, its RGB at the source's depth, the same in 8 bits)``."""
+        f = self.frame
+        a = planes.aligned_box(box, f.format.name, f.width, f.height)
+        hit = self._boxes.get(a)
+        if hit is None:
+            rgb = planes.read_box(f, a)
+            hit = self._boxes[a] = (rgb, to_u8(rgb))
+        return (a, *hit)
+
+    def _cut(self, box, img: np.ndarray, aligned) -> np.ndarray:
+        x0, y0, x1, y1 = box
+        return img[y0 - aligned[1]:y1 - aligned[1], x0 - aligned[0]:x1 - aligned[0]]
 
     def __call__(self, box: tuple[int, int, int, int]) -> np.ndarray:
-        f = self.frame
-        self.box = planes.aligned_box(box, f.format.name, f.width, f.height)
-        rgb = planes.read_box(f, self.box)
-        if rgb.dtype == np.uint16:
-            self.deep = rgb
-            rgb = ((rgb.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
-        self.crop8 = rgb
-        ax0, ay0 = self.box[0], self.box[1]
-        x0, y0, x1, y1 = box
-        return rgb[y0 - ay0:y1 - ay0, x0 - ax0:x1 - ax0]
+        a, _, rgb8 = self.aligned(box)
+        return self._cut(box, rgb8, a)
+
+    def deep(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        a, rgb, _ = self.aligned(box)
+        return self._cut(box, rgb, a)
+
+    @property
+    def is_deep(self) -> bool:
+        return planes.rgb_format(self.frame.format.name) != "rgb24"
+
+
+def _differs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per pixel, whether two (h, w, 3) images differ in any channel (cheaper than ``any(axis=2)``)."""
+    d = a != b
+    return d[..., 0] | d[..., 1] | d[..., 2]
 
 
 def render_into(renderer, t: int, frame: av.VideoFrame) -> bool:
@@ -67,28 +90,22 @@ def render_into(renderer, t: int, frame: av.VideoFrame) -> bool:
         Whether any pixel changed.
     """
     src = _BoxReader(frame)
-    got = renderer.render_patch(t, src, (frame.height, frame.width))
-    if got is None or src.box is None:
+    got = renderer.render_patch(t, src, (frame.height, frame.width), deep=src.deep if src.is_deep else None)
+    if got is None:
         return False
     p = got[0]
-    ax0, ay0 = src.box[0], src.box[1]
+    abox, crop, _ = src.aligned(p.roi)
+    ax0, ay0 = abox[0], abox[1]
     x0, y0, x1, y1 = p.roi
     sl = np.s_[y0 - ay0:y1 - ay0, x0 - ax0:x1 - ax0]
-    crop8 = src.crop8
-    region = np.zeros(crop8.shape[:2], bool)
+    region = np.zeros(crop.shape[:2], bool)
     region[sl] = p.roi_region
     changed = region.copy()
-    changed[sl] &= np.any(p.patch != crop8[sl], axis=2)
+    changed[sl] &= _differs(p.patch, crop[sl])
     if not changed.any():
         return False
-    if src.deep is None:
-        out = crop8.copy()
-        out[sl] = p.patch
-    else:
-        # the render's change applied to the source's own samples (its low bits stay)
-        out = src.deep.copy()
-        delta = (p.patch.astype(np.int32) - crop8[sl].astype(np.int32)) * 257
-        out[sl] = np.clip(src.deep[sl].astype(np.int32) + delta, 0, 65535).astype(np.uint16)
+    out = crop.copy()
+    out[sl] = p.patch
     # only the changed pixels' box is converted back (the render's box also holds the jaw warp's reach)
     rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
     box = planes.aligned_box((ax0 + int(cols[0]), ay0 + int(rows[0]), ax0 + int(cols[-1]) + 1,

@@ -5,6 +5,12 @@ support of the blend mask plus the support of the jaw warp) of the frame that
 :func:`composite` returns is bit-identical to the original decoded frame. It
 holds by construction: the output starts as a copy of the original, and only
 pixels inside the region are ever written.
+
+Images are 8-bit (``uint8``, blended by OpenCV in one rounding pass) or, for a
+source deeper than 8 bits, ``uint16`` (full 16-bit scale) or ``float32`` in
+[0, 1]: those are blended in float and rounded once to their own depth, so a
+10-bit source's mouth is never quantised to 8 bits (docs/architecture.md,
+"Picture path").
 """
 
 from __future__ import annotations
@@ -12,7 +18,62 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["feather_mask", "change_region", "composite", "masked_copy", "COLOR_MATCH_MODES", "mix_strength"]
+__all__ = ["feather_mask", "change_region", "composite", "masked_copy", "COLOR_MATCH_MODES", "mix_strength",
+           "IMAGE_DTYPES", "to_unit", "from_unit", "to_u8"]
+
+#: Pixel types an image to composite may have: 8-bit, 16-bit (full scale), float in [0, 1].
+IMAGE_DTYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.float32))
+_SCALE = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+
+
+def to_unit(img: np.ndarray) -> np.ndarray:
+    """An image of :data:`IMAGE_DTYPES` as float32 in [0, 1] (float32 is returned as it is).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> to_unit(np.array([0, 255], np.uint8)).tolist(), to_unit(np.array([65535], np.uint16)).tolist()
+    ([0.0, 1.0], [1.0])
+    """
+    a = np.asarray(img)
+    scale = _SCALE.get(a.dtype)
+    if scale is None:
+        return a.astype(np.float32, copy=False)
+    return a.astype(np.float32) * np.float32(1.0 / scale)
+
+
+def from_unit(img: np.ndarray, dtype) -> np.ndarray:
+    """Float [0, 1] ``img`` rounded once to ``dtype`` (:data:`IMAGE_DTYPES`; float32 is clipped only).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from_unit(np.array([0.5, 2.0], np.float32), np.uint16).tolist()
+    [32768, 65535]
+    """
+    dt = np.dtype(dtype)
+    a = np.clip(np.asarray(img, np.float32), 0.0, 1.0)
+    scale = _SCALE.get(dt)
+    if scale is None:
+        return a.astype(dt, copy=False)
+    return np.rint(a * np.float32(scale)).astype(dt)
+
+
+def to_u8(img: np.ndarray) -> np.ndarray:
+    """An image of :data:`IMAGE_DTYPES` rounded to 8 bits (``uint8`` is returned as it is).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> to_u8(np.array([257 * 200 + 128], np.uint16)).tolist()
+    [200]
+    """
+    a = np.asarray(img)
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype == np.uint16:
+        return ((a.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+    return from_unit(a, np.uint8)
 
 
 def mix_strength(t: int, fps: float, strength: float, mixes, ramp_frames: int) -> float:
@@ -183,8 +244,8 @@ def composite(
 
     Parameters
     ----------
-    original_frame : ndarray, shape (h, w, 3), uint8
-        The decoded frame. Never modified.
+    original_frame : ndarray, shape (h, w, 3), uint8, uint16 or float32
+        The decoded frame (:data:`IMAGE_DTYPES`). Never modified.
     rendered_face : ndarray, shape (h, w, 3), float in [0, 1] or uint8
         The rendered mouth (only its values where ``mask_soft > 0`` matter).
     mask_soft : ndarray, shape (h, w), float in [0, 1]
@@ -192,9 +253,9 @@ def composite(
     change_region : ndarray, shape (h, w), bool
         Pixels that may change (see :func:`change_region`). Weights outside it
         are ignored.
-    background : ndarray, shape (h, w, 3), uint8, optional
-        What the face is drawn over inside the region (the jaw-warped frame);
-        the original frame when omitted.
+    background : ndarray, shape (h, w, 3), optional
+        What the face is drawn over inside the region (the jaw-warped frame), of
+        the frame's type; the original frame when omitted.
     strength : float in [0, 1], default 1
         Interpolation between the original mouth (0) and the synthesised one (1).
     color_match : {None, "mean_std", "poisson"}, default None
@@ -204,12 +265,14 @@ def composite(
 
     Returns
     -------
-    ndarray, shape (h, w, 3), uint8
+    ndarray, shape (h, w, 3), of the frame's type
         Equal to ``original_frame``, bit for bit, outside ``change_region``.
+        A deep frame (uint16, float32) is blended in float and rounded once.
     """
     orig = np.asarray(original_frame)
-    if orig.dtype != np.uint8 or orig.ndim != 3:
-        raise ValueError(f"original_frame must be an (h, w, c) uint8 image, got {orig.dtype} {orig.shape}")
+    if orig.dtype not in IMAGE_DTYPES or orig.ndim != 3:
+        raise ValueError(f"original_frame must be an (h, w, c) uint8, uint16 or float32 image, got {orig.dtype} "
+                         f"{orig.shape}")
     h, w = orig.shape[:2]
     rend = np.asarray(rendered_face)
     alpha = np.asarray(mask_soft, dtype=np.float32)
@@ -219,8 +282,9 @@ def composite(
         if arr.shape != shape:
             raise ValueError(f"{name} has shape {arr.shape}, expected {shape}")
     base = orig if background is None else np.asarray(background)
-    if base.shape != orig.shape or base.dtype != np.uint8:
-        raise ValueError(f"background must be a uint8 image of shape {orig.shape}, got {base.dtype} {base.shape}")
+    if base.shape != orig.shape or base.dtype != orig.dtype:
+        raise ValueError(f"background must be a {orig.dtype} image of shape {orig.shape}, got {base.dtype} "
+                         f"{base.shape}")
     if not 0.0 <= float(strength) <= 1.0:
         raise ValueError(f"strength must be within [0, 1], got {strength}")
     if color_match not in COLOR_MATCH_MODES:
@@ -243,6 +307,9 @@ def composite(
     ax0, ay0, ax1, ay1 = abox
     sa = np.s_[y0 + ay0:y0 + ay1, x0 + ax0:x0 + ax1]
     a = np.ascontiguousarray(a_full[ay0:ay1, ax0:ax1], dtype=np.float32)
+    if orig.dtype != np.uint8:
+        masked_copy(out[sa], _blend_deep(rend[sa], base[sa], a, color_match), a > 0)
+        return out
     b8 = np.ascontiguousarray(base[sa])
     if color_match is None:
         r8 = rend[sa] if rend.dtype == np.uint8 else cv2.convertScaleAbs(np.asarray(rend[sa], np.float32), alpha=255.0)
@@ -255,6 +322,18 @@ def composite(
     patch = cv2.blendLinear(np.ascontiguousarray(r8), b8, a, 1.0 - a)
     masked_copy(out[sa], patch, a > 0)
     return out
+
+
+def _blend_deep(rend: np.ndarray, base: np.ndarray, a: np.ndarray, color_match: str | None) -> np.ndarray:
+    """``a r + (1 - a) b`` in float for a deep box, rounded once to the base's type (no 8-bit step)."""
+    b = to_unit(base)
+    r = np.clip(to_unit(rend), 0.0, 1.0)
+    if color_match == "mean_std":
+        r = _match_mean_std(r, b, (a > 0) & (a < 1))
+    elif color_match == "poisson":  # OpenCV's seamless clone is 8-bit: only the face's colours pass through it
+        r = _poisson(r, to_u8(b), a > 0)
+    aa = a[..., None]
+    return from_unit(r * aa + b * (np.float32(1.0) - aa), base.dtype)
 
 
 def _poisson(rendered: np.ndarray, base_u8: np.ndarray, support: np.ndarray) -> np.ndarray:

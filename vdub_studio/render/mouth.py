@@ -35,7 +35,7 @@ import numpy as np
 from vdub_studio.core.face_geometry import INNER_LIPS, JAW_CONTOUR, MOUTH_CENTRE
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.render.composite import change_region as _change_region
-from vdub_studio.render.composite import composite, feather_mask
+from vdub_studio.render.composite import IMAGE_DTYPES, composite, feather_mask, to_u8, to_unit
 from vdub_studio.render.jaw import warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
@@ -327,8 +327,9 @@ class MouthPatch:
 
     Attributes
     ----------
-    patch : ndarray, shape (y1 - y0, x1 - x0, 3), uint8
-        The frame's pixels in ``roi`` after the render; the input's own outside
+    patch : ndarray, shape (y1 - y0, x1 - x0, 3)
+        The frame's pixels in ``roi`` after the render, of the type the frame
+        source gave (uint8, uint16 or float32); the input's own outside
         ``roi_region``.
     roi : tuple of int
         ``(x0, y0, x1, y1)``; nothing outside it changes.
@@ -390,7 +391,7 @@ def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray,
     rows, cols = np.flatnonzero(opening.any(axis=1)), np.flatnonzero(opening.any(axis=0))
     ob = np.s_[max(rows[0] - pad, 0):rows[-1] + 1 + pad, max(cols[0] - pad, 0):cols[-1] + 1 + pad]
     op = opening[ob]
-    inner = background[ob].astype(np.float32) * np.float32(1.0 / 255.0)
+    inner = to_unit(background[ob])
     if callable(interior):
         inner_known = interior_mask[ob] & op
     else:
@@ -410,6 +411,19 @@ def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray,
     rendered[ob][drawn] = colour[drawn]
     out = inside.copy()
     out[ob] |= drawn & op
+    return out
+
+
+def _add_change(deep: np.ndarray, before8: np.ndarray, after8: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``deep`` with the 8-bit change ``after8 - before8`` added where ``mask`` (its own low bits kept)."""
+    out = deep.copy()
+    if not mask.any():
+        return out
+    d = (after8[mask].astype(np.float32) - before8[mask].astype(np.float32)) * np.float32(1.0 / 255.0)
+    if deep.dtype == np.uint16:
+        out[mask] = np.clip(np.rint(deep[mask].astype(np.float32) + d * np.float32(65535.0)), 0, 65535)
+    else:
+        out[mask] = np.clip(deep[mask] + d, 0.0, 1.0)
     return out
 
 
@@ -441,8 +455,13 @@ def render_mouth_patch(
     Parameters
     ----------
     read : callable
-        ``read((x0, y0, x1, y1)) -> ndarray (y1 - y0, x1 - x0, 3) uint8``: the
-        frame's RGB pixels in that box (never modified).
+        ``read((x0, y0, x1, y1)) -> ndarray (y1 - y0, x1 - x0, 3)``: the
+        frame's RGB pixels in that box (never modified), ``uint8``, or for a
+        source deeper than 8 bits ``uint16`` (full 16-bit scale) or ``float32``
+        in [0, 1]. A deep box is warped and blended at its own depth and the
+        patch comes back in its type: nothing of it passes through 8 bits but
+        what the interior callable draws (it works in 8 bits; its change is
+        added to the deep background).
     frame_size : (height, width)
         Of the frame.
     original_vertices_px : ndarray, shape (468, 3)
@@ -538,8 +557,10 @@ def render_mouth_patch(
     off = np.array([x0, y0, 0.0], np.float32)
 
     crop = np.asarray(read((x0, y0, x1, y1)))
-    if crop.dtype != np.uint8 or crop.shape != (rh, rw, 3):
-        raise ValueError(f"the frame's box must be an {(rh, rw, 3)} uint8 image, got {crop.dtype} {crop.shape}")
+    if crop.dtype not in IMAGE_DTYPES or crop.shape != (rh, rw, 3):
+        raise ValueError(f"the frame's box must be an {(rh, rw, 3)} uint8, uint16 or float32 image, got "
+                         f"{crop.dtype} {crop.shape}")
+    deep = crop.dtype != np.uint8
     background = crop.copy()
     warp_support = np.zeros((rh, rw), bool)
     field = warp_box(ov[contour, :2] - off[:2], sv[contour, :2] - off[:2], width=rw, height=rh,
@@ -553,13 +574,14 @@ def render_mouth_patch(
 
     interior_mask = None
     if callable(interior):
-        filled, interior_mask = interior(background, (x0, y0))
+        background8 = to_u8(background) if deep else background
+        filled, interior_mask = interior(background8, (x0, y0))
         filled = np.asarray(filled)
         interior_mask = np.asarray(interior_mask, dtype=bool)
         if filled.shape != background.shape or filled.dtype != np.uint8 or interior_mask.shape != (rh, rw):
             raise ValueError(f"the interior callable must return a uint8 {background.shape} crop and a "
                              f"{(rh, rw)} mask, got {filled.dtype} {filled.shape} and {interior_mask.shape}")
-        background = filled
+        background = _add_change(background, background8, filled, interior_mask) if deep else filled
 
     # Gouraud shading: SH irradiance is smooth, so per-vertex shading interpolates well
     vertex_shading = sh_basis(sn) @ np.asarray(sh, np.float32)
