@@ -163,3 +163,62 @@ def test_the_render_reads_detail_only_inside_the_texel_box(scene):
     assert not np.array_equal(run(scene, synth=synth, detail=other, feather_px=3).frame, a.frame)
     with pytest.raises(ValueError, match="detail"):
         run(scene, detail=detail[:10])
+
+
+def _deep_run(scene, frame, synth, interior="none"):
+    from vdub_studio.render.mouth import render_mouth_patch
+
+    return render_mouth_patch(
+        lambda b: frame[b[1]:b[3], b[0]:b[2]], frame.shape[:2], original_vertices_px=scene["v_px"],
+        synth_vertices_px=synth, synth_normals=scene["normals"], texture_space=scene["ts"],
+        albedo=scene["res"].albedo, sh=scene["res"].sh, mouth_weight=scene["weight"], feather_px=3,
+        interior=interior)
+
+
+def _ten_bit_gradient(h: int, w: int) -> np.ndarray:
+    """A smooth 10-bit RGB ramp (1023 levels across the frame's diagonal) at full 16-bit scale."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    ramp = (xx / (w - 1) + yy / (h - 1)) / 2.0
+    rgb = np.stack([200 + 600 * ramp, 300 + 400 * ramp, 700 - 500 * ramp], axis=2)
+    return (np.rint(rgb) * 65535.0 / 1023.0).round().astype(np.uint16)
+
+
+def test_a_ten_bit_box_is_rendered_at_its_depth_not_through_eight_bits(scene):
+    h, w = scene["frame"].shape[:2]
+    f16 = _ten_bit_gradient(h, w)
+    synth = scene["v_px"].copy()
+    synth[:, 1] += 4.0 * scene["weight"] * (scene["uv"][:, 1] - 0.45) / 0.55  # the jaw drops: warp + blend
+
+    def fill(background, origin):  # an interior drawn in 8 bits (as the product's callable does)
+        out = background.copy()
+        mask = np.zeros(background.shape[:2], bool)
+        mask[-3:, :4] = True
+        out[mask] = out[mask] // 2
+        return out, mask
+
+    deep = _deep_run(scene, f16, synth, interior=fill)
+    ref = _deep_run(scene, f16.astype(np.float32) / 65535.0, synth, interior=fill)  # the float reference
+    assert deep.patch.dtype == np.uint16 and ref.patch.dtype == np.float32
+    x0, y0, x1, y1 = deep.roi
+    crop = f16[y0:y1, x0:x1]
+    region = deep.roi_region
+    # untouched pixels are the source's samples, bit for bit
+    np.testing.assert_array_equal(deep.patch[~region], crop[~region])
+    # the changed pixels match the float render within a fraction of a 10-bit step (8 bits would be 2 steps off)
+    err = np.abs(deep.patch.astype(np.float64) / 65535.0 - ref.patch.astype(np.float64)) * 1023.0
+    assert err[region].max() <= 0.5
+    ten = np.rint(deep.patch.astype(np.float64) * 1023.0 / 65535.0).astype(int)
+    blended = deep.roi_alpha > 0.999
+    assert blended.sum() > 500
+    assert len(np.unique(ten[blended])) > 256  # 8 bits would give at most 256
+    # an 8-bit render of the same frame lands on multiples of 257 where the face was blended in; the deep one does not
+    eight = _deep_run(scene, (f16 // 257).astype(np.uint8), synth, interior=fill)
+    assert np.abs(eight.patch.astype(np.float64) / 255.0 - ref.patch)[region].max() > 0.5 / 1023.0
+    assert np.count_nonzero(deep.patch[blended] % 257) > 0.5 * deep.patch[blended].size
+    # the interior's 8-bit change lands on the deep background, its low bits kept
+    from vdub_studio.render.composite import to_u8
+
+    corner = np.s_[-3:, :4]
+    u8 = to_u8(crop[corner]).astype(np.int64)
+    expect = crop[corner].astype(np.int64) + 257 * (u8 // 2 - u8)
+    np.testing.assert_array_equal(deep.patch[corner], expect)
