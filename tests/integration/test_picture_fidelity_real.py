@@ -140,3 +140,16 @@ def test_delivery_formats_keep_tags_depth_and_drop_frame_timecode(testdata, tmp_
                 want = f.to_ndarray(format="rgb48le", src_colorspace=1)
                 break
     np.testing.assert_array_equal(cv2.cvtColor(first, cv2.COLOR_BGR2RGB), want)
+    # the OpenEXR sequence: the same frame in linear light, half floats; names, rate, primaries, timecode
+    from vdub_studio.media.exr import linearise, read_exr
+
+    plates = tmp_path / "plates"
+    assert render_project(proj, plates, fmt="exr", passthrough=True, frame_range=rng, provenance=False) == 10
+    assert sorted(p.name for p in plates.iterdir()) == ["audio.wav"] + [f"frame_{k:06d}.exr" for k in range(10)]
+    rgb, header = read_exr(plates / "frame_000000.exr")
+    lin = linearise(want.astype(np.float32) / 65535.0, "bt709")
+    assert np.all(np.abs(rgb - lin) <= np.abs(lin) * 2.0 ** -11 + 2.0 ** -24)
+    assert header["framesPerSecond"] == Fraction(30000, 1001)
+    assert np.allclose(header["chromaticities"][:2], (0.64, 0.33))
+    tc = header["timeCode"]
+    assert (tc.hours, tc.minutes, tc.seconds, tc.frame, tc.dropFrame) == (0, 1, 0, 3, True)

@@ -99,10 +99,12 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--language", default="en", metavar="CODE",
                    help="language of the dub (default en). The speech model is US English: for any other "
                         "language the lip events come from the dubber's lips first")
-    d.add_argument("-o", "--output", type=Path, required=True, help="output video (.mp4, .mov, or a folder for png)")
+    d.add_argument("-o", "--output", type=Path, required=True,
+                   help="output video (.mp4, .mov, or a folder for png, png16, exr)")
     d.add_argument("--project", type=Path, help="project folder to create or reuse (default: OUTPUT.vdub beside it)")
     d.add_argument("--format", choices=FORMATS, help="output format (default: from the extension; prores4444, "
-                   "dnxhr (DNxHR HQX) and png16 (16-bit PNG sequence) only when asked)")
+                   "dnxhr (DNxHR HQX), png16 (16-bit PNG sequence) and exr (half-float scene-linear OpenEXR "
+                   "sequence) only when asked)")
     d.add_argument("--target-face", metavar="N|X,Y",
                    help="which face to dub when the shot shows several: N counts from 0 from the left, "
                         "X,Y is a pixel on it (default: the face whose mouth follows the shot's own dialogue; "

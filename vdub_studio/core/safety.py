@@ -38,14 +38,14 @@ NAME_MAX = 255
 PATH_MAX = 4096
 #: Entries of a project folder that belong to the project (never an output).
 PROJECT_ENTRIES = ("project.json", "autosave.json", "arrays", "cache")
-#: The only names a PNG sequence folder holds (frames, audio, provenance sidecar): the only
-#: content a new sequence may replace.
-PNG_SEQUENCE_NAME = re.compile(r"^(frame_\d{6}\.png|audio\.wav|manifest\.c2pa|manifest\.json)$")
+#: The only names an image sequence folder (PNG or OpenEXR) holds (frames, audio, provenance
+#: sidecar): the only content a new sequence may replace.
+PNG_SEQUENCE_NAME = re.compile(r"^(frame_\d{6}\.(png|exr)|audio\.wav|manifest\.c2pa|manifest\.json)$")
 #: The picture formats a shot is written in (``media.encode`` writes them): H.264 MP4, ProRes 422 HQ,
-#: ProRes 4444, DNxHR HQX (both in MOV), an 8-bit and a 16-bit PNG sequence.
-FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16")
+#: ProRes 4444, DNxHR HQX (both in MOV), an 8-bit and a 16-bit PNG sequence, a half-float OpenEXR sequence.
+FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr")
 #: The formats written as a folder of numbered images (plus the audio as WAV).
-SEQUENCE_FORMATS = ("png", "png16")
+SEQUENCE_FORMATS = ("png", "png16", "exr")
 
 
 class OutputError(VdubError):

@@ -24,11 +24,11 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDialog, QDialogButtonBox, 
 from vdub_studio.pipeline.signing import signing_state
 
 #: Formats that carry content credentials (the data exports do not show a face).
-SIGNED_FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "review")
+SIGNED_FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr", "review")
 
 #: suffix added to the project name in the suggested output name, per format
 NAME_TAGS = {"mp4": "_dub", "prores": "_dub", "prores4444": "_dub", "dnxhr": "_dub", "png": "_frames",
-             "png16": "_frames16", "review": "_review", "curves_csv": "_curves",
+             "png16": "_frames16", "exr": "_exr", "review": "_review", "curves_csv": "_curves",
              "livelink_csv": "_livelink", "textgrid": ""}
 
 #: (format id passed to ``Session.export``, label, file suffix; "" for a folder)
@@ -39,6 +39,7 @@ FORMATS = (
     ("dnxhr", "DNxHR HQX (.mov)", ".mov"),
     ("png", "PNG sequence (folder)", ""),
     ("png16", "16-bit PNG sequence for VFX (folder)", ""),
+    ("exr", "OpenEXR sequence for VFX, half-float linear (folder)", ""),
     ("review", "Side-by-side review (.mp4)", ".mp4"),
     ("curves_csv", "Curves (CSV)", ".csv"),
     ("livelink_csv", "Curves (Live Link Face CSV)", ".csv"),
@@ -52,7 +53,7 @@ QUALITIES = (("high", "High (master, CRF 18)", 18), ("review", "Review (smaller,
 #: formats whose quality the dialog sets (the H.264 ones)
 QUALITY_FORMATS = {"mp4", "review"}
 #: formats that are video frames (a range applies to them)
-RANGE_FORMATS = {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "review"}
+RANGE_FORMATS = {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr", "review"}
 
 
 class ExportDialog(QDialog):

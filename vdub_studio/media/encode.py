@@ -56,6 +56,7 @@ X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium"
 AAC_RATES = (96000, 88200, 64000, 48000, 44100, 32000, 24000, 22050, 16000, 12000, 11025, 8000, 7350)
 #: File name pattern of the frames of a PNG sequence, and of its audio.
 PNG_PATTERN = "frame_{:06d}.png"
+EXR_PATTERN = "frame_{:06d}.exr"
 PNG_AUDIO = "audio.wav"
 
 
@@ -68,7 +69,8 @@ def _umask_mode(mode: int) -> int:
 
 #: File suffixes each format is written under (lower case; ``""`` is a folder name without one).
 FORMAT_SUFFIXES: dict[str, tuple[str, ...]] = {"mp4": (".mp4", ".m4v"), "prores": (".mov",), "prores4444": (".mov",),
-                                               "dnxhr": (".mov",), "png": ("", ".png"), "png16": ("", ".png")}
+                                               "dnxhr": (".mov",), "png": ("", ".png"), "png16": ("", ".png"),
+                                               "exr": ("",)}
 
 
 def is_sequence(fmt: str) -> bool:
@@ -216,12 +218,14 @@ class VideoWriter:
     width, height : int
         Frame size of the arrays passed to :meth:`write`. H.264 and ProRes need even
         sizes: an odd width or height is padded by repeating the last column or row.
-    format : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}, optional
+    format : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr"}, optional
         ``"mp4"``: H.264 (libx264, yuv420p) + AAC. ``"prores"``: ProRes 422 HQ
         (prores_ks, yuv422p10le) + PCM in a ``.mov``; ``"prores4444"``: ProRes
         4444 (yuva444p10le); ``"dnxhr"``: DNxHR HQX (10-bit 4:2:2) in a ``.mov``.
         ``"png"``: a folder of ``frame_000000.png`` ... plus ``audio.wav`` (PCM)
-        inside it; ``"png16"``: the same with 16-bit RGB images (VFX hand-off). PCM keeps an integer
+        inside it; ``"png16"``: the same with 16-bit RGB images (VFX hand-off); ``"exr"``: the same
+        with half-float scene-linear OpenEXR images ``frame_000000.exr`` ... (:mod:`vdub_studio.media.exr`:
+        the source's transfer undone, its primaries, rate and timecode in each header). PCM keeps an integer
         PCM source's depth (16, 24 or 32 bit) and its samples bit for bit (see
         :func:`pcm_codec_for`); other sources are written as 16-bit. Default: from
         the suffix of ``path`` (see :func:`format_for`).
@@ -394,16 +398,45 @@ class VideoWriter:
         os.chmod(tmp, _umask_mode(0o777))
         self._tmpdir = tmp
         self._stack.callback(self._discard_tmpdir)  # popped on success
-        self._png = av.CodecContext.create("png", "w")
-        self._png_fmt = "rgb48be" if self.format == "png16" else "rgb24"
-        self._png.width, self._png.height, self._png.pix_fmt = self.width, self.height, self._png_fmt
-        self._png.time_base = 1 / self.fps
+        if self.format == "exr":
+            self._open_exr()
+        else:
+            self._png = av.CodecContext.create("png", "w")
+            self._png_fmt = "rgb48be" if self.format == "png16" else "rgb24"
+            self._png.width, self._png.height, self._png.pix_fmt = self.width, self.height, self._png_fmt
+            self._png.time_base = 1 / self.fps
         if source is not None:
             self._wav = av.open(str(tmp / PNG_AUDIO), mode="w", format="wav")
             self._stack.callback(self._wav.close)
             channels, layout = pcm_layout_for(source)
             self._audio = _AudioTrack(source, self._wav, *pcm_codec_for(source), source.sample_rate, channels, layout)
             self._stack.callback(self._audio.close)
+
+    def _open_exr(self) -> None:
+        """What every EXR frame's header says: the curve undone, the primaries, the rate, the start timecode."""
+        from vdub_studio.core.timecode import timecode_to_frame
+        from vdub_studio.media.exr import check_transfer
+
+        colour = self.colour or ColourTags(primaries=1, transfer=1, matrix=1, range=1)  # our own RGB is BT.709
+        self._exr_curve = check_transfer(colour.transfer)
+        self._exr_primaries = colour.primaries
+        self._png_fmt = "rgb48le"
+        self._exr_tc: tuple[int, bool] | None = None
+        if self.timecode:
+            try:
+                self._exr_tc = (timecode_to_frame(self.timecode, self.fps), ";" in self.timecode)
+            except ValueError:
+                self._exr_tc = None  # a malformed source label is not carried (as in a movie's tmcd track)
+
+    def _exr_timecode(self, n: int) -> tuple[int, int, int, int, bool] | None:
+        from vdub_studio.core.timecode import frame_to_timecode
+
+        if self._exr_tc is None:
+            return None
+        start, drop = self._exr_tc
+        label = frame_to_timecode(start + n, self.fps, drop_frame=drop)
+        hh, mm, ss, ff = (int(v) for v in label.replace(";", ":").split(":"))
+        return hh, mm, ss, ff, drop
 
     def _discard_tmpdir(self) -> None:
         shutil.rmtree(self._tmpdir, ignore_errors=True)
@@ -464,6 +497,12 @@ class VideoWriter:
             space = frame.colorspace if frame.colorspace not in (0, 2) else None
             rng = ColorRange.JPEG if frame.color_range == 2 else None
             frame = frame.reformat(format=self._png_fmt, src_colorspace=space, src_color_range=rng)
+        if self.format == "exr":
+            from vdub_studio.media.exr import write_exr
+
+            write_exr(self._tmpdir / EXR_PATTERN.format(self.n_frames), frame.to_ndarray(), curve=self._exr_curve,
+                      primaries=self._exr_primaries, fps=self.fps, timecode=self._exr_timecode(self.n_frames))
+            return
         frame.pts = self.n_frames
         data = b"".join(bytes(p) for p in self._png.encode(frame))
         (self._tmpdir / PNG_PATTERN.format(self.n_frames)).write_bytes(data)

@@ -180,7 +180,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     ----------
     project : Project
     output : Path
-    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}
+    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr"}
     frame_range : (start, stop), optional
         Target frames to render (``stop`` exclusive, None: to the end).
     renderer : ShotRenderer, optional
@@ -372,7 +372,7 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     project_dir : Path, optional
         Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output. A
         folder that exists must hold a project for the same media, or be empty.
-    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}
+    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr"}
     english : bool
         The dub is in English: with a script, forced alignment leads the lip
         events; otherwise the dubber's lips lead (the speech model is US English).

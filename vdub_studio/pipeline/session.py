@@ -375,7 +375,7 @@ class Session:
 
     #: What :meth:`export` can write.
     #: the picture formats (any time: before the analysis they pass the shot through) and the data ones
-    VIDEO_FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "review")
+    VIDEO_FORMATS = ("mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr", "review")
     EXPORT_FORMATS = VIDEO_FORMATS + ("curves_csv", "livelink_csv")
 
     def export_formats(self) -> tuple[str, ...]:
