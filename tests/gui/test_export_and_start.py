@@ -111,7 +111,8 @@ def test_delivery_formats_are_offered_with_a_range(qtbot, tmp_path):
 
     dlg = ExportDialog(tmp_path, "c", None, available=set(Session.VIDEO_FORMATS))
     qtbot.addWidget(dlg)
-    for fid, name in (("prores4444", "c_dub.mov"), ("dnxhr", "c_dub.mov"), ("png16", "c_frames16")):
+    for fid, name in (("prores4444", "c_dub.mov"), ("dnxhr", "c_dub.mov"), ("png16", "c_frames16"),
+                      ("exr", "c_exr")):
         dlg.select(fid)
         out, fmt = dlg.chosen()
         assert fmt == fid and out == tmp_path / name
