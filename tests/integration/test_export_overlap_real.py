@@ -90,6 +90,6 @@ def test_cancel_stops_the_overlapped_export_promptly_and_keeps_the_users_file(gr
     assert out.read_bytes() == b"the user's own file"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.mov"]  # no partial file beside it
     deadline = time.monotonic() + 5.0
-    while time.monotonic() < deadline and any(t.name in ("vdub-prefetch", "vdub-sink") for t in threading.enumerate()):
+    while time.monotonic() < deadline and any(t.name in ("vdub-prefetch", "vdub-sink", "vdub-prepare") for t in threading.enumerate()):
         time.sleep(0.05)
-    assert not any(t.name in ("vdub-prefetch", "vdub-sink") for t in threading.enumerate())
+    assert not any(t.name in ("vdub-prefetch", "vdub-sink", "vdub-prepare") for t in threading.enumerate())

@@ -117,6 +117,28 @@ def _colour_args(frame: av.VideoFrame) -> dict:
     return args
 
 
+def _chroma_any(mask: np.ndarray, sy: int, sx: int) -> np.ndarray:
+    """Per chroma sample, whether any of the luma pixels sharing it is set (``mask`` a whole number of samples).
+
+    Examples
+    --------
+    >>> m = np.zeros((2, 4), bool); m[1, 3] = True
+    >>> _chroma_any(m, 1, 1).tolist()
+    [[False, True]]
+    """
+    out = mask[::1 << sy, ::1 << sx].copy()
+    for dy in range(1 << sy):
+        for dx in range(1 << sx):
+            if dy or dx:
+                out |= mask[dy::1 << sy, dx::1 << sx]
+    return out
+
+
+def _chroma_all(mask: np.ndarray, sy: int, sx: int) -> np.ndarray:
+    """Per chroma sample, whether all the luma pixels sharing it are set."""
+    return ~_chroma_any(~mask, sy, sx)
+
+
 def read_box(frame: av.VideoFrame, box: tuple[int, int, int, int]) -> np.ndarray:
     """Box ``(x0, y0, x1, y1)`` (aligned, :func:`aligned_box`) of a planar frame as packed RGB.
 
@@ -126,7 +148,8 @@ def read_box(frame: av.VideoFrame, box: tuple[int, int, int, int]) -> np.ndarray
         ``uint8`` for 8-bit formats, ``uint16`` (full 16-bit scale) above.
     """
     sub = _sub(frame, box)
-    return sub.to_ndarray(format=rgb_format(frame.format.name), **_colour_args(frame))
+    # one thread: a box is small, and a threaded swscale context is set up anew for every box (ms each)
+    return sub.to_ndarray(format=rgb_format(frame.format.name), threads=1, **_colour_args(frame))
 
 
 def write_box(frame: av.VideoFrame, box: tuple[int, int, int, int], rgb: np.ndarray, changed: np.ndarray,
@@ -167,7 +190,7 @@ def write_box(frame: av.VideoFrame, box: tuple[int, int, int, int], rgb: np.ndar
     args = _colour_args(frame)
     packed = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format=want)
     yuv = packed.reformat(format=fmt, dst_colorspace=args.get("src_colorspace"),
-                          dst_color_range=args.get("src_color_range"))
+                          dst_color_range=args.get("src_color_range"), threads=1)
     sx, sy = chroma_shift(fmt)
     new = plane_arrays(yuv)
     frame.make_writable()
@@ -182,7 +205,6 @@ def write_box(frame: av.VideoFrame, box: tuple[int, int, int, int], rgb: np.ndar
     c[:h, :w] = region
     inside = np.zeros((cy << sy, cx << sx), bool)
     inside[:h, :w] = allowed
-    c = (c.reshape(cy, 1 << sy, cx, 1 << sx).any(axis=(1, 3))
-         & inside.reshape(cy, 1 << sy, cx, 1 << sx).all(axis=(1, 3)))
+    c = _chroma_any(c, sy, sx) & _chroma_all(inside, sy, sx)
     for i in (1, 2):
         dst[i][y0 >> sy:(y0 >> sy) + cy, x0 >> sx:(x0 >> sx) + cx][c] = new[i][c]

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from cachetools import LRUCache
 
+from vdub_studio.core.errors import Cancelled
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
@@ -187,6 +188,8 @@ class ShotRenderer:
         # the value depends on the face model, and the frame
         self._cache: LRUCache = LRUCache(maxsize=int(cache_bytes), getsizeof=_nbytes)
         self._store = FrameStore()
+        # what a prepare running beside the render will still store (the render waits for it, not a seek)
+        self._pending: dict = {}
         self._revision = 0
         self._model = None
         self._own_weights: np.ndarray | None = None
@@ -253,6 +256,12 @@ class ShotRenderer:
             hit = self._cache.get(key, _MISSING)
         if hit is _MISSING:
             hit = self._store.get(key, _MISSING)
+            if hit is _MISSING and not keep:
+                with self._lock:
+                    coming = self._pending.get(key)
+                if coming is not None:  # a prepare beside the render reads it in its forward pass
+                    coming.wait(timeout=PREPARE_WAIT_S)   # (past that, read here: a seek)
+                    hit = self._store.get(key, _MISSING)
             if hit is _MISSING:
                 hit = compute()
             with self._lock:
@@ -343,8 +352,8 @@ class ShotRenderer:
 
         tr = self.track
         ts = self.appearance.texture_space
-        with self._lock:
-            rgb = self._reader.frame(j)
+        rgb = self._reader.frame(j)   # the reader serialises its callers (not under the renderer's lock:
+        # a prepare pass decoding beside the render must not hold up its cache)
         # unwrap from the face's box only: the cost follows the face, not the frame
         face, v_box = face_crop(rgb, tr.landmarks[j, :len(ts.uv)])
         raster = rasterise(v_box, ts.triangles, width=face.shape[1], height=face.shape[0])
@@ -430,14 +439,14 @@ class ShotRenderer:
         from vdub_studio.render.interior_teeth import inner_lip_polygon
 
         def compute():
-            with self._lock:
-                rgb_j = self._reader.frame(j)
+            rgb_j = self._reader.frame(j)   # the reader serialises its callers
             crop, poly = retrieved_crop(rgb_j, inner_lip_polygon(self.track.landmarks[j]))
             return crop, poly, float(surround_luma(crop, poly))
 
         return self._cached(("interior", j), compute, keep=keep)
 
-    def prepare(self, start: int = 0, stop: int | None = None, *, progress: Progress | None = None) -> int:
+    def prepare(self, start: int = 0, stop: int | None = None, *, progress: Progress | None = None,
+                registered: threading.Event | None = None) -> int:
         """Read, in one forward pass, every target frame that rendering frames ``[start, stop)`` draws on.
 
         The retrieved frames' detail and interior crops (:meth:`detail`,
@@ -457,6 +466,10 @@ class ShotRenderer:
         start, stop : int
             The frames to be rendered (``stop=None``: to the end of the shot).
         progress : Progress, optional
+        registered : threading.Event, optional
+            Set once the frames this pass reads are known: from then on a
+            render running beside it waits for those instead of reading them
+            itself (:meth:`prepare_beside`).
 
         Returns
         -------
@@ -484,13 +497,44 @@ class ShotRenderer:
                        and ("detail", j) not in self._store}
         need_interior = {j for j in need_interior if ("interior", j) not in self._store}
         order = sorted(need_detail | need_interior)
-        for k, j in enumerate(order):
-            if j in need_detail:
-                self._detail_of(j, keep=True)
-            if j in need_interior:
-                self._interior_of(j, keep=True)
-            progress.update(k + 1, len(order), "reading the retrieved frames")
+        events = {}
+        with self._lock:
+            for j in order:
+                for kind, need in (("detail", need_detail), ("interior", need_interior)):
+                    if j in need:
+                        events[(kind, j)] = self._pending.setdefault((kind, j), threading.Event())
+        if registered is not None:
+            registered.set()
+        try:
+            for k, j in enumerate(order):
+                if j in need_detail:
+                    self._detail_of(j, keep=True)
+                    self._arrived(("detail", j))
+                if j in need_interior:
+                    self._interior_of(j, keep=True)
+                    self._arrived(("interior", j))
+                progress.update(k + 1, len(order), "reading the retrieved frames")
+        finally:  # whatever was not read is computed by whoever needs it
+            for key in events:
+                self._arrived(key)
         return len(order)
+
+    def _arrived(self, key) -> None:
+        with self._lock:
+            ev = self._pending.pop(key, None)
+        if ev is not None:
+            ev.set()
+
+    def prepare_beside(self, start: int = 0, stop: int | None = None) -> "BackgroundPrepare":
+        """:meth:`prepare` on a thread of its own, while the export renders.
+
+        The render of a frame that needs a retrieved frame the pass has not
+        reached yet waits for it (a forward decode), rather than seeking for
+        it; frames that need nothing ahead render at once. ``close()`` the
+        result (it stops the pass). A pass that fails leaves its frames to the
+        render, which reads them itself (and raises if it cannot).
+        """
+        return BackgroundPrepare(self, start, stop)
 
     def drop_prepared(self) -> None:
         """Forget what :meth:`prepare` read and everything cached."""
@@ -598,3 +642,40 @@ class ShotRenderer:
         out = np.array(patch.patch, copy=True)
         out[keep] = orig[keep]
         return replace(patch, patch=out, roi_region=np.asarray(patch.roi_region) & ~keep)
+
+
+#: Longest a render waits for a frame a prepare pass beside it is to read, before reading it itself.
+PREPARE_WAIT_S = 120.0
+
+
+class BackgroundPrepare:
+    """A :meth:`ShotRenderer.prepare` pass running on its own thread (see :meth:`ShotRenderer.prepare_beside`)."""
+
+    def __init__(self, renderer: ShotRenderer, start: int, stop: int | None) -> None:
+        self._progress = Progress()   # its own cancel token: close() stops the pass at the next frame it reads
+        self._error: BaseException | None = None
+        self._ready = threading.Event()   # the pending frames are registered: the render may start
+        self._renderer = renderer
+        self._thread = threading.Thread(target=self._run, args=(start, stop), name="vdub-prepare", daemon=True)
+        self._thread.start()
+        self._ready.wait(timeout=60)
+
+    def _run(self, start: int, stop: int | None) -> None:
+        try:
+            self._renderer.prepare(start, stop, progress=self._progress, registered=self._ready)
+        except Cancelled:
+            pass
+        except Exception as exc:   # the render reads what the pass did not
+            self._error = exc
+        finally:
+            self._ready.set()
+
+    @property
+    def error(self) -> BaseException | None:
+        """What failed in the pass (the render then read those frames itself, and raised if it could not)."""
+        return self._error
+
+    def close(self) -> None:
+        """Stop the pass (if it still runs) and wait for it."""
+        self._progress.cancel()
+        self._thread.join(timeout=30)

@@ -227,10 +227,12 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     tc_start = burnin.start_frame(project.target_path()) if burn_in else 0
     dw = out_width - 2 * width
     panels = [(0, width), (width, dw), (width + dw, width)] if review else None
+    prepared = None
     try:
         if renderer is not None:
-            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
-            renderer.prepare(start, stop, progress=progress.sub(0.0, 0.02, "reading the retrieved frames"))
+            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md), on a thread
+            # of its own beside the export: a frame that needs one not read yet waits for the pass
+            prepared = renderer.prepare_beside(start, stop)
         quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
         # the picture stays in the decoder's format; only the mouth's box goes through RGB
         in_place = not (review or burn_in) and fmt != "png" and can_edit(info.pix_fmt, info.rotation)
@@ -258,6 +260,8 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                     n += 1
                     progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
     finally:
+        if prepared is not None:
+            prepared.close()
         if own:
             renderer.close()
         if dubber_frames is not None:
