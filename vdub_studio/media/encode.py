@@ -40,9 +40,11 @@ from vdub_studio.core.errors import MediaError
 from vdub_studio.core.safety import (FORMATS, PNG_SEQUENCE_NAME, SEQUENCE_FORMATS, CreatedPaths, part_name,
                                      remove_stale_parts)
 from vdub_studio.core.progress import Progress, null_progress
+from vdub_studio.core.timecode import frame_to_timecode, timecode_to_frame
 from vdub_studio.media._container import DEFAULT_THREADS
 from vdub_studio.media.audio import AudioLike, AudioSource, as_audio_source
 from vdub_studio.media.decode import iter_frames
+from vdub_studio.media.exr import check_transfer, write_exr
 from vdub_studio.media.probe import ColourTags, probe
 
 #: Video codec, pixel format and codec options of each movie format (mp4 is H.264, set up apart).
@@ -414,9 +416,6 @@ class VideoWriter:
 
     def _open_exr(self) -> None:
         """What every EXR frame's header says: the curve undone, the primaries, the rate, the start timecode."""
-        from vdub_studio.core.timecode import timecode_to_frame
-        from vdub_studio.media.exr import check_transfer
-
         colour = self.colour or ColourTags(primaries=1, transfer=1, matrix=1, range=1)  # our own RGB is BT.709
         self._exr_curve = check_transfer(colour.transfer)
         self._exr_primaries = colour.primaries
@@ -429,8 +428,6 @@ class VideoWriter:
                 self._exr_tc = None  # a malformed source label is not carried (as in a movie's tmcd track)
 
     def _exr_timecode(self, n: int) -> tuple[int, int, int, int, bool] | None:
-        from vdub_studio.core.timecode import frame_to_timecode
-
         if self._exr_tc is None:
             return None
         start, drop = self._exr_tc
@@ -498,8 +495,6 @@ class VideoWriter:
             rng = ColorRange.JPEG if frame.color_range == 2 else None
             frame = frame.reformat(format=self._png_fmt, src_colorspace=space, src_color_range=rng)
         if self.format == "exr":
-            from vdub_studio.media.exr import write_exr
-
             write_exr(self._tmpdir / EXR_PATTERN.format(self.n_frames), frame.to_ndarray(), curve=self._exr_curve,
                       primaries=self._exr_primaries, fps=self.fps, timecode=self._exr_timecode(self.n_frames))
             return

@@ -32,6 +32,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
+import OpenEXR
 
 from vdub_studio.core.errors import MediaError
 
@@ -146,8 +147,6 @@ def write_exr(path: Path, rgb16: np.ndarray, *, curve: str, primaries: int = 2, 
     timecode : (hours, minutes, seconds, frames, drop_frame), optional
         Written as ``timeCode``.
     """
-    import OpenEXR
-
     lin = linearise(np.asarray(rgb16, np.float32) * np.float32(1.0 / 65535.0), curve)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     chroma = chromaticities(primaries)
@@ -165,8 +164,6 @@ def write_exr(path: Path, rgb16: np.ndarray, *, curve: str, primaries: int = 2, 
 
 def read_exr(path: Path) -> tuple[np.ndarray, dict]:
     """``(RGB float32 (h, w, 3), header)`` of an EXR :func:`write_exr` wrote (for checks and tools)."""
-    import OpenEXR
-
     f = OpenEXR.File(str(path))
     header = dict(f.header())
     return np.asarray(f.channels()["RGB"].pixels, np.float32), header
