@@ -122,9 +122,14 @@ class _Board:
             self.bar.close()
 
 
-def _workers(n: int) -> int:
+def _workers(n: int, address: str | None = None) -> int:
+    from vdub_studio.pipeline.reel_batch import local_workers
+
     if not 0 <= n <= 256:
         raise VdubError(f"--workers must be between 0 and 256, got {n}")
+    n, note = local_workers(n, address)
+    if note:
+        _warn(note)
     return n
 
 
@@ -250,7 +255,7 @@ def _analyse(args) -> int:
     from vdub_studio.pipeline.reel import load_reel
     from vdub_studio.pipeline.reel_batch import analyse_reel, analysis_jobs
 
-    workers = _workers(args.workers)
+    workers = _workers(args.workers, args.address)
     reel = load_reel(args.reel)
     shots = _check_shots(reel, args.shots)
     jobs, kept = analysis_jobs(reel, shots)
@@ -273,7 +278,7 @@ def _render(args) -> int:
 
     if args.otio is not None and args.output is None:
         raise VdubError("--otio goes with -o: the timeline describes the reel file that -o writes")
-    workers = _workers(args.workers)
+    workers = _workers(args.workers, args.address)
     reel = load_reel(args.reel)
     if args.output is not None:   # refused before any shot is rendered
         _check_delivery(reel, args)

@@ -262,6 +262,36 @@ def _remote_run(job: ShotJob, queue) -> ShotOutcome:
     return run_shot(job, report)
 
 
+def ray_available() -> bool:
+    """Whether shots can run on Ray here.
+
+    Ray starts its workers as Python processes, which a frozen build (the PyInstaller
+    bundle, docs/install.md) cannot do, and it may not be installed. Without it a reel
+    runs in this process, one shot after another (``workers=0``).
+    """
+    import importlib.util
+    import sys
+
+    return not getattr(sys, "frozen", False) and importlib.util.find_spec("ray") is not None
+
+
+def local_workers(workers: int, address: str | None) -> tuple[int, str | None]:
+    """The workers a run can have here, and a note when that is fewer than asked.
+
+    Raises
+    ------
+    VdubError
+        When ``address`` asks to join a Ray cluster and Ray is not available.
+    """
+    if workers <= 0 and address is None or ray_available():
+        return workers, None
+    if address is not None:
+        raise VdubError(f"joining the Ray cluster at {address} needs Ray, which this build of VDub Studio does "
+                        "not include; run the reel from an installation with Ray (docs/install.md)")
+    return 0, ("Ray is not part of this build of VDub Studio: the shots run one after another in this process "
+               "(--workers 0)")
+
+
 class RayRuntime:
     """A Ray runtime for one run: started here (and shut down at the end), joined, or already running.
 
