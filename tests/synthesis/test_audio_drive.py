@@ -17,6 +17,7 @@ from vdub_studio.synthesis.audio_drive import (
     jaw_from_loudness,
     select_units,
     speech_mask,
+    syllable_envelope,
     viseme,
 )
 
@@ -184,6 +185,38 @@ def test_jaw_takes_the_actors_opening_of_the_same_loudness_rank():
     part = jaw_from_loudness(w, loud, moving, actor_jaw, amount=0.25)
     np.testing.assert_allclose(part[moving, JAW], 0.75 * w[moving, JAW] + 0.25 * full[moving, JAW])
     np.testing.assert_array_equal(jaw_from_loudness(w, loud, moving, actor_jaw, amount=0.0), w)
+
+
+def test_syllable_envelope_keeps_the_syllable_rate_and_removes_frame_flutter():
+    fps = 25.0
+    t = np.arange(250) / fps
+    mid = slice(50, 200)                                   # away from the ends
+    for hz, low, high in ((2.0, 0.85, 0.91), (4.7, 0.45, 0.55), (8.0, 0.08, 0.18)):
+        x = np.sin(2 * np.pi * hz * t)
+        e = syllable_envelope(x, fps)
+        gain = np.abs(e[mid]).max() / np.abs(x[mid]).max()
+        assert low < gain < high, (hz, gain)
+    step = np.r_[np.zeros(20), np.ones(20)]
+    e = syllable_envelope(step, fps)
+    assert e[0] == pytest.approx(0.0) and e[-1] == pytest.approx(1.0)      # ends extended, not pulled to 0
+    assert 0.0 < e[19] < 0.5 < e[20] < 1.0                                 # a sharp onset becomes a ramp
+    np.testing.assert_array_equal(syllable_envelope(step, fps, sigma_s=0.0), step)
+    with pytest.raises(ValueError):
+        syllable_envelope(step, 0.0)
+
+
+def test_jaw_ranks_the_moving_frames_by_the_envelope_not_a_one_frame_spike():
+    # a one-frame loudness spike inside a quieter syllable: ranked by the raw loudness the spike frame
+    # would open widest; by the envelope the syllable that is loud for several frames does
+    loud = np.r_[np.zeros(3), [0.5, 0.5, 1.0, 0.5, 0.5], np.zeros(3), [0.9] * 5, np.zeros(3)]
+    moving = loud > 0
+    w = np.zeros((len(loud), 52))
+    actor_jaw = np.linspace(0.0, 0.4, 20)
+    raw = jaw_from_loudness(w, loud, moving, actor_jaw, amount=1.0)
+    env = jaw_from_loudness(w, syllable_envelope(loud, 25.0), moving, actor_jaw, amount=1.0)
+    assert np.argmax(raw[:, JAW]) == 5
+    assert np.argmax(env[:, JAW]) in range(11, 16)
+    assert env[11:16, JAW].mean() > env[3:8, JAW].mean()
 
 
 def test_acoustics_alone_choose_frames_for_a_dub_in_another_language():

@@ -44,7 +44,7 @@ from vdub_studio.synthesis.audio_drive import (SILENCE, AudioDrive, acoustic_fra
 from vdub_studio.synthesis.timeline import shift_events
 
 #: Bump when the audio-driven motion changes for the same inputs.
-AUDIO_MOTION_VERSION = 3
+AUDIO_MOTION_VERSION = 4
 ANALYSIS_RATE = 16000
 
 

@@ -24,7 +24,8 @@ own footage, after Video Rewrite (Bregler et al. 1997) and JALI (Edwards et al.
    ARKit weights) competes with the actor's frames.
 3. :func:`follow_loudness` and :func:`jaw_from_loudness`: jaw opening follows
    the stem's loudness (JALI's jaw/lip split: the lips come from the phones,
-   the jaw from the voice).
+   the jaw from the voice), the latter through its syllable-rate envelope
+   (:func:`syllable_envelope`).
 4. Silence is still: dub frames outside speech take the actor's rest pose
    (:func:`drive_from_audio` puts it together).
 
@@ -655,6 +656,51 @@ def jaw_from_loudness(weights: np.ndarray, dub_loudness: np.ndarray, moving: np.
     return out
 
 
+#: Standard deviation (s) of the Gaussian that turns the frame loudness into its syllable-rate envelope
+#: (:func:`syllable_envelope`). Chosen on the GRID pair of ``vdub-studio bench audio-driven`` among 20, 40,
+#: 60 and 80 ms and reported on the 512x512 pair as well (docs/benchmarks.md, audio-driven section).
+SYLLABLE_SIGMA_S = 0.04
+
+
+def syllable_envelope(values: np.ndarray, fps: float, *, sigma_s: float = SYLLABLE_SIGMA_S) -> np.ndarray:
+    """A per-frame loudness low-passed to the rate of syllables (Gaussian of ``sigma_s`` seconds).
+
+    The mouth follows the acoustic envelope at the syllable rate, not frame
+    by frame: mouth area and the envelope are coherent at 2-7 Hz
+    (Chandrasekaran et al. 2009, PLoS Comput Biol 5(7)). A Gaussian of
+    ``sigma_s`` = 40 ms keeps 2 Hz at 0.88 of its amplitude, halves 4.7 Hz and
+    keeps 13 % of 8 Hz, the frame-to-frame flutter of the loudness. The ends
+    are extended with the edge values.
+
+    Parameters
+    ----------
+    values : ndarray, shape (f,)
+        Per-frame values (:func:`loudness`).
+    fps : float
+    sigma_s : float
+        0 returns the values unchanged.
+
+    Returns
+    -------
+    ndarray, shape (f,)
+
+    Examples
+    --------
+    >>> x = np.zeros(9); x[4] = 1.0
+    >>> e = syllable_envelope(x, 25.0)
+    >>> bool(e[4] < 0.5), bool(e[3] > 0.2), round(float(e.sum()), 6)
+    (True, True, 1.0)
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    x = np.asarray(values, dtype=np.float64)
+    if not fps > 0:
+        raise ValueError(f"need fps > 0, got {fps}")
+    if sigma_s <= 0 or x.size < 2:
+        return x.copy()
+    return gaussian_filter1d(x, sigma_s * float(fps), mode="nearest")
+
+
 def speech_mask(labels: Sequence[str], fps: float, *, min_silence_s: float = 0.2, lead_frames: int = 1) -> np.ndarray:
     """Dub frames that move: the spoken ones, pauses shorter than ``min_silence_s``, and
     ``lead_frames`` on each side of speech (the lips move before the voice starts and after it ends).
@@ -743,7 +789,7 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
                      dub_acoustic: np.ndarray | None = None, actor_acoustic: np.ndarray | None = None,
                      use_phones: bool = True, dub_speech: np.ndarray | None = None,
                      costs: SelectionCosts = SelectionCosts(), fallback_scale: float = 1.0,
-                     jaw_strength: float = 0.7, jaw_loudness: float = 0.25) -> AudioDrive:
+                     jaw_strength: float = 0.7, jaw_loudness: float = 0.5) -> AudioDrive:
     """Mouth weights for a dub from the actor's own frames (unit selection, jaw from loudness, still silences).
 
     Parameters
@@ -766,7 +812,9 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
     jaw_strength : float
         See :func:`follow_loudness`.
     jaw_loudness : float
-        ``amount`` of :func:`jaw_from_loudness` (with both loudnesses).
+        ``amount`` of :func:`jaw_from_loudness` (with both loudnesses), which ranks the
+        dub frames by the :func:`syllable_envelope` of ``dub_loudness``. 0.5 was chosen on
+        the GRID pair (0.25, 0.5, 0.75; docs/benchmarks.md) and reported on the 512x512 pair.
 
     Returns
     -------
@@ -787,6 +835,7 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
     if dub_loudness is not None and actor_loudness is not None and A.shape[1] == len(ARKIT_NAMES):
         src = np.where(sel.indices >= 0, np.asarray(actor_loudness, float)[np.maximum(sel.indices, 0)], np.nan)
         w = follow_loudness(w, dub_loudness, src, rest=rest, strength=jaw_strength)
-        w = jaw_from_loudness(w, dub_loudness, ~sel.silent, A[valid, _JAW], amount=jaw_loudness)
+        w = jaw_from_loudness(w, syllable_envelope(dub_loudness, fps), ~sel.silent, A[valid, _JAW],
+                              amount=jaw_loudness)
     w = blend_joins(w, sel.natural, sel.silent, rest=rest)
     return AudioDrive(np.clip(w, 0.0, 1.0), sel, np.asarray(dub_labels, dtype=str))
