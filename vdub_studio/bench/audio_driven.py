@@ -23,6 +23,12 @@ Per pair:
     target's in the same silences (at most 1: as still as the original).
 ``audio_phones``
     How the phones were found (aligned, recognised, acoustic).
+``open_corr_envelope`` / ``open_corr_acoustic_bound`` / ``open_corr_acoustic_bound_causal``
+    What the stem's acoustics carry of the dubber's opening at all
+    (:mod:`vdub_studio.bench.opening_bound`): the stem's syllable envelope
+    against it, and the best held-out correlation of a ridge map from the
+    stem's features trained on the hidden dubber's own opening (an optimistic,
+    speaker-dependent estimate; ``acoustic_bound_context`` says which context won).
 """
 
 from __future__ import annotations
@@ -70,10 +76,11 @@ def _ratio(a: float, b: float) -> float:
 
 
 def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
+    from vdub_studio.bench.opening_bound import opening_bounds
     from vdub_studio.bench.quality import PAIRS
     from vdub_studio.capture import track_clip
     from vdub_studio.core.project import MethodParams, Project
-    from vdub_studio.media import probe
+    from vdub_studio.media import probe, read_audio
     from vdub_studio.core.face_geometry import inner_lip_gap, track_lip_gap
     from vdub_studio.pipeline.metrics import correlation
 
@@ -91,6 +98,8 @@ def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
     mesh_open = inner_lip_gap(motion_a.synthesised_geometry())
     real_open = track_lip_gap(dubber_track)
     n = min(len(mesh_open), len(real_open))
+    stem_x, stem_rate = read_audio(stem, rate=None, mono=True)
+    bounds = opening_bounds(stem_x, int(stem_rate), real_open, dfps)
     return {
         "target": tname, "dubber_audio_only": dname, "script": bool(script),
         "target_script": bool(TARGET_SCRIPTS.get(tname)),
@@ -107,6 +116,7 @@ def _pair(testdata: Path, name: str, work: Path, progress: Progress) -> dict:
         "fallback_fraction": motion_a.audio.fallback_fraction,
         "actor_frames_used": motion_a.audio.actor_frames_used,
         "frames": fig_a["frames"],
+        **bounds,
     }
 
 
