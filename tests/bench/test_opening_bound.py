@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from vdub_studio.bench.opening_bound import held_out_correlation, opening_bounds, stem_features, with_context
+from vdub_studio.bench.opening_bound import (ENVELOPE_COLUMN, held_out_correlation, opening_bounds, stem_features,
+                                            with_context)
 
 RATE = 16000
 FPS = 25.0
@@ -35,6 +36,7 @@ def test_stem_features_see_speech_and_f1_of_an_open_vowel_above_a_close_one():
     a, i = slice(13, 17), slice(33, 37)                          # frames well inside /a/ and /i/
     quiet = np.r_[0:8, 23:28, 43:n]
     loud = f[:, 13]
+    assert f[a, ENVELOPE_COLUMN].min() > f[quiet, ENVELOPE_COLUMN].max()
     assert loud[a].min() > loud[quiet].max() and loud[i].min() > loud[quiet].max()
     f1, f2, voiced = f[:, 15], f[:, 16], f[:, 17]
     assert f1[a].mean() > f1[i].mean() + 1.0                     # /a/ opens: F1 higher (z-scored)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Ridge penalties tried (the features are z-scored, so these are in units of frames).
+#: Ridge penalties tried (on z-scored features).
 LAMBDAS: tuple[float, ...] = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)
 
 #: Contexts tried, as (past frames, future frames); those with no future frame are causal.
@@ -30,6 +30,9 @@ CONTEXTS: tuple[tuple[int, int], ...] = ((0, 0), (4, 0), (8, 0), (2, 2), (4, 4))
 
 #: Contiguous blocks of the held-out test (each fit sees 4/5 of the shot).
 BLOCKS = 5
+
+#: Column of :func:`stem_features` that holds the syllable envelope of the loudness.
+ENVELOPE_COLUMN = 14
 
 
 def stem_features(samples: np.ndarray, rate: int, n_frames: int, fps: float) -> np.ndarray:
@@ -173,7 +176,7 @@ def opening_bounds(samples: np.ndarray, rate: int, opening: np.ndarray, fps: flo
 
     y = np.asarray(opening, dtype=np.float64)
     feats = stem_features(samples, rate, len(y), fps)
-    env = feats[:, 14]
+    env = feats[:, ENVELOPE_COLUMN]
     got = {ctx: held_out_correlation(with_context(feats, *ctx), y, blocks=BLOCKS)[0] for ctx in CONTEXTS}
     got = {k: v for k, v in got.items() if np.isfinite(v)}
     best = max(got, key=got.get) if got else None
