@@ -180,7 +180,7 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     ----------
     project : Project
     output : Path
-    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}
+    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr"}
     frame_range : (start, stop), optional
         Target frames to render (``stop`` exclusive, None: to the end).
     renderer : ShotRenderer, optional
@@ -227,10 +227,12 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
     tc_start = burnin.start_frame(project.target_path()) if burn_in else 0
     dw = out_width - 2 * width
     panels = [(0, width), (width, dw), (width + dw, width)] if review else None
+    prepared = None
     try:
         if renderer is not None:
-            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md)
-            renderer.prepare(start, stop, progress=progress.sub(0.0, 0.02, "reading the retrieved frames"))
+            # the retrieved frames in one forward pass, not a seek per frame (docs/benchmarks.md), on a thread
+            # of its own beside the export: a frame that needs one not read yet waits for the pass
+            prepared = renderer.prepare_beside(start, stop)
         quality = {"crf": int(crf)} if crf is not None and fmt == "mp4" else {}
         # the picture stays in the decoder's format; only the mouth's box goes through RGB
         in_place = not (review or burn_in) and fmt != "png" and can_edit(info.pix_fmt, info.rotation)
@@ -258,6 +260,8 @@ def render_project(project: Project, output: Path, *, fmt: str = "mp4",
                     n += 1
                     progress.update(t - start + 1, stop - start, message=f"frame {t + 1}/{stop}")
     finally:
+        if prepared is not None:
+            prepared.close()
         if own:
             renderer.close()
         if dubber_frames is not None:
@@ -372,7 +376,7 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     project_dir : Path, optional
         Project folder to create or reuse; default ``OUTPUT.vdub`` beside the output. A
         folder that exists must hold a project for the same media, or be empty.
-    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16"}
+    fmt : {"mp4", "prores", "prores4444", "dnxhr", "png", "png16", "exr"}
     english : bool
         The dub is in English: with a script, forced alignment leads the lip
         events; otherwise the dubber's lips lead (the speech model is US English).
