@@ -180,7 +180,7 @@ def test_curve_keys_set_move_delete(doc):
     # stored in the layout the synthesis stage reads
     from vdub_studio.synthesis.transfer import CurveOverride
 
-    assert CurveOverride.from_dict(doc.project.curve_overrides[0]).keys == ((10, 0.2), (50, 0.7))
+    assert doc.project.curve_overrides[0] == CurveOverride("jawOpen", ((10, 0.2), (50, 0.7)))
     frames = stack.push(SetCurveKeyCommand("jawOpen", 10, None)).frames
     assert curve_keys(doc.project, "jawOpen") == [(50, 0.7)]
     assert frames == FrameRange(0, 51)
@@ -190,7 +190,7 @@ def test_curve_keys_set_move_delete(doc):
     stack.undo()
     assert curve_keys(doc.project, "jawOpen") == [(10, 0.2)]
     stack.undo()
-    assert doc.project.curve_overrides == []
+    assert doc.project.curve_overrides == ()
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         SetCurveKeyCommand("jawOpen", 3, 2.0)
 

@@ -29,7 +29,7 @@ def test_consent_records_round_trip_through_project_json(project):
     project.consent = [RECORD, ConsentRecord("Actor 2 (name withheld)", "https://dms.example/ag/77", "QA", "2026-12-01")]
     project.save()
     saved = json.loads((project.folder / "project.json").read_text())
-    assert saved["schema_version"] == SCHEMA_VERSION == 2
+    assert saved["schema_version"] == SCHEMA_VERSION == 3
     assert saved["consent"][0] == {"performer": "Jane Doe (role: Anna)", "agreement": "CT-2026-0142",
                                    "recorded_by": "M. Editor", "recorded_at": "2026-12-18T07:45:00Z"}
     back = Project.load(project.folder)
@@ -44,10 +44,10 @@ def test_version_1_project_migrates_with_no_consent(project):
     del data["consent"]
     (project.folder / "project.json").write_text(json.dumps(data))
     back = Project.load(project.folder)
-    assert back.consent == []
+    assert back.consent == ()
     assert "no consent record" in consent_warning(back.consent)
     back.save()
-    assert json.loads((project.folder / "project.json").read_text())["schema_version"] == 2
+    assert json.loads((project.folder / "project.json").read_text())["schema_version"] == 3
 
 
 @pytest.mark.parametrize("bad", [
@@ -78,12 +78,12 @@ def test_set_consent_command_is_one_undo_step(project):
     doc = Document(project, Timebase(Fraction(25), 50))
     stack = CommandStack(doc)
     stack.push(SetConsentCommand((RECORD,)))
-    assert project.consent == [RECORD]
+    assert project.consent == (RECORD,)
     stack.push(SetConsentCommand(()))
-    assert project.consent == []
+    assert project.consent == ()
     stack.undo()
-    assert project.consent == [RECORD]
+    assert project.consent == (RECORD,)
     stack.undo()
-    assert project.consent == []
+    assert project.consent == ()
     with pytest.raises(ValueError, match="performer is empty"):
         SetConsentCommand((ConsentRecord("", "a", "b", "2026-12-18"),))

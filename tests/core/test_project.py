@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 
@@ -20,7 +21,7 @@ def media(tmp_path):
 def test_create_save_load_round_trip(tmp_path, media):
     a, b = media
     proj = Project.create(tmp_path / "shot.vdub", a, b, script="bin blue")
-    proj.events.append(LipEvent(0.5, 0.6, EventKind.BILABIAL, label="B"))
+    proj.events = proj.events + (LipEvent(0.5, 0.6, EventKind.BILABIAL, label="B"),)
     proj.params = MethodParams(w_f=500.0, dubber_offset_s=0.12)
     proj.save()
     data = json.loads((tmp_path / "shot.vdub" / "project.json").read_text())
@@ -74,10 +75,10 @@ def test_bad_files_give_clear_errors(tmp_path, media):
 def test_autosave_and_recovery(tmp_path, media):
     proj = Project.create(tmp_path / "p.vdub", *media)
     assert not proj.has_recovery()
-    proj.events.append(LipEvent(1.0, 1.2))
+    proj.events = [*proj.events, LipEvent(1.0, 1.2)]
     proj.autosave()
     assert proj.has_recovery()
-    assert Project.load(proj.folder).events == []
+    assert Project.load(proj.folder).events == ()
     assert len(Project.load(proj.folder, recover=True).events) == 1
     proj.save()
     assert not proj.has_recovery()
@@ -111,22 +112,87 @@ def test_saved_files_get_the_usual_permissions(tmp_path, media):
 
 
 def test_a_snapshot_is_typed_and_later_edits_do_not_reach_it(tmp_path):
-    """What a worker computes from: the editor's choices at one moment, immutable."""
+    """What a worker computes from: the document at one moment, immutable, picklable, and what is saved."""
     import dataclasses
+    import pickle
 
+    from vdub_studio.core.curves import CurveOverride
     from vdub_studio.core.project import MediaRef
 
     ref = MediaRef("a.mp4", 0, "")
     p = Project(tmp_path / "p.vdub", ref, ref, events=[LipEvent(1.0, 1.2, id="a")],
                 curve_overrides=[{"name": "jawOpen", "keys": [[3, 0.5]], "interpolation": "linear"}],
-                extra={"gains": {"jawOpen": 1.2}, "dubber_face": 1, "teeth_frame": "7",
-                       "suppressed_events": [[2, 2.5]]})
+                gains={"jawOpen": 1.2}, dubber_face=1, teeth_frame=7, suppressed=[[2, 2.5]])
     s = p.snapshot()
     assert (s.events, s.gain_map(), s.dubber_face, s.teeth_frame, s.suppressed) == (
         (LipEvent(1.0, 1.2, id="a"),), {"jawOpen": 1.2}, 1, 7, ((2.0, 2.5),))
-    p.events.append(LipEvent(3.0, 3.2, id="b"))
-    p.curve_overrides[0]["keys"].append([9, 0.1])
-    p.extra["gains"]["jawOpen"] = 2.0
-    assert len(s.events) == 1 and s.curve_overrides[0]["keys"] == [[3, 0.5]] and s.gain_map() == {"jawOpen": 1.2}
+    assert s.curve_overrides == (CurveOverride("jawOpen", ((3, 0.5),)),)
+    p.events = [*p.events, LipEvent(3.0, 3.2, id="b")]
+    p.gains = {"jawOpen": 2.0}
+    p.teeth_frame = None
+    assert len(s.events) == 1 and s.gain_map() == {"jawOpen": 1.2} and s.teeth_frame == 7
+    assert p.snapshot().teeth_frame is None and len(p.snapshot().events) == 2
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.params = None
+    with pytest.raises(AttributeError):
+        p.events.append(LipEvent(4.0, 4.2))          # the live fields are immutable too: edits replace them
+    assert pickle.loads(pickle.dumps(s)) == s
+    p.save()
+    assert json.loads((p.folder / "project.json").read_text()) == p.snapshot().to_dict()
+
+def _old_layout(tmp_path, media) -> Path:
+    """A project folder whose project.json is in the schema-2 layout (the choices in ``extra``)."""
+    proj = Project.create(tmp_path / "old.vdub", *media)
+    data = json.loads((proj.folder / "project.json").read_text())
+    old = {k: data[k] for k in ("media", "script", "params", "events", "curve_overrides", "consent")}
+    old.update(schema_version=2, extra={
+        "gains": {"jawOpen": 1.4}, "suppressed_events": [[0.6, 0.8]], "target_face": [1, 120.0, 88.5],
+        "dubber_face": 0, "teeth_frame": "12",
+        "shot": {"clip": "/clips/whole.mov", "frames": [175, 250], "stem_start_s": -7.0, "dubber_start_s": 0.25,
+                 "placement_confidence": 0.91},
+        "reel_shot": "shot_03",
+        "analysis": {"dubber_offset_s": 0.25, "suggested_offset_s": 0.1, "suggestion_confidence": 0.7},
+        "target_speaker": {"face": 1, "scores": [0.1, 0.8]}, "reel_analysis": {"fingerprint": "abc"},
+        "from_a_newer_version": {"nested": [1, {"x": None}]},
+    })
+    (proj.folder / "project.json").write_text(json.dumps(old))
+    return proj.folder
+
+
+def test_an_old_layout_is_read_into_typed_fields_and_written_in_the_new_one(tmp_path, media):
+    from vdub_studio.core.document import ShotPlacement
+
+    folder = _old_layout(tmp_path, media)
+    p = Project.load(folder)
+    assert p.gain_map() == {"jawOpen": 1.4} and p.suppressed == ((0.6, 0.8),)
+    assert (p.target_face, p.dubber_face, p.teeth_frame, p.reel_shot) == ((1, 120.0, 88.5), 0, 12, "shot_03")
+    assert p.shot == ShotPlacement("/clips/whole.mov", (175, 250), -7.0, 0.25, 0.91)
+    # computed values are not the document: readable until the cache has its own, never saved again
+    assert p.legacy.get("analysis")["suggested_offset_s"] == 0.1 and p.legacy.get("target_speaker")["face"] == 1
+    assert dict(p.extra) == {"from_a_newer_version": {"nested": [1, {"x": None}]}}
+    p.save()
+    data = json.loads((folder / "project.json").read_text())
+    assert data["schema_version"] == SCHEMA_VERSION == 3
+    assert data["extra"] == {"from_a_newer_version": {"nested": [1, {"x": None}]}}     # kept untouched
+    assert data["gains"] == {"jawOpen": 1.4} and data["faces"] == {"target": [1, 120.0, 88.5], "dubber": 0}
+    assert data["teeth_frame"] == 12 and data["suppressed_events"] == [[0.6, 0.8]] and data["reel_shot"] == "shot_03"
+    assert data["shot"]["frames"] == [175, 250] and "analysis" not in json.dumps(data)
+    again = Project.load(folder)
+    assert again.snapshot() == p.snapshot()
+
+
+@pytest.mark.parametrize("patch, words", [
+    ({"gains": {"jawOpen": "loud"}}, "gain of jawOpen"),
+    ({"faces": {"target": [1]}}, "face choice"),
+    ({"teeth_frame": -3}, "teeth_frame"),
+    ({"suppressed_events": [[0.1]]}, "suppressed span"),
+    ({"shot": {"clip": 3}}, "shot placement"),
+    ({"curve_overrides": [{"name": "jawOpen", "keys": [[2, 7.0]]}]}, "outside [0, 1]"),
+])
+def test_a_damaged_new_layout_is_one_sentence(tmp_path, media, patch, words):
+    proj = Project.create(tmp_path / "p.vdub", *media)
+    data = {**proj.to_dict(), **patch}
+    (proj.folder / "project.json").write_text(json.dumps(data))
+    with pytest.raises(ProjectError, match="is damaged") as err:
+        Project.load(proj.folder)
+    assert words in str(err.value) and "\n" not in str(err.value)

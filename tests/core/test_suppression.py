@@ -11,7 +11,6 @@ from vdub_studio.core.commands import (
     DeleteEventCommand,
     Document,
     ReplaceEventsCommand,
-    SUPPRESSED_KEY,
     suppressed_spans,
 )
 from vdub_studio.core.events import EventKind, EventSource, EventStatus, LipEvent
@@ -45,7 +44,7 @@ def test_deleting_a_detected_event_suppresses_its_span_until_undone(doc):
 
 def test_deleting_a_manual_event_suppresses_nothing(doc):
     DeleteEventCommand("mine").do(doc)
-    assert doc.project.extra.get(SUPPRESSED_KEY, []) == []
+    assert doc.project.suppressed == ()
 
 
 def test_suppression_is_saved_with_the_project(doc, tmp_path):
@@ -75,5 +74,5 @@ def test_replace_events_is_one_undoable_step_with_the_frames_that_changed(doc):
     # the frames of the dropped event (0.6-0.8 s) and of the added one (2.2-2.3 s), with ramps
     assert changed.start <= 15 and changed.stop >= 58
     back = cmd.undo(doc)
-    assert doc.project.events == before and back.frames == changed and back.aspects == {Aspect.EVENTS}
+    assert list(doc.project.events) == before and back.frames == changed and back.aspects == {Aspect.EVENTS}
     assert ReplaceEventsCommand(list(before)).do(doc).frames == doc.frames_of(0, 0).empty()

@@ -51,14 +51,15 @@ def cmd_consent(args: argparse.Namespace) -> int:
             record = ConsentRecord(args.performer, args.agreement, args.recorded_by, args.date or now_utc()).validated()
         except ValueError as exc:
             raise VdubError(f"cannot record the consent: {exc}") from None
-        proj.consent.append(record)
+        proj.consent = proj.consent + (record,)
         proj.save()
         print(f"recorded consent {len(proj.consent)}: {record.summary()}")
     elif args.remove is not None:
         if not 1 <= args.remove <= len(proj.consent):
             raise VdubError(f"--remove {args.remove}: the project holds {len(proj.consent)} consent record(s), "
                             "numbered from 1")
-        record = proj.consent.pop(args.remove - 1)
+        record = proj.consent[args.remove - 1]
+        proj.consent = proj.consent[:args.remove - 1] + proj.consent[args.remove:]
         proj.save()
         print(f"removed consent record {args.remove}: {record.summary()}")
     elif args.json:

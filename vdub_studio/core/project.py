@@ -3,8 +3,8 @@
 Layout::
 
     NAME.vdub/
-        project.json     schema_version, media references, parameters, events, curve edits,
-                         consent records (``core/consent.py``)
+        project.json     the document (``core/document.py``): media references, parameters,
+                         events, curve edits, gains, face and teeth choices, consent records
         arrays/          captured tracks and other results worth keeping (.npz / .npy)
         cache/           disposable stage results, keyed by content hash
         autosave.json    written by the editor between saves; used for crash recovery
@@ -12,398 +12,138 @@ Layout::
 Media paths are stored relative to the project folder, with the file's size and
 SHA-256, so that a moved or changed file is detected when the project is
 opened. Inputs are never modified. Every write is atomic.
+
+A :class:`Project` is a folder and the document's current value, an immutable
+:class:`~vdub_studio.core.document.ProjectSnapshot`. Its fields read that
+value; setting one replaces the whole value at once (``project.events = ...``),
+so a reader on another thread sees the document before or after an edit,
+never half of one, and :meth:`Project.snapshot` costs nothing.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import math
 import os
 import shutil
-from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from vdub_studio.core.atomic import atomic_write_text
-from vdub_studio.core.consent import ConsentRecord
+from vdub_studio.core.document import (FACE_ROLES, SCHEMA_VERSION, FaceChoice, LegacyResults, MediaRef,
+                                       ProjectSnapshot, ShotPlacement, face_choice, file_sha256, legacy_results,
+                                       migrate, read_document)
 from vdub_studio.core.errors import ProjectError
-from vdub_studio.core.events import LipEvent
+from vdub_studio.core.params import PARAM_EFFECTS, MethodParams, change_effect, param_effect
 
-#: Current version of ``project.json``. Bump it and add a step to ``_MIGRATIONS``.
-SCHEMA_VERSION = 2
+#: Names other modules import from here (the document's types live in ``core/document.py``, ``core/params.py``).
+__all__ = ["AUTOSAVE_FILE", "FACE_ROLES", "PARAM_EFFECTS", "PROJECT_FILE", "SCHEMA_VERSION", "SUFFIX", "FaceChoice",
+           "MediaRef", "MethodParams", "Project", "ProjectSnapshot", "ShotPlacement", "change_effect", "face_choice",
+           "file_sha256", "param_effect", "read_document"]
+
 PROJECT_FILE = "project.json"
 AUTOSAVE_FILE = "autosave.json"
 SUFFIX = ".vdub"
 
 
-def file_sha256(path: str | Path, *, chunk: int = 1 << 20) -> str:
-    """SHA-256 of a file, read in chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            h.update(block)
-    return h.hexdigest()
+def _field(name: str) -> property:
+    """A document field of :class:`Project`: reads the current snapshot, a set replaces it."""
+    def get(self: "Project") -> Any:
+        return getattr(self._doc, name)
+
+    def put(self: "Project", value: Any) -> None:
+        self._doc = self._doc.with_(**{name: value})
+
+    return property(get, put, doc=f"The document's ``{name}`` (see :class:`ProjectSnapshot`).")
 
 
-@dataclass(frozen=True)
-class MediaRef:
-    """A reference to an input file, relative to the project folder.
-
-    Parameters
-    ----------
-    path : str
-        Path relative to the project folder (POSIX separators), or absolute
-        when no relative path exists (another drive).
-    size : int
-        File size in bytes when referenced.
-    sha256 : str
-        Content hash when referenced.
-    """
-
-    path: str
-    size: int
-    sha256: str
-
-    @classmethod
-    def of(cls, file: str | Path, project_dir: str | Path) -> "MediaRef":
-        """Reference ``file`` from ``project_dir`` (hashing it)."""
-        file = Path(file).resolve()
-        if not file.is_file():
-            raise ProjectError(f"media file not found: {file}")
-        try:
-            rel = Path(os.path.relpath(file, Path(project_dir).resolve())).as_posix()
-        except ValueError:
-            rel = file.as_posix()
-        return cls(rel, file.stat().st_size, file_sha256(file))
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "MediaRef":
-        """Read a saved reference, checking the types (``ValueError`` otherwise)."""
-        ref = cls(**d)
-        if not isinstance(ref.path, str) or not ref.path:
-            raise ValueError(f"a media path must be text, got {ref.path!r}")
-        if not isinstance(ref.size, int) or isinstance(ref.size, bool) or ref.size < 0:
-            raise ValueError(f"a media size must be a whole number, got {ref.size!r}")
-        if not isinstance(ref.sha256, str):
-            raise ValueError(f"a media hash must be text, got {ref.sha256!r}")
-        return ref
-
-    def resolve(self, project_dir: str | Path) -> Path:
-        """Absolute path of the referenced file."""
-        p = Path(self.path)
-        return p if p.is_absolute() else (Path(project_dir) / p).resolve()
-
-    def problem(self, project_dir: str | Path) -> str | None:
-        """A sentence describing what is wrong with the file now, or None if it is intact."""
-        p = self.resolve(project_dir)
-        if p.exists() and not p.is_file():
-            return f"{p} is not a regular file (a folder or a device); relink the project to the clip"
-        if not p.is_file():
-            return f"{p} is missing (was it moved or renamed?)"
-        if p.stat().st_size != self.size or file_sha256(p) != self.sha256:
-            return f"{p} has changed since it was added to the project"
-        return None
-
-
-#: What a parameter's change does to the result (the ``effect`` metadata of each :class:`MethodParams` field),
-#: from the least to the most work: ``render`` (read per frame: only the frames are drawn again),
-#: ``motion`` (the motion is brought up to date where the edit reaches), ``whole_motion`` (the
-#: retrieval and enforcement of every frame are solved again), ``new_motion`` (another motion
-#: altogether: the dubber or the source moved; it is rebuilt from the cached stages).
-PARAM_EFFECTS = ("render", "motion", "whole_motion", "new_motion")
-
-
-def _param(default: Any, effect: str = "motion") -> Any:
-    """A :class:`MethodParams` field with its ``effect`` (one of :data:`PARAM_EFFECTS`)."""
-    return field(default=default, metadata={"effect": effect})
-
-
-@dataclass(frozen=True)
-class MethodParams:
-    """Parameters of the method that the editor can change in the inspector.
-
-    Every field has a default; unknown fields in a saved file are ignored and
-    missing ones take their defaults, so parameters can be added without a
-    schema bump. Each field says in its metadata what its change does
-    (:data:`PARAM_EFFECTS`, :func:`param_effect`).
-    """
-
-    w_b: float = _param(1.0, "whole_motion")       #: weight of the retrieval data term (paper Eq. 5)
-    w_m: float = _param(10.0, "whole_motion")      #: weight of the retrieval motion term (paper Eq. 6)
-    w_f: float = _param(1000.0, "whole_motion")    #: weight of the retrieval frame-jump term (paper Eq. 7)
-    expressiveness: float = _param(1.0)            #: global scale of the transferred mouth motion
-    match_distribution: bool = _param(False)       #: map each dubber curve onto the actor's range
-    extrapolation: float = _param(1.5)             #: mouth weights are soft-limited to this multiple of the actor's range (0: off)
-    closure_window: int = _param(3, "whole_motion")  #: Gaussian ramp, in frames, into and out of each closure
-    detail_window: int = _param(5)                 #: temporal window, in frames, for detail smoothing
-    feather_radius: float = _param(6.0)            #: composite feather, in pixels
-    dubber_offset_s: float | None = _param(None, "new_motion")  #: where the dubber clip starts on the target timeline, in seconds; None (auto): its take's place in the dub stem, or 0 without a stem. A stem itself never moves
-    length_policy: str = _param("pad_actor", "whole_motion")  #: unequal lengths: pad_actor | hold | trim
-    interior_mode: str = _param("retrieved", "render")  #: mouth interior: retrieved | proxies
-    interpolation: float = _param(1.0)             #: global mix of synthesised (1) and original (0) mouth
-    seam_color_match: str = _param("none")         #: colour matching at the blend seam: none | mean_std | poisson
-    english_dub: bool = _param(True)               #: the dub is in English (forced alignment can lead)
-    motion_source: str = _param("video", "new_motion")  #: what moves the mouth (audio: the dub audio alone, always so without a dubber clip): video | audio
-    max_yaw_deg: float = _param(42.0)              #: head yaw (degrees either way) beyond which the synthesis fades to the original (measured default: pipeline/footage.py)
-    max_pitch_deg: float = _param(25.0)            #: head pitch (degrees either way) beyond which the synthesis fades to the original
-    fade_frames: int = _param(4)                   #: frames over which the synthesis fades out before, and back in after, frames kept original
-    keep_occluders: bool = _param(True)            #: a hand or microphone in front of the mouth keeps its original pixels (render/occlusion.py)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "MethodParams":
-        """Build from a saved dictionary, ignoring unknown keys; raise ``ValueError`` on a bad value."""
-        if not isinstance(d, dict):
-            raise ValueError(f"params must be an object, got {type(d).__name__}")
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in names}).validated()
-
-    def problems(self) -> list[str]:
-        """One sentence per field whose value is unusable (empty when all are fine).
-
-        Examples
-        --------
-        >>> MethodParams(w_m=-1.0, closure_window=0).problems()
-        ['w_m must be a finite number >= 0, got -1.0']
-        >>> MethodParams(feather_radius=float("nan")).problems()
-        ['feather_radius must be a finite number in 0..500, got nan']
-        """
-        out = []
-        for name, (lo, hi) in _PARAM_RANGES.items():
-            v = getattr(self, name)
-            if name == "dubber_offset_s" and v is None:
-                continue
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= hi
-            if name in _INT_PARAMS:
-                ok = ok and float(v).is_integer()
-            if not ok:
-                rng = f">= {lo:g}" if hi == math.inf else (f"<= {hi:g}" if lo == -math.inf else f"in {lo:g}..{hi:g}")
-                out.append(f"{name} must be a finite {'whole ' if name in _INT_PARAMS else ''}number {rng}, got {v!r}")
-        for name, allowed in _PARAM_CHOICES.items():
-            if getattr(self, name) not in allowed:
-                out.append(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        for name in ("match_distribution", "english_dub", "keep_occluders"):
-            if not isinstance(getattr(self, name), bool):
-                out.append(f"{name} must be true or false, got {getattr(self, name)!r}")
-        return out
-
-    def validated(self) -> "MethodParams":
-        """``self``, or ``ValueError`` naming every unusable field."""
-        problems = self.problems()
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
-
-
-def param_effect(name: str) -> str:
-    """What a change of the parameter ``name`` does (one of :data:`PARAM_EFFECTS`).
-
-    Examples
-    --------
-    >>> param_effect("interior_mode"), param_effect("w_f"), param_effect("dubber_offset_s")
-    ('render', 'whole_motion', 'new_motion')
-    """
-    for f in fields(MethodParams):
-        if f.name == name:
-            return f.metadata["effect"]
-    raise ValueError(f"unknown method parameter {name!r}")
-
-
-def change_effect(before: MethodParams, after: MethodParams) -> str | None:
-    """The largest effect (:data:`PARAM_EFFECTS`) among the parameters that differ; None when none does.
-
-    Examples
-    --------
-    >>> change_effect(MethodParams(), MethodParams(interior_mode="proxies", expressiveness=2.0))
-    'motion'
-    >>> change_effect(MethodParams(), MethodParams()) is None
-    True
-    """
-    effects = [f.metadata["effect"] for f in fields(MethodParams) if getattr(before, f.name) != getattr(after, f.name)]
-    return max(effects, key=PARAM_EFFECTS.index) if effects else None
-
-
-#: Accepted range of each numeric parameter (inclusive).
-_PARAM_RANGES: dict[str, tuple[float, float]] = {
-    "w_b": (0.0, math.inf), "w_m": (0.0, math.inf), "w_f": (0.0, math.inf),
-    "expressiveness": (0.0, 10.0), "extrapolation": (0.0, 100.0), "closure_window": (0, 100),
-    "detail_window": (1, 101), "feather_radius": (0.0, 500.0), "dubber_offset_s": (-3600.0, 3600.0),
-    "interpolation": (0.0, 1.0), "max_yaw_deg": (0.0, 90.0), "max_pitch_deg": (0.0, 90.0), "fade_frames": (0, 100),
-}
-_INT_PARAMS = ("closure_window", "detail_window", "fade_frames")
-_PARAM_CHOICES: dict[str, tuple[str, ...]] = {
-    "length_policy": ("pad_actor", "hold", "trim"),
-    "interior_mode": ("retrieved", "proxies"),
-    "seam_color_match": ("none", "mean_std", "poisson"),
-    "motion_source": ("video", "audio"),
-}
-
-
-def _typed(d: dict[str, Any], key: str, kind: type, default: Any = ...) -> Any:
-    """``d[key]``, checked to be a ``kind`` (``ValueError`` naming the key otherwise)."""
-    if key not in d or (default is not ... and d[key] is None):
-        if default is ...:
-            raise KeyError(key)
-        return default
-    v = d[key]
-    if not isinstance(v, kind):
-        raise ValueError(f"{key} must be {'an object' if kind is dict else 'a list'}, got {type(v).__name__}")
-    return v
-
-
-def _checked_override(d: Any) -> dict[str, Any]:
-    """A saved curve override, checked to be ``{"name": str, "keys": [[frame, value], ...]}``."""
-    def number(v: Any) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-    if not isinstance(d, dict) or not isinstance(d.get("name"), str) or not isinstance(d.get("keys"), list):
-        raise ValueError(f"a curve override must have a name and keys, got {str(d)[:60]}")
-    for k in d["keys"]:
-        if not (isinstance(k, list) and len(k) == 2 and number(k[0]) and float(k[0]).is_integer() and k[0] >= 0
-                and number(k[1])):
-            raise ValueError(f"the keys of the curve override {d['name']!r} must be [frame, value] pairs, got {k!r}")
-    if not isinstance(d.get("interpolation", "linear"), str):
-        raise ValueError(f"the interpolation of the curve override {d['name']!r} must be text")
-    return d
-
-
-
-def read_document(file: Path, kind: str) -> dict[str, Any]:
-    """The JSON object saved in ``file`` (a project or a reel); one sentence if it cannot be.
-
-    Parameters
-    ----------
-    file : Path
-        The document.
-    kind : str
-        What it should hold, for the message ("a project", "a reel").
-
-    Raises
-    ------
-    ProjectError
-        The file cannot be read, is not JSON, nests too deeply, or holds something else than an object.
-    """
-    try:
-        data = json.loads(Path(file).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        what = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
-        raise ProjectError(f"{file} is damaged and cannot be read ({what}); restore it from a backup") from None
-    if not isinstance(data, dict):
-        raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not {kind}")
-    return data
-
-def _migrate(data: dict[str, Any]) -> dict[str, Any]:
-    version = data.get("schema_version")
-    if not isinstance(version, int):
-        raise ProjectError("no integer schema_version; it is not a VDub Studio project file")
-    if version > SCHEMA_VERSION:
-        raise ProjectError(
-            f"project.json has schema version {version}; this VDub Studio reads up to {SCHEMA_VERSION}: update it"
-        )
-    while version < SCHEMA_VERSION:
-        data = _MIGRATIONS[version](data)
-        version = data["schema_version"]
-    return data
-
-
-def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
-    """Version 2 adds the consent records (none in a version-1 project).
-
-    The bump keeps an older VDub Studio from opening, and on save silently
-    dropping, a project's consent records.
-    """
-    return {**data, "consent": [], "schema_version": 2}
-
-
-#: ``_MIGRATIONS[n]`` turns a version-n dictionary into a version-(n+1) one.
-_MIGRATIONS: dict[int, Any] = {1: _v1_to_v2}
-
-
-@dataclass(frozen=True)
-class ProjectSnapshot:
-    """The editor's choices in a project at one moment, as typed, immutable fields.
-
-    What a worker computes from (the motion update after an edit), taken on
-    the thread that edits (:meth:`Project.snapshot`), so that later edits
-    cannot change it under the worker's feet.
-
-    Attributes
-    ----------
-    params : MethodParams
-    events : tuple of LipEvent
-        Sorted by start.
-    curve_overrides : tuple of dict
-        Key-framed overrides in their saved layout (``{"name", "keys", "interpolation"}``).
-    gains : tuple of (str, float)
-        Per-curve gains, sorted by curve name (:meth:`gain_map` as a dict).
-    target_face, dubber_face : int, tuple of float, or None
-        The face followed in each clip (an index from the left, a pixel, or the capture's default).
-    teeth_frame : int or None
-        The teeth proxies' source frame (None: automatic).
-    suppressed : tuple of (float, float)
-        Spans (seconds) where the editor deleted a detected event.
-    """
-
-    params: MethodParams
-    events: tuple[LipEvent, ...]
-    curve_overrides: tuple[dict[str, Any], ...]
-    gains: tuple[tuple[str, float], ...]
-    target_face: int | tuple[float, float] | None = None
-    dubber_face: int | tuple[float, float] | None = None
-    teeth_frame: int | None = None
-    suppressed: tuple[tuple[float, float], ...] = ()
-
-    def gain_map(self) -> dict[str, float]:
-        """The gains as a ``{curve: gain}`` dict (a new one each call)."""
-        return dict(self.gains)
-
-
-def _face(choice: Any) -> int | tuple[float, float] | None:
-    if isinstance(choice, (list, tuple)):
-        return (float(choice[0]), float(choice[1]))
-    return None if choice is None else int(choice)
-
-
-@dataclass
 class Project:
-    """An open project.
+    """An open project: its folder and its document.
 
-    Use :meth:`create` for a new one and :meth:`load` to open one. Mutating
-    methods only change memory; :meth:`save` writes ``project.json``.
+    Use :meth:`create` for a new one and :meth:`load` to open one. Setting a
+    field only changes memory; :meth:`save` writes ``project.json``.
+
+    Parameters
+    ----------
+    folder : path
+    target, dubber, dub_audio : MediaRef or None
+    script, target_script : str or None
+    params : MethodParams, optional
+    events, curve_overrides, consent : sequence, optional
+    **choices
+        Any other field of :class:`ProjectSnapshot` (``gains``, ``target_face``, ``teeth_frame``, ...).
+
+    Examples
+    --------
+    >>> ref = MediaRef("a.mp4", 0, "")
+    >>> p = Project(Path("x.vdub"), ref, ref, gains={"jawOpen": 1.5}, target_face=[10, 20])
+    >>> s = p.snapshot()
+    >>> p.teeth_frame = 7
+    >>> s.gain_map(), s.target_face, s.teeth_frame, p.teeth_frame
+    ({'jawOpen': 1.5}, (10, 20), None, 7)
     """
 
-    folder: Path
-    target: MediaRef
-    dubber: MediaRef | None  #: None: an audio-driven project (the stem alone drives the mouth)
-    dub_audio: MediaRef | None = None
-    script: str | None = None
-    params: MethodParams = field(default_factory=MethodParams)
-    events: list[LipEvent] = field(default_factory=list)
-    curve_overrides: list[dict[str, Any]] = field(default_factory=list)
-    extra: dict[str, Any] = field(default_factory=dict)
-    consent: list[ConsentRecord] = field(default_factory=list)
-    target_script: str | None = None  #: what the actor says in the shot (aligns the actor's own phones)
+    target = _field("target")
+    dubber = _field("dubber")            #: None: an audio-driven project (the stem alone drives the mouth)
+    dub_audio = _field("dub_audio")
+    script = _field("script")
+    target_script = _field("target_script")  #: what the actor says in the shot (aligns the actor's own phones)
+    params = _field("params")
+    events = _field("events")
+    curve_overrides = _field("curve_overrides")
+    gains = _field("gains")
+    target_face = _field("target_face")
+    dubber_face = _field("dubber_face")
+    teeth_frame = _field("teeth_frame")
+    suppressed = _field("suppressed")
+    shot = _field("shot")
+    reel_shot = _field("reel_shot")
+    consent = _field("consent")
+
+    def __init__(self, folder: str | Path, target: MediaRef, dubber: MediaRef | None, dub_audio: MediaRef | None = None,
+                 script: str | None = None, params: MethodParams | None = None, events=(), curve_overrides=(),
+                 consent=(), target_script: str | None = None, **choices: Any) -> None:
+        self.folder = Path(folder)
+        self._doc = ProjectSnapshot(target, dubber, dub_audio, script, target_script, params or MethodParams()).with_(
+            events=events, curve_overrides=curve_overrides, consent=consent, **choices)
+        #: Computed values an older file kept in the document (read until the cache has them; never saved).
+        self.legacy: LegacyResults = LegacyResults()
+
+    @classmethod
+    def of(cls, folder: str | Path, document: ProjectSnapshot) -> "Project":
+        """The project in ``folder`` holding ``document`` (a worker's own copy of a snapshot, for instance)."""
+        proj = cls.__new__(cls)
+        proj.folder, proj._doc, proj.legacy = Path(folder), document, LegacyResults()
+        return proj
 
     def snapshot(self) -> ProjectSnapshot:
-        """The editor's choices as they are now, immutable (see :class:`ProjectSnapshot`).
+        """The document as it is now: immutable and picklable, exactly what :meth:`save` writes."""
+        return self._doc
 
-        Examples
-        --------
-        >>> ref = MediaRef("a.mp4", 0, "")
-        >>> p = Project(Path("x.vdub"), ref, ref, extra={"gains": {"jawOpen": 1.5}, "target_face": [10, 20]})
-        >>> s = p.snapshot()
-        >>> s.gain_map(), s.target_face, s.teeth_frame
-        ({'jawOpen': 1.5}, (10.0, 20.0), None)
-        """
-        ex = self.extra
-        teeth = ex.get("teeth_frame")
-        return ProjectSnapshot(
-            params=self.params, events=tuple(self.events),
-            curve_overrides=tuple(json.loads(json.dumps(d)) for d in self.curve_overrides),
-            gains=tuple(sorted((str(k), float(v)) for k, v in (ex.get("gains") or {}).items())),
-            target_face=_face(ex.get("target_face")), dubber_face=_face(ex.get("dubber_face")),
-            teeth_frame=None if teeth is None else int(teeth),
-            suppressed=tuple((float(a), float(b)) for a, b in ex.get("suppressed_events", [])))
+    def update(self, **changes: Any) -> None:
+        """Change several fields of the document in one step (one new snapshot)."""
+        self._doc = self._doc.with_(**changes)
+
+    def face(self, role: str) -> FaceChoice:
+        """The face followed in the "target" or "dubber" clip (None: the capture's default)."""
+        return self._doc.face(role)
+
+    def set_face(self, role: str, choice: Any) -> None:
+        """Choose the face followed in ``role``'s clip."""
+        self._doc.face(role)   # checks the role
+        self.update(**{f"{role}_face": choice})
+
+    def gain_map(self) -> dict[str, float]:
+        """The per-curve gains as a (new) dict."""
+        return self._doc.gain_map()
+
+    @property
+    def extra(self) -> MappingProxyType:
+        """What the file held that this version does not know (read-only; written back as it was read)."""
+        return MappingProxyType(self._doc.extra_map())
+
+    def __repr__(self) -> str:
+        return f"Project({str(self.folder)!r})"
 
     # ----------------------------------------------------------------- paths
     @property
@@ -508,7 +248,7 @@ class Project:
             raise ProjectError(f"{folder} is not a VDub Studio project (no {file.name})")
         data = read_document(file, "a project")
         try:
-            data = _migrate(data)
+            data = migrate(data)
         except ProjectError as exc:
             raise ProjectError(f"{file}: {exc}") from None
         try:
@@ -536,48 +276,14 @@ class Project:
         setattr(self, role, MediaRef.of(new_path, self.folder))
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document of the project."""
-        return {
-            "schema_version": SCHEMA_VERSION,
-            "media": {
-                "target": asdict(self.target),
-                "dubber": asdict(self.dubber) if self.dubber else None,
-                "dub_audio": asdict(self.dub_audio) if self.dub_audio else None,
-            },
-            "script": self.script,
-            **({"target_script": self.target_script} if self.target_script is not None else {}),
-            "params": asdict(self.params),
-            "events": [e.to_dict() for e in self.events],
-            "curve_overrides": list(self.curve_overrides),
-            "extra": dict(self.extra),
-            "consent": [r.to_dict() for r in self.consent],
-        }
+        """The JSON document of the project (the snapshot's :meth:`~ProjectSnapshot.to_dict`)."""
+        return self._doc.to_dict()
 
     @classmethod
     def _from_dict(cls, folder: Path, data: dict[str, Any]) -> "Project":
-        media = _typed(data, "media", dict)
-        script = data.get("script")
-        if script is not None and not isinstance(script, str):
-            raise ValueError("script must be text")
-        target_script = data.get("target_script")
-        if target_script is not None and not isinstance(target_script, str):
-            raise ValueError("target_script must be text")
-        if not media.get("dubber") and not media.get("dub_audio"):
-            raise ValueError("the project has neither a dubber clip nor a dub audio file")
-        events = [LipEvent.from_dict(_typed({"event": e}, "event", dict)) for e in _typed(data, "events", list, [])]
-        return cls(
-            folder=folder,
-            target=MediaRef.from_dict(_typed(media, "target", dict)),
-            dubber=MediaRef.from_dict(_typed(media, "dubber", dict)) if media.get("dubber") else None,
-            dub_audio=MediaRef.from_dict(_typed(media, "dub_audio", dict)) if media.get("dub_audio") else None,
-            script=script,
-            params=MethodParams.from_dict(_typed(data, "params", dict, {})),
-            events=events,
-            curve_overrides=[_checked_override(d) for d in _typed(data, "curve_overrides", list, [])],
-            extra=dict(_typed(data, "extra", dict, {})),
-            consent=[ConsentRecord.from_dict(r) for r in _typed(data, "consent", list, [])],
-            target_script=target_script,
-        )
+        proj = cls.of(folder, ProjectSnapshot.from_dict(data))
+        proj.legacy = legacy_results(data)
+        return proj
 
     def save(self) -> None:
         """Write ``project.json`` atomically and drop any autosave.
@@ -622,12 +328,12 @@ class Project:
                 rel = Path(os.path.relpath(p, folder.resolve())).as_posix()
             except ValueError:
                 rel = p.as_posix()
-            return replace(ref, path=rel)
+            return MediaRef(rel, ref.size, ref.sha256)
 
-        new = replace(self, folder=folder, target=rebase(self.target), dubber=rebase(self.dubber),
-                      dub_audio=rebase(self.dub_audio), events=list(self.events),
-                      curve_overrides=list(self.curve_overrides), extra=dict(self.extra),
-                      consent=list(self.consent))
+        doc = self._doc
+        new = Project.of(folder, doc.with_(target=rebase(doc.target), dubber=rebase(doc.dubber),
+                                           dub_audio=rebase(doc.dub_audio)))
+        new.legacy = self.legacy
         # the tracks and the stage cache come along, so the copy needs no re-analysis
         for src, dst in ((self.arrays_dir, new.arrays_dir), (self.cache_dir, new.cache_dir)):
             if src.is_dir():

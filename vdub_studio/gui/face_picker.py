@@ -4,8 +4,8 @@
 dubber (``capture.find_faces``, left to right; run it off the GUI thread). The
 pre-flight panel shows a :class:`FacePicker` per clip with more than one face:
 the frame with numbered boxes; a click on a box chooses that face. The choice
-is a :class:`~vdub_studio.core.commands.SetFaceChoiceCommand` (one undo step) that writes
-``project.extra["target_face"]`` / ``["dubber_face"]``, an index from the left,
+is a :class:`~vdub_studio.core.commands.SetFaceChoiceCommand` (one undo step) that sets
+the document's ``target_face`` / ``dubber_face``, an index from the left,
 which the capture stage reads; the window then re-analyses.
 """
 

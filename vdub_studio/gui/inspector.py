@@ -174,7 +174,7 @@ class InspectorPanel(QWidget):
 
     def set_teeth_frame(self, frame: int | None) -> None:
         """Build the teeth proxies from target frame ``frame`` (None: automatic); one undo step."""
-        if self.controller.doc.project.extra.get("teeth_frame") != frame:
+        if self.controller.doc.project.teeth_frame != frame:
             self.controller.push(SetTeethFrameCommand(frame))
 
     def _edit(self, name: str, value, gesture: bool = False) -> None:
@@ -186,7 +186,7 @@ class InspectorPanel(QWidget):
         self._updating = True
         try:
             self._show_suggestion()
-            k = self.controller.doc.project.extra.get("teeth_frame")
+            k = self.controller.doc.project.teeth_frame
             self.teeth_label.setText("auto" if k is None else f"frame {k}")
             self.teeth_auto.setEnabled(k is not None)
             p = self.controller.doc.project.params

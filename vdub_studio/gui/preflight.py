@@ -46,7 +46,7 @@ class PreflightPanel(QWidget):
         """Show a picker per clip whose first frame has more than one face; returns those roles.
 
         ``scan`` is :func:`~vdub_studio.gui.face_picker.scan_faces`' result,
-        ``choices`` maps a role to its stored choice (``project.extra``).
+        ``choices`` maps a role to its stored choice (``project.face(role)``).
         """
         self._scan = dict(scan)
         for w in list(self.pickers.values()) + list(self.face_labels.values()):

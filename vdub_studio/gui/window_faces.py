@@ -15,8 +15,7 @@ class FaceActions:
     """Face scanning and choosing; mixed into :class:`MainWindow`."""
 
     def _face_choices(self) -> dict:
-        extra = self.session.project.extra
-        return {role: extra.get(f"{role}_face") for role in ROLES}
+        return {role: self.session.project.face(role) for role in ROLES}
 
     def scan_faces(self):
         """Find the faces in the first frames in a worker; show pickers where there are several."""

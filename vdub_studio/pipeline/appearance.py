@@ -371,13 +371,13 @@ class ShotRenderer:
     def teeth(self):
         """The teeth proxies of the shot, from the frame that shows the teeth best (built on first use).
 
-        The editor may choose that frame (``project.extra["teeth_frame"]``).
+        The editor may choose that frame (the document's ``teeth_frame``).
         """
         from vdub_studio.render.interior_teeth import best_teeth_frame, build_teeth_model
 
         with self._lock:
             if self._teeth is None:
-                k = self.project.extra.get("teeth_frame")
+                k = self.project.teeth_frame
                 if k is None:
                     k = best_teeth_frame(self.track, self._reader)
                 self._teeth = build_teeth_model(self.track, self._reader.frame(int(k)), int(k))

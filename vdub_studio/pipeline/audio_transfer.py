@@ -11,7 +11,7 @@ import numpy as np
 
 from vdub_studio.core.performance import MOUTH_NAMES, FaceTrack
 from vdub_studio.core.project import ProjectSnapshot
-from vdub_studio.synthesis.transfer import (CurveOverride, TransferResult, limit_to_actor_range, rest_weights,
+from vdub_studio.synthesis.transfer import (TransferResult, limit_to_actor_range, rest_weights,
                                             transfer_weights)
 
 
@@ -34,7 +34,7 @@ def audio_transfer(doc: ProjectSnapshot, target_track: FaceTrack, driving: np.nd
     if p.extrapolation > 0:
         cols = [names.index(n) for n in MOUTH_NAMES if n in names]
         mapped = limit_to_actor_range(mapped, actor, columns=cols, factor=p.extrapolation, actor_valid=valid)
-    overrides = [CurveOverride.from_dict(d) for d in doc.curve_overrides]
+    overrides = list(doc.curve_overrides)
     rest = rest_weights(np.where(np.isfinite(actor), actor, 0.0), names=names, valid=valid)
     if still is not None and np.any(still):
         actor = actor.copy()

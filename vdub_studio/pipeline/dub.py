@@ -19,7 +19,7 @@ from vdub_studio.core.consent import consent_warning
 from vdub_studio.core.errors import MediaError, ProjectError, VdubError
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project
+from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project, face_choice
 from vdub_studio.core.safety import (CreatedPaths, Output, OutputError, check_not_source, check_outputs, is_within,
                                      same_path)
 from vdub_studio.core.timecode import frame_to_timecode, timecode_to_frame
@@ -454,10 +454,10 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         if proj.params.english_dub != english:
             proj.params = replace(proj.params, english_dub=english)
             proj.save()
-        for key, choice in (faces or {}).items():
-            if choice is not None and proj.extra.get(key) != (list(choice) if isinstance(choice, tuple) else choice):
-                proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
-                proj.save()
+        chosen = {key.removesuffix("_face"): face_choice(c) for key, c in (faces or {}).items() if c is not None}
+        if any(proj.face(role) != c for role, c in chosen.items()):
+            proj.update(**{f"{role}_face": c for role, c in chosen.items()})
+            proj.save()
         if offset is not None:
             before = proj.params.dubber_offset_s
             timing.apply_offset_request(proj, offset)
@@ -470,11 +470,13 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
             warn(note)
         with step("tracking the actor") as p:
             state = graph.run(proj, until="capture_target", progress=p)
-        _say_faces(state.target_track, "target", (faces or {}).get("target_face"), warn, proj.extra.get("target_speaker"))
+        _say_faces(state.target_track, "target", (faces or {}).get("target_face"), warn,
+                   stages.speaker_record(proj, "target"))
         if proj.dubber is not None:
             with step("tracking the dubber") as p:
                 state = graph.run(proj, until="capture_dubber", state=state, progress=p)
-            _say_faces(state.dubber_track, "dubber", (faces or {}).get("dubber_face"), warn, proj.extra.get("dubber_speaker"))
+            _say_faces(state.dubber_track, "dubber", (faces or {}).get("dubber_face"), warn,
+                       stages.speaker_record(proj, "dubber"))
         with step("synthesising the motion") as p:
             state, summary = graph.analyse_shot(proj, state=state, progress=p)
         for sentence in summary.get("warnings", []):
@@ -587,8 +589,9 @@ def project_info(folder: Path) -> dict:
                        interpolated_frames=int(tr.interpolated.sum()), max_faces=int(tr.face_count.max(initial=0)))
         else:
             sec["tracked"] = False
-        if proj.extra.get(f"{role}_speaker"):
-            sec["speaker"] = dict(proj.extra[f"{role}_speaker"])   # the face chosen as speaking, and every score
+        speaker = stages.speaker_record(proj, role)
+        if speaker:
+            sec["speaker"] = speaker   # the face chosen as speaking, and every score
         out[role] = sec
     target_track = stages.load_track(proj, "target") if not problems else None
     if target_track is not None:

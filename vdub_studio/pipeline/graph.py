@@ -450,13 +450,13 @@ def stored_summary(project: Project) -> dict:
     """The summary of the project's last analysis (``{}`` before one).
 
     Read from the cache; a project saved before the summary left the document
-    (issue 12) still has it in ``extra["analysis"]``, which is read then.
+    (schema 2) still has it there (``Project.legacy``), read then.
     """
     path = project.cache_dir / SUMMARY_FILE
     try:
         return dict(json.loads(path.read_text()))
     except (OSError, ValueError, TypeError):
-        return dict(project.extra.get("analysis") or {})
+        return dict(project.legacy.get("analysis") or {})
 
 
 def store_summary(project: Project, summary: dict) -> None:
@@ -474,8 +474,7 @@ def analyse_shot(project: Project, *, state: ShotState | None = None, options: R
     """Run the analysis (to ``until``, at least the motion); return its results and their summary.
 
     The summary (:func:`analysis_summary`) is kept beside the results, in the
-    cache (:func:`stored_summary` reads it for ``vdub-studio info``); an older
-    copy in the document is dropped. With ``save`` the project is saved (its
+    cache (:func:`stored_summary` reads it for ``vdub-studio info``). With ``save`` the project is saved (its
     events, when ``options.apply_events``). The editor passes ``save=False`` and
     ``RunOptions(apply_events=False)``: it applies the detections as one
     undoable step and saves when the user says so.
@@ -485,7 +484,6 @@ def analyse_shot(project: Project, *, state: ShotState | None = None, options: R
     state = run(project, until=until, state=state, options=options, progress=progress)
     summary = analysis_summary(project, state)
     store_summary(project, summary)
-    project.extra.pop("analysis", None)
     if save:
         project.save()
     return state, summary

@@ -36,7 +36,7 @@ from vdub_studio.synthesis.retrieval.energy import make_result
 from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_retrieval
 from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
 from vdub_studio.synthesis.timeline import map_to_target, shift_events
-from vdub_studio.synthesis.transfer import (CurveOverride, TransferResult, limit_to_actor_range,
+from vdub_studio.synthesis.transfer import (TransferResult, limit_to_actor_range,
                                             transfer_weights)
 
 MODEL_VERSION = 2
@@ -361,7 +361,7 @@ def transfer_curves(doc: ProjectSnapshot, target_track: FaceTrack, dubber_track:
     mapped, coverage = map_to_target(np.asarray(dubber_track.blendshapes), dubber_fps=dubber_fps,
                                      target_fps=target_fps, n_target=target_track.n_frames, offset_s=offset,
                                      policy=p.length_policy, dubber_valid=np.asarray(dubber_track.valid))
-    overrides = [CurveOverride.from_dict(d) for d in doc.curve_overrides]
+    overrides = list(doc.curve_overrides)
     actor = np.asarray(target_track.blendshapes)
     names = target_track.blendshape_names
     if p.extrapolation > 0:

@@ -14,6 +14,7 @@ import numpy as np
 from vdub_studio.core.consent import ConsentRecord
 from vdub_studio.core.face_geometry import mouth_width
 from vdub_studio.core.performance import FaceTrack
+from vdub_studio.pipeline import stages
 from vdub_studio.pipeline.editing import EditingSession
 from vdub_studio.pipeline.footage import FADE_FRAMES, MAX_PITCH_DEG, MAX_YAW_DEG, cached_occlusion, footage_policy
 from vdub_studio.pipeline.timing import MIN_SUGGESTION_CONFIDENCE
@@ -127,7 +128,7 @@ def preflight_checks(*, target: FaceTrack | None = None, dubber: FaceTrack | Non
     ``{}``: the panel says the motion comes from the stem, and how reliably.
     ``params`` (the project's MethodParams) sets the real-footage limits (their defaults without it);
     ``occlusion`` is the target's occlusion test (pipeline/footage.py ``cached_occlusion``), None before it ran;
-    ``speakers`` maps a role to the capture's speaking-face record (``project.extra["target_speaker"]``).
+    ``speakers`` maps a role to the capture's speaking-face record (``pipeline/stages.py:speaker_record``).
     """
     rows: list[Check] = []
     if audio_driven is not None:
@@ -176,7 +177,7 @@ def session_checks(session: EditingSession) -> list[Check]:
                              dubber_s=float(info.duration) if info is not None else None,
                              analysis=session.summary or None, audio_driven=audio_driven,
                              params=project.params, occlusion=_occlusion(project, session.target_track),
-                             speakers={r: project.extra.get(f"{r}_speaker") for r in ("target", "dubber")})
+                             speakers={r: stages.speaker_record(project, r) for r in ("target", "dubber")})
             + [consent_check(project.consent)])
 
 

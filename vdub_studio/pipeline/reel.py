@@ -434,7 +434,8 @@ def _choose_face(shot: Shot, clip: Path, dialogue, fps: Fraction, progress: Prog
 
 
 def shot_placement(reel: Reel, shot: Shot) -> dict:
-    """The ``extra["shot"]`` record of a shot project: the stem and the take on the shot's own timeline."""
+    """The ``shot`` record of a shot project (``core/document.py:ShotPlacement``): the stem and the take on the
+    shot's own timeline."""
     a = shot.start / float(reel.fps)
     out = {"clip": str(reel.picture_path()), "frames": [shot.start, shot.stop], "stem_start_s": reel.stem_start_s - a}
     if shot.take is not None:
@@ -448,10 +449,7 @@ def _shot_project(reel: Reel, shot: Shot) -> Project:
     """Create the shot's project (today's format) from its clip, its take and the stem."""
     dubber = reel.take_path(shot.take) if shot.take is not None else None
     proj = Project.create(reel.shot_project(shot), reel.shot_clip(shot), dubber, dub_audio=reel.stem_path())
-    proj.extra["shot"] = shot_placement(reel, shot)
-    proj.extra["reel_shot"] = shot.name
-    if shot.face is not None:
-        proj.extra["target_face"] = list(shot.face)
+    proj.update(shot=shot_placement(reel, shot), reel_shot=shot.name, target_face=shot.face)
     proj.save()
     return proj
 
@@ -481,10 +479,7 @@ def set_face(reel: Reel, name: str, face) -> Shot:
         changes = {"face": new_face, "face_auto": False, "face_score": None}
     if new_face != shot.face and shot.status in (ShotStatus.ANALYSED, ShotStatus.NEEDS_REVIEW, ShotStatus.APPROVED):
         changes["status"] = ShotStatus.PENDING
-    if new_face is None:
-        proj.extra.pop("target_face", None)
-    else:
-        proj.extra["target_face"] = new_face
+    proj.target_face = new_face
     proj.save()
     shot = reel.update_shot(name, **changes)
     reel.save()

@@ -39,6 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.errors import Cancelled, NoFaceError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.reel import Reel, ShotStatus
@@ -163,10 +164,26 @@ def analysis_fingerprint(project) -> str:
         "dub_audio": None if project.dub_audio is None else project.dub_audio.sha256,
         "script": project.script, "target_script": project.target_script,
         "params": asdict(project.params),
-        "faces": [project.extra.get("target_face"), project.extra.get("dubber_face")],
-        "shot": project.extra.get("shot"),
+        "faces": [project.target_face, project.dubber_face],   # a (frame, x, y) pick writes as a list
+        "shot": None if project.shot is None else project.shot.to_dict(),
     }
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+#: Where a shot's analysis mark is kept (the project's cache, beside the summary it vouches for).
+MARK_FILE = "reel_analysis.json"
+
+
+def analysis_mark(project) -> dict:
+    """The mark stored when the shot's analysis finished (``{}`` without one).
+
+    Computed, so kept in the cache; a project saved before it left the
+    document (schema 2) still has it there, read then.
+    """
+    try:
+        return dict(json.loads((project.cache_dir / MARK_FILE).read_text()))
+    except (OSError, ValueError, TypeError):
+        return dict(project.legacy.get("reel_analysis") or {})
 
 
 def analysis_done(project) -> bool:
@@ -177,7 +194,7 @@ def analysis_done(project) -> bool:
     """
     from vdub_studio.pipeline import graph, stages
 
-    mark = project.extra.get("reel_analysis") or {}
+    mark = analysis_mark(project)
     if mark.get("fingerprint") != analysis_fingerprint(project) or not graph.stored_summary(project):
         return False
     if stages.load_track(project, "target") is None:
@@ -238,8 +255,8 @@ def _analyse(proj, job: ShotJob, prog: Progress) -> ShotOutcome:
     from vdub_studio.pipeline.dub import analyse
 
     analyse(proj, progress=prog)
-    proj.extra["reel_analysis"] = {"fingerprint": analysis_fingerprint(proj)}
-    proj.save()
+    proj.cache_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(proj.cache_dir / MARK_FILE, json.dumps({"fingerprint": analysis_fingerprint(proj)}))
     return ShotOutcome(job.shot, True, _analysed_status(proj.folder))
 
 

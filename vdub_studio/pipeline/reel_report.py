@@ -54,8 +54,8 @@ def shot_figures(project: str | os.PathLike, *, quality: bool = False,
     Without rendering anything it reads the actor's face track (its valid
     frames, the longest run without a face, the largest yaw) and the analysis
     summary (the take's placement confidence when it was found in the stem, the
-    bilabial events); figures of an earlier quality run kept in the project
-    (``extra["metrics"]``) are merged in. With ``quality`` the composite is
+    bilabial events); figures of an earlier quality run that an
+    older version kept in the project's document are merged in. With ``quality`` the composite is
     rendered and re-tracked (:func:`~vdub_studio.pipeline.metrics.composite_quality`,
     about as long as a render of the shot), for projects with a dubber clip.
 
@@ -85,7 +85,7 @@ def shot_figures(project: str | os.PathLike, *, quality: bool = False,
         if valid.any():
             yaw = np.degrees(head_angles(np.asarray(track.rotation)[valid])[:, 0])
             out["max_abs_yaw_deg"] = float(np.max(np.abs(yaw)))
-    measured = dict(proj.extra.get("metrics") or {})
+    measured = dict(proj.legacy.get("metrics") or {})   # figures an older version kept in the document
     if quality and track is not None and proj.dubber is not None:
         from vdub_studio.pipeline.session import Session
 

@@ -246,7 +246,7 @@ class Session:
     def invalidate_interior(self) -> None:
         """Forget the renderer's teeth model and every preview (the editor chose another teeth frame).
 
-        The teeth proxies are rebuilt on first use from ``project.extra["teeth_frame"]``.
+        The teeth proxies are rebuilt on first use from the document's ``teeth_frame``.
         """
         if self._renderer is not None:
             self._renderer.drop_teeth()
@@ -449,7 +449,7 @@ class Session:
 def _motion_inputs(project: Project, events: tuple[LipEvent, ...] | list[LipEvent]) -> str:
     """What the motion of ``project`` is computed from besides the tracks, with ``events``, as a key."""
     doc = project.snapshot()
-    return json.dumps({"params": asdict(doc.params), "overrides": list(doc.curve_overrides),
+    return json.dumps({"params": asdict(doc.params), "overrides": [o.to_dict() for o in doc.curve_overrides],
                        "gains": doc.gain_map() or None,
                        "events": sorted(json.dumps(e.to_dict(), sort_keys=True) for e in events)},
                       sort_keys=True, default=str)

@@ -136,11 +136,8 @@ def dub_parts(target: Path, dubber: Path | None, cuts: list[Cut], *, output: Pat
                         shot["stem_start_s"] = s0 - float(a / fps)
                     if conf is not None:
                         shot["placement_confidence"] = conf
-                    proj.extra["shot"] = shot
-                    for key, choice in (faces or {}).items():
-                        if choice is not None:
-                            proj.extra[key] = list(choice) if isinstance(choice, tuple) else choice
-                    proj.params = replace(proj.params, english_dub=english)
+                    proj.update(shot=shot, params=replace(proj.params, english_dub=english),
+                                **{key: choice for key, choice in (faces or {}).items() if choice is not None})
                     proj.save()
                     entry = {"name": name, "frames": [a, b], "project": f"{name}{SUFFIX}", "status": "dubbed"}
                     renderer = None

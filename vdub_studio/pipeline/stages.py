@@ -9,9 +9,11 @@ so a result is recomputed only when something it depends on changed.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from vdub_studio.capture import track as capture_track
+from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
@@ -24,7 +26,7 @@ CAPTURE_VERSION = 2
 def capture_key(project: Project, role: str) -> str:
     """Cache key of the face capture of ``role`` ("target" or "dubber")."""
     ref = project.target if role == "target" else project.dubber
-    params = {"capture_stage": capture_track.STAGE_VERSION, "face": project.extra.get(f"{role}_face")}
+    params = {"capture_stage": capture_track.STAGE_VERSION, "face": project.face(role)}
     return stage_key("track_faces", CAPTURE_VERSION, inputs=[ref.sha256], params=params)
 
 
@@ -36,6 +38,24 @@ def track_path(project: Project, role: str) -> Path:
 def track_tag(project: Project, role: str) -> str:
     """What a kept track belongs to (role and capture key): a track of the other role is refused."""
     return f"{role}:{capture_key(project, role)}"
+
+
+def speaker_path(project: Project, role: str) -> Path:
+    """Where the capture keeps which face of several spoke in ``role``'s clip (beside its track)."""
+    return project.arrays_dir / f"{role}_speaker.{capture_key(project, role)}.json"
+
+
+def speaker_record(project: Project, role: str) -> dict | None:
+    """Which face the capture of ``role`` chose as speaking, with every face's score (None: one face, or chosen).
+
+    A computed result kept beside the track, not in the document; a project
+    saved before it left the document (schema 2) still has it there, read then.
+    """
+    try:
+        return dict(json.loads(speaker_path(project, role).read_text()))
+    except (OSError, ValueError, TypeError):
+        old = project.legacy.get(f"{role}_speaker")
+        return dict(old) if isinstance(old, dict) and old else None
 
 
 def load_track(project: Project, role: str) -> FaceTrack | None:
@@ -82,17 +102,15 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
         except (OSError, ValueError):  # damaged, or not this role's: captured again (and replaced) below
             pass
     media = project.target_path() if role == "target" else project.dubber_path()
-    face = project.extra.get(f"{role}_face")
+    face = project.face(role)
     speaker: dict = {}
-    track = capture_track.track_clip(media, face=tuple(face) if isinstance(face, list) else face, progress=progress,
-                       speech=None if face is not None else _speech(media), speaker=speaker)
-    if speaker:
-        project.extra[f"{role}_speaker"] = speaker   # which face spoke, and how clearly (saved with the project)
-    else:
-        project.extra.pop(f"{role}_speaker", None)
-    for old in project.arrays_dir.glob(f"{role}_track.*.npz"):
+    track = capture_track.track_clip(media, face=face, progress=progress,
+                                     speech=None if face is not None else _speech(media), speaker=speaker)
+    for old in [*project.arrays_dir.glob(f"{role}_track.*.npz"), *project.arrays_dir.glob(f"{role}_speaker.*.json")]:
         old.unlink(missing_ok=True)
     track.save(path, tag=track_tag(project, role))
+    if speaker:   # which face spoke, and how clearly: kept beside the track it was chosen for
+        atomic_write_text(speaker_path(project, role), json.dumps(speaker, default=str))
     return track
 
 

@@ -177,7 +177,7 @@ def placement(project: Project) -> Placement:
     """
     key = (str(project.folder), project.target.sha256, project.dubber.sha256,
            None if project.dub_audio is None else project.dub_audio.sha256, project.params.dubber_offset_s,
-           repr(sorted((project.extra.get("shot") or {}).items())))
+           project.shot)
     hit = _MEMO.get(key)
     if hit is None:
         if len(_MEMO) > 64:
@@ -192,6 +192,11 @@ def placement(project: Project) -> Placement:
     return hit
 
 
+def _shot(project: Project) -> dict:
+    """The placement of a shot of a longer clip as a dict (empty for a shot of its own)."""
+    return {} if project.shot is None else project.shot.to_dict()
+
+
 def dub_start(project: Project) -> tuple[float, bool]:
     """Where the dub's sample 0 sits on the target timeline, and whether timecodes placed it.
 
@@ -199,7 +204,7 @@ def dub_start(project: Project) -> tuple[float, bool]:
     target alone; without a stem the dub is the dubber clip's audio and sits
     where the clip does (the editor's offset, or 0).
     """
-    shot = project.extra.get("shot") or {}
+    shot = _shot(project)
     if project.dub_audio is None:
         user = project.params.dubber_offset_s
         return float(shot.get("dubber_start_s", 0.0) if user is None else user), False
@@ -215,7 +220,7 @@ def dub_start(project: Project) -> tuple[float, bool]:
 
 def _placement(project: Project) -> Placement:
     user = project.params.dubber_offset_s
-    shot = project.extra.get("shot") or {}
+    shot = _shot(project)
     if project.dub_audio is None:
         if user is not None:
             return Placement(float(user), float(user), "set by the editor (the dubber clip's audio moves with it)")
