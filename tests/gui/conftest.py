@@ -21,7 +21,7 @@ from vdub_studio.core.errors import VdubError  # noqa: E402
 from vdub_studio.core.events import EventKind, EventStatus, LipEvent  # noqa: E402
 from vdub_studio.core.performance import ARKIT_NAMES  # noqa: E402
 from vdub_studio.core.progress import Progress  # noqa: E402
-from vdub_studio.core.project import MediaRef, MethodParams, Project  # noqa: E402
+from vdub_studio.core.project import MediaRef, MethodParams, Project, ProjectSnapshot  # noqa: E402
 from vdub_studio.core.timebase import Timebase  # noqa: E402
 from vdub_studio.media import MediaInfo  # noqa: E402
 from vdub_studio.pipeline.editing import AnalysisHandoff, CurveTables, MotionView, shift_segments  # noqa: E402
@@ -197,11 +197,13 @@ class FakeSession:
     def invalidate_interior(self) -> None:
         self.interior_dropped += 1
 
-    def composite_frame(self, t: int, *, cancel: threading.Event | None = None) -> np.ndarray:
+    def composite_frame(self, t: int, *, cancel: threading.Event | None = None,
+                        doc: ProjectSnapshot | None = None) -> np.ndarray:
         self.rendered.append(int(t))
         img = self.readers["target"].frame(t).copy()
         s = self.timebase.time_of(t)
-        if any(e.start <= s < e.end and e.kind is EventKind.BILABIAL for e in self.project.events):
+        events = (self.project.snapshot() if doc is None else doc).events
+        if any(e.start <= s < e.end and e.kind is EventKind.BILABIAL for e in events):
             img[20:30, 20:44] = 0
         return img
 
@@ -211,7 +213,7 @@ class FakeSession:
                           shift_segments(self._alignment.phones, off))
 
     def analyse(self, progress: Progress | None = None, *, apply_events: bool = True,
-                until: str = "retrieval") -> tuple[LipEvent, ...]:
+                until: str = "retrieval", doc: ProjectSnapshot | None = None) -> tuple[LipEvent, ...]:
         """Pretends to analyse: detects the automatic events the project holds (so nothing changes)."""
         import time
 
@@ -219,7 +221,8 @@ class FakeSession:
             progress.update(i, 200, "analysing")
             time.sleep(0.01)
         self.analyse_calls += 1
-        return tuple(e for e in self.project.events if e.status is EventStatus.AUTOMATIC)
+        events = (self.project.snapshot() if doc is None else doc).events
+        return tuple(e for e in events if e.status is EventStatus.AUTOMATIC)
 
     def motion_key(self) -> str:
         return repr(self.project.params)
@@ -235,7 +238,8 @@ class FakeSession:
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
-               crf: int | None = None, burn_in: bool = False, provenance: bool = True) -> int:
+               crf: int | None = None, burn_in: bool = False, provenance: bool = True,
+               doc: ProjectSnapshot | None = None) -> int:
         for i in range(5):
             progress.update(i, 5, "exporting")
         Path(output).write_bytes(b"ok")
@@ -244,7 +248,7 @@ class FakeSession:
         self.provenance.append(provenance)
         return 5
 
-    def metrics(self, progress: Progress | None = None) -> dict:
+    def metrics(self, progress: Progress | None = None, *, doc: ProjectSnapshot | None = None) -> dict:
         if self.figures is None:
             raise VdubError("the metrics need the analysed shot: run the analysis first")
         return dict(self.figures)

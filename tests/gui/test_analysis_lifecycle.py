@@ -86,7 +86,7 @@ def test_reanalysis_neither_saves_nor_resurrects_deleted_events(qtbot, testdata,
     win.undo_action.trigger()                                   # undo the delete
     assert [e.id for e in session.project.events] == [e.id for e in detected]
     win.undo_action.trigger()                                   # undo the detection itself
-    assert session.project.events == []
+    assert session.project.events == ()
     close_window(win)
 
 

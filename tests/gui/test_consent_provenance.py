@@ -38,12 +38,12 @@ def test_consent_edit_is_one_undo_step_and_updates_preflight(qtbot, window, monk
     monkeypatch.setattr(ConsentDialog, "exec", lambda self: (self._append(RECORD.to_dict()), 1)[1])
     count = win.controller.stack.count()
     win.act_consent.trigger()
-    assert win.session.project.consent == [RECORD]
+    assert win.session.project.consent == (RECORD,)
     assert win.controller.stack.count() == count + 1 and win.isWindowModified()
     rows = {c.name: c for c in win.preflight.checks}
     assert rows["consent records"].level == "ok" and "Jane Doe" in rows["consent records"].value
     win.controller.stack.undo()
-    assert win.session.project.consent == []
+    assert win.session.project.consent == ()
 
 
 def test_export_dialog_shows_signing_and_unsigned_takes_a_tick(qtbot, window, tmp_path):

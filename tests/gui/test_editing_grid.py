@@ -63,7 +63,7 @@ def test_edit_grid_project_and_export(qtbot, grid_window, tmp_path):
     tl.event_delete_requested.emit(added.id)
     assert len(session.project.events) == 2
     win.curves.gain.setValue(1.4)
-    assert session.project.extra["gains"]["jawOpen"] == 1.4
+    assert session.project.gain_map()["jawOpen"] == 1.4
     # export through the job system: a playable file
     out = tmp_path / "dub.mp4"
     job = win.start_export(out, "mp4")

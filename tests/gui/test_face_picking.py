@@ -38,9 +38,9 @@ def test_choice_command_and_box_lookup(session):
     assert chosen_index([120, 30], boxes) == 1
     cmd = SetFaceChoiceCommand("target", 1)
     change = cmd.do(session.document)
-    assert not len(change.frames) and change.aspects == {Aspect.FACES} and session.project.extra["target_face"] == 1
+    assert not len(change.frames) and change.aspects == {Aspect.FACES} and session.project.target_face == 1
     cmd.undo(session.document)
-    assert session.project.extra.get("target_face") is None
+    assert session.project.target_face is None
     with pytest.raises(ValueError, match="role"):
         SetFaceChoiceCommand("actor", 0)
 
@@ -80,7 +80,7 @@ def test_pick_the_right_face_of_two(qtbot, project_dir, two_faces):
     cx, cy = (right[0] + right[2]) / 2, (right[1] + right[3]) / 2
     qtbot.mouseClick(picker, Qt.MouseButton.LeftButton, pos=picker.widget_point(cx, cy).toPoint())
     session = sessions[-1]
-    assert session.project.extra["target_face"] == 1 and picker.chosen == 1
+    assert session.project.target_face == 1 and picker.chosen == 1
     assert "face 2" in pf.face_labels["target"].text()
     assert win.controller.stack.count() == 1 and win.isWindowModified()
     job = win._analysis_job                                              # the choice re-analyses
@@ -90,9 +90,9 @@ def test_pick_the_right_face_of_two(qtbot, project_dir, two_faces):
     win.save()
     from vdub_studio.core.project import Project
 
-    assert Project.load(project_dir).extra["target_face"] == 1          # the choice is kept
+    assert Project.load(project_dir).target_face == 1          # the choice is kept
     win.undo_action.trigger()
-    assert session.project.extra.get("target_face") is None and picker.chosen is None
+    assert session.project.target_face is None and picker.chosen is None
     qtbot.waitUntil(lambda: win._analysis_job.state != "running", timeout=30000)
     win.close()
     QThreadPool.globalInstance().waitForDone(10000)

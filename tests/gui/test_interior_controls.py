@@ -16,18 +16,18 @@ def test_teeth_frame_use_current_and_auto_are_undo_steps(qtbot, window):
     rendered = len(session.rendered)
     n = win.controller.stack.count()
     qtbot.mouseClick(insp.teeth_current, Qt.MouseButton.LeftButton)
-    assert session.project.extra["teeth_frame"] == 30
+    assert session.project.teeth_frame == 30
     assert insp.teeth_label.text() == "frame 30" and insp.teeth_auto.isEnabled()
     assert win.controller.stack.count() == n + 1 and win.isWindowModified()
     # the renderer's teeth model is dropped (no motion update) and the current frame re-rendered
     assert getattr(session, "interior_dropped", 0) == 1
     assert 30 in session.rendered[rendered:] and win.review.last.frame == 30
     qtbot.mouseClick(insp.teeth_auto, Qt.MouseButton.LeftButton)
-    assert session.project.extra["teeth_frame"] is None and insp.teeth_label.text() == "auto"
+    assert session.project.teeth_frame is None and insp.teeth_label.text() == "auto"
     win.undo_action.trigger()
-    assert session.project.extra["teeth_frame"] == 30 and session.interior_dropped == 3
+    assert session.project.teeth_frame == 30 and session.interior_dropped == 3
     win.undo_action.trigger()
-    assert session.project.extra.get("teeth_frame") is None
+    assert session.project.teeth_frame is None
 
 
 def test_interior_mode_rerenders_without_motion_update(qtbot, window):

@@ -11,7 +11,7 @@ from PySide6.QtCore import QThreadPool, Qt
 
 from vdub_studio.core.project import Project
 from vdub_studio.gui.main_window import MainWindow
-from vdub_studio.pipeline.footage import head_angles
+from vdub_studio.core.performance import head_angles
 from vdub_studio.pipeline.preflight import preflight_checks
 from vdub_studio.gui.settings import AppSettings
 
@@ -172,14 +172,14 @@ def test_inspector_and_curves_edit_through_commands(qtbot, window):
     qtbot.wait(20)
     g = curves.graphics
     click(g, view_point(g, curves.plot, 1.01, 0.5), double=True)   # inside frame 25 (pixels round)
-    assert doc.project.curve_overrides and doc.project.curve_overrides[0]["keys"][0][0] == 25
+    assert doc.project.curve_overrides and doc.project.curve_overrides[0].keys[0][0] == 25
     assert len(curves.key_items) == 1
     key = curves.key_items[0]
     drag(g, view_point(g, curves.plot, 1.0, float(key.pos().y())), view_point(g, curves.plot, 1.0, 0.9))
-    assert doc.project.curve_overrides[0]["keys"][0][1] == pytest.approx(0.9, abs=0.03)
+    assert doc.project.curve_overrides[0].keys[0][1] == pytest.approx(0.9, abs=0.03)
     win.controller.stack.undo()
     win.controller.stack.undo()
-    assert doc.project.curve_overrides == []
+    assert doc.project.curve_overrides == ()
 
 
 def test_number_fields_step_in_their_unit_and_commit_once(qtbot, window):
@@ -251,7 +251,7 @@ def test_preflight_checks():
     rot = np.repeat(np.eye(3)[None], n, axis=0)
     c, s = np.cos(np.radians(50)), np.sin(np.radians(50))
     rot[3] = [[c, 0, s], [0, 1, 0], [-s, 0, c]]
-    yaw, pitch = head_angles(rot)
+    yaw, pitch, _ = np.degrees(head_angles(rot)).T
     assert yaw[3] == pytest.approx(50, abs=0.5) and abs(pitch).max() < 1e-6
     lm = np.zeros((n, 478, 3), np.float32)
     lm[:, 291, 0] = 60.0

@@ -91,10 +91,10 @@ def test_skips_and_the_speaking_face(made):
     assert [s.status for s in reel.shots[:3]] == [ShotStatus.PENDING] * 3
     # the shot projects are today's projects, placed on the reel's timeline, following the chosen face
     proj = Project.load(reel.shot_project(two))
-    assert proj.extra["target_face"] == two.face
+    assert list(proj.target_face) == two.face
     take = reel.take(two.take)
-    assert proj.extra["shot"]["dubber_start_s"] == pytest.approx(take.offset_samples / 44100 - 175 / 25, abs=1e-9)
-    assert proj.extra["shot"]["stem_start_s"] == pytest.approx(-7.0)
+    assert proj.shot.dubber_start_s == pytest.approx(take.offset_samples / 44100 - 175 / 25, abs=1e-9)
+    assert proj.shot.stem_start_s == pytest.approx(-7.0)
 
 
 def test_info_lists_shots_and_takes_and_set_face(made, capsys, tmp_path):
@@ -110,7 +110,7 @@ def test_info_lists_shots_and_takes_and_set_face(made, capsys, tmp_path):
     assert main(["reel", "set-face", str(folder), "shot_03", "0"]) == 0
     reel = Reel.load(folder)
     assert reel.shot("shot_03").face == 0 and not reel.shot("shot_03").face_auto
-    assert Project.load(reel.shot_project("shot_03")).extra["target_face"] == 0
+    assert Project.load(reel.shot_project("shot_03")).target_face == 0
     assert main(["reel", "info", str(folder)]) == 0
     assert "shot_03: frames 175-249, 00:00:07:00, pending, take grid_id2_vcd_swwp2s, face 0 (by the editor)" in \
         capsys.readouterr().out

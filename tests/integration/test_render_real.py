@@ -85,7 +85,7 @@ def _product_renderer(tmp_path, clip, track, synth, *, indices=None, coverage=No
         transfer=SimpleNamespace(coverage=np.ones(n, bool) if coverage is None else np.asarray(coverage, bool)),
         enforcement=SimpleNamespace(enforced=np.zeros(n, bool)),
         synthesised_geometry=lambda sl: np.asarray(synth[sl], np.float64))
-    return ShotRenderer(project, track, motion, app, geometry_detail=False)
+    return ShotRenderer(project.snapshot(), track, motion, app, target=clip, geometry_detail=False)
 
 
 def test_the_renderer_streams_and_passes_untouched_frames_through(testdata, tracked, tmp_path):

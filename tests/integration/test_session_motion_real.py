@@ -46,7 +46,7 @@ def test_editor_analysis_applies_its_detections_without_a_second_motion(folder, 
     s = Session.open(folder)
     try:
         detected = s.analyse(apply_events=False)
-        assert detected and s.project.events == []  # the editor applies them itself
+        assert detected and s.project.events == ()  # the editor applies them itself
         _apply_detections(s, detected)
         frame = s.composite_frame(40)
         assert motion_runs(stage_calls) == [True]

@@ -8,7 +8,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from vdub_studio.core.performance import ARKIT_NAMES
-from vdub_studio.pipeline.exports import LIVELINK_SHAPES, head_angles, write_curves_csv, write_livelink_csv
+from vdub_studio.core.performance import head_angles
+from vdub_studio.pipeline.exports import LIVELINK_SHAPES, write_curves_csv, write_livelink_csv
 
 
 def _motion(f=6):
@@ -26,7 +27,10 @@ def test_head_angles_of_known_rotations():
     a = 0.3  # turn about the vertical axis
     ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
     yaw, pitch, roll = head_angles((np.diag([1.0, -1.0, -1.0]) @ ry)[None])[0]
-    assert abs(abs(yaw) - a) < 1e-6 and abs(pitch) < 1e-6 and abs(roll) < 1e-6
+    assert abs(yaw - a) < 1e-6 and abs(pitch) < 1e-6 and abs(roll) < 1e-6      # towards the image's right
+    rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])   # a tilt
+    yaw, pitch, roll = head_angles((np.diag([1.0, -1.0, -1.0]) @ rz)[None])[0]
+    assert abs(yaw) < 1e-6 and abs(pitch) < 1e-6 and abs(roll - a) < 1e-6
 
 
 def test_curves_csv_round_trip(tmp_path):

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from vdub_studio.core.project import MethodParams
+from vdub_studio.core.performance import head_angles
 from vdub_studio.pipeline.footage import (MAX_PITCH_DEG, MAX_YAW_DEG, ShotFootage, _turned, footage_policy,
-                                          head_angles, pose_visibility, synthesis_weight)
+                                          pose_visibility, synthesis_weight)
 
 
 def test_the_weight_fades_smoothly_out_and_back_in():
@@ -24,8 +25,8 @@ def test_the_weight_fades_smoothly_out_and_back_in():
 
 def test_head_angles_follow_known_turns():
     for yaw, pitch in ((30.0, 0.0), (-20.0, 0.0), (0.0, 15.0), (0.0, -10.0)):
-        y, p = head_angles(_turned(yaw, pitch)[None])
-        assert y[0] == pytest.approx(yaw, abs=1e-6) and p[0] == pytest.approx(pitch, abs=1e-6)
+        y, p, roll = np.degrees(head_angles(_turned(yaw, pitch)[None])[0])
+        assert y == pytest.approx(yaw, abs=1e-6) and p == pytest.approx(pitch, abs=1e-6) and roll == pytest.approx(0)
 
 
 def test_frames_beyond_the_limits_keep_the_original_with_a_fade():

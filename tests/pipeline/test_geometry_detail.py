@@ -52,14 +52,13 @@ def model_and_track(rng, n=N):
 
 def renderer(tmp_path, model, track, indices, beta, window=1, **kw):
     clip = tiny_clip(tmp_path / "t.mp4")
-    project = SimpleNamespace(target_path=lambda: clip, params=SimpleNamespace(detail_window=window),
-                              events=[], extra={})
+    doc = SimpleNamespace(params=SimpleNamespace(detail_window=window), events=(), teeth_frame=None)
     enforcement = SimpleNamespace(beta=beta, corrective_shape=None, enforced=np.zeros(len(beta), bool))
     motion = SimpleNamespace(target_model=model, enforcement=enforcement,
                              retrieval=SimpleNamespace(indices=np.asarray(indices)),
                              transfer=SimpleNamespace(coverage=np.ones(len(beta), bool)))
     motion.synthesised_geometry = lambda sl: synthesise_geometry(model, beta[sl])
-    return ShotRenderer(project, track, motion, appearance=None, **kw)
+    return ShotRenderer(doc, track, motion, appearance=None, target=clip, **kw)
 
 
 def test_model_residual_gives_back_the_tracked_mesh():

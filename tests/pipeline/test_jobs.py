@@ -26,7 +26,7 @@ def test_cancel_stops_the_child(testdata, tmp_path):
 
     prog.callback = cancel_on_first_progress
     with pytest.raises(Cancelled):
-        run_in_process("analyse", proj, prog, unsaved=False)
+        run_in_process("analyse", proj.folder, proj.snapshot(), prog, unsaved=False)
     assert seen, "no progress came back from the child"
     assert not (proj.folder / "autosave.json").exists()   # a clean project is not autosaved
     assert not [t for t in threading.enumerate() if t.name.startswith("QueueFeeder")]
@@ -39,7 +39,7 @@ def test_child_errors_become_vdub_errors(testdata, tmp_path):
     v = testdata / "video"
     proj = Project.create(tmp_path / "p.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg")
     with pytest.raises(VdubError):
-        run_in_process("export", proj, Progress(), unsaved=True,
+        run_in_process("export", proj.folder, proj.snapshot(), Progress(), unsaved=True,
                        request=ExportRequest(str(tmp_path / "missing_dir" / "x" / "out.mp4"), "nonsense-format"))
     assert (proj.folder / "autosave.json").exists()        # unsaved edits reach the child this way
 
@@ -59,7 +59,7 @@ def test_the_child_hands_its_results_to_the_editor_session(testdata, tmp_path, s
     session = Session(proj)
     try:
         key = session.motion_key()
-        handoff = run_in_process("analyse", proj, Progress(), unsaved=False)
+        handoff = run_in_process("analyse", proj.folder, proj.snapshot(), Progress(), unsaved=False)
         assert handoff.state.has("appearance") and handoff.state.target_track is not None
         for arrays in proj.arrays_dir.glob("*.npz"):
             arrays.unlink()             # the tracks come with the results, not from the disk
@@ -86,7 +86,7 @@ def test_the_export_child_burns_in_the_timecode_when_asked(testdata, tmp_path):
     v = testdata / "video"
     proj = Project.create(tmp_path / "p.vdub", v / "grid_bbaf2n.mpg", v / "grid_pwij3p.mpg")
     for name, burn in (("burnt", True), ("plain", False)):
-        n = run_in_process("export", proj, Progress(), unsaved=False,
+        n = run_in_process("export", proj.folder, proj.snapshot(), Progress(), unsaved=False,
                            request=ExportRequest(str(tmp_path / name), "png", (0, 2), burn_in=burn))
         assert n == 2
     burnt, plain = (cv2.imread(str(tmp_path / k / "frame_000001.png")) for k in ("burnt", "plain"))

@@ -50,9 +50,9 @@ def test_edits_invalidate_only_touched_previews(session):
     assert 5 in changed and 29 not in changed
     cached = set(session._previews)
     assert 29 in cached and 25 in cached and 5 not in cached
-    assert session.project.events == [ev]
+    assert session.project.events == (ev,)
     session.revert(AddEventCommand(ev))
-    assert session.project.events == []
+    assert session.project.events == ()
 
 
 def test_cancel_before_render(session):
@@ -109,12 +109,18 @@ def test_render_project_and_cli_checks_refuse_an_input(session, tmp_path):
 
 
 def test_the_summary_of_a_project_saved_before_it_left_the_document_is_still_read(tmp_path):
-    """Old project files kept the analysis summary in ``extra["analysis"]``; the cache's copy wins once there."""
-    from vdub_studio.core.project import MediaRef, Project
+    """Schema-2 files kept the analysis summary in ``extra["analysis"]``; the cache's copy wins once there."""
+    import json
+
+    from vdub_studio.core.project import Project
     from vdub_studio.pipeline import graph
 
-    ref = MediaRef("a.mp4", 0, "")
-    old = Project(tmp_path / "p.vdub", ref, ref, extra={"analysis": {"dubber_offset_s": 0.25}})
-    assert graph.stored_summary(old) == {"dubber_offset_s": 0.25}
+    (tmp_path / "p.vdub").mkdir()
+    ref = {"path": "a.mp4", "size": 0, "sha256": ""}
+    (tmp_path / "p.vdub" / "project.json").write_text(json.dumps({
+        "schema_version": 2, "media": {"target": ref, "dubber": ref}, "consent": [],
+        "extra": {"analysis": {"dubber_offset_s": 0.25}}}))
+    old = Project.load(tmp_path / "p.vdub", check_media=False)
+    assert graph.stored_summary(old) == {"dubber_offset_s": 0.25} and "analysis" not in old.extra
     graph.store_summary(old, {"dubber_offset_s": 0.5})
     assert graph.stored_summary(old) == {"dubber_offset_s": 0.5}

@@ -52,6 +52,42 @@ MOUTH_NAMES: tuple[str, ...] = tuple(
 FORMAT_VERSION = 1
 
 
+def head_angles(rotation: np.ndarray) -> np.ndarray:
+    """Yaw, pitch and roll, in radians, of per-frame pose rotations (``FaceTrack.rotation``).
+
+    The one definition of the head's turn (the real-footage limits of
+    ``pipeline/footage.py`` and the Live Link export read it). Yaw and pitch
+    are the direction the face looks in: the angle of its forward axis
+    (canonical +z) from the camera's axis, horizontally and vertically; roll
+    is the angle of its up axis (canonical +y) in the image.
+
+    Parameters
+    ----------
+    rotation : ndarray, shape (f, 3, 3)
+        Canonical-to-pixel rotations (a frontal face is about ``diag(1, -1, -1)``:
+        the pixel frame has y down).
+
+    Returns
+    -------
+    ndarray, shape (f, 3)
+        Yaw > 0 when the face turns towards the image's right, pitch > 0 when it
+        looks down, roll > 0 when it tilts counter-clockwise in the image; NaN
+        where the rotation is NaN. Exact for a turn about one axis.
+
+    Examples
+    --------
+    >>> c, s = np.cos(0.3), np.sin(0.3)
+    >>> turned = np.diag([1.0, -1.0, -1.0]) @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    >>> (np.round(head_angles(turned[None])[0], 6) + 0.0).tolist()
+    [0.3, 0.0, 0.0]
+    """
+    r = np.asarray(rotation, np.float64)
+    fwd, up = r[:, :, 2], r[:, :, 1]   # where the face's forward and up axes point, in pixels
+    depth = np.abs(fwd[:, 2]) + 1e-9
+    return np.stack([np.arctan2(fwd[:, 0], depth), np.arctan2(fwd[:, 1], depth),
+                     np.arctan2(-up[:, 0], -up[:, 1])], axis=1)
+
+
 @dataclass(frozen=True)
 class FaceTrack:
     """Per-frame face capture of one clip.

@@ -74,16 +74,16 @@ class AnalysisController:
                 steps.append(self.analyse)
             self.run_steps(session, steps)
 
+        doc, key = session.project.snapshot(), session.motion_key()   # what the analysis starts from
         if win.settings.jobs_in_process:
-            project, unsaved = session.project, win.dirty
+            folder, unsaved = session.project.folder, win.dirty
 
             def fn(p):
-                key = session.motion_key()
-                handoff = run_in_process("analyse", project, p.sub(0.0, 0.9), unsaved=unsaved)
+                handoff = run_in_process("analyse", folder, doc, p.sub(0.0, 0.9), unsaved=unsaved)
                 return session.adopt_analysis(handoff, key, p.sub(0.9, 1.0, "taking the results over"))
         else:
             def fn(p):
-                return session.analyse(p, apply_events=False)
+                return session.analyse(p, apply_events=False, doc=doc)
         self.job = win.jobs.start("analysis", fn, on_done=done)
         win.show_analysis_progress(self.job)
         return self.job
@@ -119,10 +119,11 @@ class AnalysisController:
         session = win.session
         if session is None:
             return None
+        doc = session.project.snapshot()   # the figures of the document as it is now
         if win.settings.jobs_in_process:
-            project, unsaved = session.project, win.dirty
-            return lambda p: run_in_process("metrics", project, p, unsaved=unsaved)
-        return lambda p: session.metrics(p)
+            folder, unsaved = session.project.folder, win.dirty
+            return lambda p: run_in_process("metrics", folder, doc, p, unsaved=unsaved)
+        return lambda p: session.metrics(p, doc=doc)
 
     def compute_metrics(self):
         """Compute the quality figures of the current state as a job (it re-tracks the composite)."""

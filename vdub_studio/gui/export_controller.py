@@ -47,15 +47,16 @@ class ExportController:
                 out, session.project.events, words, phones, session.timebase.duration, p),
                 on_done=lambda j: win._export_ended(j, out))
         request = ExportRequest(str(out), fmt, frame_range, crf, burn_in, provenance)
+        doc = session.project.snapshot()   # the export writes the document as it is now, whatever is edited later
         if win.settings.jobs_in_process:
-            project, unsaved = session.project, win.dirty
+            folder, unsaved = session.project.folder, win.dirty
 
             def fn(p):
-                return run_in_process("export", project, p, unsaved=unsaved, request=request)
+                return run_in_process("export", folder, doc, p, unsaved=unsaved, request=request)
         else:
             def fn(p):
                 return session.export(out, fmt, p, frame_range=frame_range, crf=crf, burn_in=burn_in,
-                                      provenance=provenance)
+                                      provenance=provenance, doc=doc)
         return win.jobs.start(f"export {fmt}", fn, on_done=lambda j: win._export_ended(j, out))
 
     def dialog(self) -> None:

@@ -11,15 +11,17 @@ through it, so the preview is exactly what the export writes.
 
 from __future__ import annotations
 
+import copy
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from cachetools import LRUCache
 
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
-from vdub_studio.core.project import Project
+from vdub_studio.core.project import Project, ProjectSnapshot
 from vdub_studio.pipeline.cache import StageCache, stage_key
 
 APPEARANCE_VERSION = 1
@@ -55,9 +57,16 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
                      progress: Progress | None = None):
     """The actor's appearance for the shot (albedo, lighting, blend weight), cached.
 
+    It is given the document as a snapshot and draws from it alone, never
+    from the live project the editor keeps editing: :meth:`with_document`
+    gives a job (a preview, an export, the metrics) this renderer with the
+    snapshot taken when the job was asked for, sharing the caches, the motion
+    and the reader, so an edit made while the job runs cannot change its frames.
+
     Parameters
     ----------
-    project : Project
+    doc : ProjectSnapshot
+        The document it draws (held as ``project``: its ``params``, ``events``, ``teeth_frame``).
     track : FaceTrack
         The target's capture.
     model : FaceModel
@@ -149,9 +158,16 @@ class RenderedFrame:
 class ShotRenderer:
     """Renders target frames with the synthesised mouth.
 
+    It is given the document as a snapshot and draws from it alone, never
+    from the live project the editor keeps editing: :meth:`with_document`
+    gives a job (a preview, an export, the metrics) this renderer with the
+    snapshot taken when the job was asked for, sharing the caches, the motion
+    and the reader, so an edit made while the job runs cannot change its frames.
+
     Parameters
     ----------
-    project : Project
+    doc : ProjectSnapshot
+        The document it draws (held as ``project``: its ``params``, ``events``, ``teeth_frame``).
     track : FaceTrack
         The target's capture.
     motion : MotionResult
@@ -166,22 +182,27 @@ class ShotRenderer:
         The real-footage policies (:mod:`vdub_studio.pipeline.footage`): their
         weight multiplies the mix (:meth:`strength_at`), and what covers the
         mouth keeps its pixels (:meth:`render_patch`).
+    target : path
+        The target clip (``Project.target_path()``), read for the retrieved frames.
     """
 
-    def __init__(self, project: Project, track: FaceTrack, motion, appearance, *,
+    #: The renderer a :meth:`with_document` view was made from (None: this one owns the reader and the store).
+    _view_of: "ShotRenderer | None" = None
+
+    def __init__(self, doc: ProjectSnapshot, track: FaceTrack, motion, appearance, *, target: str | Path,
                  geometry_detail: bool = True, cache_bytes: int = CACHE_BYTES, footage=None) -> None:
         from vdub_studio.media import VideoReader
         from vdub_studio.pipeline.frame_store import FrameStore
 
         self.footage = footage   #: the real-footage policies (pipeline/footage.py: ShotFootage), or None
-        self.project = project
+        self.project: ProjectSnapshot = doc   #: the document drawn (a snapshot, never the live project)
         self.track = track
         self.motion = motion
         self.appearance = appearance
         self.geometry_detail_enabled = bool(geometry_detail)
-        self._reader = VideoReader(project.target_path())
+        self._reader = VideoReader(Path(target))
         self._lock = threading.RLock()
-        self._teeth = None
+        self._teeth: dict = {}   #: teeth proxies by the frame chosen (None: automatic), shared with the views
         self._box: tuple[int, int, int, int] | None = None
         # one keyed cache, bounded by bytes; keys name the kind, the model revision where
         # the value depends on the face model, and the frame
@@ -220,8 +241,21 @@ class ShotRenderer:
         return cov | np.asarray(m.enforcement.enforced, bool)
 
     def set_motion(self, motion) -> None:
-        """Render with an updated motion result from now on."""
+        """Render with an updated motion result from now on (views made before keep theirs)."""
         self.motion = motion
+
+    def with_document(self, doc: ProjectSnapshot) -> "ShotRenderer":
+        """This renderer drawing ``doc``: the same motion, caches and reader, another document.
+
+        What a job renders from, made when the job is asked for: a later
+        :meth:`set_motion` or edit does not reach it. Cheap (a shallow copy);
+        closing a view closes nothing.
+        """
+        base = self._view_of or self
+        base._model_revision()   # the view starts with the base's model and revision: it never numbers one itself
+        view = copy.copy(base)
+        view.project, view._view_of = doc, base
+        return view
 
     def _taps(self) -> tuple[np.ndarray, np.ndarray]:
         from vdub_studio.render.detail import detail_taps
@@ -229,7 +263,9 @@ class ShotRenderer:
         return detail_taps(int(self.project.params.detail_window))
 
     def close(self) -> None:
-        """Release the random-access reader and the store of prepared frames."""
+        """Release the random-access reader and the store of prepared frames (a view: nothing)."""
+        if self._view_of is not None:
+            return
         self._reader.close()
         self._store.close()
 
@@ -375,18 +411,17 @@ class ShotRenderer:
         """
         from vdub_studio.render.interior_teeth import best_teeth_frame, build_teeth_model
 
+        chosen = self.project.teeth_frame
         with self._lock:
-            if self._teeth is None:
-                k = self.project.teeth_frame
-                if k is None:
-                    k = best_teeth_frame(self.track, self._reader)
-                self._teeth = build_teeth_model(self.track, self._reader.frame(int(k)), int(k))
-            return self._teeth
+            if chosen not in self._teeth:
+                k = best_teeth_frame(self.track, self._reader) if chosen is None else chosen
+                self._teeth[chosen] = build_teeth_model(self.track, self._reader.frame(int(k)), int(k))
+            return self._teeth[chosen]
 
     def drop_teeth(self) -> None:
         """Forget the teeth proxies (the editor chose another teeth frame); rebuilt on first use."""
         with self._lock:
-            self._teeth = None
+            self._teeth.clear()
 
     def interior_source(self, t: int, synth_canonical: np.ndarray) -> int:
         """The target frame whose inner mouth fills frame ``t`` (:func:`~vdub_studio.render.interior.interior_source`)."""

@@ -25,7 +25,7 @@ from vdub_studio.core.commands import Change, Command, Document, FrameRange, sup
 from vdub_studio.core.events import LipEvent
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress
-from vdub_studio.core.project import MethodParams, Project
+from vdub_studio.core.project import MethodParams, Project, ProjectSnapshot
 from vdub_studio.core.timebase import Timebase
 from vdub_studio.media import MediaInfo
 from vdub_studio.pipeline.graph import ShotState
@@ -204,16 +204,17 @@ class EditingSession(Protocol):
         """Forget the teeth model and every preview (another teeth frame was chosen)."""
 
     # results
-    def composite_frame(self, t: int, *, cancel: threading.Event | None = None) -> np.ndarray:
-        """The result frame ``t`` as the export writes it."""
+    def composite_frame(self, t: int, *, cancel: threading.Event | None = None,
+                        doc: ProjectSnapshot | None = None) -> np.ndarray:
+        """The result frame ``t`` of the document ``doc`` (a snapshot; None: now) as the export writes it."""
 
     def motion_view(self) -> MotionView | None:
         """What the views show of the current motion (None before the analysis; slow: off the GUI thread)."""
 
     # jobs
     def analyse(self, progress: Progress | None = None, *, apply_events: bool = True,
-                until: str = "retrieval") -> tuple[LipEvent, ...]:
-        """Run the analysis here; the detected events."""
+                until: str = "retrieval", doc: ProjectSnapshot | None = None) -> tuple[LipEvent, ...]:
+        """Run the analysis here (of the snapshot ``doc``, when given); the detected events."""
 
     def motion_key(self) -> str:
         """A key of what the motion is computed from now (taken before an analysis elsewhere)."""
@@ -227,11 +228,12 @@ class EditingSession(Protocol):
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
-               crf: int | None = None, burn_in: bool = False, provenance: bool = True) -> int:
-        """Write the shot (or its curves); the number of frames written."""
+               crf: int | None = None, burn_in: bool = False, provenance: bool = True,
+               doc: ProjectSnapshot | None = None) -> int:
+        """Write the shot (or its curves) of the document ``doc``; the number of frames written."""
 
-    def metrics(self, progress: Progress | None = None) -> dict:
-        """The quality figures of the current composite."""
+    def metrics(self, progress: Progress | None = None, *, doc: ProjectSnapshot | None = None) -> dict:
+        """The quality figures of the composite of the document ``doc``."""
 
     # lifecycle
     def save(self) -> None:

@@ -11,7 +11,9 @@
     ``BlendShapeCount``, the 52 ARKit shapes capitalised in ARKit order plus
     ``TongueOut``, then head and eye rotations in radians), so the performance
     can drive a rig in Unreal, Maya or Blender. Head rotation comes from the
-    target's tracked pose; the eyes are not tracked and stay 0.
+    target's tracked pose (:func:`vdub_studio.core.performance.head_angles`:
+    yaw > 0 towards the image's right, pitch > 0 looking down, roll > 0
+    counter-clockwise in the image); the eyes are not tracked and stay 0.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from vdub_studio.core.atomic import atomic_path
-from vdub_studio.core.performance import MOUTH_NAMES
+from vdub_studio.core.performance import MOUTH_NAMES, head_angles
 from vdub_studio.core.timecode import frame_to_timecode
 
 #: ARKit's blendshape order (ARFaceAnchor.BlendShapeLocation), as Live Link Face writes it.
@@ -52,19 +54,6 @@ def timecode(frame: int, fps: float) -> str:
     '00:01:00:01.000'
     """
     return frame_to_timecode(int(frame), fps, drop_frame=False) + ".000"
-
-
-def head_angles(rotation: np.ndarray) -> np.ndarray:
-    """Yaw, pitch and roll in radians of pose rotations ``(f, 3, 3)`` (canonical -> camera).
-
-    The canonical face looks along +z with y up; the camera frame has y down, so a
-    frontal face has ``rotation ~ diag(1, -1, -1)``, which gives zero angles.
-    """
-    r = np.asarray(rotation, np.float64) @ np.diag([1.0, -1.0, -1.0])
-    yaw = np.arcsin(np.clip(-r[:, 2, 0], -1.0, 1.0))
-    pitch = np.arctan2(r[:, 2, 1], r[:, 2, 2])
-    roll = np.arctan2(r[:, 1, 0], r[:, 0, 0])
-    return np.stack([yaw, pitch, roll], axis=1)
 
 
 def write_curves_csv(path: str | Path, motion, *, fps: float, names: tuple[str, ...]) -> Path:

@@ -13,7 +13,7 @@ A face cut by the frame edge (:func:`at_frame_edge`) is left original the same w
 
 Head turn
 ---------
-:func:`head_angles` reads yaw and pitch from the capture's per-frame pose.
+:func:`~vdub_studio.core.performance.head_angles` reads yaw and pitch from the capture's per-frame pose.
 Frames beyond ``max_yaw_deg`` or ``max_pitch_deg`` (:class:`~vdub_studio.core.project.MethodParams`)
 fade out. The defaults :data:`MAX_YAW_DEG` and :data:`MAX_PITCH_DEG` are
 measured on the face model's own mesh by :func:`measure_pose_limits`: the
@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vdub_studio.core.performance import head_angles
+
 #: The 10 % most foreshortened mouth triangles must keep this fraction of their frontal image area.
 MIN_FORESHORTENING = 0.25
 #: Largest head yaw (degrees either way) rendered; measured by :func:`measure_pose_limits`.
@@ -38,33 +40,6 @@ MAX_YAW_DEG = 42.0
 MAX_PITCH_DEG = 25.0
 #: Frames over which the synthesis fades out before, and back in after, a frame it must not touch.
 FADE_FRAMES = 4
-
-
-def head_angles(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Yaw and pitch in degrees from per-frame pose rotations.
-
-    Parameters
-    ----------
-    rotation : ndarray, shape (f, 3, 3)
-        The capture's canonical-to-pixel rotations (``FaceTrack.rotation``;
-        a frontal face is about ``diag(1, -1, -1)``).
-
-    Returns
-    -------
-    yaw, pitch : ndarray, shape (f,)
-        Degrees; yaw > 0 when the face turns towards the image's right, pitch > 0
-        when it looks down (NaN where the rotation is NaN).
-
-    Examples
-    --------
-    >>> yaw, pitch = head_angles(np.diag([1.0, -1.0, -1.0])[None])
-    >>> float(abs(yaw[0])), float(abs(pitch[0]))
-    (0.0, 0.0)
-    """
-    r = np.asarray(rotation, np.float64)
-    fwd = r[:, :, 2]  # where the canonical face's forward axis points
-    depth = np.abs(fwd[:, 2]) + 1e-9
-    return np.degrees(np.arctan2(fwd[:, 0], depth)), np.degrees(np.arctan2(fwd[:, 1], depth))
 
 
 def _turned(yaw_deg: float, pitch_deg: float) -> np.ndarray:
@@ -306,7 +281,7 @@ def footage_policy(track, params, occlusion: "Occlusion | None" = None,
     -------
     FootagePolicy
     """
-    yaw, pitch = head_angles(np.asarray(track.rotation))
+    yaw, pitch = np.degrees(head_angles(np.asarray(track.rotation))[:, :2]).T
     with np.errstate(invalid="ignore"):
         turned = (np.abs(yaw) > float(params.max_yaw_deg)) | (np.abs(pitch) > float(params.max_pitch_deg))
     fade = int(params.fade_frames)

@@ -418,7 +418,8 @@ def shot_renderer(project: Project, state: ShotState, *, progress: Progress | No
                                         progress=progress.sub(0.9, 1.0, "occlusion"))
     shot_footage = footage.ShotFootage(target, occlusion, app,
                                        disturbed=footage.disturbed_frames(target, state.motion.target_model))
-    return ShotRenderer(project, target, state.motion, app, footage=shot_footage, **options)
+    return ShotRenderer(project.snapshot(), target, state.motion, app, target=project.target_path(),
+                        footage=shot_footage, **options)
 
 
 def analysis_summary(project: Project, state: ShotState) -> dict:

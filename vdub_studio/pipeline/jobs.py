@@ -6,7 +6,9 @@ worker *thread* turns into frozen windows. A child process runs the job on the
 project instead and sends its result back: an analysis returns everything it
 computed (:class:`~vdub_studio.pipeline.editing.AnalysisHandoff`: tracks,
 motion, appearance, summary), which the editor's own Session adopts without
-reading or computing anything again. Cancel sets the child's event and
+reading or computing anything again. The child computes from the document
+snapshot the editor took when the job was asked for (pickled across, so it
+is the same value), never from a file the editor may have saved since. Cancel sets the child's event and
 terminates it if it has not stopped within a quarter of a second.
 
 Qt-free, like the whole pipeline; the editor's job panel runs
@@ -27,7 +29,7 @@ from pathlib import Path
 
 from vdub_studio.core.errors import Cancelled, VdubError
 from vdub_studio.core.progress import Progress
-from vdub_studio.core.project import Project
+from vdub_studio.core.project import Project, ProjectSnapshot
 
 #: The jobs a child process runs.
 JOB_KINDS = ("analyse", "export", "metrics")
@@ -49,8 +51,8 @@ GRACE_S = 0.25
 CHILD_NICENESS = 10
 
 
-def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None, q, cancel) -> None:
-    """Entry point of the child: open the project, run one job, report through ``q``."""
+def _child(kind: str, folder: str, doc: ProjectSnapshot, request: ExportRequest | None, q, cancel) -> None:
+    """Entry point of the child: open the project holding ``doc``, run one job, report through ``q``."""
     try:
         # A background job yields the CPU to the editor: on two cores a busy child
         # otherwise starves the GUI thread for 200 ms at a time.
@@ -60,7 +62,7 @@ def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None,
     try:
         from vdub_studio.pipeline.session import Session   # after the renice: see the module's docstring
 
-        session = Session.open(folder, recover=recover)
+        session = Session(Project.of(folder, doc))
         prog = Progress(callback=lambda f, m: q.put(("progress", f, m)), cancel_event=cancel)
         if kind == "analyse":   # the editor's session adopts the results; it applies the events itself
             session.analyse(prog, apply_events=False, until="appearance")
@@ -79,14 +81,15 @@ def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None,
         q.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
-def run_in_process(kind: str, project: Project, progress: Progress, *, request: ExportRequest | None = None,
-                   unsaved: bool = True):
-    """Run job ``kind`` (one of :data:`JOB_KINDS`) on ``project`` in a child process; return its result.
+def run_in_process(kind: str, folder: str | Path, doc: ProjectSnapshot, progress: Progress, *,
+                   request: ExportRequest | None = None, unsaved: bool = True):
+    """Run job ``kind`` (one of :data:`JOB_KINDS`) on the project in ``folder`` holding ``doc``, in a child process.
 
     An analysis returns an :class:`~vdub_studio.pipeline.editing.AnalysisHandoff`,
     an export (``request`` says what) the number of frames written, the metrics
-    their figures. Unsaved edits (``unsaved=True``) reach the child through the
-    project's autosave, which is also the crash-recovery point they deserve.
+    their figures. The child works on ``doc`` (a snapshot taken on the
+    editor's GUI thread). Unsaved edits (``unsaved=True``) are also written to
+    the project's autosave, the crash-recovery point they deserve.
 
     Raises
     ------
@@ -101,13 +104,12 @@ def run_in_process(kind: str, project: Project, progress: Progress, *, request: 
         raise ValueError(f"kind must be one of {', '.join(JOB_KINDS)}; got {kind!r}")
     if (kind == "export") != (request is not None):
         raise ValueError("an export job needs its request, and only an export job takes one")
-    recover = bool(unsaved)
-    if recover:
-        project.autosave()
+    if unsaved:
+        Project.of(folder, doc).autosave()
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     cancel = ctx.Event()
-    proc = ctx.Process(target=_child, args=(kind, str(project.folder), recover, request, q, cancel), daemon=True)
+    proc = ctx.Process(target=_child, args=(kind, str(folder), doc, request, q, cancel), daemon=True)
     proc.start()
     try:
         while True:

@@ -65,7 +65,7 @@ def shot_figures(project: str | os.PathLike, *, quality: bool = False,
         If ``project`` is not a project folder.
     """
     from vdub_studio.core.project import Project
-    from vdub_studio.pipeline.exports import head_angles
+    from vdub_studio.core.performance import head_angles
     from vdub_studio.pipeline.graph import stored_summary
     from vdub_studio.pipeline.stages import load_track
 

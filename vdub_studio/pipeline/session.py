@@ -7,6 +7,13 @@ worker at a time per method family (previews from the preview worker, jobs
 from the job worker). Edits go through :meth:`apply` / :meth:`revert` with the
 Qt-free commands of :mod:`vdub_studio.core.commands`, which report the frames
 they touched; only those previews are invalidated.
+
+A worker computes from a document snapshot (``doc=``, ``Project.snapshot()``
+taken on the GUI thread when the job was asked for), never from the live
+project: a preview, an export, the metrics and an analysis each work on a
+private project holding that snapshot (``Project.of``) and on the renderer's
+view of it (``ShotRenderer.with_document``). Without ``doc`` (scripts, one
+thread) the document of the moment of the call is used.
 """
 
 from __future__ import annotations
@@ -253,8 +260,13 @@ class Session:
         self.invalidate()
 
     # ------------------------------------------------------------ preview
-    def composite_frame(self, t: int, *, cancel: threading.Event | None = None) -> np.ndarray:
-        """The result frame ``t`` as the export would write it (cached until an edit touches it).
+    def _work(self, doc: ProjectSnapshot | None) -> Project:
+        """A private project holding ``doc`` (the document of now when None): what a worker reads."""
+        return Project.of(self.project.folder, self.project.snapshot() if doc is None else doc)
+
+    def composite_frame(self, t: int, *, cancel: threading.Event | None = None,
+                        doc: ProjectSnapshot | None = None) -> np.ndarray:
+        """The result frame ``t`` of the document ``doc`` as the export would write it (cached until an edit touches it).
 
         Raises
         ------
@@ -270,7 +282,7 @@ class Session:
             rev = self.revision
         if cancel is not None and cancel.is_set():
             raise Cancelled()
-        frame = self._render(t)
+        frame = self._render(t, self.project.snapshot() if doc is None else doc)
         frame.setflags(write=False)
         with self._preview_lock:
             if rev == self.revision:
@@ -279,8 +291,8 @@ class Session:
                     self._previews.popitem(last=False)
         return frame
 
-    def renderer(self) -> ShotRenderer | None:
-        """The shot renderer, built on first use once both faces are captured (else None).
+    def renderer(self, doc: ProjectSnapshot | None = None) -> ShotRenderer | None:
+        """The shot renderer, built on first use (from ``doc``) once both faces are captured (else None).
 
         It takes the results of the last :meth:`analyse` (or
         :meth:`adopt_analysis`) when the project still holds what that motion
@@ -293,13 +305,14 @@ class Session:
             return None
         with self._renderer_lock:
             if self._renderer is None:
+                work = self._work(doc)
                 pending, self._analysed = self._analysed, None
-                state = graph.of_tracks(self.project, self.target_track, self.dubber_track)
+                state = graph.of_tracks(work, self.target_track, self.dubber_track)
                 if pending is not None:
                     state = pending[0]
-                    if pending[1] != _motion_inputs(self.project, self.project.events):
+                    if pending[1] != _motion_inputs(work, work.events):
                         state = state.without_motion()
-                self._renderer = graph.shot_renderer(self.project, state)
+                self._renderer = graph.shot_renderer(work, state)
             return self._renderer
 
     def _drop_renderer(self) -> None:
@@ -309,14 +322,14 @@ class Session:
             self._renderer = None
             self._analysed = None
 
-    def _render(self, t: int) -> np.ndarray:
+    def _render(self, t: int, doc: ProjectSnapshot) -> np.ndarray:
         rgb = np.array(self.source_frame("target", t), copy=True)
-        renderer = self.renderer()
-        return rgb if renderer is None else renderer.render(t, rgb).frame
+        renderer = self.renderer(doc)
+        return rgb if renderer is None else renderer.with_document(doc).render(t, rgb).frame
 
     # ------------------------------------------------------------ jobs
     def analyse(self, progress: Progress | None = None, *, apply_events: bool = True,
-                until: str = "retrieval") -> tuple[LipEvent, ...]:
+                until: str = "retrieval", doc: ProjectSnapshot | None = None) -> tuple[LipEvent, ...]:
         """Run the analysis stages (cached) and keep their results; returns the detected events.
 
         The project is not saved. With ``apply_events`` the detections replace
@@ -325,10 +338,15 @@ class Session:
         (:func:`~vdub_studio.pipeline.motion.merge_with_edits` with the events
         of that moment). ``until`` is the last stage run (at least the
         retrieval; the editor's child process runs on to the appearance, so
-        that its results are complete when handed over).
+        that its results are complete when handed over). With ``doc`` the
+        analysis computes from that snapshot (the editor's, taken when it asked)
+        and cannot apply its events itself (``apply_events`` must be False).
         """
-        before = _motion_inputs(self.project, ())
-        state, self.summary = graph.analyse_shot(self.project, options=graph.RunOptions(apply_events=apply_events),
+        if doc is not None and apply_events:
+            raise ValueError("an analysis of a snapshot hands its events back; pass apply_events=False")
+        work = self.project if doc is None else self._work(doc)
+        before = _motion_inputs(work, ())
+        state, self.summary = graph.analyse_shot(work, options=graph.RunOptions(apply_events=apply_events),
                                                  until=until, save=False, progress=progress)
         self._keep(state, edited=_motion_inputs(self.project, ()) != before)
         return state.detected
@@ -384,7 +402,8 @@ class Session:
 
     def export(self, output: str | Path, fmt: str = "mp4", progress: Progress | None = None,
                frame_range: tuple[int, int | None] | None = None, overwrite: bool = True,
-               crf: int | None = None, burn_in: bool = False, provenance: bool = True) -> int:
+               crf: int | None = None, burn_in: bool = False, provenance: bool = True,
+               doc: ProjectSnapshot | None = None) -> int:
         """Write the shot (or its curves) to ``output``; return the number of frames written.
 
         Video is written under a temporary name and renamed when complete.
@@ -395,16 +414,18 @@ class Session:
         limits a video to target frames ``[start, stop)``; ``crf`` sets an MP4's quality;
         ``burn_in`` draws each frame's timecode and frame number (``pipeline.burnin``). Video carries its
         content credentials (:mod:`~vdub_studio.pipeline.provenance`) unless
-        ``provenance`` is False (the user asked for an unsigned export).
+        ``provenance`` is False (the user asked for an unsigned export). The
+        frames are those of the document ``doc`` (see the module's docstring).
         """
         progress = progress or null_progress()
+        work = self._work(doc)
         if fmt not in self.EXPORT_FORMATS:
             raise ValueError(f"unknown export format {fmt!r}; known: {', '.join(self.EXPORT_FORMATS)}")
         if fmt in ("curves_csv", "livelink_csv"):
             motion = self.motion
             if motion is None:
                 raise VdubError("the curves exist once the shot is analysed: run the analysis first")
-            dub.check_output_writable(Path(output), fmt, self.project, overwrite=overwrite)
+            dub.check_output_writable(Path(output), fmt, work, overwrite=overwrite)
             names = self.target_track.blendshape_names
             fps = float(self.timebase.fps)
             if fmt == "curves_csv":
@@ -414,22 +435,26 @@ class Session:
             progress.update(1.0, message="curves written")
             return self.timebase.n_frames
         video_fmt = "mp4" if fmt == "review" else fmt
-        dub.check_output_writable(Path(output), video_fmt, self.project, overwrite=overwrite)
-        return dub.render_project(self.project, Path(output), fmt=video_fmt, frame_range=frame_range,
-                              renderer=self.renderer(), passthrough=not self.analysed, review=fmt == "review",
-                              progress=progress, crf=crf, burn_in=burn_in, provenance=provenance)
+        dub.check_output_writable(Path(output), video_fmt, work, overwrite=overwrite)
+        renderer = self.renderer(work.snapshot())
+        return dub.render_project(work, Path(output), fmt=video_fmt, frame_range=frame_range,
+                                  renderer=None if renderer is None else renderer.with_document(work.snapshot()),
+                                  passthrough=not self.analysed, review=fmt == "review",
+                                  progress=progress, crf=crf, burn_in=burn_in, provenance=provenance)
 
-    def metrics(self, progress: Progress | None = None) -> dict:
+    def metrics(self, progress: Progress | None = None, *, doc: ProjectSnapshot | None = None) -> dict:
         """Quality figures of the current composite (re-tracked) against the untouched target.
 
         An audio-driven motion has no dubber mouth to follow: its opening is
         correlated with the stem's loudness instead (``open_corr_loudness``).
         """
-        renderer = self.renderer()
+        work = self._work(doc)
+        renderer = self.renderer(work.snapshot())
         if renderer is None:
             raise VdubError("the metrics need the analysed shot: run the analysis first")
+        renderer = renderer.with_document(work.snapshot())
         video = renderer.motion.driving is None and self.dubber_track is not None
-        return composite_quality(self.project, self.target_track, self.dubber_track if video else None,
+        return composite_quality(work, self.target_track, self.dubber_track if video else None,
                                  renderer.motion, renderer, progress=progress,
                                  dubber_fps=float(self.dubber_info.fps) if video else None)
 

@@ -27,6 +27,7 @@ import numpy as np
 from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
 
 from vdub_studio.core.errors import Cancelled, VdubError
+from vdub_studio.core.project import ProjectSnapshot
 
 
 class _Bridge(QObject):
@@ -57,12 +58,17 @@ class _RenderJob(QRunnable):
 
 @dataclass(frozen=True)
 class PreviewRequest:
-    """One frame to show: its id, the frame, and the neighbours to prefetch afterwards."""
+    """One frame to show: its id, the frame, the neighbours to prefetch afterwards, and the document.
+
+    ``doc`` is the project's snapshot when the frame was asked for (taken on
+    the GUI thread): the worker renders it, never the live project.
+    """
 
     request_id: int
     frame: int
     neighbours: tuple[int, ...] = ()
     cancel: threading.Event = field(default_factory=threading.Event, compare=False)
+    doc: ProjectSnapshot | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -84,13 +90,14 @@ def _ro(a):
     return a
 
 
-def render_frame(session, frame: int, cancel: threading.Event | None = None) -> tuple:
-    """Read and composite one frame from a session (runs in the worker)."""
+def render_frame(session, frame: int, cancel: threading.Event | None = None,
+                 doc: ProjectSnapshot | None = None) -> tuple:
+    """Read and composite one frame of the document ``doc`` from a session (runs in the worker)."""
     target = session.source_frame("target", frame)
     dubber = session.source_frame("dubber", frame)
     if cancel is not None and cancel.is_set():
         raise Cancelled()
-    composite = session.composite_frame(frame, cancel=cancel)
+    composite = session.composite_frame(frame, cancel=cancel, doc=doc)
     return _ro(target), _ro(dubber), _ro(composite)
 
 
@@ -129,7 +136,7 @@ class PreviewService(QObject):
         self._next_id += 1
         n = self.session.timebase.n_frames
         ahead = tuple(f for f in range(frame + 1, frame + 1 + self.neighbours) if f < n)
-        req = PreviewRequest(self._next_id, int(frame), ahead)
+        req = PreviewRequest(self._next_id, int(frame), ahead, doc=self.session.project.snapshot())
         if self.latest is not None and self._rendering not in (req.frame,) + ahead:
             # the render in flight is of no use for this request; one of this frame or just
             # ahead of it (playback) is kept: cancelling it would throw away the next frame
@@ -180,7 +187,7 @@ class PreviewService(QObject):
                 continue
             self._rendering = f
             try:
-                images = render_frame(self.session, f, req.cancel)
+                images = render_frame(self.session, f, req.cancel, req.doc)
             except Cancelled:
                 return
             finally:
@@ -247,4 +254,4 @@ class PreviewService(QObject):
     def _prefetch(self, req: PreviewRequest) -> None:
         missing = tuple(f for f in req.neighbours if f not in self.cache)
         if missing and not self.synchronous and self._worker is None:
-            self._start(PreviewRequest(req.request_id, missing[0], missing[1:], req.cancel))
+            self._start(PreviewRequest(req.request_id, missing[0], missing[1:], req.cancel, req.doc))
