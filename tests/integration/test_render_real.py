@@ -161,3 +161,91 @@ def test_self_reenactment_with_smoothed_retrieved_detail(testdata, tracked, tmp_
     finally:
         r.close()
     assert np.mean(scores) >= 30
+
+
+def _jaw_drop(track):
+    """The actor's own mesh with the jaw dropped by 0.6 cm: a visible synthesis on every frame."""
+    synth = track.canonical[:, :468].astype(np.float64).copy()
+    synth[:, :, 1] -= 0.6 * (synth[:, :, 1] < synth[:, 14:15, 1])
+    return synth
+
+
+def test_an_edit_made_while_a_render_job_runs_does_not_change_its_frames(testdata, tracked, tmp_path):
+    """A job renders the snapshot taken when it was asked for; the next job sees the edit (issue 12)."""
+    import threading
+    from fractions import Fraction
+
+    from vdub_studio.core.commands import Document, SetParamCommand
+    from vdub_studio.core.project import Project
+    from vdub_studio.core.timebase import Timebase
+
+    name = "grid_bbaf2n.mpg"
+    clip = testdata / "video" / name
+    track = tracked(name)
+    r = _product_renderer(tmp_path, clip, track, _jaw_drop(track), stop=12)
+    live = Project.of(tmp_path / "p.vdub", r.project)          # the editor's project
+    doc = Document(live, Timebase(Fraction(25), track.n_frames))
+    frames = list(iter_frames(clip, stop=6))
+    try:
+        reference = [r.with_document(live.snapshot()).render(t, rgb).frame for t, rgb in frames]
+        job = r.with_document(live.snapshot())                 # asked for before the edit
+        out, first, edited = [], threading.Event(), threading.Event()
+
+        def run():
+            for t, rgb in frames:
+                out.append(job.render(t, rgb).frame)
+                first.set()
+                edited.wait(30)
+
+        worker = threading.Thread(target=run)
+        worker.start()
+        assert first.wait(60)
+        SetParamCommand("interpolation", 0.25).do(doc)          # the edit, while the job runs
+        edited.set()
+        worker.join(120)
+        assert not worker.is_alive() and len(out) == len(frames)
+        assert all(np.array_equal(a, b) for a, b in zip(out, reference))
+        after = [r.with_document(live.snapshot()).render(t, rgb).frame for t, rgb in frames]
+        changed = [not np.array_equal(a, b) for a, b in zip(after, reference)]
+        assert all(changed)                                     # the next job draws the new mix
+    finally:
+        r.close()
+
+
+def test_an_export_writes_the_document_of_when_it_was_asked_for(testdata, tracked, tmp_path):
+    """``Session.export(doc=...)``: an edit during the export leaves its frames alone; the next export has it."""
+    import cv2
+
+    from vdub_studio.core.commands import SetParamCommand
+    from vdub_studio.core.progress import Progress
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.session import Session
+
+    name = "grid_bbaf2n.mpg"
+    clip = testdata / "video" / name
+    track = tracked(name)
+    r = _product_renderer(tmp_path, clip, track, _jaw_drop(track), stop=12)
+    session = Session(Project.load(tmp_path / "p.vdub"))
+    session.target_track = session.dubber_track = track        # analysed: the renderer above draws the shot
+    session._renderer = r
+    try:
+        def export(folder, doc, progress=None):
+            session.export(tmp_path / folder, "png", progress, frame_range=(0, 4), provenance=False, doc=doc)
+            found = sorted((tmp_path / folder).glob("*.png"))
+            assert len(found) == 4, found
+            return [cv2.imread(str(f)) for f in found]
+
+        before = export("before", session.project.snapshot())
+        asked = session.project.snapshot()
+
+        def edit_once(fraction, message):
+            if "frame" in message and session.project.params.interpolation == 1.0:
+                session.edit(SetParamCommand("interpolation", 0.25))    # the user edits while it runs
+
+        during = export("during", asked, Progress(edit_once))
+        assert session.project.params.interpolation == 0.25
+        assert all(np.array_equal(a, b) for a, b in zip(during, before))
+        after = export("after", session.project.snapshot())
+        assert [np.array_equal(a, b) for a, b in zip(after, before)] == [False] * 4, [int((a != b).sum()) for a, b in zip(after, before)]
+    finally:
+        session.close()
