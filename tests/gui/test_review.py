@@ -162,10 +162,10 @@ class _Gate:
         self._render = session.composite_frame
         session.composite_frame = self
 
-    def __call__(self, t, *, cancel=None):
+    def __call__(self, t, *, cancel=None, doc=None):
         self.started.set()
         assert self.release.wait(5.0)
-        return self._render(t, cancel=cancel)
+        return self._render(t, cancel=cancel, doc=doc)
 
 
 def _settle(qtbot, svc):

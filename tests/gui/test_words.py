@@ -66,7 +66,7 @@ def test_a_bad_textgrid_is_said_in_a_sentence(qtbot, tmp_path):
     msg = win.errors[-1]
     assert msg.startswith("broken.TextGrid could not be read as a TextGrid") and "Nothing was changed" in msg
     assert "index" not in msg and "(" not in msg
-    assert win.session.project.events == events
+    assert list(win.session.project.events) == list(events)
     close_window(win)
 
 

@@ -8,8 +8,9 @@ computed (:class:`~vdub_studio.pipeline.editing.AnalysisHandoff`: tracks,
 motion, appearance, summary), which the editor's own Session adopts without
 reading or computing anything again. The child computes from the document
 snapshot the editor took when the job was asked for (pickled across, so it
-is the same value), never from a file the editor may have saved since. Cancel sets the child's event and
-terminates it if it has not stopped within a quarter of a second.
+is the same value), never from a file the editor may have saved since. Cancel sets the child's event,
+waits (a quarter of a second at most) for the child to say it stopped, by then having removed its
+partial output, and terminates what is left of it (the interpreter's exit, tens of milliseconds).
 
 Qt-free, like the whole pipeline; the editor's job panel runs
 :func:`run_in_process` on a worker thread. This module imports only ``core``
@@ -24,6 +25,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +83,22 @@ def _child(kind: str, folder: str, doc: ProjectSnapshot, request: ExportRequest 
         q.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
+def _await_stop(q, proc, grace_s: float) -> None:
+    """Wait (up to ``grace_s``) for a cancelled child to say it stopped: it has removed its partial output then.
+
+    What is left of the child after that is the interpreter's exit, which the
+    caller cuts short (``terminate``) instead of waiting for it.
+    """
+    deadline = time.monotonic() + grace_s
+    while (left := deadline - time.monotonic()) > 0 and proc.is_alive():
+        try:
+            msg = q.get(timeout=min(left, POLL_S))
+        except queue_mod.Empty:
+            continue
+        if msg[0] != "progress":
+            return
+
+
 def run_in_process(kind: str, folder: str | Path, doc: ProjectSnapshot, progress: Progress, *,
                    request: ExportRequest | None = None, unsaved: bool = True):
     """Run job ``kind`` (one of :data:`JOB_KINDS`) on the project in ``folder`` holding ``doc``, in a child process.
@@ -131,7 +149,7 @@ def run_in_process(kind: str, folder: str | Path, doc: ProjectSnapshot, progress
                 raise VdubError(msg[1])
     except Cancelled:
         cancel.set()
-        proc.join(GRACE_S)
+        _await_stop(q, proc, GRACE_S)
         raise
     finally:
         if proc.is_alive():

@@ -51,6 +51,8 @@ def speaker_record(project: Project, role: str) -> dict | None:
     A computed result kept beside the track, not in the document; a project
     saved before it left the document (schema 2) still has it there, read then.
     """
+    if role == "dubber" and project.dubber is None:
+        return None
     try:
         return dict(json.loads(speaker_path(project, role).read_text()))
     except (OSError, ValueError, TypeError):

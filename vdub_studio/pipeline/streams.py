@@ -65,6 +65,11 @@ def prefetch(items: Iterable[Any], *, depth: int = 4) -> Iterator[Any]:
             yield x
     finally:
         stop.set()
+        while True:   # free a put the thread may be blocked in: it sees the stop at once, not after its timeout
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                break
         th.join(timeout=5)
 
 
@@ -121,6 +126,8 @@ class BackgroundSink:
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             self.close()
-        else:  # let the thread finish without raising over the original exception
+        else:  # the run failed or was cancelled: drop what is queued (it would be thrown away) and stop
+            if self._error is None:
+                self._error = exc if exc is not None else RuntimeError("stopped")
             self._q.put(_END)
             self._th.join()
