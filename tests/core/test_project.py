@@ -196,3 +196,24 @@ def test_a_damaged_new_layout_is_one_sentence(tmp_path, media, patch, words):
     with pytest.raises(ProjectError, match="is damaged") as err:
         Project.load(proj.folder)
     assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_every_field_of_the_snapshot_is_saved_and_read_back():
+    """What a worker computes from is exactly what is saved: no field of the document is left out of the file."""
+    import dataclasses
+
+    from vdub_studio.core.consent import ConsentRecord
+    from vdub_studio.core.curves import CurveOverride
+    from vdub_studio.core.document import MediaRef, ProjectSnapshot, ShotPlacement
+
+    ref = MediaRef("a.mp4", 3, "ab")
+    full = ProjectSnapshot(ref, MediaRef("b.mp4", 4, "cd")).with_(
+        dub_audio=MediaRef("c.wav", 5, "ef"), script="bin blue", target_script="lay red",
+        params=MethodParams(w_f=12.0), events=[LipEvent(1.0, 1.2, id="e")],
+        curve_overrides=[CurveOverride("jawOpen", ((2, 0.5),), "hold")], gains={"jawOpen": 1.3},
+        target_face=(2, 10.0, 20.0), dubber_face=1, teeth_frame=4, suppressed=[(0.5, 0.7)],
+        shot=ShotPlacement("/x.mov", (10, 20), stem_start_s=-0.4), reel_shot="shot_02",
+        consent=[ConsentRecord("A", "B", "C", "2026-12-18T07:45:00Z")], extra={"later": [1, 2]})
+    empty = ProjectSnapshot(MediaRef("other.mp4", 0, ""), None)
+    assert all(getattr(full, f.name) != getattr(empty, f.name) for f in dataclasses.fields(ProjectSnapshot))
+    assert ProjectSnapshot.from_dict(json.loads(json.dumps(full.to_dict()))) == full
