@@ -273,7 +273,14 @@ def test_an_existing_output_is_replaced_only_when_told(grid_home):
 
 @pytest.mark.parametrize("content", ["null", "[]", '{"schema_version": 1, "media": {"target": {"path": 3, '
                                      '"size": 1, "sha256": "x"}, "dubber": {"path": "d", "size": 1, "sha256": "x"}}}',
-                                     '{"schema_version": 1, "media": []}', "{"])
+                                     '{"schema_version": 1, "media": []}', "{",
+                                     # the choices of the schema-2 layout (in "extra") and of schema 3, damaged
+                                     '{"schema_version": 2, "media": {"target": {"path": "t", "size": 1, "sha256": '
+                                     '"x"}, "dubber": null, "dub_audio": {"path": "d", "size": 1, "sha256": "x"}}, '
+                                     '"extra": {"gains": {"jawOpen": "loud"}}}',
+                                     '{"schema_version": 3, "media": {"target": {"path": "t", "size": 1, "sha256": '
+                                     '"x"}, "dubber": {"path": "d", "size": 1, "sha256": "x"}}, '
+                                     '"faces": {"target": true}}'])
 def test_damaged_project_json(home, content):
     p = home / "p.vdub"
     p.mkdir()
