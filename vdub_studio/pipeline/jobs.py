@@ -10,7 +10,7 @@ reading or computing anything again. The child computes from the document
 snapshot the editor took when the job was asked for (pickled across, so it
 is the same value), never from a file the editor may have saved since. Cancel sets the child's event,
 waits (a quarter of a second at most) for the child to say it stopped, by then having removed its
-partial output, and terminates what is left of it (the interpreter's exit, tens of milliseconds).
+partial output, and terminates what is left of it (the interpreter's exit), collected on a daemon thread.
 
 Qt-free, like the whole pipeline; the editor's job panel runs
 :func:`run_in_process` on a worker thread. This module imports only ``core``
@@ -25,6 +25,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +51,8 @@ class ExportRequest:
 
 POLL_S = 0.05
 GRACE_S = 0.25
+#: How long a terminated child is given to exit before it is killed (on the reaper thread).
+REAP_S = 5.0
 CHILD_NICENESS = 10
 
 
@@ -97,6 +100,23 @@ def _await_stop(q, proc, grace_s: float) -> None:
             continue
         if msg[0] != "progress":
             return
+
+
+def _reap(proc) -> None:
+    proc.join(REAP_S)
+    if proc.is_alive():
+        proc.kill()
+        proc.join(1.0)
+
+
+def _reap_later(proc) -> None:
+    """Collect a terminated child on a daemon thread: its exit is not the job's to wait for.
+
+    A child that has reported its end has nothing left to do but exit, which
+    frees a few hundred megabytes at its low priority: measured at 0.5 s on a
+    loaded two-core machine (``bench ui`` ``cancel_ms``, docs/benchmarks.md).
+    """
+    threading.Thread(target=_reap, args=(proc,), name="vdub-job-reaper", daemon=True).start()
 
 
 def run_in_process(kind: str, folder: str | Path, doc: ProjectSnapshot, progress: Progress, *,
@@ -154,6 +174,8 @@ def run_in_process(kind: str, folder: str | Path, doc: ProjectSnapshot, progress
     finally:
         if proc.is_alive():
             proc.terminate()
-        proc.join(2.0)
+            _reap_later(proc)
+        else:
+            proc.join(2.0)
         q.close()
         q.join_thread()
