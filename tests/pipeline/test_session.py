@@ -124,3 +124,24 @@ def test_the_summary_of_a_project_saved_before_it_left_the_document_is_still_rea
     assert graph.stored_summary(old) == {"dubber_offset_s": 0.25} and "analysis" not in old.extra
     graph.store_summary(old, {"dubber_offset_s": 0.5})
     assert graph.stored_summary(old) == {"dubber_offset_s": 0.5}
+
+
+def test_a_face_choice_saved_in_the_old_layout_keeps_its_capture_key(tmp_path):
+    """The schema-2 migration must not make the kept tracks unfindable (their file names carry the key)."""
+    import json
+
+    from vdub_studio.capture import track as capture_track
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline import stages
+    from vdub_studio.pipeline.cache import stage_key
+
+    (tmp_path / "p.vdub").mkdir()
+    ref = {"path": "a.mp4", "size": 0, "sha256": "abc"}
+    (tmp_path / "p.vdub" / "project.json").write_text(json.dumps({
+        "schema_version": 2, "media": {"target": ref, "dubber": ref}, "consent": [],
+        "extra": {"target_face": [3, 120.0, 88.5], "dubber_face": 1}}))
+    proj = Project.load(tmp_path / "p.vdub", check_media=False)
+    for role, saved in (("target", [3, 120.0, 88.5]), ("dubber", 1)):   # the key as schema 2 computed it
+        old = stage_key("track_faces", stages.CAPTURE_VERSION, inputs=["abc"],
+                        params={"capture_stage": capture_track.STAGE_VERSION, "face": saved})
+        assert stages.capture_key(proj, role) == old
