@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import numbers
 import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -126,7 +127,7 @@ class MediaRef:
 
 
 def _number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def face_choice(value: Any) -> FaceChoice:
@@ -142,10 +143,10 @@ def face_choice(value: Any) -> FaceChoice:
     """
     if value is None:
         return None
-    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
-        return value
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= 0:
+        return int(value)
     if isinstance(value, (list, tuple)) and len(value) in (2, 3) and all(_number(v) for v in value):
-        return tuple(v if isinstance(v, int) else float(v) for v in value)
+        return tuple(int(v) if isinstance(v, numbers.Integral) else float(v) for v in value)
     raise ValueError(f"a face choice must be an index, an [x, y] pixel or a [frame, x, y] pick, got {value!r}")
 
 
@@ -191,15 +192,16 @@ class ShotPlacement:
         if not isinstance(d, dict) or not isinstance(d.get("clip"), str):
             raise ValueError(f"a shot placement must name its clip, got {str(d)[:60]}")
         frames = d.get("frames")
-        if not (isinstance(frames, list) and len(frames) == 2 and all(isinstance(f, int) for f in frames)):
+        if not (isinstance(frames, (list, tuple)) and len(frames) == 2
+                and all(isinstance(f, numbers.Integral) and not isinstance(f, bool) for f in frames)):
             raise ValueError(f"a shot placement's frames must be [start, stop], got {frames!r}")
         opt = {}
         for k in ("stem_start_s", "dubber_start_s", "placement_confidence"):
             v = d.get(k)
             if v is not None and not _number(v):
                 raise ValueError(f"the shot placement's {k} must be a number, got {v!r}")
-            opt[k] = v
-        return cls(d["clip"], (frames[0], frames[1]), **opt)
+            opt[k] = v if v is None or isinstance(v, int) else float(v)   # as saved: the batch hashes it
+        return cls(d["clip"], (int(frames[0]), int(frames[1])), **opt)
 
 
 @dataclass(frozen=True)
