@@ -40,7 +40,7 @@ def doc() -> Document:
 
 def snapshot(doc: Document):
     p = doc.project
-    return ([e.to_dict() for e in p.events], p.params, dict(p.extra.get("gains", {})), list(p.curve_overrides))
+    return ([e.to_dict() for e in p.events], p.params, p.gain_map(), list(p.curve_overrides))
 
 
 def test_move_boundary_changes_one_edge_and_reports_frames(doc):
