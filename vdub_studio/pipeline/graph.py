@@ -418,7 +418,8 @@ def shot_renderer(project: Project, state: ShotState, *, progress: Progress | No
                                         progress=progress.sub(0.9, 1.0, "occlusion"))
     shot_footage = footage.ShotFootage(target, occlusion, app,
                                        disturbed=footage.disturbed_frames(target, state.motion.target_model))
-    return ShotRenderer(project, target, state.motion, app, footage=shot_footage, **options)
+    return ShotRenderer(project.snapshot(), target, state.motion, app, target=project.target_path(),
+                        footage=shot_footage, **options)
 
 
 def analysis_summary(project: Project, state: ShotState) -> dict:
@@ -450,13 +451,13 @@ def stored_summary(project: Project) -> dict:
     """The summary of the project's last analysis (``{}`` before one).
 
     Read from the cache; a project saved before the summary left the document
-    (issue 12) still has it in ``extra["analysis"]``, which is read then.
+    (schema 2) still has it there (``Project.legacy``), read then.
     """
     path = project.cache_dir / SUMMARY_FILE
     try:
         return dict(json.loads(path.read_text()))
     except (OSError, ValueError, TypeError):
-        return dict(project.extra.get("analysis") or {})
+        return dict(project.legacy.get("analysis") or {})
 
 
 def store_summary(project: Project, summary: dict) -> None:
@@ -474,8 +475,7 @@ def analyse_shot(project: Project, *, state: ShotState | None = None, options: R
     """Run the analysis (to ``until``, at least the motion); return its results and their summary.
 
     The summary (:func:`analysis_summary`) is kept beside the results, in the
-    cache (:func:`stored_summary` reads it for ``vdub-studio info``); an older
-    copy in the document is dropped. With ``save`` the project is saved (its
+    cache (:func:`stored_summary` reads it for ``vdub-studio info``). With ``save`` the project is saved (its
     events, when ``options.apply_events``). The editor passes ``save=False`` and
     ``RunOptions(apply_events=False)``: it applies the detections as one
     undoable step and saves when the user says so.
@@ -485,7 +485,6 @@ def analyse_shot(project: Project, *, state: ShotState | None = None, options: R
     state = run(project, until=until, state=state, options=options, progress=progress)
     summary = analysis_summary(project, state)
     store_summary(project, summary)
-    project.extra.pop("analysis", None)
     if save:
         project.save()
     return state, summary

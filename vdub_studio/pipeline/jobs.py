@@ -6,8 +6,11 @@ worker *thread* turns into frozen windows. A child process runs the job on the
 project instead and sends its result back: an analysis returns everything it
 computed (:class:`~vdub_studio.pipeline.editing.AnalysisHandoff`: tracks,
 motion, appearance, summary), which the editor's own Session adopts without
-reading or computing anything again. Cancel sets the child's event and
-terminates it if it has not stopped within a quarter of a second.
+reading or computing anything again. The child computes from the document
+snapshot the editor took when the job was asked for (pickled across, so it
+is the same value), never from a file the editor may have saved since. Cancel sets the child's event,
+waits (a quarter of a second at most) for the child to say it stopped, by then having removed its
+partial output, and terminates what is left of it (the interpreter's exit), collected on a daemon thread.
 
 Qt-free, like the whole pipeline; the editor's job panel runs
 :func:`run_in_process` on a worker thread. This module imports only ``core``
@@ -22,12 +25,14 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from vdub_studio.core.errors import Cancelled, VdubError
 from vdub_studio.core.progress import Progress
-from vdub_studio.core.project import Project
+from vdub_studio.core.project import Project, ProjectSnapshot
 
 #: The jobs a child process runs.
 JOB_KINDS = ("analyse", "export", "metrics")
@@ -46,11 +51,13 @@ class ExportRequest:
 
 POLL_S = 0.05
 GRACE_S = 0.25
+#: How long a terminated child is given to exit before it is killed (on the reaper thread).
+REAP_S = 5.0
 CHILD_NICENESS = 10
 
 
-def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None, q, cancel) -> None:
-    """Entry point of the child: open the project, run one job, report through ``q``."""
+def _child(kind: str, folder: str, doc: ProjectSnapshot, request: ExportRequest | None, q, cancel) -> None:
+    """Entry point of the child: open the project holding ``doc``, run one job, report through ``q``."""
     try:
         # A background job yields the CPU to the editor: on two cores a busy child
         # otherwise starves the GUI thread for 200 ms at a time.
@@ -60,7 +67,7 @@ def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None,
     try:
         from vdub_studio.pipeline.session import Session   # after the renice: see the module's docstring
 
-        session = Session.open(folder, recover=recover)
+        session = Session(Project.of(folder, doc))
         prog = Progress(callback=lambda f, m: q.put(("progress", f, m)), cancel_event=cancel)
         if kind == "analyse":   # the editor's session adopts the results; it applies the events itself
             session.analyse(prog, apply_events=False, until="appearance")
@@ -79,14 +86,48 @@ def _child(kind: str, folder: str, recover: bool, request: ExportRequest | None,
         q.put(("error", f"{type(exc).__name__}: {exc}"))
 
 
-def run_in_process(kind: str, project: Project, progress: Progress, *, request: ExportRequest | None = None,
-                   unsaved: bool = True):
-    """Run job ``kind`` (one of :data:`JOB_KINDS`) on ``project`` in a child process; return its result.
+def _await_stop(q, proc, grace_s: float) -> None:
+    """Wait (up to ``grace_s``) for a cancelled child to say it stopped: it has removed its partial output then.
+
+    What is left of the child after that is the interpreter's exit, which the
+    caller cuts short (``terminate``) instead of waiting for it.
+    """
+    deadline = time.monotonic() + grace_s
+    while (left := deadline - time.monotonic()) > 0 and proc.is_alive():
+        try:
+            msg = q.get(timeout=min(left, POLL_S))
+        except queue_mod.Empty:
+            continue
+        if msg[0] != "progress":
+            return
+
+
+def _reap(proc) -> None:
+    proc.join(REAP_S)
+    if proc.is_alive():
+        proc.kill()
+        proc.join(1.0)
+
+
+def _reap_later(proc) -> None:
+    """Collect a terminated child on a daemon thread: its exit is not the job's to wait for.
+
+    A child that has reported its end has nothing left to do but exit, which
+    frees a few hundred megabytes at its low priority: measured at 0.5 s on a
+    loaded two-core machine (``bench ui`` ``cancel_ms``, docs/benchmarks.md).
+    """
+    threading.Thread(target=_reap, args=(proc,), name="vdub-job-reaper", daemon=True).start()
+
+
+def run_in_process(kind: str, folder: str | Path, doc: ProjectSnapshot, progress: Progress, *,
+                   request: ExportRequest | None = None, unsaved: bool = True):
+    """Run job ``kind`` (one of :data:`JOB_KINDS`) on the project in ``folder`` holding ``doc``, in a child process.
 
     An analysis returns an :class:`~vdub_studio.pipeline.editing.AnalysisHandoff`,
     an export (``request`` says what) the number of frames written, the metrics
-    their figures. Unsaved edits (``unsaved=True``) reach the child through the
-    project's autosave, which is also the crash-recovery point they deserve.
+    their figures. The child works on ``doc`` (a snapshot taken on the
+    editor's GUI thread). Unsaved edits (``unsaved=True``) are also written to
+    the project's autosave, the crash-recovery point they deserve.
 
     Raises
     ------
@@ -101,13 +142,12 @@ def run_in_process(kind: str, project: Project, progress: Progress, *, request: 
         raise ValueError(f"kind must be one of {', '.join(JOB_KINDS)}; got {kind!r}")
     if (kind == "export") != (request is not None):
         raise ValueError("an export job needs its request, and only an export job takes one")
-    recover = bool(unsaved)
-    if recover:
-        project.autosave()
+    if unsaved:
+        Project.of(folder, doc).autosave()
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     cancel = ctx.Event()
-    proc = ctx.Process(target=_child, args=(kind, str(project.folder), recover, request, q, cancel), daemon=True)
+    proc = ctx.Process(target=_child, args=(kind, str(folder), doc, request, q, cancel), daemon=True)
     proc.start()
     try:
         while True:
@@ -129,11 +169,13 @@ def run_in_process(kind: str, project: Project, progress: Progress, *, request: 
                 raise VdubError(msg[1])
     except Cancelled:
         cancel.set()
-        proc.join(GRACE_S)
+        _await_stop(q, proc, GRACE_S)
         raise
     finally:
         if proc.is_alive():
             proc.terminate()
-        proc.join(2.0)
+            _reap_later(proc)
+        else:
+            proc.join(2.0)
         q.close()
         q.join_thread()
