@@ -8,14 +8,16 @@ Layout (docs/reels.md)::
         media/           each shot's frames copied losslessly from the picture (shot_NN.mkv)
         shots/           one shot project per shot, in today's format (shot_NN.vdub/, core/project.py)
         renders/         each dubbed shot rendered by ``reel render`` (shot_NN.mov)
+        cache/           disposable: the editor's shot thumbnails
 
 The picture is the master clock: a shot is the frame range ``[start, stop)`` of
 the picture. The stem is conformed to the picture (its sample 0 sits
 ``stem_start_s`` after the picture's first frame, 0 unless both carry a
 timecode) and never moves; each take is placed on the stem by its own audio
 (``offset_samples``: the stem sample of the take's sample 0, with the match's
-confidence). Only the command that owns the reel writes ``reel.json`` (the
-batch workers write their shot projects), always atomically.
+confidence). Only the command or the editor that has the reel open writes
+``reel.json`` (the batch workers write their shot projects), always atomically;
+a change to one shot (:meth:`Reel.commit_shot`) rewrites only that shot.
 
 Everything here is plain data: building a reel (cut detection, matching the
 takes, choosing the faces) is :mod:`vdub_studio.pipeline.reel`.
@@ -26,6 +28,7 @@ from __future__ import annotations
 import enum
 import json
 import math
+import threading
 from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
@@ -40,7 +43,10 @@ SCHEMA_VERSION = 1
 REEL_FILE = "reel.json"
 SUFFIX = ".vdubreel"
 #: Entries of a reel folder that belong to the reel (never an output, never removed by a failed run of another).
-REEL_ENTRIES = (REEL_FILE, "media", "shots", "renders")
+#: ``cache/`` is disposable (the editor's shot thumbnails).
+REEL_ENTRIES = (REEL_FILE, "media", "shots", "renders", "cache")
+#: One writer of ``reel.json`` at a time in this process (the editor's approvals and its batch's outcomes).
+_COMMIT_LOCK = threading.Lock()
 
 
 class ShotStatus(str, enum.Enum):
@@ -345,6 +351,39 @@ class Reel:
                 self.shots[i] = new
                 return new
         raise KeyError(f"no shot {name!r} in the reel")
+
+    def commit_shot(self, name: str, **changes: Any) -> Shot:
+        """Change the fields ``changes`` of shot ``name`` and write ``reel.json`` with only that shot changed.
+
+        The file is read again first and only this shot's ``changes`` are applied
+        to what it holds, so what another writer saved meanwhile (the editor's
+        approval of another shot, a batch's outcome) is kept; afterwards this
+        object holds what the file holds. Writers in one process take turns.
+
+        Returns
+        -------
+        Shot
+            The changed shot.
+
+        Raises
+        ------
+        ProjectError
+            The file is damaged or cannot be written (it is then unchanged), or
+            it no longer holds the shot.
+        KeyError
+            This reel holds no shot ``name``.
+        """
+        self.shot(name)   # KeyError naming the shots, before anything is read or written
+        with _COMMIT_LOCK:
+            disk = Reel.load(self.folder) if (self.folder / REEL_FILE).is_file() else self
+            try:
+                shot = disk.update_shot(name, **changes)
+            except KeyError:
+                raise ProjectError(f"{self.folder / REEL_FILE} no longer holds the shot {name}; "
+                                   "open the reel again") from None
+            disk.save()
+            self.takes, self.shots = list(disk.takes), list(disk.shots)
+            return shot
 
     def timecode_of(self, frame: int) -> str:
         """Record timecode of picture frame ``frame``."""

@@ -36,7 +36,7 @@ import numpy as np
 from vdub_studio.core.errors import MediaError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import MediaRef, Project
-from vdub_studio.core.reel import REEL_FILE, SUFFIX, Reel, Shot, ShotStatus, Take
+from vdub_studio.core.reel import REEL_ENTRIES, REEL_FILE, SUFFIX, Reel, Shot, ShotStatus, Take
 from vdub_studio.core.safety import CreatedPaths, Output, OutputError, check_name_length, check_not_source, same_path
 
 #: Least dub speech (seconds, by :func:`~vdub_studio.speech.events.speech_activity`) for a shot to be dubbed.
@@ -259,7 +259,7 @@ def check_reel_output(folder: Path, inputs: list[tuple[str, Path]], *, overwrite
             raise OutputError(f"cannot make the reel in {folder}: the folder holds other files; choose a new name")
         if not overwrite:
             raise OutputError(f"{folder} already holds a reel; pass --overwrite to replace it, or choose another name")
-        extra = [p.name for p in folder.iterdir() if p.name not in ("reel.json", "media", "shots", "renders")]
+        extra = [p.name for p in folder.iterdir() if p.name not in REEL_ENTRIES]
         if extra:
             raise OutputError(f"cannot replace the reel {folder}: it also holds {extra[0]}, which is not the reel's; "
                               "move it out first")
@@ -486,9 +486,7 @@ def set_face(reel: Reel, name: str, face) -> Shot:
     else:
         proj.extra["target_face"] = new_face
     proj.save()
-    shot = reel.update_shot(name, **changes)
-    reel.save()
-    return shot
+    return reel.commit_shot(name, **changes)
 
 
 def reel_summary(reel: Reel) -> dict:

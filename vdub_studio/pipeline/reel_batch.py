@@ -4,8 +4,10 @@ Each shot is one task: a plain, picklable :class:`ShotJob` (the shot project's
 folder and what to do) runs :func:`run_shot` on a worker, which opens the shot
 project, runs the existing per-shot entry (:func:`~vdub_studio.pipeline.dub.analyse`,
 or :func:`~vdub_studio.pipeline.dub.render_project`) with the project's own stage
-cache, and returns a :class:`ShotOutcome`. The driver (:func:`run_reel`) is the
-only writer of ``reel.json``: it records each outcome as it arrives and saves.
+cache, and returns a :class:`ShotOutcome`. The driver (:func:`run_reel`), not a
+worker, writes ``reel.json``: it records each outcome as it arrives, changing
+only that shot in the file (:meth:`~vdub_studio.core.reel.Reel.commit_shot`), so
+an approval the editor saves meanwhile stays.
 
 - One shot's failure is recorded on that shot (status "needs review", its
   error sentence) and never stops the others.
@@ -511,8 +513,7 @@ def run_reel(reel: Reel, jobs: list[ShotJob], *, workers: int = 2, address: str 
             changes["status"] = outcome.status
         if outcome.skip_reason:
             changes["skip_reason"] = outcome.skip_reason
-        reel.update_shot(outcome.shot, **changes)
-        reel.save()
+        reel.commit_shot(outcome.shot, **changes)   # the editor may have approved another shot meanwhile
         if not outcome.ok and outcome.status is not ShotStatus.SKIPPED:
             summary.failed.append(outcome.shot)
         finished = len(summary.outcomes)
@@ -544,17 +545,12 @@ def analyse_reel(reel: Reel, *, workers: int = 2, address: str | None = None, sh
                  on_event=None, progress: Progress | None = None) -> RunSummary:
     """Analyse every shot of the reel that is not skipped and not already analysed (see :func:`run_reel`)."""
     jobs, kept = analysis_jobs(reel, shots)
-    changed = False
     for job in jobs:   # said to be analysed, but its results are gone or no longer match its inputs
         if reel.shot(job.shot).status is not ShotStatus.PENDING:
-            reel.update_shot(job.shot, status=ShotStatus.PENDING)
-            changed = True
+            reel.commit_shot(job.shot, status=ShotStatus.PENDING)
     for name in kept:  # complete for its inputs (a run killed before it said so, a face set back): say so
         if reel.shot(name).status is ShotStatus.PENDING:
-            reel.update_shot(name, status=_analysed_status(reel.shot_project(name)), error="")
-            changed = True
-    if changed:
-        reel.save()
+            reel.commit_shot(name, status=_analysed_status(reel.shot_project(name)), error="")
     return run_reel(reel, jobs, workers=workers, address=address, kept=kept, on_event=on_event, progress=progress)
 
 

@@ -145,6 +145,8 @@ class TimelineView(QWidget):
             plot.addItem(region, ignoreBounds=True)
             self.mark_regions.append(region)
         self.ruler = self.plots["events"].getAxis("bottom")
+        #: The shot's in and out on the reel and any cut inside its clip: (mark, lines on every tier, label).
+        self.shot_mark_items: list[tuple[Any, list[pg.InfiniteLine], pg.TextItem]] = []
 
         self.wave_item = pg.PlotDataItem(pen=pg.mkPen((120, 200, 255)))
         self.wave_item.setDownsampling(auto=True, method="peak")
@@ -203,6 +205,42 @@ class TimelineView(QWidget):
         self.busy_label.setVisible(bool(text))
         self.busy_label.raise_()
 
+    def set_shot_marks(self, marks: Sequence[Any]) -> None:
+        """Draw where a reel's shot starts and ends, and any cut inside its clip (``ShotMark``s; empty clears).
+
+        In and out are solid lines with the record timecode beside them, a cut
+        a dashed orange one: a cut inside a shot means the shot list missed it.
+        """
+        for _mark, lines, label in self.shot_mark_items:
+            for plot, line in zip(self.plots.values(), lines):
+                plot.removeItem(line)
+            self.plots["waveform"].removeItem(label)
+        self.shot_mark_items = []
+        for mark in marks:
+            cut = mark.kind == "cut"
+            pen = pg.mkPen(QColor(255, 160, 40) if cut else QColor(120, 230, 140), width=2,
+                           style=Qt.PenStyle.DashLine if cut else Qt.PenStyle.SolidLine)
+            lines = []
+            for plot in self.plots.values():
+                line = pg.InfiniteLine(mark.seconds, angle=90, movable=False, pen=pen)
+                line.setZValue(15)
+                plot.addItem(line, ignoreBounds=True)
+                lines.append(line)
+            # the label stays inside the shot: right of the in and of a cut, left of the out
+            label = pg.TextItem(mark.label, color=pen.color(), anchor=(1.0, 0.0) if mark.kind == "out" else (0.0, 0.0))
+            label.setZValue(16)
+            self.plots["waveform"].addItem(label, ignoreBounds=True)
+            self.shot_mark_items.append((mark, lines, label))
+        self._place_mark_labels()
+
+    def _place_mark_labels(self) -> None:
+        """Keep the marks' labels at the top of the waveform tier as it zooms."""
+        if not self.shot_mark_items:
+            return
+        (_, y1) = self.plots["waveform"].getViewBox().viewRange()[1]
+        for mark, _lines, label in self.shot_mark_items:
+            label.setPos(mark.seconds, y1)
+
     def set_audio(self, audio: np.ndarray | None, rate: int, *, max_hz: float = 5000.0) -> None:
         """Show a mono waveform (float samples) and prepare its spectrogram."""
         old = getattr(self, "spectrogram", None)
@@ -220,6 +258,7 @@ class TimelineView(QWidget):
         self.wave_item.setData(np.arange(len(audio), dtype=np.float64) / rate, audio)
         peak = float(np.max(np.abs(audio))) or 1.0
         self.plots["waveform"].setYRange(-peak, peak, padding=0.05)
+        self._place_mark_labels()
         self.spectrogram = SpectrogramLoader(audio, rate, max_hz=max_hz, synchronous=self.synchronous, parent=self)
         self.spectrogram.spectrogram_ready.connect(self._show_spectrogram)
 
