@@ -81,7 +81,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     g = sub.add_parser("gui", help="open the editor (the default with no command)")
-    g.add_argument("project", nargs="?", type=Path, help="a NAME.vdub project folder to open")
+    g.add_argument("project", nargs="?", type=Path,
+                   help="a NAME.vdub project folder to open, or a NAME.vdubreel reel (its Shots dock and first shot)")
 
     d = sub.add_parser("dub", help="run the whole pipeline on a target shot and a dubber clip (or a dub stem)")
     d.add_argument("target", type=Path, help="the actor's shot (video)")

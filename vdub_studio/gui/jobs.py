@@ -163,6 +163,8 @@ class JobsPanel(QWidget):
     def running(self) -> list[Job]:
         return [j for j in self.jobs if j.state == "running"]
 
-    def cancel_all(self) -> None:
+    def cancel_all(self, keep=()) -> None:
+        """Cancel every running job but those in ``keep``."""
         for j in self.running():
-            j.cancel()
+            if not any(j is k for k in keep):
+                j.cancel()

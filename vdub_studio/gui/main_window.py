@@ -33,6 +33,7 @@ from vdub_studio.gui.mesh_view import make_mesh_view
 from vdub_studio.gui.metrics import MetricsPanel
 from vdub_studio.gui.preflight import PreflightPanel
 from vdub_studio.gui.project_controller import ProjectController
+from vdub_studio.gui.reel_controller import ReelController, is_reel
 from vdub_studio.gui.review import PreviewService, ReviewView, Transport
 from vdub_studio.gui.session_access import session_alignment, session_audio
 from vdub_studio.gui.settings import AppSettings
@@ -94,6 +95,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         for name, area in (("Timeline", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Curves", Qt.DockWidgetArea.BottomDockWidgetArea),
                            ("Events", Qt.DockWidgetArea.RightDockWidgetArea),
+                           ("Shots", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Inspector", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Pre-flight", Qt.DockWidgetArea.RightDockWidgetArea),
                            ("Jobs", Qt.DockWidgetArea.BottomDockWidgetArea),
@@ -107,7 +109,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self._sized = False   # the default layout is applied at the first show unless a saved one fits
         # Tabbed once shown (tabbing before show leaves a stray tab bar on xcb); until
         # then the docks that will be tabs stay hidden so they do not stretch the window.
-        for name in ("Curves", "Inspector", "Pre-flight", "Jobs", "Metrics", "3D"):
+        for name in ("Curves", "Shots", "Inspector", "Pre-flight", "Jobs", "Metrics", "3D"):
             self.docks[name].hide()
 
         self.frame_label = QLabel("")
@@ -128,6 +130,8 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             lambda name, f, m: self.statusBar().showMessage(f"{name}: {m} {f * 100:.0f} %", 2000))
         self.jobs.job_ended.connect(lambda name, st: self.statusBar().showMessage(f"{name}: {st}", 5000))
 
+        self.reel = ReelController(self)
+        self.docks["Shots"].setWidget(self.reel.panel)
         build_menus(self)
         self.autosave_timer = QTimer(self)
         self.autosave_timer.setInterval(max(int(settings.autosave_s), 1) * 1000)
@@ -205,7 +209,10 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
 
         Unsaved edits of the open project are not dropped silently: the user is
         asked to save or discard them first (Cancel keeps the project open).
+        A reel folder opens in the Shots dock, with its first shot to review.
         """
+        if is_reel(folder):
+            return self.reel.open(Path(folder))
         return self.projects.open(folder, recover=recover)
 
     def create_project(self, folder: Path, target: Path, dubber: Path | None, *, dub_audio: Path | None = None,
@@ -299,6 +306,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         self.set_time_display(self.settings.time_display)
         self.preview.request(0)
         self.timeline.setFocus()
+        self.reel.project_opened(session)   # a reel's shot: its row, the reel's timecode, its in and out
         # the new views' size hints must not squeeze the picture: now, and after the layout settled
         window_layout.ensure_viewer_room(self)
         QTimer.singleShot(0, lambda: window_layout.ensure_viewer_room(self))
@@ -314,7 +322,8 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
     def _teardown(self) -> None:
         if self.session is None:
             return
-        self.jobs.cancel_all()      # the old project's analysis or export must not run on
+        # the old project's analysis or export must not run on; the reel's batch is not the project's
+        self.jobs.cancel_all(keep=[self.reel.batch])
         self.analysis.reset()
         self.controller.wait()
         if self.transport is not None:
@@ -428,6 +437,9 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             folder, target, dubber, audio, script = dlg.values()
             self.create_project(folder, target, dubber, dub_audio=audio, script=script)
 
+    def open_reel_dialog(self) -> None:
+        self.reel.open_dialog()
+
     def open_dialog(self) -> None:
         path = QFileDialog.getExistingDirectory(self, "Open project (a NAME.vdub folder)")
         if path:
@@ -458,7 +470,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
 
     # ------------------------------------------------------------ closing
     def closeEvent(self, ev) -> None:
-        exports = [j for j in self.jobs.running() if j.name.startswith("export")]
+        exports = [j for j in self.jobs.running() if j.name.startswith("export") or j is self.reel.batch]
         if exports and not self.confirm_stop_jobs(exports):
             ev.ignore()
             return
@@ -466,6 +478,7 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
             ev.ignore()
             return
         self.jobs.cancel_all()
+        self.reel.stop_workers()
         self.settings.window_geometry = bytes(self.saveGeometry().data())
         self.settings.window_state = bytes(self.saveState().data())
         self.settings.window_maximised = self.isMaximized()

@@ -31,6 +31,7 @@ class AppSettings:
     analyse_on_create: bool = bool(_DEFAULTS["analyse_on_create"])  #: a new project starts its analysis by itself
     vtk_3d: bool = bool(_DEFAULTS["vtk_3d"])                       #: shaded pyvista 3D view when OpenGL works
     time_display: str = str(_DEFAULTS["time_display"])             #: positions as "timecode", "frames" or "seconds"
+    reel_workers: int = int(_DEFAULTS["reel_workers"])             #: parallel shots of a batch from the Shots dock (Ray)
     window_geometry: bytes = b""
     window_state: bytes = b""
     window_maximised: bool = bool(_DEFAULTS["window_maximised"])   #: the window was maximised when it closed

@@ -101,7 +101,7 @@ class ShotTableModel(QAbstractTableModel):
             if col == "Status" and running is not None:
                 f, message = running
                 return f"{message or 'running'} {f * 100:.0f} %"
-            return {"#": str(index.row() + 1), "Shot": f"{shot.name}\n{shot.frames} frames",
+            return {"#": str(index.row() + 1), "Shot": shot.name,
                     "Status": status_text(shot), "In": tc_in, "Out": tc_out, "Face": face_text(shot),
                     "Notes": shot.notes}[col]
         if role == Qt.ItemDataRole.ToolTipRole:
@@ -109,7 +109,7 @@ class ShotTableModel(QAbstractTableModel):
                 return status_text(shot, full=True)
             if col == "Notes":
                 return shot.notes or None
-            return f"{shot.name}: frames {shot.start}-{shot.stop - 1} of the picture"
+            return f"{shot.name}: {shot.frames} frames, {shot.start}-{shot.stop - 1} of the picture"
         if role == Qt.ItemDataRole.DecorationRole and col == "Shot":
             return self.thumbnails.get(shot.name)
         if role == Qt.ItemDataRole.ForegroundRole and col == "Status":
@@ -208,7 +208,7 @@ class ShotsPanel(QWidget):
         header = self.table.horizontalHeader()
         header.setSectionResizeMode(QHeaderView.ResizeMode.Interactive)
         header.setStretchLastSection(True)
-        for col, width in zip(range(len(COLUMNS)), (26, THUMB_WIDTH + 78, 112, 92, 92, 110, 160)):
+        for col, width in zip(range(len(COLUMNS)), (24, THUMB_WIDTH + 72, 110, 92, 92, 150, 160)):
             self.table.setColumnWidth(col, width)
         self.table.setItemDelegateForColumn(COLUMNS.index("Status"), ProgressDelegate(self.table))
         self.table.doubleClicked.connect(self._open_index)

@@ -17,7 +17,7 @@ VIEWER_FRACTION = 0.6
 RIGHT_FRACTION, RIGHT_MIN, RIGHT_MAX = 0.24, 240, 420
 #: The timeline's share of the window height, and its bounds in pixels.
 BOTTOM_FRACTION, BOTTOM_MIN, BOTTOM_MAX = 0.34, 200, 380
-RIGHT_DOCKS = ("Events", "Inspector", "Pre-flight", "Metrics", "3D")
+RIGHT_DOCKS = ("Events", "Shots", "Inspector", "Pre-flight", "Metrics", "3D")
 BOTTOM_DOCKS = ("Timeline", "Curves", "Jobs")
 
 
@@ -64,6 +64,9 @@ def default_layout(win) -> None:
         dock.show()
     win.docks["Timeline"].raise_()
     win.docks[RIGHT_DOCKS[0]].raise_()   # the review queue first: parameters are touched rarely
+    reel = getattr(win, "reel", None)
+    if reel is not None and reel.reel is not None:
+        win.docks["Shots"].raise_()      # a reel is open: its shot list is the queue
     size_docks(win)
 
 

@@ -40,6 +40,7 @@ def build_menus(win) -> None:
     f = mb.addMenu("&File")
     win.act_new = add_action(win, f, "&New project...", win.new_project_dialog, QKeySequence.StandardKey.New)
     win.act_open = add_action(win, f, "&Open project...", win.open_dialog, QKeySequence.StandardKey.Open)
+    win.act_open_reel = add_action(win, f, "Open r&eel...", win.open_reel_dialog, "Ctrl+Shift+O")
     win.recent_menu = f.addMenu("Open &recent")
     win.act_save = add_action(win, f, "&Save", win.save, QKeySequence.StandardKey.Save)
     win.act_save_as = add_action(win, f, "Save &as...", win.save_as_dialog, QKeySequence.StandardKey.SaveAs)
@@ -135,6 +136,24 @@ def build_menus(win) -> None:
             win, t, text, lambda _=False, m=method: win.timeline and getattr(win.timeline, m)(), keys)
     t.addSeparator()
     add_action(win, t, "Zoom to whole shot", lambda: win.model and win.model.set_window(0, win.model.duration))
+
+    r = mb.addMenu("&Reel")
+    rc = win.reel
+    win.reel_actions = [
+        add_action(win, r, "Approve and next shot", rc.approve_and_next, ("Ctrl+Return", "Ctrl+Enter")),
+        add_action(win, r, "Send back to review", rc.mark_needs_review, ("Ctrl+Shift+Return", "Ctrl+Shift+Enter")),
+        add_action(win, r, "Next shot", lambda: rc.step_shot(1), "PgDown"),
+        add_action(win, r, "Previous shot", lambda: rc.step_shot(-1), "PgUp"),
+    ]
+    r.addSeparator()
+    for kind in ("analyse", "render"):
+        text = kind.capitalize()
+        win.reel_actions.append(add_action(win, r, f"{text} selected shots",
+                                           lambda _=False, k=kind: rc.start_batch(k, rc.panel.selected_shots())))
+        win.reel_actions.append(add_action(win, r, f"{text} all shots", lambda _=False, k=kind: rc.start_batch(k)))
+    win.reel_actions.append(add_action(win, r, "Cancel the batch", rc.cancel_batch))
+    for act in win.reel_actions:
+        act.setEnabled(False)   # until a reel is open
 
     h = mb.addMenu("&Help")
     add_action(win, h, "&Keyboard shortcuts", win.show_shortcuts, "F1")

@@ -35,7 +35,7 @@ TO_REVIEW = (ShotStatus.ANALYSED, ShotStatus.NEEDS_REVIEW)
 #: Review actions and the statuses each may start from.
 ACTIONS = {"approve": TO_REVIEW, "needs review": (ShotStatus.ANALYSED, ShotStatus.APPROVED, ShotStatus.NEEDS_REVIEW)}
 #: Default thumbnail width in pixels (the dock shows it at this size).
-THUMB_WIDTH = 80
+THUMB_WIDTH = 64
 #: Bump when a thumbnail made from the same frame would look different.
 THUMB_VERSION = 1
 THUMB_DIR = ("cache", "thumbnails")
