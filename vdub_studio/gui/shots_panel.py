@@ -135,8 +135,17 @@ class ShotFilterModel(QSortFilterProxyModel):
     def set_filter(self, which: str) -> None:
         if which not in FILTERS:
             raise ValueError(f"filter must be one of {FILTERS}")
-        self.which = which
-        self.invalidateFilter()
+        self.refilter(lambda: setattr(self, "which", which))
+
+    def refilter(self, change=lambda: None) -> None:
+        """Apply ``change`` and filter the rows again (Qt 6.9's begin/end pair where it exists)."""
+        if hasattr(self, "beginFilterChange"):
+            self.beginFilterChange()
+            change()
+            self.endFilterChange(QSortFilterProxyModel.Direction.Rows)
+        else:   # older Qt: the call it has
+            change()
+            self.invalidateFilter()
 
     def filterAcceptsRow(self, row: int, parent: QModelIndex) -> bool:
         return shot_matches(self.sourceModel().shots[row], self.which)
@@ -266,7 +275,7 @@ class ShotsPanel(QWidget):
         self.title.setText(f"<b>{name}</b>")
         self.model.set_shots(shots, timecodes)
         self._count_filters()
-        self.proxy.invalidateFilter()
+        self.proxy.refilter()
         self.set_reel_open(True)
 
     def set_running(self, on: bool) -> None:
