@@ -156,16 +156,25 @@ def test_approve_and_next_writes_reel_json_and_opens_the_next_shot_to_review(qtb
         close_window(win)
 
 
+def _started_since(before: set[int]) -> set[int]:
+    """Processes below this one that were not there before, but for multiprocessing's resource tracker.
+
+    The tracker is started once, with the first spawned child of the process
+    (the editor's jobs spawn theirs too), and ends with the process itself.
+    """
+    return {p for p in _descendants() - before if "multiprocessing.resource_tracker" not in _cmdline(p)}
+
+
 @pytest.fixture
 def no_ray_left():
-    """Every process a test starts below this one (a batch's Ray runtime) must be gone when it ends."""
+    """Every process a test starts below this one (a batch's child, its Ray runtime) must be gone when it ends."""
     before = _descendants()
     yield
     deadline = time.monotonic() + 30
-    left = _descendants() - before
+    left = _started_since(before)
     while left and time.monotonic() < deadline:
         time.sleep(0.5)
-        left = _descendants() - before
+        left = _started_since(before)
     named = {pid: _cmdline(pid) for pid in left}
     for pid in left:
         try:
@@ -199,7 +208,7 @@ def test_a_batch_from_the_dock_updates_its_rows_and_cancel_ends_it(qtbot, reel_c
         assert panel.model.index(0, 2).data() == status.value and not panel.model.progress
         qtbot.waitUntil(lambda: win.session is not None and win.session.analysed, timeout=30000)   # reopened
         # another shot, cancelled once it runs on a worker: the job ends, the runtime goes, nothing is recorded
-        before = _doc(reel_copy)
+        before, before_batch = _doc(reel_copy), _descendants()
         job = win.reel.start_batch("analyse", ["shot_02"])
         qtbot.waitUntil(lambda: "shot_02" in panel.model.progress and panel.model.progress["shot_02"][0] > 0,
                         timeout=180000)
@@ -207,6 +216,10 @@ def test_a_batch_from_the_dock_updates_its_rows_and_cancel_ends_it(qtbot, reel_c
         qtbot.mouseClick(panel.cancel_button, Qt.MouseButton.LeftButton)
         qtbot.waitUntil(lambda: job.state != "running", timeout=60000)
         assert job.state == "cancelled" and time.monotonic() - t0 < 60
+        deadline = time.monotonic() + 20
+        while _started_since(before_batch) and time.monotonic() < deadline:   # the child and its runtime end
+            time.sleep(0.2)
+        assert not _started_since(before_batch), {p: _cmdline(p) for p in _started_since(before_batch)}
         assert not panel.model.progress and panel.analyse_button.isEnabled()
         assert _doc(reel_copy) == before
     finally:

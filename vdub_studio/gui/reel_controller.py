@@ -22,7 +22,8 @@ from vdub_studio.core.reel import REEL_FILE, SUFFIX, Reel
 from vdub_studio.core.timecode import timecode_to_frame
 from vdub_studio.gui.shots_panel import ShotsPanel
 from vdub_studio.gui.workers import background_worker
-from vdub_studio.pipeline.reel_batch import ReelEvent, analyse_reel, render_reel
+from vdub_studio.pipeline.jobs import run_reel_batch
+from vdub_studio.pipeline.reel_batch import ReelEvent
 from vdub_studio.pipeline.reel_review import make_thumbnail, neighbour, next_to_review, reel_of, review_status, shot_marks
 
 
@@ -269,9 +270,10 @@ class ReelController:
     def start_batch(self, kind: str, shots: list[str] | None = None):
         """Analyse or render ``shots`` (None: all) on Ray as one job; rows follow its reports.
 
-        The job runs :func:`~vdub_studio.pipeline.reel_batch.analyse_reel` (or
-        ``render_reel``) in a worker thread; a local Ray runtime is started for
-        it and shut down when it ends. Cancel stops its tasks and that runtime.
+        The job runs the batch's driver (:func:`~vdub_studio.pipeline.reel_batch.analyse_reel`
+        or ``render_reel``) in a child process (:func:`~vdub_studio.pipeline.jobs.run_reel_batch`),
+        which starts a local Ray runtime and shuts it down when it ends. Cancel
+        stops its tasks, that runtime and the child.
         """
         win = self.win
         if self.reel is None:
@@ -285,10 +287,7 @@ class ReelController:
         folder, workers, relay = self.reel.folder, int(win.settings.reel_workers), self.bridge.relay
 
         def fn(progress):
-            reel = Reel.load(folder)
-            if kind == "analyse":
-                return analyse_reel(reel, workers=workers, shots=shots, on_event=relay, progress=progress)
-            return render_reel(reel, workers=workers, shots=shots, on_event=relay, progress=progress)
+            return run_reel_batch(kind, folder, progress, workers=workers, shots=shots, on_event=relay)
 
         self.batch_kind = kind
         self.events = []

@@ -137,3 +137,112 @@ def run_in_process(kind: str, project: Project, progress: Progress, *, request: 
         proc.join(2.0)
         q.close()
         q.join_thread()
+
+
+#: Seconds a cancelled reel batch gets to stop its Ray tasks and runtime before its process is stopped.
+REEL_GRACE_S = 30.0
+#: The batches :func:`run_reel_batch` runs.
+REEL_KINDS = ("analyse", "render")
+
+
+def _reel_child(kind: str, folder: str, workers: int, shots: list[str] | None, q, cancel) -> None:
+    """Entry point of a reel batch's child: the Ray driver of :mod:`~vdub_studio.pipeline.reel_batch`."""
+    try:
+        os.nice(CHILD_NICENESS)
+    except (AttributeError, OSError):
+        pass
+    try:
+        from vdub_studio.core.reel import Reel
+        from vdub_studio.pipeline.reel_batch import analyse_reel, render_reel
+
+        reel = Reel.load(folder)
+        prog = Progress(cancel_event=cancel)
+        run = analyse_reel if kind == "analyse" else render_reel
+        q.put(("done", run(reel, workers=workers, shots=shots, on_event=lambda e: q.put(("event", e)),
+                           progress=prog)))
+    except (Cancelled, KeyboardInterrupt):
+        q.put(("cancelled", None))
+    except VdubError as exc:
+        q.put(("error", str(exc)))
+    except Exception as exc:  # report anything else as a failure the user can read
+        q.put(("error", f"{type(exc).__name__}: {exc}"))
+
+
+def run_reel_batch(kind: str, folder: str | Path, progress: Progress, *, workers: int = 2,
+                   shots: list[str] | None = None, on_event=None):
+    """Analyse or render a reel's shots on Ray from a child process; return its ``RunSummary``.
+
+    The child is the batch's driver (:func:`~vdub_studio.pipeline.reel_batch.analyse_reel`
+    or ``render_reel``): it starts the local Ray runtime, records each outcome in
+    ``reel.json`` and sends every :class:`~vdub_studio.pipeline.reel_batch.ReelEvent`
+    here, where ``on_event`` receives it. Why a child: Ray starts its processes
+    with a ``preexec_fn``, which runs Python after ``fork``; in the editor's
+    process another thread (a decoder) may hold a lock at that moment, and the
+    forked process then waits on it for ever (seen: a thumbnail decode). A
+    spawned child has no other thread then.
+
+    Cancelling ``progress`` stops the run: the child cancels its tasks and shuts
+    its runtime down (what finished is saved). A child that has not ended within
+    :data:`REEL_GRACE_S` is stopped, with every process below it.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``kind``.
+    Cancelled
+        When ``progress`` is cancelled.
+    VdubError
+        When the batch as a whole fails (a shot's failure is recorded on its shot instead).
+    """
+    if kind not in REEL_KINDS:
+        raise ValueError(f"kind must be one of {', '.join(REEL_KINDS)}; got {kind!r}")
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    cancel = ctx.Event()
+    proc = ctx.Process(target=_reel_child, args=(kind, str(folder), int(workers), shots, q, cancel), daemon=False)
+    proc.start()
+    try:
+        while True:
+            try:
+                msg = q.get(timeout=POLL_S)
+            except queue_mod.Empty:
+                if progress.cancelled and not cancel.is_set():
+                    cancel.set()   # the child stops its tasks and its runtime, then says "cancelled"
+                if not proc.is_alive() and q.empty():
+                    if cancel.is_set():
+                        raise Cancelled() from None
+                    raise VdubError(f"the reel {kind} process stopped unexpectedly (exit code {proc.exitcode})")
+                continue
+            tag = msg[0]
+            if tag == "event":
+                if on_event is not None:
+                    on_event(msg[1])
+            elif tag == "done":
+                return msg[1]
+            elif tag == "cancelled":
+                raise Cancelled()
+            else:
+                raise VdubError(msg[1])
+    finally:
+        cancel.set()
+        proc.join(REEL_GRACE_S)
+        if proc.is_alive():
+            _stop_tree(proc.pid)
+        proc.join(5.0)
+        q.close()
+        q.join_thread()
+
+
+def _stop_tree(pid: int) -> None:
+    """Stop a batch child that did not end, and every process below it (its Ray runtime)."""
+    import psutil
+
+    from vdub_studio.pipeline.reel_batch import stop_processes
+
+    try:
+        root = psutil.Process(pid)
+        below = root.children(recursive=True)
+        root.terminate()
+    except psutil.Error:
+        return
+    stop_processes([root, *below], grace_s=2.0)
