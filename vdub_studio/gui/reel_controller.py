@@ -24,7 +24,8 @@ from vdub_studio.gui.shots_panel import ShotsPanel
 from vdub_studio.gui.workers import background_worker
 from vdub_studio.pipeline.jobs import run_reel_batch
 from vdub_studio.pipeline.reel_batch import ReelEvent
-from vdub_studio.pipeline.reel_review import make_thumbnail, neighbour, next_to_review, reel_of, review_status, shot_marks
+from vdub_studio.pipeline.reel_review import (make_thumbnail, neighbour, next_to_review, reel_of, review_status,
+                                              shot_marks)
 
 
 def is_reel(folder: str | Path) -> bool:

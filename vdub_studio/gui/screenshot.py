@@ -4,6 +4,7 @@ Usage::
 
     python -m vdub_studio.gui.screenshot PROJECT.vdub OUT.png [--root ROOT.png] [--frame N]
         [--size 1280x720] [--saved-layout 1600x1000]
+    python -m vdub_studio.gui.screenshot REEL.vdubreel OUT.png [--size 1280x720]   # the Shots dock
 
 ``cv2`` is imported first on purpose: it is what sets the Qt 5 plugin path
 that broke real windows (docs/method.md section 8). With ``--analyse`` the
@@ -155,6 +156,45 @@ def run(project: Path, out: Path, *, root: Path | None = None, frame: int | None
     return facts
 
 
+def run_reel(reel: Path, out: Path, *, size: tuple[int, int] = (1280, 720), settle_s: float = 1.0) -> dict:
+    """Open a reel (its Shots dock and its first shot to review) and save ``out``; returns facts for the caller."""
+    try:
+        import cv2  # noqa: F401  (see the module docstring)
+    except ImportError:
+        pass
+    from vdub_studio.gui.app import ensure_app
+
+    app = ensure_app(["vdub-studio"])
+    from PySide6.QtGui import QGuiApplication
+
+    from vdub_studio.gui.main_window import MainWindow
+    from vdub_studio.gui.settings import AppSettings
+    from vdub_studio.gui.window_layout import viewer_fraction
+
+    win = MainWindow(AppSettings(organisation="VDub Studio", application="screenshot", audio_enabled=False,
+                                 analyse_on_create=False))
+    win.resize(*size)
+    win.move(0, 0)
+    win.show()
+    if not win.open_project(reel):
+        raise SystemExit(f"could not open {reel}: {win.errors}")
+    shots = win.reel.reel.shots
+    _wait(app, lambda: len(win.reel.panel.model.thumbnails) == len(shots), 60)
+    _wait(app, lambda: win.review is not None and win.review.last is not None, 30)
+    _wait(app, lambda: win._face_worker is None, 60)
+    _wait(app, lambda: False, settle_s)
+    win.layout().activate()
+    dock = win.docks["Shots"]
+    facts = {"platform": QGuiApplication.platformName(), "window": f"{win.width()}x{win.height()}",
+             "viewer_fraction": round(viewer_fraction(win), 3), "shots_dock": f"{dock.width()}x{dock.height()}",
+             "shots_visible": dock.isVisible() and not dock.visibleRegion().isEmpty(),
+             "open_shot": win.reel.current, "thumbnails": len(win.reel.panel.model.thumbnails)}
+    win.grab().save(str(out))
+    win.confirm_discard = lambda: True
+    win.close()
+    return facts
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("project", type=Path)
@@ -174,6 +214,12 @@ def main(argv: list[str] | None = None) -> int:
         w, h = text.lower().split("x")
         return int(w), int(h)
 
+    from vdub_studio.gui.reel_controller import is_reel
+
+    if is_reel(a.project):
+        facts = run_reel(a.project, a.out, size=wh(a.size))
+        print(" ".join(f"{k}={v}" for k, v in facts.items()))
+        return 0
     facts = run(a.project, a.out, root=a.root, frame=a.frame, mode=a.mode, dock=a.dock, overlays=tuple(a.overlay),
                 analyse=a.analyse, size=wh(a.size), saved_layout=wh(a.saved_layout) if a.saved_layout else None, mouth=a.mouth)
     print(" ".join(f"{k}={v}" for k, v in facts.items()))

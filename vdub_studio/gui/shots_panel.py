@@ -10,7 +10,8 @@ statuses and runs the batches. Filtering and the status rules are Qt-free
 
 from __future__ import annotations
 
-from PySide6.QtCore import QAbstractTableModel, QItemSelectionModel, QModelIndex, QSize, QSortFilterProxyModel, Qt, Signal
+from PySide6.QtCore import (QAbstractTableModel, QItemSelectionModel, QModelIndex, QSize, QSortFilterProxyModel, Qt,
+                            QTimer, Signal)
 from PySide6.QtGui import QBrush, QColor, QFont, QKeyEvent, QPixmap
 from PySide6.QtWidgets import (QAbstractItemView, QApplication, QComboBox, QHBoxLayout, QHeaderView, QLabel, QMenu,
                                QPushButton, QStyle, QStyledItemDelegate, QStyleOptionProgressBar, QTableView,
@@ -311,7 +312,8 @@ class ShotsPanel(QWidget):
         if index.isValid():
             flags = QItemSelectionModel.SelectionFlag
             self.table.selectionModel().setCurrentIndex(index, flags.ClearAndSelect | flags.Rows)
-            self.table.scrollTo(index)
+            # once the dock has its size (a reel opening with its first shot has not laid it out yet)
+            QTimer.singleShot(0, lambda: index.isValid() and self.table.scrollTo(index))
 
     def _open_index(self, index: QModelIndex) -> None:
         name = index.data(Qt.ItemDataRole.UserRole)
