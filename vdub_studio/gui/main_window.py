@@ -3,10 +3,11 @@
 The window owns no editing logic: it builds the views for an open session
 (:class:`~vdub_studio.pipeline.editing.EditingSession`), connects their
 requests to the :class:`EditController`, and keeps the title's dirty flag in
-step with the undo stack's clean state. Three controllers do the rest: the
+step with the undo stack's clean state. Four controllers do the rest: the
 project's lifecycle (:mod:`~vdub_studio.gui.project_controller`), the analysis
-and the motion views (:mod:`~vdub_studio.gui.analysis_controller`) and the
-exports (:mod:`~vdub_studio.gui.export_controller`).
+and the motion views (:mod:`~vdub_studio.gui.analysis_controller`), the
+exports (:mod:`~vdub_studio.gui.export_controller`) and an open reel's Shots
+dock and batch (:mod:`~vdub_studio.gui.reel_controller`).
 """
 
 from __future__ import annotations
