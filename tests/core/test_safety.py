@@ -208,6 +208,8 @@ DELETION_SITES = {
     "vdub_studio/pipeline/reel.py": 6,      # the reel built under a pid-tagged temporary name, renamed into place;
                                             # a replaced reel (--overwrite, reel files only: checked) goes last
     "vdub_studio/pipeline/signing.py": 2,   # the local certificate's own temporary folder, renamed into place
+    "vdub_studio/pipeline/reel_review.py": 1,  # an older thumbnail of the same shot (NAME.<16 hex>.png) in the
+                                               # reel's disposable cache/thumbnails/
 }
 
 

@@ -21,6 +21,7 @@ approved. Pending shots are not analysed yet, skipped ones are not dubbed.
 from __future__ import annotations
 
 import hashlib
+import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -236,8 +237,9 @@ def make_thumbnail(reel: Reel, shot: Shot, *, width: int = THUMB_WIDTH) -> Path:
         raise VdubError(f"shot {shot.name}: its thumbnail could not be encoded")
     with atomic_path(out) as tmp:
         tmp.write_bytes(png.tobytes())
+    own = re.compile(re.escape(shot.name) + r"\.[0-9a-f]{16}\.png")   # the names this function gives
     for old in out.parent.glob(f"{shot.name}.*.png"):
-        if old != out and len(old.name) == len(out.name):   # NAME.<16 hex>.png: this module's own files
+        if old != out and own.fullmatch(old.name):
             old.unlink(missing_ok=True)
     return out
 
