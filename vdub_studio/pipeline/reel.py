@@ -227,8 +227,12 @@ def _dialogue(picture: Path) -> tuple[np.ndarray, int] | None:
 
 
 def _dialogue_loudness(dialogue: tuple[np.ndarray, int] | None, a: int, b: int, fps: Fraction) -> np.ndarray | None:
-    """The loudness of the picture's dialogue per frame of ``[a, b)`` (None: no audio, or silence there)."""
-    from vdub_studio.synthesis.audio_drive import loudness
+    """The loudness of the picture's dialogue per frame of ``[a, b)`` (None: no audio, or silence there).
+
+    The same envelope a shot's own capture scores its faces against
+    (:func:`~vdub_studio.capture.face_select.loudness_envelope`, see ``capture/speaker.py``).
+    """
+    from vdub_studio.capture.face_select import loudness_envelope
 
     if dialogue is None:
         return None
@@ -237,7 +241,7 @@ def _dialogue_loudness(dialogue: tuple[np.ndarray, int] | None, a: int, b: int, 
     seg = samples[i0:i1]
     if seg.size == 0 or not np.any(seg):
         return None
-    return loudness(seg, rate, b - a, float(fps))
+    return loudness_envelope(seg, rate, fps=float(fps), n_frames=b - a)
 
 
 def check_reel_output(folder: Path, inputs: list[tuple[str, Path]], *, overwrite: bool) -> None:
