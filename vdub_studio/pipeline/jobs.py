@@ -153,8 +153,11 @@ def _reel_child(kind: str, folder: str, workers: int, shots: list[str] | None, q
         pass
     try:
         from vdub_studio.core.reel import Reel
-        from vdub_studio.pipeline.reel_batch import analyse_reel, render_reel
+        from vdub_studio.pipeline.reel_batch import ReelEvent, analyse_reel, local_workers, render_reel
 
+        workers, note = local_workers(workers, None)   # a build without Ray runs the shots here, and says so
+        if note:
+            q.put(("event", ReelEvent(None, "progress", 0.0, note)))
         reel = Reel.load(folder)
         prog = Progress(cancel_event=cancel)
         run = analyse_reel if kind == "analyse" else render_reel
