@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from PySide6.QtCore import Qt
+from PySide6.QtCore import QItemSelectionModel, Qt
 
 from tests.integration.test_reel_real import _cmdline, _descendants, made, material  # noqa: F401 (fixtures)
 from vdub_studio.core.commands import AddEventCommand
@@ -189,10 +189,16 @@ def test_a_batch_from_the_dock_updates_its_rows_and_cancel_ends_it(qtbot, reel_c
     try:
         assert win.open_project(reel_copy)
         panel = win.reel.panel
-        panel.select_shot("shot_01")
+        (reel_copy / "shots" / "shot_02.vdub" / "project.json").write_text("{damaged")   # this shot will fail
         seen_progress = []
         panel.model.dataChanged.connect(lambda *_: seen_progress.append(dict(panel.model.progress)))
-        # the analysis of one shot, from the dock's "Analyse selected shots", on Ray
+        # the analysis of two shots, from the dock's "Analyse selected shots", on Ray: one fails, one is analysed
+        panel.set_filter("pending")
+        panel.table.selectionModel().clearSelection()
+        panel.select_shot("shot_01")
+        panel.table.selectionModel().select(panel.proxy.index(1, 0), QItemSelectionModel.SelectionFlag.Select
+                                            | QItemSelectionModel.SelectionFlag.Rows)
+        assert panel.selected_shots() == ["shot_01", "shot_02"]
         next(a for a in panel.analyse_button.menu().actions() if "selected" in a.text()).trigger()
         job = win.reel.batch
         assert job is not None and job.name == "reel analyse" and job in win.jobs.jobs
@@ -206,11 +212,16 @@ def test_a_batch_from_the_dock_updates_its_rows_and_cancel_ends_it(qtbot, reel_c
         status = Reel.load(reel_copy).shot("shot_01").status
         assert status in (ShotStatus.ANALYSED, ShotStatus.NEEDS_REVIEW)
         assert panel.model.index(0, 2).data() == status.value and not panel.model.progress
+        failed = Reel.load(reel_copy).shot("shot_02")
+        assert failed.status is ShotStatus.NEEDS_REVIEW and "damaged" in failed.error      # its row says why
+        assert panel.model.index(1, 2).data().startswith("needs review: ") and "damaged" in \
+            panel.model.index(1, 2).data(Qt.ItemDataRole.ToolTipRole)
+        assert ("shot_02", "failed") in [(s, k) for s, k, _f, _m in win.reel.events]
         qtbot.waitUntil(lambda: win.session is not None and win.session.analysed, timeout=30000)   # reopened
-        # another shot, cancelled once it runs on a worker: the job ends, the runtime goes, nothing is recorded
+        # a third shot, cancelled once it runs on a worker: the job ends, the runtime goes, nothing is recorded
         before, before_batch = _doc(reel_copy), _descendants()
-        job = win.reel.start_batch("analyse", ["shot_02"])
-        qtbot.waitUntil(lambda: "shot_02" in panel.model.progress and panel.model.progress["shot_02"][0] > 0,
+        job = win.reel.start_batch("analyse", ["shot_03"])
+        qtbot.waitUntil(lambda: "shot_03" in panel.model.progress and panel.model.progress["shot_03"][0] > 0,
                         timeout=180000)
         t0 = time.monotonic()
         qtbot.mouseClick(panel.cancel_button, Qt.MouseButton.LeftButton)
