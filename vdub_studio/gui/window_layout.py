@@ -64,8 +64,7 @@ def default_layout(win) -> None:
         dock.show()
     win.docks["Timeline"].raise_()
     win.docks[RIGHT_DOCKS[0]].raise_()   # the review queue first: parameters are touched rarely
-    reel = getattr(win, "reel", None)
-    if reel is not None and reel.reel is not None:
+    if win.reel.reel is not None:
         win.docks["Shots"].raise_()      # a reel is open: its shot list is the queue
     size_docks(win)
 
