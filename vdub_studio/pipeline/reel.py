@@ -36,7 +36,7 @@ import numpy as np
 from vdub_studio.core.errors import MediaError, VdubError
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import MediaRef, Project
-from vdub_studio.core.reel import REEL_FILE, SUFFIX, Reel, Shot, ShotStatus, Take
+from vdub_studio.core.reel import REEL_ENTRIES, REEL_FILE, SUFFIX, Reel, Shot, ShotStatus, Take
 from vdub_studio.core.safety import CreatedPaths, Output, OutputError, check_name_length, check_not_source, same_path
 
 #: Least dub speech (seconds, by :func:`~vdub_studio.speech.events.speech_activity`) for a shot to be dubbed.
@@ -227,8 +227,12 @@ def _dialogue(picture: Path) -> tuple[np.ndarray, int] | None:
 
 
 def _dialogue_loudness(dialogue: tuple[np.ndarray, int] | None, a: int, b: int, fps: Fraction) -> np.ndarray | None:
-    """The loudness of the picture's dialogue per frame of ``[a, b)`` (None: no audio, or silence there)."""
-    from vdub_studio.synthesis.audio_drive import loudness
+    """The loudness of the picture's dialogue per frame of ``[a, b)`` (None: no audio, or silence there).
+
+    The same envelope a shot's own capture scores its faces against
+    (:func:`~vdub_studio.capture.face_select.loudness_envelope`, see ``capture/speaker.py``).
+    """
+    from vdub_studio.capture.face_select import loudness_envelope
 
     if dialogue is None:
         return None
@@ -237,7 +241,7 @@ def _dialogue_loudness(dialogue: tuple[np.ndarray, int] | None, a: int, b: int, 
     seg = samples[i0:i1]
     if seg.size == 0 or not np.any(seg):
         return None
-    return loudness(seg, rate, b - a, float(fps))
+    return loudness_envelope(seg, rate, fps=float(fps), n_frames=b - a)
 
 
 def check_reel_output(folder: Path, inputs: list[tuple[str, Path]], *, overwrite: bool) -> None:
@@ -259,7 +263,7 @@ def check_reel_output(folder: Path, inputs: list[tuple[str, Path]], *, overwrite
             raise OutputError(f"cannot make the reel in {folder}: the folder holds other files; choose a new name")
         if not overwrite:
             raise OutputError(f"{folder} already holds a reel; pass --overwrite to replace it, or choose another name")
-        extra = [p.name for p in folder.iterdir() if p.name not in ("reel.json", "media", "shots", "renders")]
+        extra = [p.name for p in folder.iterdir() if p.name not in REEL_ENTRIES]
         if extra:
             raise OutputError(f"cannot replace the reel {folder}: it also holds {extra[0]}, which is not the reel's; "
                               "move it out first")
@@ -481,9 +485,7 @@ def set_face(reel: Reel, name: str, face) -> Shot:
         changes["status"] = ShotStatus.PENDING
     proj.target_face = new_face
     proj.save()
-    shot = reel.update_shot(name, **changes)
-    reel.save()
-    return shot
+    return reel.commit_shot(name, **changes)
 
 
 def reel_summary(reel: Reel) -> dict:
