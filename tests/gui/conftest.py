@@ -163,10 +163,10 @@ class FakeSession:
     def clip_frame(self, role: str, k: int) -> np.ndarray:
         return self.readers[role].frame(k)
 
-    def source_frame(self, role: str, t: int) -> np.ndarray:
+    def source_frame(self, role: str, t: int, *, doc: ProjectSnapshot | None = None) -> np.ndarray:
         return self.readers[role].frame(t)
 
-    def dubber_index(self, t: int) -> int:
+    def dubber_index(self, t: int, *, doc: ProjectSnapshot | None = None) -> int:
         return int(t)
 
     def dub_start(self) -> float:

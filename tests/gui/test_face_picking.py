@@ -53,8 +53,8 @@ def test_pick_the_right_face_of_two(qtbot, project_dir, two_faces):
         def clip_frame(self, role: str, k: int) -> np.ndarray:
             return frame if role == "target" else super().clip_frame(role, k)
 
-        def source_frame(self, role: str, t: int) -> np.ndarray:
-            return frame if role == "target" else super().source_frame(role, t)
+        def source_frame(self, role: str, t: int, *, doc=None) -> np.ndarray:
+            return frame if role == "target" else super().source_frame(role, t, doc=doc)
 
     sessions = []
     win = MainWindow(AppSettings(organisation="VDubTest", application="gui-tests", audio_enabled=False,

@@ -145,3 +145,17 @@ def test_a_face_choice_saved_in_the_old_layout_keeps_its_capture_key(tmp_path):
         old = stage_key("track_faces", stages.CAPTURE_VERSION, inputs=["abc"],
                         params={"capture_stage": capture_track.STAGE_VERSION, "face": saved})
         assert stages.capture_key(proj, role) == old
+
+
+def test_the_dubber_frame_is_placed_by_the_requested_document(session):
+    """A preview worker shows the dubber where its request's snapshot put it, not where a later edit did."""
+    from dataclasses import replace
+
+    before = session.project.snapshot()
+    assert session.dubber_index(20) == 20
+    session.project.update(params=replace(before.params, dubber_offset_s=0.4))   # 10 frames later
+    assert session.dubber_index(20) == 10                                         # the document of now
+    assert session.dubber_index(20, doc=before) == 20                             # the request's document
+    old = session.source_frame("dubber", 20, doc=before)
+    assert abs(int(old.mean()) - (8 * 20 % 256)) <= 3
+    assert abs(int(session.source_frame("dubber", 20).mean()) - 8 * 10) <= 3

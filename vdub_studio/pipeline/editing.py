@@ -172,11 +172,11 @@ class EditingSession(Protocol):
     def clip_frame(self, role: str, k: int) -> np.ndarray:
         """Frame ``k`` of the "target" or "dubber" clip itself."""
 
-    def source_frame(self, role: str, t: int) -> np.ndarray:
-        """The target's frame ``t``, or the dubber's frame shown at target frame ``t``."""
+    def source_frame(self, role: str, t: int, *, doc: ProjectSnapshot | None = None) -> np.ndarray:
+        """The target's frame ``t``, or the dubber's frame shown at target frame ``t`` in ``doc`` (None: now)."""
 
-    def dubber_index(self, t: int) -> int:
-        """The dubber frame shown at target frame ``t``."""
+    def dubber_index(self, t: int, *, doc: ProjectSnapshot | None = None) -> int:
+        """The dubber frame shown at target frame ``t`` where ``doc`` (None: now) places the dubber."""
 
     def dub_start(self) -> float:
         """Where the dub's sample 0 sits on the target timeline, in seconds."""

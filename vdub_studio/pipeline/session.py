@@ -109,26 +109,26 @@ class Session:
         with self._reader_lock:
             return reader.frame(int(np.clip(k, 0, len(reader) - 1)))
 
-    def source_frame(self, role: str, t: int) -> np.ndarray:
-        """Frame ``t`` of the target, or the dubber frame shown at target frame ``t``.
+    def source_frame(self, role: str, t: int, *, doc: ProjectSnapshot | None = None) -> np.ndarray:
+        """Frame ``t`` of the target, or the dubber frame shown at target frame ``t`` in ``doc`` (None: now).
 
         An audio-driven project has no dubber picture: its dubber frame is black.
         """
-        if role == "dubber" and self.project.dubber is None:
+        if role == "dubber" and (self.project.snapshot() if doc is None else doc).dubber is None:
             return np.zeros((self.target_info.height, self.target_info.width, 3), np.uint8)
         reader = self.reader(role)
         if role == "dubber":
-            t = self.dubber_index(t)
+            t = self.dubber_index(t, doc=doc)
         with self._reader_lock:
             return reader.frame(int(np.clip(t, 0, len(reader) - 1)))
 
-    def dubber_offset(self) -> float:
-        """Where the dubber clip starts on the target timeline, in seconds (matched, set, or 0).
+    def dubber_offset(self, *, doc: ProjectSnapshot | None = None) -> float:
+        """Where the dubber clip starts on the target timeline in ``doc`` (None: now), in seconds (matched, set, or 0).
 
         A take that cannot be placed shows from 0 here; the analysis reports why.
         """
         try:
-            return dub.dubber_offset(self.project)
+            return dub.dubber_offset(self.project if doc is None else self._work(doc))
         except MediaError:
             return 0.0
 
@@ -136,11 +136,11 @@ class Session:
         """Where the dub's sample 0 sits on the target timeline, in seconds (a stem never moves)."""
         return dub.dub_start(self.project)
 
-    def dubber_index(self, t: int) -> int:
-        """The dubber frame shown at target frame ``t`` (clamped to the dubber clip; ``t`` without one)."""
+    def dubber_index(self, t: int, *, doc: ProjectSnapshot | None = None) -> int:
+        """The dubber frame shown at target frame ``t`` in ``doc`` (None: now; clamped to the dubber clip; ``t`` without one)."""
         if self.dubber_info is None:
             return int(t)
-        tt = t / float(self.timebase.fps) - self.dubber_offset()
+        tt = t / float(self.timebase.fps) - self.dubber_offset(doc=doc)
         return int(np.clip(round(tt * float(self.dubber_info.fps)), 0, self.dubber_info.timeline_frames - 1))
 
     def dub_audio(self, rate: int | None = None) -> tuple[np.ndarray, int]:

@@ -93,8 +93,8 @@ def _ro(a):
 def render_frame(session, frame: int, cancel: threading.Event | None = None,
                  doc: ProjectSnapshot | None = None) -> tuple:
     """Read and composite one frame of the document ``doc`` from a session (runs in the worker)."""
-    target = session.source_frame("target", frame)
-    dubber = session.source_frame("dubber", frame)
+    target = session.source_frame("target", frame, doc=doc)
+    dubber = session.source_frame("dubber", frame, doc=doc)
     if cancel is not None and cancel.is_set():
         raise Cancelled()
     composite = session.composite_frame(frame, cancel=cancel, doc=doc)
