@@ -259,6 +259,15 @@ def on_ray(made, ray_runtime):
 
 
 @pytest.mark.slow
+def test_warming_reaches_every_worker(ray_runtime):
+    """Each of the runtime's two workers imports the analysis path once (what bench reel warms first)."""
+    from vdub_studio.pipeline.reel_batch import warm_workers
+
+    seconds, warmed = warm_workers(2)
+    assert warmed == 2 and seconds > 0
+
+
+@pytest.mark.slow
 def test_a_failing_shot_leaves_the_others_analysed(on_ray):
     from vdub_studio.pipeline.reel_batch import analyse_reel
 

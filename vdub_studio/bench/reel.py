@@ -9,7 +9,11 @@ each take's audio at a known sample of its shot, and a take whose audio is in
 no shot. ``reel new`` builds the reel once; two copies of it are analysed from
 scratch, one in this process shot after shot (``sequential_s``) and one on a
 local Ray runtime with ``workers`` workers (``parallel_s``, the runtime's
-start-up reported apart as ``ray_start_s``). The CPU time each run got
+start-up reported apart as ``ray_start_s``). This process is warm when its
+run starts (``reel new`` has imported the analysis path and loaded its kernels
+for the face survey), so the workers are warmed first as well
+(:func:`~vdub_studio.pipeline.reel_batch.warm_workers`, reported apart as
+``worker_warmup_s``): both runs then time the shots' own work. The CPU time each run got
 (``sequential_cpu_s``, ``parallel_cpu_s``: all threads of the process, summed
 over the workers) over its wall time says how many cores it actually had on a
 shared machine (``cores_used_*``).
@@ -201,7 +205,7 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
     """Build the reel and analyse it twice: in this process, and on Ray (see the module docstring)."""
     from vdub_studio.core.reel import Reel
     from vdub_studio.pipeline.reel import new_reel
-    from vdub_studio.pipeline.reel_batch import RayRuntime, analyse_reel
+    from vdub_studio.pipeline.reel_batch import RayRuntime, analyse_reel, warm_workers
 
     progress = progress or null_progress()
     with tempfile.TemporaryDirectory(prefix="vdub-bench-reel-") as tmp:
@@ -219,6 +223,7 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
         progress.update(0.6, message="analysed in this process")
         par_reel = Reel.load(d / "par.vdubreel")
         with RayRuntime(workers) as runtime:
+            warm_s, warmed = warm_workers(workers)   # as warm as this process is after `reel new`
             t0 = time.perf_counter()
             par = analyse_reel(par_reel, workers=workers)
             parallel_s = time.perf_counter() - t0
@@ -237,6 +242,7 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
             "overhead_s_per_shot": round((workers * parallel_s - sequential_s) / shots, 3) if shots else None,
             "placement_error_samples_max": int(max(errors)) if errors and not missing else None,
             "ray_start_s": round(runtime.start_s, 3),
+            "worker_warmup_s": round(warm_s, 3), "workers_warmed": warmed,
             # how many of the machine's cores each run had: CPU seconds (all threads) over wall seconds
             "sequential_cpu_s": round(sequential_cpu, 3),
             "parallel_cpu_s": round(sum(o.cpu_s for o in par.outcomes.values()), 3),

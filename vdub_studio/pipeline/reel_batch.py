@@ -453,6 +453,35 @@ def stop_processes(procs, *, grace_s: float = SHUTDOWN_GRACE_S) -> list[int]:
     return [p.pid for p in alive]
 
 
+def _warm_worker(hold_s: float) -> int:
+    """Import the analysis path and load the compiled kernels in this worker (see :func:`warm_workers`)."""
+    import importlib
+
+    from vdub_studio.pipeline.warmup import warm_up_kernels
+
+    for name in ("vdub_studio.pipeline.dub", "vdub_studio.capture.track", "mediapipe"):
+        importlib.import_module(name)
+    warm_up_kernels()
+    time.sleep(hold_s)   # held so that the other warm-up tasks land on the other workers
+    return os.getpid()
+
+
+def warm_workers(workers: int, *, hold_s: float = 0.5) -> tuple[float, int]:
+    """Start and warm ``workers`` Ray workers: the imports and kernels a worker's first shot would load.
+
+    A worker pays this once, on its first shot; a process that has already run
+    a shot (``reel new`` runs the face survey in-process) has paid it. Warming
+    the workers first lets a run, or a benchmark, compare the shots' own work.
+    Returns the seconds it took and the number of distinct workers warmed.
+    """
+    import ray
+
+    t0 = time.perf_counter()
+    task = ray.remote(num_cpus=1, max_retries=0)(_warm_worker)
+    pids = ray.get([task.remote(hold_s) for _ in range(max(int(workers), 1))], timeout=600)
+    return time.perf_counter() - t0, len(set(pids))
+
+
 def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
     import ray
     from ray.util.queue import Empty, Queue
