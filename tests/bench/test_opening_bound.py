@@ -68,7 +68,7 @@ def test_held_out_correlation_finds_a_lagged_map_and_not_noise():
 def test_opening_bounds_of_an_opening_that_follows_the_loudness():
     x = _sequence()
     n = int(len(x) / RATE * FPS)
-    from vdub_studio.synthesis.audio_drive import loudness
+    from vdub_studio.synthesis.stem_acoustics import loudness
 
     opening = 0.3 * loudness(x, RATE, n, FPS)
     opening[5] = np.nan                                            # an untracked frame is left out

@@ -12,14 +12,12 @@ from vdub_studio.synthesis.audio_drive import (
     VISEMES,
     drive_from_audio,
     fallback_weights,
-    follow_loudness,
     frame_phones,
-    jaw_from_loudness,
     select_units,
     speech_mask,
-    syllable_envelope,
     viseme,
 )
+from vdub_studio.synthesis.stem_acoustics import follow_loudness, jaw_from_loudness, syllable_envelope
 
 JAW = ARKIT_NAMES.index("jawOpen")
 PUCKER = ARKIT_NAMES.index("mouthPucker")

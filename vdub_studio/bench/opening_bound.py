@@ -39,7 +39,7 @@ def stem_features(samples: np.ndarray, rate: int, n_frames: int, fps: float) -> 
     """Acoustic features of a recording per video frame, z-scored, shape (n_frames, 18).
 
     Columns: MFCC c0-c12 (Praat, 25 ms windows every 10 ms, averaged over
-    the frame), the loudness (:func:`~vdub_studio.synthesis.audio_drive.loudness`)
+    the frame), the loudness (:func:`~vdub_studio.synthesis.stem_acoustics.loudness`)
     and its syllable envelope, F1 and F2 (Burg, five formants below 5.5 kHz;
     0 where undefined) and voicing (1 where Praat finds a pitch).
 
@@ -57,7 +57,7 @@ def stem_features(samples: np.ndarray, rate: int, n_frames: int, fps: float) -> 
     """
     import parselmouth
 
-    from vdub_studio.synthesis.audio_drive import loudness, syllable_envelope
+    from vdub_studio.synthesis.stem_acoustics import loudness, syllable_envelope
 
     x = np.asarray(samples, dtype=np.float64).reshape(-1)
     snd = parselmouth.Sound(x, sampling_frequency=float(rate))

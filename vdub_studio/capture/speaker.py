@@ -20,7 +20,7 @@ is left is the syllable rhythm, which only the speaker's mouth follows), and
 the mouth may lead the sound by up to 2 frames. Measured on the 20 ordered
 pairs of the five shared clips (docs/user_guide.md, "Several faces"): 20
 right with :func:`~vdub_studio.capture.face_select.loudness_envelope`, 19 with
-``synthesis.audio_drive.loudness`` (its 40 dB range clips the peaks); the
+``synthesis.stem_acoustics.loudness`` (its 40 dB range clips the peaks); the
 earlier 9-frame high-pass without a lag got 12 right.
 """
 

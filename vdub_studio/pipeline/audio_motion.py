@@ -39,8 +39,8 @@ from vdub_studio.pipeline.motion import ALIGN_VERSION, AudioMotionInfo, MotionRe
 from vdub_studio.speech.acoustic_events import confirmed_by_acoustics
 from vdub_studio.speech.align import SpeechAlignment, align_speech
 from vdub_studio.speech.events import lip_events, speech_activity
-from vdub_studio.synthesis.audio_drive import (SILENCE, AudioDrive, acoustic_frames, drive_from_audio, frame_phones,
-                                               loudness)
+from vdub_studio.synthesis.audio_drive import SILENCE, AudioDrive, drive_from_audio, frame_phones
+from vdub_studio.synthesis.stem_acoustics import acoustic_frames, loudness
 from vdub_studio.synthesis.timeline import shift_events
 
 #: Bump when the audio-driven motion changes for the same inputs.

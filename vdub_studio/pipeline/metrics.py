@@ -24,7 +24,7 @@ from vdub_studio.core.progress import null_progress
 from vdub_studio.media import iter_frames, probe, read_audio
 from vdub_studio.pipeline.audio_motion import samples_on_frames
 from vdub_studio.render.interior_warp import luma
-from vdub_studio.synthesis.audio_drive import loudness
+from vdub_studio.synthesis.stem_acoustics import loudness
 from vdub_studio.synthesis.enforce import event_frames
 from vdub_studio.synthesis.timeline import map_to_target, voice_activity
 
@@ -315,7 +315,7 @@ def composite_quality(project, target_track, dubber_track, motion, renderer, *, 
     Without a ``dubber_track`` (an audio-driven project: no dubber video) there
     is no dubber mouth to follow: ``open_corr`` is left out and
     ``open_corr_loudness`` correlates the opening with the stem's loudness
-    instead (:func:`~vdub_studio.synthesis.audio_drive.loudness`), beside the
+    instead (:func:`~vdub_studio.synthesis.stem_acoustics.loudness`), beside the
     untouched shot's; the other figures are the same.
     """
     st = render_and_retrack(project, target_track, renderer, progress)
