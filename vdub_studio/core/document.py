@@ -35,7 +35,8 @@ import numbers
 import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Union
+from collections.abc import Callable
+from typing import Any, TypeVar, Union
 
 from vdub_studio.core.consent import ConsentRecord
 from vdub_studio.core.curves import CurveOverride
@@ -428,6 +429,9 @@ def _checked_override(d: Any) -> CurveOverride:
 
 
 # ------------------------------------------------------------------ reading
+T = TypeVar("T")
+
+
 def read_document(file: Path, kind: str) -> dict[str, Any]:
     """The JSON object saved in ``file`` (a project or a reel); one sentence if it cannot be.
 
@@ -451,6 +455,21 @@ def read_document(file: Path, kind: str) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ProjectError(f"{file} is damaged: it holds a {type(data).__name__}, not {kind}")
     return data
+
+
+def build_document(file: Path, build: Callable[[dict[str, Any]], T], data: dict[str, Any]) -> T:
+    """``build(data)``, a malformed field of the document read from ``file`` becoming one sentence.
+
+    Raises
+    ------
+    ProjectError
+        Naming ``file`` and the field, when ``build`` finds one missing or of the wrong kind.
+    """
+    try:
+        return build(data)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise ProjectError(f"{file} is damaged ({what}); restore it from a backup") from None
 
 
 def migrate(data: dict[str, Any]) -> dict[str, Any]:

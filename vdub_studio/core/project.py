@@ -31,15 +31,15 @@ from typing import Any
 
 from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.document import (FACE_ROLES, SCHEMA_VERSION, FaceChoice, LegacyResults, MediaRef,
-                                       ProjectSnapshot, ShotPlacement, face_choice, file_sha256, legacy_results,
-                                       migrate, read_document)
+                                       ProjectSnapshot, ShotPlacement, build_document, face_choice, file_sha256,
+                                       legacy_results, migrate, read_document)
 from vdub_studio.core.errors import ProjectError
 from vdub_studio.core.params import PARAM_EFFECTS, MethodParams, change_effect, param_effect
 
 #: Names other modules import from here (the document's types live in ``core/document.py``, ``core/params.py``).
 __all__ = ["AUTOSAVE_FILE", "FACE_ROLES", "PARAM_EFFECTS", "PROJECT_FILE", "SCHEMA_VERSION", "SUFFIX", "FaceChoice",
            "MediaRef", "MethodParams", "Project", "ProjectSnapshot", "ShotPlacement", "change_effect", "face_choice",
-           "file_sha256", "param_effect", "read_document"]
+           "build_document", "file_sha256", "param_effect", "read_document"]
 
 PROJECT_FILE = "project.json"
 AUTOSAVE_FILE = "autosave.json"
@@ -251,11 +251,7 @@ class Project:
             data = migrate(data)
         except ProjectError as exc:
             raise ProjectError(f"{file}: {exc}") from None
-        try:
-            proj = cls._from_dict(folder, data)
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
-            raise ProjectError(f"{file} is damaged ({what}); restore it from a backup") from None
+        proj = build_document(file, lambda d: cls._from_dict(folder, d), data)
         if check_media:
             problems = proj.media_problems()
             if problems:

@@ -36,7 +36,7 @@ from typing import Any
 
 from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.errors import ProjectError
-from vdub_studio.core.project import MediaRef, read_document
+from vdub_studio.core.project import MediaRef, build_document, read_document
 
 #: Current version of ``reel.json``. Bump it and add a step to ``_MIGRATIONS``.
 SCHEMA_VERSION = 1
@@ -492,11 +492,7 @@ class Reel:
             raise ProjectError(f"{folder} is not a VDub Studio reel (no {REEL_FILE})")
         data = read_document(file, "a reel")
         data = _migrate(data, file)
-        try:
-            reel = cls.from_dict(folder, data)
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
-            raise ProjectError(f"{file} is damaged ({what}); restore it from a backup") from None
+        reel = build_document(file, lambda d: cls.from_dict(folder, d), data)
         if check_media:
             problems = reel.media_problems()
             if problems:
