@@ -47,7 +47,9 @@ class RetrievalResult:
         What is proven about ``energy``: ``"global-optimum"`` (exact dynamic
         programming over all frames), ``"window-optimum"`` (optimal among all
         retrievals that agree with the previous one outside the re-solved
-        window), or ``"none"`` (a heuristic).
+        window), ``"lower-bound"`` (the windowed solver: ``energy`` is within
+        ``gap`` of the global optimum, proven by ``lower_bound``), or ``"none"``
+        (a heuristic).
     gap : float
         Certified relative gap ``(energy - lower_bound) / energy``: 0 for the
         exact solvers, NaN when nothing is certified.
@@ -55,6 +57,9 @@ class RetrievalResult:
         ``(w_b, w_m, w_f)`` used.
     window : tuple of int or None
         ``(a, b)``: the frames re-solved by a local re-solve, else None.
+    lower_bound : float or None
+        A proven lower bound of the global optimum's energy, where a solver
+        computes one (the windowed solver); None otherwise.
     """
 
     indices: np.ndarray
@@ -68,6 +73,7 @@ class RetrievalResult:
     gap: float
     weights: tuple[float, float, float]
     window: tuple[int, int] | None = None
+    lower_bound: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "indices", readonly(np.asarray(self.indices, dtype=np.int64)))
@@ -181,11 +187,13 @@ def retrieval_energy(P_T, P_S, indices, *, w_b: float = 1.0, w_m: float = 10.0, 
     return float(d_b.sum() + d_m.sum() + d_f.sum())
 
 
-def make_result(T, S, indices, w, *, seconds, method, certificate, gap, window=None) -> RetrievalResult:
+def make_result(T, S, indices, w, *, seconds, method, certificate, gap, window=None,
+                lower_bound=None) -> RetrievalResult:
     """Build a :class:`RetrievalResult`, recomputing the energy from ``indices``."""
     d_b, d_m, d_f = energy_terms(T, S, indices, w_b=w[0], w_m=w[1], w_f=w[2])
     return RetrievalResult(
         indices=np.asarray(indices, dtype=np.int64), energy=float(d_b.sum() + d_m.sum() + d_f.sum()),
         d_b=d_b, d_m=d_m, d_f=d_f, seconds=float(seconds), method=method,
         certificate=certificate, gap=float(gap), weights=tuple(w), window=window,
+        lower_bound=None if lower_bound is None else float(lower_bound),
     )
