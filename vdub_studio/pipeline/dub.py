@@ -488,6 +488,9 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
             warn(str(sentence))
         with step("estimating the appearance") as p:
             renderer = graph.shot_renderer(proj, state, progress=p)
+        # the renderer keeps what it reads; the rest of the analysis (the dubber's track:
+        # 17 kB a frame) is let go before the frames are rendered (docs/benchmarks.md, "Long shots")
+        del state
         try:
             for out, is_review in [(output, False)] + ([(review, True)] if review else []):
                 existed = out.exists()

@@ -317,8 +317,8 @@ def retrieval(project: Project, state: ShotState, options: RunOptions, progress:
     partial = MotionResult(state.target_model, state.dubber_model, state.offset_s, state.offset_estimated,
                            state.offset_confidence, state.transfer, state.alignment, state.speech_message,
                            list(state.events), state.enforcement, None)
-    res, pca, synth = motion.retrieve(StageCache(project.cache_dir), state.target_track,
-                                      partial.synthesised_geometry(), project.params, progress)
+    res, pca, synth = motion.retrieve(StageCache(project.cache_dir), state.target_track, partial, project.params,
+                                      progress)
     return replace(state, retrieval=res, pca=pca, synth_features=np.asarray(synth))
 
 

@@ -33,7 +33,8 @@ from vdub_studio.synthesis.enforce import EnforcementResult, enforce_events
 from vdub_studio.synthesis.face_model import FaceModel, fit_face_model, synthesise_geometry
 from vdub_studio.synthesis.retrieval import MouthPCA, RetrievalResult
 from vdub_studio.synthesis.retrieval.energy import make_result
-from vdub_studio.synthesis.retrieval.exact import resolve_window, solve_retrieval
+from vdub_studio.synthesis.retrieval.exact import resolve_window
+from vdub_studio.synthesis.retrieval.windowed import solve_windowed
 from vdub_studio.synthesis.retrieval.features import mouth_features, mouth_region_indices
 from vdub_studio.synthesis.timeline import map_to_target, shift_events
 from vdub_studio.synthesis.transfer import (TransferResult, limit_to_actor_range,
@@ -295,10 +296,34 @@ def merge_with_edits(existing: list[LipEvent], automatic: list[LipEvent],
     return sorted(out, key=lambda e: (e.start, e.end))
 
 
-def retrieve(cache: StageCache, target_track: FaceTrack, synth_geometry: np.ndarray, params: MethodParams,
-             progress: Progress) -> tuple[RetrievalResult, MouthPCA, np.ndarray]:
-    """The exact space-time retrieval of target frames for the synthesised mouth (cached by features and weights).
+#: Synthesised frames whose meshes exist at once while their mouth features are computed: a
+#: 10-minute shot's meshes would be 170 MB of float64 (``docs/benchmarks.md``, "Long shots").
+FEATURE_CHUNK = 2048
 
+
+def synthesised_mouth_features(motion_result: "MotionResult", pca: MouthPCA, frames: slice | None = None,
+                               *, chunk: int = FEATURE_CHUNK) -> np.ndarray:
+    """Mouth features of the synthesised meshes (all frames, or ``frames``), ``chunk`` meshes at a time.
+
+    Each frame's features depend on its own mesh only, so the result is the same
+    as projecting all meshes at once; only ``chunk`` of them are held.
+    """
+    f = int(motion_result.enforcement.beta.shape[0])
+    a, b, _ = (frames or slice(None)).indices(f)
+    idx = mouth_region_indices(canonical_mesh().vertices)
+    parts = [mouth_features(motion_result.synthesised_geometry(slice(s, min(b, s + chunk)))[:, idx],
+                            basis=pca).features for s in range(a, b, chunk)]
+    if not parts:
+        return np.zeros((0, pca.n_components))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+def retrieve(cache: StageCache, target_track: FaceTrack, synthesised: "MotionResult", params: MethodParams,
+             progress: Progress) -> tuple[RetrievalResult, MouthPCA, np.ndarray]:
+    """The space-time retrieval of target frames for the synthesised mouth (cached by features and weights).
+
+    Exact up to :data:`~vdub_studio.synthesis.retrieval.windowed.WINDOW_FRAMES` synthesised
+    frames, the windowed solver with its proven gap above (``docs/retrieval.md``, "Long shots").
     Returns the result, the target's mouth PCA and the synthesised frames' features.
     """
     idx = mouth_region_indices(canonical_mesh().vertices)
@@ -310,17 +335,28 @@ def retrieve(cache: StageCache, target_track: FaceTrack, synth_geometry: np.ndar
         near = good[np.clip(np.searchsorted(good, np.arange(len(valid))), 0, len(good) - 1)]
         target_geo = target_geo[near]
     pca = mouth_features(target_geo)
-    synth = mouth_features(synth_geometry[:, idx], basis=pca)
+    del target_geo
+    synth = synthesised_mouth_features(synthesised, pca)
     w = (float(params.w_b), float(params.w_m), float(params.w_f))
-    key = stage_key("retrieve_frames", RETRIEVAL_VERSION, inputs=[pca.features, synth.features], params=w)
+    key = stage_key("retrieve_frames", RETRIEVAL_VERSION, inputs=[pca.features, synth], params=w)
     hit = cache.get(key)
     if hit is not None:
-        return make_result(pca.features, synth.features, np.asarray(hit["indices"]), w, seconds=0.0,
-                           method="exact", certificate="global-optimum", gap=0.0), pca, synth.features
-    res: RetrievalResult = solve_retrieval(pca.features, synth.features, w_b=w[0], w_m=w[1], w_f=w[2],
-                                           progress=progress)
-    cache.put(key, {"indices": np.asarray(res.indices)})
-    return res, pca, synth.features
+        # an entry without a lower bound is the exact solver's
+        lower = float(hit["lower_bound"]) if "lower_bound" in hit else None
+        res = make_result(pca.features, synth, np.asarray(hit["indices"]), w, seconds=0.0,
+                          method="exact" if lower is None else "windowed",
+                          certificate="global-optimum" if lower is None else "lower-bound", gap=0.0,
+                          lower_bound=lower)
+        if lower is not None:
+            res = replace(res, gap=max(0.0, (res.energy - lower) / res.energy) if res.energy > 0 else 0.0)
+        return res, pca, synth
+    res: RetrievalResult = solve_windowed(pca.features, synth, w_b=w[0], w_m=w[1], w_f=w[2],
+                                          progress=progress)
+    entry = {"indices": np.asarray(res.indices)}
+    if res.lower_bound is not None:
+        entry["lower_bound"] = np.float64(res.lower_bound)
+    cache.put(key, entry)
+    return res, pca, synth
 
 
 def summary(motion: MotionResult) -> dict:
@@ -420,17 +456,16 @@ def update_motion(previous: MotionResult, doc: ProjectSnapshot, target_track: Fa
                           else window.corrective_shape,
                           corrective_amount=splice(old.corrective_amount, window.corrective_amount))
     partial = replace(previous, transfer=transfer, events=events, enforcement=enforcement)
-    idx = mouth_region_indices(canonical_mesh().vertices)
     if frames is not None and previous.synth_features is not None:
         # outside [a, b) the weights are the old ones, so are the features: project only the edit
         synth = np.array(previous.synth_features, copy=True)
-        synth[a:b] = mouth_features(partial.synthesised_geometry(slice(a, b))[:, idx], basis=previous.pca).features
+        synth[a:b] = synthesised_mouth_features(partial, previous.pca, slice(a, b))
     else:
-        synth = mouth_features(partial.synthesised_geometry()[:, idx], basis=previous.pca).features
+        synth = synthesised_mouth_features(partial, previous.pca)
     w = dict(w_b=float(p.w_b), w_m=float(p.w_m), w_f=float(p.w_f))
     prev_w = tuple(previous.retrieval.weights)
     if frames is None or tuple(w.values()) != prev_w:
-        retrieval = solve_retrieval(previous.target_features, synth, **w)
+        retrieval = solve_windowed(previous.target_features, synth, **w)
         ra, rb = 0, n
     else:
         retrieval = resolve_window(previous.target_features, synth, previous.retrieval, a, b)
