@@ -90,8 +90,11 @@ def _dub_subprocess(target: Path, dubber: Path, out: Path) -> tuple[float, float
 
 
 def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, repeats: int = 2,
-        dub: bool = True) -> dict:
+        dub: bool = True, long: bool = False) -> dict:
     """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512, 1080p and 2160p.
+
+    ``long=True`` (``bench picture --long``) adds the 10-minute shot's figures of
+    :mod:`vdub_studio.bench.picture_long` (``retrieval_s_15000``, ``peak_rss_mb_10min``, ...).
 
     Returns
     -------
@@ -156,6 +159,10 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
             out.update(dub_s=min(dubs), dub_cpu_s=min(dubs_cpu), ffmpeg_dub_side_s=min(ff2),
                        dub_ratio_vs_ffmpeg_1080p=min(dubs) / min(ff2),
                        dub_cpu_ratio_vs_ffmpeg_1080p=min(dubs_cpu) / min(ff2_cpu))
+    if long:
+        from vdub_studio.bench import picture_long
+
+        out.update({k: v for k, v in picture_long.run(testdata=testdata).items() if k != "benchmark"})
     out["load_average_before_after"] = [round(load0[0], 2), round(os.getloadavg()[0], 2)]
     out["method"] = ("1080p: the 512x512 clip scaled to 700x700 in a black 1920x1080 frame; ours: render_project / "
                      "`vdub-studio dub` subprocess; ffmpeg: libx264 crf 18 medium yuv420p + aac, -benchmark rtime; "

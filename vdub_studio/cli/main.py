@@ -172,6 +172,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--testdata", type=Path, help="test material folder (default: $VDUB_TESTDATA or ../shared/testdata)")
+    b.add_argument("--long", action="store_true",
+                   help="also the figures that need a long shot (bench picture: a 10-minute shot, "
+                        "about half an hour more)")
 
     add_provenance_parsers(sub)
     add_reel_parsers(sub)
@@ -385,8 +388,15 @@ def _cmd_bench(args) -> int:
     testdata = args.testdata or bench.testdata_dir()
     if not testdata.is_dir():
         raise VdubError(f"test material not found at {testdata} (set VDUB_TESTDATA or pass --testdata)")
+    extra = {}
+    if args.long:
+        import inspect
+
+        if "long" not in inspect.signature(module.run).parameters:
+            raise VdubError(f"benchmark {args.name} has no --long figures")
+        extra["long"] = True
     with progress_bar(f"bench {args.name}", quiet=args.json) as prog:
-        figures = module.run(testdata=testdata, progress=prog)
+        figures = module.run(testdata=testdata, progress=prog, **extra)
     if args.json:
         print(json.dumps(figures, default=float))
     else:
@@ -434,6 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``vdub-studio`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     _stop_on_signals()
+    from vdub_studio.core.memory import keep_large_buffers_mapped
+
+    keep_large_buffers_mapped()   # frame-sized buffers do not pile up in the heap over a long shot
     handlers = {"dub": _cmd_dub, "render": _cmd_render, "info": _cmd_info, "bench": _cmd_bench,
                 "models": _cmd_models, "contact-sheet": _cmd_contact_sheet, "events": _cmd_events,
                 "export-mesh": _cmd_export_mesh, "gui": _cmd_gui, None: _cmd_gui,
