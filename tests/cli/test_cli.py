@@ -104,6 +104,11 @@ def test_unknown_benchmark(capsys):
     assert code == 2 and "unknown benchmark" in err[0]
 
 
+def test_long_figures_only_where_a_benchmark_has_them(capsys):
+    code, err = _run(capsys, "bench", "retrieval", "--long")
+    assert code == 2 and err == ["vdub-studio: error: benchmark retrieval has no --long figures"]
+
+
 def test_face_choice_is_checked(tmp_path, capsys, clips):
     code, err = _run(capsys, "dub", clips["noface"], clips["noface"], "--target-face", "left",
                      "-o", tmp_path / "o.mp4", "--quiet")

@@ -385,9 +385,6 @@ def _cmd_bench(args) -> int:
         module = bench.load(args.name)
     except KeyError as exc:
         raise VdubError(str(exc.args[0])) from None
-    testdata = args.testdata or bench.testdata_dir()
-    if not testdata.is_dir():
-        raise VdubError(f"test material not found at {testdata} (set VDUB_TESTDATA or pass --testdata)")
     extra = {}
     if args.long:
         import inspect
@@ -395,6 +392,9 @@ def _cmd_bench(args) -> int:
         if "long" not in inspect.signature(module.run).parameters:
             raise VdubError(f"benchmark {args.name} has no --long figures")
         extra["long"] = True
+    testdata = args.testdata or bench.testdata_dir()
+    if not testdata.is_dir():
+        raise VdubError(f"test material not found at {testdata} (set VDUB_TESTDATA or pass --testdata)")
     with progress_bar(f"bench {args.name}", quiet=args.json) as prog:
         figures = module.run(testdata=testdata, progress=prog, **extra)
     if args.json:
