@@ -13,6 +13,9 @@ from vdub_studio.core.errors import MediaError
 #: Codec threads used for decoding and encoding unless a caller asks otherwise.
 #: ``0`` lets FFmpeg pick (one per core); the ``io`` benchmark pins it for both sides.
 DEFAULT_THREADS = 0
+#: The environment variable holding a process's decoder thread budget (a positive integer). A reel
+#: batch sets it for its Ray workers, which share the machine's cores (docs/reels.md, "Batch").
+THREADS_ENV = "VDUB_THREADS"
 
 #: FFmpeg demuxers that accept plain text and would "decode" it as pictures.
 _TEXT_FORMATS = {"tty", "ansi", "bin", "xbin", "idf", "adf"}
@@ -61,8 +64,20 @@ def video_stream(container: av.container.InputContainer, path: str | os.PathLike
     raise MediaError(f"{Path(path)} has no video stream.")
 
 
+def decode_threads() -> int:
+    """The decoder threads of this process when a caller does not say: its budget (:data:`THREADS_ENV`), else 0.
+
+    The budget limits decoding only: an encoder's output depends on its thread
+    count, and a shot rendered on a worker must equal the one rendered here.
+    """
+    try:
+        return max(int(os.environ.get(THREADS_ENV, "")), 0)
+    except ValueError:
+        return DEFAULT_THREADS
+
+
 def set_threads(stream: av.stream.Stream, threads: int | None) -> None:
     """Let FFmpeg decode ``stream`` with frame and slice threads, ``threads`` of them (0 = auto)."""
     cc = stream.codec_context
     cc.thread_type = "AUTO"
-    cc.thread_count = DEFAULT_THREADS if threads is None else int(threads)
+    cc.thread_count = decode_threads() if threads is None else int(threads)

@@ -24,10 +24,17 @@ an approval the editor saves meanwhile stays.
 - ``workers=0`` runs the same jobs in this process, one after another (the
   benchmark's baseline, and a machine without Ray).
 
-Progress reaches the driver through a Ray queue: per shot (fraction and the
+Progress reaches the driver as each task yields it (a Ray streaming
+generator: the task never waits for the driver): per shot (fraction and the
 stage's words) and per reel (shots finished), as :class:`ReelEvent` objects
 handed to the caller's ``on_event``; the command line draws them, the editor
 can subscribe the same way.
+
+The shots go to the workers with the most work first (:func:`longest_first`),
+and each worker keeps its share of the machine's cores
+(:func:`thread_budget`: its decoders' and numeric libraries' threads), so
+that the workers do not fight over them. In this process (``workers=0``) a
+shot keeps every core, as it would outside a batch.
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ from vdub_studio.core.reel import Reel, ShotStatus
 
 #: Bump when a complete analysis of the same inputs would differ (then every shot is analysed again).
 BATCH_VERSION = 1
-#: How often the driver looks at the queue and its tasks (seconds).
+#: How often the driver looks at its tasks (seconds).
 POLL_S = 0.1
 #: Seconds a local runtime's processes get to end after ``ray.shutdown`` before they are stopped.
 SHUTDOWN_GRACE_S = 5.0
@@ -265,20 +272,122 @@ def _analyse(proj, job: ShotJob, prog: Progress) -> ShotOutcome:
 # ----------------------------------------------------------------- Ray
 
 
-def _remote_run(job: ShotJob, queue) -> ShotOutcome:
-    """The Ray task: :func:`run_shot`, its progress put on the driver's queue (throttled)."""
-    last = {"f": -1.0, "t": 0.0}
+#: A task reports its shot's progress when it has moved this much, or after this many seconds.
+PROGRESS_STEP, PROGRESS_EVERY_S = 0.02, 1.0
+#: The thread-count variables of the numeric libraries (OpenMP, OpenBLAS, MKL, numba), set for a worker.
+LIBRARY_THREADS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
-    def report(shot: str, f: float, message: str) -> None:
+
+def thread_budget(workers: int, cores: int | None = None) -> int:
+    """The threads each of ``workers`` tasks sharing ``cores`` cores may keep busy: ``max(1, cores // workers)``.
+
+    Examples
+    --------
+    >>> thread_budget(2, 2), thread_budget(1, 2), thread_budget(3, 8), thread_budget(4, 2)
+    (1, 2, 2, 1)
+    """
+    cores = (os.cpu_count() or 1) if cores is None else int(cores)
+    return max(1, cores // max(int(workers), 1))
+
+
+def worker_env(threads: int) -> dict[str, str]:
+    """The environment of a worker with a budget of ``threads``: its decoders' and numeric libraries' threads.
+
+    Set when the worker process starts (Ray's ``runtime_env``), before those
+    libraries are loaded. MediaPipe's graph has no such setting in its Python
+    API (its inference runs on one thread on a desktop). Encoders keep their own
+    count: their output depends on it (see
+    :func:`~vdub_studio.media._container.decode_threads`).
+    """
+    from vdub_studio.media._container import THREADS_ENV
+
+    n = str(max(int(threads), 1))
+    return {**{k: n for k in LIBRARY_THREADS_ENV}, THREADS_ENV: n}
+
+
+def _task_options(threads: int) -> dict:
+    """Ray options of every task of a run (a shot's, a warm-up's): one CPU each, ``threads`` of budget.
+
+    The warm-up and the shots must share them: Ray keeps a worker process per
+    ``runtime_env``, so only then does a shot land on a warmed worker.
+    """
+    return {"num_cpus": 1, "max_retries": 0, "runtime_env": {"env_vars": worker_env(threads)}}
+
+
+def run_threads(workers: int, address: str | None) -> int:
+    """The thread budget of each task of a run: the local cores shared by ``workers``, or 1 on a cluster
+    (where Ray runs one task per CPU of a node)."""
+    return 1 if address else thread_budget(workers)
+
+
+def _remote_run(job: ShotJob):
+    """The Ray task: :func:`run_shot`, its progress yielded as it goes (throttled), its outcome last.
+
+    A streaming generator: the driver reads each item as soon as it is yielded,
+    and the task never waits for the driver (a progress queue's actor call
+    blocks the task, and Ray counts a blocked task's CPU as free and starts
+    another task on a new, cold worker beside it). The shot runs on a thread
+    of this worker, so that this generator can hand its progress on meanwhile.
+    """
+    import queue as queue_mod
+    import threading
+
+    reports: queue_mod.SimpleQueue = queue_mod.SimpleQueue()
+    result: list = []
+
+    def work() -> None:
+        try:
+            result.append(run_shot(job, lambda shot, f, message: reports.put((shot, f, message))))
+        except BaseException as exc:  # noqa: BLE001 - handed to the task's own thread, raised there
+            result.append(exc)
+        finally:
+            reports.put(None)
+
+    th = threading.Thread(target=work, name=f"vdub-shot-{job.shot}", daemon=True)
+    th.start()
+    last_f, last_t = -1.0, 0.0
+    while (item := reports.get()) is not None:
         now = time.monotonic()
-        if f - last["f"] >= 0.02 or now - last["t"] >= 1.0:
-            last.update(f=f, t=now)
-            try:
-                queue.put_nowait((shot, f, message))
-            except Exception:  # noqa: BLE001 - a full or closed queue costs a progress line, never the shot
-                pass
+        if item[1] - last_f >= PROGRESS_STEP or now - last_t >= PROGRESS_EVERY_S:
+            last_f, last_t = item[1], now
+            yield item
+    th.join()
+    if isinstance(result[0], BaseException):
+        raise result[0]
+    yield result[0]
 
-    return run_shot(job, report)
+
+def longest_first(jobs: list[ShotJob], work: dict[str, float]) -> list[ShotJob]:
+    """The jobs in the order a batch sends them: the most work first (ties: the reel's order).
+
+    With fewer workers than shots, a long shot sent last keeps one worker busy
+    while the others have finished; sent first, the short ones fill in beside it.
+
+    Examples
+    --------
+    >>> jobs = [ShotJob("a", "/a"), ShotJob("b", "/b"), ShotJob("c", "/c")]
+    >>> [j.shot for j in longest_first(jobs, {"a": 150, "b": 190, "c": 150})]
+    ['b', 'a', 'c']
+    """
+    return sorted(jobs, key=lambda j: -float(work.get(j.shot, 0.0)))
+
+
+def job_work(job: ShotJob) -> float:
+    """How much work a job is, in frames: the frames its analysis tracks (actor and dubber), or renders.
+
+    0 when the shot's project or media cannot be read (its task will say why).
+    """
+    from vdub_studio.core.project import Project
+    from vdub_studio.media import probe
+
+    try:
+        proj = Project.load(job.project, check_media=False)
+        paths = [proj.target_path()]
+        if job.kind == "analyse" and proj.dubber is not None:
+            paths.append(proj.dubber_path())
+        return float(sum(probe(p).timeline_frames for p in paths))
+    except (VdubError, OSError, ValueError):
+        return 0.0
 
 
 def ray_available() -> bool:
@@ -477,42 +586,43 @@ def warm_workers(workers: int, *, hold_s: float = 0.5) -> tuple[float, int]:
     import ray
 
     t0 = time.perf_counter()
-    task = ray.remote(num_cpus=1, max_retries=0)(_warm_worker)
+    task = ray.remote(_warm_worker).options(**_task_options(run_threads(workers, None)))
     pids = ray.get([task.remote(hold_s) for _ in range(max(int(workers), 1))], timeout=600)
     return time.perf_counter() - t0, len(set(pids))
 
 
-def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
+def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress, threads: int) -> None:
+    """Send the jobs (the most work first) to Ray and hand on what each task yields as it arrives."""
     import ray
-    from ray.util.queue import Empty, Queue
 
-    queue = Queue(maxsize=10000, actor_options={"num_cpus": 0})
-    task = ray.remote(num_cpus=1, max_retries=0)(_remote_run)
-    refs = {task.remote(job, queue): job for job in jobs}
+    task = ray.remote(_remote_run).options(**_task_options(threads))
+    work = {j.shot: job_work(j) for j in jobs}
+    running = {task.remote(job): job for job in longest_first(jobs, work)}
     try:
-        while refs:
+        while running:
             cancel.check()
-            done, _ = ray.wait(list(refs), num_returns=1, timeout=POLL_S)
-            while True:
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=POLL_S)
+            for gen in ready:
+                job = running[gen]
                 try:
-                    shot, f, message = queue.get_nowait()
-                except Empty:
-                    break
-                on_event(ReelEvent(shot, "progress", f, message))
-            for ref in done:
-                job = refs.pop(ref)
-                try:
-                    outcome = ray.get(ref)
+                    item = ray.get(next(gen))
+                except StopIteration:   # its outcome came before
+                    running.pop(gen)
+                    continue
                 except ray.exceptions.RayError as exc:  # the worker died (killed, out of memory)
-                    outcome = ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW,
-                                          error=f"its worker stopped: {' '.join(str(exc).split())[:200]}")
-                on_outcome(outcome)
+                    running.pop(gen)
+                    on_outcome(ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW,
+                                           error=f"its worker stopped: {' '.join(str(exc).split())[:200]}"))
+                    continue
+                if isinstance(item, ShotOutcome):
+                    running.pop(gen)
+                    on_outcome(item)
+                else:
+                    on_event(ReelEvent(item[0], "progress", item[1], item[2]))
     finally:
-        for ref in refs:  # cancelled or failed driver: stop what still runs
+        for gen in running:  # cancelled or failed driver: stop what still runs
             with contextlib.suppress(Exception):
-                ray.cancel(ref, force=True)
-        with contextlib.suppress(Exception):
-            ray.kill(queue.actor)
+                ray.cancel(gen, force=True)
 
 
 def _run_local(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress) -> None:
@@ -604,7 +714,7 @@ def run_reel(reel: Reel, jobs: list[ShotJob], *, workers: int = 2, address: str 
             _run_local(jobs, on_outcome, on_event, cancel)
         else:
             with RayRuntime(max(workers, 1), address):
-                _run_ray(jobs, on_outcome, on_event, cancel)
+                _run_ray(jobs, on_outcome, on_event, cancel, run_threads(max(workers, 1), address))
     summary.seconds = time.perf_counter() - t0
     return summary
 
