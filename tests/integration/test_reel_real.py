@@ -269,7 +269,7 @@ def test_warming_reaches_every_worker(ray_runtime):
 
 @pytest.mark.slow
 def test_a_failing_shot_leaves_the_others_analysed(on_ray):
-    from vdub_studio.pipeline.reel_batch import analyse_reel
+    from vdub_studio.pipeline.reel_batch import analyse_reel, thread_budget
 
     folder, summary, events = on_ray
     reel = Reel.load(folder)
@@ -279,6 +279,8 @@ def test_a_failing_shot_leaves_the_others_analysed(on_ray):
     assert reel.shot("shot_01").status is ShotStatus.ANALYSED and reel.shot("shot_03").status is ShotStatus.ANALYSED
     assert len({o.pid for o in summary.outcomes.values()} - {os.getpid()}) >= 1       # ran on workers
     assert os.getpid() not in {o.pid for o in summary.outcomes.values()}
+    # each of the two workers kept its share of the machine's cores; this process keeps them all
+    assert {o.threads for o in summary.outcomes.values()} == {thread_budget(2)}
     progress = [e for e in events if e.kind == "progress" and e.shot == "shot_01"]
     assert progress and max(e.fraction for e in progress) > 0.5
     assert [e.fraction for e in events if e.shot is None][-1] == 1.0

@@ -242,6 +242,7 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
             "overhead_s_per_shot": round((workers * parallel_s - sequential_s) / shots, 3) if shots else None,
             "placement_error_samples_max": int(max(errors)) if errors and not missing else None,
             "ray_start_s": round(runtime.start_s, 3),
+            "threads_per_worker": sorted({o.threads for o in par.outcomes.values()}),
             "worker_warmup_s": round(warm_s, 3), "workers_warmed": warmed,
             # how many of the machine's cores each run had: CPU seconds (all threads) over wall seconds
             "sequential_cpu_s": round(sequential_cpu, 3),

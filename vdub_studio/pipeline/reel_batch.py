@@ -112,6 +112,9 @@ class ShotOutcome:
         Frames rendered (``render``).
     cpu_s : float
         CPU time (all threads) its process spent on it.
+    threads : int
+        The decoder and numeric-library thread budget it ran with (0: this
+        process's own, every core; see :func:`thread_budget`).
     """
 
     shot: str
@@ -123,6 +126,7 @@ class ShotOutcome:
     pid: int = 0
     frames: int = 0
     cpu_s: float = 0.0
+    threads: int = 0
 
 
 @dataclass(frozen=True)
@@ -232,10 +236,13 @@ def run_shot(job: ShotJob, report: Callable[[str, float, str], None] | None = No
     -------
     ShotOutcome
     """
+    from vdub_studio.media._container import decode_threads
+
     t0, c0 = time.perf_counter(), time.process_time()
     prog = Progress((lambda f, m: report(job.shot, f, m)) if report is not None else None)
     outcome = _run(job, prog)
-    return replace(outcome, seconds=time.perf_counter() - t0, pid=os.getpid(), cpu_s=time.process_time() - c0)
+    return replace(outcome, seconds=time.perf_counter() - t0, pid=os.getpid(), cpu_s=time.process_time() - c0,
+                   threads=decode_threads())
 
 
 def _run(job: ShotJob, prog: Progress) -> ShotOutcome:
