@@ -13,7 +13,10 @@ start-up reported apart as ``ray_start_s``). This process is warm when its
 run starts (``reel new`` has imported the analysis path and loaded its kernels
 for the face survey), so the workers are warmed first as well
 (:func:`~vdub_studio.pipeline.reel_batch.warm_workers`, reported apart as
-``worker_warmup_s``): both runs then time the shots' own work. The CPU time each run got
+``worker_warmup_s``): both runs then time the shots' own work. Each worker keeps
+its share of the cores (``threads_per_worker``: the budget of its decoders and
+numeric libraries, :func:`~vdub_studio.pipeline.reel_batch.thread_budget`);
+this process's run keeps them all, as ``--workers 0`` does. The CPU time each run got
 (``sequential_cpu_s``, ``parallel_cpu_s``: all threads of the process, summed
 over the workers) over its wall time says how many cores it actually had on a
 shared machine (``cores_used_*``).
