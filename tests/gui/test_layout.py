@@ -7,7 +7,8 @@ from PySide6.QtCore import QRect, Qt
 
 from vdub_studio.gui.main_window import MainWindow
 from vdub_studio.gui.settings import AppSettings
-from vdub_studio.gui.window_layout import VIEWER_FRACTION, dock_sizes, fits_screen, viewer_fraction
+from vdub_studio.gui.window_layout import (RIGHT_DOCKS, VIEWER_FRACTION, dock_sizes, dock_tab_bars, fits_screen,
+                                           viewer_fraction)
 
 from conftest import FakeSession
 from windows import close_window, fake_window, media_project
@@ -89,6 +90,24 @@ def test_usable_at_1280x720(qtbot, tmp_path):
         _settle(qtbot, win)
         heights.append(win.docks["Timeline"].height())
     assert heights[0] - heights[1] >= 100, heights
+    close_window(win)
+
+
+def test_dock_tabs_show_whole_names_at_1280x720(qtbot, tmp_path):
+    win = fake_window(qtbot)
+    win.resize(1280, 720)
+    assert win.open_project(media_project(tmp_path, "a.vdub"), recover=False)
+    win.reset_layout()
+    _settle(qtbot, win)
+    assert not win.docks["Shots"].isVisible()          # no reel open: no shot list tab
+    bars = [b for b in dock_tab_bars(win) if b.isVisible() and b.count() > 1]
+    right = [b for b in bars if b.tabText(0) in RIGHT_DOCKS]
+    assert len(right) == 1 and right[0].count() == 5, [[b.tabText(i) for i in range(b.count())] for b in bars]
+    for bar in bars:
+        for i in range(bar.count()):
+            assert bar.tabRect(i).width() >= bar.tabSizeHint(i).width(), bar.tabText(i)   # not elided
+            assert bar.tabRect(i).right() <= bar.width(), bar.tabText(i)                 # shown without scrolling
+    assert viewer_fraction(win) >= VIEWER_FRACTION
     close_window(win)
 
 

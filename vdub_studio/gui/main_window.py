@@ -146,6 +146,8 @@ class MainWindow(TransportActions, StatusActions, FaceActions, QMainWindow):
         if not self._sized:
             self._sized = True
             QTimer.singleShot(0, self._default_layout)
+        else:   # a restored layout's tab bars exist once it is laid out
+            QTimer.singleShot(0, lambda: window_layout.tidy_dock_tabs(self))
 
     def _default_layout(self) -> None:
         """First-run layout: tabbed docks, review area large."""

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtCore import QObject, Signal
+from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QPixmap
 from PySide6.QtWidgets import QFileDialog, QMainWindow, QProgressBar
 
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.reel import REEL_FILE, SUFFIX, Reel
 from vdub_studio.core.timecode import timecode_to_frame
+from vdub_studio.gui import window_layout
 from vdub_studio.gui.shots_panel import ShotsPanel
 from vdub_studio.gui.workers import background_worker
 from vdub_studio.pipeline.jobs import run_reel_batch
@@ -98,6 +99,7 @@ class ReelController:
         dock = win.docks["Shots"]
         dock.show()
         dock.raise_()
+        QTimer.singleShot(0, lambda: window_layout.fit_right_tabs(win))   # the Shots tab joined the column
         for act in win.reel_actions:
             act.setEnabled(True)
         win.settings.add_recent(str(folder.resolve()))

@@ -10,6 +10,7 @@ Reset layout puts everything back.
 from __future__ import annotations
 
 from PySide6.QtCore import QByteArray, QDataStream, QRect, Qt
+from PySide6.QtWidgets import QTabBar
 
 #: The least share of the window's width the viewers get after a project opens.
 VIEWER_FRACTION = 0.6
@@ -43,8 +44,15 @@ def fits_screen(geometry: QRect, available: QRect, *, margin: int = 16) -> bool:
 
 
 def size_docks(win) -> None:
-    """Give the docks their default sizes for the window's current size."""
+    """Give the docks their default sizes for the window's current size.
+
+    The right column is made wide enough for its tab names when the viewers
+    keep :data:`VIEWER_FRACTION` of the width that way (a font or screen scale
+    larger than the default widens the tabs).
+    """
     right, bottom = dock_sizes(win.width(), win.height())
+    room = int(win.width() * (1 - VIEWER_FRACTION)) - 8
+    right = max(right, min(right_tabs_width(win), room))
     win.resizeDocks([win.docks[RIGHT_DOCKS[0]]], [right], Qt.Orientation.Horizontal)
     win.resizeDocks([win.docks["Timeline"]], [bottom], Qt.Orientation.Vertical)
 
@@ -60,13 +68,50 @@ def default_layout(win) -> None:
         win.tabifyDockWidget(win.docks[bottom[0]], win.docks[name])
     for name in RIGHT_DOCKS[1:]:
         win.tabifyDockWidget(win.docks[RIGHT_DOCKS[0]], win.docks[name])
-    for dock in win.docks.values():
-        dock.show()
+    for name, dock in win.docks.items():
+        dock.setVisible(name != "Shots" or win.reel.reel is not None)   # no reel: no shot list to show
     win.docks["Timeline"].raise_()
     win.docks[RIGHT_DOCKS[0]].raise_()   # the review queue first: parameters are touched rarely
     if win.reel.reel is not None:
         win.docks["Shots"].raise_()      # a reel is open: its shot list is the queue
+    tidy_dock_tabs(win)
     size_docks(win)
+
+
+def dock_tab_bars(win) -> list[QTabBar]:
+    """The tab bars of the window's tabified docks (not the tab widgets inside panels)."""
+    return [bar for bar in win.findChildren(QTabBar) if bar.parent() is win]
+
+
+def right_tabs_width(win) -> int:
+    """Pixels the right column's dock tabs need to show every name whole (0: no tabs yet)."""
+    names = {win.docks[n].windowTitle() for n in RIGHT_DOCKS if n in win.docks}
+    widths = [sum(bar.tabSizeHint(i).width() for i in range(bar.count())) + 8
+              for bar in dock_tab_bars(win)   # Qt keeps unused bars around: the ones that hold these docks
+              if bar.count() > 1 and all(bar.tabText(i) in names for i in range(bar.count()))]
+    return max(widths, default=0)
+
+
+def fit_right_tabs(win) -> None:
+    """Widen the right column to show its tab names whole (after a dock joined it), never below the viewers' share."""
+    tidy_dock_tabs(win)
+    dock = win.docks[RIGHT_DOCKS[0]]
+    need = min(right_tabs_width(win), int(win.width() * (1 - VIEWER_FRACTION)) - 8)
+    if dock.isVisible() and not dock.isFloating() and dock.width() < need:
+        win.resizeDocks([dock], [need], Qt.Orientation.Horizontal)
+
+
+def tidy_dock_tabs(win) -> None:
+    """Dock tabs show their whole names ("Pre-flight", not "Pre-fli...").
+
+    Qt elides the tabs of tabified docks to fit the column; a panel whose name
+    is cut to three letters is hard to find. Full names, with scroll arrows
+    when the column is too narrow for all of them.
+    """
+    for bar in dock_tab_bars(win):
+        bar.setElideMode(Qt.TextElideMode.ElideNone)
+        bar.setUsesScrollButtons(True)
+        bar.setExpanding(False)
 
 
 def ensure_viewer_room(win) -> None:
