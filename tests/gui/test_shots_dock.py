@@ -25,6 +25,7 @@ from vdub_studio.core.events import LipEvent
 from vdub_studio.core.project import Project
 from vdub_studio.core.reel import REEL_FILE, Reel, ShotStatus
 from vdub_studio.gui.main_window import MainWindow
+from vdub_studio.gui.shots_panel import COLUMNS
 from vdub_studio.gui.settings import AppSettings
 
 from windows import close_window
@@ -152,6 +153,12 @@ def test_approve_and_next_writes_reel_json_and_opens_the_next_shot_to_review(qtb
         press(qtbot, win, Qt.Key.Key_Return, CTRL)
         assert "not analysed yet" in win.statusBar().currentMessage() and _doc(reel_copy) == before
         assert asked == ["cancel", "save"]
+        # a note typed in the dock is saved in reel.json, that shot's notes only
+        win.reel.panel.set_filter("all")
+        win.reel.panel.model.setData(win.reel.panel.model.index(3, COLUMNS.index("Notes")), "mouth soft at 00:00:02")
+        before["shots"][3]["notes"] = "mouth soft at 00:00:02"
+        assert _doc(reel_copy) == before
+        assert win.reel.panel.model.index(3, COLUMNS.index("Notes")).data() == "mouth soft at 00:00:02"
     finally:
         close_window(win)
 

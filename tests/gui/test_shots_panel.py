@@ -1,4 +1,4 @@
-"""The Shots dock's panel on a bare shot list: filter, rows updated in place, progress, Enter opens."""
+"""The Shots dock's panel on a bare shot list: filter, rows updated in place, progress, Enter opens, notes edited."""
 
 from __future__ import annotations
 
@@ -62,3 +62,34 @@ def test_progress_is_drawn_in_the_row_and_enter_opens(qtbot):
     qtbot.keyClick(panel.table, Qt.Key.Key_Return)
     assert opened == ["shot_04"]
     assert panel.selected_shots() == ["shot_04"]
+
+
+def test_notes_are_edited_in_their_cell_and_enter_there_does_not_open(qtbot):
+    panel = _panel(qtbot)
+    notes = COLUMNS.index("Notes")
+    edited, opened = [], []
+    panel.note_edited.connect(lambda name, text: edited.append((name, text)))
+    panel.open_requested.connect(opened.append)
+    assert panel.model.flags(panel.model.index(1, notes)) & Qt.ItemFlag.ItemIsEditable
+    assert not panel.model.flags(panel.model.index(1, 1)) & Qt.ItemFlag.ItemIsEditable
+    index = panel.proxy.mapFromSource(panel.model.index(1, notes))
+    panel.table.setCurrentIndex(index)
+    panel.table.setFocus()
+    qtbot.keyClick(panel.table, Qt.Key.Key_Return)             # Enter on Notes edits, it does not open the shot
+    editor = panel.table.focusWidget()
+    assert panel.table.state() == panel.table.State.EditingState and editor is not panel.table
+    editor.selectAll()
+    qtbot.keyClicks(editor, "closure  late at 00:04:12")
+    qtbot.keyClick(editor, Qt.Key.Key_Return)
+    qtbot.waitUntil(lambda: bool(edited), timeout=3000)           # the delegate commits on a queued call
+    assert edited == [("shot_02", "closure late at 00:04:12")] and opened == []   # one line, spaces folded
+    # the same text again is no edit; the model shows what the reel holds until the controller saves
+    assert panel.model.setData(panel.model.index(1, notes), "late closure at 00:04")
+    assert edited == [("shot_02", "closure late at 00:04:12")]
+    assert panel.model.index(1, notes).data() == "late closure at 00:04"
+    assert panel.model.setData(panel.model.index(0, notes), "jaw\tlate\n at 1 s")
+    assert edited[-1] == ("shot_01", "jaw late at 1 s")
+    # elsewhere on the row Enter still opens the shot
+    panel.table.setCurrentIndex(panel.proxy.mapFromSource(panel.model.index(1, 1)))
+    qtbot.keyClick(panel.table, Qt.Key.Key_Return)
+    assert opened == ["shot_02"]

@@ -60,6 +60,7 @@ class ReelController:
         self.panel.batch_requested.connect(lambda kind, selected: self.start_batch(
             kind, self.panel.selected_shots() if selected else None))
         self.panel.cancel_requested.connect(self.cancel_batch)
+        self.panel.note_edited.connect(self.set_notes)
         self.bridge = _EventBridge()
         self.bridge.event_arrived.connect(self._on_event)
         self.progress_bar = QProgressBar()
@@ -214,6 +215,19 @@ class ReelController:
         worker.start()
 
     # ---------------------------------------------------------------- review
+    def set_notes(self, name: str, text: str) -> bool:
+        """Save a shot's notes to ``reel.json`` (only that shot's notes change; a batch may be running)."""
+        if self.reel is None:
+            return False
+        try:
+            self.reel.commit_shot(name, notes=text)
+        except (VdubError, KeyError) as exc:
+            self.win.report_error(str(exc))
+            return False
+        self._show_rows()
+        self.win.statusBar().showMessage(f"{name}: notes saved" if text else f"{name}: notes cleared", 4000)
+        return True
+
     def approve_and_next(self) -> bool:
         """Approve the open shot (saved to ``reel.json``) and open the next shot that needs review."""
         return self._review("approve", advance=True)

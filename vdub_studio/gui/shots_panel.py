@@ -29,7 +29,13 @@ _STATUS_COLOURS = {ShotStatus.PENDING: QColor(150, 150, 150), ShotStatus.ANALYSE
 
 
 class ShotTableModel(QAbstractTableModel):
-    """The reel's shots as rows; progress and thumbnails are kept beside them by shot name."""
+    """The reel's shots as rows; progress and thumbnails are kept beside them by shot name.
+
+    The Notes cell is editable; an edit is only asked for (:attr:`note_edited`):
+    the controller writes it to ``reel.json`` and the row shows what was saved.
+    """
+
+    note_edited = Signal(str, str)   #: (shot, the new notes)
 
     def __init__(self, parent=None) -> None:
         super().__init__(parent)
@@ -91,12 +97,29 @@ class ShotTableModel(QAbstractTableModel):
         if b >= a:
             self.dataChanged.emit(self.index(a, 0), self.index(b, len(COLUMNS) - 1))
 
+    def flags(self, index: QModelIndex) -> Qt.ItemFlag:
+        flags = super().flags(index)
+        if index.isValid() and COLUMNS[index.column()] == "Notes":
+            flags |= Qt.ItemFlag.ItemIsEditable
+        return flags
+
+    def setData(self, index: QModelIndex, value, role=Qt.ItemDataRole.EditRole) -> bool:
+        if not index.isValid() or role != Qt.ItemDataRole.EditRole or COLUMNS[index.column()] != "Notes":
+            return False
+        shot = self.shots[index.row()]
+        text = " ".join(str(value or "").split())   # one line: the notes are a cell and a CSV-like field
+        if text != shot.notes:
+            self.note_edited.emit(shot.name, text)
+        return True
+
     def data(self, index: QModelIndex, role=Qt.ItemDataRole.DisplayRole):
         if not index.isValid():
             return None
         shot = self.shots[index.row()]
         col = COLUMNS[index.column()]
         running = self.progress.get(shot.name)
+        if role == Qt.ItemDataRole.EditRole and col == "Notes":
+            return shot.notes
         if role == Qt.ItemDataRole.DisplayRole:
             tc_in, tc_out = self.timecodes.get(shot.name, (shot.record_in, ""))
             if col == "Status" and running is not None:
@@ -171,12 +194,30 @@ class ProgressDelegate(QStyledItemDelegate):
 
 
 class ShotTable(QTableView):
-    """Enter opens the current shot, as a double-click does."""
+    """Enter opens the current shot, as a double-click does; on the Notes cell both edit the notes (F2 too)."""
 
     open_requested = Signal(QModelIndex)
 
+    def _on_notes(self, index: QModelIndex) -> bool:
+        return index.isValid() and COLUMNS[index.column()] == "Notes"
+
+    def mouseDoubleClickEvent(self, ev) -> None:
+        index = self.indexAt(ev.position().toPoint())
+        if self._on_notes(index):
+            self.edit(index)
+            ev.accept()
+            return
+        super().mouseDoubleClickEvent(ev)
+
     def keyPressEvent(self, ev: QKeyEvent) -> None:
+        if self.state() == QAbstractItemView.State.EditingState:
+            super().keyPressEvent(ev)
+            return
         if ev.key() in (Qt.Key.Key_Return, Qt.Key.Key_Enter) and ev.modifiers() == Qt.KeyboardModifier.NoModifier:
+            if self._on_notes(self.currentIndex()):
+                self.edit(self.currentIndex())
+                ev.accept()
+                return
             if self.currentIndex().isValid():
                 self.open_requested.emit(self.currentIndex())
                 ev.accept()
@@ -188,6 +229,7 @@ class ShotsPanel(QWidget):
     """The Shots dock's content: filter, the table, review and batch buttons."""
 
     open_requested = Signal(str)             #: open this shot's project
+    note_edited = Signal(str, str)           #: (shot, its new notes), to be saved
     approve_requested = Signal()             #: approve the open shot and open the next one to review
     needs_review_requested = Signal()        #: send the open shot back to review
     batch_requested = Signal(str, bool)      #: ("analyse" or "render", only the selected shots)
@@ -197,6 +239,7 @@ class ShotsPanel(QWidget):
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.model = ShotTableModel(self)
+        self.model.note_edited.connect(self.note_edited)
         self.proxy = ShotFilterModel(self)
         self.proxy.setSourceModel(self.model)
         self.title = QLabel("no reel open: File > Open reel...")
@@ -210,7 +253,7 @@ class ShotsPanel(QWidget):
         self.table.setModel(self.proxy)
         self.table.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
         self.table.setSelectionMode(QAbstractItemView.SelectionMode.ExtendedSelection)
-        self.table.setEditTriggers(QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.table.setEditTriggers(QAbstractItemView.EditTrigger.EditKeyPressed)   # F2 on Notes; double-click above
         self.table.setIconSize(QSize(THUMB_WIDTH, THUMB_WIDTH))
         self.table.setWordWrap(False)
         self.table.verticalHeader().hide()
