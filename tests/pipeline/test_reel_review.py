@@ -83,13 +83,76 @@ def test_commit_shot_changes_one_shot_and_keeps_what_another_writer_saved(tmp_pa
     before["shots"][0]["status"] = "approved"
     assert after == before                               # nothing else was rewritten
     assert reel.shot("shot_03").status is S.ANALYSED     # and this object now holds what the file holds
-    assert sorted(p.name for p in reel.folder.iterdir()) == [REEL_FILE]
+    assert sorted(p.name for p in reel.folder.iterdir()) == ["cache", REEL_FILE]   # the disposable cache: the lock
+    assert [p.name for p in (reel.folder / "cache").iterdir()] == ["reel.json.lock"]
     with pytest.raises(KeyError):
         reel.commit_shot("shot_09", status=S.APPROVED)
     (reel.folder / REEL_FILE).write_text("{damaged")
     with pytest.raises(ProjectError, match="damaged"):
         reel.commit_shot("shot_01", status=S.NEEDS_REVIEW)
     assert (reel.folder / REEL_FILE).read_text() == "{damaged"   # a damaged file is not overwritten
+
+
+def _commit_notes(folder: str, shot: str, prefix: str, times: int, start=None) -> None:
+    reel = Reel.load(Path(folder))
+    if start is not None:
+        start.wait(60)                     # all writers begin together
+    for i in range(times):
+        reel.commit_shot(shot, notes=f"{prefix}{i}")
+
+
+def test_commits_from_two_processes_never_lose_each_other(tmp_path):
+    """The editor and its batch child write reel.json at the same time: every change of each stays."""
+    import multiprocessing
+
+    reel = _reel(tmp_path)
+    reel.save()
+    ctx = multiprocessing.get_context("spawn")
+    start = ctx.Barrier(3)
+    procs = [ctx.Process(target=_commit_notes, args=(str(reel.folder), shot, prefix, 60, start))
+             for shot, prefix in (("shot_01", "a"), ("shot_02", "b"))]
+    for p in procs:
+        p.start()
+    try:
+        _commit_notes(str(reel.folder), "shot_03", "c", 60, start)   # and this process, a third writer
+    finally:
+        for p in procs:
+            p.join(timeout=120)
+            if p.exitcode is None:
+                p.kill()
+    assert [p.exitcode for p in procs] == [0, 0]
+    final = Reel.load(reel.folder)
+    assert [final.shot(n).notes for n in ("shot_01", "shot_02", "shot_03")] == ["a59", "b59", "c59"]
+    assert [s.status for s in final.shots] == [s.status for s in reel.shots]
+
+
+def test_a_commit_waits_for_another_process_and_then_says_so(tmp_path, monkeypatch):
+    import filelock
+
+    from vdub_studio.core import reel as reel_module
+
+    reel = _reel(tmp_path)
+    reel.save()
+    before = (reel.folder / REEL_FILE).read_text()
+    monkeypatch.setattr(reel_module, "COMMIT_LOCK_TIMEOUT_S", 0.2)
+    other = filelock.FileLock(reel.folder / reel_module.COMMIT_LOCK_FILE, thread_local=False)
+    with other:                                                      # another program holds it
+        import threading
+
+        failed = []
+        t = threading.Thread(target=lambda: failed.append(_try(reel)))
+        t.start()
+        t.join(10)
+    assert failed and "stays locked by another program" in failed[0]
+    assert (reel.folder / REEL_FILE).read_text() == before
+
+
+def _try(reel: Reel) -> str:
+    try:
+        reel.commit_shot("shot_01", status=S.APPROVED)
+    except ProjectError as exc:
+        return str(exc)
+    return ""
 
 
 def test_thumbnail_is_the_middle_frame_cached_by_what_it_shows(tmp_path):

@@ -25,6 +25,7 @@ takes, choosing the faces) is :mod:`vdub_studio.pipeline.reel`.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import json
 import math
@@ -33,6 +34,8 @@ from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
+
+import filelock
 
 from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.errors import ProjectError
@@ -47,6 +50,11 @@ SUFFIX = ".vdubreel"
 REEL_ENTRIES = (REEL_FILE, "media", "shots", "renders", "cache")
 #: One writer of ``reel.json`` at a time in this process (the editor's approvals and its batch's outcomes).
 _COMMIT_LOCK = threading.Lock()
+#: ... and across processes (the editor and its batch child, two editors on one reel): a lock file in
+#: the reel's disposable ``cache/``, held while ``reel.json`` is read, changed and written.
+COMMIT_LOCK_FILE = "cache/reel.json.lock"
+#: Seconds a writer waits for another process's commit before it gives up with a sentence.
+COMMIT_LOCK_TIMEOUT_S = 30.0
 
 
 class ShotStatus(str, enum.Enum):
@@ -374,7 +382,7 @@ class Reel:
             This reel holds no shot ``name``.
         """
         self.shot(name)   # KeyError naming the shots, before anything is read or written
-        with _COMMIT_LOCK:
+        with _COMMIT_LOCK, self._file_lock():
             disk = Reel.load(self.folder) if (self.folder / REEL_FILE).is_file() else self
             try:
                 shot = disk.update_shot(name, **changes)
@@ -384,6 +392,24 @@ class Reel:
             disk.save()
             self.takes, self.shots = list(disk.takes), list(disk.shots)
             return shot
+
+    @contextlib.contextmanager
+    def _file_lock(self):
+        """Hold the reel's commit lock file (another process's commit finishes first)."""
+        path = self.folder / COMMIT_LOCK_FILE
+        try:
+            path.parent.mkdir(exist_ok=True)
+            lock = filelock.FileLock(path, timeout=COMMIT_LOCK_TIMEOUT_S)
+            lock.acquire()
+        except filelock.Timeout:
+            raise ProjectError(f"{self.folder / REEL_FILE} stays locked by another program for "
+                               f"{COMMIT_LOCK_TIMEOUT_S:.0f} s; try again when its work on the reel ends") from None
+        except OSError as exc:
+            raise ProjectError(f"cannot write {self.folder / REEL_FILE}: {exc.strerror or exc}") from None
+        try:
+            yield
+        finally:
+            lock.release()
 
     def timecode_of(self, frame: int) -> str:
         """Record timecode of picture frame ``frame``."""
