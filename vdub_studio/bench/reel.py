@@ -18,7 +18,7 @@ its share of the cores (``threads_per_worker``: the budget of its decoders and
 numeric libraries, :func:`~vdub_studio.pipeline.reel_batch.thread_budget`);
 this process's run keeps them all, as ``--workers 0`` does. The CPU time each run got
 (``sequential_cpu_s``, ``parallel_cpu_s``: all threads of the process, summed
-over the workers) over its wall time says how many cores it actually had on a
+over the workers and this process as their driver) over its wall time says how many cores it actually had on a
 shared machine (``cores_used_*``).
 
 Figures: ``shots`` (analysed), ``workers``, ``sequential_s``, ``parallel_s``,
@@ -227,9 +227,11 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
         par_reel = Reel.load(d / "par.vdubreel")
         with RayRuntime(workers) as runtime:
             warm_s, warmed = warm_workers(workers)   # as warm as this process is after `reel new`
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             par = analyse_reel(par_reel, workers=workers)
             parallel_s = time.perf_counter() - t0
+            # the workers' CPU on their shots, and this process's as their driver
+            parallel_cpu = sum(o.cpu_s for o in par.outcomes.values()) + time.process_time() - c0
         progress.update(1.0, message="analysed on Ray")
         errors = [abs(t.offset_samples - mat.lags[Path(t.media.path).name]) for t in reel.takes
                   if Path(t.media.path).name in mat.lags and t.placed]
@@ -249,9 +251,9 @@ def run(*, testdata: Path, progress: Progress | None = None, workers: int = 2) -
             "worker_warmup_s": round(warm_s, 3), "workers_warmed": warmed,
             # how many of the machine's cores each run had: CPU seconds (all threads) over wall seconds
             "sequential_cpu_s": round(sequential_cpu, 3),
-            "parallel_cpu_s": round(sum(o.cpu_s for o in par.outcomes.values()), 3),
+            "parallel_cpu_s": round(parallel_cpu, 3),
             "cores_used_sequential": round(sequential_cpu / sequential_s, 2),
-            "cores_used_parallel": round(sum(o.cpu_s for o in par.outcomes.values()) / parallel_s, 2),
+            "cores_used_parallel": round(parallel_cpu / parallel_s, 2),
             "load_average_1min": round(os.getloadavg()[0], 2),
             "reel_new_s": round(new_s, 3),
             "shots_in_reel": len(reel.shots),
