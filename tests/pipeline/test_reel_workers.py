@@ -1,5 +1,6 @@
-"""Where Ray cannot run (a frozen build, or Ray missing), a reel runs its shots in this process."""
+"""A reel batch's rules: where Ray cannot run the shots run here; each task's thread budget, order and end."""
 
+import os
 import sys
 
 import pytest
@@ -113,3 +114,18 @@ def test_a_jobs_work_is_the_frames_it_tracks(tmp_path):
     assert job_work(ShotJob("s", str(folder), "render", str(tmp_path / "out"))) == 7
     (folder / "project.json").write_text("{damaged")
     assert job_work(ShotJob("s", str(folder))) == 0    # its task says what is wrong
+
+
+def test_a_task_yields_its_outcome_last(tmp_path):
+    """The Ray task body (a generator) run here: a shot whose project is damaged ends with its outcome."""
+    from vdub_studio.core.reel import ShotStatus
+    from vdub_studio.pipeline.reel_batch import ShotJob, ShotOutcome, _remote_run
+
+    folder = tmp_path / "shot.vdub"
+    folder.mkdir()
+    (folder / "project.json").write_text("{damaged")
+    items = list(_remote_run(ShotJob("shot_01", str(folder))))
+    outcome = items[-1]
+    assert isinstance(outcome, ShotOutcome) and all(not isinstance(i, ShotOutcome) for i in items[:-1])
+    assert outcome.shot == "shot_01" and not outcome.ok and outcome.status is ShotStatus.NEEDS_REVIEW
+    assert "damaged" in outcome.error and outcome.pid == os.getpid()

@@ -353,12 +353,22 @@ def _remote_run(job: ShotJob):
     th = threading.Thread(target=work, name=f"vdub-shot-{job.shot}", daemon=True)
     th.start()
     last_f, last_t = -1.0, 0.0
-    while (item := reports.get()) is not None:
+    while True:
+        try:
+            item = reports.get(timeout=PROGRESS_EVERY_S)
+        except queue_mod.Empty:
+            if th.is_alive():
+                continue
+            break
+        if item is None:
+            break
         now = time.monotonic()
         if item[1] - last_f >= PROGRESS_STEP or now - last_t >= PROGRESS_EVERY_S:
             last_f, last_t = item[1], now
             yield item
-    th.join()
+    th.join(timeout=PROGRESS_EVERY_S)
+    if not result:
+        raise RuntimeError(f"the analysis thread of {job.shot} ended without an outcome")
     if isinstance(result[0], BaseException):
         raise result[0]
     yield result[0]
@@ -613,8 +623,10 @@ def _run_ray(jobs: list[ShotJob], on_outcome, on_event, cancel: Progress, thread
                 job = running[gen]
                 try:
                     item = ray.get(next(gen))
-                except StopIteration:   # its outcome came before
+                except StopIteration:   # ended without an outcome (it yields one last, or raises)
                     running.pop(gen)
+                    on_outcome(ShotOutcome(job.shot, False, ShotStatus.NEEDS_REVIEW,
+                                           error="its task ended without saying how the shot went"))
                     continue
                 except ray.exceptions.RayError as exc:  # the worker died (killed, out of memory)
                     running.pop(gen)
