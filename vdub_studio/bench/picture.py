@@ -20,6 +20,10 @@ and measures, side by side in one run (alternating, best of ``repeats``):
     and 2160p (decoding timed apart, and reported as ``track_clip_fps_*``);
     see :mod:`vdub_studio.bench.picture_tracking`. Aim: the ratio at least 0.8.
 
+``retrieval_s_15000``, ``retrieval_peak_mb_15000``, ``peak_rss_mb_10s``, ``peak_rss_mb_10min``
+    Only with ``bench picture --long`` (about half an hour more): the 10-minute
+    shot's figures of :mod:`vdub_studio.bench.picture_long` (``bench long-shot``).
+
 CPU figures (``*_cpu_ratio_*``, user + system of the process or child over
 ffmpeg's) are reported beside the wall-clock ratios: on a machine shared with
 other jobs they vary less.
