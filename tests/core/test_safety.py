@@ -211,6 +211,7 @@ DELETION_SITES = {
     "vdub_studio/pipeline/reel_review.py": 1,  # an older thumbnail of the same shot (NAME.<16 hex>.png) in the
                                                # reel's disposable cache/thumbnails/
     "vdub_studio/bench/picture.py": 1,      # the bench's own 2160p clip, in its own temporary folder, once measured
+    "vdub_studio/bench/picture_long.py": 1,  # the bench's own long shots and dubs, in its own temporary folder
 }
 
 
