@@ -46,6 +46,17 @@ def test_prepared_export_renders_the_same_frames_from_disk_without_reading_any_f
     assert len(got) == len(expected)
     for a, b in zip(got, expected):
         np.testing.assert_array_equal(a, b)
+    # a re-render of the analysed shot finds what the pass read in the project's cache: no pass, no read
+    again = build_renderer(proj, cache_bytes=cap)
+    try:
+        again._reader.frame = lambda j: reads.append(j) or original(j)
+        assert again.prepare() == 0
+        got = [again.render(t, rgb).frame for t, rgb in iter_frames(proj.target_path())]
+    finally:
+        again.close()
+    assert reads == []
+    for a, b in zip(got, expected):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_a_1080p_shot_changes_only_pixels_inside_the_mouths_box(testdata, tmp_path):

@@ -107,6 +107,33 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     return app
 
 
+#: Bumped when what a prepare pass keeps of a retrieved frame (its detail, its interior crop) changes.
+KEPT_FRAMES_VERSION = 1
+
+
+def kept_frames(project: Project, appearance, *, track_key: str):
+    """Where a renderer of the project keeps what it reads of retrieved frames: the project's cache.
+
+    The detail ratio of a frame derives from the frame, its capture and the
+    appearance (albedo, lighting, the mouth's weight that sets the texel box);
+    its interior crop from the frame and its capture: the keys are made from
+    the content of these, so an edit of the appearance reads the frames again
+    and nothing stale is ever drawn.
+
+    Returns
+    -------
+    KeptFrames
+    """
+    from vdub_studio.pipeline.frame_store import KeptFrames
+
+    app = appearance
+    detail = stage_key("kept_detail", KEPT_FRAMES_VERSION,
+                       inputs=[track_key, np.asarray(app.albedo), np.asarray(app.sh), np.asarray(app.mouth_weight)],
+                       params={"size": int(app.texture_space.size)})
+    interior = stage_key("kept_interior", KEPT_FRAMES_VERSION, inputs=[track_key])
+    return KeptFrames(StageCache(project.cache_dir), {"detail": detail, "interior": interior})
+
+
 def _usable_appearance(hit: dict, weight: np.ndarray) -> bool:
     """Whether cached appearance arrays have the names, shapes and finite values the renderer needs."""
     try:
@@ -185,13 +212,17 @@ class ShotRenderer:
         mouth keeps its pixels (:meth:`render_patch`).
     target : path
         The target clip (``Project.target_path()``), read for the retrieved frames.
+    kept : KeptFrames, optional
+        Where what :meth:`prepare` reads is kept beyond this renderer (the
+        project's cache: :func:`kept_frames`); without it, in a temporary file
+        that goes with the renderer.
     """
 
     #: The renderer a :meth:`with_document` view was made from (None: this one owns the reader and the store).
     _view_of: "ShotRenderer | None" = None
 
     def __init__(self, doc: ProjectSnapshot, track: FaceTrack, motion, appearance, *, target: str | Path,
-                 geometry_detail: bool = True, cache_bytes: int = CACHE_BYTES, footage=None) -> None:
+                 geometry_detail: bool = True, cache_bytes: int = CACHE_BYTES, footage=None, kept=None) -> None:
         from vdub_studio.media import VideoReader
         from vdub_studio.pipeline.frame_store import FrameStore
 
@@ -209,6 +240,8 @@ class ShotRenderer:
         # the value depends on the face model, and the frame
         self._cache: LRUCache = LRUCache(maxsize=int(cache_bytes), getsizeof=_nbytes)
         self._store = FrameStore()
+        #: what prepare passes keep in the project's cache across renders (pipeline/frame_store.py: KeptFrames)
+        self._kept = kept
         # what a prepare running beside the render will still store (the render waits for it, not a seek)
         self._pending: dict = {}
         self._revision = 0
@@ -286,23 +319,37 @@ class ShotRenderer:
                 self._revision += 1
             return self._revision
 
+    def _stored(self, key):
+        """What a prepare pass kept under ``key``: this renderer's store, then the project's cache (or _MISSING)."""
+        hit = self._store.get(key, _MISSING)
+        if hit is _MISSING and self._kept is not None:
+            hit = self._kept.get(key, _MISSING)
+        return hit
+
+    def _is_stored(self, key) -> bool:
+        return key in self._store or (self._kept is not None and key in self._kept)
+
     def _cached(self, key, compute, *, keep: bool = False):
-        """``compute()`` cached under ``key``: memory first, then the prepared store; ``keep`` stores it there."""
+        """``compute()`` cached under ``key``: memory first, then what was prepared; ``keep`` stores it there.
+
+        What is kept goes to the project's cache when the renderer has one (a
+        later render finds it there), else to this renderer's temporary store.
+        """
         with self._lock:
             hit = self._cache.get(key, _MISSING)
         if hit is _MISSING:
-            hit = self._store.get(key, _MISSING)
+            hit = self._stored(key)
             if hit is _MISSING and not keep:
                 with self._lock:
                     coming = self._pending.get(key)
                 if coming is not None:  # a prepare beside the render reads it in its forward pass
                     coming.wait(timeout=PREPARE_WAIT_S)   # (past that, read here: a seek)
-                    hit = self._store.get(key, _MISSING)
+                    hit = self._stored(key)
             if hit is _MISSING:
                 hit = compute()
             with self._lock:
                 self._cache[key] = hit
-        if keep and key not in self._store:
+        if keep and not self._is_stored(key) and not (self._kept is not None and self._kept.put(key, hit)):
             self._store.put(key, hit)
         return hit
 
@@ -529,8 +576,8 @@ class ShotRenderer:
                 need_interior.add(self.interior_source(t, x))
         tr = self.track
         need_detail = {j for j in need_detail if tr.valid[j] and not tr.interpolated[j]
-                       and ("detail", j) not in self._store}
-        need_interior = {j for j in need_interior if ("interior", j) not in self._store}
+                       and not self._is_stored(("detail", j))}
+        need_interior = {j for j in need_interior if not self._is_stored(("interior", j))}
         order = sorted(need_detail | need_interior)
         events = {}
         with self._lock:

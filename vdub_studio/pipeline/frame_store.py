@@ -19,7 +19,7 @@ from collections.abc import Hashable
 
 import numpy as np
 
-__all__ = ["FrameStore"]
+__all__ = ["FrameStore", "KeptFrames"]
 
 
 class FrameStore:
@@ -112,3 +112,84 @@ class FrameStore:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class KeptFrames:
+    """What the renderer takes from retrieved frames, kept in the project's cache between renders.
+
+    :class:`FrameStore` lives as long as one renderer; this keeps the same values
+    (the detail ratio in the mouth's texel box, the interior's mouth crop) as
+    ``.npz`` results of the project's :class:`~vdub_studio.pipeline.cache.StageCache`,
+    one per kind and frame, under a key made from the content of what they
+    derive from (the target's capture, the appearance). A re-render of the
+    analysed shot, or another export of it, finds them there and decodes
+    nothing for them (docs/architecture.md, "Rendering an export"). Like any
+    cached result they are disposable: one that cannot be read is computed again.
+
+    Parameters
+    ----------
+    cache : StageCache
+    keys : dict
+        The content key of each kind (``{"detail": ..., "interior": ...}``);
+        a kind missing here is not kept.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from vdub_studio.pipeline.cache import StageCache
+    >>> kept = KeptFrames(StageCache(tempfile.mkdtemp()), {"interior": "k"})
+    >>> kept.put(("interior", 7), (np.zeros((2, 2, 3), np.uint8), np.ones((20, 2)), 0.5))
+    True
+    >>> ("interior", 7) in kept, ("detail", 7) in kept
+    (True, False)
+    >>> crop, poly, luma = kept.get(("interior", 7))
+    >>> crop.shape, luma
+    ((2, 2, 3), 0.5)
+    """
+
+    def __init__(self, cache, keys: dict[str, str]) -> None:
+        self._cache = cache
+        self._keys = dict(keys)
+
+    def _key(self, key) -> str | None:
+        if not (isinstance(key, tuple) and len(key) == 2 and key[0] in self._keys):
+            return None
+        return f"{self._keys[key[0]]}-f{int(key[1]):07d}"
+
+    def __contains__(self, key) -> bool:
+        k = self._key(key)
+        return k is not None and self._cache.has(k)
+
+    def put(self, key, value) -> bool:
+        """Keep ``value`` (an array, None, or a tuple of arrays, floats and None); return whether it was kept."""
+        k = self._key(key)
+        if k is None:
+            return False
+        parts = value if isinstance(value, tuple) else (value,)
+        arrays = {"tuple": np.array(isinstance(value, tuple))}
+        for i, p in enumerate(parts):
+            if p is None:
+                arrays[f"none{i}"] = np.array(True)
+            else:
+                arrays[f"p{i}"] = np.asarray(p)
+        arrays["n"] = np.array(len(parts))
+        return self._cache.put(k, arrays)
+
+    def get(self, key, default=None):
+        """The value kept under ``key`` (writable arrays; floats as floats), or ``default``."""
+        k = self._key(key)
+        hit = None if k is None else self._cache.get(k)
+        if hit is None:
+            return default
+        try:
+            out = []
+            for i in range(int(hit["n"])):
+                if f"none{i}" in hit:
+                    out.append(None)
+                    continue
+                a = hit[f"p{i}"]
+                out.append(float(a) if a.ndim == 0 else np.array(a))
+            return tuple(out) if bool(hit["tuple"]) else out[0]
+        except (KeyError, ValueError, TypeError):   # damaged: computed again
+            self._cache.drop(k)
+            return default

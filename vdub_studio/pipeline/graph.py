@@ -47,7 +47,7 @@ from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
 from vdub_studio.media import probe
 from vdub_studio.pipeline import audio_motion, footage, motion, stages, timing
-from vdub_studio.pipeline.appearance import ShotRenderer, appearance_stage
+from vdub_studio.pipeline.appearance import ShotRenderer, appearance_stage, kept_frames
 from vdub_studio.pipeline.audio_transfer import audio_transfer
 from vdub_studio.pipeline.cache import StageCache
 from vdub_studio.pipeline.cuts import project_cuts
@@ -418,6 +418,7 @@ def shot_renderer(project: Project, state: ShotState, *, progress: Progress | No
                                         progress=progress.sub(0.9, 1.0, "occlusion"))
     shot_footage = footage.ShotFootage(target, occlusion, app,
                                        disturbed=footage.disturbed_frames(target, state.motion.target_model))
+    options.setdefault("kept", kept_frames(project, app, track_key=stages.capture_key(project, "target")))
     return ShotRenderer(project.snapshot(), target, state.motion, app, target=project.target_path(),
                         footage=shot_footage, **options)
 

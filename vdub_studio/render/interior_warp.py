@@ -21,6 +21,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from vdub_studio.render import _fill_jit
 from vdub_studio.render.composite import masked_copy
 from vdub_studio.render.raster import rasterise
 
@@ -157,6 +158,8 @@ def polygon_mask(polygon: np.ndarray, shape: tuple[int, int], *, dilate_px: int 
 
 #: Pixel centres this close (px) to an edge count as on it (inside), like the rasteriser's edge test.
 _EDGE_EPS = 1e-9
+#: Fill with the compiled kernel of :mod:`vdub_studio.render._fill_jit` when numba is there (the same pixels).
+USE_JIT = True
 
 
 def fill_polygon(p: np.ndarray, w: int, h: int) -> np.ndarray:
@@ -168,6 +171,8 @@ def fill_polygon(p: np.ndarray, w: int, h: int) -> np.ndarray:
     triangle too), at the cost of a few array operations per row instead of a
     general triangle rasteriser.
     """
+    if _fill_jit.HAVE_NUMBA and USE_JIT:
+        return _fill_jit.fill_polygon(p, w, h)
     ax, ay = p[:, 0], p[:, 1]
     bx, by = np.concatenate([ax[1:], ax[:1]]), np.concatenate([ay[1:], ay[:1]])
     y = np.arange(h, dtype=np.float64)[:, None]

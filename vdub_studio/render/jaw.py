@@ -18,11 +18,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from vdub_studio.render import _fill_jit
+
 __all__ = ["jaw_warp_field", "warp_box", "apply_warp"]
 
 #: Displacements below this (pixels) cannot change a pixel under ``cv2.remap``'s
 #: 1/32-pixel interpolation grid; they are left out of the support.
 _NEGLIGIBLE_PX = 1.0 / 64.0
+#: Make the maps with the compiled kernel of :mod:`vdub_studio.render._fill_jit` when numba is there (the same values).
+USE_JIT = True
 
 
 def _wendland(r: np.ndarray, radius: float) -> np.ndarray:
@@ -143,6 +147,9 @@ def warp_box(
     qy = np.broadcast_to((np.arange(bh, dtype=np.float32) / step)[:, None], (bh, bw))
     fine = cv2.remap(coarse.astype(np.float32), np.ascontiguousarray(qx), np.ascontiguousarray(qy),
                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    if _fill_jit.HAVE_NUMBA and USE_JIT:
+        map_x, map_y, moved = _fill_jit.jaw_maps(fine, x0, y0, _NEGLIGIBLE_PX)
+        return (x0, y0, x1, y1), map_x, map_y, moved
     disp_x, disp_y = fine[..., 0], fine[..., 1]
     moved = (disp_x * disp_x + disp_y * disp_y) >= _NEGLIGIBLE_PX ** 2
     px = np.arange(x0, x1, dtype=np.float32)[None, :]

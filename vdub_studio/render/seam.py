@@ -31,6 +31,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from vdub_studio.render import _fill_jit
+from vdub_studio.render import interior_warp
 from vdub_studio.render.interior_warp import fill_polygon, luma
 
 __all__ = ["polygon_coverage", "settle_rim", "extend_lips", "blend_opening", "rim_width_px", "SUPERSAMPLE"]
@@ -101,8 +103,11 @@ def polygon_coverage(polygon: np.ndarray, shape: tuple[int, int], *,
     # pixel j spans [j - 0.5, j + 0.5): its sub-sample k has its centre at (j - 0.5 + (k + 0.5) / ss),
     # which is the integer j * ss + k of the fine grid after q = (x - x0 + 0.5) * ss - 0.5
     q = ((p - [x0, y0]) + 0.5) * ss - 0.5
-    fine = fill_polygon(q, (x1 - x0) * ss, (y1 - y0) * ss)
-    cov = fine.reshape(y1 - y0, ss, x1 - x0, ss).sum(axis=(1, 3), dtype=np.int32)
+    if _fill_jit.HAVE_NUMBA and interior_warp.USE_JIT:   # the same counts, one fine row at a time
+        cov = _fill_jit.coverage(q, x1 - x0, y1 - y0, ss)
+    else:
+        fine = fill_polygon(q, (x1 - x0) * ss, (y1 - y0) * ss)
+        cov = fine.reshape(y1 - y0, ss, x1 - x0, ss).sum(axis=(1, 3), dtype=np.int32)
     out[y0:y1, x0:x1] = cov * np.float32(1.0 / (ss * ss))
     return out
 
