@@ -55,3 +55,18 @@ def test_compiled_jaw_maps_are_the_numpy_ones(monkeypatch):
         for g, w in zip(got[1:], want[1:]):
             assert g.dtype == w.dtype
             np.testing.assert_array_equal(g, w)
+
+
+def test_the_jaw_fields_lattice_maps_sample_as_the_float_maps_do():
+    import cv2
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        bw, bh, step = int(rng.integers(20, 300)), int(rng.integers(20, 300)), int(rng.integers(1, 17))
+        coarse = rng.normal(0, 5, ((bh - 1) // step + 2, (bw - 1) // step + 2, 2)).astype(np.float32)
+        qx = np.ascontiguousarray(np.broadcast_to(np.arange(bw, dtype=np.float32) / step, (bh, bw)))
+        qy = np.ascontiguousarray(np.broadcast_to((np.arange(bh, dtype=np.float32) / step)[:, None], (bh, bw)))
+        want = cv2.remap(coarse, qx, qy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        m1, m2 = jaw._lattice_maps(bw, bh, step)
+        np.testing.assert_array_equal(cv2.remap(coarse, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+                                      want)

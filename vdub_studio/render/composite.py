@@ -186,8 +186,13 @@ def feather_mask(mask: np.ndarray, *, radius_px: float) -> np.ndarray:
         out[y0:y1, x0:x1] = sub[1:-1, 1:-1]
         return out
     d = cv2.distanceTransform(sub, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
-    t = np.clip(d / float(radius_px), 0.0, 1.0)
-    out[y0:y1, x0:x1] = t * t * (3.0 - 2.0 * t)
+    # t * t * (3 - 2 t) of t = clip(d / r, 0, 1), in place (the same float32 operations in the same order)
+    t = np.divide(d, np.float32(radius_px))
+    np.clip(t, 0.0, 1.0, out=t)
+    ramp = np.multiply(t, np.float32(-2.0))
+    ramp += np.float32(3.0)
+    np.multiply(t, t, out=t)
+    np.multiply(t, ramp, out=out[y0:y1, x0:x1])
     return out
 
 

@@ -34,6 +34,27 @@ def _wendland(r: np.ndarray, radius: float) -> np.ndarray:
     return (1.0 - q) ** 4 * (4.0 * q + 1.0)
 
 
+_LATTICE_MAPS: dict = {}
+
+
+def _lattice_maps(bw: int, bh: int, step: int):
+    """``cv2.remap`` maps from a box's pixels to a lattice of ``step`` (fixed point, as remap makes them), memoised.
+
+    They depend on the box's size and the step alone; remap converts float maps
+    to this form itself on every call (the same values: the tests compare).
+    """
+    key = (int(bw), int(bh), int(step))
+    hit = _LATTICE_MAPS.get(key)
+    if hit is None:
+        qx = np.broadcast_to(np.arange(bw, dtype=np.float32) / step, (bh, bw))
+        qy = np.broadcast_to((np.arange(bh, dtype=np.float32) / step)[:, None], (bh, bw))
+        hit = cv2.convertMaps(np.ascontiguousarray(qx), np.ascontiguousarray(qy), cv2.CV_16SC2)
+        if len(_LATTICE_MAPS) >= 64:
+            _LATTICE_MAPS.clear()
+        _LATTICE_MAPS[key] = hit
+    return hit
+
+
 def jaw_warp_field(
     original_contour_px: np.ndarray,
     new_contour_px: np.ndarray,
@@ -143,10 +164,8 @@ def warp_box(
     k = _wendland(np.hypot(cx_[None] - c[:, 0, None, None], cy_[None] - c[:, 1, None, None]), radius)
     coarse = np.stack([(wts[:, 0, None, None] * k).sum(axis=0), (wts[:, 1, None, None] * k).sum(axis=0)], axis=-1)
     bw, bh = x1 - x0, y1 - y0
-    qx = np.broadcast_to(np.arange(bw, dtype=np.float32) / step, (bh, bw))
-    qy = np.broadcast_to((np.arange(bh, dtype=np.float32) / step)[:, None], (bh, bw))
-    fine = cv2.remap(coarse.astype(np.float32), np.ascontiguousarray(qx), np.ascontiguousarray(qy),
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    m1, m2 = _lattice_maps(bw, bh, step)
+    fine = cv2.remap(coarse.astype(np.float32), m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     if _fill_jit.HAVE_NUMBA and USE_JIT:
         map_x, map_y, moved = _fill_jit.jaw_maps(fine, x0, y0, _NEGLIGIBLE_PX)
         return (x0, y0, x1, y1), map_x, map_y, moved

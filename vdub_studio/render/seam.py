@@ -199,7 +199,7 @@ def _near_mean(colour: np.ndarray, source: np.ndarray, reach: float) -> tuple[np
     den = cv2.GaussianBlur(w, (k, k), sigma, borderType=cv2.BORDER_CONSTANT)
     ok = den > 1e-3
     out = np.zeros_like(colour)
-    out[ok] = num[ok] / den[ok][:, None]
+    np.divide(num, den[..., None], out=out, where=ok[..., None])   # the same quotients, no gathers
     return out, ok
 
 
