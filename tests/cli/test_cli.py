@@ -104,6 +104,13 @@ def test_unknown_benchmark(capsys):
     assert code == 2 and "unknown benchmark" in err[0]
 
 
+def test_a_benchmark_part_is_checked(capsys):
+    code, err = _run(capsys, "bench", "picture", "--only", "nothing")
+    assert code == 2 and len(err) == 1 and "its parts are tracking, render, dub" in err[0]
+    code, err = _run(capsys, "bench", "io", "--only", "render")
+    assert code == 2 and len(err) == 1 and "it has no parts" in err[0]
+
+
 def test_face_choice_is_checked(tmp_path, capsys, clips):
     code, err = _run(capsys, "dub", clips["noface"], clips["noface"], "--target-face", "left",
                      "-o", tmp_path / "o.mp4", "--quiet")

@@ -23,6 +23,15 @@ and measures, side by side in one run (alternating, best of ``repeats``):
 CPU figures (``*_cpu_ratio_*``, user + system of the process or child over
 ffmpeg's) are reported beside the wall-clock ratios: on a machine shared with
 other jobs they vary less.
+
+The first render after the analysis reads the retrieved frames in a forward
+pass beside the export and keeps what it takes from them in the project's
+cache; a re-render reads none (docs/architecture.md, "Rendering an export").
+Both are reported: ``render_first_s`` (and its CPU) is the first run,
+``render_s`` the best of all, ``render_runs_s`` every run.
+
+``--only PART`` (:data:`PARTS`) runs one part: ``tracking``, ``render`` (the
+analysis and the render against ffmpeg) or ``dub``; by default all three.
 """
 
 from __future__ import annotations
@@ -41,6 +50,8 @@ from vdub_studio.core.progress import Progress, null_progress
 
 TARGET = "sadtalker_WDA_KatieHill_000.mp4"
 DUBBER = "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4"
+#: The parts ``run(only=...)`` (``bench picture --only PART``) can run alone.
+PARTS = ("tracking", "render", "dub")
 #: Side of the face clip inside the 1080p frame, and the frame.
 PLACED = 700
 FRAME_1080P = (1920, 1080)
@@ -90,17 +101,24 @@ def _dub_subprocess(target: Path, dubber: Path, out: Path) -> tuple[float, float
 
 
 def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, repeats: int = 2,
-        dub: bool = True) -> dict:
+        dub: bool = True, only: str | None = None) -> dict:
     """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512, 1080p and 2160p.
+
+    Parameters
+    ----------
+    only : str, optional
+        One of :data:`PARTS`: run that part alone (``dub=False`` leaves the dub out too).
 
     Returns
     -------
     dict
         See the module docstring; also the per-side seconds (``*_s``), frames and the machine's load.
     """
-    from vdub_studio.core.project import Project
-    from vdub_studio.pipeline.dub import analyse, build_renderer, render_project
-
+    if only is not None and only not in PARTS:
+        raise ValueError(f"only must be one of {', '.join(PARTS)}, got {only!r}")
+    todo = set(PARTS if only is None else (only,))
+    if not dub:
+        todo.discard("dub")
     progress = progress or null_progress()
     if shutil.which("ffmpeg") is None:
         raise MediaError("ffmpeg is not on PATH; the picture benchmark needs it as its baseline.")
@@ -111,39 +129,24 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
             raise MediaError(f"The picture benchmark needs {p}.")
     load0 = os.getloadavg()
     out: dict = {"benchmark": "picture", "threads": threads}
+    if only is not None:
+        out["only"] = only
     with tempfile.TemporaryDirectory(prefix="vdub-bench-picture-") as tmp:
         tmp = Path(tmp)
         shot = make_placed_clip(target, tmp / "shot1080.mp4")
         progress.update(0.05, message="1080p shot made")
-        from vdub_studio.bench import picture_tracking
+        if "tracking" in todo:
+            from vdub_studio.bench import picture_tracking
 
-        shot2160 = make_placed_clip(target, tmp / "shot2160.mp4", side=picture_tracking.PLACED_2160P,
-                                    frame=picture_tracking.FRAME_2160P)
-        out.update(picture_tracking.run(target, shot, shot2160, whole_frame=True))
-        shot2160.unlink()
-        progress.update(0.15, message="tracking measured")
-        proj = Project.create(tmp / "shot.vdub", shot, dubber)
-        res = analyse(proj)
-        renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
-        progress.update(0.4, message="analysed")
-        ours, ours_cpu, ff, ff_cpu, n = [], [], [], [], 0
-        try:
-            for k in range(repeats):
-                renderer.drop_prepared()
-                t0, c0 = time.perf_counter(), time.process_time()
-                n = render_project(proj, tmp / "ours.mp4", renderer=renderer)
-                ours.append(time.perf_counter() - t0)
-                ours_cpu.append(time.process_time() - c0)
-                wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
-                ff.append(wall)
-                ff_cpu.append(cpu)
-                progress.update(0.4 + 0.3 * (k + 1) / repeats, message="render vs ffmpeg")
-        finally:
-            renderer.close()
-        out.update(frames=n, render_s=min(ours), ffmpeg_s=min(ff), render_cpu_s=min(ours_cpu),
-                   ffmpeg_cpu_s=min(ff_cpu), render_ratio_vs_ffmpeg_1080p=min(ours) / min(ff),
-                   render_cpu_ratio_vs_ffmpeg_1080p=min(ours_cpu) / min(ff_cpu))
-        if dub:
+            shot2160 = make_placed_clip(target, tmp / "shot2160.mp4", side=picture_tracking.PLACED_2160P,
+                                        frame=picture_tracking.FRAME_2160P)
+            out.update(picture_tracking.run(target, shot, shot2160, whole_frame=True))
+            shot2160.unlink()
+            progress.update(0.15, message="tracking measured")
+        if "render" in todo:
+            out.update(_render_side_by_side(shot, dubber, tmp, threads, repeats,
+                                            progress.sub(0.15, 0.7, "render vs ffmpeg")))
+        if "dub" in todo:
             dubs, dubs_cpu, ff2, ff2_cpu = [], [], [], []
             for k in range(repeats):
                 wall, cpu = _dub_subprocess(shot, dubber, tmp / f"dub{k}.mp4")
@@ -161,3 +164,33 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
                      "`vdub-studio dub` subprocess; ffmpeg: libx264 crf 18 medium yuv420p + aac, -benchmark rtime; "
                      "alternating, best of repeats")
     return out
+
+
+def _render_side_by_side(shot: Path, dubber: Path, tmp: Path, threads: int, repeats: int, progress: Progress) -> dict:
+    """``render_project`` of the analysed shot and the ffmpeg transcode, alternating (the render figures)."""
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.dub import analyse, build_renderer, render_project
+
+    proj = Project.create(tmp / "shot.vdub", shot, dubber)
+    res = analyse(proj)
+    renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
+    progress.update(0.3, message="analysed")
+    ours, ours_cpu, ff, ff_cpu, n = [], [], [], [], 0
+    try:
+        for k in range(repeats):
+            renderer.drop_prepared()   # what the first run kept in the project's cache stays there
+            t0, c0 = time.perf_counter(), time.process_time()
+            n = render_project(proj, tmp / "ours.mp4", renderer=renderer)
+            ours.append(time.perf_counter() - t0)
+            ours_cpu.append(time.process_time() - c0)
+            wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
+            ff.append(wall)
+            ff_cpu.append(cpu)
+            progress.update(0.3 + 0.7 * (k + 1) / repeats, message="render vs ffmpeg")
+    finally:
+        renderer.close()
+    return dict(frames=n, render_s=min(ours), ffmpeg_s=min(ff), render_cpu_s=min(ours_cpu),
+                ffmpeg_cpu_s=min(ff_cpu), render_ratio_vs_ffmpeg_1080p=min(ours) / min(ff),
+                render_cpu_ratio_vs_ffmpeg_1080p=min(ours_cpu) / min(ff_cpu),
+                render_first_s=ours[0], render_first_cpu_s=ours_cpu[0],
+                render_runs_s=[round(v, 3) for v in ours], ffmpeg_runs_s=[round(v, 3) for v in ff])

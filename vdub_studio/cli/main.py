@@ -172,6 +172,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--testdata", type=Path, help="test material folder (default: $VDUB_TESTDATA or ../shared/testdata)")
+    b.add_argument("--only", metavar="PART", help="run only this part of a benchmark that has parts "
+                   "(picture: tracking, render, dub)")
 
     add_provenance_parsers(sub)
     add_reel_parsers(sub)
@@ -385,8 +387,15 @@ def _cmd_bench(args) -> int:
     testdata = args.testdata or bench.testdata_dir()
     if not testdata.is_dir():
         raise VdubError(f"test material not found at {testdata} (set VDUB_TESTDATA or pass --testdata)")
+    parts = tuple(getattr(module, "PARTS", ()))
+    only = {}
+    if args.only is not None:
+        if args.only not in parts:
+            have = f"its parts are {', '.join(parts)}" if parts else "it has no parts"
+            raise VdubError(f"--only {args.only}: benchmark {args.name} has no such part ({have})")
+        only = {"only": args.only}
     with progress_bar(f"bench {args.name}", quiet=args.json) as prog:
-        figures = module.run(testdata=testdata, progress=prog)
+        figures = module.run(testdata=testdata, progress=prog, **only)
     if args.json:
         print(json.dumps(figures, default=float))
     else:
