@@ -197,9 +197,10 @@ def write_box(frame: av.VideoFrame, box: tuple[int, int, int, int], rgb: np.ndar
     dst = plane_arrays(frame)
     allowed = np.asarray(changed if region is None else region, bool) | np.asarray(changed, bool)
     region = np.asarray(changed, bool)
-    dst[0][y0:y1, x0:x1][region] = new[0][region]
+    # np.copyto(where=): the same samples as boolean indexing, without gathering them
+    np.copyto(dst[0][y0:y1, x0:x1], new[0], where=region)
     if len(new) > 3:  # alpha: what the render drew is opaque as the source was
-        dst[3][y0:y1, x0:x1][region] = new[3][region]
+        np.copyto(dst[3][y0:y1, x0:x1], new[3], where=region)
     cy, cx = -(-h >> sy) if sy else h, -(-w >> sx) if sx else w
     c = np.zeros((cy << sy, cx << sx), bool)
     c[:h, :w] = region
@@ -207,4 +208,4 @@ def write_box(frame: av.VideoFrame, box: tuple[int, int, int, int], rgb: np.ndar
     inside[:h, :w] = allowed
     c = _chroma_any(c, sy, sx) & _chroma_all(inside, sy, sx)
     for i in (1, 2):
-        dst[i][y0 >> sy:(y0 >> sy) + cy, x0 >> sx:(x0 >> sx) + cx][c] = new[i][c]
+        np.copyto(dst[i][y0 >> sy:(y0 >> sy) + cy, x0 >> sx:(x0 >> sx) + cx], new[i][:cy, :cx], where=c)
