@@ -82,7 +82,7 @@ def _validate(vertices_px, triangles, width, height, attributes):
         raise ValueError(f"triangles index vertices outside 0..{len(v) - 1}")
     if int(width) <= 0 or int(height) <= 0:
         raise ValueError(f"width and height must be positive, got {width}x{height}")
-    if not np.all(np.isfinite(v[np.unique(t)] if t.size else v)):
+    if not np.isfinite(v[t.ravel()] if t.size else v).all():   # the vertices the triangles use (no sort)
         raise ValueError("vertices_px holds NaN or infinite coordinates")
     a = None
     if attributes is not None:
