@@ -35,7 +35,7 @@ import numpy as np
 from vdub_studio.core.face_geometry import INNER_LIPS, JAW_CONTOUR, MOUTH_CENTRE
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.render.composite import change_region as _change_region
-from vdub_studio.render.composite import IMAGE_DTYPES, composite, feather_mask, to_u8, to_unit
+from vdub_studio.render.composite import IMAGE_DTYPES, composite, feather_mask, masked_copy, to_u8, to_unit
 from vdub_studio.render.jaw import warp_box
 from vdub_studio.render.lighting import normalize, sh_basis, vertex_normals
 from vdub_studio.render.raster import rasterise
@@ -408,7 +408,7 @@ def _draw_opening(rendered: np.ndarray, covered: np.ndarray, inside: np.ndarray,
     lips = settle_rim(rendered[ob], covered[ob], op, inner, inner_known, rim_px=rim)
     lips, lips_known = extend_lips(lips, covered[ob], op)
     colour, drawn = blend_opening(lips, inner, cover[ob], lips_known, inner_known)
-    rendered[ob][drawn] = colour[drawn]
+    masked_copy(rendered[ob], colour, drawn)   # rendered[ob][drawn] = colour[drawn], without the gathers
     out = inside.copy()
     out[ob] |= drawn & op
     return out

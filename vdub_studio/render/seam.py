@@ -33,6 +33,7 @@ import numpy as np
 
 from vdub_studio.render import _fill_jit
 from vdub_studio.render import interior_warp
+from vdub_studio.render.composite import masked_copy
 from vdub_studio.render.interior_warp import fill_polygon, luma
 
 __all__ = ["polygon_coverage", "settle_rim", "extend_lips", "blend_opening", "rim_width_px", "SUPERSAMPLE"]
@@ -186,7 +187,7 @@ def extend_lips(colour: np.ndarray, lips: np.ndarray, opening: np.ndarray, *,
     hole = np.asarray(opening, bool) & ~lip
     near, ok = _near_mean(col, lip, reach_px)
     add = hole & ok
-    col[add] = near[add]
+    masked_copy(col, near, add)   # col[add] = near[add], without the gathers
     return col, lip | add
 
 
