@@ -13,13 +13,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from PySide6.QtCore import QObject, Signal
+from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QPixmap
 from PySide6.QtWidgets import QFileDialog, QMainWindow, QProgressBar
 
 from vdub_studio.core.errors import VdubError
 from vdub_studio.core.reel import REEL_FILE, SUFFIX, Reel
 from vdub_studio.core.timecode import timecode_to_frame
+from vdub_studio.gui import window_layout
 from vdub_studio.gui.shots_panel import ShotsPanel
 from vdub_studio.gui.workers import background_worker
 from vdub_studio.pipeline.jobs import run_reel_batch
@@ -59,6 +60,7 @@ class ReelController:
         self.panel.batch_requested.connect(lambda kind, selected: self.start_batch(
             kind, self.panel.selected_shots() if selected else None))
         self.panel.cancel_requested.connect(self.cancel_batch)
+        self.panel.note_edited.connect(self.set_notes)
         self.bridge = _EventBridge()
         self.bridge.event_arrived.connect(self._on_event)
         self.progress_bar = QProgressBar()
@@ -98,6 +100,7 @@ class ReelController:
         dock = win.docks["Shots"]
         dock.show()
         dock.raise_()
+        QTimer.singleShot(0, lambda: window_layout.fit_right_tabs(win))   # the Shots tab joined the column
         for act in win.reel_actions:
             act.setEnabled(True)
         win.settings.add_recent(str(folder.resolve()))
@@ -212,6 +215,19 @@ class ReelController:
         worker.start()
 
     # ---------------------------------------------------------------- review
+    def set_notes(self, name: str, text: str) -> bool:
+        """Save a shot's notes to ``reel.json`` (only that shot's notes change; a batch may be running)."""
+        if self.reel is None:
+            return False
+        try:
+            self.reel.commit_shot(name, notes=text)
+        except (VdubError, KeyError) as exc:
+            self.win.report_error(str(exc))
+            return False
+        self._show_rows()
+        self.win.statusBar().showMessage(f"{name}: notes saved" if text else f"{name}: notes cleared", 4000)
+        return True
+
     def approve_and_next(self) -> bool:
         """Approve the open shot (saved to ``reel.json``) and open the next shot that needs review."""
         return self._review("approve", advance=True)
