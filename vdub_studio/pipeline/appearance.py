@@ -29,7 +29,8 @@ APPEARANCE_VERSION = 1
 #: Bytes the renderer keeps in memory (one cache for every kind: detail ratios of retrieved
 #: frames, about 0.2 MB each at 256 x 256; their smoothed windows, 0.8 MB; interior crops,
 #: 60 KB to 0.2 MB; geometric residuals, 5.6 KB). What :meth:`ShotRenderer.prepare` reads
-#: goes to a file (:class:`~vdub_studio.pipeline.frame_store.FrameStore`), not here.
+#: goes to disk (the project's cache, :class:`~vdub_studio.pipeline.frame_store.KeptFrames`, or
+#: a :class:`~vdub_studio.pipeline.frame_store.FrameStore`), not here.
 CACHE_BYTES = 48 * 2 ** 20
 _MISSING = object()
 
@@ -540,8 +541,10 @@ class ShotRenderer:
         (the reader decodes forward, and converts only the frames wanted), and
         what the render takes from them is kept for the export: the detail in
         the mouth's texel box and the interior's mouth crop, not the frames,
-        in a file (:class:`~vdub_studio.pipeline.frame_store.FrameStore`): the
-        memory this takes does not grow with the number of frames read.
+        in the project's cache (:class:`~vdub_studio.pipeline.frame_store.KeptFrames`,
+        so that a later render reads nothing) or, without one, in a temporary file
+        (:class:`~vdub_studio.pipeline.frame_store.FrameStore`): the memory this
+        takes does not grow with the number of frames read.
 
         Parameters
         ----------
@@ -619,7 +622,11 @@ class ShotRenderer:
         return BackgroundPrepare(self, start, stop)
 
     def drop_prepared(self) -> None:
-        """Forget what :meth:`prepare` read and everything cached."""
+        """Forget what :meth:`prepare` read into this renderer and everything cached in memory.
+
+        What it kept in the project's cache stays there (keyed by content, it is never stale):
+        the next :meth:`prepare` finds it and reads nothing.
+        """
         with self._lock:
             self._store.clear()
             self._cache.clear()
