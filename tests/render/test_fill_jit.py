@@ -70,3 +70,21 @@ def test_the_jaw_fields_lattice_maps_sample_as_the_float_maps_do():
         m1, m2 = jaw._lattice_maps(bw, bh, step)
         np.testing.assert_array_equal(cv2.remap(coarse, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
                                       want)
+
+
+def test_compiled_detail_blend_is_the_numpy_one(monkeypatch):
+    from vdub_studio.render import detail
+    from vdub_studio.render.detail import blend_details, detail_taps
+
+    rng = np.random.default_rng(9)
+    _, weights = detail_taps(5)
+    for _ in range(10):
+        boxes = [None if rng.random() < 0.3 else rng.uniform(0.2, 5.0, (23, 31, 3)).astype(np.float32)
+                 for _ in weights]
+        boxes[2] = rng.uniform(0.2, 5.0, (23, 31, 3)).astype(np.float32)
+        monkeypatch.setattr(detail, "USE_JIT", False)
+        want = blend_details(boxes, weights, size=64, box=(5, 7, 36, 30))
+        monkeypatch.setattr(detail, "USE_JIT", True)
+        got = blend_details(boxes, weights, size=64, box=(5, 7, 36, 30))
+        assert got.dtype == want.dtype == np.float32
+        np.testing.assert_array_equal(got, want)

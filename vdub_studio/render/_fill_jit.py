@@ -10,7 +10,9 @@ time on a 1080p mouth (docs/benchmarks.md, "Production picture"):
 - :func:`coverage`: ``seam.polygon_coverage``'s fill of the supersampled grid
   and its sum back to pixels, one fine row at a time (no fine grid is held);
 - :func:`jaw_maps`: the per-pixel part of ``jaw.warp_box`` (which pixels move,
-  and the remap coordinates).
+  and the remap coordinates);
+- :func:`weighted_mean`: ``detail.blend_details``' float64 weighted sum of the
+  window's detail boxes, texel by texel (one pass, no float64 temporaries).
 
 ``VDUB_NO_NUMBA=1`` (or numba missing) keeps the NumPy versions; the tests
 compare the two.
@@ -31,7 +33,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 HAVE_NUMBA = _numba is not None
 
-__all__ = ["HAVE_NUMBA", "fill_polygon", "coverage", "jaw_maps"]
+__all__ = ["HAVE_NUMBA", "fill_polygon", "coverage", "jaw_maps", "weighted_mean"]
 
 #: As ``interior_warp._EDGE_EPS``.
 _EDGE_EPS = 1e-9
@@ -116,6 +118,18 @@ if HAVE_NUMBA:
         return map_x, map_y, moved
 
 
+    @_numba.njit(cache=True, nogil=True)
+    def _weighted_mean(stack, weights, wsum):  # pragma: no cover - compiled
+        k, n = stack.shape[0], stack.shape[1]
+        out = np.empty(n, np.float32)
+        for i in range(n):
+            acc = weights[0] * np.float64(stack[0, i])
+            for j in range(1, k):
+                acc = acc + weights[j] * np.float64(stack[j, i])
+            out[i] = np.float32(acc / wsum)
+        return out
+
+
 def _edges(p: np.ndarray):
     p = np.asarray(p, np.float64)
     ax, ay = np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1])
@@ -138,3 +152,10 @@ def coverage(q: np.ndarray, w: int, h: int, ss: int) -> np.ndarray:
 def jaw_maps(fine: np.ndarray, x0: int, y0: int, eps: float):
     """``(map_x, map_y, moved)`` of ``jaw.warp_box`` from its interpolated displacement ``fine`` (bh, bw, 2)."""
     return _jaw_maps(np.ascontiguousarray(fine, np.float32), int(x0), int(y0), np.float32(eps * eps))
+
+
+def weighted_mean(arrays: list[np.ndarray], weights: list[float], wsum: float) -> np.ndarray:
+    """``(w0 a0 + w1 a1 + ...) / wsum`` summed in float64 in that order, as float32 (arrays of one shape)."""
+    shape = arrays[0].shape
+    stack = np.stack([np.ascontiguousarray(a, np.float32).reshape(-1) for a in arrays])
+    return _weighted_mean(stack, np.asarray(weights, np.float64), float(wsum)).reshape(shape)

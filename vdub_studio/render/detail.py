@@ -25,6 +25,11 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from vdub_studio.render import _fill_jit
+
+#: Blend with the compiled kernel of :mod:`vdub_studio.render._fill_jit` when numba is there (the same values).
+USE_JIT = True
+
 __all__ = ["detail_taps", "window_indices", "blend_details", "model_residual", "blend_residuals", "keep_opening"]
 
 
@@ -83,16 +88,23 @@ def blend_details(details: Iterable[np.ndarray | None], weights: Iterable[float]
     -------
     ndarray, shape (size, size, 3), float32, or None when no frame has detail
     """
-    acc, wsum = None, 0.0
-    for d, w in zip(details, weights):
-        if d is None:
-            continue
-        acc = w * d if acc is None else acc + w * d
-        wsum += w
-    if acc is None:
+    have = [(d, w) for d, w in zip(details, weights) if d is not None]
+    if not have:
         return None
     x0, y0, x1, y1 = box
     out = np.ones((size, size, 3), np.float32)  # 1 outside the box: texels the render never reads
+    wsum = 0.0
+    for _, w in have:
+        wsum += w
+    # (NumPy sums float32 boxes in float64 when the weights are float64 scalars, as detail_taps gives them)
+    if _fill_jit.HAVE_NUMBA and USE_JIT and all(np.asarray(d).dtype == np.float32 and isinstance(w, np.float64)
+                                                 for d, w in have):
+        # the same float64 sums in the same order, texel by texel (no float64 temporaries)
+        out[y0:y1, x0:x1] = _fill_jit.weighted_mean([d for d, _ in have], [float(w) for _, w in have], wsum)
+        return out
+    acc = None
+    for d, w in have:
+        acc = w * d if acc is None else acc + w * d
     out[y0:y1, x0:x1] = acc / wsum
     return out
 
