@@ -17,6 +17,7 @@ from vdub_studio.synthesis.audio_drive import (
     speech_mask,
     viseme,
 )
+from vdub_studio.synthesis.mouth_edges import EDGE_LAG_S, EDGE_LEAD_S, edge_ramp
 from vdub_studio.synthesis.stem_acoustics import follow_loudness, jaw_from_loudness, syllable_envelope
 
 JAW = ARKIT_NAMES.index("jawOpen")
@@ -144,12 +145,11 @@ def test_silence_in_the_dub_is_a_still_rest_pose():
     mask = speech_mask(dub, 25.0)
     rest = drive.weights[0]
     quiet = ~mask
-    # one frame next to speech blends; every other silent frame is the rest pose exactly: no motion
-    edge = np.zeros_like(quiet)
-    edge[1:] |= mask[:-1]
-    edge[:-1] |= mask[1:]
-    still = quiet & ~edge
-    assert still.sum() >= 35
+    # the utterance edges ramp (the mouth opens before the voice); every other silent frame is the
+    # rest pose exactly: no motion in the middle of a silence
+    onset, offset = edge_ramp(quiet, 25.0, lead_s=EDGE_LEAD_S, lag_s=EDGE_LAG_S)
+    still = quiet & (onset == 0) & (offset == 0)
+    assert still.sum() >= 30
     np.testing.assert_array_equal(drive.weights[still], np.tile(rest, (still.sum(), 1)))
     # the rest pose is the actor's most neutral mouth
     assert np.linalg.norm(rest[list(MOUTH_COLUMNS)]) <= np.linalg.norm(w[:, MOUTH_COLUMNS], axis=1).min() + 1e-12

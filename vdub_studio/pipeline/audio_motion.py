@@ -40,11 +40,12 @@ from vdub_studio.speech.acoustic_events import confirmed_by_acoustics
 from vdub_studio.speech.align import SpeechAlignment, align_speech
 from vdub_studio.speech.events import lip_events, speech_activity
 from vdub_studio.synthesis.audio_drive import SILENCE, AudioDrive, drive_from_audio, frame_phones
+from vdub_studio.synthesis.mouth_edges import relaxed_rest
 from vdub_studio.synthesis.stem_acoustics import acoustic_frames, loudness
 from vdub_studio.synthesis.timeline import shift_events
 
 #: Bump when the audio-driven motion changes for the same inputs.
-AUDIO_MOTION_VERSION = 4
+AUDIO_MOTION_VERSION = 5
 ANALYSIS_RATE = 16000
 
 
@@ -176,6 +177,7 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
                       and actor_alignment is not None)
     dub_labels = frame_phones(dub_alignment.phones if dub_alignment is not None else (), n, fps, offset_s=start_s)
     actor_labels = frame_phones(actor_alignment.phones if actor_alignment is not None else (), n, fps)
+    rest = rest_pose(target_track, actor_labels == SILENCE if actor_alignment is not None else None)
     if not use_phones:
         # acoustics choose the frames; the phones only say where speech is
         times = (np.arange(n) + 0.5) / fps
@@ -186,9 +188,30 @@ def drive(project: Project, target_track: FaceTrack, *, fps: float, dub_alignmen
     return drive_from_audio(
         dub_labels, actor_labels, np.asarray(target_track.blendshapes, dtype=np.float64), fps=fps,
         dub_loudness=loudness(dub_samples, rate, n, fps), actor_loudness=loudness(actor_samples, rate, n, fps),
-        actor_valid=np.asarray(target_track.valid), use_phones=use_phones, rest=closed_rest(target_track),
+        actor_valid=np.asarray(target_track.valid), use_phones=use_phones, rest=rest,
         dub_acoustic=acoustic_frames(dub_samples, rate, n, fps),
         actor_acoustic=acoustic_frames(actor_samples, rate, n, fps), **options)
+
+
+def rest_pose(target_track: FaceTrack, actor_silent: np.ndarray | None) -> np.ndarray:
+    """The actor's rest pose for silences: the actor's own relaxed rest where the actor rests with parted
+    lips (:func:`~vdub_studio.synthesis.mouth_edges.relaxed_rest` over ``actor_silent``, the silent frames
+    of the actor's own phones), else :func:`closed_rest`.
+
+    A speaker who rests with parted lips in the shot keeps them parted in the
+    dub's silences too: held still, that is the actor's own stillness, not a
+    closed mouth the actor never makes.
+    """
+    if actor_silent is not None:
+        w = np.asarray(target_track.blendshapes, dtype=np.float64)
+        valid = np.asarray(target_track.valid, bool)
+        gap = np.full(len(w), np.nan)
+        gap[valid] = inner_lip_gap(np.asarray(target_track.canonical, dtype=np.float64)[valid])
+        cols = [target_track.blendshape_names.index(n) for n in MOUTH_NAMES if n in target_track.blendshape_names]
+        k = relaxed_rest(w, gap, np.asarray(actor_silent, bool) & valid, closed_ratio=CLOSED_RATIO, columns=cols)
+        if k is not None:
+            return w[k].copy()
+    return closed_rest(target_track)
 
 
 def closed_rest(target_track: FaceTrack) -> np.ndarray:

@@ -25,8 +25,9 @@ own footage, after Video Rewrite (Bregler et al. 1997) and JALI (Edwards et al.
 3. Jaw opening follows the stem's loudness (JALI's jaw/lip split: the lips
    come from the phones, the jaw from the voice), through its syllable-rate
    envelope: :mod:`vdub_studio.synthesis.stem_acoustics`.
-4. Silence is still: dub frames outside speech take the actor's rest pose
-   (:func:`drive_from_audio` puts it together).
+4. Silence is still: dub frames outside speech take the actor's rest pose,
+   except at the utterance edges, where the mouth opens before the voice
+   (:mod:`vdub_studio.synthesis.mouth_edges`; :func:`drive_from_audio` puts it together).
 
 Everything here is pure (arrays in, arrays out); the pipeline stage over a
 project is :mod:`vdub_studio.pipeline.audio_motion`.
@@ -40,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vdub_studio.core.performance import ARKIT_NAMES, MOUTH_NAMES
+from vdub_studio.synthesis.mouth_edges import EDGE_LAG_S, EDGE_LEAD_S, EDGE_OPEN, edge_ramp, ramp_edges
 from vdub_studio.synthesis.stem_acoustics import follow_loudness, jaw_from_loudness, syllable_envelope
 
 #: The label of frames without speech.
@@ -592,7 +594,9 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
                      dub_acoustic: np.ndarray | None = None, actor_acoustic: np.ndarray | None = None,
                      use_phones: bool = True, dub_speech: np.ndarray | None = None,
                      costs: SelectionCosts = SelectionCosts(), fallback_scale: float = 1.0,
-                     jaw_strength: float = 0.7, jaw_loudness: float = 0.5) -> AudioDrive:
+                     jaw_strength: float = 0.7, jaw_loudness: float = 0.5, edge_lead_s: float = EDGE_LEAD_S,
+                     edge_lag_s: float = EDGE_LAG_S,
+                     edge_open: float = EDGE_OPEN) -> AudioDrive:
     """Mouth weights for a dub from the actor's own frames (unit selection, jaw from loudness, still silences).
 
     Parameters
@@ -618,6 +622,14 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
         ``amount`` of :func:`jaw_from_loudness` (with both loudnesses), which ranks the
         dub frames by the :func:`syllable_envelope` of ``dub_loudness``. 0.5 was chosen on
         the GRID pair (0.25, 0.5, 0.75; docs/benchmarks.md) and reported on the 512x512 pair.
+    edge_lead_s, edge_lag_s : float
+        The utterance edges of the silences (:func:`~vdub_studio.synthesis.mouth_edges.edge_ramp`):
+        the mouth ramps open in the last ``edge_lead_s`` before speech and closes in the
+        first ``edge_lag_s`` after it; the rest of a silence is the rest pose exactly.
+    edge_open : float
+        ``open_amount`` of :func:`~vdub_studio.synthesis.mouth_edges.ramp_edges`: how far the
+        onset ramps toward the actor's speech-ready pose (the median mouth of the actor's
+        speaking frames) rather than the first spoken pose.
 
     Returns
     -------
@@ -640,5 +652,18 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
         w = follow_loudness(w, dub_loudness, src, rest=rest, strength=jaw_strength)
         w = jaw_from_loudness(w, syllable_envelope(dub_loudness, fps), ~sel.silent, A[valid, _JAW],
                               amount=jaw_loudness)
-    w = blend_joins(w, sel.natural, sel.silent, rest=rest)
+    if not (edge_lead_s > 0 or edge_lag_s > 0):
+        w = blend_joins(w, sel.natural, sel.silent, rest=rest)
+        return AudioDrive(np.clip(w, 0.0, 1.0), sel, np.asarray(dub_labels, dtype=str))
+    onset, offset = edge_ramp(sel.silent, fps, lead_s=edge_lead_s, lag_s=edge_lag_s)
+    ready = None
+    if edge_open:
+        act = np.asarray(actor_labels, dtype=str)
+        speaking = valid & (act != SILENCE)
+        ready = np.median(A[speaking if speaking.any() else valid], axis=0)
+    w = ramp_edges(w, sel.silent, rest, onset, offset, ready=ready, open_amount=edge_open)
+    edge = (onset > 0) | (offset > 0)
+    still = sel.silent & ~edge
+    w = blend_joins(w, sel.natural | edge, still, rest=rest)
+    w[still] = rest      # the middle of a silence does not move, not even beside its edges
     return AudioDrive(np.clip(w, 0.0, 1.0), sel, np.asarray(dub_labels, dtype=str))
