@@ -56,6 +56,10 @@ def test_ramp_edges_moves_only_the_edges():
     target = w[12] + 0.5 * (ready - w[12])
     np.testing.assert_allclose(out[7:12], rest + on[7:12, None] * (target - rest))
     np.testing.assert_allclose(out[18:20], rest + off[18:20, None] * (w[17] - rest))
+    # only the ramped curves (the mouth) get ready; the others stay at rest through the edges
+    mouth_only = ramp_edges(w, silent, rest, on, off, ready=ready, open_amount=0.5, columns=[0])
+    np.testing.assert_allclose(mouth_only[7:12, 0], out[7:12, 0])
+    np.testing.assert_array_equal(mouth_only[silent][:, 1:], np.tile(rest[1:], (silent.sum(), 1)))
 
 
 def _sentence_with_closure_onset(fps=25.0):

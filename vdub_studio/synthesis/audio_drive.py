@@ -661,7 +661,8 @@ def drive_from_audio(dub_labels: Sequence[str], actor_labels: Sequence[str], act
         act = np.asarray(actor_labels, dtype=str)
         speaking = valid & (act != SILENCE)
         ready = np.median(A[speaking if speaking.any() else valid], axis=0)
-    w = ramp_edges(w, sel.silent, rest, onset, offset, ready=ready, open_amount=edge_open)
+    mouth = MOUTH_COLUMNS if A.shape[1] == len(ARKIT_NAMES) else None
+    w = ramp_edges(w, sel.silent, rest, onset, offset, ready=ready, open_amount=edge_open, columns=mouth)
     edge = (onset > 0) | (offset > 0)
     still = sel.silent & ~edge
     w = blend_joins(w, sel.natural | edge, still, rest=rest)

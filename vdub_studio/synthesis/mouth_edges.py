@@ -101,7 +101,8 @@ def edge_ramp(silent: np.ndarray, fps: float, *, lead_s: float, lag_s: float) ->
 
 
 def ramp_edges(weights: np.ndarray, silent: np.ndarray, rest: np.ndarray, onset: np.ndarray, offset: np.ndarray,
-               *, ready: np.ndarray | None = None, open_amount: float = 0.0) -> np.ndarray:
+               *, ready: np.ndarray | None = None, open_amount: float = 0.0,
+               columns: Sequence[int] | None = None) -> np.ndarray:
     """The edge frames of the silences: rest ramped toward the pose on the speech side.
 
     In an onset edge the target is the first spoken frame's weights moved by
@@ -109,8 +110,9 @@ def ramp_edges(weights: np.ndarray, silent: np.ndarray, rest: np.ndarray, onset:
     median of the actor's speaking frames): the mouth opens before the sound,
     also before an utterance that starts with a closure. In an offset edge the
     target is the last spoken frame's weights. Frame ``t`` of an edge is
-    ``rest + ramp[t] * (target - rest)``; silent frames outside the edges are
-    ``rest`` exactly; spoken frames are not changed.
+    ``rest + ramp[t] * (target - rest)`` in the ramped ``columns`` (the other
+    curves stay at rest: only the mouth gets ready); silent frames outside
+    the edges are ``rest`` exactly; spoken frames are not changed.
 
     Parameters
     ----------
@@ -124,6 +126,8 @@ def ramp_edges(weights: np.ndarray, silent: np.ndarray, rest: np.ndarray, onset:
         The speech-ready pose (default: no pull, as ``open_amount = 0``).
     open_amount : float
         0: the onset ramps toward the first spoken pose; 1: toward ``ready``.
+    columns : sequence of int, optional
+        The curves that ramp (default: all).
 
     Returns
     -------
@@ -141,16 +145,18 @@ def ramp_edges(weights: np.ndarray, silent: np.ndarray, rest: np.ndarray, onset:
     rest = np.asarray(rest, np.float64)
     w[silent] = rest
     f = len(w)
+    moved = np.zeros(w.shape[1], bool)
+    moved[np.arange(w.shape[1]) if columns is None else np.asarray(columns, dtype=np.intp)] = True
     for a, b in _runs(silent):
         if b < f and onset[b - 1] > 0:
-            target = w[b].copy()
+            target = np.where(moved, w[b], rest)
             if ready is not None and open_amount:
-                target = target + float(open_amount) * (np.asarray(ready, np.float64) - target)
+                target = np.where(moved, target + float(open_amount) * (np.asarray(ready, np.float64) - target), rest)
             sl = slice(a, b)
             r = onset[sl][:, None]
             w[sl] = np.where(r > 0, rest + r * (target - rest), w[sl])
         if a > 0 and offset[a] > 0:
-            target = w[a - 1].copy()
+            target = np.where(moved, w[a - 1], rest)
             sl = slice(a, b)
             r = offset[sl][:, None]
             w[sl] = np.where(r > 0, rest + r * (target - rest), w[sl])
