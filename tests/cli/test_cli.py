@@ -104,6 +104,13 @@ def test_unknown_benchmark(capsys):
     assert code == 2 and "unknown benchmark" in err[0]
 
 
+def test_a_benchmark_part_is_checked(capsys, tmp_path):
+    code, err = _run(capsys, "bench", "picture", "--only", "tracking,nothing", "--testdata", tmp_path)
+    assert code == 2 and "no part 'nothing'" in err[0] and "tracking, render, dub" in err[0]
+    code, err = _run(capsys, "bench", "motion", "--only", "tracking", "--testdata", tmp_path)
+    assert code == 2 and "has no parts" in err[0]
+
+
 def test_face_choice_is_checked(tmp_path, capsys, clips):
     code, err = _run(capsys, "dub", clips["noface"], clips["noface"], "--target-face", "left",
                      "-o", tmp_path / "o.mp4", "--quiet")

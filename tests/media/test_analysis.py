@@ -53,6 +53,31 @@ def test_a_scaled_square_matches_the_rgb_path(testdata):
     assert np.abs(a.astype(int) - b).mean() < 1.5
 
 
+@pytest.mark.parametrize("fmt", ["yuv420p", "yuv422p", "yuv444p", "yuv420p10le", "yuvj420p"])
+def test_a_square_halved_by_planes_is_the_exact_conversion_averaged(fmt):
+    """A side that is the output's times a power of two takes no swscale pass: each plane is averaged over
+    2 x 2 blocks and the small planes are converted with the frame's matrix (here checked against the
+    standard's formula applied to the planes averaged in floating point)."""
+    from vdub_studio.media.analysis import yuv_matrix
+    from vdub_studio.media.planes import chroma_shift, plane_arrays
+
+    frame = _yuv(fmt=fmt)
+    frame.colorspace = 1   # BT.709
+    got = square_crop(frame, 64, 40, 256, 64)
+    assert got.shape == (64, 64, 3) and got.dtype == np.uint8 and got.flags.c_contiguous
+    planes = [p.astype(np.float64) for p in plane_arrays(frame)]
+    sx, sy = chroma_shift(fmt)
+    y = planes[0][40:296, 64:320].reshape(64, 4, 64, 4).mean(axis=(1, 3))
+    chroma = [p[40 >> sy:296 >> sy, 64 >> sx:320 >> sx].reshape(64, 4 >> sy, 64, 4 >> sx).mean(axis=(1, 3))
+              for p in planes[1:3]]
+    bits = 10 if fmt.endswith("10le") else 8
+    m = yuv_matrix(1, fmt.startswith("yuvj"), bits)
+    want = np.clip(np.stack([y, *chroma, np.ones_like(y)], axis=-1) @ m.T, 0, 255)
+    # OpenCV rounds each 2 x 2 average (twice here; a chroma step weighs up to 1.9 in R or B) and the
+    # transform rounds the result; a wrong matrix or range is tens of levels off
+    assert np.abs(got - want).max() < 4.0 and np.abs(got - want).mean() < 1.0   # measured 2.5-3.6, 0.4-0.83
+
+
 def test_an_odd_square_on_a_subsampled_frame_still_reads_right():
     frame = _yuv()
     np.testing.assert_array_equal(square_crop(frame, 101, 41, 99, 99), frame_to_rgb(frame)[41:140, 101:200])
@@ -97,6 +122,9 @@ def test_a_large_square_is_shrunk_by_plane_first_and_still_matches_the_area_filt
         got = square_crop(frame, x0, y0, side, 256)
         want = square_crop(whole, x0, y0, side, 256)   # OpenCV's area filter on the converted frame
         assert got.shape == (256, 256, 3)
-        assert np.abs(got.astype(int) - want).mean() < 1.5
+        diff = got.astype(int) - want
+        # 1024 -> 256 is halved twice and converted with the exact matrix, rounded to nearest; swscale's
+        # converter truncates (0.5-1.3 levels lower than the formula), so it is about 1.5 levels brighter
+        assert np.abs(diff).mean() < (2.0 if side == 1024 else 1.5) and abs(diff.mean()) < 2.0
     small, _ = shrunk(frame, 640)
     assert np.abs(small.astype(int) - shrunk(whole, 640)[0]).mean() < 1.5

@@ -20,6 +20,9 @@ and measures, side by side in one run (alternating, best of ``repeats``):
     and 2160p (decoding timed apart, and reported as ``track_clip_fps_*``);
     see :mod:`vdub_studio.bench.picture_tracking`. Aim: the ratio at least 0.8.
 
+``--only`` (``only=``) runs some of the :data:`PARTS`: ``tracking``, ``render`` (which analyses the shot
+first) and ``dub``; the default output is all of them.
+
 CPU figures (``*_cpu_ratio_*``, user + system of the process or child over
 ffmpeg's) are reported beside the wall-clock ratios: on a machine shared with
 other jobs they vary less.
@@ -44,6 +47,8 @@ DUBBER = "sadtalker_WDA_AlexandriaOcasioCortez_000.mp4"
 #: Side of the face clip inside the 1080p frame, and the frame.
 PLACED = 700
 FRAME_1080P = (1920, 1080)
+#: What ``--only`` may pick.
+PARTS = ("tracking", "render", "dub")
 
 
 def make_placed_clip(clip: Path, out: Path, *, side: int = PLACED, frame: tuple[int, int] = FRAME_1080P,
@@ -90,7 +95,7 @@ def _dub_subprocess(target: Path, dubber: Path, out: Path) -> tuple[float, float
 
 
 def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, repeats: int = 2,
-        dub: bool = True) -> dict:
+        dub: bool = True, only: tuple[str, ...] = PARTS) -> dict:
     """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512, 1080p and 2160p.
 
     Returns
@@ -98,9 +103,6 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
     dict
         See the module docstring; also the per-side seconds (``*_s``), frames and the machine's load.
     """
-    from vdub_studio.core.project import Project
-    from vdub_studio.pipeline.dub import analyse, build_renderer, render_project
-
     progress = progress or null_progress()
     if shutil.which("ffmpeg") is None:
         raise MediaError("ffmpeg is not on PATH; the picture benchmark needs it as its baseline.")
@@ -117,47 +119,66 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
         progress.update(0.05, message="1080p shot made")
         from vdub_studio.bench import picture_tracking
 
-        shot2160 = make_placed_clip(target, tmp / "shot2160.mp4", side=picture_tracking.PLACED_2160P,
-                                    frame=picture_tracking.FRAME_2160P)
-        out.update(picture_tracking.run(target, shot, shot2160, whole_frame=True))
-        shot2160.unlink()
+        if "tracking" in only:
+            shot2160 = make_placed_clip(target, tmp / "shot2160.mp4", side=picture_tracking.PLACED_2160P,
+                                        frame=picture_tracking.FRAME_2160P)
+            out.update(picture_tracking.run(target, shot, shot2160, whole_frame=True))
+            shot2160.unlink()
         progress.update(0.15, message="tracking measured")
-        proj = Project.create(tmp / "shot.vdub", shot, dubber)
-        res = analyse(proj)
-        renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
-        progress.update(0.4, message="analysed")
-        ours, ours_cpu, ff, ff_cpu, n = [], [], [], [], 0
-        try:
-            for k in range(repeats):
-                renderer.drop_prepared()
-                t0, c0 = time.perf_counter(), time.process_time()
-                n = render_project(proj, tmp / "ours.mp4", renderer=renderer)
-                ours.append(time.perf_counter() - t0)
-                ours_cpu.append(time.process_time() - c0)
-                wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
-                ff.append(wall)
-                ff_cpu.append(cpu)
-                progress.update(0.4 + 0.3 * (k + 1) / repeats, message="render vs ffmpeg")
-        finally:
-            renderer.close()
-        out.update(frames=n, render_s=min(ours), ffmpeg_s=min(ff), render_cpu_s=min(ours_cpu),
-                   ffmpeg_cpu_s=min(ff_cpu), render_ratio_vs_ffmpeg_1080p=min(ours) / min(ff),
-                   render_cpu_ratio_vs_ffmpeg_1080p=min(ours_cpu) / min(ff_cpu))
-        if dub:
-            dubs, dubs_cpu, ff2, ff2_cpu = [], [], [], []
-            for k in range(repeats):
-                wall, cpu = _dub_subprocess(shot, dubber, tmp / f"dub{k}.mp4")
-                dubs.append(wall)
-                dubs_cpu.append(cpu)
-                wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
-                ff2.append(wall)
-                ff2_cpu.append(cpu)
-                progress.update(0.7 + 0.3 * (k + 1) / repeats, message="dub vs ffmpeg")
-            out.update(dub_s=min(dubs), dub_cpu_s=min(dubs_cpu), ffmpeg_dub_side_s=min(ff2),
-                       dub_ratio_vs_ffmpeg_1080p=min(dubs) / min(ff2),
-                       dub_cpu_ratio_vs_ffmpeg_1080p=min(dubs_cpu) / min(ff2_cpu))
+        if "render" in only:
+            out.update(_render_side(tmp, shot, dubber, threads, repeats, progress))
+        if dub and "dub" in only:
+            out.update(_dub_side(tmp, shot, dubber, threads, repeats, progress))
     out["load_average_before_after"] = [round(load0[0], 2), round(os.getloadavg()[0], 2)]
     out["method"] = ("1080p: the 512x512 clip scaled to 700x700 in a black 1920x1080 frame; ours: render_project / "
                      "`vdub-studio dub` subprocess; ffmpeg: libx264 crf 18 medium yuv420p + aac, -benchmark rtime; "
                      "alternating, best of repeats")
+    return out
+
+
+def _render_side(tmp: Path, shot: Path, dubber: Path, threads: int, repeats: int, progress: Progress) -> dict:
+    """The render of the analysed 1080p project against ffmpeg, alternating."""
+    from vdub_studio.core.project import Project
+    from vdub_studio.pipeline.dub import analyse, build_renderer, render_project
+
+    out: dict = {}
+    proj = Project.create(tmp / "shot.vdub", shot, dubber)
+    res = analyse(proj)
+    renderer = build_renderer(proj, target=res["target_track"], motion=res["motion"])
+    progress.update(0.4, message="analysed")
+    ours, ours_cpu, ff, ff_cpu, n = [], [], [], [], 0
+    try:
+        for k in range(repeats):
+            renderer.drop_prepared()
+            t0, c0 = time.perf_counter(), time.process_time()
+            n = render_project(proj, tmp / "ours.mp4", renderer=renderer)
+            ours.append(time.perf_counter() - t0)
+            ours_cpu.append(time.process_time() - c0)
+            wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
+            ff.append(wall)
+            ff_cpu.append(cpu)
+            progress.update(0.4 + 0.3 * (k + 1) / repeats, message="render vs ffmpeg")
+    finally:
+        renderer.close()
+    out.update(frames=n, render_s=min(ours), ffmpeg_s=min(ff), render_cpu_s=min(ours_cpu),
+               ffmpeg_cpu_s=min(ff_cpu), render_ratio_vs_ffmpeg_1080p=min(ours) / min(ff),
+               render_cpu_ratio_vs_ffmpeg_1080p=min(ours_cpu) / min(ff_cpu))
+    return out
+
+
+def _dub_side(tmp: Path, shot: Path, dubber: Path, threads: int, repeats: int, progress: Progress) -> dict:
+    """The whole ``dub`` of the 1080p shot in a fresh process against ffmpeg, alternating."""
+    out: dict = {}
+    dubs, dubs_cpu, ff2, ff2_cpu = [], [], [], []
+    for k in range(repeats):
+        wall, cpu = _dub_subprocess(shot, dubber, tmp / f"dub{k}.mp4")
+        dubs.append(wall)
+        dubs_cpu.append(cpu)
+        wall, cpu = _ffmpeg(shot, tmp / "ffmpeg.mp4", threads)
+        ff2.append(wall)
+        ff2_cpu.append(cpu)
+        progress.update(0.7 + 0.3 * (k + 1) / repeats, message="dub vs ffmpeg")
+    out.update(dub_s=min(dubs), dub_cpu_s=min(dubs_cpu), ffmpeg_dub_side_s=min(ff2),
+               dub_ratio_vs_ffmpeg_1080p=min(dubs) / min(ff2),
+               dub_cpu_ratio_vs_ffmpeg_1080p=min(dubs_cpu) / min(ff2_cpu))
     return out

@@ -7,8 +7,8 @@ frame is converted to RGB and copied, and with fewer faces than it may report
 :class:`RegionTracker` keeps the work per frame independent of the frame size
 (docs/architecture.md, "Face capture"):
 
-- **Search**: the whole frame, shrunk so that its longer side is at most
-  :data:`SEARCH_SIDE`, on the first frame, whenever a followed face is lost,
+- **Search**: the whole frame, halved until its longer side is at most
+  :data:`SEARCH_SIDE` (MediaPipe's detector looks at 128 px anyway), on the first frame, whenever a followed face is lost,
   and every :data:`SEARCH_EVERY` frames while fewer faces than ``max_faces``
   are followed (so a face that walks in is found within that many frames).
   Each face found that no region follows yet gets a region. A region that
@@ -17,7 +17,11 @@ frame is converted to RGB and copied, and with fewer faces than it may report
   Regions with the same square share one look per frame.
 - **Region**, one per followed face: a square of :data:`MARGIN` times the
   face's landmark box (moved inside the frame, at most the frame's shorter
-  side), scaled down to at most :data:`CROP_SIDE` pixels; a frame no larger
+  side), halved until it is at most :data:`CROP_SIDE` pixels (so a picture of
+  half that to that; the square is trimmed by a few pixels to a whole
+  multiple, :func:`picture_square`, so that its planes are averaged 2 x 2 and
+  converted with no swscale pass, which at 2160p costs a third of scaling to
+  exactly :data:`CROP_SIDE`); a frame no larger
   than :data:`CROP_SIDE` on its longer side is given whole (nothing would be
   saved, and MediaPipe sees exactly what whole-frame tracking gave it). Only that square is
   converted (from the decoder's own pixel format, :mod:`vdub_studio.media.analysis`)
@@ -59,13 +63,14 @@ import numpy as np
 from vdub_studio.capture.camera import TRACKER_VERTICAL_FOV_DEG
 from vdub_studio.capture.landmarker import N_BLENDSHAPES, N_LANDMARKS, Detections, VideoLandmarker
 from vdub_studio.core.face_geometry import N_VERTICES
-from vdub_studio.media.analysis import frame_size, resized, shrunk, square_crop
+from vdub_studio.media.analysis import frame_size, halved, resized, square_crop
 
 #: Side of a region's square around a face, in face sizes (the longer side of the landmarks' box).
 MARGIN = 2.2
-#: Largest side (pixels) of the picture a region's landmarker is given (the model's input is 256).
+#: Largest side (pixels) of the picture a region's landmarker is given (the model's input is 256); the
+#: square is halved until it is no larger.
 CROP_SIDE = 512
-#: Longer side (pixels) of the shrunk whole frame a search looks at.
+#: Longer side (pixels) of the shrunk whole frame a search looks at, at most (the frame is halved until it is).
 SEARCH_SIDE = 640
 #: With fewer faces followed than asked for, the whole frame is searched this often (frames).
 SEARCH_EVERY = 25
@@ -113,6 +118,48 @@ def place_square(box: np.ndarray, width: int, height: int, margin: float = MARGI
     x0 = min(max(x0, 0), (width - side) & ~1)
     y0 = min(max(y0, 0), (height - side) & ~1)
     return x0, y0, side
+
+
+def picture_side(side: int, crop_side: int = CROP_SIDE) -> int:
+    """Side of the picture the landmarker is given for a square of ``side``: ``side`` halved until it is at
+    most ``crop_side`` (so between half of ``crop_side`` and ``crop_side``, or ``side`` itself when small).
+
+    Examples
+    --------
+    >>> picture_side(1536), picture_side(768), picture_side(400)
+    (384, 384, 400)
+    """
+    out = int(side)
+    while out > crop_side:
+        out //= 2
+    return out
+
+
+def picture_square(x0: int, y0: int, side: int, width: int, height: int,
+                   crop_side: int = CROP_SIDE) -> tuple[int, int, int]:
+    """``(x0, y0, side)`` trimmed (by less than one picture pixel on each side, and kept centred and even) to a
+    whole power-of-two multiple of its picture's side, so that the picture is the square's planes halved
+    and converted with no other scaling (:func:`~vdub_studio.media.analysis.square_crop`).
+
+    Examples
+    --------
+    >>> picture_square(664, 40, 1030, 1920, 1080)
+    (664, 40, 1028)
+    >>> picture_square(1150, 310, 1542, 3840, 2160)
+    (1150, 310, 1540)
+    >>> picture_square(100, 100, 400, 1920, 1080)
+    (100, 100, 400)
+    """
+    steps, out = 0, int(side)
+    while out > crop_side:
+        out, steps = out // 2, steps + 1
+    if not steps:
+        return int(x0), int(y0), int(side)
+    trimmed = out << steps
+    shift = ((side - trimmed) // 2) & ~1
+    x0 = min(max(int(x0) + shift, 0), (width - trimmed) & ~1)
+    y0 = min(max(int(y0) + shift, 0), (height - trimmed) & ~1)
+    return x0, y0, trimmed
 
 
 def frame_transform(m: np.ndarray, x0: float, y0: float, side: float, width: int, height: int) -> np.ndarray:
@@ -256,7 +303,7 @@ class RegionTracker:
     # -- per frame --------------------------------------------------------------------------------------------
     def _search(self, frame, width: int, height: int) -> list[np.ndarray]:
         """Landmark boxes (frame pixels) of the faces in the whole frame, shrunk."""
-        small, _ = shrunk(frame, self._search_side)
+        small, _ = halved(frame, self._search_side)
         det = self._landmarker().detect(small, 0)
         self.searches += 1
         self._since_search = 0
@@ -294,10 +341,11 @@ class RegionTracker:
 
     def _place(self, box: np.ndarray, width: int, height: int) -> tuple[int, int, int, int]:
         """The region for a face with landmark box ``box``: the whole frame when it is no larger than the
-        landmarker's picture (nothing to save, and MediaPipe sees what it always saw), else its square."""
+        landmarker's picture (nothing to save, and MediaPipe sees what it always saw), else its square,
+        trimmed to a whole number of its picture's pixels (:func:`picture_square`)."""
         if max(width, height) <= self._crop:
             return 0, 0, width, height
-        x0, y0, side = place_square(box, width, height, self._margin)
+        x0, y0, side = picture_square(*place_square(box, width, height, self._margin), width, height, self._crop)
         return x0, y0, side, side
 
     @staticmethod
@@ -310,7 +358,7 @@ class RegionTracker:
         if det is None:
             x0, y0, bw, bh = square
             if bw == bh:
-                picture = square_crop(frame, x0, y0, bw, min(bw, self._crop))
+                picture = square_crop(frame, x0, y0, bw, picture_side(bw, self._crop))
             else:   # the whole frame, small enough already
                 picture = resized(frame, bw, bh)
             det = self._landmarker().detect(picture, 0)

@@ -172,6 +172,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("name", help="benchmark name (see `vdub-studio bench list`)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--testdata", type=Path, help="test material folder (default: $VDUB_TESTDATA or ../shared/testdata)")
+    b.add_argument("--only", metavar="PARTS", help="run only these comma-separated parts of a benchmark that has "
+                   "parts (picture: tracking, render, dub); default all")
 
     add_provenance_parsers(sub)
     add_reel_parsers(sub)
@@ -385,8 +387,17 @@ def _cmd_bench(args) -> int:
     testdata = args.testdata or bench.testdata_dir()
     if not testdata.is_dir():
         raise VdubError(f"test material not found at {testdata} (set VDUB_TESTDATA or pass --testdata)")
+    options = {}
+    if args.only:
+        parts = getattr(module, "PARTS", ())
+        only = tuple(p.strip() for p in args.only.split(",") if p.strip())
+        bad = [p for p in only if p not in parts]
+        if not parts or bad or not only:
+            raise VdubError(f"bench {args.name} has no part {', '.join(map(repr, bad)) or repr(args.only)}"
+                            + (f" (its parts: {', '.join(parts)})" if parts else " (it has no parts)"))
+        options["only"] = only
     with progress_bar(f"bench {args.name}", quiet=args.json) as prog:
-        figures = module.run(testdata=testdata, progress=prog)
+        figures = module.run(testdata=testdata, progress=prog, **options)
     if args.json:
         print(json.dumps(figures, default=float))
     else:

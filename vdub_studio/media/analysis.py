@@ -12,6 +12,15 @@ least as large as asked (an exact box average with OpenCV, several times
 cheaper than swscale's area filter), and let swscale scale the rest and
 convert, in the frame's own matrix and range. The cost is bounded by the
 output and the box, not by the frame.
+
+When the output is the box shrunk by a power of two on both axes
+(:func:`halving_steps`; the region tracker chooses its squares so), no swscale
+pass is needed at all: each plane is halved by OpenCV's exact 2 x 2 average
+until luma and chroma both reach the output size, and the small planes are
+converted to RGB by one affine transform in the frame's matrix and range
+(:func:`yuv_matrix`). That costs about a quarter of the swscale path at 2160p
+(docs/benchmarks.md, "Tracking on a region around the face"); it agrees with
+the converted-then-averaged picture to rounding.
 """
 
 from __future__ import annotations
@@ -22,7 +31,8 @@ import numpy as np
 from vdub_studio.media.planes import _colour_args, _copy_props, _sub, aligned_box, chroma_shift, plane_arrays, \
     read_box, supports
 
-__all__ = ["as_rgb", "box_reader", "frame_size", "resized", "square_crop", "shrunk"]
+__all__ = ["as_rgb", "box_reader", "frame_size", "halved", "halving_steps", "resized", "square_crop", "shrunk",
+           "yuv_matrix"]
 
 
 def frame_size(frame: np.ndarray | av.VideoFrame) -> tuple[int, int]:
@@ -69,6 +79,130 @@ def _reduced(frame: av.VideoFrame, box: tuple[int, int, int, int], out_side: int
     return small
 
 
+#: Luma/chroma weights (Kr, Kb) of the YUV matrices, by FFmpeg's colour space number (unspecified and
+#: others: BT.601, swscale's default).
+_MATRICES = {1: (0.2126, 0.0722), 4: (0.30, 0.11), 5: (0.299, 0.114), 6: (0.299, 0.114), 7: (0.212, 0.087),
+             9: (0.2627, 0.0593), 10: (0.2627, 0.0593)}
+
+
+def yuv_matrix(colorspace: int, full_range: bool, bits: int = 8) -> np.ndarray:
+    """The 3 x 4 affine map from ``(Y, Cb, Cr, 1)`` samples of ``bits`` bits to 8-bit ``(R, G, B)``.
+
+    Parameters
+    ----------
+    colorspace : int
+        FFmpeg's colour space number (1: BT.709, 9/10: BT.2020, 5/6: BT.601, ...); unspecified
+        and unknown ones are read as BT.601, as swscale does.
+    full_range : bool
+        Full ("JPEG") range samples; otherwise limited (16-235 / 16-240 at 8 bits).
+    bits : int
+        Sample depth.
+
+    Examples
+    --------
+    >>> m = yuv_matrix(1, False)
+    >>> np.round(m @ np.array([235.0, 128.0, 128.0, 1.0]), 3).tolist()
+    [255.0, 255.0, 255.0]
+    """
+    kr, kb = _MATRICES.get(int(colorspace), (0.299, 0.114))
+    kg = 1.0 - kr - kb
+    top = float((1 << bits) - 1)
+    if full_range:
+        ys, cs, y0 = 255.0 / top, 255.0 / top, 0.0
+    else:
+        unit = float(1 << (bits - 8))
+        ys, cs, y0 = 255.0 / (219.0 * unit), 255.0 / (224.0 * unit), 16.0 * unit
+    c0 = float(1 << (bits - 1))
+    rows = np.array([[1.0, 0.0, 2 * (1 - kr)],
+                     [1.0, -2 * (1 - kb) * kb / kg, -2 * (1 - kr) * kr / kg],
+                     [1.0, 2 * (1 - kb), 0.0]])
+    m = np.zeros((3, 4))
+    m[:, 0] = rows[:, 0] * ys
+    m[:, 1:3] = rows[:, 1:3] * cs
+    m[:, 3] = -m[:, 0] * y0 - (m[:, 1] + m[:, 2]) * c0
+    return m
+
+
+def halving_steps(width: int, height: int, out_width: int, out_height: int) -> int:
+    """``j`` with ``(width, height) == (out_width << j, out_height << j)``, or -1 when the sizes are not so related.
+
+    Examples
+    --------
+    >>> halving_steps(1536, 1536, 384, 384), halving_steps(1540, 1540, 385, 385), halving_steps(100, 100, 60, 60)
+    (2, 2, -1)
+    """
+    for j in range(0, 8):
+        if (out_width << j, out_height << j) == (width, height):
+            return j
+    return -1
+
+
+def _halve(plane: np.ndarray, times_x: int, times_y: int) -> np.ndarray:
+    """``plane`` averaged over 2 x 2 blocks (OpenCV's exact area path) ``min`` times, then along one axis."""
+    import cv2
+
+    while times_x > 0 and times_y > 0:
+        h, w = plane.shape
+        plane = cv2.resize(plane, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+        times_x, times_y = times_x - 1, times_y - 1
+    wide = plane.dtype.type
+    while times_x > 0:
+        plane = ((plane[:, 0::2].astype(np.uint32) + plane[:, 1::2] + 1) >> 1).astype(wide)
+        times_x -= 1
+    while times_y > 0:
+        plane = ((plane[0::2].astype(np.uint32) + plane[1::2] + 1) >> 1).astype(wide)
+        times_y -= 1
+    return plane
+
+
+def _halved_rgb(frame: av.VideoFrame, box: tuple[int, int, int, int], steps: int) -> np.ndarray | None:
+    """``box`` of a planar frame shrunk by ``2 ** steps`` on both axes, as RGB ``uint8`` with no swscale pass;
+    None when the box does not split into whole chroma samples at that size (the caller scales otherwise)."""
+    import cv2
+
+    name = frame.format.name
+    sx, sy = chroma_shift(name)
+    x0, y0, x1, y1 = box
+    w, h = x1 - x0, y1 - y0
+    if steps < max(sx, sy) or w % (1 << steps) or h % (1 << steps) or x0 % (1 << sx) or y0 % (1 << sy):
+        return None
+    planes = plane_arrays(frame)
+    bits = frame.format.components[0].bits
+    small = [_halve(planes[0][y0:y1, x0:x1], steps, steps)]
+    for i in (1, 2):
+        part = planes[i][y0 >> sy:y1 >> sy, x0 >> sx:x1 >> sx]
+        small.append(_halve(part, steps - sx, steps - sy))
+    full = frame.color_range == 2 or name.startswith("yuvj")
+    m = yuv_matrix(frame.colorspace, full, bits)
+    if bits > 8:   # the transform keeps the sample type: map straight to 8-bit values, then narrow
+        rgb = cv2.transform(cv2.merge([p.astype(np.float32) for p in small]), m.astype(np.float32))
+        return np.clip(rgb + 0.5, 0, 255).astype(np.uint8)
+    return cv2.transform(cv2.merge(small), m)
+
+
+def halved(frame: np.ndarray | av.VideoFrame, max_side: int) -> tuple[np.ndarray, float]:
+    """The whole frame shrunk by the smallest power of two that brings its longer side to at most ``max_side``.
+
+    A decoded planar frame whose size splits so is shrunk plane by plane with no
+    swscale pass (see the module docstring); other frames as :func:`shrunk`.
+
+    Returns
+    -------
+    rgb : ndarray, shape (h', w', 3), uint8
+    scale : float
+        ``w' / w``: a point at ``p`` in ``rgb`` lies at ``p / scale`` in the frame.
+    """
+    w, h = frame_size(frame)
+    j = 0
+    while max(w, h) >> j > max_side:
+        j += 1
+    if j and isinstance(frame, av.VideoFrame) and supports(frame.format.name) and not (w % (1 << j) or h % (1 << j)):
+        rgb = _halved_rgb(frame, (0, 0, w, h), j)
+        if rgb is not None:
+            return rgb, 1.0 / (1 << j)
+    return shrunk(frame, max_side)
+
+
 def _scaled(frame: av.VideoFrame, box: tuple[int, int, int, int], width: int, height: int) -> np.ndarray:
     """``box`` (aligned) of a planar frame scaled to ``width`` x ``height`` RGB ``uint8``."""
     small = _reduced(frame, box, max(width, height))
@@ -104,7 +238,9 @@ def square_crop(frame: np.ndarray | av.VideoFrame, x0: int, y0: int, side: int, 
         ``y0`` and ``side`` should be even (whole chroma samples); otherwise
         the whole frame is converted first.
     size : int
-        Output side (area filter; no scaling when ``size == side``).
+        Output side (area filter; no scaling when ``size == side``). When
+        ``side`` is ``size`` times a power of two (at least the chroma
+        subsampling) the planes are halved and converted without swscale.
 
     Returns
     -------
@@ -120,7 +256,9 @@ def square_crop(frame: np.ndarray | av.VideoFrame, x0: int, y0: int, side: int, 
     box = (x0, y0, x0 + side, y0 + side)
     if isinstance(frame, av.VideoFrame):
         if supports(frame.format.name) and aligned_box(box, frame.format.name, w, h) == box:
-            return _scaled(frame, box, size, size)
+            j = halving_steps(side, side, size, size)
+            rgb = _halved_rgb(frame, box, j) if j > 0 else None
+            return rgb if rgb is not None else _scaled(frame, box, size, size)
         frame = _to_rgb8(frame, w, h)
     return _resize(np.asarray(frame)[y0:y0 + side, x0:x0 + side], size, size)
 

@@ -21,8 +21,9 @@ from vdub_studio.pipeline.cache import stage_key
 from vdub_studio.pipeline.streams import prefetch
 
 #: Bump when the capture stage's output changes for the same input (2: the speaking face among several;
-#: 3: tracking on a square around each face, capture.region).
-CAPTURE_VERSION = 3
+#: 3: tracking on a square around each face, capture.region; 4: the square's picture is its planes halved,
+#: and the search's frame too, which moves landmarks on frames larger than 512 px by about 0.02 px).
+CAPTURE_VERSION = 4
 
 
 def capture_key(project: Project, role: str) -> str:
