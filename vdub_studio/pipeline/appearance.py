@@ -54,8 +54,12 @@ def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
     return (np.clip(mouth_mask(model), 0.0, 1.0) * default_mouth_weight(rest_vertices)).astype(np.float32)
 
 
+#: Every this many frames is unwrapped for the appearance estimate (the estimate's own default).
+APPEARANCE_STEP = 2
+
+
 def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: str,
-                     progress: Progress | None = None):
+                     progress: Progress | None = None, also=None):
     """The actor's appearance for the shot (albedo, lighting, blend weight), cached.
 
     It is given the document as a snapshot and draws from it alone, never
@@ -75,13 +79,18 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     track_key : str
         Content key of ``track`` (the capture stage key).
     progress : Progress, optional
+    also : optional
+        A second consumer of the estimate's pass over the shot, with ``wants(index) -> bool`` and
+        ``visit(index, picture)`` (:func:`~vdub_studio.pipeline.face_frames.face_frames`; the
+        occlusion test's learner, :class:`~vdub_studio.pipeline.footage.LookLearner`); not called
+        when the appearance comes from the cache.
 
     Returns
     -------
     Appearance
     """
     from vdub_studio.capture import canonical_mesh
-    from vdub_studio.media import iter_frames
+    from vdub_studio.pipeline.face_frames import face_frames
     from vdub_studio.render.shot import Appearance, estimate_appearance
     from vdub_studio.render.texture import TextureSpace
 
@@ -99,9 +108,16 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
         progress.update(1.0, message="appearance: cached")
         return Appearance(texture_space=ts, albedo=hit["albedo"], sh=hit["sh"], mouth_weight=hit["mouth_weight"],
                           rms=float(hit["rms"]))
-    app = estimate_appearance(lambda: iter_frames(project.target_path()), track, uv=mesh.uv,
-                              triangles=mesh.triangles, rest_vertices=mesh.vertices, mouth_weight=weight,
-                              progress=progress)
+    usable = np.asarray(track.valid) & ~np.asarray(track.interpolated)
+
+    def wanted(pos: int, t: int) -> bool:   # the frames the estimate unwraps (every APPEARANCE_STEP-th), and also's
+        return bool((pos % APPEARANCE_STEP == 0 and usable[t]) or (also is not None and also.wants(t)))
+
+    # one decode; only the face's box of the frames looked at is converted (pipeline/face_frames.py)
+    frames = lambda: face_frames(project.target_path(), track, wanted,  # noqa: E731
+                                 visit=None if also is None else also.visit)
+    app = estimate_appearance(frames, track, uv=mesh.uv, triangles=mesh.triangles, rest_vertices=mesh.vertices,
+                              mouth_weight=weight, frame_step=APPEARANCE_STEP, progress=progress)
     cache.put(key, {"albedo": app.albedo, "sh": app.sh, "mouth_weight": app.mouth_weight,
                     "rms": np.array(app.rms)})
     return app

@@ -419,21 +419,86 @@ def _mouth_region(appearance):
     return ts, tris, texel_box(ts.texel_coords, tris, ts.size)
 
 
-def _learn_samples(frames, track, ts, box, wanted: set):
+def _learn_sample(rgb: np.ndarray, track, t: int, ts, box):
+    """The unwrap of frame ``t``'s mouth region into the texel ``box`` (what the look is learned from)."""
     from vdub_studio.render.raster import rasterise
     from vdub_studio.render.texture import face_crop, unwrap
 
+    face, v_box = face_crop(rgb, track.landmarks[t, :len(ts.uv)])
+    raster = rasterise(v_box, ts.triangles, width=face.shape[1], height=face.shape[0])
+    return unwrap(face, v_box, ts, raster=raster, box=box)
+
+
+def _learn_samples(frames, track, ts, box, wanted: set):
     from vdub_studio.media.analysis import as_rgb
 
     for t, frame in frames:
         if t not in wanted:
             continue   # converted to RGB only when used
-        face, v_box = face_crop(as_rgb(frame), track.landmarks[t, :len(ts.uv)])
-        raster = rasterise(v_box, ts.triangles, width=face.shape[1], height=face.shape[0])
-        yield unwrap(face, v_box, ts, raster=raster, box=box)
+        yield _learn_sample(as_rgb(frame), track, t, ts, box)
 
 
-def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occlusion:
+def learn_frames(track) -> np.ndarray:
+    """The frames the mouth's look is learned from: :data:`LEARN_FRAMES` spread evenly over the tracked ones."""
+    usable = np.flatnonzero(np.asarray(track.valid) & ~np.asarray(track.interpolated))
+    if usable.size == 0:
+        return usable
+    return usable[np.unique(np.linspace(0, usable.size - 1, min(LEARN_FRAMES, usable.size)).round().astype(int))]
+
+
+@dataclass(frozen=True)
+class LearnedLook:
+    """The actor's mouth look learned in another stage's pass, and the occlusion cache key it was learned for."""
+
+    key: str
+    look: object
+
+
+class LookLearner:
+    """Learns the actor's mouth look from the frames another pass over the shot converts (the appearance's:
+    :func:`~vdub_studio.pipeline.appearance.appearance_stage` ``also``), so that :func:`occlusion_stage`
+    decodes the shot once, not twice.
+
+    Parameters
+    ----------
+    track : FaceTrack
+    texture_space : TextureSpace
+        The appearance's (the canonical mesh's UVs at the appearance's size).
+    mouth_weight : ndarray
+        The appearance's blend weight (it picks the mouth region's triangles).
+    track_key : str
+        The target capture's key.
+    """
+
+    def __init__(self, track, texture_space, mouth_weight, *, track_key: str) -> None:
+        from vdub_studio.render.mouth import mouth_triangles, texel_box
+
+        self._track, self._ts = track, texture_space
+        tris = mouth_triangles(texture_space.triangles, mouth_weight)
+        self._box = texel_box(texture_space.texel_coords, tris, texture_space.size)
+        self.key = occlusion_key(track_key, tris, texture_space.size)
+        self._picks = set(int(t) for t in learn_frames(track)) if self._box is not None else set()
+        self._samples: dict[int, tuple] = {}
+
+    def wants(self, t: int) -> bool:
+        """Whether frame ``t`` is one the look is learned from."""
+        return t in self._picks
+
+    def visit(self, t: int, rgb: np.ndarray) -> None:
+        """Take frame ``t`` (RGB; only the face's box is read) if it is one of the picks."""
+        if t in self._picks and t not in self._samples:
+            self._samples[t] = _learn_sample(rgb, self._track, t, self._ts, self._box)
+
+    def learned(self) -> LearnedLook | None:
+        """The look, once every pick was seen (None otherwise: the occlusion stage then learns it itself)."""
+        from vdub_studio.render.occlusion import learn_mouth_look
+
+        if not self._picks or set(self._samples) != self._picks:
+            return None
+        return LearnedLook(self.key, learn_mouth_look([self._samples[t] for t in sorted(self._samples)], self._box))
+
+
+def detect_occlusion(frames_factory, track, appearance, *, progress=None, look=None) -> Occlusion:
     """Learn the actor's mouth look from the shot and measure, per frame, how much of it is covered.
 
     Parameters
@@ -446,6 +511,8 @@ def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occ
     appearance : Appearance
         For the texture space and the mouth region's triangles.
     progress : Progress, optional
+    look : MouthLook, optional
+        The look learned already (:class:`LookLearner`): the learning pass is skipped.
 
     Returns
     -------
@@ -457,13 +524,13 @@ def detect_occlusion(frames_factory, track, appearance, *, progress=None) -> Occ
 
     progress = progress or null_progress()
     ts, tris, box = _mouth_region(appearance)
-    usable = np.flatnonzero(np.asarray(track.valid) & ~np.asarray(track.interpolated))
+    pick = learn_frames(track)
     share = np.zeros(track.n_frames)
-    if usable.size == 0 or box is None:
+    if pick.size == 0 or box is None:
         return Occlusion(look=None, share=share)
-    pick = usable[np.unique(np.linspace(0, usable.size - 1, min(LEARN_FRAMES, usable.size)).round().astype(int))]
-    progress.update(0.0, message="learning the actor's mouth")
-    look = learn_mouth_look(_learn_samples(frames_factory(), track, ts, box, set(int(t) for t in pick)), box)
+    if look is None:
+        progress.update(0.0, message="learning the actor's mouth")
+        look = learn_mouth_look(_learn_samples(frames_factory(), track, ts, box, set(int(t) for t in pick)), box)
     n = track.n_frames
     for t, frame in frames_factory():
         if 0 <= t < n and track.valid[t]:
@@ -496,8 +563,21 @@ def persistent(share: np.ndarray, min_frames: int = MIN_OCCLUDED_FRAMES) -> np.n
     return out
 
 
-def occlusion_stage(project, track, appearance, *, track_key: str, progress=None) -> Occlusion:
-    """:func:`detect_occlusion` of the project's target, cached by content (the track and the mouth region)."""
+def occlusion_key(track_key: str, tris, size: int) -> str:
+    """Cache key of the occlusion test: the target's capture, the mouth region's triangles, the texture's size."""
+    from vdub_studio.pipeline.cache import stage_key
+
+    return stage_key("detect_occlusion", OCCLUSION_VERSION, inputs=[track_key, np.asarray(tris)],
+                     params={"size": int(size)})
+
+
+def occlusion_stage(project, track, appearance, *, track_key: str, progress=None,
+                    learned: LearnedLook | None = None) -> Occlusion:
+    """:func:`detect_occlusion` of the project's target, cached by content (the track and the mouth region).
+
+    ``learned``: the look learned in the appearance's pass (:class:`LookLearner`), used when it was learned
+    for this very key; the shot is then decoded once here, to test every frame.
+    """
     from vdub_studio.media import iter_frames, probe
     from vdub_studio.media.decode import iter_video_frames
     from vdub_studio.pipeline.cache import StageCache, stage_key
@@ -505,8 +585,7 @@ def occlusion_stage(project, track, appearance, *, track_key: str, progress=None
 
     ts, tris, box = _mouth_region(appearance)
     cache = StageCache(project.cache_dir)
-    key = stage_key("detect_occlusion", OCCLUSION_VERSION, inputs=[track_key, np.asarray(tris)],
-                    params={"size": int(ts.size)})
+    key = occlusion_key(track_key, tris, ts.size)
     hit = cache.get(key)
     if hit is not None and "share" in hit and len(hit["share"]) == track.n_frames:
         look = None
@@ -520,7 +599,8 @@ def occlusion_stage(project, track, appearance, *, track_key: str, progress=None
     def frames():
         # decoded frames as they are: only the learned frames and each frame's mouth box become RGB
         return iter_frames(path) if rotated else iter_video_frames(path)
-    occ = detect_occlusion(frames, track, appearance, progress=progress)
+    occ = detect_occlusion(frames, track, appearance, progress=progress,
+                           look=learned.look if learned is not None and learned.key == key else None)
     arrays = {"share": occ.share}
     if occ.look is not None:
         lk = occ.look

@@ -114,6 +114,9 @@ class ShotState:
     pca : MouthPCA or None
     synth_features : ndarray or None
     appearance : Appearance or None
+    mouth_look : LearnedLook or None
+        The occlusion test's look of the actor's mouth, learned in the appearance's pass over
+        the shot (None when the appearance came from the cache).
     """
 
     done: tuple[str, ...] = ()
@@ -141,6 +144,7 @@ class ShotState:
     pca: MouthPCA | None = None
     synth_features: np.ndarray | None = None
     appearance: Appearance | None = None
+    mouth_look: footage.LearnedLook | None = None
 
     def has(self, stage: str) -> bool:
         """Whether ``stage`` has run for this state."""
@@ -181,7 +185,7 @@ class ShotState:
         keep = ("capture_target", "capture_dubber", "appearance")
         return ShotState(done=tuple(s for s in self.done if s in keep), target_track=self.target_track,
                          dubber_track=self.dubber_track, target_fps=self.target_fps, dubber_fps=self.dubber_fps,
-                         appearance=self.appearance)
+                         appearance=self.appearance, mouth_look=self.mouth_look)
 
 
 #: A stage: ``fn(project, state, options, progress) -> state``.
@@ -323,11 +327,27 @@ def retrieval(project: Project, state: ShotState, options: RunOptions, progress:
 
 
 def appearance(project: Project, state: ShotState, options: RunOptions, progress: Progress) -> ShotState:
-    """Estimate the actor's albedo and lighting for the renderer (cached by the target's capture)."""
-    app = appearance_stage(project, state.target_track, state.target_model,
-                           track_key=stages.capture_key(project, "target"), progress=progress)
-    return replace(state, appearance=app)
+    """Estimate the actor's albedo and lighting for the renderer (cached by the target's capture).
 
+    The same pass over the shot learns the occlusion test's look of the actor's mouth
+    (:class:`~vdub_studio.pipeline.footage.LookLearner`), which :func:`shot_renderer` hands on.
+    """
+    from vdub_studio.capture import canonical_mesh
+    from vdub_studio.pipeline.appearance import lower_face_weight
+    from vdub_studio.render.texture import TextureSpace
+
+    key = stages.capture_key(project, "target")
+    mesh = canonical_mesh()
+    ts = TextureSpace.build(mesh.uv, mesh.triangles, size=APPEARANCE_TEXTURE)
+    learner = footage.LookLearner(state.target_track, ts, lower_face_weight(state.target_model, mesh.vertices),
+                                  track_key=key)
+    app = appearance_stage(project, state.target_track, state.target_model, track_key=key, progress=progress,
+                           also=learner)
+    return replace(state, appearance=app, mouth_look=learner.learned())
+
+
+#: Side of the appearance's texture (the estimate's default); the occlusion learner unwraps at it too.
+APPEARANCE_TEXTURE = 256
 
 #: Every stage, in the order a run takes them.
 STAGES: tuple[Stage, ...] = (
@@ -415,7 +435,7 @@ def shot_renderer(project: Project, state: ShotState, *, progress: Progress | No
                 progress=progress.sub(0.0, 0.9))
     target, app = state.target_track, state.appearance
     occlusion = footage.occlusion_stage(project, target, app, track_key=stages.capture_key(project, "target"),
-                                        progress=progress.sub(0.9, 1.0, "occlusion"))
+                                        progress=progress.sub(0.9, 1.0, "occlusion"), learned=state.mouth_look)
     shot_footage = footage.ShotFootage(target, occlusion, app,
                                        disturbed=footage.disturbed_frames(target, state.motion.target_model))
     return ShotRenderer(project.snapshot(), target, state.motion, app, target=project.target_path(),
