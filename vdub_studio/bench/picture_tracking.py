@@ -14,6 +14,11 @@ warm-up capture, the best of ``repeats`` rounds (sizes in turn):
     work would be counted as tracking on a two-core machine.)
     ``tracking_ratio_2160p`` is the 2160p figure over the 512 x 512 one (aim at
     least 0.8): this is what region tracking keeps independent of the frame.
+``tracking_cpu_ms_<size>``, ``tracking_cpu_ratio_<size>``
+    The tracker's CPU per frame (the process's, MediaPipe's threads included,
+    less the decoder's thread time), and the 512 x 512 figure over it: the
+    same ratio in CPU, which moves less than the wall-clock one when other
+    jobs share the machine.
 ``decode_fps_<size>``
     Frames per second of that single-threaded decode.
 ``track_clip_fps_<size>``
@@ -47,27 +52,28 @@ def tracking_rates(clip: Path, *, regions: bool = True) -> dict:
 
     info = probe(clip)
     width, height = info.display_size
-    decoding = [0.0]
+    decoding = [0.0, 0.0]
 
     def timed(frames: Iterator) -> Iterator:
         while True:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 item = next(frames)
             except StopIteration:
                 return
             finally:
                 decoding[0] += time.perf_counter() - t0
+                decoding[1] += time.thread_time() - c0
             yield item
 
     frames = iter_video_frames(clip, threads=1) if regions else iter_frames(clip, threads=1)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     track = track_faces(timed(frames), fps=float(info.fps), width=width, height=height,
                         n_frames=info.timeline_frames, source=clip.name, regions=regions)
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     n = track.n_frames
     return {"tracking_fps": n / max(total - decoding[0], 1e-9), "decode_fps": n / max(decoding[0], 1e-9),
-            "frames": n}
+            "tracking_cpu_ms": 1e3 * (cpu - decoding[1]) / max(n, 1), "frames": n}
 
 
 def track_clip_fps(clip: Path, *, regions: bool = True) -> float:
@@ -97,8 +103,13 @@ def run(target: Path, shot_1080p: Path, shot_2160p: Path, *, whole_frame: bool =
                 for key in ("tracking_fps", "track_clip_fps", "decode_fps"):
                     name = f"{key}_{size}{suffix}"
                     out[name] = max(out.get(name, 0.0), round(rates[key], 2))
+                name = f"tracking_cpu_ms_{size}{suffix}"
+                out[name] = min(out.get(name, float("inf")), round(rates["tracking_cpu_ms"], 3))
         for key in ("tracking", "track_clip"):
             for size in ("1080p", "2160p"):
                 out[f"{key}_ratio_{size}{suffix}"] = round(out[f"{key}_fps_{size}{suffix}"]
                                                            / out[f"{key}_fps_512{suffix}"], 3)
+        for size in ("1080p", "2160p"):   # the same ratio in CPU per frame: steadier on a shared machine
+            out[f"tracking_cpu_ratio_{size}{suffix}"] = round(out[f"tracking_cpu_ms_512{suffix}"]
+                                                              / out[f"tracking_cpu_ms_{size}{suffix}"], 3)
     return out

@@ -54,6 +54,46 @@ def _small(frame) -> np.ndarray:
     return np.ascontiguousarray(resized(frame, w // step, h // step)[..., ::-1])
 
 
+class CutDetector:
+    """Finds the hard cuts of a clip from its frames, fed one at a time (see the module docstring).
+
+    :func:`detect_cuts` feeds it a clip it decodes itself; another pass over the
+    clip can feed it the frames it decodes anyway (the face capture does,
+    ``pipeline/stages.py``), so the clip is not decoded again for its cuts.
+
+    Parameters
+    ----------
+    fps : float
+        The clip's timeline rate.
+    n_frames : int
+        Frames on the clip's timeline.
+    ratio, min_score, min_shot_frames
+        As :func:`detect_cuts`.
+    """
+
+    def __init__(self, fps: float, n_frames: int, *, ratio: float = ADAPTIVE_RATIO, min_score: float = MIN_SCORE,
+                 min_shot_frames: int = MIN_SHOT_FRAMES) -> None:
+        from scenedetect.detectors import AdaptiveDetector
+
+        self._fps, self._n = float(fps), int(n_frames)
+        self._detector = AdaptiveDetector(adaptive_threshold=float(ratio), min_content_val=float(min_score),
+                                          min_scene_len=int(min_shot_frames))
+        self._frames: list[int] = []
+        self.fed = 0
+
+    def feed(self, t: int, frame) -> None:
+        """Timeline frame ``t`` (RGB ``uint8`` or a decoded ``av.VideoFrame``), in increasing order."""
+        self._frames.extend(self._detector.process_frame(int(t), _small(frame)))
+        self.fed += 1
+
+    def cuts(self) -> list[Cut]:
+        """The cuts among the frames fed (call once, after the last)."""
+        if hasattr(self._detector, "post_process"):
+            self._frames.extend(self._detector.post_process(self._n))
+        cuts = sorted({int(f) for f in self._frames if 0 < int(f) < self._n})
+        return [Cut(f, f / self._fps) for f in cuts]
+
+
 def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_score: float = MIN_SCORE,
                 min_shot_frames: int = MIN_SHOT_FRAMES, progress: Progress | None = None) -> list[Cut]:
     """The hard cuts of a clip, in order.
@@ -80,23 +120,16 @@ def detect_cuts(path: str | os.PathLike, *, ratio: float = ADAPTIVE_RATIO, min_s
     MediaError
         If the file cannot be decoded.
     """
-    from scenedetect.detectors import AdaptiveDetector
-
     from vdub_studio.media.decode import iter_video_frames
     from vdub_studio.media.probe import probe
 
     info = probe(path)
-    fps = float(info.fps)
-    detector = AdaptiveDetector(adaptive_threshold=float(ratio), min_content_val=float(min_score),
-                                min_scene_len=int(min_shot_frames))
-    frames: list[int] = []
+    detector = CutDetector(float(info.fps), info.timeline_frames, ratio=ratio, min_score=min_score,
+                           min_shot_frames=min_shot_frames)
     progress = progress or null_progress()
     n = info.timeline_frames
     for t, frame in iter_video_frames(path):
         progress.update(t, n)
-        frames.extend(detector.process_frame(t, _small(frame)))
+        detector.feed(t, frame)
     progress.update(1.0)
-    if hasattr(detector, "post_process"):
-        frames.extend(detector.post_process(info.timeline_frames))
-    cuts = sorted({int(f) for f in frames if 0 < int(f) < info.timeline_frames})
-    return [Cut(f, f / fps) for f in cuts]
+    return detector.cuts()

@@ -1,10 +1,12 @@
 """Hard cuts in a project's clips (docs/architecture.md, "Cuts").
 
 The face track, the face models, the appearance and the retrieval's temporal
-term all assume that the picture does not jump: :func:`check_cuts` refuses a
-clip with a cut before any work (unless its parts are dubbed as separate shots,
-:mod:`vdub_studio.pipeline.shots`), :func:`project_cuts` records where a
-project's clip cuts (cached by content).
+term all assume that the picture does not jump: :func:`check_cuts` finds the
+cuts of both clips before any work (``dub --cuts split`` needs them to split
+the target, :mod:`vdub_studio.pipeline.shots`); otherwise the face capture finds
+them in its own pass over each clip (``pipeline/stages.py``) and ``dub``
+refuses a clip with a cut right after its capture (:func:`refuse_cuts`).
+:func:`project_cuts` gives where a project's clip cuts (cached by content).
 """
 
 from __future__ import annotations
@@ -37,15 +39,29 @@ def check_cuts(target: Path, dubber: Path | None, *, policy: str = "refuse",
     """
     if policy not in CUT_POLICIES:
         raise ValueError(f"policy must be one of {CUT_POLICIES}, got {policy!r}")
-    take = detect_cuts(dubber) if dubber is not None else None   # None: an audio-driven dub
-    if take:
-        raise MediaError(f"the dubber take {Path(dubber).name} has a hard cut at {_where(take)}: "
-                         "give one continuous take")
+    if dubber is not None:   # None: an audio-driven dub
+        refuse_cuts("dubber", dubber, detect_cuts(dubber))
     cuts = detect_cuts(target, progress=progress)
-    if cuts and policy == "refuse":
-        raise MediaError(f"the target {Path(target).name} has a hard cut at {_where(cuts)}: dub each shot on its own, "
-                         "or pass --cuts split to dub the parts as separate shots")
+    if policy == "refuse":
+        refuse_cuts("target", target, cuts)
     return cuts
+
+
+def refuse_cuts(role: str, path: Path, cuts) -> None:
+    """Raise the :class:`MediaError` that refuses a ``role`` clip with ``cuts`` (:class:`Cut` or first frames
+    of a project's :func:`project_cuts` timeline, at ``fps`` of the clip); nothing when there are none."""
+    if not cuts:
+        return
+    if not isinstance(cuts[0], Cut):
+        from vdub_studio.media import probe
+
+        fps = float(probe(path).fps)
+        cuts = [Cut(int(f), int(f) / fps) for f in cuts]
+    if role == "dubber":
+        raise MediaError(f"the dubber take {Path(path).name} has a hard cut at {_where(cuts)}: "
+                         "give one continuous take")
+    raise MediaError(f"the target {Path(path).name} has a hard cut at {_where(cuts)}: dub each shot on its own, "
+                     "or pass --cuts split to dub the parts as separate shots")
 
 
 def _cuts_key(project: Project, role: str) -> str:

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from vdub_studio.core.consent import consent_warning
-from vdub_studio.core.errors import MediaError, ProjectError, VdubError
+from vdub_studio.core.errors import MediaError, NoFaceError, ProjectError, VdubError
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import PROJECT_FILE, SUFFIX, Project, face_choice
@@ -30,7 +30,7 @@ from vdub_studio.media.timecode import source_timecode
 from vdub_studio.pipeline import burnin, graph, stages, timing
 from vdub_studio.pipeline.appearance import ShotRenderer
 from vdub_studio.pipeline.contact import draw_label
-from vdub_studio.pipeline.cuts import check_cuts, project_cuts, record_cuts
+from vdub_studio.pipeline.cuts import check_cuts, project_cuts, record_cuts, refuse_cuts
 from vdub_studio.pipeline.footage import footage_info
 from vdub_studio.pipeline.frame_edit import can_edit, render_into
 from vdub_studio.pipeline.motion import MotionResult
@@ -443,8 +443,10 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     for out in outputs:
         if same_path(out.path, project_dir) or (out.folder and is_within(project_dir, out.path)):
             raise OutputError(f"{out.label} {out.path} is the project folder; choose another output or --project")
-    found = check_cuts(target, dubber, policy=cuts)   # one continuous shot each, before any work
-    if found:   # cuts="split": each part is a shot of its own
+    # one continuous shot each: to split the target its cuts are needed before any work; otherwise the
+    # captures find them in their own passes over the clips, and a cut is refused right after its capture
+    found = check_cuts(target, dubber, policy=cuts) if cuts == "split" else None
+    if found:   # each part is a shot of its own
         if review is not None:
             raise VdubError("--review renders one shot; with --cuts split render a shot's project with "
                             "`render --review`")
@@ -455,7 +457,8 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     try:
         proj = _open_or_create_recorded(project_dir, target, dubber, dub_audio=dub_audio, script=script,
                                         created=created, target_script=target_script)
-        record_cuts(proj, "target", found)   # checked above: analysis does not decode the clip again for them
+        if found is not None:
+            record_cuts(proj, "target", found)   # checked above: analysis does not decode the clip again for them
         if proj.params.english_dub != english:
             proj.params = replace(proj.params, english_dub=english)
             proj.save()
@@ -474,12 +477,14 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         if note:
             warn(note)
         with step("tracking the actor") as p:
-            state = graph.run(proj, until="capture_target", progress=p)
+            state = _captured(proj, "target", target, found is None, lambda: graph.run(proj, until="capture_target",
+                                                                                      progress=p))
         _say_faces(state.target_track, "target", (faces or {}).get("target_face"), warn,
                    stages.speaker_record(proj, "target"))
         if proj.dubber is not None:
             with step("tracking the dubber") as p:
-                state = graph.run(proj, until="capture_dubber", state=state, progress=p)
+                state = _captured(proj, "dubber", dubber, found is None,
+                                  lambda: graph.run(proj, until="capture_dubber", state=state, progress=p))
             _say_faces(state.dubber_track, "dubber", (faces or {}).get("dubber_face"), warn,
                        stages.speaker_record(proj, "dubber"))
         with step("synthesising the motion") as p:
@@ -507,6 +512,20 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     if consent_warning(proj.consent):  # said once the outputs exist, so that an error stays one line
         warn(consent_warning(proj.consent))
     return DubResult(proj, output, frames)
+
+
+def _captured(proj: Project, role: str, path: Path, check: bool, run):
+    """``run()`` (a capture), then, with ``check``, refuse the clip if the capture's pass found a cut in it
+    (also when it found no face: the cut is the better reason)."""
+    try:
+        state = run()
+    except NoFaceError:
+        if check:
+            refuse_cuts(role, path, project_cuts(proj, role))
+        raise
+    if check:
+        refuse_cuts(role, path, project_cuts(proj, role))
+    return state
 
 
 def _open_or_create_recorded(project_dir: Path, target: Path, dubber: Path | None, *, dub_audio, script,

@@ -17,7 +17,11 @@ from vdub_studio.core.atomic import atomic_write_text
 from vdub_studio.core.performance import FaceTrack
 from vdub_studio.core.progress import Progress, null_progress
 from vdub_studio.core.project import Project
+from vdub_studio.core.errors import NoFaceError
+from vdub_studio.media import probe
+from vdub_studio.media.cuts import CutDetector
 from vdub_studio.pipeline.cache import stage_key
+from vdub_studio.pipeline.cuts import record_cuts
 from vdub_studio.pipeline.streams import prefetch
 
 #: Bump when the capture stage's output changes for the same input (2: the speaking face among several;
@@ -109,15 +113,35 @@ def capture(project: Project, role: str, *, progress: Progress | None = None) ->
     media = project.target_path() if role == "target" else project.dubber_path()
     face = project.face(role)
     speaker: dict = {}
-    track = capture_track.track_clip(media, face=face, progress=progress,
-                                     speech=None if face is not None else _speech(media), speaker=speaker,
-                                     decode_ahead=prefetch)   # decoding overlaps tracking
+    # the clip's cuts are found in the same pass, on the decoding thread (docs/architecture.md, "Cuts")
+    info = probe(media)
+    cuts = CutDetector(float(info.fps), info.timeline_frames)
+
+    def ahead(frames):
+        return prefetch(_fed(frames, cuts))   # decoding (and the cut detector) overlaps tracking
+    try:
+        track = capture_track.track_clip(media, face=face, progress=progress,
+                                         speech=None if face is not None else _speech(media), speaker=speaker,
+                                         decode_ahead=ahead)
+    except NoFaceError:
+        if cuts.fed == info.timeline_frames:   # every frame was seen: where the clip cuts is known all the same
+            record_cuts(project, role, cuts.cuts())
+        raise
+    if cuts.fed == info.timeline_frames:
+        record_cuts(project, role, cuts.cuts())
     for old in [*project.arrays_dir.glob(f"{role}_track.*.npz"), *project.arrays_dir.glob(f"{role}_speaker.*.json")]:
         old.unlink(missing_ok=True)
     track.save(path, tag=track_tag(project, role))
     if speaker:   # which face spoke, and how clearly: kept beside the track it was chosen for
         atomic_write_text(speaker_path(project, role), json.dumps(speaker, default=str))
     return track
+
+
+def _fed(frames, detector: CutDetector):
+    """``frames`` passed on, each fed to ``detector`` first."""
+    for t, frame in frames:
+        detector.feed(t, frame)
+        yield t, frame
 
 
 def _speech(media: Path):
