@@ -18,6 +18,7 @@ import ctypes
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,27 +62,36 @@ def _native_stderr_captured() -> Iterator[list[str]]:
     MediaPipe prints several lines of informational logging when a graph is
     created, which would litter the command line's progress bars. The text is
     handed back (for an error message) instead of printed; set
-    ``VDUB_MEDIAPIPE_LOG=1`` to let it through.
+    ``VDUB_MEDIAPIPE_LOG=1`` to let it through. One capture at a time in the
+    process (:data:`_STDERR_LOCK`): two landmarkers made at once on two threads
+    (``dub`` tracks the dubber beside the actor) would otherwise each save
+    and restore descriptor 2, and the second restore would leave it pointing
+    at the first one's temporary file, so that later errors went nowhere.
     """
     out: list[str] = []
     if os.environ.get("VDUB_MEDIAPIPE_LOG"):
         yield out
         return
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):  # pragma: no cover - no usable fd 2
-        yield out
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
+    with _STDERR_LOCK:
         try:
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError):  # pragma: no cover - no usable fd 2
             yield out
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            out.append(tmp.read().decode("utf-8", "replace"))
+            return
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield out
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                tmp.seek(0)
+                out.append(tmp.read().decode("utf-8", "replace"))
+
+
+#: Held while descriptor 2 is redirected (see :func:`_native_stderr_captured`).
+_STDERR_LOCK = threading.Lock()
 
 
 def _struct_dtype(struct, names: tuple[str, ...], fmt: str) -> np.dtype:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -476,15 +477,24 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
         note = size_note(*probe(target).display_size, fmt)
         if note:
             warn(note)
-        with step("tracking the actor") as p:
-            state = _captured(proj, "target", target, found is None, lambda: graph.run(proj, until="capture_target",
-                                                                                      progress=p))
-        _say_faces(state.target_track, "target", (faces or {}).get("target_face"), warn,
-                   stages.speaker_record(proj, "target"))
+        # the dubber's take is tracked on a thread of its own beside the actor's shot: each tracker keeps
+        # about one core busy, and the machine may have two (docs/benchmarks.md)
+        ahead = _CaptureAhead(proj, "dubber") if proj.dubber is not None else None
+        try:
+            with step("tracking the actor") as p:
+                state = _captured(proj, "target", target, found is None,
+                                  lambda: graph.run(proj, until="capture_target", progress=p))
+            _say_faces(state.target_track, "target", (faces or {}).get("target_face"), warn,
+                       stages.speaker_record(proj, "target"))
+            if ahead is not None:
+                with step("tracking the dubber") as p:
+                    state = _captured(proj, "dubber", dubber, found is None,
+                                      lambda: ahead.join(p) or graph.run(proj, until="capture_dubber", state=state,
+                                                                         progress=p))
+        finally:
+            if ahead is not None:
+                ahead.stop()
         if proj.dubber is not None:
-            with step("tracking the dubber") as p:
-                state = _captured(proj, "dubber", dubber, found is None,
-                                  lambda: graph.run(proj, until="capture_dubber", state=state, progress=p))
             _say_faces(state.dubber_track, "dubber", (faces or {}).get("dubber_face"), warn,
                        stages.speaker_record(proj, "dubber"))
         with step("synthesising the motion") as p:
@@ -512,6 +522,35 @@ def dub(target: Path, dubber: Path | None, *, output: Path, script: str | None =
     if consent_warning(proj.consent):  # said once the outputs exist, so that an error stays one line
         warn(consent_warning(proj.consent))
     return DubResult(proj, output, frames)
+
+
+class _CaptureAhead:
+    """The capture of ``role`` (kept in the project's ``arrays/``) on a thread of its own, started at once;
+    :meth:`join` waits for it (re-raising its error), :meth:`stop` cancels it and waits."""
+
+    def __init__(self, proj: Project, role: str) -> None:
+        self._progress = Progress()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(proj, role), name=f"vdub-capture-{role}",
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self, proj: Project, role: str) -> None:
+        try:
+            stages.capture(proj, role, progress=self._progress)
+        except BaseException as exc:   # handed to join()
+            self._error = exc
+
+    def join(self, progress: Progress) -> None:
+        while self._thread.is_alive():
+            self._thread.join(timeout=0.2)
+            progress.check()   # a cancel (Ctrl-C) of the step stops the wait; stop() then stops the capture
+        if self._error is not None:
+            raise self._error
+
+    def stop(self) -> None:
+        self._progress.cancel()
+        self._thread.join(timeout=60)
 
 
 def _captured(proj: Project, role: str, path: Path, check: bool, run):
