@@ -104,11 +104,11 @@ def test_unknown_benchmark(capsys):
     assert code == 2 and "unknown benchmark" in err[0]
 
 
-def test_a_benchmark_part_is_checked(capsys):
-    code, err = _run(capsys, "bench", "picture", "--only", "nothing")
-    assert code == 2 and len(err) == 1 and "its parts are tracking, render, dub" in err[0]
-    code, err = _run(capsys, "bench", "io", "--only", "render")
-    assert code == 2 and len(err) == 1 and "it has no parts" in err[0]
+def test_a_benchmark_part_is_checked(capsys, tmp_path):
+    code, err = _run(capsys, "bench", "picture", "--only", "tracking,nothing", "--testdata", tmp_path)
+    assert code == 2 and "no part 'nothing'" in err[0] and "tracking, render, dub" in err[0]
+    code, err = _run(capsys, "bench", "motion", "--only", "tracking", "--testdata", tmp_path)
+    assert code == 2 and "has no parts" in err[0]
 
 
 def test_face_choice_is_checked(tmp_path, capsys, clips):

@@ -30,8 +30,8 @@ cache; a re-render reads none (docs/architecture.md, "Rendering an export").
 Both are reported: ``render_first_s`` (and its CPU) is the first run,
 ``render_s`` the best of all, ``render_runs_s`` every run.
 
-``--only PART`` (:data:`PARTS`) runs one part: ``tracking``, ``render`` (the
-analysis and the render against ffmpeg) or ``dub``; by default all three.
+``--only PARTS`` (comma-separated :data:`PARTS`) runs some parts: ``tracking``,
+``render`` (the analysis and the render against ffmpeg), ``dub``; by default all three.
 """
 
 from __future__ import annotations
@@ -101,22 +101,23 @@ def _dub_subprocess(target: Path, dubber: Path, out: Path) -> tuple[float, float
 
 
 def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, repeats: int = 2,
-        dub: bool = True, only: str | None = None) -> dict:
+        dub: bool = True, only: str | tuple[str, ...] | None = None) -> dict:
     """Measure the 1080p render and dub against ffmpeg, and tracking at 512 x 512, 1080p and 2160p.
 
     Parameters
     ----------
-    only : str, optional
-        One of :data:`PARTS`: run that part alone (``dub=False`` leaves the dub out too).
+    only : str or tuple of str, optional
+        Some of :data:`PARTS`: run those parts alone (``dub=False`` leaves the dub out too).
 
     Returns
     -------
     dict
         See the module docstring; also the per-side seconds (``*_s``), frames and the machine's load.
     """
-    if only is not None and only not in PARTS:
-        raise ValueError(f"only must be one of {', '.join(PARTS)}, got {only!r}")
-    todo = set(PARTS if only is None else (only,))
+    picked = None if only is None else ((only,) if isinstance(only, str) else tuple(only))
+    if picked is not None and (not picked or any(p not in PARTS for p in picked)):
+        raise ValueError(f"only must name some of {', '.join(PARTS)}, got {only!r}")
+    todo = set(PARTS if picked is None else picked)
     if not dub:
         todo.discard("dub")
     progress = progress or null_progress()
@@ -129,8 +130,8 @@ def run(*, testdata: Path, progress: Progress | None = None, threads: int = 2, r
             raise MediaError(f"The picture benchmark needs {p}.")
     load0 = os.getloadavg()
     out: dict = {"benchmark": "picture", "threads": threads}
-    if only is not None:
-        out["only"] = only
+    if picked is not None:
+        out["only"] = ",".join(picked)
     with tempfile.TemporaryDirectory(prefix="vdub-bench-picture-") as tmp:
         tmp = Path(tmp)
         shot = make_placed_clip(target, tmp / "shot1080.mp4")
