@@ -29,7 +29,8 @@ APPEARANCE_VERSION = 1
 #: Bytes the renderer keeps in memory (one cache for every kind: detail ratios of retrieved
 #: frames, about 0.2 MB each at 256 x 256; their smoothed windows, 0.8 MB; interior crops,
 #: 60 KB to 0.2 MB; geometric residuals, 5.6 KB). What :meth:`ShotRenderer.prepare` reads
-#: goes to a file (:class:`~vdub_studio.pipeline.frame_store.FrameStore`), not here.
+#: goes to disk (the project's cache, :class:`~vdub_studio.pipeline.frame_store.KeptFrames`, or
+#: a :class:`~vdub_studio.pipeline.frame_store.FrameStore`), not here.
 CACHE_BYTES = 48 * 2 ** 20
 _MISSING = object()
 
@@ -54,8 +55,12 @@ def lower_face_weight(model, rest_vertices: np.ndarray) -> np.ndarray:
     return (np.clip(mouth_mask(model), 0.0, 1.0) * default_mouth_weight(rest_vertices)).astype(np.float32)
 
 
+#: Every this many frames is unwrapped for the appearance estimate (the estimate's own default).
+APPEARANCE_STEP = 2
+
+
 def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: str,
-                     progress: Progress | None = None):
+                     progress: Progress | None = None, also=None):
     """The actor's appearance for the shot (albedo, lighting, blend weight), cached.
 
     It is given the document as a snapshot and draws from it alone, never
@@ -75,13 +80,18 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
     track_key : str
         Content key of ``track`` (the capture stage key).
     progress : Progress, optional
+    also : optional
+        A second consumer of the estimate's pass over the shot, with ``wants(index) -> bool`` and
+        ``visit(index, picture)`` (:func:`~vdub_studio.pipeline.face_frames.face_frames`; the
+        occlusion test's learner, :class:`~vdub_studio.pipeline.footage.LookLearner`); not called
+        when the appearance comes from the cache.
 
     Returns
     -------
     Appearance
     """
     from vdub_studio.capture import canonical_mesh
-    from vdub_studio.media import iter_frames
+    from vdub_studio.pipeline.face_frames import face_frames
     from vdub_studio.render.shot import Appearance, estimate_appearance
     from vdub_studio.render.texture import TextureSpace
 
@@ -99,12 +109,46 @@ def appearance_stage(project: Project, track: FaceTrack, model, *, track_key: st
         progress.update(1.0, message="appearance: cached")
         return Appearance(texture_space=ts, albedo=hit["albedo"], sh=hit["sh"], mouth_weight=hit["mouth_weight"],
                           rms=float(hit["rms"]))
-    app = estimate_appearance(lambda: iter_frames(project.target_path()), track, uv=mesh.uv,
-                              triangles=mesh.triangles, rest_vertices=mesh.vertices, mouth_weight=weight,
-                              progress=progress)
+    usable = np.asarray(track.valid) & ~np.asarray(track.interpolated)
+
+    def wanted(pos: int, t: int) -> bool:   # the frames the estimate unwraps (every APPEARANCE_STEP-th), and also's
+        return bool((pos % APPEARANCE_STEP == 0 and usable[t]) or (also is not None and also.wants(t)))
+
+    # one decode; only the face's box of the frames looked at is converted (pipeline/face_frames.py)
+    frames = lambda: face_frames(project.target_path(), track, wanted,  # noqa: E731
+                                 visit=None if also is None else also.visit)
+    app = estimate_appearance(frames, track, uv=mesh.uv, triangles=mesh.triangles, rest_vertices=mesh.vertices,
+                              mouth_weight=weight, frame_step=APPEARANCE_STEP, progress=progress)
     cache.put(key, {"albedo": app.albedo, "sh": app.sh, "mouth_weight": app.mouth_weight,
                     "rms": np.array(app.rms)})
     return app
+
+
+#: Bumped when what a prepare pass keeps of a retrieved frame (its detail, its interior crop) changes.
+KEPT_FRAMES_VERSION = 1
+
+
+def kept_frames(project: Project, appearance, *, track_key: str):
+    """Where a renderer of the project keeps what it reads of retrieved frames: the project's cache.
+
+    The detail ratio of a frame derives from the frame, its capture and the
+    appearance (albedo, lighting, the mouth's weight that sets the texel box);
+    its interior crop from the frame and its capture: the keys are made from
+    the content of these, so an edit of the appearance reads the frames again
+    and nothing stale is ever drawn.
+
+    Returns
+    -------
+    KeptFrames
+    """
+    from vdub_studio.pipeline.frame_store import KeptFrames
+
+    app = appearance
+    detail = stage_key("kept_detail", KEPT_FRAMES_VERSION,
+                       inputs=[track_key, np.asarray(app.albedo), np.asarray(app.sh), np.asarray(app.mouth_weight)],
+                       params={"size": int(app.texture_space.size)})
+    interior = stage_key("kept_interior", KEPT_FRAMES_VERSION, inputs=[track_key])
+    return KeptFrames(StageCache(project.cache_dir), {"detail": detail, "interior": interior})
 
 
 def _usable_appearance(hit: dict, weight: np.ndarray) -> bool:
@@ -185,13 +229,17 @@ class ShotRenderer:
         mouth keeps its pixels (:meth:`render_patch`).
     target : path
         The target clip (``Project.target_path()``), read for the retrieved frames.
+    kept : KeptFrames, optional
+        Where what :meth:`prepare` reads is kept beyond this renderer (the
+        project's cache: :func:`kept_frames`); without it, in a temporary file
+        that goes with the renderer.
     """
 
     #: The renderer a :meth:`with_document` view was made from (None: this one owns the reader and the store).
     _view_of: "ShotRenderer | None" = None
 
     def __init__(self, doc: ProjectSnapshot, track: FaceTrack, motion, appearance, *, target: str | Path,
-                 geometry_detail: bool = True, cache_bytes: int = CACHE_BYTES, footage=None) -> None:
+                 geometry_detail: bool = True, cache_bytes: int = CACHE_BYTES, footage=None, kept=None) -> None:
         from vdub_studio.media import VideoReader
         from vdub_studio.pipeline.frame_store import FrameStore
 
@@ -209,6 +257,8 @@ class ShotRenderer:
         # the value depends on the face model, and the frame
         self._cache: LRUCache = LRUCache(maxsize=int(cache_bytes), getsizeof=_nbytes)
         self._store = FrameStore()
+        #: what prepare passes keep in the project's cache across renders (pipeline/frame_store.py: KeptFrames)
+        self._kept = kept
         # what a prepare running beside the render will still store (the render waits for it, not a seek)
         self._pending: dict = {}
         self._revision = 0
@@ -286,23 +336,37 @@ class ShotRenderer:
                 self._revision += 1
             return self._revision
 
+    def _stored(self, key):
+        """What a prepare pass kept under ``key``: this renderer's store, then the project's cache (or _MISSING)."""
+        hit = self._store.get(key, _MISSING)
+        if hit is _MISSING and self._kept is not None:
+            hit = self._kept.get(key, _MISSING)
+        return hit
+
+    def _is_stored(self, key) -> bool:
+        return key in self._store or (self._kept is not None and key in self._kept)
+
     def _cached(self, key, compute, *, keep: bool = False):
-        """``compute()`` cached under ``key``: memory first, then the prepared store; ``keep`` stores it there."""
+        """``compute()`` cached under ``key``: memory first, then what was prepared; ``keep`` stores it there.
+
+        What is kept goes to the project's cache when the renderer has one (a
+        later render finds it there), else to this renderer's temporary store.
+        """
         with self._lock:
             hit = self._cache.get(key, _MISSING)
         if hit is _MISSING:
-            hit = self._store.get(key, _MISSING)
+            hit = self._stored(key)
             if hit is _MISSING and not keep:
                 with self._lock:
                     coming = self._pending.get(key)
                 if coming is not None:  # a prepare beside the render reads it in its forward pass
                     coming.wait(timeout=PREPARE_WAIT_S)   # (past that, read here: a seek)
-                    hit = self._store.get(key, _MISSING)
+                    hit = self._stored(key)
             if hit is _MISSING:
                 hit = compute()
             with self._lock:
                 self._cache[key] = hit
-        if keep and key not in self._store:
+        if keep and not self._is_stored(key) and not (self._kept is not None and self._kept.put(key, hit)):
             self._store.put(key, hit)
         return hit
 
@@ -493,8 +557,10 @@ class ShotRenderer:
         (the reader decodes forward, and converts only the frames wanted), and
         what the render takes from them is kept for the export: the detail in
         the mouth's texel box and the interior's mouth crop, not the frames,
-        in a file (:class:`~vdub_studio.pipeline.frame_store.FrameStore`): the
-        memory this takes does not grow with the number of frames read.
+        in the project's cache (:class:`~vdub_studio.pipeline.frame_store.KeptFrames`,
+        so that a later render reads nothing) or, without one, in a temporary file
+        (:class:`~vdub_studio.pipeline.frame_store.FrameStore`): the memory this
+        takes does not grow with the number of frames read.
 
         Parameters
         ----------
@@ -529,8 +595,8 @@ class ShotRenderer:
                 need_interior.add(self.interior_source(t, x))
         tr = self.track
         need_detail = {j for j in need_detail if tr.valid[j] and not tr.interpolated[j]
-                       and ("detail", j) not in self._store}
-        need_interior = {j for j in need_interior if ("interior", j) not in self._store}
+                       and not self._is_stored(("detail", j))}
+        need_interior = {j for j in need_interior if not self._is_stored(("interior", j))}
         order = sorted(need_detail | need_interior)
         events = {}
         with self._lock:
@@ -572,7 +638,11 @@ class ShotRenderer:
         return BackgroundPrepare(self, start, stop)
 
     def drop_prepared(self) -> None:
-        """Forget what :meth:`prepare` read and everything cached."""
+        """Forget what :meth:`prepare` read into this renderer and everything cached in memory.
+
+        What it kept in the project's cache stays there (keyed by content, it is never stale):
+        the next :meth:`prepare` finds it and reads nothing.
+        """
         with self._lock:
             self._store.clear()
             self._cache.clear()
