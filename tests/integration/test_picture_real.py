@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import require
-from vdub_studio.bench.picture import make_placed_clip
+from vdub_studio.bench.placed import make_placed_clip
 from vdub_studio.core.project import Project
 from vdub_studio.media import iter_frames
 from vdub_studio.pipeline.dub import analyse, build_renderer

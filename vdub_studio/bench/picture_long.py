@@ -146,7 +146,7 @@ def _joined(parts: list[Path], out: Path, seconds: float) -> Path:
 
 def long_shot(tmp: Path, target: Path, seconds: float) -> Path:
     """The ``bench picture`` 1080p shot of ``target``, looped to ``seconds``."""
-    from vdub_studio.bench.picture import make_placed_clip
+    from vdub_studio.bench.placed import make_placed_clip
 
     shot = tmp / "shot1080.mp4"
     if not shot.exists():
@@ -167,7 +167,7 @@ def long_take(tmp: Path, dubber: Path, seconds: float) -> Path:
 def memory_figures(testdata: Path, tmp: Path, progress: Progress | None = None, *,
                    short_s: float = 10.0, long_s: float = 600.0) -> dict:
     """Peak memory of ``dub`` on the 10-second and the 10-minute shot, each in a fresh process."""
-    from vdub_studio.bench.picture import DUBBER, TARGET
+    from vdub_studio.bench.placed import DUBBER, TARGET
 
     progress = progress or null_progress()
     video = Path(testdata) / "video"

@@ -2,7 +2,7 @@
 
 The 2160p shot is the clip scaled up to 1400 x 1400 and centred in a black
 3840 x 2160 frame (``ffmpeg`` ``libx264`` crf 12, as the 1080p shot,
-:func:`~vdub_studio.bench.picture.make_placed_clip`). Per clip, after a
+:func:`~vdub_studio.bench.placed.make_placed_clip`). Per clip, after a
 warm-up capture, the best of ``repeats`` rounds (sizes in turn):
 
 ``tracking_fps_<size>``
