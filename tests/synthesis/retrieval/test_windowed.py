@@ -14,19 +14,8 @@ from vdub_studio.synthesis.retrieval import (
     solve_retrieval,
     solve_windowed,
 )
-from vdub_studio.synthesis.retrieval import _dp
 
-BACKENDS = ["numpy"] + (["numba"] if _dp.HAVE_NUMBA else [])
-
-
-def _walk(rng, m, k, scale):
-    """A mean-reverting random walk: mouth-like smooth features."""
-    x = np.zeros((m, k))
-    v = np.zeros(k)
-    for t in range(1, m):
-        v = 0.7 * v + rng.normal(size=k) * scale
-        x[t] = 0.9 * x[t - 1] + v
-    return x
+from walks import BACKENDS, _walk
 
 
 def _pair(seed, n, f, k=4):
